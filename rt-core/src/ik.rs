@@ -1,0 +1,355 @@
+//! The IK API: a fixed-budget, warm-started step (what the fixed-step
+//! controller calls) and solve-to-tolerance built on it, which tries the arm's
+//! configuration branches and, for the full-pose variant, a bounded tool tilt.
+
+use core::f32::consts::{FRAC_PI_2, PI};
+
+use nalgebra::{Matrix3, Vector3};
+use twinarm_shared::{JOINT_COUNT, JointVector};
+
+use crate::ccd::{self, ToolDownGoal};
+use crate::error::IkError;
+use crate::kinematics::{Chain, Iso};
+use crate::yaw::{cube_yaw_nearest_rad, tool_yaw_and_tilt_rad, wrap_pi};
+
+/// Settings of the solver.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct IkConfig {
+    /// CCD sweeps per [`IkSolver::step_pose`] / [`IkSolver::step_position`] call.
+    pub sweeps_per_step: u16,
+    /// Sweeps allowed per start before the solver moves to the next branch.
+    pub max_sweeps_per_start: u16,
+    /// Converged when the TCP is this close to the target, metres.
+    pub position_tolerance_m: f32,
+    /// Converged when the tool frame is this close to the goal frame, radians.
+    pub orientation_tolerance_rad: f32,
+    /// Largest tool tilt from straight down the full-pose solver may take when
+    /// the target is out of reach with the tool vertical, radians.
+    pub max_tilt_rad: f32,
+    /// Weight of orientation against position in the full-pose sweep, as the
+    /// square of a lever length, m^2.
+    pub orientation_weight_m2: f32,
+}
+
+impl Default for IkConfig {
+    fn default() -> Self {
+        Self {
+            sweeps_per_step: 4,
+            max_sweeps_per_start: 400,
+            position_tolerance_m: 2e-5,
+            orientation_tolerance_rad: 2e-4,
+            max_tilt_rad: 0.35,
+            orientation_weight_m2: 0.01,
+        }
+    }
+}
+
+/// A full-pose target: TCP position, tool axis straight down, tool yaw.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PoseTarget {
+    /// TCP position, metres, world frame.
+    pub position_m: [f32; 3],
+    /// Yaw of the tool x axis (the closing direction of the fingers), radians.
+    pub yaw_rad: f32,
+    /// When true, any of `yaw_rad + k * pi/2` will do (a square cube); the one
+    /// closest to the seed's yaw is taken.
+    pub quarter_turn_symmetric: bool,
+}
+
+impl PoseTarget {
+    /// Tool straight down over a square cube at `position_m` with yaw `cube_yaw_rad`.
+    pub fn tool_down(position_m: [f32; 3], cube_yaw_rad: f32) -> Self {
+        Self { position_m, yaw_rad: cube_yaw_rad, quarter_turn_symmetric: true }
+    }
+
+    fn is_finite(&self) -> bool {
+        self.position_m.iter().all(|v| v.is_finite()) && self.yaw_rad.is_finite()
+    }
+}
+
+/// Outcome of a step or a solve.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct IkResult {
+    /// Joint angles reached; always within limits.
+    pub joints: JointVector,
+    /// True when both errors are within the configured tolerances.
+    pub converged: bool,
+    /// Distance from the TCP to the target, metres.
+    pub position_error_m: f32,
+    /// Angle between the tool frame and the goal frame (straight down, or
+    /// tilted by `tilt_rad` when the solver had to tilt), radians. For a
+    /// position-only solve with a yaw, the yaw error; without, zero.
+    pub orientation_error_rad: f32,
+    /// CCD sweeps used, over all starts.
+    pub iterations: u32,
+    /// Angle between the tool axis and straight down, radians.
+    pub tilt_rad: f32,
+    /// True when the target was out of reach with the tool vertical and the
+    /// solver tilted it (at most [`IkConfig::max_tilt_rad`]).
+    pub tilted: bool,
+}
+
+/// Warm-start state carried between [`IkSolver::step_pose`] calls.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct IkState {
+    /// Current joint angles.
+    pub joints: JointVector,
+    /// Sweeps used so far.
+    pub iterations: u32,
+}
+
+impl IkState {
+    /// State starting at `joints`.
+    pub fn new(joints: JointVector) -> Self {
+        Self { joints, iterations: 0 }
+    }
+}
+
+/// CCD inverse kinematics for one chain.
+#[derive(Clone, Copy, Debug)]
+pub struct IkSolver {
+    chain: Chain,
+    config: IkConfig,
+}
+
+/// How a goal is met: which sweep runs and how errors are measured.
+#[derive(Clone, Copy, Debug)]
+enum Goal {
+    Position { target: Vector3<f32>, yaw_rad: Option<f32> },
+    Pose(ToolDownGoal),
+}
+
+/// Branch seeds relative to the target's azimuth: (q1 offset, q2, q3, q5).
+/// q4 is set so the tool points down for q5 = pi/2 (q2 + q3 + q4 = pi/2), q6 = 0.
+/// They cover elbow up/down and shoulder in front/behind of the base.
+const BRANCHES: [(f32, f32, f32, f32); 8] = [
+    (0.0, 1.2, -1.6, FRAC_PI_2),
+    (0.0, 0.7, -0.9, FRAC_PI_2),
+    (0.0, 2.2, 1.6, FRAC_PI_2),
+    (0.0, 1.7, 0.9, FRAC_PI_2),
+    (PI, 1.9, 1.6, -FRAC_PI_2),
+    (PI, 2.4, 0.9, -FRAC_PI_2),
+    (PI, 0.9, -1.6, -FRAC_PI_2),
+    (PI, 1.4, -0.9, -FRAC_PI_2),
+];
+
+impl IkSolver {
+    /// A solver for `chain` with `config`.
+    pub fn new(chain: Chain, config: IkConfig) -> Self {
+        Self { chain, config }
+    }
+
+    /// The chain.
+    pub fn chain(&self) -> &Chain {
+        &self.chain
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &IkConfig {
+        &self.config
+    }
+
+    fn check_seed(&self, seed: &JointVector) -> Result<(), IkError> {
+        if !seed.is_finite() {
+            return Err(IkError::SeedNotFinite);
+        }
+        for i in 0..JOINT_COUNT {
+            if seed.rad[i] < self.chain.lower_rad()[i] || seed.rad[i] > self.chain.upper_rad()[i] {
+                return Err(IkError::SeedOutsideLimits(i as u8));
+            }
+        }
+        Ok(())
+    }
+
+    fn pose_goal(&self, target: &PoseTarget, seed: &JointVector, max_tilt_rad: f32) -> ToolDownGoal {
+        let yaw = if target.quarter_turn_symmetric {
+            let (seed_yaw, _) = tool_yaw_and_tilt_rad(&self.chain.tcp(seed).r);
+            cube_yaw_nearest_rad(target.yaw_rad, seed_yaw)
+        } else {
+            wrap_pi(target.yaw_rad)
+        };
+        ToolDownGoal {
+            position: Vector3::from(target.position_m),
+            yaw_rad: yaw,
+            max_tilt_rad,
+            orientation_weight_m2: self.config.orientation_weight_m2,
+        }
+    }
+
+    /// Errors of `q` against `goal`: (position m, orientation rad, tilt rad).
+    fn errors(&self, q: &JointVector, goal: &Goal) -> (f32, f32, f32) {
+        let tcp = self.chain.tcp(q);
+        let (yaw, tilt) = tool_yaw_and_tilt_rad(&tcp.r);
+        match goal {
+            Goal::Position { target, yaw_rad } => {
+                let o = yaw_rad.map_or(0.0, |y| wrap_pi(y - yaw).abs());
+                ((tcp.t - target).norm(), o, tilt)
+            }
+            Goal::Pose(g) => {
+                let (zg, xg) = ccd::goal_axes(&tcp.z_axis(), g);
+                ((tcp.t - g.position).norm(), frame_angle(&tcp, &zg, &xg), tilt)
+            }
+        }
+    }
+
+    fn result(&self, state: &IkState, goal: &Goal) -> IkResult {
+        let (p, o, tilt) = self.errors(&state.joints, goal);
+        let converged = p <= self.config.position_tolerance_m && o <= self.config.orientation_tolerance_rad;
+        let tilted = matches!(goal, Goal::Pose(g) if g.max_tilt_rad > 0.0) && tilt > self.config.orientation_tolerance_rad;
+        IkResult {
+            joints: state.joints,
+            converged,
+            position_error_m: p,
+            orientation_error_rad: o,
+            iterations: state.iterations,
+            tilt_rad: tilt,
+            tilted,
+        }
+    }
+
+    /// Runs up to `sweeps` sweeps towards `goal`, stopping early once
+    /// converged. Bounded work: at most `sweeps` forward passes plus one per check.
+    fn run(&self, state: &mut IkState, goal: &Goal, sweeps: u32) -> IkResult {
+        let mut r = self.result(state, goal);
+        for _ in 0..sweeps {
+            if r.converged {
+                break;
+            }
+            match goal {
+                Goal::Position { target, yaw_rad } => {
+                    ccd::position_sweep(&self.chain, &mut state.joints, target);
+                    if let Some(y) = yaw_rad {
+                        ccd::regulate_end_joint(&self.chain, &mut state.joints, *y);
+                    }
+                }
+                Goal::Pose(g) => ccd::pose_sweep(&self.chain, &mut state.joints, g),
+            }
+            state.iterations += 1;
+            r = self.result(state, goal);
+        }
+        r
+    }
+
+    /// One fixed-budget step of Algorithm 1 towards `target_m` (position),
+    /// then the end-joint regulation to `yaw_rad` if given, warm-started from
+    /// `state`: at most [`IkConfig::sweeps_per_step`] sweeps, no restarts.
+    pub fn step_position(
+        &self,
+        state: &mut IkState,
+        target_m: &[f32; 3],
+        yaw_rad: Option<f32>,
+    ) -> Result<IkResult, IkError> {
+        if !target_m.iter().all(|v| v.is_finite()) || yaw_rad.is_some_and(|y| !y.is_finite()) {
+            return Err(IkError::TargetNotFinite);
+        }
+        self.check_seed(&state.joints)?;
+        let goal = Goal::Position { target: Vector3::from(*target_m), yaw_rad };
+        Ok(self.run(state, &goal, u32::from(self.config.sweeps_per_step)))
+    }
+
+    /// One fixed-budget step of the full-pose variant towards `target`,
+    /// warm-started from `state`, tool straight down (no tilt, no restarts).
+    pub fn step_pose(&self, state: &mut IkState, target: &PoseTarget) -> Result<IkResult, IkError> {
+        if !target.is_finite() {
+            return Err(IkError::TargetNotFinite);
+        }
+        self.check_seed(&state.joints)?;
+        let goal = Goal::Pose(self.pose_goal(target, &state.joints, 0.0));
+        Ok(self.run(state, &goal, u32::from(self.config.sweeps_per_step)))
+    }
+
+    /// Seeds to try: the caller's, then the branch seeds aimed at `target`.
+    fn starts(&self, seed: &JointVector, target: &Vector3<f32>) -> [JointVector; BRANCHES.len() + 1] {
+        let azimuth = libm::atan2f(target.y, target.x);
+        let mut out = [*seed; BRANCHES.len() + 1];
+        for (k, (d1, q2, q3, q5)) in BRANCHES.iter().enumerate() {
+            let q4 = FRAC_PI_2 - q2 - q3;
+            let q = JointVector::from_rad([wrap_pi(azimuth + d1), *q2, *q3, q4, *q5, 0.0]);
+            out[k + 1] = clamp(&self.chain, &q);
+        }
+        out
+    }
+
+    fn solve(&self, seed: &JointVector, goal_for: impl Fn(&JointVector) -> Goal, target: &Vector3<f32>) -> IkResult {
+        let per_start = u32::from(self.config.max_sweeps_per_start);
+        let mut best: Option<IkResult> = None;
+        let mut used = 0;
+        for start in self.starts(seed, target) {
+            let goal = goal_for(&start);
+            let mut state = IkState { joints: start, iterations: used };
+            let r = self.run(&mut state, &goal, per_start);
+            used = state.iterations;
+            if r.converged {
+                return r;
+            }
+            if best.is_none_or(|b| score(&r) < score(&b)) {
+                best = Some(r);
+            }
+        }
+        let mut b = best.unwrap_or(self.result(&IkState::new(*seed), &goal_for(seed)));
+        b.iterations = used;
+        b
+    }
+
+    /// Position-only CCD (Algorithm 1) to tolerance, then the end-joint
+    /// regulation to `yaw_rad` if given; tries `seed` first, then the branches.
+    pub fn solve_position(
+        &self,
+        target_m: &[f32; 3],
+        yaw_rad: Option<f32>,
+        seed: &JointVector,
+    ) -> Result<IkResult, IkError> {
+        if !target_m.iter().all(|v| v.is_finite()) || yaw_rad.is_some_and(|y| !y.is_finite()) {
+            return Err(IkError::TargetNotFinite);
+        }
+        self.check_seed(seed)?;
+        let target = Vector3::from(*target_m);
+        Ok(self.solve(seed, |_| Goal::Position { target, yaw_rad }, &target))
+    }
+
+    /// Full-pose CCD to tolerance: TCP at the target, tool straight down, tool
+    /// yaw as asked; tries `seed` first, then the branches. If no start
+    /// converges with the tool vertical, solves again allowing a tilt of up to
+    /// [`IkConfig::max_tilt_rad`] and reports it in `tilt_rad` / `tilted`.
+    pub fn solve_pose(&self, target: &PoseTarget, seed: &JointVector) -> Result<IkResult, IkError> {
+        if !target.is_finite() {
+            return Err(IkError::TargetNotFinite);
+        }
+        self.check_seed(seed)?;
+        let p = Vector3::from(target.position_m);
+        let straight = self.solve(seed, |s| Goal::Pose(self.pose_goal(target, s, 0.0)), &p);
+        if straight.converged || self.config.max_tilt_rad <= 0.0 {
+            return Ok(straight);
+        }
+        let cone = self.config.max_tilt_rad;
+        let mut tilted = self.solve(seed, |s| Goal::Pose(self.pose_goal(target, s, cone)), &p);
+        tilted.iterations += straight.iterations;
+        if tilted.converged || score(&tilted) < score(&straight) {
+            Ok(tilted)
+        } else {
+            Ok(IkResult { iterations: tilted.iterations, ..straight })
+        }
+    }
+}
+
+/// Ranking of unconverged results: position error plus orientation error at 0.1 m lever.
+fn score(r: &IkResult) -> f32 {
+    r.position_error_m + 0.1 * r.orientation_error_rad
+}
+
+fn clamp(chain: &Chain, q: &JointVector) -> JointVector {
+    let mut out = *q;
+    for i in 0..JOINT_COUNT {
+        out.rad[i] = out.rad[i].clamp(chain.lower_rad()[i], chain.upper_rad()[i]);
+    }
+    out
+}
+
+/// Rotation angle between `frame`'s axes and the goal axes (z, x), accurate
+/// for small angles: `||R - G||_F = 2 sqrt(2) sin(angle / 2)`.
+fn frame_angle(frame: &Iso, z_goal: &Vector3<f32>, x_goal: &Vector3<f32>) -> f32 {
+    let y_goal = z_goal.cross(x_goal);
+    let g = Matrix3::from_columns(&[*x_goal, y_goal, *z_goal]);
+    let d = (frame.r - g).norm();
+    2.0 * libm::asinf((d / (2.0 * core::f32::consts::SQRT_2)).min(1.0))
+}

@@ -1,0 +1,30 @@
+//! The real-time core of twinarm: forward kinematics and CCD inverse
+//! kinematics of the arm, `no_std`, allocation-free and panic-free.
+//!
+//! ```
+//! use twinarm_rt_core::{Chain, IkConfig, IkSolver, PoseTarget};
+//! use twinarm_shared::{JAKA_ZU3, JointVector};
+//!
+//! # fn main() -> Result<(), twinarm_rt_core::IkError> {
+//! let chain = Chain::new(&JAKA_ZU3)?;
+//! let solver = IkSolver::new(chain, IkConfig::default());
+//! let target = PoseTarget::tool_down([0.1, 0.45, 0.05], 0.3);
+//! let result = solver.solve_pose(&target, &JointVector::ZERO)?;
+//! assert!(result.converged);
+//! let tcp = chain.forward(&result.joints).tcp.t;
+//! assert!((tcp - nalgebra::Vector3::new(0.1, 0.45, 0.05)).norm() < 1e-4);
+//! # Ok(())
+//! # }
+//! ```
+#![cfg_attr(not(test), no_std)]
+
+mod ccd;
+mod error;
+mod ik;
+mod kinematics;
+mod yaw;
+
+pub use error::IkError;
+pub use ik::{IkConfig, IkResult, IkSolver, IkState, PoseTarget};
+pub use kinematics::{Chain, Frames, Iso};
+pub use yaw::{cube_yaw_nearest_rad, tool_yaw_and_tilt_rad, wrap_pi};

@@ -1,0 +1,29 @@
+//! Types shared by the twinarm host and its real-time core.
+//!
+//! Everything here is `no_std`, allocation-free and `Copy`: joint vectors,
+//! poses, and the robot model (joint origins, limits, collision capsules and
+//! the tool), with the JAKA Zu3 built in as a `const`.
+//!
+//! ```
+//! use twinarm_shared::{JAKA_ZU3, JointVector};
+//!
+//! # fn main() -> Result<(), twinarm_shared::ModelError> {
+//! JAKA_ZU3.validate()?;
+//! let home = JointVector::ZERO;
+//! assert!(JAKA_ZU3.within_limits(&home));
+//! # Ok(())
+//! # }
+//! ```
+#![cfg_attr(not(test), no_std)]
+
+mod jaka_zu3;
+mod joints;
+mod pose;
+mod robot_model;
+
+pub use jaka_zu3::JAKA_ZU3;
+pub use joints::{JOINT_COUNT, JointVector};
+pub use pose::Pose;
+pub use robot_model::{
+    Capsule, JointSpec, LINK_COUNT, MAX_CAPSULES, ModelError, ModelField, Origin, RobotModel, ToolSpec,
+};

@@ -1,0 +1,331 @@
+//! The robot model as data: joint origins, axes and limits, link collision
+//! capsules and the tool, with validation that names the offending field.
+
+use core::fmt;
+
+use crate::joints::{JOINT_COUNT, JointVector};
+
+/// Number of collision capsules of the arm (some links carry two).
+pub const MAX_CAPSULES: usize = 8;
+
+/// Number of links, `Link_0` (base) to `Link_6` (flange).
+pub const LINK_COUNT: usize = JOINT_COUNT + 1;
+
+/// A fixed transform in the parent frame, as in a URDF `<origin>`: translation
+/// in metres, then roll-pitch-yaw in radians (fixed axes x, y, z).
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize), serde(deny_unknown_fields))]
+#[repr(C)]
+pub struct Origin {
+    /// Translation in the parent frame, metres.
+    pub xyz_m: [f32; 3],
+    /// Roll, pitch, yaw, radians.
+    pub rpy_rad: [f32; 3],
+}
+
+/// One revolute joint: where it sits in its parent link, its axis, its limits.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize), serde(deny_unknown_fields))]
+#[repr(C)]
+pub struct JointSpec {
+    /// Joint frame in the parent link frame.
+    pub origin: Origin,
+    /// Rotation axis in the joint frame (unit vector).
+    pub axis: [f32; 3],
+    /// Lower position limit, radians.
+    pub lower_rad: f32,
+    /// Upper position limit, radians.
+    pub upper_rad: f32,
+    /// Velocity limit, radians per second.
+    pub velocity_rad_s: f32,
+}
+
+/// A collision capsule in a link frame: the segment `a_m`..`b_m` swept by a
+/// sphere of `radius_m`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize), serde(deny_unknown_fields))]
+#[repr(C)]
+pub struct Capsule {
+    /// The link that carries it: 0 = `Link_0` (base) .. 6 = `Link_6` (flange).
+    pub link: u8,
+    /// First segment end in the link frame, metres.
+    pub a_m: [f32; 3],
+    /// Second segment end in the link frame, metres.
+    pub b_m: [f32; 3],
+    /// Radius, metres.
+    pub radius_m: f32,
+}
+
+/// The tool on the flange (the two-finger gripper).
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize), serde(deny_unknown_fields))]
+#[repr(C)]
+pub struct ToolSpec {
+    /// The tool centre point (the catch centre between the finger pads) in the
+    /// flange frame. Its z axis is the approach direction, its x axis the
+    /// direction in which the fingers close.
+    pub tcp: Origin,
+    /// Distance from the flange face to the fingertips along the tool axis, metres.
+    pub fingertip_length_m: f32,
+}
+
+/// A serial six-joint arm with a tool.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize), serde(deny_unknown_fields))]
+#[repr(C)]
+pub struct RobotModel {
+    /// The fixed joint from the world frame to `Link_0`.
+    pub base: Origin,
+    /// Joint 1 to joint 6.
+    pub joints: [JointSpec; JOINT_COUNT],
+    /// Collision capsules, each in the frame of the link it names.
+    pub capsules: [Capsule; MAX_CAPSULES],
+    /// The tool; the flange frame is the `Link_6` frame.
+    pub tool: ToolSpec,
+}
+
+/// A field of [`RobotModel`], named as in the robot file.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum ModelField {
+    /// `base.xyz_m` or `base.rpy_rad`.
+    Base,
+    /// `joints[i].origin`.
+    JointOrigin(u8),
+    /// `joints[i].axis`.
+    JointAxis(u8),
+    /// `joints[i].lower_rad` / `joints[i].upper_rad`.
+    JointLimits(u8),
+    /// `joints[i].velocity_rad_s`.
+    JointVelocity(u8),
+    /// `capsules[i].link`.
+    CapsuleLink(u8),
+    /// `capsules[i]` ends.
+    CapsuleEnds(u8),
+    /// `capsules[i].radius_m`.
+    CapsuleRadius(u8),
+    /// `tool.tcp`.
+    ToolTcp,
+    /// `tool.fingertip_length_m`.
+    ToolFingertipLength,
+}
+
+impl fmt::Display for ModelField {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            Self::Base => write!(f, "base"),
+            Self::JointOrigin(i) => write!(f, "joints[{i}].origin (joint_{})", i + 1),
+            Self::JointAxis(i) => write!(f, "joints[{i}].axis (joint_{})", i + 1),
+            Self::JointLimits(i) => write!(f, "joints[{i}].lower_rad/upper_rad (joint_{})", i + 1),
+            Self::JointVelocity(i) => write!(f, "joints[{i}].velocity_rad_s (joint_{})", i + 1),
+            Self::CapsuleLink(i) => write!(f, "capsules[{i}].link"),
+            Self::CapsuleEnds(i) => write!(f, "capsules[{i}].a_m/b_m"),
+            Self::CapsuleRadius(i) => write!(f, "capsules[{i}].radius_m"),
+            Self::ToolTcp => write!(f, "tool.tcp"),
+            Self::ToolFingertipLength => write!(f, "tool.fingertip_length_m"),
+        }
+    }
+}
+
+/// Why a robot model was refused.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum ModelError {
+    /// A value is NaN or infinite.
+    NotFinite(ModelField),
+    /// A joint axis is not a unit vector (norm outside 1 +- 1e-3).
+    AxisNotUnit(ModelField),
+    /// A lower limit is not below its upper limit, or a limit is beyond +-2 turns.
+    LimitsInvalid(ModelField),
+    /// A velocity limit, radius or length is zero or negative.
+    NotPositive(ModelField),
+    /// A length is implausible for a 3 kg-payload arm (beyond 1 m), or a
+    /// capsule names a link the arm does not have.
+    OutOfRange(ModelField),
+}
+
+impl ModelError {
+    /// The field the error is about.
+    pub fn field(&self) -> ModelField {
+        match *self {
+            Self::NotFinite(f)
+            | Self::AxisNotUnit(f)
+            | Self::LimitsInvalid(f)
+            | Self::NotPositive(f)
+            | Self::OutOfRange(f) => f,
+        }
+    }
+}
+
+impl fmt::Display for ModelError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            Self::NotFinite(fl) => write!(f, "{fl}: value is not a finite number"),
+            Self::AxisNotUnit(fl) => write!(f, "{fl}: axis must be a unit vector"),
+            Self::LimitsInvalid(fl) => {
+                write!(f, "{fl}: lower limit must be below upper limit, both within +-12.57 rad")
+            }
+            Self::NotPositive(fl) => write!(f, "{fl}: must be greater than zero"),
+            Self::OutOfRange(fl) => write!(f, "{fl}: out of range (lengths up to 1 m, links 0..=6)"),
+        }
+    }
+}
+
+impl core::error::Error for ModelError {}
+
+/// Largest plausible offset or length in the model, metres.
+const MAX_LENGTH_M: f32 = 1.0;
+/// Joint limits beyond two turns are refused.
+const MAX_LIMIT_RAD: f32 = 4.0 * core::f32::consts::PI;
+
+fn all_finite(values: &[f32]) -> bool {
+    values.iter().all(|v| v.is_finite())
+}
+
+fn norm(v: &[f32; 3]) -> f32 {
+    let n2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+    // no libm here: one Newton step on a good guess is enough to compare to 1 +- 1e-3
+    if n2 <= 0.0 {
+        return 0.0;
+    }
+    let mut x = if n2 > 1.0 { n2 } else { 1.0 };
+    for _ in 0..32 {
+        x = 0.5 * (x + n2 / x);
+    }
+    x
+}
+
+fn check_origin(o: &Origin, field: ModelField) -> Result<(), ModelError> {
+    if !all_finite(&o.xyz_m) || !all_finite(&o.rpy_rad) {
+        return Err(ModelError::NotFinite(field));
+    }
+    if norm(&o.xyz_m) > MAX_LENGTH_M {
+        return Err(ModelError::OutOfRange(field));
+    }
+    Ok(())
+}
+
+impl RobotModel {
+    /// Checks every field; the first problem found is returned, naming its field.
+    pub fn validate(&self) -> Result<(), ModelError> {
+        check_origin(&self.base, ModelField::Base)?;
+        for (i, j) in self.joints.iter().enumerate() {
+            let i = i as u8;
+            check_origin(&j.origin, ModelField::JointOrigin(i))?;
+            if !all_finite(&j.axis) {
+                return Err(ModelError::NotFinite(ModelField::JointAxis(i)));
+            }
+            if (norm(&j.axis) - 1.0).abs() > 1e-3 {
+                return Err(ModelError::AxisNotUnit(ModelField::JointAxis(i)));
+            }
+            if !j.lower_rad.is_finite() || !j.upper_rad.is_finite() {
+                return Err(ModelError::NotFinite(ModelField::JointLimits(i)));
+            }
+            if j.lower_rad >= j.upper_rad || j.lower_rad < -MAX_LIMIT_RAD || j.upper_rad > MAX_LIMIT_RAD {
+                return Err(ModelError::LimitsInvalid(ModelField::JointLimits(i)));
+            }
+            if !j.velocity_rad_s.is_finite() {
+                return Err(ModelError::NotFinite(ModelField::JointVelocity(i)));
+            }
+            if j.velocity_rad_s <= 0.0 {
+                return Err(ModelError::NotPositive(ModelField::JointVelocity(i)));
+            }
+        }
+        for (i, c) in self.capsules.iter().enumerate() {
+            let i = i as u8;
+            if usize::from(c.link) >= LINK_COUNT {
+                return Err(ModelError::OutOfRange(ModelField::CapsuleLink(i)));
+            }
+            if !all_finite(&c.a_m) || !all_finite(&c.b_m) {
+                return Err(ModelError::NotFinite(ModelField::CapsuleEnds(i)));
+            }
+            if norm(&c.a_m) > MAX_LENGTH_M || norm(&c.b_m) > MAX_LENGTH_M {
+                return Err(ModelError::OutOfRange(ModelField::CapsuleEnds(i)));
+            }
+            if !c.radius_m.is_finite() {
+                return Err(ModelError::NotFinite(ModelField::CapsuleRadius(i)));
+            }
+            if c.radius_m <= 0.0 {
+                return Err(ModelError::NotPositive(ModelField::CapsuleRadius(i)));
+            }
+            if c.radius_m > MAX_LENGTH_M {
+                return Err(ModelError::OutOfRange(ModelField::CapsuleRadius(i)));
+            }
+        }
+        check_origin(&self.tool.tcp, ModelField::ToolTcp)?;
+        let l = self.tool.fingertip_length_m;
+        if !l.is_finite() {
+            return Err(ModelError::NotFinite(ModelField::ToolFingertipLength));
+        }
+        if l <= 0.0 {
+            return Err(ModelError::NotPositive(ModelField::ToolFingertipLength));
+        }
+        if l > MAX_LENGTH_M {
+            return Err(ModelError::OutOfRange(ModelField::ToolFingertipLength));
+        }
+        Ok(())
+    }
+
+    /// True when every joint of `q` is finite and within its limits.
+    pub fn within_limits(&self, q: &JointVector) -> bool {
+        self.joints
+            .iter()
+            .zip(q.rad.iter())
+            .all(|(j, &v)| v.is_finite() && v >= j.lower_rad && v <= j.upper_rad)
+    }
+
+    /// `q` with every joint clamped into its limits (NaN becomes the lower limit).
+    pub fn clamp(&self, q: &JointVector) -> JointVector {
+        let mut out = *q;
+        for (v, j) in out.rad.iter_mut().zip(self.joints.iter()) {
+            *v = if v.is_nan() { j.lower_rad } else { v.clamp(j.lower_rad, j.upper_rad) };
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::JAKA_ZU3;
+
+    #[test]
+    fn built_in_model_is_valid() {
+        assert_eq!(JAKA_ZU3.validate(), Ok(()));
+    }
+
+    #[test]
+    fn inverted_limits_are_refused_naming_the_joint() {
+        let mut m = JAKA_ZU3;
+        m.joints[2].lower_rad = 1.0;
+        m.joints[2].upper_rad = -1.0;
+        let e = m.validate().unwrap_err();
+        assert_eq!(e, ModelError::LimitsInvalid(ModelField::JointLimits(2)));
+        assert_eq!(e.field(), ModelField::JointLimits(2));
+    }
+
+    #[test]
+    fn nan_origin_and_zero_radius_are_refused() {
+        let mut m = JAKA_ZU3;
+        m.joints[4].origin.xyz_m[1] = f32::NAN;
+        assert_eq!(m.validate(), Err(ModelError::NotFinite(ModelField::JointOrigin(4))));
+        let mut m = JAKA_ZU3;
+        m.capsules[3].radius_m = 0.0;
+        assert_eq!(m.validate(), Err(ModelError::NotPositive(ModelField::CapsuleRadius(3))));
+    }
+
+    #[test]
+    fn non_unit_axis_is_refused() {
+        let mut m = JAKA_ZU3;
+        m.joints[0].axis = [0.0, 0.0, 2.0];
+        assert_eq!(m.validate(), Err(ModelError::AxisNotUnit(ModelField::JointAxis(0))));
+    }
+
+    #[test]
+    fn clamp_brings_joints_into_limits() {
+        let q = JointVector::from_rad([100.0, -100.0, f32::NAN, 0.0, 0.0, 0.0]);
+        let c = JAKA_ZU3.clamp(&q);
+        assert!(JAKA_ZU3.within_limits(&c));
+        assert!(!JAKA_ZU3.within_limits(&q));
+    }
+}
