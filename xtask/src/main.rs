@@ -1,1 +1,88 @@
-fn main() {}
+//! twinarm developer tasks, run as `cargo xtask <task>` (the alias lives in
+//! `.cargo/config.toml`; see matklad's cargo-xtask).
+//!
+//! - `cargo xtask ci`: rustfmt check, clippy with `-D warnings`, the whole test
+//!   suite, and the no_std proof, in that order, stopping at the first failure.
+//! - `cargo xtask bench`: the criterion benches of rt-core and `twinarm bench ik`.
+
+// A std-only tool: the core-over-std lints are for the no_std crates.
+#![allow(clippy::std_instead_of_core, clippy::alloc_instead_of_core)]
+
+mod bench;
+mod ci;
+mod nostd;
+mod step;
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand, ValueEnum};
+
+/// twinarm developer tasks.
+#[derive(Debug, Parser)]
+#[command(name = "cargo xtask", bin_name = "cargo xtask")]
+struct Cli {
+    #[command(subcommand)]
+    task: Task,
+}
+
+#[derive(Debug, Subcommand)]
+enum Task {
+    /// fmt --check, clippy -D warnings, the test suite, the no_std proof; fails fast.
+    Ci {
+        /// Profile the test suite is built with (release is much faster for the IK proptests).
+        #[arg(long, value_enum, default_value_t = TestProfile::Release)]
+        test_profile: TestProfile,
+    },
+    /// Only the no_std proof (the last step of `ci`).
+    Nostd,
+    /// criterion benches of rt-core, then `twinarm bench ik`.
+    Bench {
+        /// Samples for `twinarm bench ik`.
+        #[arg(long, default_value_t = 10_000)]
+        samples: u32,
+        /// Extra arguments for the criterion harness (e.g. `-- --quick`).
+        #[arg(last = true)]
+        criterion_args: Vec<String>,
+    },
+}
+
+/// Which cargo profile `cargo test` uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum TestProfile {
+    /// `cargo test --workspace`
+    Debug,
+    /// `cargo test --workspace --release`
+    Release,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let root = workspace_root();
+    let result = match cli.task {
+        Task::Ci { test_profile } => ci::run(&root, test_profile),
+        Task::Nostd => nostd::run(&root),
+        Task::Bench {
+            samples,
+            criterion_args,
+        } => bench::run(&root, samples, &criterion_args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("xtask: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// The workspace root: the parent of this crate's directory.
+fn workspace_root() -> PathBuf {
+    let here = Path::new(env!("CARGO_MANIFEST_DIR"));
+    here.parent().map_or_else(|| here.to_path_buf(), Path::to_path_buf)
+}
+
+/// The cargo that runs us (so `cargo +toolchain xtask` keeps its toolchain).
+fn cargo() -> String {
+    std::env::var("CARGO").unwrap_or_else(|_| String::from("cargo"))
+}

@@ -1,0 +1,46 @@
+//! `cargo xtask ci`: the checks a change must pass, in order, failing fast.
+
+use std::path::Path;
+use std::process::Command;
+
+use anyhow::Result;
+
+use crate::step::Timings;
+use crate::{TestProfile, cargo, nostd};
+
+/// Runs fmt, clippy, the tests and the no_std proof in `root`.
+pub(crate) fn run(root: &Path, test_profile: TestProfile) -> Result<()> {
+    let mut t = Timings::default();
+    let result = steps(root, test_profile, &mut t);
+    println!("xtask: step timings:\n{}", t.summary());
+    match &result {
+        Ok(nostd) => println!("xtask: ci passed (no_std proof: {nostd})"),
+        Err(_) => println!("xtask: ci FAILED"),
+    }
+    result.map(|_| ())
+}
+
+fn steps(root: &Path, test_profile: TestProfile, t: &mut Timings) -> Result<nostd::Proof> {
+    let cargo_in = |args: &[&str]| {
+        let mut c = Command::new(cargo());
+        c.current_dir(root).args(args);
+        c
+    };
+    t.run("fmt", &mut cargo_in(&["fmt", "--all", "--", "--check"]))?;
+    // not a workspace member, so `cargo fmt --all` does not see it
+    let mut fmt_check_crate = Command::new("rustfmt");
+    fmt_check_crate
+        .current_dir(root)
+        .args(["--edition", "2024", "--check", "xtask/nostd-check/src/main.rs"]);
+    t.run("fmt (xtask/nostd-check)", &mut fmt_check_crate)?;
+    t.run(
+        "clippy",
+        &mut cargo_in(&["clippy", "--workspace", "--all-targets", "--", "-D", "warnings"]),
+    )?;
+    let test_args: &[&str] = match test_profile {
+        TestProfile::Debug => &["test", "--workspace"],
+        TestProfile::Release => &["test", "--workspace", "--release"],
+    };
+    t.run("test", &mut cargo_in(test_args))?;
+    nostd::prove(root, t)
+}
