@@ -12,7 +12,7 @@ use core::f32::consts::{PI, TAU};
 use nalgebra::Vector3;
 use twinarm_shared::{JOINT_COUNT, JointVector};
 
-use crate::kinematics::Chain;
+use crate::kinematics::{Chain, Frames};
 use crate::yaw::{tool_yaw_and_tilt_rad, wrap_pi};
 
 /// Products of lever arms below this (m^2) leave a joint alone: its axis
@@ -29,7 +29,21 @@ pub(crate) fn limited_turn(q: f32, theta: f32, lo: f32, hi: f32) -> f32 {
             best = cand;
         }
     }
-    if best.is_finite() { best } else { (q + theta).clamp(lo, hi) - q }
+    if best.is_finite() {
+        best
+    } else {
+        (q + theta).clamp(lo, hi) - q
+    }
+}
+
+/// Turns joint `j` of `q` by `theta` (or its equivalent, see [`limited_turn`]),
+/// keeping it within its limits exactly; returns the turn actually made.
+pub(crate) fn turn_joint(chain: &Chain, q: &mut JointVector, j: usize, theta: f32) -> f32 {
+    let (lo, hi) = (chain.lower_rad()[j], chain.upper_rad()[j]);
+    let old = q.rad[j];
+    let new = (old + limited_turn(old, theta, lo, hi)).clamp(lo, hi);
+    q.rad[j] = new;
+    new - old
 }
 
 /// `v` turned about unit axis `a` by the angle with sine `s` and cosine `c`.
@@ -51,7 +65,11 @@ fn best_turn(a: &Vector3<f32>, pairs: &[(Vector3<f32>, Vector3<f32>, f32)]) -> O
         den += w * (u.dot(v) - au * av);
         lever += w * (u.norm_squared() - au * au) * (v.norm_squared() - av * av);
     }
-    if lever < MIN_LEVER_SQ { None } else { Some(libm::atan2f(num, den)) }
+    if lever < MIN_LEVER_SQ {
+        None
+    } else {
+        Some(libm::atan2f(num, den))
+    }
 }
 
 /// One sweep of Algorithm 1 (lines 3-10): every joint, last to first, turns
@@ -65,8 +83,7 @@ pub(crate) fn position_sweep(chain: &Chain, q: &mut JointVector, target: &Vector
         let o = f.joints[j].t;
         let pair = [(tcp - o, target - o, 1.0)];
         let Some(theta) = best_turn(&a, &pair) else { continue };
-        let d = limited_turn(q.rad[j], theta, chain.lower_rad()[j], chain.upper_rad()[j]);
-        q.rad[j] += d;
+        let d = turn_joint(chain, q, j, theta);
         let (s, c) = libm::sincosf(d);
         tcp = o + turn(&(tcp - o), &a, s, c);
     }
@@ -85,8 +102,7 @@ pub(crate) fn regulate_end_joint(chain: &Chain, q: &mut JointVector, yaw_rad: f3
     let (yaw, _) = tool_yaw_and_tilt_rad(&f.tcp.r);
     // turning about an axis pointing down changes the yaw the other way
     let theta = wrap_pi(yaw_rad - yaw) * vertical.signum();
-    let d = limited_turn(q.rad[j], theta, chain.lower_rad()[j], chain.upper_rad()[j]);
-    q.rad[j] += d;
+    turn_joint(chain, q, j, theta);
 }
 
 /// Orientation goal of the full-pose variant.
@@ -98,8 +114,6 @@ pub(crate) struct ToolDownGoal {
     pub yaw_rad: f32,
     /// Largest accepted angle between the tool axis and straight down, radians.
     pub max_tilt_rad: f32,
-    /// Weight of the orientation terms, as the square of a lever length (m^2).
-    pub orientation_weight_m2: f32,
 }
 
 /// The target tool z and x axes for the current tool z axis: straight down
@@ -114,38 +128,155 @@ pub(crate) fn goal_axes(z_now: &Vector3<f32>, goal: &ToolDownGoal) -> (Vector3<f
     }
     let axis = down.cross(z_now);
     let s = axis.norm();
-    let tilt = libm::atan2f(s, down.dot(z_now).clamp(-1.0, 1.0));
     if s < 1e-7 {
         return (down, x_flat);
     }
+    let tilt = libm::atan2f(s, down.dot(z_now).clamp(-1.0, 1.0));
     let k = axis / s;
     let tilt = tilt.min(goal.max_tilt_rad).min(PI);
     let (st, ct) = libm::sincosf(tilt);
     (turn(&down, &k, st, ct), turn(&x_flat, &k, st, ct))
 }
 
-/// One sweep of the full-pose variant: every joint, last to first, takes the
-/// turn that best brings the TCP to the goal and the tool axes to the goal
-/// axes at once (weighted least squares over the three, closed form per joint).
-pub(crate) fn pose_sweep(chain: &Chain, q: &mut JointVector, goal: &ToolDownGoal) {
+/// Index of the first wrist joint (joint 4): joints 4 and 5 hold the tool
+/// axis, joint 6 the yaw; joints 1 to 3 place the TCP.
+const WRIST: usize = 3;
+
+/// Turns `q`'s wrist so the tool axes match the goal: joints 4 and 5 bring
+/// the tool z axis onto the goal axis (two rotations carrying one direction
+/// onto another: Paden-Kahan subproblem 2, the solution with the smaller
+/// turns), then joint 6 brings the tool x axis onto the goal yaw (the end-joint
+/// regulation of Algorithm 1). Returns the frames after the regulation.
+pub(crate) fn regulate_wrist(chain: &Chain, q: &mut JointVector, goal: &ToolDownGoal) -> Frames {
+    let f = chain.forward(q);
+    let (z_goal, _) = goal_axes(&f.tcp.z_axis(), goal);
+    let w1 = f.axes[WRIST];
+    let w2 = f.axes[WRIST + 1];
+    let p = f.tcp.z_axis();
+    if let Some((t1, t2)) = two_axis_turn(&w1, &w2, &p, &z_goal, q, chain) {
+        turn_joint(chain, q, WRIST, t1);
+        turn_joint(chain, q, WRIST + 1, t2);
+    }
+    let f = chain.forward(q);
+    let (z_goal, x_goal) = goal_axes(&f.tcp.z_axis(), goal);
+    let j = WRIST + 2;
+    let a = f.axes[j];
+    let _ = z_goal;
+    if let Some(theta) = best_turn(&a, &[(f.tcp.x_axis(), x_goal, 1.0)]) {
+        turn_joint(chain, q, j, theta);
+    }
+    chain.forward(q)
+}
+
+/// Turns `(t1, t2)` about `w1` then (first) `w2` carrying direction `p` onto
+/// `target`, within the limits of the two wrist joints; the candidate with
+/// the smaller total turn wins. `None` when the axes are parallel.
+fn two_axis_turn(
+    w1: &Vector3<f32>,
+    w2: &Vector3<f32>,
+    p: &Vector3<f32>,
+    target: &Vector3<f32>,
+    q: &JointVector,
+    chain: &Chain,
+) -> Option<(f32, f32)> {
+    let d = w1.dot(w2);
+    let denom = d * d - 1.0;
+    let cross = w1.cross(w2);
+    let cn2 = cross.norm_squared();
+    if denom.abs() < 1e-6 || cn2 < 1e-6 {
+        return None;
+    }
+    let alpha = (d * w2.dot(p) - w1.dot(target)) / denom;
+    let beta = (d * w1.dot(target) - w2.dot(p)) / denom;
+    let g2 = (p.norm_squared() - alpha * alpha - beta * beta - 2.0 * alpha * beta * d) / cn2;
+    let g = if g2 > 0.0 { libm::sqrtf(g2) } else { 0.0 };
+    let (lo1, hi1) = (chain.lower_rad()[WRIST], chain.upper_rad()[WRIST]);
+    let (lo2, hi2) = (chain.lower_rad()[WRIST + 1], chain.upper_rad()[WRIST + 1]);
+    let mut best: Option<(f32, f32)> = None;
+    for sign in [1.0, -1.0] {
+        let c = w1 * alpha + w2 * beta + cross * (sign * g);
+        let (Some(t2), Some(t1)) = (best_turn(w2, &[(*p, c, 1.0)]), best_turn(w1, &[(c, *target, 1.0)])) else {
+            continue;
+        };
+        let t1 = limited_turn(q.rad[WRIST], t1, lo1, hi1);
+        let t2 = limited_turn(q.rad[WRIST + 1], t2, lo2, hi2);
+        if best.is_none_or(|(b1, b2)| t1.abs() + t2.abs() < b1.abs() + b2.abs()) {
+            best = Some((t1, t2));
+        }
+    }
+    best
+}
+
+/// Over-relaxation of the arm joints' CCD turns in the full-pose sweep: each
+/// turn is this multiple of the greedy one. Plain CCD (1.0) creeps towards
+/// the solution along the elbow's valley; 1.6 cut the median arm sweeps from
+/// 144 to 24 on the bench workspace with the same success (measured with
+/// `rt-core/examples/ik_stats.rs`, 2000 targets, 1.0 to 1.8 tried).
+const ARM_RELAXATION: f32 = 1.6;
+
+/// Arm sweeps run inside one full-pose sweep, at most.
+pub(crate) const ARM_SWEEPS: u32 = 24;
+
+/// One sweep of the full-pose variant: up to [`ARM_SWEEPS`] CCD sweeps of the
+/// arm joints (3, 2, 1) for the position, then one regulation of the wrist
+/// back to the goal orientation. Returns the arm sweeps used.
+///
+/// A turn of an arm joint whose axis is parallel to joint 4's is undone in
+/// orientation by the regulation, which leaves the wrist-to-TCP offset as it
+/// was: such a joint therefore aims joint 4's origin at (its place + the TCP
+/// error), so that after the regulation the TCP lands where the turn meant it
+/// to. Other arm joints turn the TCP with them. When a tilt is allowed the
+/// whole tool turns with every arm joint, so the tilt can lend reach.
+///
+/// The arm sweeps need no forward pass: turning joint `j` turns the origins
+/// and axes of the joints after it, the wrist origin and the TCP, and those
+/// are tracked directly.
+pub(crate) fn pose_sweep(chain: &Chain, q: &mut JointVector, goal: &ToolDownGoal, tolerance_m: f32) -> u32 {
     let f = chain.forward(q);
     let mut tcp = f.tcp.t;
-    let mut z = f.tcp.z_axis();
-    let mut x = f.tcp.x_axis();
-    let (z_goal, x_goal) = goal_axes(&z, goal);
-    let w = goal.orientation_weight_m2;
-    for j in (0..JOINT_COUNT).rev() {
-        let a = f.axes[j];
-        let o = f.joints[j].t;
-        let pairs = [(tcp - o, goal.position - o, 1.0), (z, z_goal, w), (x, x_goal, w)];
-        let Some(theta) = best_turn(&a, &pairs) else { continue };
-        let d = limited_turn(q.rad[j], theta, chain.lower_rad()[j], chain.upper_rad()[j]);
-        q.rad[j] += d;
-        let (s, c) = libm::sincosf(d);
-        tcp = o + turn(&(tcp - o), &a, s, c);
-        z = turn(&z, &a, s, c);
-        x = turn(&x, &a, s, c);
+    let mut wrist = f.joints[WRIST].t;
+    let mut axes = [f.axes[0], f.axes[1], f.axes[2]];
+    let mut origins = [f.joints[0].t, f.joints[1].t, f.joints[2].t];
+    let a_wrist = f.axes[WRIST];
+    let offset_kept = goal.max_tilt_rad <= 0.0;
+    let mut parallel = [false; WRIST];
+    for (p, a) in parallel.iter_mut().zip(axes.iter()) {
+        *p = offset_kept && a.cross(&a_wrist).norm_squared() < 1e-8;
     }
+    let mut used = 0;
+    let goal_tol_sq = (0.25 * tolerance_m) * (0.25 * tolerance_m);
+    while used < ARM_SWEEPS && (goal.position - tcp).norm_squared() > goal_tol_sq {
+        used += 1;
+        for j in (0..WRIST).rev() {
+            let a = axes[j];
+            let o = origins[j];
+            let err = goal.position - tcp;
+            let pair = if parallel[j] {
+                (wrist - o, wrist + err - o, 1.0)
+            } else {
+                (tcp - o, goal.position - o, 1.0)
+            };
+            let Some(theta) = best_turn(&a, &[pair]) else { continue };
+            let d = turn_joint(chain, q, j, theta * ARM_RELAXATION);
+            if d == 0.0 {
+                continue;
+            }
+            let (s, c) = libm::sincosf(d);
+            let wrist_new = o + turn(&(wrist - o), &a, s, c);
+            tcp = if parallel[j] {
+                tcp + (wrist_new - wrist)
+            } else {
+                o + turn(&(tcp - o), &a, s, c)
+            };
+            wrist = wrist_new;
+            for k in j + 1..WRIST {
+                origins[k] = o + turn(&(origins[k] - o), &a, s, c);
+                axes[k] = turn(&axes[k], &a, s, c);
+            }
+        }
+    }
+    regulate_wrist(chain, q, goal);
+    used
 }
 
 #[cfg(test)]

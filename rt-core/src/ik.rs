@@ -26,9 +26,6 @@ pub struct IkConfig {
     /// Largest tool tilt from straight down the full-pose solver may take when
     /// the target is out of reach with the tool vertical, radians.
     pub max_tilt_rad: f32,
-    /// Weight of orientation against position in the full-pose sweep, as the
-    /// square of a lever length, m^2.
-    pub orientation_weight_m2: f32,
 }
 
 impl Default for IkConfig {
@@ -38,8 +35,7 @@ impl Default for IkConfig {
             max_sweeps_per_start: 400,
             position_tolerance_m: 2e-5,
             orientation_tolerance_rad: 2e-4,
-            max_tilt_rad: 0.35,
-            orientation_weight_m2: 0.01,
+            max_tilt_rad: 0.5,
         }
     }
 }
@@ -59,7 +55,11 @@ pub struct PoseTarget {
 impl PoseTarget {
     /// Tool straight down over a square cube at `position_m` with yaw `cube_yaw_rad`.
     pub fn tool_down(position_m: [f32; 3], cube_yaw_rad: f32) -> Self {
-        Self { position_m, yaw_rad: cube_yaw_rad, quarter_turn_symmetric: true }
+        Self {
+            position_m,
+            yaw_rad: cube_yaw_rad,
+            quarter_turn_symmetric: true,
+        }
     }
 
     fn is_finite(&self) -> bool {
@@ -119,6 +119,28 @@ enum Goal {
     Pose(ToolDownGoal),
 }
 
+/// A start is given up after `sweeps` sweeps in a row that each cut the
+/// error by less than `1 - ratio`: the target is out of reach from there (a
+/// limit, a stretched arm, or a branch that cannot get there). Plain CCD
+/// creeps near a stretched arm, so the position-only solve is more patient.
+#[derive(Clone, Copy)]
+struct Stall {
+    sweeps: u32,
+    ratio: f32,
+}
+
+impl Goal {
+    fn stall(&self) -> Stall {
+        match self {
+            Goal::Position { .. } => Stall {
+                sweeps: 16,
+                ratio: 0.995,
+            },
+            Goal::Pose(_) => Stall { sweeps: 4, ratio: 0.97 },
+        }
+    }
+}
+
 /// Branch seeds relative to the target's azimuth: (q1 offset, q2, q3, q5).
 /// q4 is set so the tool points down for q5 = pi/2 (q2 + q3 + q4 = pi/2), q6 = 0.
 /// They cover elbow up/down and shoulder in front/behind of the base.
@@ -172,7 +194,6 @@ impl IkSolver {
             position: Vector3::from(target.position_m),
             yaw_rad: yaw,
             max_tilt_rad,
-            orientation_weight_m2: self.config.orientation_weight_m2,
         }
     }
 
@@ -195,7 +216,8 @@ impl IkSolver {
     fn result(&self, state: &IkState, goal: &Goal) -> IkResult {
         let (p, o, tilt) = self.errors(&state.joints, goal);
         let converged = p <= self.config.position_tolerance_m && o <= self.config.orientation_tolerance_rad;
-        let tilted = matches!(goal, Goal::Pose(g) if g.max_tilt_rad > 0.0) && tilt > self.config.orientation_tolerance_rad;
+        let tilted =
+            matches!(goal, Goal::Pose(g) if g.max_tilt_rad > 0.0) && tilt > self.config.orientation_tolerance_rad;
         IkResult {
             joints: state.joints,
             converged,
@@ -211,10 +233,13 @@ impl IkSolver {
     /// converged. Bounded work: at most `sweeps` forward passes plus one per check.
     fn run(&self, state: &mut IkState, goal: &Goal, sweeps: u32) -> IkResult {
         let mut r = self.result(state, goal);
+        let mut stalled = 0;
+        let stall = goal.stall();
         for _ in 0..sweeps {
-            if r.converged {
+            if r.converged || stalled >= stall.sweeps {
                 break;
             }
+            let before = score(&r);
             match goal {
                 Goal::Position { target, yaw_rad } => {
                     ccd::position_sweep(&self.chain, &mut state.joints, target);
@@ -222,10 +247,18 @@ impl IkSolver {
                         ccd::regulate_end_joint(&self.chain, &mut state.joints, *y);
                     }
                 }
-                Goal::Pose(g) => ccd::pose_sweep(&self.chain, &mut state.joints, g),
+                Goal::Pose(g) => {
+                    let arm = ccd::pose_sweep(&self.chain, &mut state.joints, g, self.config.position_tolerance_m);
+                    state.iterations += arm.saturating_sub(1);
+                }
             }
             state.iterations += 1;
             r = self.result(state, goal);
+            stalled = if score(&r) > stall.ratio * before {
+                stalled + 1
+            } else {
+                0
+            };
         }
         r
     }
@@ -243,7 +276,10 @@ impl IkSolver {
             return Err(IkError::TargetNotFinite);
         }
         self.check_seed(&state.joints)?;
-        let goal = Goal::Position { target: Vector3::from(*target_m), yaw_rad };
+        let goal = Goal::Position {
+            target: Vector3::from(*target_m),
+            yaw_rad,
+        };
         Ok(self.run(state, &goal, u32::from(self.config.sweeps_per_step)))
     }
 
@@ -276,7 +312,10 @@ impl IkSolver {
         let mut used = 0;
         for start in self.starts(seed, target) {
             let goal = goal_for(&start);
-            let mut state = IkState { joints: start, iterations: used };
+            let mut state = IkState {
+                joints: start,
+                iterations: used,
+            };
             let r = self.run(&mut state, &goal, per_start);
             used = state.iterations;
             if r.converged {
@@ -327,7 +366,10 @@ impl IkSolver {
         if tilted.converged || score(&tilted) < score(&straight) {
             Ok(tilted)
         } else {
-            Ok(IkResult { iterations: tilted.iterations, ..straight })
+            Ok(IkResult {
+                iterations: tilted.iterations,
+                ..straight
+            })
         }
     }
 }

@@ -15,19 +15,28 @@ pub struct Iso {
 impl Iso {
     /// The identity transform.
     pub fn identity() -> Self {
-        Self { r: Matrix3::identity(), t: Vector3::zeros() }
+        Self {
+            r: Matrix3::identity(),
+            t: Vector3::zeros(),
+        }
     }
 
     /// The transform of a URDF `<origin xyz rpy>`.
     pub fn from_origin(o: &Origin) -> Self {
         let [roll, pitch, yaw] = o.rpy_rad;
         let r = Rotation3::from_euler_angles(roll, pitch, yaw).into_inner();
-        Self { r, t: Vector3::new(o.xyz_m[0], o.xyz_m[1], o.xyz_m[2]) }
+        Self {
+            r,
+            t: Vector3::new(o.xyz_m[0], o.xyz_m[1], o.xyz_m[2]),
+        }
     }
 
     /// `self * other`.
     pub fn compose(&self, other: &Iso) -> Iso {
-        Iso { r: self.r * other.r, t: self.r * other.t + self.t }
+        Iso {
+            r: self.r * other.r,
+            t: self.r * other.t + self.t,
+        }
     }
 
     /// The frame's z axis in the parent frame.
@@ -45,7 +54,10 @@ impl Iso {
         let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(self.r));
         // one hemisphere, so equal rotations print equal quaternions
         let q = if q.w < 0.0 { -q.into_inner() } else { q.into_inner() };
-        Pose { position_m: [self.t.x, self.t.y, self.t.z], quaternion_wxyz: [q.w, q.i, q.j, q.k] }
+        Pose {
+            position_m: [self.t.x, self.t.y, self.t.z],
+            quaternion_wxyz: [q.w, q.i, q.j, q.k],
+        }
     }
 }
 
@@ -222,7 +234,9 @@ mod tests {
     #[test]
     fn tcp_pose_quaternion_is_unit_and_in_the_upper_hemisphere() {
         let c = Chain::new(&JAKA_ZU3).unwrap();
-        let p = c.tcp(&JointVector::from_rad([0.3, 1.0, -0.7, 2.0, 1.1, -0.4])).to_pose();
+        let p = c
+            .tcp(&JointVector::from_rad([0.3, 1.0, -0.7, 2.0, 1.1, -0.4]))
+            .to_pose();
         assert!(p.is_valid());
         assert!(p.quaternion_wxyz[0] >= 0.0);
     }

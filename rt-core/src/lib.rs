@@ -17,6 +17,10 @@
 //! # }
 //! ```
 #![cfg_attr(not(test), no_std)]
+#![cfg_attr(
+    test,
+    allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, clippy::approx_constant)
+)]
 
 mod ccd;
 mod error;

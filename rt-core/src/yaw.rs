@@ -63,7 +63,8 @@ mod tests {
     #[test]
     fn a_tool_pointing_down_reports_its_heading_and_no_tilt() {
         // tool z down, x at 30 degrees: rotate about x by pi, then about world z
-        let r = Rotation3::from_axis_angle(&Vector3::z_axis(), 0.5236) * Rotation3::from_axis_angle(&Vector3::x_axis(), PI);
+        let r =
+            Rotation3::from_axis_angle(&Vector3::z_axis(), 0.5236) * Rotation3::from_axis_angle(&Vector3::x_axis(), PI);
         let (yaw, tilt) = tool_yaw_and_tilt_rad(r.matrix());
         assert!((yaw - 0.5236).abs() < 1e-4, "{yaw}");
         assert!(tilt < 1e-3);
@@ -71,7 +72,8 @@ mod tests {
 
     #[test]
     fn a_tilted_tool_keeps_its_yaw_and_reports_the_tilt() {
-        let down = Rotation3::from_axis_angle(&Vector3::z_axis(), -1.0) * Rotation3::from_axis_angle(&Vector3::x_axis(), PI);
+        let down =
+            Rotation3::from_axis_angle(&Vector3::z_axis(), -1.0) * Rotation3::from_axis_angle(&Vector3::x_axis(), PI);
         let tilted = Rotation3::from_axis_angle(&Vector3::y_axis(), 0.2) * down;
         let (yaw, tilt) = tool_yaw_and_tilt_rad(tilted.matrix());
         assert!((tilt - 0.2).abs() < 1e-4, "{tilt}");

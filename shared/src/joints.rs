@@ -14,7 +14,9 @@ pub struct JointVector {
 
 impl JointVector {
     /// All joints at zero.
-    pub const ZERO: Self = Self { rad: [0.0; JOINT_COUNT] };
+    pub const ZERO: Self = Self {
+        rad: [0.0; JOINT_COUNT],
+    };
 
     /// Joint vector from radians.
     pub const fn from_rad(rad: [f32; JOINT_COUNT]) -> Self {

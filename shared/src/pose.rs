@@ -14,12 +14,19 @@ pub struct Pose {
 
 impl Pose {
     /// The identity pose at the world origin.
-    pub const IDENTITY: Self = Self { position_m: [0.0; 3], quaternion_wxyz: [1.0, 0.0, 0.0, 0.0] };
+    pub const IDENTITY: Self = Self {
+        position_m: [0.0; 3],
+        quaternion_wxyz: [1.0, 0.0, 0.0, 0.0],
+    };
 
     /// True when all components are finite and the quaternion has unit norm
     /// within `1e-3`.
     pub fn is_valid(&self) -> bool {
-        let finite = self.position_m.iter().chain(self.quaternion_wxyz.iter()).all(|v| v.is_finite());
+        let finite = self
+            .position_m
+            .iter()
+            .chain(self.quaternion_wxyz.iter())
+            .all(|v| v.is_finite());
         let n2: f32 = self.quaternion_wxyz.iter().map(|v| v * v).sum();
         finite && (n2 - 1.0).abs() < 2e-3
     }
@@ -32,7 +39,10 @@ mod tests {
     #[test]
     fn identity_pose_is_valid_and_a_scaled_quaternion_is_not() {
         assert!(Pose::IDENTITY.is_valid());
-        let bad = Pose { quaternion_wxyz: [2.0, 0.0, 0.0, 0.0], ..Pose::IDENTITY };
+        let bad = Pose {
+            quaternion_wxyz: [2.0, 0.0, 0.0, 0.0],
+            ..Pose::IDENTITY
+        };
         assert!(!bad.is_valid());
     }
 }

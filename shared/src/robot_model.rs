@@ -14,7 +14,11 @@ pub const LINK_COUNT: usize = JOINT_COUNT + 1;
 /// A fixed transform in the parent frame, as in a URDF `<origin>`: translation
 /// in metres, then roll-pitch-yaw in radians (fixed axes x, y, z).
 #[derive(Clone, Copy, Debug, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize), serde(deny_unknown_fields))]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 #[repr(C)]
 pub struct Origin {
     /// Translation in the parent frame, metres.
@@ -25,7 +29,11 @@ pub struct Origin {
 
 /// One revolute joint: where it sits in its parent link, its axis, its limits.
 #[derive(Clone, Copy, Debug, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize), serde(deny_unknown_fields))]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 #[repr(C)]
 pub struct JointSpec {
     /// Joint frame in the parent link frame.
@@ -43,7 +51,11 @@ pub struct JointSpec {
 /// A collision capsule in a link frame: the segment `a_m`..`b_m` swept by a
 /// sphere of `radius_m`.
 #[derive(Clone, Copy, Debug, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize), serde(deny_unknown_fields))]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 #[repr(C)]
 pub struct Capsule {
     /// The link that carries it: 0 = `Link_0` (base) .. 6 = `Link_6` (flange).
@@ -58,7 +70,11 @@ pub struct Capsule {
 
 /// The tool on the flange (the two-finger gripper).
 #[derive(Clone, Copy, Debug, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize), serde(deny_unknown_fields))]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 #[repr(C)]
 pub struct ToolSpec {
     /// The tool centre point (the catch centre between the finger pads) in the
@@ -71,7 +87,11 @@ pub struct ToolSpec {
 
 /// A serial six-joint arm with a tool.
 #[derive(Clone, Copy, Debug, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize), serde(deny_unknown_fields))]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
 #[repr(C)]
 pub struct RobotModel {
     /// The fixed joint from the world frame to `Link_0`.
@@ -163,7 +183,10 @@ impl fmt::Display for ModelError {
             Self::NotFinite(fl) => write!(f, "{fl}: value is not a finite number"),
             Self::AxisNotUnit(fl) => write!(f, "{fl}: axis must be a unit vector"),
             Self::LimitsInvalid(fl) => {
-                write!(f, "{fl}: lower limit must be below upper limit, both within +-12.57 rad")
+                write!(
+                    f,
+                    "{fl}: lower limit must be below upper limit, both within +-12.57 rad"
+                )
             }
             Self::NotPositive(fl) => write!(f, "{fl}: must be greater than zero"),
             Self::OutOfRange(fl) => write!(f, "{fl}: out of range (lengths up to 1 m, links 0..=6)"),
@@ -278,7 +301,11 @@ impl RobotModel {
     pub fn clamp(&self, q: &JointVector) -> JointVector {
         let mut out = *q;
         for (v, j) in out.rad.iter_mut().zip(self.joints.iter()) {
-            *v = if v.is_nan() { j.lower_rad } else { v.clamp(j.lower_rad, j.upper_rad) };
+            *v = if v.is_nan() {
+                j.lower_rad
+            } else {
+                v.clamp(j.lower_rad, j.upper_rad)
+            };
         }
         out
     }
