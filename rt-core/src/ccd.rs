@@ -12,7 +12,7 @@ use core::f32::consts::{PI, TAU};
 use nalgebra::Vector3;
 use twinarm_shared::{JOINT_COUNT, JointVector};
 
-use crate::kinematics::{Chain, Frames};
+use crate::kinematics::Chain;
 use crate::yaw::{tool_yaw_and_tilt_rad, wrap_pi};
 
 /// Products of lever arms below this (m^2) leave a joint alone: its axis
@@ -146,8 +146,8 @@ const WRIST: usize = 3;
 /// the tool z axis onto the goal axis (two rotations carrying one direction
 /// onto another: Paden-Kahan subproblem 2, the solution with the smaller
 /// turns), then joint 6 brings the tool x axis onto the goal yaw (the end-joint
-/// regulation of Algorithm 1). Returns the frames after the regulation.
-pub(crate) fn regulate_wrist(chain: &Chain, q: &mut JointVector, goal: &ToolDownGoal) -> Frames {
+/// regulation of Algorithm 1).
+pub(crate) fn regulate_wrist(chain: &Chain, q: &mut JointVector, goal: &ToolDownGoal) {
     let f = chain.forward(q);
     let (z_goal, _) = goal_axes(&f.tcp.z_axis(), goal);
     let w1 = f.axes[WRIST];
@@ -158,14 +158,12 @@ pub(crate) fn regulate_wrist(chain: &Chain, q: &mut JointVector, goal: &ToolDown
         turn_joint(chain, q, WRIST + 1, t2);
     }
     let f = chain.forward(q);
-    let (z_goal, x_goal) = goal_axes(&f.tcp.z_axis(), goal);
+    let (_, x_goal) = goal_axes(&f.tcp.z_axis(), goal);
     let j = WRIST + 2;
     let a = f.axes[j];
-    let _ = z_goal;
     if let Some(theta) = best_turn(&a, &[(f.tcp.x_axis(), x_goal, 1.0)]) {
         turn_joint(chain, q, j, theta);
     }
-    chain.forward(q)
 }
 
 /// Turns `(t1, t2)` about `w1` then (first) `w2` carrying direction `p` onto
@@ -245,7 +243,23 @@ pub(crate) fn pose_sweep(chain: &Chain, q: &mut JointVector, goal: &ToolDownGoal
     }
     let mut used = 0;
     let goal_tol_sq = (0.25 * tolerance_m) * (0.25 * tolerance_m);
-    while used < ARM_SWEEPS && (goal.position - tcp).norm_squared() > goal_tol_sq {
+    let mut best_sq = f32::INFINITY;
+    let mut idle = 0;
+    loop {
+        let err_sq = (goal.position - tcp).norm_squared();
+        if err_sq <= goal_tol_sq || used >= ARM_SWEEPS {
+            break;
+        }
+        // a stretched arm or a limit: the arm sweeps stop gaining, leave it to the caller
+        if err_sq < 0.94 * best_sq {
+            best_sq = err_sq;
+            idle = 0;
+        } else {
+            idle += 1;
+            if idle >= 3 {
+                break;
+            }
+        }
         used += 1;
         for j in (0..WRIST).rev() {
             let a = axes[j];
