@@ -1,1 +1,16 @@
-//! placeholder
+//! The twinarm host: robot model files and the `twinarm` command line (forward
+//! and inverse kinematics, IK benchmark); later the twin, planner and links.
+//!
+//! ```
+//! use std::path::Path;
+//!
+//! # fn main() -> Result<(), twinarm_host::robot_file::RobotFileError> {
+//! let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/robot/jaka_zu3.toml");
+//! let model = twinarm_host::robot_file::load(&path)?;
+//! assert_eq!(model, twinarm_shared::JAKA_ZU3);
+//! # Ok(())
+//! # }
+//! ```
+
+pub mod robot_file;
+pub mod sampling;
