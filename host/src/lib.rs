@@ -12,5 +12,12 @@
 //! # }
 //! ```
 
+mod bench_cmd;
+mod cli;
+mod fk_cmd;
+mod ik_cmd;
+mod input;
 pub mod robot_file;
 pub mod sampling;
+
+pub use cli::run;

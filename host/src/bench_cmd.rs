@@ -1,0 +1,185 @@
+//! `twinarm bench ik`: times full-pose IK over random targets in the cell's
+//! reachable workspace and prints the figures.
+
+use core::f64::consts::{PI, TAU};
+use std::io::{self, Write};
+use std::time::Instant;
+
+use serde::Serialize;
+use twinarm_rt_core::PoseTarget;
+use twinarm_shared::RobotModel;
+
+use crate::cli::{CmdError, Output};
+use crate::ik_cmd::{self, HOME, SeedSource};
+use crate::input::InputError;
+use crate::sampling::SplitMix64;
+
+/// The picking area of the cell (cell-facts.md): x range, metres.
+const PICK_X_M: (f64, f64) = (-0.25, 0.25);
+/// The picking area of the cell: y range, metres.
+const PICK_Y_M: (f64, f64) = (0.35, 0.55);
+/// The place target of the cell, 50 cm behind the robot, metres.
+const PLACE_CENTRE_M: (f64, f64) = (0.0, -0.50);
+/// Success radius around the place target, metres: targets are drawn in this disc.
+const PLACE_RADIUS_M: f64 = 0.05;
+/// TCP heights: from just above the table to 0.3 m, metres.
+const HEIGHT_M: (f64, f64) = (0.02, 0.30);
+/// Every `PLACE_EVERY`-th sample is in the place area, the others in the picking area.
+const PLACE_EVERY: u64 = 4;
+/// Largest `--samples`, to bound run time and memory.
+const MAX_SAMPLES: u64 = 10_000_000;
+
+/// Arguments of `twinarm bench ik`.
+#[derive(Debug, clap::Args)]
+pub(crate) struct BenchIkArgs {
+    /// Number of IK targets to solve
+    #[arg(long, value_name = "N", default_value_t = 1000,
+          value_parser = clap::value_parser!(u64).range(1..=MAX_SAMPLES))]
+    samples: u64,
+    /// Seed of the random targets (SplitMix64); equal seeds draw equal targets
+    #[arg(long, value_name = "S", default_value_t = 1)]
+    seed: u64,
+}
+
+/// What `twinarm bench ik` prints.
+#[derive(Debug, Serialize)]
+struct BenchIkJson {
+    samples: u64,
+    /// The `--seed` of the draws.
+    seed: u64,
+    /// Share of samples that converged.
+    success_rate: f64,
+    /// Median wall-clock time of one `solve_pose`, microseconds.
+    median_us: f64,
+    /// 99th percentile (nearest rank) of the same, microseconds.
+    p99_us: f64,
+    /// Largest TCP position error over all samples, converged or not, metres.
+    max_position_error_m: f32,
+    /// Share of samples whose solution tilted the tool off vertical.
+    tilted_rate: f64,
+    /// Median CCD sweeps per solve.
+    median_iterations: u32,
+}
+
+/// One benchmark target: TCP position (m) and cube yaw (rad).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Target {
+    position_m: [f32; 3],
+    yaw_rad: f32,
+}
+
+/// Draws target `index`: the picking area for 3 of 4 indices, the place disc
+/// for the 4th; height and yaw uniform.
+fn draw(rng: &mut SplitMix64, index: u64) -> Target {
+    let (x, y) = if index % PLACE_EVERY == PLACE_EVERY - 1 {
+        // uniform over the disc: radius from the square root of a uniform draw
+        let r = PLACE_RADIUS_M * rng.next_f64().sqrt();
+        let a = rng.uniform(0.0, TAU);
+        (PLACE_CENTRE_M.0 + r * a.cos(), PLACE_CENTRE_M.1 + r * a.sin())
+    } else {
+        (rng.uniform(PICK_X_M.0, PICK_X_M.1), rng.uniform(PICK_Y_M.0, PICK_Y_M.1))
+    };
+    let z = rng.uniform(HEIGHT_M.0, HEIGHT_M.1);
+    let yaw = rng.uniform(-PI, PI);
+    Target {
+        position_m: [x as f32, y as f32, z as f32],
+        yaw_rad: yaw as f32,
+    }
+}
+
+/// The nearest-rank `p`-quantile (`0 < p <= 1`) of sorted, non-empty `v`.
+fn quantile<T: Copy>(sorted: &[T], p: f64) -> Option<T> {
+    let rank = (p * sorted.len() as f64).ceil() as usize;
+    sorted.get(rank.clamp(1, sorted.len().max(1)) - 1).copied()
+}
+
+/// `v` rounded to two decimals (for microseconds: 10 ns, below timer noise).
+fn two_decimals(v: f64) -> f64 {
+    (v * 100.0).round() / 100.0
+}
+
+pub(crate) fn run(args: &BenchIkArgs, model: &RobotModel) -> Result<Output, CmdError> {
+    let solver = ik_cmd::solver(model)?;
+    if cfg!(debug_assertions) {
+        let _ = writeln!(
+            io::stderr(),
+            "twinarm: note: debug build; for timings run the release build"
+        );
+    }
+    let n = usize::try_from(args.samples).map_err(|_| InputError::new("--samples", "too large"))?;
+    let mut rng = SplitMix64::new(args.seed);
+    let mut times_us = Vec::with_capacity(n);
+    let mut iterations = Vec::with_capacity(n);
+    let (mut converged, mut tilted, mut max_err) = (0_u64, 0_u64, 0.0_f32);
+    for i in 0..args.samples {
+        let t = draw(&mut rng, i);
+        let target = PoseTarget::tool_down(t.position_m, t.yaw_rad);
+        let start = Instant::now();
+        let r = solver.solve_pose(&target, &HOME);
+        let elapsed = start.elapsed();
+        let r = r.map_err(|e| ik_cmd::refused(e, SeedSource::Home))?;
+        times_us.push(elapsed.as_secs_f64() * 1e6);
+        iterations.push(r.iterations);
+        converged += u64::from(r.converged);
+        tilted += u64::from(r.tilted);
+        // a NaN error counts as the worst
+        max_err = if r.position_error_m.is_nan() {
+            f32::INFINITY
+        } else {
+            max_err.max(r.position_error_m)
+        };
+    }
+    times_us.sort_by(f64::total_cmp);
+    iterations.sort_unstable();
+    let samples = args.samples as f64;
+    let json = BenchIkJson {
+        samples: args.samples,
+        seed: args.seed,
+        success_rate: converged as f64 / samples,
+        median_us: two_decimals(quantile(&times_us, 0.5).unwrap_or(0.0)),
+        p99_us: two_decimals(quantile(&times_us, 0.99).unwrap_or(0.0)),
+        max_position_error_m: max_err,
+        tilted_rate: tilted as f64 / samples,
+        median_iterations: quantile(&iterations, 0.5).unwrap_or(0),
+    };
+    Output::json(&json, 0)
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used)]
+
+    use super::*;
+
+    #[test]
+    fn draws_are_deterministic_and_three_in_four_are_in_the_picking_area() {
+        let mut a = SplitMix64::new(5);
+        let mut b = SplitMix64::new(5);
+        let mut pick = 0;
+        for i in 0..4000 {
+            let t = draw(&mut a, i);
+            assert_eq!(t, draw(&mut b, i));
+            let [x, y, z] = t.position_m.map(f64::from);
+            assert!((HEIGHT_M.0..=HEIGHT_M.1).contains(&z));
+            assert!((-PI as f32..=PI as f32).contains(&t.yaw_rad));
+            if i % 4 == 3 {
+                let d = ((x - PLACE_CENTRE_M.0).powi(2) + (y - PLACE_CENTRE_M.1).powi(2)).sqrt();
+                assert!(d <= PLACE_RADIUS_M + 1e-6, "place target {d} m from the centre");
+            } else {
+                assert!((PICK_X_M.0..=PICK_X_M.1).contains(&x) && (PICK_Y_M.0..=PICK_Y_M.1).contains(&y));
+                pick += 1;
+            }
+        }
+        assert_eq!(pick, 3000);
+    }
+
+    #[test]
+    fn quantile_is_the_nearest_rank() {
+        let v: Vec<u32> = (1..=100).collect();
+        assert_eq!(quantile(&v, 0.5), Some(50));
+        assert_eq!(quantile(&v, 0.99), Some(99));
+        assert_eq!(quantile(&v, 1.0), Some(100));
+        assert_eq!(quantile(&[7], 0.99), Some(7));
+        assert_eq!(quantile::<u32>(&[], 0.5), None);
+    }
+}

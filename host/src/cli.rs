@@ -1,0 +1,154 @@
+//! The `twinarm` command line: argument definitions, dispatch, output and
+//! exit codes (0 ok, 2 bad input, 3 IK not converged, 1 cannot write output).
+
+use std::ffi::OsString;
+use std::io::{self, Write};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use twinarm_shared::{JAKA_ZU3, RobotModel};
+
+use crate::bench_cmd::{self, BenchIkArgs};
+use crate::fk_cmd::{self, FkArgs};
+use crate::ik_cmd::{self, IkArgs};
+use crate::input::InputError;
+use crate::robot_file::{self, RobotFileError};
+
+/// Exit code for bad input (clap uses it for usage errors too).
+pub(crate) const EXIT_BAD_INPUT: u8 = 2;
+/// Exit code when IK did not converge (the JSON result is still printed).
+pub(crate) const EXIT_NOT_CONVERGED: u8 = 3;
+/// Exit code when the output cannot be written.
+const EXIT_OUTPUT: u8 = 1;
+
+/// twinarm: pick-and-place planner for a JAKA Zu3 arm.
+///
+/// Results are JSON on stdout; errors are one line on stderr.
+/// Exit codes: 0 ok, 2 bad input, 3 IK did not converge, 1 output could not be written.
+#[derive(Debug, Parser)]
+#[command(name = "twinarm", version)]
+struct Cli {
+    /// Robot model file (TOML, the format of assets/robot/jaka_zu3.toml).
+    /// Default: the built-in JAKA Zu3 model (twinarm_shared::JAKA_ZU3, equal
+    /// to that file), so twinarm works from any directory.
+    #[arg(long, global = true, value_name = "FILE")]
+    robot: Option<PathBuf>,
+
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Forward kinematics: flange, TCP and joint frames for one joint vector
+    Fk(FkArgs),
+    /// Inverse kinematics: joints that put the TCP at a position, tool straight down
+    Ik(IkArgs),
+    /// Benchmarks, figures printed as JSON (build with --release for timings)
+    #[command(subcommand)]
+    Bench(BenchCommand),
+}
+
+#[derive(Debug, Subcommand)]
+enum BenchCommand {
+    /// Time full-pose IK over random targets in the cell's picking and place areas
+    Ik(BenchIkArgs),
+}
+
+/// Why a command failed.
+#[derive(Debug, thiserror::Error)]
+pub(crate) enum CmdError {
+    /// A command-line value is refused.
+    #[error(transparent)]
+    Input(#[from] InputError),
+    /// The robot file is refused.
+    #[error(transparent)]
+    RobotFile(#[from] RobotFileError),
+    /// The output could not be made or written.
+    #[error("cannot write the output: {0}")]
+    Output(String),
+}
+
+impl CmdError {
+    fn exit_code(&self) -> u8 {
+        match self {
+            Self::Input(_) | Self::RobotFile(_) => EXIT_BAD_INPUT,
+            Self::Output(_) => EXIT_OUTPUT,
+        }
+    }
+}
+
+/// What a command prints on stdout, and its exit code.
+#[derive(Debug)]
+pub(crate) struct Output {
+    pub(crate) json: String,
+    pub(crate) exit_code: u8,
+}
+
+impl Output {
+    /// `value` as one line of JSON with exit code `exit_code`.
+    pub(crate) fn json(value: &impl serde::Serialize, exit_code: u8) -> Result<Self, CmdError> {
+        let json = serde_json::to_string(value).map_err(|e| CmdError::Output(e.to_string()))?;
+        Ok(Self { json, exit_code })
+    }
+}
+
+/// Runs `twinarm` with the process's arguments: prints the result on stdout
+/// or one error line on stderr, and returns the exit code. Never panics on
+/// bad input.
+pub fn run() -> ExitCode {
+    ExitCode::from(run_with(std::env::args_os()))
+}
+
+fn run_with(args: impl IntoIterator<Item = OsString>) -> u8 {
+    let cli = match Cli::try_parse_from(args) {
+        Ok(cli) => cli,
+        Err(e) => {
+            // usage errors go to stderr with exit 2; --help and --version to stdout with 0
+            let _ = e.print();
+            return u8::try_from(e.exit_code()).unwrap_or(EXIT_BAD_INPUT);
+        }
+    };
+    let result = execute(&cli).and_then(|out| {
+        let mut stdout = io::stdout().lock();
+        writeln!(stdout, "{}", out.json)
+            .and_then(|()| stdout.flush())
+            .map_err(|e| CmdError::Output(e.to_string()))?;
+        Ok(out.exit_code)
+    });
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            let _ = writeln!(io::stderr(), "twinarm: error: {e}");
+            e.exit_code()
+        }
+    }
+}
+
+fn load_model(robot: Option<&PathBuf>) -> Result<RobotModel, RobotFileError> {
+    match robot {
+        Some(path) => robot_file::load(path),
+        None => Ok(JAKA_ZU3),
+    }
+}
+
+fn execute(cli: &Cli) -> Result<Output, CmdError> {
+    let model = load_model(cli.robot.as_ref())?;
+    match &cli.command {
+        Command::Fk(args) => fk_cmd::run(args, &model),
+        Command::Ik(args) => ik_cmd::run(args, &model),
+        Command::Bench(BenchCommand::Ik(args)) => bench_cmd::run(args, &model),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::CommandFactory;
+
+    #[test]
+    fn cli_definition_is_consistent() {
+        Cli::command().debug_assert();
+    }
+}
