@@ -16,6 +16,11 @@ use crate::input::{self, InputError};
 pub(crate) const HOME: JointVector =
     JointVector::from_rad([FRAC_PI_2, FRAC_PI_2, -FRAC_PI_2, FRAC_PI_2, FRAC_PI_2, 0.0]);
 
+/// Largest target coordinate accepted, metres: far beyond the arm's 0.63 m
+/// reach (such targets get an honest "not converged"), but small enough that
+/// errors stay finite numbers.
+const MAX_COORDINATE_M: f32 = 10.0;
+
 /// Arguments of `twinarm ik`.
 #[derive(Debug, clap::Args)]
 pub(crate) struct IkArgs {
@@ -90,6 +95,10 @@ pub(crate) fn refused(e: IkError, seed: SeedSource) -> CmdError {
 
 pub(crate) fn run(args: &IkArgs, model: &RobotModel) -> Result<Output, CmdError> {
     let position = input::finite_list::<3>("--position", &args.position, "x,y,z in metres")?;
+    if let Some(v) = position.iter().find(|v| v.abs() > MAX_COORDINATE_M) {
+        let message = format!("{v} m is beyond +-{MAX_COORDINATE_M} m of the base (the arm reaches about 0.63 m)");
+        return Err(InputError::new("--position", message).into());
+    }
     let yaw_deg = input::finite("--yaw-deg", &args.yaw_deg)?;
     let (seed, source) = match &args.seed {
         Some(text) => (input::joints("--seed", text, model)?, SeedSource::Given),

@@ -161,6 +161,7 @@ fn ik_out_of_reach_exits_3_with_the_json_still_printed() {
 fn ik_refuses_bad_positions_yaws_and_seeds() {
     twinarm(&["ik", "--position", "0.1,0.45"]).assert_bad_input(&["--position", "3 comma-separated values"]);
     twinarm(&["ik", "--position", "0.1,nan,0.05"]).assert_bad_input(&["--position", "not a finite number"]);
+    twinarm(&["ik", "--position", "1e30,0,0"]).assert_bad_input(&["--position", "beyond"]);
     twinarm(&["ik", "--position", "0.1,0.45,0.05", "--yaw-deg", "inf"]).assert_bad_input(&["--yaw-deg"]);
     twinarm(&["ik", "--position", "0.1,0.45,0.05", "--seed", "0,0,0,0,0,9"]).assert_bad_input(&["--seed", "joint_6"]);
 }

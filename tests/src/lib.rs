@@ -11,6 +11,11 @@
 //! own tests), and it makes `cargo test -p twinarm-tests` from a clean clone
 //! work too, never running a stale binary. Cargo releases its build lock
 //! before it runs the test executables, so the nested build does not block.
+//! The nested build resolves features for `twinarm-host` alone, which can
+//! differ from the outer command's unified set (dev-dependencies such as
+//! proptest turn on features of shared dependencies): the first run then
+//! compiles a second variant of the host's dependencies once (seconds);
+//! cargo keeps both variants, so later runs are fresh.
 //!
 //! `TWINARM_BIN` overrides the lookup (e.g. to test an installed binary).
 
