@@ -11,6 +11,8 @@ use twinarm_shared::ModelError;
 pub enum IkError {
     /// The target position or yaw is NaN or infinite.
     TargetNotFinite,
+    /// A target coordinate is beyond [`crate::MAX_TARGET_DISTANCE_M`].
+    TargetOutOfRange,
     /// The seed joint vector holds NaN or infinity.
     SeedNotFinite,
     /// A seed joint is outside its limits (joint index, 0-based).
@@ -23,6 +25,9 @@ impl fmt::Display for IkError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match *self {
             Self::TargetNotFinite => write!(f, "IK target is not finite (NaN or infinity)"),
+            Self::TargetOutOfRange => {
+                write!(f, "IK target is beyond {} m of the base", crate::MAX_TARGET_DISTANCE_M)
+            }
             Self::SeedNotFinite => write!(f, "IK seed holds a non-finite joint angle"),
             Self::SeedOutsideLimits(i) => write!(f, "IK seed joint {} is outside its limits", i + 1),
             Self::Model(e) => write!(f, "robot model: {e}"),

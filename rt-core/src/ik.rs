@@ -61,10 +61,6 @@ impl PoseTarget {
             quarter_turn_symmetric: true,
         }
     }
-
-    fn is_finite(&self) -> bool {
-        self.position_m.iter().all(|v| v.is_finite()) && self.yaw_rad.is_finite()
-    }
 }
 
 /// Outcome of a step or a solve.
@@ -272,9 +268,7 @@ impl IkSolver {
         target_m: &[f32; 3],
         yaw_rad: Option<f32>,
     ) -> Result<IkResult, IkError> {
-        if !target_m.iter().all(|v| v.is_finite()) || yaw_rad.is_some_and(|y| !y.is_finite()) {
-            return Err(IkError::TargetNotFinite);
-        }
+        check_target(target_m, yaw_rad.unwrap_or(0.0))?;
         self.check_seed(&state.joints)?;
         let goal = Goal::Position {
             target: Vector3::from(*target_m),
@@ -286,9 +280,7 @@ impl IkSolver {
     /// One fixed-budget step of the full-pose variant towards `target`,
     /// warm-started from `state`, tool straight down (no tilt, no restarts).
     pub fn step_pose(&self, state: &mut IkState, target: &PoseTarget) -> Result<IkResult, IkError> {
-        if !target.is_finite() {
-            return Err(IkError::TargetNotFinite);
-        }
+        check_target(&target.position_m, target.yaw_rad)?;
         self.check_seed(&state.joints)?;
         let goal = Goal::Pose(self.pose_goal(target, &state.joints, 0.0));
         Ok(self.run(state, &goal, u32::from(self.config.sweeps_per_step)))
@@ -338,9 +330,7 @@ impl IkSolver {
         yaw_rad: Option<f32>,
         seed: &JointVector,
     ) -> Result<IkResult, IkError> {
-        if !target_m.iter().all(|v| v.is_finite()) || yaw_rad.is_some_and(|y| !y.is_finite()) {
-            return Err(IkError::TargetNotFinite);
-        }
+        check_target(target_m, yaw_rad.unwrap_or(0.0))?;
         self.check_seed(seed)?;
         let target = Vector3::from(*target_m);
         Ok(self.solve(seed, |_| Goal::Position { target, yaw_rad }, &target))
@@ -351,9 +341,7 @@ impl IkSolver {
     /// converges with the tool vertical, solves again allowing a tilt of up to
     /// [`IkConfig::max_tilt_rad`] and reports it in `tilt_rad` / `tilted`.
     pub fn solve_pose(&self, target: &PoseTarget, seed: &JointVector) -> Result<IkResult, IkError> {
-        if !target.is_finite() {
-            return Err(IkError::TargetNotFinite);
-        }
+        check_target(&target.position_m, target.yaw_rad)?;
         self.check_seed(seed)?;
         let p = Vector3::from(target.position_m);
         let straight = self.solve(seed, |s| Goal::Pose(self.pose_goal(target, s, 0.0)), &p);
@@ -372,6 +360,20 @@ impl IkSolver {
             })
         }
     }
+}
+
+/// Targets farther than this from the world origin are refused (the arm
+/// reaches about 0.63 m); it keeps every error finite in f32.
+pub const MAX_TARGET_DISTANCE_M: f32 = 10.0;
+
+fn check_target(position_m: &[f32; 3], yaw_rad: f32) -> Result<(), IkError> {
+    if !position_m.iter().all(|v| v.is_finite()) || !yaw_rad.is_finite() {
+        return Err(IkError::TargetNotFinite);
+    }
+    if position_m.iter().any(|v| v.abs() > MAX_TARGET_DISTANCE_M) {
+        return Err(IkError::TargetOutOfRange);
+    }
+    Ok(())
 }
 
 /// Ranking of unconverged results: position error plus orientation error at 0.1 m lever.
@@ -394,4 +396,107 @@ fn frame_angle(frame: &Iso, z_goal: &Vector3<f32>, x_goal: &Vector3<f32>) -> f32
     let g = Matrix3::from_columns(&[*x_goal, y_goal, *z_goal]);
     let d = (frame.r - g).norm();
     2.0 * libm::asinf((d / (2.0 * core::f32::consts::SQRT_2)).min(1.0))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use twinarm_shared::JAKA_ZU3;
+
+    fn solver() -> IkSolver {
+        IkSolver::new(Chain::new(&JAKA_ZU3).unwrap(), IkConfig::default())
+    }
+
+    #[test]
+    fn nan_far_and_out_of_limit_inputs_are_refused() {
+        let s = solver();
+        let home = JointVector::ZERO;
+        assert_eq!(
+            s.solve_pose(&PoseTarget::tool_down([f32::NAN, 0.4, 0.1], 0.0), &home),
+            Err(IkError::TargetNotFinite)
+        );
+        assert_eq!(
+            s.solve_pose(&PoseTarget::tool_down([1e30, 0.4, 0.1], 0.0), &home),
+            Err(IkError::TargetOutOfRange)
+        );
+        assert_eq!(
+            s.solve_position(&[0.1, 0.4, 0.1], Some(f32::INFINITY), &home),
+            Err(IkError::TargetNotFinite)
+        );
+        let mut bad = home;
+        bad.rad[2] = 4.0;
+        assert_eq!(
+            s.solve_position(&[0.1, 0.4, 0.1], None, &bad),
+            Err(IkError::SeedOutsideLimits(2))
+        );
+        bad.rad[2] = f32::NAN;
+        assert_eq!(
+            s.step_pose(&mut IkState::new(bad), &PoseTarget::tool_down([0.1, 0.4, 0.1], 0.0)),
+            Err(IkError::SeedNotFinite)
+        );
+    }
+
+    #[test]
+    fn an_unreachable_target_is_reported_unconverged_within_limits() {
+        let s = solver();
+        let r = s
+            .solve_pose(&PoseTarget::tool_down([2.0, 0.0, 0.0], 0.0), &JointVector::ZERO)
+            .unwrap();
+        assert!(!r.converged);
+        assert!(r.position_error_m > 1.0);
+        assert!(s.chain().within_limits(&r.joints));
+    }
+
+    #[test]
+    fn a_step_is_bounded_by_its_sweep_budget_and_warm_starts() {
+        let s = solver();
+        let target = PoseTarget::tool_down([0.05, 0.42, 0.08], 0.4);
+        let mut state = IkState::new(JointVector::from_rad([
+            FRAC_PI_2, FRAC_PI_2, -FRAC_PI_2, FRAC_PI_2, FRAC_PI_2, 0.0,
+        ]));
+        let first = s.step_pose(&mut state, &target).unwrap();
+        let budget = u32::from(s.config().sweeps_per_step) * ccd::ARM_SWEEPS;
+        assert!(first.iterations <= budget);
+        let mut last = first;
+        for _ in 0..20 {
+            last = s.step_pose(&mut state, &target).unwrap();
+        }
+        assert!(last.converged, "{last:?}");
+        assert!(last.position_error_m <= first.position_error_m);
+    }
+
+    #[test]
+    fn a_corner_of_the_picking_area_needs_a_reported_tilt() {
+        // cell-facts.md reach note: (+-0.25, 0.55) is out of reach with the tool straight down
+        let s = solver();
+        let r = s
+            .solve_pose(&PoseTarget::tool_down([0.25, 0.55, 0.04], 0.0), &JointVector::ZERO)
+            .unwrap();
+        assert!(r.converged, "{r:?}");
+        assert!(
+            r.tilted && r.tilt_rad > 0.0 && r.tilt_rad <= s.config().max_tilt_rad + 1e-4,
+            "{r:?}"
+        );
+        let straight = IkSolver::new(
+            *s.chain(),
+            IkConfig {
+                max_tilt_rad: 0.0,
+                ..IkConfig::default()
+            },
+        );
+        let r = straight
+            .solve_pose(&PoseTarget::tool_down([0.25, 0.55, 0.04], 0.0), &JointVector::ZERO)
+            .unwrap();
+        assert!(!r.converged && !r.tilted);
+    }
+
+    #[test]
+    fn position_only_ccd_regulates_the_end_joint_to_the_cube_yaw() {
+        let s = solver();
+        let home = JointVector::from_rad([FRAC_PI_2, FRAC_PI_2, -FRAC_PI_2, FRAC_PI_2, FRAC_PI_2, 0.0]);
+        let r = s.solve_position(&[0.0, 0.45, 0.1], Some(0.7), &home).unwrap();
+        assert!(r.converged, "{r:?}");
+        let (yaw, _) = tool_yaw_and_tilt_rad(&s.chain().tcp(&r.joints).r);
+        assert!(wrap_pi(yaw - 0.7).abs() < 1e-3, "{yaw}");
+    }
 }

@@ -29,6 +29,6 @@ mod kinematics;
 mod yaw;
 
 pub use error::IkError;
-pub use ik::{IkConfig, IkResult, IkSolver, IkState, PoseTarget};
+pub use ik::{IkConfig, IkResult, IkSolver, IkState, MAX_TARGET_DISTANCE_M, PoseTarget};
 pub use kinematics::{Chain, Frames, Iso};
 pub use yaw::{cube_yaw_nearest_rad, tool_yaw_and_tilt_rad, wrap_pi};
