@@ -20,14 +20,22 @@
     allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, clippy::approx_constant)
 )]
 
+mod cell;
 mod jaka_zu3;
 mod joints;
+mod plan;
 mod pose;
 mod robot_model;
+mod scene;
 
+pub use cell::{CellError, CellSpec, GripperSpec, PAPER_CELL, Rect};
 pub use jaka_zu3::JAKA_ZU3;
 pub use joints::{JOINT_COUNT, JointVector};
+pub use plan::{
+    GripperCommand, MAX_SEGMENTS, MAX_WAYPOINTS, Method, Phase, Plan, PlanSegment, Segment, trajectory_digest,
+};
 pub use pose::Pose;
 pub use robot_model::{
     Capsule, JointSpec, LINK_COUNT, MAX_CAPSULES, ModelError, ModelField, Origin, RobotModel, ToolSpec,
 };
+pub use scene::{Cube, Footprint, MAX_CUBES, MAX_OBSTACLES, Obstacle, Scene, SceneError, SceneItem};
