@@ -8,7 +8,7 @@ use std::fmt;
 use std::path::Path;
 use std::process::{Command, Stdio};
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 
 use crate::cargo;
 use crate::step::Timings;
@@ -66,14 +66,14 @@ pub(crate) fn prove(root: &Path, t: &mut Timings) -> Result<Proof> {
             ]);
             t.run(&format!("no_std ({TARGET})"), &mut libs)?;
             // Linking a binary too catches unresolved symbols, not only std.
-            let mut link = check_crate_build(root);
+            let mut link = check_crate_build(root)?;
             link.args(["--target", TARGET]);
             t.run(&format!("no_std link ({TARGET})"), &mut link)?;
             Proof::Target
         }
         Some(why) => {
             println!("xtask: no_std proof: FALLBACK host link check, because {why}");
-            let mut link = check_crate_build(root);
+            let mut link = check_crate_build(root)?;
             // No C runtime start files: the check crate brings its own `_start`.
             // libc only for memcpy/memset, which the host's compiler-builtins
             // leaves to it; std would still clash with the crate's panic handler.
@@ -118,7 +118,13 @@ fn target_installed() -> Result<bool, String> {
 }
 
 /// `cargo rustc --release` of the link-check crate into its own target dir.
-fn check_crate_build(root: &Path) -> Command {
+///
+/// The crate's lock file starts as a copy of the workspace's, so the check
+/// links the very dependency versions the workspace uses (cargo prunes the rest).
+fn check_crate_build(root: &Path) -> Result<Command> {
+    let lock = root.join(CHECK_CRATE).join("Cargo.lock");
+    std::fs::copy(root.join("Cargo.lock"), &lock)
+        .with_context(|| format!("copying the workspace Cargo.lock to {}", lock.display()))?;
     let mut c = cargo_deny_warnings(root);
     let manifest = root.join(CHECK_CRATE).join("Cargo.toml");
     let target_dir = root.join("target").join("nostd-check");
@@ -128,7 +134,7 @@ fn check_crate_build(root: &Path) -> Command {
         .arg(manifest)
         .arg("--target-dir")
         .arg(target_dir);
-    c
+    Ok(c)
 }
 
 /// A cargo command in `root` with `-D warnings` added to `RUSTFLAGS`.
