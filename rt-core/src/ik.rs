@@ -299,6 +299,9 @@ impl IkSolver {
     }
 
     fn solve(&self, seed: &JointVector, goal_for: impl Fn(&JointVector) -> Goal, target: &Vector3<f32>) -> IkResult {
+        if self.chain.beyond_reach(target) {
+            return self.result(&IkState::new(*seed), &goal_for(seed));
+        }
         let per_start = u32::from(self.config.max_sweeps_per_start);
         let mut best: Option<IkResult> = None;
         let mut used = 0;
@@ -317,7 +320,7 @@ impl IkSolver {
                 best = Some(r);
             }
         }
-        let mut b = best.unwrap_or(self.result(&IkState::new(*seed), &goal_for(seed)));
+        let mut b = best.unwrap_or_else(|| self.result(&IkState::new(*seed), &goal_for(seed)));
         b.iterations = used;
         b
     }
@@ -345,7 +348,7 @@ impl IkSolver {
         self.check_seed(seed)?;
         let p = Vector3::from(target.position_m);
         let straight = self.solve(seed, |s| Goal::Pose(self.pose_goal(target, s, 0.0)), &p);
-        if straight.converged || self.config.max_tilt_rad <= 0.0 {
+        if straight.converged || self.config.max_tilt_rad <= 0.0 || self.chain.beyond_reach(&p) {
             return Ok(straight);
         }
         let cone = self.config.max_tilt_rad;
@@ -445,6 +448,7 @@ mod tests {
         assert!(!r.converged);
         assert!(r.position_error_m > 1.0);
         assert!(s.chain().within_limits(&r.joints));
+        assert_eq!(r.iterations, 0, "beyond the reach bound: no sweeps spent");
     }
 
     #[test]

@@ -85,6 +85,7 @@ pub struct Chain {
     lower_rad: [f32; JOINT_COUNT],
     upper_rad: [f32; JOINT_COUNT],
     tool: Iso,
+    reach_m: f32,
 }
 
 impl Chain {
@@ -104,14 +105,19 @@ impl Chain {
             lower_rad[i] = j.lower_rad;
             upper_rad[i] = j.upper_rad;
         }
+        // no point of the chain beyond joint 1 is farther from joint 1's origin
+        // than the sum of the offsets after it, whatever the joint angles
+        let tool = Iso::from_origin(&model.tool.tcp);
+        let reach_m = origins[1..].iter().map(|o| o.t.norm()).sum::<f32>() + tool.t.norm();
         Ok(Self {
+            reach_m,
             base: Iso::from_origin(&model.base),
             origins,
             axes_local,
             axis_is_z,
             lower_rad,
             upper_rad,
-            tool: Iso::from_origin(&model.tool.tcp),
+            tool,
         })
     }
 
@@ -128,6 +134,13 @@ impl Chain {
     /// The TCP in the flange frame.
     pub fn tool(&self) -> &Iso {
         &self.tool
+    }
+
+    /// True when `p` (world, metres) is beyond any TCP position: farther from
+    /// joint 1's origin than the sum of every offset after it.
+    pub fn beyond_reach(&self, p: &Vector3<f32>) -> bool {
+        let o1 = self.base.compose(&self.origins[0]).t;
+        (p - o1).norm() > self.reach_m
     }
 
     /// True when every joint is finite and within its limits.
