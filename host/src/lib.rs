@@ -17,6 +17,7 @@ mod cli;
 mod fk_cmd;
 mod ik_cmd;
 mod input;
+pub mod planner;
 pub mod robot_file;
 pub mod sampling;
 

@@ -66,14 +66,14 @@ pub(crate) fn prove(root: &Path, t: &mut Timings) -> Result<Proof> {
             ]);
             t.run(&format!("no_std ({TARGET})"), &mut libs)?;
             // Linking a binary too catches unresolved symbols, not only std.
-            let mut link = check_crate_build(root)?;
+            let mut link = check_crate_build(root, "release")?;
             link.args(["--target", TARGET]);
             t.run(&format!("no_std link ({TARGET})"), &mut link)?;
             Proof::Target
         }
         Some(why) => {
             println!("xtask: no_std proof: FALLBACK host link check, because {why}");
-            let mut link = check_crate_build(root)?;
+            let mut link = check_crate_build(root, "nostd-host")?;
             // No C runtime start files: the check crate brings its own `_start`.
             // libc only for memcpy/memset, which the host's compiler-builtins
             // leaves to it; std would still clash with the crate's panic handler.
@@ -117,23 +117,23 @@ fn target_installed() -> Result<bool, String> {
     Ok(String::from_utf8_lossy(&out.stdout).lines().any(|l| l.trim() == TARGET))
 }
 
-/// `cargo rustc --release` of the link-check crate into its own target dir.
+/// `cargo rustc --profile <profile>` of the link-check crate.
 ///
 /// The crate's lock file starts as a copy of the workspace's, so the check
-/// links the very dependency versions the workspace uses (cargo prunes the rest).
-fn check_crate_build(root: &Path) -> Result<Command> {
+/// links the very dependency versions the workspace uses (cargo prunes the
+/// rest). It builds into the workspace's target directory, where its
+/// `release` profile (equal to the workspace's) reuses the libraries the
+/// target build made.
+fn check_crate_build(root: &Path, profile: &str) -> Result<Command> {
     let lock = root.join(CHECK_CRATE).join("Cargo.lock");
     std::fs::copy(root.join("Cargo.lock"), &lock)
         .with_context(|| format!("copying the workspace Cargo.lock to {}", lock.display()))?;
     let mut c = cargo_deny_warnings(root);
+    if std::env::var_os("CARGO_TARGET_DIR").is_none() {
+        c.env("CARGO_TARGET_DIR", root.join("target"));
+    }
     let manifest = root.join(CHECK_CRATE).join("Cargo.toml");
-    let target_dir = root.join("target").join("nostd-check");
-    c.arg("rustc")
-        .arg("--release")
-        .arg("--manifest-path")
-        .arg(manifest)
-        .arg("--target-dir")
-        .arg(target_dir);
+    c.args(["rustc", "--profile", profile, "--manifest-path"]).arg(manifest);
     Ok(c)
 }
 

@@ -1,0 +1,312 @@
+//! The paper's IK method (its baseline): CCD IK from the current pose through
+//! the task's Cartesian waypoints, straight joint-space moves between them,
+//! vertical moves as dense IK waypoints, the gripper opened and closed
+//! standing still. It ignores obstacles: whatever it hits, the twin measures.
+
+use twinarm_rt_core::{Chain, IkConfig, IkSolver, PoseTarget, tool_yaw_and_tilt_rad};
+use twinarm_shared::{
+    CellSpec, GripperCommand, JointVector, MAX_WAYPOINTS, Method, ModelError, Phase, Plan, PlanSegment, RobotModel,
+    Scene, Segment, trajectory_digest,
+};
+
+use super::task::{TaskGeometry, TaskWaypoints};
+use super::trajectory::{PlannedTask, TrajectoryPoint};
+
+/// Why a task could not be planned.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PlanError {
+    /// The scene has no cube with this id.
+    #[error("the scene has no cube {0}")]
+    NoSuchCube(u8),
+    /// A waypoint is out of reach (even with the bounded tool tilt).
+    #[error("{waypoint} at ({x:.3}, {y:.3}, {z:.3}) m is out of reach: IK stopped {error_mm:.1} mm away", x = position_m[0], y = position_m[1], z = position_m[2])]
+    Unreachable {
+        /// Which waypoint.
+        waypoint: &'static str,
+        /// Where it is, metres.
+        position_m: [f32; 3],
+        /// How far the best IK solution stayed from it, millimetres.
+        error_mm: f32,
+    },
+    /// The start joint vector is outside the limits or not finite.
+    #[error("start joints are not within the robot's limits")]
+    BadStart,
+    /// A segment needs more waypoints than a plan segment holds.
+    #[error("a vertical move needs more than {MAX_WAYPOINTS} waypoints")]
+    TooManyWaypoints,
+    /// The plan needs more segments than it holds.
+    #[error("the plan needs more segments than a plan holds")]
+    TooManySegments,
+}
+
+/// The IK planner for one robot and cell.
+#[derive(Clone, Copy, Debug)]
+pub struct IkMethod {
+    solver: IkSolver,
+    cell: CellSpec,
+    geometry: TaskGeometry,
+}
+
+/// Builds a plan and its trajectory segment by segment.
+struct Builder {
+    plan: Plan,
+    trajectory: Vec<TrajectoryPoint>,
+    opening_m: f32,
+    held: Option<u8>,
+    tilted: bool,
+}
+
+impl Builder {
+    fn last(&self) -> JointVector {
+        self.trajectory.last().map_or(self.plan.start, |p| p.joints)
+    }
+
+    fn push(&mut self, segment: Segment, phase: Phase) -> Result<(), PlanError> {
+        self.plan
+            .segments
+            .push(PlanSegment {
+                segment,
+                made_by: Method::Ik,
+                phase,
+            })
+            .map_err(|_| PlanError::TooManySegments)
+    }
+
+    fn joints(&mut self, waypoints: &[JointVector], phase: Phase) -> Result<(), PlanError> {
+        let mut v = heapless::Vec::new();
+        for q in waypoints {
+            v.push(*q).map_err(|_| PlanError::TooManyWaypoints)?;
+            self.trajectory.push(TrajectoryPoint {
+                joints: *q,
+                opening_m: self.opening_m,
+                held_cube: self.held,
+            });
+        }
+        self.push(Segment::Joint { waypoints: v }, phase)
+    }
+
+    fn gripper(
+        &mut self,
+        command: GripperCommand,
+        opening_m: f32,
+        held: Option<u8>,
+        phase: Phase,
+    ) -> Result<(), PlanError> {
+        self.opening_m = opening_m;
+        self.held = held;
+        let q = self.last();
+        self.trajectory.push(TrajectoryPoint {
+            joints: q,
+            opening_m,
+            held_cube: held,
+        });
+        self.push(Segment::Gripper { command }, phase)
+    }
+}
+
+impl IkMethod {
+    /// A planner for `model` in `cell` with the default task geometry.
+    pub fn new(model: &RobotModel, cell: &CellSpec) -> Result<Self, ModelError> {
+        let solver = IkSolver::new(Chain::new(model)?, IkConfig::default());
+        Ok(Self {
+            solver,
+            cell: *cell,
+            geometry: TaskGeometry::for_cell(cell),
+        })
+    }
+
+    /// The task geometry.
+    pub fn geometry(&self) -> &TaskGeometry {
+        &self.geometry
+    }
+
+    /// The IK solver (and through it the chain).
+    pub fn solver(&self) -> &IkSolver {
+        &self.solver
+    }
+
+    /// Joints putting the TCP at `p` with the tool down, yaw `yaw_rad` (any
+    /// quarter turn), warm-started from `seed`.
+    fn reach(
+        &self,
+        waypoint: &'static str,
+        p: [f32; 3],
+        yaw_rad: f32,
+        seed: &JointVector,
+    ) -> Result<(JointVector, bool), PlanError> {
+        let r = self
+            .solver
+            .solve_pose(&PoseTarget::tool_down(p, yaw_rad), seed)
+            .map_err(|_| PlanError::Unreachable {
+                waypoint,
+                position_m: p,
+                error_mm: f32::INFINITY,
+            })?;
+        if !r.converged {
+            return Err(PlanError::Unreachable {
+                waypoint,
+                position_m: p,
+                error_mm: r.position_error_m * 1e3,
+            });
+        }
+        Ok((r.joints, r.tilted))
+    }
+
+    /// Dense IK waypoints along the vertical from `from` (where the arm is,
+    /// joints `seed`) to `to`, one per `vertical_step_m`.
+    fn vertical(
+        &self,
+        waypoint: &'static str,
+        from: [f32; 3],
+        to: [f32; 3],
+        yaw_rad: f32,
+        seed: &JointVector,
+    ) -> Result<(Vec<JointVector>, bool), PlanError> {
+        let dz = to[2] - from[2];
+        let n = ((dz.abs() / self.geometry.vertical_step_m).ceil() as usize).max(1);
+        let mut q = *seed;
+        let mut out = Vec::with_capacity(n);
+        let mut tilted = false;
+        for k in 1..=n {
+            let z = from[2] + dz * (k as f32 / n as f32);
+            let (next, t) = self.reach(waypoint, [to[0], to[1], z], yaw_rad, &q)?;
+            tilted |= t;
+            q = next;
+            out.push(q);
+        }
+        Ok((out, tilted))
+    }
+
+    /// Plans picking cube `cube_id` of `scene` and placing it at the target,
+    /// starting at joints `start`.
+    pub fn plan(&self, scene: &Scene, cube_id: u8, start: &JointVector) -> Result<PlannedTask, PlanError> {
+        let cube = scene.cube(cube_id).ok_or(PlanError::NoSuchCube(cube_id))?;
+        if !self.solver.chain().within_limits(start) {
+            return Err(PlanError::BadStart);
+        }
+        let w = TaskWaypoints::new(&self.cell, &self.geometry, cube);
+        let open = self.geometry.approach_opening_m;
+        let mut b = Builder {
+            plan: Plan {
+                cube_id,
+                start: *start,
+                segments: heapless::Vec::new(),
+                trajectory_digest: 0,
+            },
+            trajectory: vec![TrajectoryPoint {
+                joints: *start,
+                opening_m: open,
+                held_cube: None,
+            }],
+            opening_m: open,
+            held: None,
+            tilted: false,
+        };
+        // approach: open, then one joint-space move to above the cube
+        b.gripper(GripperCommand::Open, open, None, Phase::Approach)?;
+        let (q_pre, t) = self.reach("pre-grasp", w.pre_grasp, w.yaw_rad, start)?;
+        b.tilted |= t;
+        b.joints(&[q_pre], Phase::Approach)?;
+        // grasp: straight down, close on the cube
+        let (down, t) = self.vertical("grasp", w.pre_grasp, w.grasp, w.yaw_rad, &q_pre)?;
+        b.tilted |= t;
+        b.joints(&down, Phase::Grasp)?;
+        b.gripper(
+            GripperCommand::Close,
+            self.cell.cube_size_m[0],
+            Some(cube_id),
+            Phase::Grasp,
+        )?;
+        // transfer: straight up, across in one joint-space move, down to pre-place;
+        // the yaw stays as gripped (a held cube may be placed at any yaw)
+        let q_grasp = b.last();
+        let (yaw_held, _) = tool_yaw_and_tilt_rad(&self.solver.chain().tcp(&q_grasp).r);
+        let (up, t) = self.vertical("lift", w.grasp, w.lift, yaw_held, &q_grasp)?;
+        b.tilted |= t;
+        b.joints(&up, Phase::Transfer)?;
+        let (q_transfer, t) = self.reach("transfer", w.transfer, yaw_held, &b.last())?;
+        b.tilted |= t;
+        b.joints(&[q_transfer], Phase::Transfer)?;
+        let (down, t) = self.vertical("pre-place", w.transfer, w.pre_place, yaw_held, &q_transfer)?;
+        b.tilted |= t;
+        b.joints(&down, Phase::Transfer)?;
+        // place: down, release
+        let q = b.last();
+        let (down, t) = self.vertical("place", w.pre_place, w.place, yaw_held, &q)?;
+        b.tilted |= t;
+        b.joints(&down, Phase::Place)?;
+        b.gripper(GripperCommand::Open, open, None, Phase::Place)?;
+        // retreat: straight up
+        let q = b.last();
+        let (up, t) = self.vertical("retreat", w.place, w.retreat, yaw_held, &q)?;
+        b.tilted |= t;
+        b.joints(&up, Phase::Retreat)?;
+        b.plan.trajectory_digest = trajectory_digest(b.trajectory.iter().map(|p| p.joints));
+        Ok(PlannedTask {
+            plan: b.plan,
+            trajectory: b.trajectory,
+            tilted: b.tilted,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use twinarm_shared::{Cube, JAKA_ZU3, PAPER_CELL};
+
+    const HOME: JointVector = JointVector::from_rad([1.5708, 1.5708, -1.5708, 1.5708, 1.5708, 0.0]);
+
+    fn scene() -> Scene {
+        let mut s = Scene::default();
+        s.cubes
+            .push(Cube {
+                id: 3,
+                xy_m: [0.05, 0.40],
+                yaw_rad: 0.3,
+            })
+            .unwrap();
+        s
+    }
+
+    #[test]
+    fn an_ik_plan_reaches_the_cube_and_the_place_target() {
+        let m = IkMethod::new(&JAKA_ZU3, &PAPER_CELL).unwrap();
+        let p = m.plan(&scene(), 3, &HOME).unwrap();
+        let chain = m.solver().chain();
+        let grasp = p.trajectory.iter().find(|t| t.held_cube == Some(3)).unwrap();
+        let tcp = chain.tcp(&grasp.joints).t;
+        assert!((tcp.x - 0.05).abs() < 1e-4 && (tcp.y - 0.40).abs() < 1e-4);
+        assert!((tcp.z - m.geometry().grasp_z_m).abs() < 1e-4);
+        let release = p.trajectory.iter().rposition(|t| t.held_cube == Some(3)).unwrap();
+        let tcp = chain.tcp(&p.trajectory[release].joints).t;
+        assert!((tcp.x - PAPER_CELL.place_xy_m[0]).abs() < 1e-4 && (tcp.y - PAPER_CELL.place_xy_m[1]).abs() < 1e-4);
+        assert!(p.plan.segments.iter().all(|s| s.made_by == Method::Ik));
+        assert_eq!(
+            p.plan.trajectory_digest,
+            trajectory_digest(p.trajectory.iter().map(|t| t.joints))
+        );
+        assert!(p.trajectory.iter().all(|t| chain.within_limits(&t.joints)));
+    }
+
+    #[test]
+    fn a_missing_cube_and_an_unreachable_cube_are_plan_errors() {
+        let m = IkMethod::new(&JAKA_ZU3, &PAPER_CELL).unwrap();
+        assert_eq!(m.plan(&scene(), 9, &HOME).unwrap_err(), PlanError::NoSuchCube(9));
+        let mut far = Scene::default();
+        far.cubes
+            .push(Cube {
+                id: 0,
+                xy_m: [0.58, 0.58],
+                yaw_rad: 0.0,
+            })
+            .unwrap();
+        assert!(matches!(
+            m.plan(&far, 0, &HOME),
+            Err(PlanError::Unreachable {
+                waypoint: "pre-grasp",
+                ..
+            })
+        ));
+    }
+}
