@@ -12,7 +12,11 @@ use crate::step::Timings;
 pub(crate) fn run(root: &Path, samples: u32, criterion_args: &[String]) -> Result<()> {
     let mut t = Timings::default();
     let mut criterion = Command::new(cargo());
-    criterion.current_dir(root).args(["bench", "-p", "twinarm-rt-core"]);
+    // only the criterion targets: the lib and tests/ would run under libtest,
+    // which refuses criterion's arguments
+    criterion
+        .current_dir(root)
+        .args(["bench", "-p", "twinarm-rt-core", "--bench", "*"]);
     if !criterion_args.is_empty() {
         criterion.arg("--").args(criterion_args);
     }
