@@ -1,20 +1,14 @@
 //! `twinarm ik`: full-pose inverse kinematics for one TCP position, tool
 //! straight down, cube yaw as given.
 
-use core::f32::consts::FRAC_PI_2;
-
 use serde::Serialize;
 use twinarm_rt_core::{Chain, IkConfig, IkError, IkResult, IkSolver, PoseTarget};
-use twinarm_shared::{JOINT_COUNT, JointVector, RobotModel};
+use twinarm_shared::{JOINT_COUNT, RobotModel};
 
 use crate::cli::{CmdError, EXIT_NOT_CONVERGED, Output};
 use crate::input::{self, InputError};
 
-/// The home pose, the default IK seed: MoveIt's `pose_1` (0, pi/2, -pi/2,
-/// pi/2, pi/2, 0), flange straight down, with joint 1 turned by +pi/2 so the
-/// arm faces the picking area at +y.
-pub(crate) const HOME: JointVector =
-    JointVector::from_rad([FRAC_PI_2, FRAC_PI_2, -FRAC_PI_2, FRAC_PI_2, FRAC_PI_2, 0.0]);
+pub(crate) use crate::planner::HOME;
 
 /// Largest target coordinate accepted, metres: far beyond the arm's 0.63 m
 /// reach (such targets get an honest "not converged"), but small enough that

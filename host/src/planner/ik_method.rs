@@ -252,10 +252,11 @@ impl IkMethod {
 
 #[cfg(test)]
 mod tests {
-    use super::*;
-    use twinarm_shared::{Cube, JAKA_ZU3, PAPER_CELL};
+    #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-    const HOME: JointVector = JointVector::from_rad([1.5708, 1.5708, -1.5708, 1.5708, 1.5708, 0.0]);
+    use super::*;
+    use crate::planner::HOME;
+    use twinarm_shared::{Cube, JAKA_ZU3, PAPER_CELL};
 
     fn scene() -> Scene {
         let mut s = Scene::default();

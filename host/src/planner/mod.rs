@@ -6,5 +6,5 @@ pub mod task;
 pub mod trajectory;
 
 pub use ik_method::{IkMethod, PlanError};
-pub use task::{TaskGeometry, TaskWaypoints};
+pub use task::{HOME, TaskGeometry, TaskWaypoints};
 pub use trajectory::{PlannedTask, TrajectoryPoint};

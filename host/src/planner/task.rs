@@ -1,6 +1,13 @@
 //! The waypoints of one pick-and-place task, from the cell and the cube.
 
-use twinarm_shared::{CellSpec, Cube};
+use core::f32::consts::FRAC_PI_2;
+
+use twinarm_shared::{CellSpec, Cube, JointVector};
+
+/// The home pose, where every experiment starts and the default IK seed:
+/// MoveIt's `pose_1` (0, pi/2, -pi/2, pi/2, pi/2, 0), flange straight down,
+/// with joint 1 turned by +pi/2 so the arm faces the picking area at +y.
+pub const HOME: JointVector = JointVector::from_rad([FRAC_PI_2, FRAC_PI_2, -FRAC_PI_2, FRAC_PI_2, FRAC_PI_2, 0.0]);
 
 /// Heights and openings that shape a pick-and-place task, metres.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -80,6 +87,8 @@ impl TaskWaypoints {
 
 #[cfg(test)]
 mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
     use super::*;
     use twinarm_shared::PAPER_CELL;
 
