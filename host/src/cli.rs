@@ -14,6 +14,7 @@ use crate::fk_cmd::{self, FkArgs};
 use crate::ik_cmd::{self, IkArgs};
 use crate::input::InputError;
 use crate::robot_file::{self, RobotFileError};
+use crate::scene_cmd::{self, SceneCmdError, SceneCommand};
 
 /// Exit code for bad input (clap uses it for usage errors too).
 pub(crate) const EXIT_BAD_INPUT: u8 = 2;
@@ -48,6 +49,9 @@ enum Command {
     /// Benchmarks, figures printed as JSON (build with --release for timings)
     #[command(subcommand)]
     Bench(BenchCommand),
+    /// Scenes: generate one from a seed, or check a scene file
+    #[command(subcommand)]
+    Scene(SceneCommand),
 }
 
 #[derive(Debug, Subcommand)]
@@ -65,6 +69,9 @@ pub(crate) enum CmdError {
     /// The robot file is refused.
     #[error(transparent)]
     RobotFile(#[from] RobotFileError),
+    /// A scene command's cell or scene is refused.
+    #[error(transparent)]
+    Scene(#[from] SceneCmdError),
     /// The output could not be made or written.
     #[error("cannot write the output: {0}")]
     Output(String),
@@ -73,7 +80,7 @@ pub(crate) enum CmdError {
 impl CmdError {
     fn exit_code(&self) -> u8 {
         match self {
-            Self::Input(_) | Self::RobotFile(_) => EXIT_BAD_INPUT,
+            Self::Input(_) | Self::RobotFile(_) | Self::Scene(_) => EXIT_BAD_INPUT,
             Self::Output(_) => EXIT_OUTPUT,
         }
     }
@@ -139,6 +146,7 @@ fn execute(cli: &Cli) -> Result<Output, CmdError> {
         Command::Fk(args) => fk_cmd::run(args, &model),
         Command::Ik(args) => ik_cmd::run(args, &model),
         Command::Bench(BenchCommand::Ik(args)) => bench_cmd::run(args, &model),
+        Command::Scene(cmd) => scene_cmd::run(cmd),
     }
 }
 

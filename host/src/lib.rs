@@ -13,6 +13,7 @@
 //! ```
 
 mod bench_cmd;
+pub mod cell_file;
 mod cli;
 mod fk_cmd;
 mod ik_cmd;
@@ -20,5 +21,8 @@ mod input;
 pub mod planner;
 pub mod robot_file;
 pub mod sampling;
+mod scene_cmd;
+pub mod scene_file;
+pub mod scene_gen;
 
 pub use cli::run;
