@@ -19,6 +19,7 @@ mod fk_cmd;
 mod ik_cmd;
 mod input;
 pub mod planner;
+pub mod reach;
 pub mod robot_file;
 pub mod sampling;
 mod scene_cmd;
