@@ -21,8 +21,9 @@
 //! one runs out, the whole layout is drawn again, up to [`LAYOUT_ATTEMPTS`]
 //! times, then generation fails with [`GenerateError::Crowded`].
 //!
-//! Generation is deterministic: a [`SplitMix64`] seeded with `seed` makes
-//! every draw, so equal seeds give identical scenes, bit for bit. Group `g` of
+//! Generation is deterministic: a [`SplitMix64`] seeded with `seed` (in the
+//! random-obstacles mode, `seed` with a fixed constant mixed in) makes every
+//! draw, so equal seeds give identical scenes, bit for bit. Group `g` of
 //! the standard experiment (groups 1 to [`STANDARD_GROUP_COUNT`]) is the paper
 //! mode with seed `g` ([`standard_group`]).
 
@@ -32,6 +33,10 @@ use core::fmt;
 use twinarm_shared::{CellError, CellSpec, Cube, Footprint, MAX_CUBES, Obstacle, Rect, Scene, SceneError};
 
 use crate::sampling::SplitMix64;
+
+/// Mixed into the seed in [`SceneMode::RandomObstacles`], so its draws are not
+/// the paper mode's draws of the same seed shifted ("obstacle" in ASCII).
+const RANDOM_OBSTACLES_SALT: u64 = 0x6F62_7374_6163_6C65;
 
 /// Groups in the standard experiment (paper 3.2.2: ten groups of seven cubes),
 /// numbered 1 to 10; group `g` is seed `g`.
@@ -130,7 +135,10 @@ pub fn generate(cell: &CellSpec, seed: u64, mode: SceneMode) -> Result<Scene, Ge
             .validate(cell)
             .map_err(GenerateError::FixedObstacles)?;
     }
-    let mut rng = SplitMix64::new(seed);
+    let mut rng = SplitMix64::new(match mode {
+        SceneMode::Paper => seed,
+        SceneMode::RandomObstacles => seed ^ RANDOM_OBSTACLES_SALT,
+    });
     let mut stuck = Item::Cube(0);
     for _ in 0..LAYOUT_ATTEMPTS {
         match layout(cell, mode, &mut rng) {
