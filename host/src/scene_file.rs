@@ -17,6 +17,7 @@
 //! (NaN or infinite values, an item off the table, overlapping footprints,
 //! duplicate cube ids), naming the item, e.g. `cubes[2] and obstacles[0] overlap`.
 
+use core::sync::atomic::{AtomicU64, Ordering};
 use std::fs::{self, File};
 use std::io::{self, Write};
 use std::path::{Path, PathBuf};
@@ -198,22 +199,33 @@ pub fn save(path: &Path, scene: &Scene, cell: &CellSpec) -> Result<(), SceneFile
     let name = path
         .file_name()
         .ok_or_else(|| write(io::Error::new(io::ErrorKind::InvalidInput, "the path names no file")))?;
+    // unique per process and call, so concurrent saves never share a temporary
     let mut tmp_name = std::ffi::OsString::from(".");
     tmp_name.push(name);
-    tmp_name.push(format!(".{}.tmp", std::process::id()));
+    tmp_name.push(format!(
+        ".{}-{}.tmp",
+        std::process::id(),
+        SAVES.fetch_add(1, Ordering::Relaxed)
+    ));
     let tmp = path.with_file_name(tmp_name);
-    let result = File::create_new(&tmp)
-        .and_then(|mut f| {
-            f.write_all(json.as_bytes())?;
-            f.sync_all()
-        })
-        .and_then(|()| fs::rename(&tmp, path));
+    // create_new: never truncate a file that is not ours
+    let mut file = File::create_new(&tmp).map_err(write)?;
+    let result = file
+        .write_all(json.as_bytes())
+        .and_then(|()| file.sync_all())
+        .and_then(|()| {
+            drop(file);
+            fs::rename(&tmp, path)
+        });
     if let Err(e) = result {
         let _ = fs::remove_file(&tmp);
         return Err(write(e));
     }
     Ok(())
 }
+
+/// Saves made by this process, numbering their temporary files.
+static SAVES: AtomicU64 = AtomicU64::new(0);
 
 /// `message`, with what a scene holds when a list is too long.
 fn with_hint(field: &str, message: String) -> String {
@@ -552,6 +564,24 @@ mod tests {
         // a directory that does not exist
         let e = save(&dir.join("none/s.json"), &sample(), &PAPER_CELL).unwrap_err();
         assert!(e.to_string().contains("none/s.json"), "{e}");
+        let _ = fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn concurrent_saves_to_one_path_all_succeed_and_leave_one_file() {
+        let dir = tmp_dir("concurrent");
+        let path = dir.join("s.json");
+        std::thread::scope(|scope| {
+            for _ in 0..4 {
+                scope.spawn(|| {
+                    for _ in 0..25 {
+                        save(&path, &sample(), &PAPER_CELL).unwrap();
+                    }
+                });
+            }
+        });
+        assert_eq!(load(&path, &PAPER_CELL).unwrap(), sample());
+        assert_eq!(fs::read_dir(&dir).unwrap().count(), 1);
         let _ = fs::remove_dir_all(&dir);
     }
 
