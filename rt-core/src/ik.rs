@@ -15,7 +15,10 @@ use crate::yaw::{cube_yaw_nearest_rad, tool_yaw_and_tilt_rad, wrap_pi};
 /// Settings of the solver.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct IkConfig {
-    /// CCD sweeps per [`IkSolver::step_pose`] / [`IkSolver::step_position`] call.
+    /// Sweeps per [`IkSolver::step_pose`] / [`IkSolver::step_position`] call.
+    /// A position sweep visits every joint once; a full-pose sweep runs up
+    /// to `ARM_SWEEPS` (24) arm sweeps and one wrist regulation, so a step's
+    /// work is bounded by `sweeps_per_step * 24` arm sweeps.
     pub sweeps_per_step: u16,
     /// Sweeps allowed per start before the solver moves to the next branch.
     pub max_sweeps_per_start: u16,

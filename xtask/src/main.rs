@@ -30,8 +30,8 @@ struct Cli {
 enum Task {
     /// fmt --check, clippy -D warnings, the test suite, the no_std proof; fails fast.
     Ci {
-        /// Profile the test suite is built with (release is much faster for the IK proptests).
-        #[arg(long, value_enum, default_value_t = TestProfile::Release)]
+        /// Profile the test suite is built with (dev, with the numeric crates optimised, builds fastest).
+        #[arg(long, value_enum, default_value_t = TestProfile::Debug)]
         test_profile: TestProfile,
     },
     /// Only the no_std proof (the last step of `ci`).
