@@ -25,5 +25,6 @@ pub mod sampling;
 mod scene_cmd;
 pub mod scene_file;
 pub mod scene_gen;
+pub mod twin;
 
 pub use cli::run;
