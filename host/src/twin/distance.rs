@@ -190,6 +190,18 @@ pub(crate) fn box_box_bracket(r: &Matrix3<f32>, t: &Vector3<f32>, hb: &Vector3<f
     let tb = r.transpose() * t;
     let along_b = tb.abs() - hb - ar.transpose() * ha;
     let mut lower = along_a.max().max(along_b.max());
+    let clamp = |p: &Vector3<f32>, h: &Vector3<f32>| {
+        Vector3::new(p.x.clamp(-h.x, h.x), p.y.clamp(-h.y, h.y), p.z.clamp(-h.z, h.z))
+    };
+    let excess = |p: &Vector3<f32>, h: &Vector3<f32>| (p - clamp(p, h)).norm();
+    // B's point nearest A's centre, in A's frame; A's point nearest B's centre, in B's frame
+    let b_pt = r * clamp(&-tb, hb) + t;
+    let a_pt_in_b = r.transpose() * (clamp(t, ha) - t);
+    let upper = excess(&b_pt, ha).min(excess(&a_pt_in_b, hb));
+    if upper - lower <= BOX_BOX_TOLERANCE_M {
+        // a face settles it; the edge axes cannot raise the bound further
+        return (lower.max(0.0), upper);
+    }
     // along A_i x B_j
     for i in 0..3 {
         let (i1, i2) = ((i + 1) % 3, (i + 2) % 3);
@@ -205,14 +217,6 @@ pub(crate) fn box_box_bracket(r: &Matrix3<f32>, t: &Vector3<f32>, hb: &Vector3<f
             lower = lower.max((dist - ra - rb) / len2.sqrt());
         }
     }
-    let clamp = |p: &Vector3<f32>, h: &Vector3<f32>| {
-        Vector3::new(p.x.clamp(-h.x, h.x), p.y.clamp(-h.y, h.y), p.z.clamp(-h.z, h.z))
-    };
-    let excess = |p: &Vector3<f32>, h: &Vector3<f32>| (p - clamp(p, h)).norm();
-    // B's point nearest A's centre, in A's frame; A's point nearest B's centre, in B's frame
-    let b_pt = r * clamp(&-tb, hb) + t;
-    let a_pt_in_b = r.transpose() * (clamp(t, ha) - t);
-    let upper = excess(&b_pt, ha).min(excess(&a_pt_in_b, hb));
     (lower.max(0.0), upper)
 }
 
@@ -481,6 +485,9 @@ mod tests {
             let e = exact(&p, &o);
             prop_assert!(lower_bound(&p, &o) <= e + 1e-5, "lb {} > exact {}", lower_bound(&p, &o), e);
             let (reference, tolerance) = reference(&p, &o);
+            let (tight, _) = tight_lower_bound(&p, &o, 0.7);
+            prop_assert!(tight <= reference + 1e-5, "tight bound {} > reference {}", tight, reference);
+            prop_assert!(tight >= 0.0);
             prop_assert!(e <= reference + 1e-5, "exact {} > reference {}", e, reference);
             prop_assert!(e >= reference - tolerance, "exact {} < reference {} - {}", e, reference, tolerance);
         }
