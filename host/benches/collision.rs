@@ -38,11 +38,13 @@ fn certify(c: &mut Criterion) {
     let mut travel = joint_travel_rad(&before);
     travel.extend(joint_travel_rad(&after));
     eprintln!(
-        "pick and place: {} joint segments, travel (sum |dq|) {:?} rad; {} + {} steps, {} + {} exact distances, min clearance {:.4} m",
+        "pick and place: {} joint segments, travel (sum |dq|) {:?} rad; {} + {} steps, {} + {} body checks, {} + {} exact distances, min clearance {:.4} m",
         travel.len(),
         travel.iter().map(|v| (v * 100.0).round() / 100.0).collect::<Vec<_>>(),
         a.steps,
         b.steps,
+        a.body_checks,
+        b.body_checks,
         a.exact_queries,
         b.exact_queries,
         a.min_clearance_m.min(b.min_clearance_m)

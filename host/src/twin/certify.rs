@@ -6,14 +6,25 @@
 //! `V_b = sum_{j <= k} |dq_j| L_jb` per unit of `s`, where
 //! `L_jb >= |p - o_j|` whatever the joint angles: the sum of the joint
 //! offsets from joint `j` to link `k`, plus the body's farthest point from its
-//! link frame origin (a finger also slides by `|d opening| / 2`). So a pair
-//! whose clearance is `c` at `s` cannot collide before `s + c / V_b`.
+//! link frame origin (a finger also slides by `|d opening| / 2`). A second,
+//! usually tighter bound starts from the body's velocity at `s` (the joints'
+//! contributions added as vectors, not magnitudes) and grows it by a
+//! configuration-free bound `A` on the acceleration: no point travels more
+//! than `v t + A t^2 / 2` over a further `t`. So a body whose clearance (to
+//! the table and every cube and obstacle it is checked against) is `c` at
+//! `s` cannot collide before `s + t`, the larger `t` of the two bounds for a
+//! travel of `c`.
 //!
-//! Every counted pair keeps its own horizon, up to which it is proven clear.
-//! The pair with the nearest horizon is re-measured there (a cheap bound
-//! first; the exact distance only when the bound does not already carry it to
-//! the end of the motion) and pushed on by `(c - epsilon/2) / V_b`, until all
-//! horizons pass `s = 1` (certified: every pair keeps at least `epsilon/2` of
+//! Every moving body keeps its own horizon, up to which it is proven clear.
+//! The motion advances to the nearest horizon; there, the forward kinematics
+//! are evaluated once, and every body whose horizon is near (within one more
+//! step of the same length) is measured again: the table in closed form, the
+//! cubes and obstacles nearest bounding box first, a separating-axis bound
+//! standing in for a box pair's exact distance when it is within 70 % of it,
+//! and nothing at all for those whose bounding boxes show enough clearance
+//! to reach `s = 1`. Each measurement pushes the body's horizon on by the
+//! travel its clearance minus `epsilon/2` allows, until every horizon passes
+//! `s = 1` (certified: every counted pair keeps at least `epsilon/2` of
 //! clearance along the whole motion) or a measured clearance falls below
 //! `epsilon` (reported as a collision at that `s`, naming the pair). Each
 //! advance is at least `epsilon / (2 V_b)`, so it always ends.
@@ -44,9 +55,9 @@ pub struct Certified {
     pub steps: u32,
     /// Exact distance computations, all segments.
     pub exact_queries: u32,
-    /// Pair measurements (a cheap bound, a separating-axis bound or an exact
-    /// distance), all segments.
-    pub pair_checks: u32,
+    /// Body measurements (one body against the table and every cube and
+    /// obstacle), all segments.
+    pub body_checks: u32,
 }
 
 impl Certified {
@@ -55,7 +66,7 @@ impl Certified {
             min_clearance_m: f32::INFINITY,
             steps: 0,
             exact_queries: 0,
-            pair_checks: 0,
+            body_checks: 0,
         }
     }
 
@@ -63,7 +74,7 @@ impl Certified {
         self.min_clearance_m = self.min_clearance_m.min(other.min_clearance_m);
         self.steps += other.steps;
         self.exact_queries += other.exact_queries;
-        self.pair_checks += other.pair_checks;
+        self.body_checks += other.body_checks;
     }
 }
 
@@ -108,7 +119,7 @@ impl CertifyError {
     }
 }
 
-/// Pairs whose horizon lies within this many last steps ahead are measured
+/// Bodies whose horizon lies within this many last steps ahead are measured
 /// along with the nearest one.
 const LOOKAHEAD: f32 = 1.0;
 
@@ -116,20 +127,15 @@ const LOOKAHEAD: f32 = 1.0;
 /// least this fraction of the pair's distance (the exact distance otherwise).
 const TIGHT_FRACTION: f32 = 0.7;
 
-/// The table, as a slot's object.
-const TABLE: u8 = 0;
-/// All cubes and obstacles, as a slot's object.
-const BLOCKS: u8 = 1;
 /// Most blocks a scene holds.
 const MAX_BLOCKS: usize = twinarm_shared::MAX_CUBES + twinarm_shared::MAX_OBSTACLES;
 
-/// A counted pair and the motion parameter up to which it is proven clear.
+/// A moving body and the motion parameter up to which it is proven clear of
+/// everything it is checked against (the table, every cube and obstacle).
 #[derive(Clone, Copy, Debug)]
 struct Slot {
     /// Index into the body set.
     body: u8,
-    /// [`TABLE`] or [`BLOCKS`] (every cube and obstacle at once).
-    object: u8,
     /// Proven clear on `[0, horizon]`.
     horizon: f32,
 }
@@ -217,14 +223,19 @@ impl Motion<'_> {
     fn advance(&mut self, slot: &mut Slot, s: f32, at: &BodyAt) -> Result<(), MotionCollision> {
         let i = usize::from(slot.body);
         let b = self.set.as_slice()[i];
-        self.stats.pair_checks += 1;
+        self.stats.body_checks += 1;
         // a clearance that lasts to the end of the motion
         let need = (at.travel(1.0 - s) + self.half_eps).max(self.eps);
-        let (c, other) = if slot.object == TABLE {
-            self.measure_table(&b, &at.posed, need)
-        } else {
-            self.measure_blocks(&b, &at.posed, need)
-        };
+        let (mut c, mut other) = (need, Body::Table);
+        if b.table_margin_m.is_some() {
+            (c, other) = self.measure_table(&b, &at.posed, need);
+        }
+        if !self.twin.env.blocks.is_empty() {
+            let (cb, ob) = self.measure_blocks(&b, &at.posed, need.min(c));
+            if cb < c {
+                (c, other) = (cb, ob);
+            }
+        }
         if c < self.eps {
             return Err(MotionCollision {
                 segment: self.segment,
@@ -242,8 +253,9 @@ impl Motion<'_> {
         Ok(())
     }
 
-    /// The clearance of `b` (posed `p`) to the table: exact, unless a cheap
-    /// bound shows at least `need`.
+    /// The clearance of `b` (posed `p`) to the table: its bounding box's gap
+    /// when that shows at least `need` (over the table, it is the distance),
+    /// else the distance.
     fn measure_table(&mut self, b: &MovingBody, p: &Posed, need: f32) -> (f32, Body) {
         let table = &self.twin.env.table;
         let m = b.table_margin_m.unwrap_or(0.0);
@@ -260,10 +272,10 @@ impl Motion<'_> {
     }
 
     /// A lower bound on the clearance of `b` (posed `p`) to every cube and
-    /// obstacle, and the block that has it: blocks whose cheap bound shows at
-    /// least `need` count as `need`; the others are measured nearest bound
-    /// first (a separating-axis bound or the exact distance), until the next
-    /// cheap bound cannot beat the least clearance found.
+    /// obstacle, and the block that has it: blocks whose bounding boxes show
+    /// at least `need` count as `need`; the others are measured nearest
+    /// bounding box first (a separating-axis bound or the exact distance),
+    /// skipping those whose cheap bounds cannot beat the least clearance found.
     fn measure_blocks(&mut self, b: &MovingBody, p: &Posed, need: f32) -> (f32, Body) {
         let env = &self.twin.env;
         let m = b.margin_m;
@@ -273,21 +285,16 @@ impl Motion<'_> {
         if aabb_gap_sq(&p.aabb_min, &p.aabb_max, &env.blocks_min, &env.blocks_max) >= limit * limit {
             return (best, arg);
         }
+        // bounding-box gaps first (squared, cheap); then nearest box first
         let mut cands = [(0.0_f32, 0_u8); MAX_BLOCKS];
         let mut n = 0;
         for (k, o) in env.blocks.iter().enumerate() {
-            if ignores(b, o) {
-                continue;
-            }
-            if aabb_gap_sq(&p.aabb_min, &p.aabb_max, &o.aabb_min, &o.aabb_max) >= limit * limit {
-                continue;
-            }
-            let lb = lower_bound(p, o) - m;
-            if lb >= best {
+            let gap2 = aabb_gap_sq(&p.aabb_min, &p.aabb_max, &o.aabb_min, &o.aabb_max);
+            if gap2 >= limit * limit || ignores(b, o) {
                 continue;
             }
             if let Some(c) = cands.get_mut(n) {
-                *c = (lb, u8::try_from(k).unwrap_or(u8::MAX));
+                *c = (gap2, u8::try_from(k).unwrap_or(u8::MAX));
                 n += 1;
             }
         }
@@ -300,13 +307,17 @@ impl Motion<'_> {
                     k_min = k;
                 }
             }
-            let (lb, k) = cands[k_min];
-            if lb >= best {
-                break;
-            }
+            let (gap2, k) = cands[k_min];
             left -= 1;
             cands.swap(k_min, left);
+            // no box left is nearer than this one's bounding box
+            if gap2.sqrt() - m >= best {
+                break;
+            }
             let o = &env.blocks[usize::from(k)];
+            if lower_bound(p, o) - m >= best {
+                continue;
+            }
             let (d, exact_used) = tight_lower_bound(p, o, TIGHT_FRACTION);
             let mut c = d - m;
             if exact_used {
@@ -495,34 +506,26 @@ impl Twin {
             stats: Certified::still(),
         };
 
-        // every counted pair, measured at s = 0
+        // every moving body, measured at s = 0
         let frames = self.chain.forward(&from.joints);
         m.stats.steps = 1;
-        let mut slots = Vec::with_capacity(set.as_slice().len() * (1 + self.env.blocks.len()));
+        let mut slots = Vec::with_capacity(set.as_slice().len());
         for (i, b) in set.as_slice().iter().enumerate() {
             let at = m.body_at(i, 0.0, &frames);
             let body = u8::try_from(i).unwrap_or(u8::MAX);
-            let objects = b
-                .table_margin_m
-                .map(|_| TABLE)
-                .into_iter()
-                .chain((!self.env.blocks.is_empty()).then_some(BLOCKS));
-            for object in objects {
-                let mut slot = Slot {
-                    body,
-                    object,
-                    horizon: 0.0,
-                };
-                m.advance(&mut slot, 0.0, &at).map_err(CertifyError::Collision)?;
-                if slot.horizon < 1.0 {
-                    slots.push(slot);
-                }
+            if b.table_margin_m.is_none() && self.env.blocks.is_empty() {
+                continue;
+            }
+            let mut slot = Slot { body, horizon: 0.0 };
+            m.advance(&mut slot, 0.0, &at).map_err(CertifyError::Collision)?;
+            if slot.horizon < 1.0 {
+                slots.push(slot);
             }
         }
 
-        // Advance to the nearest horizon and measure there every pair whose
+        // Advance to the nearest horizon and measure there every body whose
         // horizon is near too: the forward kinematics are paid once for all
-        // of them, and a pair measured early keeps its old horizon if the new
+        // of them, and a body measured early keeps its old horizon if the new
         // one falls short of it.
         let mut last = 0.0_f32;
         while let Some(s) = slots.iter().map(|sl| sl.horizon).min_by(f32::total_cmp) {
@@ -533,13 +536,11 @@ impl Twin {
             last = s;
             let frames = self.chain.forward(&m.joints_at(s));
             m.stats.steps += 1;
-            let mut bodies: [Option<BodyAt>; MAX_BODIES] = [None; MAX_BODIES];
             let mut k = 0;
             while k < slots.len() {
                 let mut slot = slots[k];
                 if slot.horizon <= window {
-                    let i = usize::from(slot.body);
-                    let at = *bodies[i].get_or_insert_with(|| m.body_at(i, s, &frames));
+                    let at = m.body_at(usize::from(slot.body), s, &frames);
                     let proven = slot.horizon;
                     m.advance(&mut slot, s, &at).map_err(CertifyError::Collision)?;
                     // the earlier proof still holds up to where it reached
