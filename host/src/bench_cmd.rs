@@ -13,6 +13,7 @@ use crate::cli::{CmdError, Output};
 use crate::ik_cmd::{self, HOME, SeedSource};
 use crate::input::InputError;
 use crate::sampling::SplitMix64;
+use crate::stats::quantile;
 
 /// The picking area of the cell (cell-facts.md): x range, metres.
 const PICK_X_M: (f64, f64) = (-0.25, 0.25);
@@ -87,14 +88,8 @@ fn draw(rng: &mut SplitMix64, index: u64) -> Target {
     }
 }
 
-/// The nearest-rank `p`-quantile (`0 < p <= 1`) of sorted, non-empty `v`.
-fn quantile<T: Copy>(sorted: &[T], p: f64) -> Option<T> {
-    let rank = (p * sorted.len() as f64).ceil() as usize;
-    sorted.get(rank.clamp(1, sorted.len().max(1)) - 1).copied()
-}
-
 /// `v` rounded to two decimals (for microseconds: 10 ns, below timer noise).
-fn two_decimals(v: f64) -> f64 {
+pub(crate) fn two_decimals(v: f64) -> f64 {
     (v * 100.0).round() / 100.0
 }
 

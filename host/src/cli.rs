@@ -10,9 +10,13 @@ use clap::{Parser, Subcommand};
 use twinarm_shared::{JAKA_ZU3, RobotModel};
 
 use crate::bench_cmd::{self, BenchIkArgs};
+use crate::bench_collision_cmd::{self, BenchCollisionArgs};
+use crate::experiment_cmd::{self, ExperimentArgs};
 use crate::fk_cmd::{self, FkArgs};
 use crate::ik_cmd::{self, IkArgs};
 use crate::input::InputError;
+use crate::plan_cmd::{self, CheckArgs, PlanArgs};
+use crate::reach_cmd::{self, ReachArgs};
 use crate::robot_file::{self, RobotFileError};
 use crate::scene_cmd::{self, SceneCmdError, SceneCommand};
 
@@ -46,6 +50,14 @@ enum Command {
     Fk(FkArgs),
     /// Inverse kinematics: joints that put the TCP at a position, tool straight down
     Ik(IkArgs),
+    /// Run the paper's experiment on the twin and print its Fig. 9 table
+    Experiment(ExperimentArgs),
+    /// Plan one pick-and-place task in a scene and screen it in the twin
+    Plan(PlanArgs),
+    /// Check one arm configuration against a scene: collision, pair, clearance
+    Check(CheckArgs),
+    /// Grasp reachability over the picking area and for the standard groups' cubes
+    Reach(ReachArgs),
     /// Benchmarks, figures printed as JSON (build with --release for timings)
     #[command(subcommand)]
     Bench(BenchCommand),
@@ -58,6 +70,8 @@ enum Command {
 enum BenchCommand {
     /// Time full-pose IK over random targets in the cell's picking and place areas
     Ik(BenchIkArgs),
+    /// Time the twin: one configuration check, and certifying whole pick-and-place paths
+    Collision(BenchCollisionArgs),
 }
 
 /// Why a command failed.
@@ -146,7 +160,12 @@ fn execute(cli: &Cli) -> Result<Output, CmdError> {
         Command::Fk(args) => fk_cmd::run(args, &model),
         Command::Ik(args) => ik_cmd::run(args, &model),
         Command::Bench(BenchCommand::Ik(args)) => bench_cmd::run(args, &model),
+        Command::Bench(BenchCommand::Collision(args)) => bench_collision_cmd::run(args, &model),
         Command::Scene(cmd) => scene_cmd::run(cmd),
+        Command::Experiment(args) => experiment_cmd::run(args, &model),
+        Command::Plan(args) => plan_cmd::plan(args, &model),
+        Command::Check(args) => plan_cmd::check(args, &model),
+        Command::Reach(args) => reach_cmd::run(args, &model),
     }
 }
 

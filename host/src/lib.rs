@@ -12,19 +12,26 @@
 //! # }
 //! ```
 
+pub mod atomic_write;
 mod bench_cmd;
+mod bench_collision_cmd;
 pub mod cell_file;
 mod cli;
+pub mod experiment;
+mod experiment_cmd;
 mod fk_cmd;
 mod ik_cmd;
 mod input;
+mod plan_cmd;
 pub mod planner;
 pub mod reach;
+mod reach_cmd;
 pub mod robot_file;
 pub mod sampling;
 mod scene_cmd;
 pub mod scene_file;
 pub mod scene_gen;
+pub mod stats;
 pub mod twin;
 
 pub use cli::run;

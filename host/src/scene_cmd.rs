@@ -31,7 +31,7 @@ pub(crate) struct CellArg {
 }
 
 impl CellArg {
-    fn load(&self) -> Result<CellSpec, CellFileError> {
+    pub(crate) fn load(&self) -> Result<CellSpec, CellFileError> {
         match &self.cell {
             Some(path) => cell_file::load(path),
             None => Ok(PAPER_CELL),

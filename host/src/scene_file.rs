@@ -17,9 +17,8 @@
 //! (NaN or infinite values, an item off the table, overlapping footprints,
 //! duplicate cube ids), naming the item, e.g. `cubes[2] and obstacles[0] overlap`.
 
-use core::sync::atomic::{AtomicU64, Ordering};
-use std::fs::{self, File};
-use std::io::{self, Write};
+use std::fs;
+use std::io;
 use std::path::{Path, PathBuf};
 
 use twinarm_shared::{CellSpec, MAX_CUBES, MAX_OBSTACLES, Scene, SceneError};
@@ -196,36 +195,8 @@ pub fn save(path: &Path, scene: &Scene, cell: &CellSpec) -> Result<(), SceneFile
     };
     let mut json = to_json(scene).map_err(|e| write(io::Error::other(e)))?;
     json.push('\n');
-    let name = path
-        .file_name()
-        .ok_or_else(|| write(io::Error::new(io::ErrorKind::InvalidInput, "the path names no file")))?;
-    // unique per process and call, so concurrent saves never share a temporary
-    let mut tmp_name = std::ffi::OsString::from(".");
-    tmp_name.push(name);
-    tmp_name.push(format!(
-        ".{}-{}.tmp",
-        std::process::id(),
-        SAVES.fetch_add(1, Ordering::Relaxed)
-    ));
-    let tmp = path.with_file_name(tmp_name);
-    // create_new: never truncate a file that is not ours
-    let mut file = File::create_new(&tmp).map_err(write)?;
-    let result = file
-        .write_all(json.as_bytes())
-        .and_then(|()| file.sync_all())
-        .and_then(|()| {
-            drop(file);
-            fs::rename(&tmp, path)
-        });
-    if let Err(e) = result {
-        let _ = fs::remove_file(&tmp);
-        return Err(write(e));
-    }
-    Ok(())
+    crate::atomic_write::write_atomic(path, json.as_bytes()).map_err(write)
 }
-
-/// Saves made by this process, numbering their temporary files.
-static SAVES: AtomicU64 = AtomicU64::new(0);
 
 /// `message`, with what a scene holds when a list is too long.
 fn with_hint(field: &str, message: String) -> String {

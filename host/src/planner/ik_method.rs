@@ -80,6 +80,7 @@ impl Builder {
                 joints: *q,
                 opening_m: self.opening_m,
                 held_cube: self.held,
+                phase,
             });
         }
         self.push(Segment::Joint { waypoints: v }, phase)
@@ -99,6 +100,7 @@ impl Builder {
             joints: q,
             opening_m,
             held_cube: held,
+            phase,
         });
         self.push(Segment::Gripper { command }, phase)
     }
@@ -197,6 +199,7 @@ impl IkMethod {
                 joints: *start,
                 opening_m: open,
                 held_cube: None,
+                phase: Phase::Approach,
             }],
             opening_m: open,
             held: None,

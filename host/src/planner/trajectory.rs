@@ -2,7 +2,7 @@
 //! gripper state, and how long planning took.
 
 use serde::Serialize;
-use twinarm_shared::{JointVector, Plan};
+use twinarm_shared::{JointVector, Phase, Plan};
 
 /// One point of the joint trajectory: the arm's joints, the finger gap and
 /// the cube held (if any). Consecutive points are joined by straight lines in
@@ -16,6 +16,8 @@ pub struct TrajectoryPoint {
     pub opening_m: f32,
     /// The id of the cube held in the fingers.
     pub held_cube: Option<u8>,
+    /// The task phase the point belongs to.
+    pub phase: Phase,
 }
 
 /// A plan and the trajectory it stands for.
@@ -30,8 +32,8 @@ pub struct PlannedTask {
 }
 
 impl PlannedTask {
-    /// Total joint-space path length, radians (sum over segments of the
-    /// largest joint change... here the Euclidean norm of each step).
+    /// Total joint-space path length, radians: the sum of the Euclidean norms
+    /// of the steps between consecutive points.
     pub fn path_length_rad(&self) -> f32 {
         self.trajectory
             .windows(2)

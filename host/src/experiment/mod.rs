@@ -1,0 +1,11 @@
+//! The paper's experiment on the twin: scenes by group, tasks in sequence,
+//! each planned by a method, screened (certified) in the twin, placed and
+//! measured; the table of the paper's Fig. 9.
+
+pub mod protocol;
+pub mod screen;
+pub mod summary;
+
+pub use protocol::{ExperimentConfig, ExperimentError, MethodName, TaskRecord, run};
+pub use screen::{ScreenError, Screening, screen};
+pub use summary::{Summary, paper_figures, table};

@@ -1,0 +1,201 @@
+//! The paper's experiment protocol (section 3.2): per group a scene of seven
+//! cubes, seven tasks in sequence, each picking one cube and placing it at
+//! the target; every placed cube is measured and then cleared from the place
+//! area. A task whose path collides (or cannot be planned) is not executed:
+//! the operator takes its cube away and the arm starts the next task from
+//! where it stood.
+
+use std::time::Instant;
+
+use serde::Serialize;
+use twinarm_shared::{CellSpec, JointVector, Phase, RobotModel, Scene};
+
+use super::screen::{ScreenError, Screening, screen};
+use crate::planner::{HOME, IkMethod};
+use crate::scene_gen::{self, GenerateError, SceneMode};
+use crate::twin::{Twin, TwinConfig, TwinError};
+
+/// The planning methods of the paper.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum MethodName {
+    /// CCD inverse kinematics through the task's waypoints (the paper's baseline).
+    Ik,
+    /// The PPO policy from the home pose (the paper's pure-RL method).
+    Rl,
+    /// IK first, the colliding span re-planned by the policy (the paper's method).
+    Adaptive,
+}
+
+/// What to run.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct ExperimentConfig {
+    /// The planning method.
+    pub method: MethodName,
+    /// Number of groups.
+    pub groups: u64,
+    /// Group `g` (1-based) uses scene seed `seed + g - 1`; with the default
+    /// seed 1 these are the standard groups.
+    pub seed: u64,
+    /// Paper layout or random obstacles.
+    pub scenes: SceneMode,
+}
+
+/// One task's outcome.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TaskRecord {
+    /// Group number, 1-based.
+    pub group: u64,
+    /// The cube's id.
+    pub cube: u8,
+    /// The path collided in the twin.
+    pub collided: bool,
+    /// The colliding pair (moving body, static body), when it collided.
+    pub pair: Option<[String; 2]>,
+    /// The task phase of the collision.
+    pub collision_phase: Option<Phase>,
+    /// Collision-free and placed within the success radius, without a retry.
+    pub first_attempt_success: bool,
+    /// Horizontal distance from the placed cube's centre to the target, mm.
+    pub placing_error_mm: Option<f32>,
+    /// Planning plus screening time, microseconds.
+    pub plan_time_us: f64,
+    /// Why the task was not planned, when it was not.
+    pub failure: Option<String>,
+    /// The tool had to tilt for some waypoint.
+    pub tilted: bool,
+    /// Joint-space path length, radians.
+    pub path_length_rad: f32,
+    /// The least certified clearance along the path, metres (collision-free tasks).
+    pub min_clearance_m: Option<f32>,
+}
+
+/// Why the experiment could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum ExperimentError {
+    /// The method is not built yet.
+    #[error(
+        "method {0:?} is not available yet: the PPO policy lands with the learning issue (issue 4) and the adaptive planner with issue 5; use --method ik"
+    )]
+    MethodNotAvailable(MethodName),
+    /// A scene could not be generated.
+    #[error("group {group}: {source}")]
+    Scene {
+        /// The group.
+        group: u64,
+        /// Why.
+        source: GenerateError,
+    },
+    /// The twin refused the model, cell or a scene.
+    #[error("twin: {0}")]
+    Twin(#[from] TwinError),
+    /// The robot model was refused.
+    #[error("robot model: {0}")]
+    Model(#[from] twinarm_shared::ModelError),
+    /// A planned trajectory could not be screened (a planner fault).
+    #[error("group {group}, cube {cube}: {source}")]
+    Screen {
+        /// The group.
+        group: u64,
+        /// The cube.
+        cube: u8,
+        /// Why.
+        source: ScreenError,
+    },
+}
+
+/// Runs the experiment; `progress(done, total)` is called after each task.
+pub fn run(
+    model: &RobotModel,
+    cell: &CellSpec,
+    config: &ExperimentConfig,
+    mut progress: impl FnMut(u64, u64),
+) -> Result<Vec<TaskRecord>, ExperimentError> {
+    if config.method != MethodName::Ik {
+        return Err(ExperimentError::MethodNotAvailable(config.method));
+    }
+    let planner = IkMethod::new(model, cell)?;
+    let total = config.groups * u64::from(cell.cubes_per_group);
+    let mut records = Vec::with_capacity(usize::try_from(total).unwrap_or(0));
+    let mut done = 0;
+    for group in 1..=config.groups {
+        let seed = config.seed.wrapping_add(group - 1);
+        let mut scene = scene_gen::generate(cell, seed, config.scenes)
+            .map_err(|source| ExperimentError::Scene { group, source })?;
+        let twin_config = TwinConfig::default();
+        let mut joints = HOME;
+        let ids: Vec<u8> = scene.cubes.iter().map(|c| c.id).collect();
+        for cube in ids {
+            let record = run_task(model, cell, &planner, &scene, twin_config, group, cube, &mut joints)?;
+            records.push(record);
+            // measured (or failed): the cube leaves the table
+            scene.cubes.retain(|c| c.id != cube);
+            done += 1;
+            progress(done, total);
+        }
+    }
+    Ok(records)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run_task(
+    model: &RobotModel,
+    cell: &CellSpec,
+    planner: &IkMethod,
+    scene: &Scene,
+    twin_config: TwinConfig,
+    group: u64,
+    cube: u8,
+    joints: &mut JointVector,
+) -> Result<TaskRecord, ExperimentError> {
+    let mut record = TaskRecord {
+        group,
+        cube,
+        collided: false,
+        pair: None,
+        collision_phase: None,
+        first_attempt_success: false,
+        placing_error_mm: None,
+        plan_time_us: 0.0,
+        failure: None,
+        tilted: false,
+        path_length_rad: 0.0,
+        min_clearance_m: None,
+    };
+    let twin = Twin::new(model, cell, scene, twin_config)?;
+    let t0 = Instant::now();
+    let planned = planner.plan(scene, cube, joints);
+    let screened = planned.as_ref().ok().map(|p| screen(&twin, p));
+    record.plan_time_us = t0.elapsed().as_secs_f64() * 1e6;
+    let planned = match planned {
+        Ok(p) => p,
+        Err(e) => {
+            record.failure = Some(e.to_string());
+            return Ok(record);
+        }
+    };
+    record.tilted = planned.tilted;
+    record.path_length_rad = planned.path_length_rad();
+    match screened
+        .transpose()
+        .map_err(|source| ExperimentError::Screen { group, cube, source })?
+    {
+        Some(Screening::Clear { certified, placed }) => {
+            let [tx, ty] = cell.place_xy_m;
+            let err_m = ((placed.xy_m[0] - tx).powi(2) + (placed.xy_m[1] - ty).powi(2)).sqrt();
+            record.placing_error_mm = Some(err_m * 1e3);
+            record.first_attempt_success = err_m <= cell.place_success_radius_m;
+            record.min_clearance_m = Some(certified.min_clearance_m);
+            if let Some(last) = planned.trajectory.last() {
+                *joints = last.joints;
+            }
+        }
+        Some(Screening::Collision { collision, phase }) => {
+            record.collided = true;
+            record.pair = Some([collision.pair.0.to_string(), collision.pair.1.to_string()]);
+            record.collision_phase = Some(phase);
+        }
+        None => {}
+    }
+    Ok(record)
+}

@@ -1,0 +1,170 @@
+//! The experiment's table, as the paper's Fig. 9, with the paper's physical
+//! figures beside ours.
+
+use serde::Serialize;
+
+use super::protocol::{MethodName, TaskRecord};
+use crate::stats::quantile;
+
+/// The figures of one method over all tasks.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Summary {
+    /// The method.
+    pub method: MethodName,
+    /// Tasks run.
+    pub tasks: usize,
+    /// Tasks whose path did not collide, percent.
+    pub collision_avoidance_pct: f64,
+    /// Tasks collision-free and placed within the success radius, percent.
+    pub first_attempt_success_pct: f64,
+    /// Mean placing error over placed cubes, mm.
+    pub placing_mean_mm: Option<f64>,
+    /// Largest placing error over placed cubes, mm.
+    pub placing_max_mm: Option<f64>,
+    /// Median planning time per task, microseconds.
+    pub plan_time_median_us: f64,
+    /// 95th percentile planning time per task, microseconds.
+    pub plan_time_p95_us: f64,
+    /// Tasks that could not be planned (a waypoint out of reach).
+    pub unplanned: usize,
+    /// Tasks that needed a tilted tool.
+    pub tilted: usize,
+    /// Collisions by pair, most frequent first.
+    pub collisions_by_pair: Vec<(String, usize)>,
+}
+
+impl Summary {
+    /// Summarises `records` of `method`.
+    pub fn of(method: MethodName, records: &[TaskRecord]) -> Self {
+        let n = records.len();
+        let pct = |k: usize| if n == 0 { 0.0 } else { 100.0 * k as f64 / n as f64 };
+        let placed: Vec<f64> = records
+            .iter()
+            .filter_map(|r| r.placing_error_mm.map(f64::from))
+            .collect();
+        let mut times: Vec<f64> = records.iter().map(|r| r.plan_time_us).collect();
+        times.sort_by(f64::total_cmp);
+        let mut pairs: Vec<(String, usize)> = Vec::new();
+        for r in records {
+            if let Some([a, b]) = &r.pair {
+                let key = format!("{a} / {b}");
+                match pairs.iter_mut().find(|(k, _)| *k == key) {
+                    Some((_, c)) => *c += 1,
+                    None => pairs.push((key, 1)),
+                }
+            }
+        }
+        pairs.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(&b.0)));
+        Self {
+            method,
+            tasks: n,
+            collision_avoidance_pct: pct(records.iter().filter(|r| !r.collided).count()),
+            first_attempt_success_pct: pct(records.iter().filter(|r| r.first_attempt_success).count()),
+            placing_mean_mm: (!placed.is_empty()).then(|| placed.iter().sum::<f64>() / placed.len() as f64),
+            placing_max_mm: placed.iter().copied().reduce(f64::max),
+            plan_time_median_us: quantile(&times, 0.5).unwrap_or(0.0),
+            plan_time_p95_us: quantile(&times, 0.95).unwrap_or(0.0),
+            unplanned: records.iter().filter(|r| r.failure.is_some()).count(),
+            tilted: records.iter().filter(|r| r.tilted).count(),
+            collisions_by_pair: pairs,
+        }
+    }
+}
+
+/// The paper's physical figures (Fig. 9): collision avoidance %, first-attempt
+/// success %, placing accuracy mm.
+pub fn paper_figures(method: MethodName) -> (f64, f64, f64) {
+    match method {
+        MethodName::Ik => (43.0, 43.0, 3.0),
+        MethodName::Rl => (100.0, 41.0, 50.0),
+        MethodName::Adaptive => (100.0, 53.0, 19.0),
+    }
+}
+
+fn name(m: MethodName) -> &'static str {
+    match m {
+        MethodName::Ik => "IK (CCD)",
+        MethodName::Rl => "RL (PPO)",
+        MethodName::Adaptive => "adaptive (CCD+PPO)",
+    }
+}
+
+/// The table as Markdown: for each method the paper's row and ours.
+pub fn table(summaries: &[Summary]) -> String {
+    let mut out = String::new();
+    out.push_str("| method | source | collision avoidance | first-attempt success | placing accuracy mean / max (mm) | plan time median / p95 (ms) | tasks |\n");
+    out.push_str("|---|---|---|---|---|---|---|\n");
+    for s in summaries {
+        let (ca, fa, acc) = paper_figures(s.method);
+        out.push_str(&format!(
+            "| {} | paper, physical cell | {ca:.0} % | {fa:.0} % | {acc:.0} | - | 70 |\n",
+            name(s.method)
+        ));
+        let placing = match (s.placing_mean_mm, s.placing_max_mm) {
+            (Some(m), Some(x)) => format!("{m:.2} / {x:.2}"),
+            _ => "- (nothing placed)".to_string(),
+        };
+        out.push_str(&format!(
+            "| {} | twinarm, twin | {:.0} % | {:.0} % | {placing} | {:.2} / {:.2} | {} |\n",
+            name(s.method),
+            s.collision_avoidance_pct,
+            s.first_attempt_success_pct,
+            s.plan_time_median_us / 1e3,
+            s.plan_time_p95_us / 1e3,
+            s.tasks
+        ));
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+    use super::*;
+
+    fn record(collided: bool, placed: Option<f32>, t: f64) -> TaskRecord {
+        TaskRecord {
+            group: 1,
+            cube: 0,
+            collided,
+            pair: collided.then(|| ["gripper palm".to_string(), "cube 2".to_string()]),
+            collision_phase: None,
+            first_attempt_success: placed.is_some_and(|p| p < 50.0),
+            placing_error_mm: placed,
+            plan_time_us: t,
+            failure: None,
+            tilted: false,
+            path_length_rad: 1.0,
+            min_clearance_m: None,
+        }
+    }
+
+    #[test]
+    fn the_summary_counts_collisions_successes_and_placements() {
+        let r = [
+            record(true, None, 10.0),
+            record(false, Some(2.0), 30.0),
+            record(false, Some(4.0), 20.0),
+            record(false, Some(60.0), 40.0),
+        ];
+        let s = Summary::of(MethodName::Ik, &r);
+        assert_eq!(s.tasks, 4);
+        assert_eq!(s.collision_avoidance_pct, 75.0);
+        assert_eq!(s.first_attempt_success_pct, 50.0);
+        assert_eq!(s.placing_max_mm, Some(60.0));
+        assert!((s.placing_mean_mm.unwrap() - 22.0).abs() < 1e-9);
+        assert_eq!(s.plan_time_median_us, 20.0);
+        assert_eq!(s.plan_time_p95_us, 40.0);
+        assert_eq!(s.collisions_by_pair, vec![("gripper palm / cube 2".to_string(), 1)]);
+        let t = table(&[s]);
+        assert!(
+            t.contains("| IK (CCD) | paper, physical cell | 43 % | 43 % | 3 |"),
+            "{t}"
+        );
+        assert!(
+            t.contains("| IK (CCD) | twinarm, twin | 75 % | 50 % | 22.00 / 60.00 |"),
+            "{t}"
+        );
+    }
+}

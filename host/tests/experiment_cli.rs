@@ -1,0 +1,176 @@
+//! `twinarm experiment`, `plan`, `check` and `reach` driven as a user drives
+//! them: the paper's protocol prints its table and writes per-task records;
+//! a plan is screened and names its colliding pair; bad input exits 2.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use serde_json::Value;
+
+struct Run {
+    code: i32,
+    stdout: String,
+    stderr: String,
+}
+
+fn twinarm(args: &[&str]) -> Run {
+    let out = Command::new(env!("CARGO_BIN_EXE_twinarm")).args(args).output().unwrap();
+    Run {
+        code: out.status.code().expect("exited by a signal"),
+        stdout: String::from_utf8(out.stdout).unwrap(),
+        stderr: String::from_utf8(out.stderr).unwrap(),
+    }
+}
+
+fn tmp(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_TARGET_TMPDIR")).join(name)
+}
+
+fn scene_file(seed: &str) -> PathBuf {
+    let r = twinarm(&["scene", "generate", "--seed", seed]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let p = tmp(&format!("experiment-cli-scene-{seed}.json"));
+    std::fs::write(&p, r.stdout).unwrap();
+    p
+}
+
+#[test]
+fn the_ik_experiment_prints_the_table_and_writes_every_task() {
+    let json = tmp("experiment-cli-ik.json");
+    let r = twinarm(&[
+        "experiment",
+        "--method",
+        "ik",
+        "--groups",
+        "2",
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    assert!(
+        r.stdout
+            .contains("| IK (CCD) | paper, physical cell | 43 % | 43 % | 3 |"),
+        "{}",
+        r.stdout
+    );
+    assert!(r.stdout.contains("| IK (CCD) | twinarm, twin |"), "{}", r.stdout);
+    let report: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let tasks = report["tasks"].as_array().unwrap();
+    assert_eq!(tasks.len(), 14);
+    for t in tasks {
+        for key in [
+            "group",
+            "cube",
+            "collided",
+            "first_attempt_success",
+            "placing_error_mm",
+            "plan_time_us",
+            "pair",
+        ] {
+            assert!(t.get(key).is_some(), "missing {key} in {t}");
+        }
+        // a collided task names its pair; a clear one does not
+        assert_eq!(t["collided"].as_bool().unwrap(), !t["pair"].is_null(), "{t}");
+        if t["first_attempt_success"].as_bool().unwrap() {
+            assert!(t["placing_error_mm"].as_f64().unwrap() <= 50.0);
+        }
+    }
+    // the same run twice gives the same outcomes (timings aside)
+    let again = tmp("experiment-cli-ik-again.json");
+    twinarm(&["experiment", "--groups", "2", "--json", again.to_str().unwrap()]);
+    let b: Value = serde_json::from_str(&std::fs::read_to_string(&again).unwrap()).unwrap();
+    let outcome = |v: &Value| -> Vec<(Value, Value, Value)> {
+        v["tasks"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|t| (t["cube"].clone(), t["collided"].clone(), t["pair"].clone()))
+            .collect()
+    };
+    assert_eq!(outcome(&report), outcome(&b));
+}
+
+#[test]
+fn methods_not_built_yet_say_so_and_bad_arguments_exit_2() {
+    let r = twinarm(&["experiment", "--method", "adaptive", "--groups", "1"]);
+    assert_eq!(r.code, 2);
+    assert!(r.stderr.contains("not available yet"), "{}", r.stderr);
+    assert_eq!(twinarm(&["experiment", "--groups", "0"]).code, 2);
+    assert_eq!(twinarm(&["experiment", "--scenes", "moon"]).code, 2);
+}
+
+#[test]
+fn a_plan_is_screened_and_reports_a_certified_path_or_the_colliding_pair() {
+    let scene = scene_file("3");
+    let r = twinarm(&[
+        "plan",
+        "--scene",
+        scene.to_str().unwrap(),
+        "--cube",
+        "0",
+        "--method",
+        "ik",
+    ]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let v: Value = serde_json::from_str(&r.stdout).unwrap();
+    assert!(v["plan"]["segments"].as_array().unwrap().len() >= 8);
+    assert!(v["trajectory"].as_array().unwrap().len() > 10);
+    match v["screening"]["result"].as_str().unwrap() {
+        "certified" => assert!(v["screening"]["placing_error_mm"].as_f64().unwrap() < 1.0),
+        "collision" => assert_eq!(v["screening"]["pair"].as_array().unwrap().len(), 2),
+        other => panic!("unexpected screening {other}"),
+    }
+    let r = twinarm(&["plan", "--scene", scene.to_str().unwrap(), "--cube", "42"]);
+    assert_eq!(r.code, 2);
+    assert!(r.stderr.contains("no cube 42"), "{}", r.stderr);
+}
+
+#[test]
+fn check_reports_collision_pair_and_clearance() {
+    let scene = scene_file("4");
+    let home = "1.5708,1.5708,-1.5708,1.5708,1.5708,0";
+    let r = twinarm(&["check", "--scene", scene.to_str().unwrap(), "--joints", home]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let v: Value = serde_json::from_str(&r.stdout).unwrap();
+    assert_eq!(v["collision"], Value::Bool(false));
+    assert!(v["pair"].is_null());
+    assert!(v["clearance_m"].as_f64().unwrap() > 0.0);
+    // the arm folded down into the table
+    let r = twinarm(&["check", "--scene", scene.to_str().unwrap(), "--joints", "0,0,0,0,0,0"]);
+    let v: Value = serde_json::from_str(&r.stdout).unwrap();
+    assert_eq!(v["collision"], Value::Bool(true), "{v}");
+    assert_eq!(v["pair"].as_array().unwrap().len(), 2);
+    assert!(v["clearance_m"].as_f64().unwrap() <= 0.0);
+    assert_eq!(
+        twinarm(&["check", "--scene", scene.to_str().unwrap(), "--joints", "1,2"]).code,
+        2
+    );
+    assert_eq!(
+        twinarm(&["check", "--scene", "/nonexistent.json", "--joints", home]).code,
+        2
+    );
+    let r = twinarm(&[
+        "check",
+        "--scene",
+        scene.to_str().unwrap(),
+        "--joints",
+        home,
+        "--opening-m",
+        "0.5",
+    ]);
+    assert_eq!(r.code, 2, "{}", r.stdout);
+}
+
+#[test]
+fn reach_maps_the_picking_area() {
+    let r = twinarm(&["reach", "--step-m", "0.05", "--groups", "2"]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let v: Value = serde_json::from_str(&r.stdout).unwrap();
+    let m = &v["map"];
+    let total = m["straight"].as_u64().unwrap() + m["tilted"].as_u64().unwrap() + m["unreachable"].as_u64().unwrap();
+    assert_eq!(total, 55);
+    assert!(m["straight"].as_u64().unwrap() > 40);
+    assert_eq!(v["cubes_checked"].as_u64().unwrap(), 14);
+    assert_eq!(twinarm(&["reach", "--step-m", "nan"]).code, 2);
+}
