@@ -24,6 +24,7 @@ mod cell;
 mod jaka_zu3;
 mod joints;
 mod plan;
+mod policy_io;
 mod pose;
 mod robot_model;
 mod scene;
@@ -39,3 +40,4 @@ pub use robot_model::{
     Capsule, JointSpec, LINK_COUNT, MAX_CAPSULES, ModelError, ModelField, Origin, RobotModel, ToolSpec,
 };
 pub use scene::{Cube, Footprint, MAX_CUBES, MAX_OBSTACLES, Obstacle, Scene, SceneError, SceneItem};
+pub use policy_io::{ACT_DIM, GRIPPER_CHOICES, HIDDEN, JOINT_CHOICES, JOINT_STEP_RAD, OBS_DIM, OBS_OBSTACLES, SceneSnapshot};

@@ -1,0 +1,61 @@
+//! The policy's interface (paper eq. 5 and 6, plus what generalisation
+//! needs): the observation layout, the action layout, and the scene snapshot
+//! the real-time core builds observations from. The host's training
+//! environment, the ONNX files and the core's integer inference all follow
+//! these constants.
+
+/// Obstacles the observation carries (the paper's two).
+pub const OBS_OBSTACLES: usize = 2;
+
+/// Length of the observation vector.
+///
+/// Layout (all f32; lengths in metres, angles in radians):
+/// - `0..6`   joint angles / pi (J)
+/// - `6..9`   gripper catch centre (TCP) position (P_g)
+/// - `9..12`  gripper rotation: sin yaw, cos yaw, tilt (O_g)
+/// - `12..15` target cube centre position (P_t)
+/// - `15..18` target rotation: sin 4 yaw, cos 4 yaw (a square cube repeats
+///            every quarter turn), and the gripper-to-cube yaw error wrapped
+///            to +-pi/4 (O_t)
+/// - `18..21` place position (P_p)
+/// - `21`     collision flag, 0 or 1 (X_safety)
+/// - `22`     gripper closed, 0 or 1
+/// - `23`     cube held, 0 or 1
+/// - `24..30` each obstacle's centre relative to the TCP (x, y, z)
+/// - `30..33` the segment goal (the hand-over point P4) relative to the TCP
+pub const OBS_DIM: usize = 33;
+
+/// Choices per joint: -1 degree, stay, +1 degree (paper eq. 6).
+pub const JOINT_CHOICES: usize = 3;
+/// Choices for the gripper: open, close.
+pub const GRIPPER_CHOICES: usize = 2;
+/// Length of the policy's output: per joint three logits (-1, 0, +1 degree),
+/// then two gripper logits (open, close).
+pub const ACT_DIM: usize = 6 * JOINT_CHOICES + GRIPPER_CHOICES;
+/// The joint step of one action, radians (1 degree).
+pub const JOINT_STEP_RAD: f32 = core::f32::consts::PI / 180.0;
+/// Hidden layer width of the policy MLP (paper Table 2: 2 x 128).
+pub const HIDDEN: usize = 128;
+
+/// What a policy segment needs of the scene, fixed-size: the target cube,
+/// the place, the obstacles and the goal it must hand over at.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[repr(C)]
+pub struct SceneSnapshot {
+    /// Target cube centre, metres.
+    pub target_m: [f32; 3],
+    /// Target cube yaw, radians.
+    pub target_yaw_rad: f32,
+    /// Place position, metres.
+    pub place_m: [f32; 3],
+    /// Obstacle centres, metres (unused slots far away, see [`SceneSnapshot::FAR_M`]).
+    pub obstacles_m: [[f32; 3]; OBS_OBSTACLES],
+    /// The segment goal (hand-over point) for the TCP, metres.
+    pub goal_m: [f32; 3],
+}
+
+impl SceneSnapshot {
+    /// Where an absent obstacle is put: far above the cell.
+    pub const FAR_M: [f32; 3] = [0.0, 0.0, 10.0];
+}
