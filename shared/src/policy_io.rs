@@ -15,8 +15,8 @@ pub const OBS_OBSTACLES: usize = 2;
 /// - `9..12`  gripper rotation: sin yaw, cos yaw, tilt (O_g)
 /// - `12..15` target cube centre position (P_t)
 /// - `15..18` target rotation: sin 4 yaw, cos 4 yaw (a square cube repeats
-///            every quarter turn), and the gripper-to-cube yaw error wrapped
-///            to +-pi/4 (O_t)
+///   every quarter turn), and the gripper-to-cube yaw error wrapped
+///   to +-pi/4 (O_t)
 /// - `18..21` place position (P_p)
 /// - `21`     collision flag, 0 or 1 (X_safety)
 /// - `22`     gripper closed, 0 or 1
