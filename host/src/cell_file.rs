@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 
 use twinarm_shared::{CellError, CellSpec};
 
-use crate::robot_file::Location;
+use crate::robot_file::{Location, one_line};
 
 /// Why a cell file was refused. Every variant names the file; `Display` is
 /// one line.
@@ -60,7 +60,7 @@ pub fn load(path: &Path) -> Result<CellSpec, CellFileError> {
 pub fn parse(text: &str, path: &Path) -> Result<CellSpec, CellFileError> {
     let cell: CellSpec = toml::from_str(text).map_err(|e| CellFileError::Parse {
         path: path.into(),
-        location: e.span().map(|s| location_at(text, s.start)).unwrap_or_default(),
+        location: e.span().map(|s| Location::at(text, s.start)).unwrap_or_default(),
         message: one_line(e.message()),
     })?;
     cell.validate().map_err(|source| CellFileError::Invalid {
@@ -68,27 +68,6 @@ pub fn parse(text: &str, path: &Path) -> Result<CellSpec, CellFileError> {
         source,
     })?;
     Ok(cell)
-}
-
-/// The 1-based line and column of byte `offset` in `source`, with that line's
-/// text (the same rule as the robot file's locations).
-pub(crate) fn location_at(source: &str, offset: usize) -> Location {
-    let mut offset = offset.min(source.len());
-    while !source.is_char_boundary(offset) {
-        offset -= 1;
-    }
-    let before = &source[..offset];
-    let line_start = before.rfind('\n').map_or(0, |i| i + 1);
-    Location {
-        line: before.matches('\n').count() + 1,
-        column: before[line_start..].chars().count() + 1,
-        text: source[line_start..].lines().next().unwrap_or("").trim().to_owned(),
-    }
-}
-
-/// `s` folded into one line: trimmed lines joined by "; ".
-pub(crate) fn one_line(s: &str) -> String {
-    s.trim().lines().map(str::trim).collect::<Vec<_>>().join("; ")
 }
 
 #[cfg(test)]
@@ -223,12 +202,12 @@ mod tests {
 
     #[test]
     fn locations_count_characters_and_survive_offsets_past_the_end() {
-        let l = location_at("a = 1\nbé = x\n", 10);
+        let l = Location::at("a = 1\nbé = x\n", 10);
         assert_eq!((l.line, l.column, l.text.as_str()), (2, 4, "bé = x"));
-        let l = location_at("a", 99);
+        let l = Location::at("a", 99);
         assert_eq!((l.line, l.column), (1, 2));
         // an offset inside a multi-byte character does not panic
-        let l = location_at("é", 1);
+        let l = Location::at("é", 1);
         assert_eq!((l.line, l.column), (1, 1));
     }
 }

@@ -57,21 +57,20 @@ pub struct Location {
 }
 
 impl Location {
-    fn at(source: &str, offset: usize) -> Self {
-        let offset = offset.min(source.len());
-        let before = source.get(..offset).unwrap_or(source);
+    /// The 1-based line and column of byte `offset` in `source` (moved back
+    /// to a character boundary, clamped to the end), with that line's text.
+    pub(crate) fn at(source: &str, offset: usize) -> Self {
+        let mut offset = offset.min(source.len());
+        while !source.is_char_boundary(offset) {
+            offset -= 1;
+        }
+        let before = &source[..offset];
         let line_start = before.rfind('\n').map_or(0, |i| i + 1);
-        let line = before.matches('\n').count() + 1;
-        let column = source.get(line_start..offset).map_or(0, |s| s.chars().count()) + 1;
-        let text = source
-            .get(line_start..)
-            .unwrap_or("")
-            .lines()
-            .next()
-            .unwrap_or("")
-            .trim()
-            .to_owned();
-        Self { line, column, text }
+        Self {
+            line: before.matches('\n').count() + 1,
+            column: before[line_start..].chars().count() + 1,
+            text: source[line_start..].lines().next().unwrap_or("").trim().to_owned(),
+        }
     }
 }
 
@@ -111,7 +110,8 @@ pub fn parse(text: &str, path: &Path) -> Result<RobotModel, RobotFileError> {
     Ok(model)
 }
 
-fn one_line(s: &str) -> String {
+/// `s` folded into one line: trimmed lines joined by "; ".
+pub(crate) fn one_line(s: &str) -> String {
     s.trim().lines().map(str::trim).collect::<Vec<_>>().join("; ")
 }
 

@@ -23,8 +23,7 @@ use std::path::{Path, PathBuf};
 
 use twinarm_shared::{CellSpec, MAX_CUBES, MAX_OBSTACLES, Scene, SceneError};
 
-use crate::cell_file::{location_at, one_line};
-use crate::robot_file::Location;
+use crate::robot_file::{Location, one_line};
 
 /// Largest scene file read, bytes (a full scene is a few kilobytes).
 pub const MAX_FILE_BYTES: u64 = 1 << 20;
@@ -126,7 +125,7 @@ pub fn parse(text: &str, path: &Path, cell: &CellSpec) -> Result<Scene, SceneFil
                 Location::default()
             } else {
                 // serde_json's column is just past the offending byte
-                shortened(location_at(text, offset.saturating_sub(usize::from(e.column() > 0))))
+                shortened(Location::at(text, offset.saturating_sub(usize::from(e.column() > 0))))
             },
             field,
             message,
