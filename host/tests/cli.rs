@@ -3,45 +3,12 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use serde_json::Value;
 
-struct Run {
-    code: i32,
-    stdout: String,
-    stderr: String,
-}
+mod cli_common;
 
-impl Run {
-    fn json(&self) -> Value {
-        serde_json::from_str(&self.stdout).unwrap_or_else(|e| panic!("stdout is not JSON ({e}): {}", self.stdout))
-    }
-
-    /// Asserts exit code 2 and a single stderr line containing every one of `needles`.
-    fn assert_bad_input(&self, needles: &[&str]) {
-        assert_eq!(self.code, 2, "stderr: {}", self.stderr);
-        assert!(self.stdout.is_empty(), "stdout: {}", self.stdout);
-        assert_eq!(
-            self.stderr.trim_end().lines().count(),
-            1,
-            "one error line expected: {}",
-            self.stderr
-        );
-        for n in needles {
-            assert!(self.stderr.contains(n), "stderr lacks `{n}`: {}", self.stderr);
-        }
-    }
-}
-
-fn twinarm(args: &[&str]) -> Run {
-    let out = Command::new(env!("CARGO_BIN_EXE_twinarm")).args(args).output().unwrap();
-    Run {
-        code: out.status.code().expect("exited by a signal"),
-        stdout: String::from_utf8(out.stdout).unwrap(),
-        stderr: String::from_utf8(out.stderr).unwrap(),
-    }
-}
+use cli_common::twinarm;
 
 fn floats(v: &Value) -> Vec<f64> {
     v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect()

@@ -4,36 +4,12 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use serde_json::Value;
 
-struct Run {
-    code: i32,
-    stdout: String,
-    stderr: String,
-}
+mod cli_common;
 
-impl Run {
-    /// Asserts exit code 2, nothing on stdout and one stderr line containing every one of `needles`.
-    fn assert_bad_input(&self, needles: &[&str]) {
-        assert_eq!(self.code, 2, "stdout: {} stderr: {}", self.stdout, self.stderr);
-        assert!(self.stdout.is_empty(), "stdout: {}", self.stdout);
-        assert_eq!(self.stderr.trim_end().lines().count(), 1, "one line: {}", self.stderr);
-        for n in needles {
-            assert!(self.stderr.contains(n), "stderr lacks `{n}`: {}", self.stderr);
-        }
-    }
-}
-
-fn twinarm(args: &[&str]) -> Run {
-    let out = Command::new(env!("CARGO_BIN_EXE_twinarm")).args(args).output().unwrap();
-    Run {
-        code: out.status.code().expect("exited by a signal"),
-        stdout: String::from_utf8(out.stdout).unwrap(),
-        stderr: String::from_utf8(out.stderr).unwrap(),
-    }
-}
+use cli_common::{Run, twinarm};
 
 /// `text` written under the target's temporary directory as `name`.
 fn file(name: &str, text: &str) -> PathBuf {
