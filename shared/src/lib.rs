@@ -35,9 +35,11 @@ pub use joints::{JOINT_COUNT, JointVector};
 pub use plan::{
     GripperCommand, MAX_SEGMENTS, MAX_WAYPOINTS, Method, Phase, Plan, PlanSegment, Segment, trajectory_digest,
 };
+pub use policy_io::{
+    ACT_DIM, GRIPPER_CHOICES, HIDDEN, JOINT_CHOICES, JOINT_STEP_RAD, OBS_DIM, OBS_OBSTACLES, SceneSnapshot,
+};
 pub use pose::Pose;
 pub use robot_model::{
     Capsule, JointSpec, LINK_COUNT, MAX_CAPSULES, ModelError, ModelField, Origin, RobotModel, ToolSpec,
 };
 pub use scene::{Cube, Footprint, MAX_CUBES, MAX_OBSTACLES, Obstacle, Scene, SceneError, SceneItem};
-pub use policy_io::{ACT_DIM, GRIPPER_CHOICES, HIDDEN, JOINT_CHOICES, JOINT_STEP_RAD, OBS_DIM, OBS_OBSTACLES, SceneSnapshot};
