@@ -11,11 +11,13 @@ use twinarm_shared::{JAKA_ZU3, RobotModel};
 
 use crate::bench_cmd::{self, BenchIkArgs};
 use crate::bench_collision_cmd::{self, BenchCollisionArgs};
+use crate::bench_policy_cmd::{self, BenchPolicyArgs};
 use crate::experiment_cmd::{self, ExperimentArgs};
 use crate::fk_cmd::{self, FkArgs};
 use crate::ik_cmd::{self, IkArgs};
 use crate::input::InputError;
 use crate::plan_cmd::{self, CheckArgs, PlanArgs};
+use crate::policy_cmd::{self, PolicyCommand};
 use crate::reach_cmd::{self, ReachArgs};
 use crate::robot_file::{self, RobotFileError};
 use crate::scene_cmd::{self, SceneCmdError, SceneCommand};
@@ -64,6 +66,9 @@ enum Command {
     /// Scenes: generate one from a seed, or check a scene file
     #[command(subcommand)]
     Scene(SceneCommand),
+    /// Policies: run one on an observation
+    #[command(subcommand)]
+    Policy(PolicyCommand),
 }
 
 #[derive(Debug, Subcommand)]
@@ -72,6 +77,8 @@ enum BenchCommand {
     Ik(BenchIkArgs),
     /// Time the twin: one configuration check, and certifying whole pick-and-place paths
     Collision(BenchCollisionArgs),
+    /// Time one policy forward pass: the core's int8 pass, tract f32, tract int8
+    Policy(BenchPolicyArgs),
 }
 
 /// Why a command failed.
@@ -161,6 +168,8 @@ fn execute(cli: &Cli) -> Result<Output, CmdError> {
         Command::Ik(args) => ik_cmd::run(args, &model),
         Command::Bench(BenchCommand::Ik(args)) => bench_cmd::run(args, &model),
         Command::Bench(BenchCommand::Collision(args)) => bench_collision_cmd::run(args, &model),
+        Command::Bench(BenchCommand::Policy(args)) => bench_policy_cmd::run(args),
+        Command::Policy(cmd) => policy_cmd::run(cmd),
         Command::Scene(cmd) => scene_cmd::run(cmd),
         Command::Experiment(args) => experiment_cmd::run(args, &model),
         Command::Plan(args) => plan_cmd::plan(args, &model),

@@ -15,6 +15,7 @@
 pub mod atomic_write;
 mod bench_cmd;
 mod bench_collision_cmd;
+mod bench_policy_cmd;
 pub mod cell_file;
 mod cli;
 pub mod experiment;
@@ -22,7 +23,9 @@ mod experiment_cmd;
 mod fk_cmd;
 mod ik_cmd;
 mod input;
+pub mod onnx;
 mod plan_cmd;
+mod policy_cmd;
 pub mod planner;
 pub mod reach;
 mod reach_cmd;

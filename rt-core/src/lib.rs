@@ -26,6 +26,7 @@ mod ccd;
 mod error;
 mod ik;
 mod kinematics;
+pub mod policy;
 mod yaw;
 
 pub use error::IkError;

@@ -1,0 +1,340 @@
+//! Loading a policy ONNX file: the protobuf, the opset, the twinarm metadata,
+//! the input and output names and shapes, then tract's own check and plan.
+//! Every refusal names the file and the problem.
+
+use std::path::Path;
+use std::sync::Arc;
+
+use prost::Message;
+use tract_onnx::pb::{self, ModelProto, TensorProto, ValueInfoProto, tensor_proto::DataType};
+use tract_onnx::prelude::{
+    DatumType, Framework, InferenceModelExt, IntoRunnable, IntoTValue, Tensor, TractError, TypedRunnableModel, tvec,
+};
+use twinarm_shared::{ACT_DIM, OBS_DIM};
+
+use super::quantize::{QuantizedDense, QuantizedMlp};
+use super::{FORMAT_VERSION, INPUT_NAME, OPSET, OUTPUT_NAME, meta_keys};
+
+/// Why a policy file was refused: the file's name and what is wrong.
+#[derive(Debug, thiserror::Error)]
+#[error("{file}: {problem}")]
+pub struct ImportError {
+    /// The file (its path as given, or the name passed to [`load_bytes`]).
+    pub file: String,
+    /// What is wrong, one line.
+    pub problem: String,
+}
+
+/// Float or int8 (the file's `twinarm.kind` metadata).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PolicyKind {
+    /// f32 weights (`MatMul`).
+    Float,
+    /// int8 weights (`MatMulInteger`).
+    Int8,
+}
+
+/// A checked policy file, with tract's optimised plan to run it.
+#[derive(Debug)]
+pub struct LoadedPolicy {
+    /// The file's name, for errors.
+    pub file: String,
+    /// Float or int8.
+    pub kind: PolicyKind,
+    /// The `twinarm.curriculum` metadata, if present.
+    pub curriculum: Option<String>,
+    /// The parsed protobuf.
+    pub model: ModelProto,
+    plan: Arc<TypedRunnableModel>,
+}
+
+impl LoadedPolicy {
+    /// The logits for one observation, run by tract.
+    pub fn run(&self, obs: &[f32; OBS_DIM]) -> Result<[f32; ACT_DIM], ImportError> {
+        let fail = |e: TractError| ImportError {
+            file: self.file.clone(),
+            problem: format!("tract could not run it: {e:#}"),
+        };
+        let input = Tensor::from_shape(&[1, OBS_DIM], obs).map_err(fail)?;
+        let out = self.plan.run(tvec![input.into_tvalue()]).map_err(fail)?;
+        let view = out[0].to_plain_array_view::<f32>().map_err(fail)?;
+        let mut logits = [0.0; ACT_DIM];
+        if view.len() != ACT_DIM {
+            return Err(ImportError {
+                file: self.file.clone(),
+                problem: format!("tract gave {} outputs, expected {ACT_DIM}", view.len()),
+            });
+        }
+        for (l, v) in logits.iter_mut().zip(view.iter()) {
+            *l = *v;
+        }
+        Ok(logits)
+    }
+
+    /// The quantised network of an int8 file (its initializers).
+    pub fn quantized(&self) -> Result<QuantizedMlp, ImportError> {
+        quantized_from_model(&self.model).map_err(|problem| ImportError {
+            file: self.file.clone(),
+            problem,
+        })
+    }
+
+    /// The tract plan (e.g. to time it).
+    pub fn plan(&self) -> &Arc<TypedRunnableModel> {
+        &self.plan
+    }
+}
+
+/// Loads and checks a policy file.
+pub fn load_file(path: &Path) -> Result<LoadedPolicy, ImportError> {
+    let file = path.display().to_string();
+    let bytes = std::fs::read(path).map_err(|e| ImportError {
+        file: file.clone(),
+        problem: format!("cannot read: {e}"),
+    })?;
+    load_bytes(&bytes, &file)
+}
+
+/// Loads and checks a policy file's bytes; `file` names it in errors.
+pub fn load_bytes(bytes: &[u8], file: &str) -> Result<LoadedPolicy, ImportError> {
+    let err = |problem: String| ImportError {
+        file: file.to_string(),
+        problem,
+    };
+    if bytes.is_empty() {
+        return Err(err("empty file, not an ONNX model".to_string()));
+    }
+    let model =
+        ModelProto::decode(bytes).map_err(|e| err(format!("not an ONNX model, or truncated (protobuf: {e})")))?;
+    let kind = check_model(&model).map_err(err)?;
+    let curriculum = meta(&model, meta_keys::CURRICULUM).map(str::to_string);
+    if kind == PolicyKind::Int8 {
+        quantized_from_model(&model).map_err(err)?;
+    }
+    let tract_err = |e: TractError| err(format!("tract refused it: {e:#}"));
+    let typed = tract_onnx::onnx()
+        .model_for_proto_model(&model)
+        .map_err(tract_err)?
+        .into_optimized()
+        .map_err(tract_err)?;
+    for (what, fact, dim) in [
+        ("input", typed.input_fact(0).map_err(tract_err)?, OBS_DIM),
+        ("output", typed.output_fact(0).map_err(tract_err)?, ACT_DIM),
+    ] {
+        let ok = fact.datum_type == DatumType::F32 && fact.shape.as_concrete() == Some(&[1, dim][..]);
+        if !ok {
+            return Err(err(format!(
+                "tract sees the {what} as {fact:?}, expected [1, {dim}] f32"
+            )));
+        }
+    }
+    let plan = typed.into_runnable().map_err(tract_err)?;
+    Ok(LoadedPolicy {
+        file: file.to_string(),
+        kind,
+        curriculum,
+        model,
+        plan,
+    })
+}
+
+fn meta<'m>(model: &'m ModelProto, key: &str) -> Option<&'m str> {
+    model
+        .metadata_props
+        .iter()
+        .find(|p| p.key == key)
+        .map(|p| p.value.as_str())
+}
+
+/// The file-level checks: opset, metadata, graph input and output.
+fn check_model(model: &ModelProto) -> Result<PolicyKind, String> {
+    let opset = model
+        .opset_import
+        .iter()
+        .find(|o| o.domain.is_empty() || o.domain == "ai.onnx")
+        .map(|o| o.version)
+        .ok_or_else(|| "no default-domain opset import (truncated, or not a policy file)".to_string())?;
+    if opset < OPSET {
+        return Err(format!("opset {opset} is below the required {OPSET}"));
+    }
+    let required = |key: &str| {
+        meta(model, key).ok_or_else(|| format!("missing metadata `{key}` (truncated, or not a twinarm policy file)"))
+    };
+    let version = required(meta_keys::FORMAT_VERSION)?;
+    if version != FORMAT_VERSION {
+        return Err(format!(
+            "format version {version} is not supported (expected {FORMAT_VERSION})"
+        ));
+    }
+    for (key, dim) in [(meta_keys::OBS_DIM, OBS_DIM), (meta_keys::ACT_DIM, ACT_DIM)] {
+        let v = required(key)?;
+        if v != dim.to_string() {
+            return Err(format!("metadata `{key}` is {v}, this build expects {dim}"));
+        }
+    }
+    let kind = match required(meta_keys::KIND)? {
+        "float" => PolicyKind::Float,
+        "int8" => PolicyKind::Int8,
+        other => {
+            return Err(format!(
+                "metadata `{}` is `{other}`, expected float or int8",
+                meta_keys::KIND
+            ));
+        }
+    };
+    let graph = model.graph.as_ref().ok_or_else(|| "no graph".to_string())?;
+    let initializers: Vec<&str> = graph.initializer.iter().map(|t| t.name.as_str()).collect();
+    let inputs: Vec<&ValueInfoProto> = graph
+        .input
+        .iter()
+        .filter(|i| !initializers.contains(&i.name.as_str()))
+        .collect();
+    check_io("input", &inputs, INPUT_NAME, OBS_DIM)?;
+    let outputs: Vec<&ValueInfoProto> = graph.output.iter().collect();
+    check_io("output", &outputs, OUTPUT_NAME, ACT_DIM)?;
+    Ok(kind)
+}
+
+fn check_io(what: &str, values: &[&ValueInfoProto], name: &str, dim: usize) -> Result<(), String> {
+    let [v] = values else {
+        return Err(format!(
+            "the graph has {} {what}s, expected one, `{name}`",
+            values.len()
+        ));
+    };
+    if v.name != name {
+        return Err(format!("the graph's {what} is named `{}`, expected `{name}`", v.name));
+    }
+    let tensor = match v.r#type.as_ref().and_then(|t| t.value.as_ref()) {
+        Some(pb::type_proto::Value::TensorType(t)) => t,
+        None => return Err(format!("the {what} `{name}` has no tensor type")),
+    };
+    if tensor.elem_type != DataType::Float as i32 {
+        return Err(format!(
+            "the {what} `{name}` is not float (element type {})",
+            tensor.elem_type
+        ));
+    }
+    let dims: Vec<Option<i64>> = tensor
+        .shape
+        .as_ref()
+        .map(|s| {
+            s.dim
+                .iter()
+                .map(|d| match d.value {
+                    Some(pb::tensor_shape_proto::dimension::Value::DimValue(v)) => Some(v),
+                    _ => None,
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    if dims != [Some(1), Some(dim as i64)] {
+        let shown: Vec<String> = dims
+            .iter()
+            .map(|d| d.map_or("?".to_string(), |v| v.to_string()))
+            .collect();
+        return Err(format!(
+            "the {what} `{name}` has shape [{}], expected [1, {dim}]",
+            shown.join(", ")
+        ));
+    }
+    Ok(())
+}
+
+fn initializer<'m>(model: &'m ModelProto, name: &str) -> Result<&'m TensorProto, String> {
+    model
+        .graph
+        .as_ref()
+        .and_then(|g| g.initializer.iter().find(|t| t.name == name))
+        .ok_or_else(|| format!("missing initializer `{name}`"))
+}
+
+fn tensor_dims(t: &TensorProto, expected: &[usize]) -> Result<(), String> {
+    let want: Vec<i64> = expected.iter().map(|&d| d as i64).collect();
+    if t.dims != want {
+        return Err(format!(
+            "initializer `{}` has dims {:?}, expected {:?}",
+            t.name, t.dims, want
+        ));
+    }
+    Ok(())
+}
+
+fn f32_data(t: &TensorProto, expected: &[usize]) -> Result<Vec<f32>, String> {
+    tensor_dims(t, expected)?;
+    let n: usize = expected.iter().product();
+    if t.data_type != DataType::Float as i32 {
+        return Err(format!("initializer `{}` is not float", t.name));
+    }
+    let v: Vec<f32> = if !t.raw_data.is_empty() {
+        t.raw_data
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .collect()
+    } else {
+        t.float_data.clone()
+    };
+    if v.len() != n {
+        return Err(format!(
+            "initializer `{}` holds {} values, expected {n}",
+            t.name,
+            v.len()
+        ));
+    }
+    Ok(v)
+}
+
+fn i8_data(t: &TensorProto, expected: &[usize]) -> Result<Vec<i8>, String> {
+    tensor_dims(t, expected)?;
+    let n: usize = expected.iter().product();
+    if t.data_type != DataType::Int8 as i32 {
+        return Err(format!("initializer `{}` is not int8", t.name));
+    }
+    let v: Vec<i8> = if !t.raw_data.is_empty() {
+        t.raw_data.iter().map(|&b| b as i8).collect()
+    } else {
+        t.int32_data.iter().map(|&v| v as i8).collect()
+    };
+    if v.len() != n {
+        return Err(format!(
+            "initializer `{}` holds {} values, expected {n}",
+            t.name,
+            v.len()
+        ));
+    }
+    Ok(v)
+}
+
+/// The quantised network held by an int8 file's initializers (the names the
+/// quantiser writes: `l{k}.x_scale`, `l{k}.weight_q`, `l{k}.out_scale`, `l{k}.bias`).
+pub fn quantized_from_model(model: &ModelProto) -> Result<QuantizedMlp, String> {
+    let mut layers = Vec::new();
+    for (k, &(i, o)) in super::MlpWeights::POLICY_SHAPE.iter().enumerate() {
+        let n = |s: &str| format!("l{k}.{s}");
+        let zp = i8_data(initializer(model, &n("x_zero_point"))?, &[])?;
+        if zp != [0] {
+            return Err(format!(
+                "initializer `{}` is not 0 (symmetric int8 expected)",
+                n("x_zero_point")
+            ));
+        }
+        let wt = i8_data(initializer(model, &n("weight_q"))?, &[i, o])?;
+        let mut weights = vec![0_i8; i * o];
+        for a in 0..i {
+            for b in 0..o {
+                weights[b * i + a] = wt[a * o + b];
+            }
+        }
+        layers.push(QuantizedDense {
+            in_dim: i,
+            out_dim: o,
+            input_scale: f32_data(initializer(model, &n("x_scale"))?, &[])?[0],
+            weights,
+            out_scale: f32_data(initializer(model, &n("out_scale"))?, &[o])?,
+            bias: f32_data(initializer(model, &n("bias"))?, &[o])?,
+        });
+    }
+    let q = QuantizedMlp { layers };
+    q.validate_policy().map_err(|e| e.to_string())?;
+    Ok(q)
+}

@@ -1,0 +1,317 @@
+//! int8 quantisation of the policy and its int8 ONNX graph.
+//!
+//! Weights: symmetric int8 per output channel, `w_scale_j = max_i |W_ji| / 127`,
+//! zero point 0. Activations: symmetric int8 per tensor, each layer's input
+//! scale `max |x| / 127` over a calibration batch (observations, and the
+//! float network's hidden activations for them). Per layer the graph is
+//! `QuantizeLinear -> MatMulInteger (int8 x int8 -> int32) -> Cast(float) ->
+//! Mul(x_scale * w_scale) -> Add(bias) [-> Relu]`; the last layer's `Add`
+//! gives the float logits. The core's [`Int8Policy::forward`] does the same
+//! arithmetic in the same order.
+
+use std::path::Path;
+
+use prost::Message;
+use tract_onnx::pb::{GraphProto, ModelProto, tensor_proto::DataType};
+use twinarm_rt_core::policy::{Int8Layer, Int8Policy};
+use twinarm_shared::{ACT_DIM, OBS_DIM};
+
+use super::export::{ExportError, ExportMeta, model_shell, write_file};
+use super::mlp::{MlpError, MlpWeights};
+use super::pb_build::{f32_tensor, f32_value_info, i8_tensor, int_attr, node};
+use super::{INPUT_NAME, OUTPUT_NAME};
+use crate::sampling::SplitMix64;
+
+/// One int8 dense layer.
+#[derive(Clone, Debug, PartialEq)]
+pub struct QuantizedDense {
+    /// Inputs.
+    pub in_dim: usize,
+    /// Outputs.
+    pub out_dim: usize,
+    /// Scale of the quantised input, `x ~ q * input_scale`.
+    pub input_scale: f32,
+    /// int8 weights, `out_dim x in_dim` row-major.
+    pub weights: Vec<i8>,
+    /// Per output, `input_scale * w_scale_j` (f32), the multiplier of the `i32` sums.
+    pub out_scale: Vec<f32>,
+    /// Per output, the float bias.
+    pub bias: Vec<f32>,
+}
+
+/// The int8 policy network.
+#[derive(Clone, Debug, PartialEq)]
+pub struct QuantizedMlp {
+    /// The layers, input first.
+    pub layers: Vec<QuantizedDense>,
+}
+
+/// Why a network could not be quantised.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum QuantizeError {
+    /// The float network is refused.
+    #[error(transparent)]
+    Mlp(#[from] MlpError),
+    /// The calibration batch is empty or holds a non-finite value.
+    #[error("calibration batch: {0}")]
+    Calibration(String),
+    /// The quantised network does not have the policy's shape or a bad scale.
+    #[error("quantised network: {0}")]
+    Shape(String),
+}
+
+/// Plausible ranges of each observation component (the layout of
+/// `twinarm_shared::OBS_DIM`), used when no calibration batch is given.
+/// Obstacle offsets beyond +-1.5 m (absent obstacles) saturate.
+pub fn observation_ranges() -> [(f32, f32); OBS_DIM] {
+    let mut r = [(0.0, 0.0); OBS_DIM];
+    let workspace = [(-0.7, 0.7), (-0.7, 0.7), (-0.1, 0.7)];
+    for (k, v) in r.iter_mut().enumerate() {
+        *v = match k {
+            0..6 => (-1.0, 1.0),         // joints / pi
+            6..9 => workspace[k - 6],    // TCP
+            9..11 => (-1.0, 1.0),        // sin, cos yaw
+            11 => (-1.6, 1.6),           // tilt
+            12..15 => workspace[k - 12], // target
+            15..17 => (-1.0, 1.0),       // sin, cos 4 yaw
+            17 => (-0.8, 0.8),           // yaw error, +-pi/4
+            18..21 => workspace[k - 18], // place
+            21..24 => (0.0, 1.0),        // flags
+            _ => (-1.5, 1.5),            // obstacles and goal relative to the TCP
+        };
+    }
+    r
+}
+
+/// The default calibration batch: 1024 observations uniform in
+/// [`observation_ranges`] (flags 0 or 1), the same every call.
+pub fn default_calibration() -> Vec<[f32; OBS_DIM]> {
+    let ranges = observation_ranges();
+    let mut rng = SplitMix64::new(0x7477_696e_6172_6d31);
+    (0..1024)
+        .map(|_| {
+            let mut o = [0.0; OBS_DIM];
+            for (k, (v, &(lo, hi))) in o.iter_mut().zip(ranges.iter()).enumerate() {
+                *v = if (21..24).contains(&k) {
+                    f32::from(u8::from(rng.next_u64() & 1 == 1))
+                } else {
+                    rng.uniform(f64::from(lo), f64::from(hi)) as f32
+                };
+            }
+            o
+        })
+        .collect()
+}
+
+/// `max |x| / 127`, or `1 / 127` for an all-zero tensor.
+fn symmetric_scale(max_abs: f32) -> f32 {
+    if max_abs > 0.0 { max_abs / 127.0 } else { 1.0 / 127.0 }
+}
+
+/// Round half to even and saturate to `[-127, 127]` (symmetric weights).
+fn quantize_weight(w: f32, scale: f32) -> i8 {
+    (w / scale).round_ties_even().clamp(-127.0, 127.0) as i8
+}
+
+/// Quantises `w` (policy-shaped) with input scales calibrated on `calibration`
+/// (observations; [`default_calibration`] if `None`).
+pub fn quantize(w: &MlpWeights, calibration: Option<&[[f32; OBS_DIM]]>) -> Result<QuantizedMlp, QuantizeError> {
+    w.validate_policy()?;
+    let default;
+    let batch = match calibration {
+        Some(b) => b,
+        None => {
+            default = default_calibration();
+            &default
+        }
+    };
+    if batch.is_empty() {
+        return Err(QuantizeError::Calibration("no observations".to_string()));
+    }
+    if let Some(i) = batch.iter().position(|o| !o.iter().all(|v| v.is_finite())) {
+        return Err(QuantizeError::Calibration(format!(
+            "observation {i} holds NaN or infinity"
+        )));
+    }
+    // max |input| of each layer over the batch
+    let mut max_in = vec![0.0_f32; w.layers.len()];
+    for o in batch {
+        max_in[0] = o.iter().fold(max_in[0], |m, v| m.max(v.abs()));
+        let acts = w.activations(o);
+        for (k, a) in acts.iter().take(w.layers.len() - 1).enumerate() {
+            max_in[k + 1] = a.iter().fold(max_in[k + 1], |m, v| m.max(v.abs()));
+        }
+    }
+    let layers = w
+        .layers
+        .iter()
+        .zip(&max_in)
+        .map(|(l, &m)| {
+            let input_scale = symmetric_scale(m);
+            let mut weights = Vec::with_capacity(l.w.len());
+            let mut out_scale = Vec::with_capacity(l.out_dim);
+            for row in l.w.chunks_exact(l.in_dim) {
+                let ws = symmetric_scale(row.iter().fold(0.0_f32, |m, v| m.max(v.abs())));
+                weights.extend(row.iter().map(|&v| quantize_weight(v, ws)));
+                out_scale.push(input_scale * ws);
+            }
+            QuantizedDense {
+                in_dim: l.in_dim,
+                out_dim: l.out_dim,
+                input_scale,
+                weights,
+                out_scale,
+                bias: l.b.clone(),
+            }
+        })
+        .collect();
+    let q = QuantizedMlp { layers };
+    q.validate_policy()?;
+    Ok(q)
+}
+
+impl QuantizedMlp {
+    /// Checks the policy's shape and that every scale is finite and positive
+    /// and every bias finite.
+    pub fn validate_policy(&self) -> Result<(), QuantizeError> {
+        if self.layers.len() != MlpWeights::POLICY_SHAPE.len() {
+            return Err(QuantizeError::Shape(format!("{} layers", self.layers.len())));
+        }
+        for (k, (l, &(i, o))) in self.layers.iter().zip(MlpWeights::POLICY_SHAPE.iter()).enumerate() {
+            if l.in_dim != i
+                || l.out_dim != o
+                || l.weights.len() != i * o
+                || l.out_scale.len() != o
+                || l.bias.len() != o
+            {
+                return Err(QuantizeError::Shape(format!("layer {k} is not {i} -> {o}")));
+            }
+            let positive = |v: &f32| v.is_finite() && *v > 0.0;
+            if !positive(&l.input_scale) || !l.out_scale.iter().all(positive) {
+                return Err(QuantizeError::Shape(format!(
+                    "layer {k} has a scale that is not finite and positive"
+                )));
+            }
+            if !l.bias.iter().all(|v| v.is_finite()) {
+                return Err(QuantizeError::Shape(format!("layer {k} has a non-finite bias")));
+            }
+        }
+        Ok(())
+    }
+}
+
+fn core_layer<const IN: usize, const OUT: usize>(l: &QuantizedDense, out: &mut Int8Layer<IN, OUT>) {
+    out.input_scale = l.input_scale;
+    for (row, src) in out.weights.iter_mut().zip(l.weights.chunks_exact(IN)) {
+        row.copy_from_slice(src);
+    }
+    out.out_scale.copy_from_slice(&l.out_scale);
+    out.bias.copy_from_slice(&l.bias);
+}
+
+/// The core's fixed-size network of `q`.
+pub fn to_core(q: &QuantizedMlp) -> Result<Box<Int8Policy>, QuantizeError> {
+    q.validate_policy()?;
+    let mut p = Box::new(Int8Policy::ZERO);
+    core_layer(&q.layers[0], &mut p.l1);
+    core_layer(&q.layers[1], &mut p.l2);
+    core_layer(&q.layers[2], &mut p.l3);
+    Ok(p)
+}
+
+/// The int8 ONNX model of `q`.
+pub fn int8_onnx_model(q: &QuantizedMlp, m: &ExportMeta) -> Result<ModelProto, QuantizeError> {
+    q.validate_policy()?;
+    let mut g = GraphProto {
+        name: "twinarm_policy_int8".to_string(),
+        input: vec![f32_value_info(INPUT_NAME, &[1, OBS_DIM])],
+        output: vec![f32_value_info(OUTPUT_NAME, &[1, ACT_DIM])],
+        ..GraphProto::default()
+    };
+    let last = q.layers.len() - 1;
+    let mut x = INPUT_NAME.to_string();
+    for (k, l) in q.layers.iter().enumerate() {
+        let mut wt = vec![0_i8; l.in_dim * l.out_dim];
+        for j in 0..l.out_dim {
+            for i in 0..l.in_dim {
+                wt[i * l.out_dim + j] = l.weights[j * l.in_dim + i];
+            }
+        }
+        let n = |s: &str| format!("l{k}.{s}");
+        g.initializer.push(f32_tensor(&n("x_scale"), &[], &[l.input_scale]));
+        g.initializer.push(i8_tensor(&n("x_zero_point"), &[], &[0]));
+        g.initializer
+            .push(i8_tensor(&n("weight_q"), &[l.in_dim, l.out_dim], &wt));
+        g.initializer
+            .push(f32_tensor(&n("out_scale"), &[l.out_dim], &l.out_scale));
+        g.initializer.push(f32_tensor(&n("bias"), &[l.out_dim], &l.bias));
+        g.node.push(node(
+            "QuantizeLinear",
+            &n("quantize"),
+            &[&x, &n("x_scale"), &n("x_zero_point")],
+            &n("xq"),
+        ));
+        g.node.push(node(
+            "MatMulInteger",
+            &n("matmul"),
+            &[&n("xq"), &n("weight_q")],
+            &n("acc"),
+        ));
+        let mut cast = node("Cast", &n("cast"), &[&n("acc")], &n("accf"));
+        cast.attribute.push(int_attr("to", DataType::Float as i64));
+        g.node.push(cast);
+        g.node
+            .push(node("Mul", &n("mul"), &[&n("accf"), &n("out_scale")], &n("scaled")));
+        if k == last {
+            g.node
+                .push(node("Add", &n("add"), &[&n("scaled"), &n("bias")], OUTPUT_NAME));
+        } else {
+            g.node
+                .push(node("Add", &n("add"), &[&n("scaled"), &n("bias")], &n("add")));
+            g.node.push(node("Relu", &n("relu"), &[&n("add")], &n("relu")));
+            x = n("relu");
+        }
+    }
+    Ok(model_shell(g, "int8", m))
+}
+
+/// The int8 ONNX file's bytes.
+pub fn int8_onnx_bytes(q: &QuantizedMlp, m: &ExportMeta) -> Result<Vec<u8>, QuantizeError> {
+    Ok(int8_onnx_model(q, m)?.encode_to_vec())
+}
+
+/// Writes the int8 ONNX file atomically.
+pub fn write_int8_onnx(path: &Path, q: &QuantizedMlp, m: &ExportMeta) -> Result<(), ExportError> {
+    write_file(path, &int8_onnx_bytes(q, m)?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_calibration_lies_in_the_ranges() {
+        let ranges = observation_ranges();
+        for o in default_calibration() {
+            for (v, (lo, hi)) in o.iter().zip(ranges) {
+                assert!((lo..=hi).contains(v));
+            }
+        }
+    }
+
+    #[test]
+    fn weights_use_the_full_symmetric_range() {
+        let q = quantize(&MlpWeights::random_policy(3), None).unwrap();
+        for l in &q.layers {
+            for row in l.weights.chunks_exact(l.in_dim) {
+                assert_eq!(row.iter().map(|w| w.unsigned_abs()).max(), Some(127));
+            }
+        }
+    }
+
+    #[test]
+    fn empty_calibration_is_refused() {
+        let e = quantize(&MlpWeights::random_policy(3), Some(&[])).unwrap_err();
+        assert!(matches!(e, QuantizeError::Calibration(_)));
+    }
+}

@@ -1,0 +1,158 @@
+//! Bad policy files are refused with an error naming the file and the
+//! problem: empty, truncated, not ONNX, wrong opset, wrong shapes, missing
+//! metadata, a float file where a blob is made; and the CLI's `policy run`.
+
+use std::process::Command;
+
+use prost::Message;
+use twinarm_host::onnx::{self, ExportMeta, MlpWeights, PolicyKind};
+use twinarm_shared::{ACT_DIM, OBS_DIM};
+
+fn float_bytes() -> Vec<u8> {
+    onnx::float_onnx_bytes(&MlpWeights::random_policy(5), &ExportMeta::default()).unwrap()
+}
+
+fn refused(bytes: &[u8]) -> String {
+    onnx::load_bytes(bytes, "bad.onnx").unwrap_err().to_string()
+}
+
+#[test]
+fn empty_file_is_refused() {
+    let e = refused(&[]);
+    assert!(e.starts_with("bad.onnx: empty file"), "{e}");
+}
+
+#[test]
+fn not_onnx_is_refused() {
+    let e = refused(b"this is not a protobuf, it is plain text\n");
+    assert!(e.contains("bad.onnx") && e.contains("not an ONNX model"), "{e}");
+}
+
+#[test]
+fn every_truncation_is_refused() {
+    let b = float_bytes();
+    for n in (1..b.len()).step_by(997).chain([b.len() - 1]) {
+        let e = refused(&b[..n]);
+        assert!(e.starts_with("bad.onnx: "), "{n}: {e}");
+    }
+}
+
+#[test]
+fn old_opset_is_refused() {
+    let mut m = onnx::float_onnx_model(&MlpWeights::random_policy(5), &ExportMeta::default()).unwrap();
+    m.opset_import[0].version = 13;
+    let e = refused(&m.encode_to_vec());
+    assert!(e.contains("opset 13 is below the required 17"), "{e}");
+}
+
+#[test]
+fn missing_metadata_is_refused() {
+    let mut m = onnx::float_onnx_model(&MlpWeights::random_policy(5), &ExportMeta::default()).unwrap();
+    m.metadata_props.retain(|p| p.key != "twinarm.format_version");
+    let e = refused(&m.encode_to_vec());
+    assert!(e.contains("missing metadata `twinarm.format_version`"), "{e}");
+}
+
+#[test]
+fn wrong_shapes_are_refused() {
+    let mut m = onnx::float_onnx_model(&MlpWeights::random_policy(5), &ExportMeta::default()).unwrap();
+    let g = m.graph.as_mut().unwrap();
+    g.input[0] = g.output[0].clone();
+    g.input[0].name = "obs".to_string();
+    let e = refused(&m.encode_to_vec());
+    assert!(
+        e.contains(&format!("has shape [1, {ACT_DIM}], expected [1, {OBS_DIM}]")),
+        "{e}"
+    );
+
+    let mut m = onnx::float_onnx_model(&MlpWeights::random_policy(5), &ExportMeta::default()).unwrap();
+    m.graph.as_mut().unwrap().output[0].name = "actions".to_string();
+    let e = refused(&m.encode_to_vec());
+    assert!(e.contains("output is named `actions`, expected `logits`"), "{e}");
+}
+
+#[test]
+fn inconsistent_weights_are_refused_by_tract() {
+    let mut m = onnx::float_onnx_model(&MlpWeights::random_policy(5), &ExportMeta::default()).unwrap();
+    // the first weight matrix claims [OBS_DIM + 1, HIDDEN]
+    m.graph.as_mut().unwrap().initializer[0].dims[0] += 1;
+    let e = refused(&m.encode_to_vec());
+    assert!(e.starts_with("bad.onnx: tract refused it"), "{e}");
+}
+
+#[test]
+fn kinds_are_read_from_the_metadata() {
+    let w = MlpWeights::random_policy(5);
+    let meta = ExportMeta {
+        curriculum: Some("grab".to_string()),
+        doc: None,
+    };
+    let f = onnx::load_bytes(&onnx::float_onnx_bytes(&w, &meta).unwrap(), "f.onnx").unwrap();
+    assert_eq!((f.kind, f.curriculum.as_deref()), (PolicyKind::Float, Some("grab")));
+    let q = onnx::quantize(&w, None).unwrap();
+    let i = onnx::load_bytes(&onnx::int8_onnx_bytes(&q, &meta).unwrap(), "i.onnx").unwrap();
+    assert_eq!(i.kind, PolicyKind::Int8);
+    assert_eq!(i.quantized().unwrap(), q);
+}
+
+#[test]
+fn policy_run_prints_outputs_for_float_int8_and_blob_files() {
+    let dir = std::env::temp_dir().join(format!("twinarm-onnx-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let w = MlpWeights::random_policy(9);
+    let q = onnx::quantize(&w, None).unwrap();
+    let float = dir.join("p.onnx");
+    let int8 = dir.join("p.int8.onnx");
+    let blob = dir.join("p.blob");
+    onnx::write_float_onnx(&float, &w, &ExportMeta::default()).unwrap();
+    onnx::write_int8_onnx(&int8, &q, &ExportMeta::default()).unwrap();
+    std::fs::write(&blob, onnx::blob_from_onnx_file(&int8).unwrap()).unwrap();
+    let obs: Vec<String> = (0..OBS_DIM)
+        .map(|i| format!("{}", (i as f32 * 0.37).sin() * 0.8))
+        .collect();
+    let obs_arr: [f32; OBS_DIM] = core::array::from_fn(|i| obs[i].parse().unwrap());
+    let run = |file: &std::path::Path| {
+        let out = Command::new(env!("CARGO_BIN_EXE_twinarm"))
+            .args(["policy", "run", "--policy"])
+            .arg(file)
+            .args(["--obs", &obs.join(",")])
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        let outputs: Vec<f32> = v["outputs"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap() as f32)
+            .collect();
+        outputs
+    };
+    let reference = w.forward(&obs_arr);
+    for (a, b) in run(&float).iter().zip(&reference) {
+        assert!((a - b).abs() < 1e-5);
+    }
+    let core = onnx::to_core(&q).unwrap().forward(&obs_arr).to_vec();
+    assert_eq!(run(&int8), core);
+    assert_eq!(run(&blob), core);
+
+    // a truncated file: exit 2 and the file named on stderr
+    let bytes = std::fs::read(&float).unwrap();
+    let cut = dir.join("cut.onnx");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_twinarm"))
+        .args(["policy", "run", "--policy"])
+        .arg(&cut)
+        .args(["--obs", &obs.join(",")])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("cut.onnx"));
+    assert!(
+        onnx::blob_from_onnx_file(&float)
+            .unwrap_err()
+            .to_string()
+            .contains("float policy")
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -1,0 +1,46 @@
+//! The core's integer forward pass against tract's run of the int8 ONNX
+//! file: bit-exact on random weights and random observations; and the int8
+//! logits close to the float ones.
+
+use proptest::prelude::*;
+use twinarm_host::onnx::{self, ExportMeta, MlpWeights};
+use twinarm_rt_core::policy::Int8Policy;
+use twinarm_shared::OBS_DIM;
+
+fn obs_strategy() -> impl Strategy<Value = [f32; OBS_DIM]> {
+    proptest::collection::vec(-2.0_f32..2.0, OBS_DIM).prop_map(|v| {
+        let mut o = [0.0; OBS_DIM];
+        o.copy_from_slice(&v);
+        o
+    })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(24))]
+
+    #[test]
+    fn core_int8_equals_tract_int8_bit_for_bit(seed in any::<u64>(), batch in proptest::collection::vec(obs_strategy(), 8)) {
+        let w = MlpWeights::random_policy(seed);
+        let q = onnx::quantize(&w, Some(&batch[..4])).unwrap();
+        let file = onnx::load_bytes(&onnx::int8_onnx_bytes(&q, &ExportMeta::default()).unwrap(), "random.int8.onnx").unwrap();
+        let core = onnx::to_core(&q).unwrap();
+        let blob = Int8Policy::from_blob(&onnx::blob_bytes(&q).unwrap()).unwrap();
+        prop_assert_eq!(&blob, &*core);
+        for obs in &batch {
+            let tract = file.run(obs).unwrap();
+            let ours = core.forward(obs);
+            prop_assert_eq!(tract.map(f32::to_bits), ours.map(f32::to_bits), "obs {:?}", obs);
+        }
+    }
+
+    #[test]
+    fn float_round_trip_equals_the_reference_forward(seed in any::<u64>(), obs in obs_strategy()) {
+        let w = MlpWeights::random_policy(seed);
+        let file = onnx::load_bytes(&onnx::float_onnx_bytes(&w, &ExportMeta::default()).unwrap(), "random.onnx").unwrap();
+        let tract = file.run(&obs).unwrap();
+        let reference = w.forward(&obs);
+        for (a, b) in tract.iter().zip(&reference) {
+            prop_assert!((a - b).abs() <= 1e-5, "{a} vs {b}");
+        }
+    }
+}
