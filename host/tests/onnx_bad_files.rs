@@ -1,6 +1,7 @@
 //! Bad policy files are refused with an error naming the file and the
 //! problem: empty, truncated, not ONNX, wrong opset, wrong shapes, missing
 //! metadata, a float file where a blob is made; and the CLI's `policy run`.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use std::process::Command;
 

@@ -1,6 +1,7 @@
 //! The core's integer forward pass against tract's run of the int8 ONNX
 //! file: bit-exact on random weights and random observations; and the int8
 //! logits close to the float ones.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use proptest::prelude::*;
 use twinarm_host::onnx::{self, ExportMeta, MlpWeights};

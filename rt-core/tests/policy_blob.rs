@@ -1,5 +1,6 @@
 //! The policy blob: round trip, and every kind of damage refused with its
 //! own error, never a panic.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use proptest::prelude::*;
 use twinarm_rt_core::policy::{BLOB_MAX_BYTES, BLOB_VERSION, BlobError, Int8Policy, crc32};

@@ -57,22 +57,33 @@ impl<const IN: usize, const OUT: usize> Int8Layer<IN, OUT> {
     }
 }
 
-/// `sum q_i w_i` in `i32`; exact for any `IN` up to 2^17 (|q w| <= 2^14).
+/// `sum q_i w_i` in `i32`, exact: every product fits `i16` (|q w| <= 2^14)
+/// and the sum of up to 2^17 of them fits `i32`. Written as `i16` products
+/// widened to `i32` so the compiler can use multiply-add-pairs instructions.
 #[inline]
 fn dot_i8<const IN: usize>(w: &[i8; IN], q: &[i8; IN]) -> i32 {
-    let mut acc = 0_i32;
-    for (&a, &b) in w.iter().zip(q.iter()) {
-        acc += i32::from(a) * i32::from(b);
-    }
-    acc
+    w.iter()
+        .zip(q.iter())
+        .map(|(&a, &b)| i32::from(i16::from(a) * i16::from(b)))
+        .sum()
 }
 
 /// `clamp(round_half_even(x * inv_scale), -128, 127)`; NaN gives 0.
+///
+/// Clamping first to the (integer) bounds does not change the result, and
+/// for |v| <= 128 adding and subtracting 2^23 rounds half to even exactly
+/// (IEEE round-to-nearest-even, which Rust guarantees).
 #[inline]
 pub fn quantize(x: f32, inv_scale: f32) -> i8 {
-    let r = libm::roundevenf(x * inv_scale);
-    // `as i32` saturates (NaN -> 0), then the int8 range
-    (r as i32).clamp(i32::from(i8::MIN), i32::from(i8::MAX)) as i8
+    const TOINT: f32 = 8_388_608.0; // 2^23
+    let v = (x * inv_scale).clamp(-128.0, 127.0);
+    let r = if v >= 0.0 {
+        (v + TOINT) - TOINT
+    } else {
+        (v - TOINT) + TOINT
+    };
+    // NaN stayed NaN through both; `as` turns it into 0
+    r as i8
 }
 
 /// The policy MLP in int8: `OBS_DIM -> HIDDEN -> ReLU -> HIDDEN -> ReLU -> ACT_DIM`.
