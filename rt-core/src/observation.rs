@@ -1,0 +1,198 @@
+//! The policy's observation (paper eq. 5, plus what generalisation needs),
+//! built from the joint state and the scene snapshot alone, so the host's
+//! training environment and the real-time core build the very same vector.
+//!
+//! The layout is [`twinarm_shared::OBS_DIM`]'s doc comment; the `OBS_*`
+//! constants here name where each field starts.
+//!
+//! While a cube is held, its centre is taken to ride at the gripper catch
+//! centre (the TCP): the target position fields are the TCP's, the target
+//! rotation fields are the gripper's own yaw and the yaw error is 0. (The
+//! true held cube sits a few millimetres from the TCP, fixed by the grasp;
+//! the snapshot does not carry that offset.)
+
+use core::f32::consts::PI;
+
+use twinarm_shared::{JointVector, OBS_DIM, OBS_OBSTACLES, SceneSnapshot};
+
+use crate::kinematics::{Chain, Iso};
+use crate::yaw::{cube_yaw_nearest_rad, tool_yaw_and_tilt_rad};
+
+/// Joint angles / pi, 6 values.
+pub const OBS_JOINTS: usize = 0;
+/// TCP position, metres, 3 values.
+pub const OBS_TCP: usize = 6;
+/// Gripper rotation: sin yaw, cos yaw, tilt (radians).
+pub const OBS_GRIPPER_ROT: usize = 9;
+/// Target cube centre, metres, 3 values.
+pub const OBS_TARGET: usize = 12;
+/// Target rotation: sin 4 yaw, cos 4 yaw, gripper-to-cube yaw error (radians, +-pi/4).
+pub const OBS_TARGET_ROT: usize = 15;
+/// Place position, metres, 3 values.
+pub const OBS_PLACE: usize = 18;
+/// Collision flag, 0 or 1.
+pub const OBS_COLLIDED: usize = 21;
+/// Gripper closed, 0 or 1.
+pub const OBS_GRIPPER_CLOSED: usize = 22;
+/// Cube held, 0 or 1.
+pub const OBS_HOLDING: usize = 23;
+/// Obstacle centres relative to the TCP, metres, 3 values each.
+pub const OBS_OBSTACLES_REL: usize = 24;
+/// Segment goal relative to the TCP, metres, 3 values.
+pub const OBS_GOAL_REL: usize = 30;
+
+fn flag(b: bool) -> f32 {
+    if b { 1.0 } else { 0.0 }
+}
+
+/// The observation at joints `joints` (forward kinematics of `chain` once).
+/// No allocation, no panics; non-finite inputs give non-finite entries.
+pub fn build_observation(
+    chain: &Chain,
+    joints: &JointVector,
+    gripper_closed: bool,
+    holding: bool,
+    collided: bool,
+    snapshot: &SceneSnapshot,
+) -> [f32; OBS_DIM] {
+    let tcp = chain.tcp(joints);
+    build_observation_at(&tcp, joints, gripper_closed, holding, collided, snapshot)
+}
+
+/// As [`build_observation`] with the TCP frame at `joints` already computed
+/// (`tcp` must be `chain.tcp(joints)`): a caller that needs the TCP anyway
+/// pays for one forward kinematics per step, not two.
+pub fn build_observation_at(
+    tcp: &Iso,
+    joints: &JointVector,
+    gripper_closed: bool,
+    holding: bool,
+    collided: bool,
+    snapshot: &SceneSnapshot,
+) -> [f32; OBS_DIM] {
+    let mut o = [0.0f32; OBS_DIM];
+    for (dst, q) in o[OBS_JOINTS..OBS_JOINTS + 6].iter_mut().zip(joints.rad.iter()) {
+        *dst = q / PI;
+    }
+    let p = [tcp.t.x, tcp.t.y, tcp.t.z];
+    o[OBS_TCP..OBS_TCP + 3].copy_from_slice(&p);
+    let (yaw, tilt) = tool_yaw_and_tilt_rad(&tcp.r);
+    let (s, c) = libm::sincosf(yaw);
+    o[OBS_GRIPPER_ROT..OBS_GRIPPER_ROT + 3].copy_from_slice(&[s, c, tilt]);
+    let (target, target_yaw, yaw_error) = if holding {
+        (p, yaw, 0.0)
+    } else {
+        let near = cube_yaw_nearest_rad(snapshot.target_yaw_rad, yaw);
+        (
+            snapshot.target_m,
+            snapshot.target_yaw_rad,
+            crate::yaw::wrap_pi(near - yaw),
+        )
+    };
+    o[OBS_TARGET..OBS_TARGET + 3].copy_from_slice(&target);
+    let (s4, c4) = libm::sincosf(4.0 * target_yaw);
+    o[OBS_TARGET_ROT..OBS_TARGET_ROT + 3].copy_from_slice(&[s4, c4, yaw_error]);
+    o[OBS_PLACE..OBS_PLACE + 3].copy_from_slice(&snapshot.place_m);
+    o[OBS_COLLIDED] = flag(collided);
+    o[OBS_GRIPPER_CLOSED] = flag(gripper_closed);
+    o[OBS_HOLDING] = flag(holding);
+    for (k, ob) in snapshot.obstacles_m.iter().enumerate().take(OBS_OBSTACLES) {
+        let at = OBS_OBSTACLES_REL + 3 * k;
+        o[at..at + 3].copy_from_slice(&[ob[0] - p[0], ob[1] - p[1], ob[2] - p[2]]);
+    }
+    let g = &snapshot.goal_m;
+    o[OBS_GOAL_REL..OBS_GOAL_REL + 3].copy_from_slice(&[g[0] - p[0], g[1] - p[1], g[2] - p[2]]);
+    o
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector3;
+    use twinarm_shared::JAKA_ZU3;
+
+    fn snapshot() -> SceneSnapshot {
+        SceneSnapshot {
+            target_m: [0.1, 0.45, 0.03],
+            target_yaw_rad: 0.3,
+            place_m: [0.0, -0.5, 0.0315],
+            obstacles_m: [[-0.1, 0.45, 0.045], SceneSnapshot::FAR_M],
+            goal_m: [0.1, 0.45, 0.035],
+        }
+    }
+
+    /// The arm over the picking area, flange down, joint 6 turned by 0.2 rad.
+    fn q() -> JointVector {
+        JointVector::from_rad([1.6, 1.5, -1.6, 1.7, 1.57, 0.2])
+    }
+
+    #[test]
+    fn every_field_matches_an_independent_computation() {
+        let chain = Chain::new(&JAKA_ZU3).unwrap();
+        let s = snapshot();
+        let o = build_observation(&chain, &q(), false, false, true, &s);
+        let f = chain.forward(&q());
+        // joints / pi
+        for (v, q) in o[..6].iter().zip(q().rad) {
+            assert!((v * PI - q).abs() < 1e-6);
+        }
+        // TCP = flange + 0.145 m along the flange z axis (the tool)
+        let tcp = f.flange.t + f.flange.z_axis() * 0.145;
+        for k in 0..3 {
+            assert!((o[OBS_TCP + k] - tcp[k]).abs() < 1e-4, "tcp {k}");
+        }
+        // nearly straight down: the tilt is the angle of the z axis from -z
+        let z = f.tcp.z_axis();
+        let tilt = (-z.z).clamp(-1.0, 1.0).acos();
+        assert!((o[OBS_GRIPPER_ROT + 2] - tilt).abs() < 1e-3);
+        // for a near-vertical tool the yaw is the heading of its x axis
+        let x = f.tcp.x_axis();
+        let yaw = x.y.atan2(x.x);
+        assert!((o[OBS_GRIPPER_ROT] - yaw.sin()).abs() < 2e-2);
+        assert!((o[OBS_GRIPPER_ROT + 1] - yaw.cos()).abs() < 2e-2);
+        assert!((o[OBS_GRIPPER_ROT].powi(2) + o[OBS_GRIPPER_ROT + 1].powi(2) - 1.0).abs() < 1e-5);
+        // the target as in the snapshot; its yaw at 4x
+        assert_eq!(o[OBS_TARGET..OBS_TARGET + 3], s.target_m);
+        assert!((o[OBS_TARGET_ROT] - (1.2f32).sin()).abs() < 1e-6);
+        assert!((o[OBS_TARGET_ROT + 1] - (1.2f32).cos()).abs() < 1e-6);
+        // the yaw error: the quarter turn of 0.3 closest to the gripper's yaw, minus it
+        let e = o[OBS_TARGET_ROT + 2];
+        assert!(e.abs() <= PI / 4.0 + 1e-6);
+        let k = ((yaw + e - 0.3) / (PI / 2.0)).round();
+        assert!((yaw + e - 0.3 - k * PI / 2.0).abs() < 2e-2, "{e}");
+        assert_eq!(o[OBS_PLACE..OBS_PLACE + 3], s.place_m);
+        assert_eq!(
+            [o[OBS_COLLIDED], o[OBS_GRIPPER_CLOSED], o[OBS_HOLDING]],
+            [1.0, 0.0, 0.0]
+        );
+        let rel = Vector3::new(-0.1, 0.45, 0.045) - tcp;
+        for k in 0..3 {
+            assert!((o[OBS_OBSTACLES_REL + k] - rel[k]).abs() < 1e-4);
+            assert!((o[OBS_OBSTACLES_REL + 3 + k] - (SceneSnapshot::FAR_M[k] - tcp[k])).abs() < 1e-4);
+        }
+        let rel = Vector3::new(0.1, 0.45, 0.035) - tcp;
+        for k in 0..3 {
+            assert!((o[OBS_GOAL_REL + k] - rel[k]).abs() < 1e-4);
+        }
+    }
+
+    #[test]
+    fn a_held_cube_rides_at_the_tcp_with_no_yaw_error() {
+        let chain = Chain::new(&JAKA_ZU3).unwrap();
+        let o = build_observation(&chain, &q(), true, true, false, &snapshot());
+        assert_eq!(o[OBS_TARGET..OBS_TARGET + 3], o[OBS_TCP..OBS_TCP + 3]);
+        assert_eq!(o[OBS_TARGET_ROT + 2], 0.0);
+        assert_eq!(
+            [o[OBS_COLLIDED], o[OBS_GRIPPER_CLOSED], o[OBS_HOLDING]],
+            [0.0, 1.0, 1.0]
+        );
+    }
+
+    #[test]
+    fn the_precomputed_tcp_form_gives_the_same_bits() {
+        let chain = Chain::new(&JAKA_ZU3).unwrap();
+        let a = build_observation(&chain, &q(), false, false, false, &snapshot());
+        let b = build_observation_at(&chain.tcp(&q()), &q(), false, false, false, &snapshot());
+        assert_eq!(a.map(f32::to_bits), b.map(f32::to_bits));
+    }
+}
