@@ -11,6 +11,7 @@ use twinarm_shared::{JAKA_ZU3, RobotModel};
 
 use crate::bench_cmd::{self, BenchIkArgs};
 use crate::bench_collision_cmd::{self, BenchCollisionArgs};
+use crate::bench_env_cmd::{self, BenchEnvArgs};
 use crate::bench_policy_cmd::{self, BenchPolicyArgs};
 use crate::experiment_cmd::{self, ExperimentArgs};
 use crate::fk_cmd::{self, FkArgs};
@@ -79,6 +80,8 @@ enum BenchCommand {
     Collision(BenchCollisionArgs),
     /// Time one policy forward pass: the core's int8 pass, tract f32, tract int8
     Policy(BenchPolicyArgs),
+    /// Time the training environment: steps per second, one thread and all threads
+    Env(BenchEnvArgs),
 }
 
 /// Why a command failed.
@@ -170,6 +173,7 @@ fn execute(cli: &Cli) -> Result<Output, CmdError> {
         Command::Bench(BenchCommand::Collision(args)) => bench_collision_cmd::run(args, &model),
         Command::Bench(BenchCommand::Policy(args)) => bench_policy_cmd::run(args),
         Command::Policy(cmd) => policy_cmd::run(cmd),
+        Command::Bench(BenchCommand::Env(args)) => bench_env_cmd::run(args, &model),
         Command::Scene(cmd) => scene_cmd::run(cmd),
         Command::Experiment(args) => experiment_cmd::run(args, &model),
         Command::Plan(args) => plan_cmd::plan(args, &model),

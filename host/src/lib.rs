@@ -15,9 +15,11 @@
 pub mod atomic_write;
 mod bench_cmd;
 mod bench_collision_cmd;
+mod bench_env_cmd;
 mod bench_policy_cmd;
 pub mod cell_file;
 mod cli;
+pub mod env;
 pub mod experiment;
 mod experiment_cmd;
 mod fk_cmd;

@@ -1,0 +1,144 @@
+//! The tasks episodes are drawn from: scenes, their twins, and for every
+//! reachable cube the IK method's path (the paper's baseline), whose points
+//! the adaptive start hands over from.
+
+use twinarm_shared::{CellSpec, Cube, JointVector, OBS_OBSTACLES, Phase, RobotModel, Scene, SceneSnapshot};
+
+use crate::planner::{HOME, IkMethod, TaskGeometry, TaskWaypoints};
+use crate::scene_gen::{self, SceneMode};
+use crate::twin::{Twin, TwinConfig};
+
+use super::config::ScenesConfig;
+use super::env::EnvError;
+
+/// One pick-and-place task: a cube of a scene and its IK path from [`HOME`].
+#[derive(Clone, Debug)]
+pub struct Task {
+    /// Index of the scene (and its twin) in the pool.
+    pub scene: usize,
+    /// The cube to pick.
+    pub cube: Cube,
+    /// The task's Cartesian waypoints.
+    pub waypoints: TaskWaypoints,
+    /// The IK path's pre-grasp joints (end of its approach move from HOME).
+    pub q_pre: JointVector,
+    /// The IK path down from the pre-grasp, the grasp last.
+    pub descent: Vec<JointVector>,
+    /// The IK path from the grasp up, across and down to the pre-place.
+    pub transfer: Vec<JointVector>,
+    /// The snapshot the policy sees, with the goal left at the grasp.
+    pub snapshot: SceneSnapshot,
+}
+
+impl Task {
+    /// The grasp joints (last of the descent).
+    pub fn q_grasp(&self) -> JointVector {
+        self.descent.last().copied().unwrap_or(self.q_pre)
+    }
+}
+
+/// Scenes, their twins and their tasks; immutable and shared by every
+/// environment (`Arc<TaskPool>`).
+#[derive(Debug)]
+pub struct TaskPool {
+    twins: Vec<Twin>,
+    tasks: Vec<Task>,
+    cell: CellSpec,
+    geometry: TaskGeometry,
+}
+
+impl TaskPool {
+    /// `config.count` paper-mode scenes from seed `config.first_seed` on.
+    pub fn generate(model: &RobotModel, cell: &CellSpec, config: &ScenesConfig) -> Result<Self, EnvError> {
+        let scenes = (0..u64::from(config.count))
+            .map(|k| scene_gen::generate(cell, config.first_seed.wrapping_add(k), SceneMode::Paper))
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(|e| EnvError::Scenes(e.to_string()))?;
+        Self::from_scenes(model, cell, &scenes)
+    }
+
+    /// The tasks of `scenes`: every cube the IK method can plan from HOME.
+    pub fn from_scenes(model: &RobotModel, cell: &CellSpec, scenes: &[Scene]) -> Result<Self, EnvError> {
+        let ik = IkMethod::new(model, cell).map_err(|e| EnvError::Scenes(e.to_string()))?;
+        let geometry = *ik.geometry();
+        let mut twins = Vec::with_capacity(scenes.len());
+        let mut tasks = Vec::new();
+        for (k, scene) in scenes.iter().enumerate() {
+            twins.push(
+                Twin::new(model, cell, scene, TwinConfig::default()).map_err(|e| EnvError::Scenes(e.to_string()))?,
+            );
+            for cube in &scene.cubes {
+                let Ok(planned) = ik.plan(scene, cube.id, &HOME) else {
+                    continue;
+                };
+                let t = &planned.trajectory;
+                let Some(q_pre) = t.iter().rev().find(|p| p.phase == Phase::Approach).map(|p| p.joints) else {
+                    continue;
+                };
+                let descent: Vec<JointVector> = t
+                    .iter()
+                    .filter(|p| p.phase == Phase::Grasp && p.held_cube.is_none())
+                    .map(|p| p.joints)
+                    .collect();
+                let transfer: Vec<JointVector> = t
+                    .iter()
+                    .filter(|p| p.phase == Phase::Transfer)
+                    .map(|p| p.joints)
+                    .collect();
+                if descent.is_empty() || transfer.is_empty() {
+                    continue;
+                }
+                let waypoints = TaskWaypoints::new(cell, &geometry, cube);
+                let mut obstacles_m = [SceneSnapshot::FAR_M; OBS_OBSTACLES];
+                for (slot, o) in obstacles_m.iter_mut().zip(scene.obstacles.iter()) {
+                    *slot = [o.xy_m[0], o.xy_m[1], cell.obstacle_size_m[2] / 2.0];
+                }
+                let half = cell.cube_size_m[2] / 2.0;
+                tasks.push(Task {
+                    scene: k,
+                    cube: *cube,
+                    waypoints,
+                    q_pre,
+                    descent,
+                    transfer,
+                    snapshot: SceneSnapshot {
+                        target_m: [cube.xy_m[0], cube.xy_m[1], half],
+                        target_yaw_rad: cube.yaw_rad,
+                        place_m: [cell.place_xy_m[0], cell.place_xy_m[1], half + geometry.release_gap_m],
+                        obstacles_m,
+                        goal_m: waypoints.grasp,
+                    },
+                });
+            }
+        }
+        if tasks.is_empty() {
+            return Err(EnvError::Scenes("no cube of the scenes can be planned by IK".into()));
+        }
+        Ok(Self {
+            twins,
+            tasks,
+            cell: *cell,
+            geometry,
+        })
+    }
+
+    /// The tasks.
+    pub fn tasks(&self) -> &[Task] {
+        &self.tasks
+    }
+
+    /// The twin of task `task`'s scene.
+    pub fn twin(&self, task: &Task) -> &Twin {
+        &self.twins[task.scene]
+    }
+
+    /// The cell.
+    pub fn cell(&self) -> &CellSpec {
+        &self.cell
+    }
+
+    /// The task geometry (openings, heights).
+    pub fn geometry(&self) -> &TaskGeometry {
+        &self.geometry
+    }
+}
