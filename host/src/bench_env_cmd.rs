@@ -100,7 +100,9 @@ pub(crate) fn run(args: &BenchEnvArgs, model: &RobotModel) -> Result<Output, Cmd
         start: args.start,
         config,
     };
-    // random actions, biased to "stay" so episodes last as they do early in training
+    // random actions, biased to "stay" so episodes last as they do early in
+    // training; the gripper kept as the curriculum starts it (open, or closed on the cube)
+    let gripper = u8::from(args.curriculum == Curriculum::Place);
     let mut rng = SplitMix64::new(args.seed);
     let n = usize::try_from(args.envs).unwrap_or(usize::MAX);
     let actions: Vec<Vec<u8>> = (0..16)
@@ -109,7 +111,7 @@ pub(crate) fn run(args: &BenchEnvArgs, model: &RobotModel) -> Result<Output, Cmd
                 .map(|k| {
                     let r = rng.next_u64() % 4;
                     if k % ACTION_SLOTS == ACTION_SLOTS - 1 {
-                        0
+                        gripper
                     } else {
                         [0, 1, 1, 2][r as usize]
                     }

@@ -197,7 +197,7 @@ impl Env {
     /// Starts an episode drawn from `seed` (the same seed, the same episode).
     pub fn reset(&mut self, seed: u64) -> Result<[f32; OBS_DIM], EnvError> {
         let mut rng = SplitMix64::new(seed ^ RESET_SALT);
-        let pool = Arc::clone(&self.pool);
+        let pool: &TaskPool = &self.pool; // no refcount traffic per step
         let c = self.spec.curriculum;
         let noise_rad = c.settings(&self.spec.config).start_noise_deg.to_radians();
         let n = pool.tasks().len() as u64;
@@ -332,7 +332,7 @@ impl Env {
             self.joints = q;
         }
         self.steps += 1;
-        let pool = Arc::clone(&self.pool);
+        let pool: &TaskPool = &self.pool; // no refcount traffic per step
         let task = &pool.tasks()[self.task];
         let twin = pool.twin(task);
         // the move first, then the gripper command at the new pose
