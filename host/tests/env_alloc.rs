@@ -3,8 +3,9 @@
 
 mod env_common;
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use core::alloc::{GlobalAlloc, Layout};
+use core::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::alloc::System;
 
 use env_common::{env, random_action};
 use twinarm_host::env::{Curriculum, StartMode};
