@@ -5,7 +5,7 @@
 
 mod env_common;
 
-use env_common::{env, scripted_action};
+use env_common::{env, scripted_action, scripted_place_action};
 use twinarm_host::env::{Curriculum, Ending, StartMode};
 
 #[test]
@@ -48,4 +48,24 @@ fn a_scripted_policy_succeeds_at_approach_from_the_adaptive_start() {
         }
     }
     assert!(ok > fail || wins == episodes as usize);
+}
+
+#[test]
+fn a_scripted_policy_places_the_cube_from_the_adaptive_start() {
+    let mut e = env(Curriculum::Place, StartMode::Adaptive);
+    let episodes = 20;
+    let mut endings = Vec::new();
+    for ep in 0..episodes {
+        e.reset(ep).unwrap();
+        loop {
+            let s = e.step(&scripted_place_action(&e)).unwrap();
+            if s.done {
+                endings.push((s.info.ending.unwrap(), s.info.steps, s.info.d_tp_m, s.info.contact));
+                break;
+            }
+        }
+    }
+    let wins = endings.iter().filter(|x| x.0 == Ending::Success).count();
+    eprintln!("place scripted: {wins} of {episodes} succeed; {endings:?}");
+    assert!(wins * 2 > episodes as usize, "{wins} of {episodes}: {endings:?}");
 }

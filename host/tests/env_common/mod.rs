@@ -108,3 +108,54 @@ pub(crate) fn scripted_action(env: &Env, gripper: u8) -> [u8; ACTION_SLOTS] {
     }
     a
 }
+
+/// The scripted place policy, greedy on the twin like [`scripted_action`]
+/// with the gripper kept closed: the funnel leads the TCP (where the held
+/// cube rides) to its release point, up to a transfer height where the held
+/// cube clears the obstacles while it is away horizontally.
+pub(crate) fn scripted_place_action(env: &Env) -> [u8; ACTION_SLOTS] {
+    let pool = env.pool();
+    let task = &pool.tasks()[env.task_index()];
+    let twin = pool.twin(task);
+    let chain = twin.chain();
+    let q = *env.joints();
+    let mut p = env.snapshot().place_m;
+    p[2] += pool.geometry().grasp_z_m - PAPER_CELL.cube_size_m[2] / 2.0;
+    let held = twin.attach_cube(&task.q_grasp(), task.cube.id).unwrap();
+    let cost = |q: &JointVector| {
+        let t = chain.tcp(q).t;
+        let horizontal = ((t.x - p[0]).powi(2) + (t.y - p[1]).powi(2)).sqrt();
+        let z_aim = p[2] + (4.0 * horizontal).min(0.16 - p[2]);
+        3.0 * horizontal + (t.z - z_aim).abs()
+    };
+    let mut cands: Vec<(f32, [u8; JOINT_COUNT], JointVector)> = (0..729u32)
+        .map(|code| {
+            let mut m = [1u8; JOINT_COUNT];
+            let mut n = code;
+            let mut p = q;
+            for (mi, pi) in m.iter_mut().zip(p.rad.iter_mut()) {
+                *mi = (n % 3) as u8;
+                n /= 3;
+                *pi += (f32::from(*mi) - 1.0) * JOINT_STEP_RAD;
+            }
+            (cost(&p), m, p)
+        })
+        .collect();
+    cands.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let here = cost(&q);
+    let mut a = [1u8; ACTION_SLOTS];
+    for (v, m, p) in cands {
+        if v >= here - 1e-6 {
+            break;
+        }
+        if !chain.within_limits(&p) {
+            continue;
+        }
+        let state = TwinState::new(p, PAPER_CELL.cube_size_m[0]).with_grasp(Grasp::Holding(held.with_resting(true)));
+        if twin.collides(&state).unwrap().is_none() {
+            a[..JOINT_COUNT].copy_from_slice(&m);
+            break;
+        }
+    }
+    a
+}
