@@ -33,18 +33,19 @@ impl<const IN: usize, const OUT: usize> Int8Layer<IN, OUT> {
         bias: [0.0; OUT],
     };
 
-    /// Quantises `x` into `q` with this layer's input scale.
+    /// Quantises `x` into `q` with this layer's input scale (int8 values,
+    /// held widened to `i16` for the dot products).
     #[inline]
-    pub fn quantize_input(&self, x: &[f32; IN], q: &mut [i8; IN]) {
+    pub fn quantize_input(&self, x: &[f32; IN], q: &mut [i16; IN]) {
         let inv = 1.0 / self.input_scale;
         for (qi, &xi) in q.iter_mut().zip(x.iter()) {
-            *qi = quantize(xi, inv);
+            *qi = i16::from(quantize(xi, inv));
         }
     }
 
     /// `y = dequantise(W q) + b` (no activation).
     #[inline]
-    pub fn affine(&self, q: &[i8; IN], y: &mut [f32; OUT]) {
+    pub fn affine(&self, q: &[i16; IN], y: &mut [f32; OUT]) {
         for (((yj, row), &s), &b) in y
             .iter_mut()
             .zip(self.weights.iter())
@@ -57,15 +58,22 @@ impl<const IN: usize, const OUT: usize> Int8Layer<IN, OUT> {
     }
 }
 
-/// `sum q_i w_i` in `i32`, exact: every product fits `i16` (|q w| <= 2^14)
-/// and the sum of up to 2^17 of them fits `i32`. Written as `i16` products
-/// widened to `i32` so the compiler can use multiply-add-pairs instructions.
+/// `sum q_i w_i` in `i32`, exact (|q w| <= 2^14, so any `IN` up to 2^17
+/// fits), hence independent of the order. Sixteen independent lane sums let
+/// the compiler vectorise with multiply-add-pairs instructions (`pmaddwd`).
 #[inline]
-fn dot_i8<const IN: usize>(w: &[i8; IN], q: &[i8; IN]) -> i32 {
-    w.iter()
-        .zip(q.iter())
-        .map(|(&a, &b)| i32::from(i16::from(a) * i16::from(b)))
-        .sum()
+fn dot_i8<const IN: usize>(w: &[i8; IN], q: &[i16; IN]) -> i32 {
+    const LANES: usize = 16;
+    let mut lanes = [0_i32; LANES];
+    let (wc, qc) = (w.chunks_exact(LANES), q.chunks_exact(LANES));
+    let (wr, qr) = (wc.remainder(), qc.remainder());
+    for (a, b) in wc.zip(qc) {
+        for ((l, &x), &y) in lanes.iter_mut().zip(a).zip(b) {
+            *l += i32::from(x) * i32::from(y);
+        }
+    }
+    let tail: i32 = wr.iter().zip(qr).map(|(&a, &b)| i32::from(a) * i32::from(b)).sum();
+    lanes.iter().sum::<i32>() + tail
 }
 
 /// `clamp(round_half_even(x * inv_scale), -128, 127)`; NaN gives 0.
@@ -108,9 +116,9 @@ impl Int8Policy {
     /// The logits for `obs`. Allocation-free, bounded work, never panics; a
     /// NaN observation component is quantised to 0.
     pub fn forward(&self, obs: &[f32; OBS_DIM]) -> [f32; ACT_DIM] {
-        let mut q0 = [0_i8; OBS_DIM];
+        let mut q0 = [0_i16; OBS_DIM];
         let mut h = [0.0_f32; HIDDEN];
-        let mut qh = [0_i8; HIDDEN];
+        let mut qh = [0_i16; HIDDEN];
         let mut logits = [0.0_f32; ACT_DIM];
         self.l1.quantize_input(obs, &mut q0);
         self.l1.affine(&q0, &mut h);
