@@ -37,10 +37,16 @@ fn steps(root: &Path, test_profile: TestProfile, t: &mut Timings) -> Result<nost
         "clippy",
         &mut cargo_in(&["clippy", "--workspace", "--all-targets", "--", "-D", "warnings"]),
     )?;
-    let test_args: &[&str] = match test_profile {
-        TestProfile::Debug => &["test", "--workspace"],
-        TestProfile::Release => &["test", "--workspace", "--release"],
+    let (test_args, profile_dir): (&[&str], &str) = match test_profile {
+        TestProfile::Debug => (&["test", "--workspace"], "debug"),
+        TestProfile::Release => (&["test", "--workspace", "--release"], "release"),
     };
-    t.run("test", &mut cargo_in(test_args))?;
+    // `cargo test --workspace` builds the `twinarm` binary for the host's own
+    // integration tests before any test runs; the cross-process tests use that
+    // very binary instead of building a second variant of the host for themselves
+    let target_dir = std::env::var_os("CARGO_TARGET_DIR").map_or_else(|| root.join("target"), Into::into);
+    let mut test = cargo_in(test_args);
+    test.env("TWINARM_BIN", target_dir.join(profile_dir).join("twinarm"));
+    t.run("test", &mut test)?;
     nostd::prove(root, t)
 }
