@@ -60,18 +60,10 @@ fn reference_fk(q: &[f64; 6]) -> Vec<M4> {
     out
 }
 
-fn joints_within_limits() -> impl Strategy<Value = [f32; 6]> {
-    let j = JAKA_ZU3.joints;
-    (
-        j[0].lower_rad..j[0].upper_rad,
-        j[1].lower_rad..j[1].upper_rad,
-        j[2].lower_rad..j[2].upper_rad,
-        j[3].lower_rad..j[3].upper_rad,
-        j[4].lower_rad..j[4].upper_rad,
-        j[5].lower_rad..j[5].upper_rad,
-    )
-        .prop_map(|(a, b, c, d, e, f)| [a, b, c, d, e, f])
-}
+#[path = "common/strategies.rs"]
+mod strategies;
+
+use strategies::joints_within_limits;
 
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(2000))]

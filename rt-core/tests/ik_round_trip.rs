@@ -36,18 +36,10 @@ fn runner() -> TestRunner {
     })
 }
 
-fn joints_within_limits() -> impl Strategy<Value = [f32; 6]> {
-    let j = JAKA_ZU3.joints;
-    (
-        j[0].lower_rad..j[0].upper_rad,
-        j[1].lower_rad..j[1].upper_rad,
-        j[2].lower_rad..j[2].upper_rad,
-        j[3].lower_rad..j[3].upper_rad,
-        j[4].lower_rad..j[4].upper_rad,
-        j[5].lower_rad..j[5].upper_rad,
-    )
-        .prop_map(|(a, b, c, d, e, f)| [a, b, c, d, e, f])
-}
+#[path = "common/strategies.rs"]
+mod strategies;
+
+use strategies::joints_within_limits;
 
 #[test]
 fn position_ccd_round_trip_holds_in_99_5_percent_and_never_leaves_the_limits() {

@@ -9,66 +9,18 @@
 // A test of std's allocator hooks: std is the point here.
 #![allow(clippy::std_instead_of_core, clippy::alloc_instead_of_core)]
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::f32::consts::FRAC_PI_2;
 use std::hint::black_box;
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::{Mutex, PoisonError};
+use std::sync::PoisonError;
+use std::sync::atomic::Ordering;
 
 use twinarm_rt_core::{Chain, IkConfig, IkSolver, IkState, PoseTarget};
 use twinarm_shared::{JAKA_ZU3, JointVector};
 
-/// Allocations (alloc, alloc_zeroed, realloc) made while a thread's `COUNTING` is set.
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+#[path = "common/counting_alloc.rs"]
+mod counting_alloc;
 
-/// One measured section at a time (std's Mutex does not allocate to lock).
-static MEASURING: Mutex<()> = Mutex::new(());
-
-thread_local! {
-    // const-initialised and without a destructor: reading it never allocates
-    static COUNTING: Cell<bool> = const { Cell::new(false) };
-}
-
-struct CountingAllocator;
-
-impl CountingAllocator {
-    fn note(&self) {
-        // try_with: the flag may be gone while a thread is being torn down
-        if COUNTING.try_with(Cell::get).unwrap_or(false) {
-            ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        }
-    }
-}
-
-// SAFETY: every call is forwarded unchanged to `System`.
-unsafe impl GlobalAlloc for CountingAllocator {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        self.note();
-        // SAFETY: the caller upholds `GlobalAlloc::alloc`'s contract.
-        unsafe { System.alloc(layout) }
-    }
-
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        self.note();
-        // SAFETY: as for `alloc_zeroed`.
-        unsafe { System.alloc_zeroed(layout) }
-    }
-
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        self.note();
-        // SAFETY: as for `realloc`.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: as for `dealloc`.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: CountingAllocator = CountingAllocator;
+use counting_alloc::{ALLOCATIONS, COUNTING, MEASURING};
 
 /// Runs `f` with counting on for this thread; returns the allocations it made.
 fn allocations_during<R>(f: impl FnOnce() -> R) -> usize {
