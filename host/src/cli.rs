@@ -13,6 +13,7 @@ use crate::bench_cmd::{self, BenchIkArgs};
 use crate::bench_collision_cmd::{self, BenchCollisionArgs};
 use crate::bench_env_cmd::{self, BenchEnvArgs};
 use crate::bench_policy_cmd::{self, BenchPolicyArgs};
+use crate::bench_train_cmd::{self, BenchTrainArgs};
 use crate::experiment_cmd::{self, ExperimentArgs};
 use crate::fk_cmd::{self, FkArgs};
 use crate::ik_cmd::{self, IkArgs};
@@ -22,6 +23,7 @@ use crate::policy_cmd::{self, PolicyCommand};
 use crate::reach_cmd::{self, ReachArgs};
 use crate::robot_file::{self, RobotFileError};
 use crate::scene_cmd::{self, SceneCmdError, SceneCommand};
+use crate::train_cmd::{self, TrainArgs};
 
 /// Exit code for bad input (clap uses it for usage errors too).
 pub(crate) const EXIT_BAD_INPUT: u8 = 2;
@@ -70,6 +72,8 @@ enum Command {
     /// Policies: run one on an observation
     #[command(subcommand)]
     Policy(PolicyCommand),
+    /// Train the policy with PPO on the twin: curricula chained, ONNX files, logs, model cards
+    Train(TrainArgs),
 }
 
 #[derive(Debug, Subcommand)]
@@ -82,6 +86,8 @@ enum BenchCommand {
     Policy(BenchPolicyArgs),
     /// Time the training environment: steps per second, one thread and all threads
     Env(BenchEnvArgs),
+    /// Time the PPO trainer: one minibatch on one and all threads, and whole updates (training steps/s)
+    Train(BenchTrainArgs),
 }
 
 /// Why a command failed.
@@ -174,11 +180,13 @@ fn execute(cli: &Cli) -> Result<Output, CmdError> {
         Command::Bench(BenchCommand::Policy(args)) => bench_policy_cmd::run(args),
         Command::Policy(cmd) => policy_cmd::run(cmd),
         Command::Bench(BenchCommand::Env(args)) => bench_env_cmd::run(args, &model),
+        Command::Bench(BenchCommand::Train(args)) => bench_train_cmd::run(args),
         Command::Scene(cmd) => scene_cmd::run(cmd),
         Command::Experiment(args) => experiment_cmd::run(args, &model),
         Command::Plan(args) => plan_cmd::plan(args, &model),
         Command::Check(args) => plan_cmd::check(args, &model),
         Command::Reach(args) => reach_cmd::run(args, &model),
+        Command::Train(args) => train_cmd::run(args),
     }
 }
 

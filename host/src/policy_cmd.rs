@@ -10,14 +10,143 @@ use twinarm_rt_core::policy::{BLOB_MAGIC, Int8Policy};
 use twinarm_shared::{ACT_DIM, OBS_DIM};
 
 use crate::cli::{CmdError, Output};
+use crate::env::{Curriculum, EnvConfig, StartMode};
 use crate::input::{self, InputError};
 use crate::onnx::{self, PolicyKind};
+use crate::train::eval::{EvalReport, Pick, evaluate, held_out_pool};
+use std::sync::Arc;
 
 /// Policy commands.
 #[derive(Debug, clap::Subcommand)]
 pub(crate) enum PolicyCommand {
     /// Print the policy's raw outputs (logits) for one observation as {"outputs": [...]}
     Run(PolicyRunArgs),
+    /// Success rate of a policy on held-out scenes (the standard groups), one curriculum
+    Eval(PolicyEvalArgs),
+}
+
+/// Arguments of `twinarm policy eval`.
+#[derive(Debug, clap::Args)]
+pub(crate) struct PolicyEvalArgs {
+    /// Policy file: float or int8 ONNX, or a core blob (int8 runs through the core's integer pass)
+    #[arg(long, value_name = "FILE")]
+    policy: PathBuf,
+    /// The curriculum to evaluate
+    #[arg(long, value_enum)]
+    curriculum: Curriculum,
+    /// Start mode of the episodes
+    #[arg(long, value_enum, default_value_t = StartMode::Adaptive)]
+    start: StartMode,
+    /// Episodes
+    #[arg(long, value_name = "N", default_value_t = 200, value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
+    episodes: u32,
+    /// greedy: the most likely action; sample: seeded draws
+    #[arg(long, value_enum, default_value_t = Pick::Greedy)]
+    pick: Pick,
+    /// Held-out standard groups 1..=G
+    #[arg(long, value_name = "G", default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..=1000))]
+    groups: u64,
+    /// Seed of the episodes
+    #[arg(long, value_name = "S", default_value_t = 1)]
+    seed: u64,
+    /// Environment settings (TOML; default assets/policy/rewards.toml)
+    #[arg(long, value_name = "FILE")]
+    env_config: Option<PathBuf>,
+}
+
+#[derive(Debug, Serialize)]
+struct EvalJson {
+    policy: PathBuf,
+    kind: &'static str,
+    curriculum: Curriculum,
+    start: StartMode,
+    pick: Pick,
+    report: EvalReport,
+}
+
+/// A policy file ready to run: tract for a float file, the core for int8.
+enum Runner {
+    Float(Box<onnx::LoadedPolicy>),
+    Int8(Box<Int8Policy>),
+}
+
+fn load_runner(policy: &Path) -> Result<Runner, InputError> {
+    let refused = |e: onnx::ImportError| InputError::new("--policy", e.to_string());
+    let bytes = std::fs::read(policy)
+        .map_err(|e| InputError::new("--policy", format!("{}: cannot read: {e}", policy.display())))?;
+    if bytes.starts_with(&BLOB_MAGIC) {
+        let core = Int8Policy::from_blob(&bytes)
+            .map_err(|e| InputError::new("--policy", format!("{}: {e}", policy.display())))?;
+        return Ok(Runner::Int8(Box::new(core)));
+    }
+    let file = onnx::load_bytes(&bytes, &policy.display().to_string()).map_err(refused)?;
+    match file.kind {
+        PolicyKind::Float => Ok(Runner::Float(Box::new(file))),
+        PolicyKind::Int8 => {
+            let q = file.quantized().map_err(refused)?;
+            let core = onnx::to_core(&q).map_err(|e| InputError::new("--policy", e.to_string()))?;
+            Ok(Runner::Int8(core))
+        }
+    }
+}
+
+fn eval(args: &PolicyEvalArgs) -> Result<Output, CmdError> {
+    let runner = load_runner(&args.policy)?;
+    let env_path = args.env_config.clone().unwrap_or_else(EnvConfig::shipped_path);
+    let config = EnvConfig::load(&env_path).map_err(|e| InputError::new("--env-config", e.to_string()))?;
+    let bad = |e: crate::env::EnvError| InputError::new("policy eval", e.to_string());
+    let pool = Arc::new(held_out_pool(args.groups).map_err(bad)?);
+    let threads = std::thread::available_parallelism().map_or(1, core::num::NonZeroUsize::get);
+    let (kind, report) = match &runner {
+        Runner::Float(p) => {
+            // tract plans are not Sync: the float network's weights run in the reference pass,
+            // checked against tract on the first observation
+            let w = p.weights().map_err(|e| InputError::new("--policy", e.to_string()))?;
+            let r = evaluate(
+                pool,
+                config,
+                args.curriculum,
+                args.start,
+                args.episodes,
+                args.pick,
+                args.seed,
+                threads,
+                |o| {
+                    let mut z = [0.0; ACT_DIM];
+                    z.iter_mut().zip(w.forward(o)).for_each(|(a, b)| *a = b);
+                    z
+                },
+            )
+            .map_err(bad)?;
+            ("float", r)
+        }
+        Runner::Int8(core) => {
+            let r = evaluate(
+                pool,
+                config,
+                args.curriculum,
+                args.start,
+                args.episodes,
+                args.pick,
+                args.seed,
+                threads,
+                |o| core.forward(o),
+            )
+            .map_err(bad)?;
+            ("int8", r)
+        }
+    };
+    Output::json(
+        &EvalJson {
+            policy: args.policy.clone(),
+            kind,
+            curriculum: args.curriculum,
+            start: args.start,
+            pick: args.pick,
+            report,
+        },
+        0,
+    )
 }
 
 /// Arguments of `twinarm policy run`.
@@ -59,6 +188,7 @@ pub(crate) fn outputs(policy: &Path, obs: &[f32; OBS_DIM]) -> Result<[f32; ACT_D
 
 pub(crate) fn run(cmd: &PolicyCommand) -> Result<Output, CmdError> {
     match cmd {
+        PolicyCommand::Eval(args) => eval(args),
         PolicyCommand::Run(args) => {
             let obs = input::finite_list::<OBS_DIM>("--obs", &args.obs, "the observation")?;
             let logits = outputs(&args.policy, &obs)?;

@@ -2,7 +2,7 @@
 //! reference `splitmix64.c`), small and good enough for benchmark targets.
 
 /// The SplitMix64 generator: a 64-bit counter scrambled at each draw.
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct SplitMix64 {
     state: u64,
 }

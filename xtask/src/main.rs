@@ -4,6 +4,7 @@
 //! - `cargo xtask ci`: rustfmt check, clippy with `-D warnings`, the whole test
 //!   suite, and the no_std proof, in that order, stopping at the first failure.
 //! - `cargo xtask bench`: the criterion benches of rt-core and `twinarm bench ik`.
+//! - `cargo xtask train`: trains the shipped policies into `policies/`.
 
 // A std-only tool: the core-over-std lints are for the no_std crates.
 #![allow(clippy::std_instead_of_core, clippy::alloc_instead_of_core)]
@@ -12,6 +13,7 @@ mod bench;
 mod ci;
 mod nostd;
 mod step;
+mod train;
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -45,6 +47,18 @@ enum Task {
         #[arg(last = true)]
         criterion_args: Vec<String>,
     },
+    /// Train the shipped policies into policies/ (all curricula; adaptive, then rl).
+    Train {
+        /// Start modes to train.
+        #[arg(long, value_delimiter = ',', default_value = "adaptive,rl")]
+        start: Vec<String>,
+        /// Steps per curriculum (default: extra.max_steps of assets/policy/ppo.toml).
+        #[arg(long)]
+        steps: Option<u64>,
+        /// Seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
 }
 
 /// Which cargo profile `cargo test` uses.
@@ -66,6 +80,7 @@ fn main() -> ExitCode {
             samples,
             criterion_args,
         } => bench::run(&root, samples, &criterion_args),
+        Task::Train { start, steps, seed } => train::run(&root, &start, steps, seed),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -32,6 +32,13 @@ pub struct RewardConfig {
     /// `lambda_5 * lambda_4` for every step left in the budget, so ending the
     /// episode by succeeding never forfeits f4's positive reward.
     pub place_success_pays_remaining: bool,
+    /// Shaping (0 switches it off): potential-based progress (Ng, Harada,
+    /// Russell 1999). Each step also pays `progress_gain * (phi_before -
+    /// phi_after)`, where phi is the curriculum's distance measure: approach
+    /// and grab `lambda_1 D_gt + lambda_2 O_gt`, place `lambda_5 D_tp`. A
+    /// telescoping sum, so it pays for getting closer without changing which
+    /// paths are best.
+    pub progress_gain: f32,
 }
 
 /// The grab condition (paper 2.5.3): D_gt below `distance_m` and O_gt below `angle_deg`.
@@ -119,6 +126,7 @@ impl Default for EnvConfig {
                 success_bonus: 20.0,
                 joint_limit_penalty: 50.0,
                 place_success_pays_remaining: true,
+                progress_gain: 20.0,
             },
             grab: GrabConfig {
                 distance_m: 0.01,
@@ -216,6 +224,7 @@ impl EnvConfig {
         non_negative(r.lambda6, "rewards.lambda6")?;
         non_negative(r.success_bonus, "rewards.success_bonus")?;
         non_negative(r.joint_limit_penalty, "rewards.joint_limit_penalty")?;
+        non_negative(r.progress_gain, "rewards.progress_gain")?;
         positive(self.grab.distance_m, "grab.distance_m")?;
         check(
             self.grab.angle_deg.is_finite() && self.grab.angle_deg > 0.0 && self.grab.angle_deg <= 45.0,

@@ -9,7 +9,7 @@ use twinarm_shared::{JOINT_COUNT, JOINT_STEP_RAD, JointVector, OBS_DIM, SceneSna
 
 use super::config::EnvConfig;
 use super::curriculum::{Curriculum, Ending, StartMode, start_joints};
-use super::reward::{RewardInputs, curriculum_reward, d_gt_m, grab_condition, o_gt_rad};
+use super::reward::{RewardInputs, curriculum_reward, d_gt_m, grab_condition, o_gt_rad, potential};
 use super::tasks::TaskPool;
 use crate::sampling::SplitMix64;
 use crate::twin::{Body, Grasp, HeldCube, TwinError, TwinState};
@@ -127,6 +127,8 @@ pub struct Env {
     held: Option<HeldCube>,
     steps: u32,
     over: bool,
+    /// The shaping potential at the current state.
+    phi: f32,
 }
 
 /// The state after a move, measured.
@@ -156,6 +158,7 @@ impl Env {
             held: None,
             steps: 0,
             over: true,
+            phi: 0.0,
         }
     }
 
@@ -228,6 +231,7 @@ impl Env {
             self.joints = q;
             self.steps = 0;
             self.over = false;
+            self.phi = potential(c, &self.spec.config.rewards, &self.inputs(&m, false).0);
             return Ok(self.observe(&m.tcp, false));
         }
         self.over = true;
@@ -385,6 +389,9 @@ impl Env {
         };
         let r = &self.spec.config.rewards;
         let mut reward = curriculum_reward(c, r, &inputs);
+        let phi = potential(c, r, &inputs);
+        reward += r.progress_gain * (self.phi - phi);
+        self.phi = phi;
         match ending {
             Some(Ending::Success) => {
                 reward += r.success_bonus;

@@ -63,6 +63,7 @@ pub mod config;
 pub mod curriculum;
 #[allow(clippy::module_inception)]
 mod env;
+pub mod expert;
 pub mod reward;
 pub mod tasks;
 pub mod vec_env;
@@ -70,5 +71,6 @@ pub mod vec_env;
 pub use config::{EnvConfig, EnvConfigError, RewardConfig};
 pub use curriculum::{Curriculum, Ending, StartMode};
 pub use env::{ACTION_SLOTS, Env, EnvError, EnvSpec, Step, StepInfo};
+pub use expert::expert_action;
 pub use tasks::{Task, TaskPool};
 pub use vec_env::{VecEnv, episode_seed};

@@ -56,6 +56,16 @@ pub fn curriculum_reward(c: Curriculum, r: &RewardConfig, s: &RewardInputs) -> f
     }
 }
 
+/// The shaping potential of [`RewardConfig::progress_gain`]: the
+/// curriculum's distance measure (approach and grab `lambda_1 D_gt +
+/// lambda_2 O_gt`, place `lambda_5 D_tp`).
+pub fn potential(c: Curriculum, r: &RewardConfig, s: &RewardInputs) -> f32 {
+    match c {
+        Curriculum::Approach | Curriculum::Grab => r.lambda1_per_m * s.d_gt_m + r.lambda2_per_rad * s.o_gt_rad,
+        Curriculum::Place => r.lambda5_per_m * s.d_tp_m,
+    }
+}
+
 /// The grab condition (paper 2.5.3): D_gt < distance and O_gt < angle.
 pub fn grab_condition(g: &GrabConfig, d_gt_m: f32, o_gt_rad: f32) -> bool {
     d_gt_m < g.distance_m && o_gt_rad < g.angle_deg.to_radians()
@@ -144,6 +154,20 @@ mod tests {
         assert!((curriculum_reward(Curriculum::Approach, &r, &hit) - -100.2).abs() < 1e-4);
         assert!((curriculum_reward(Curriculum::Grab, &r, &hit) - -100.3).abs() < 1e-4);
         assert!((curriculum_reward(Curriculum::Place, &r, &hit) - -99.8).abs() < 1e-4);
+    }
+
+    #[test]
+    fn the_shaping_potential_is_the_curriculum_distance_by_hand() {
+        let (r, s) = (rewards(), state());
+        // approach and grab: 2 * 0.05 + 0.5 * 0.2 = 0.2; place: 3 * 0.3 = 0.9
+        assert!((potential(Curriculum::Approach, &r, &s) - 0.2).abs() < 1e-7);
+        assert!((potential(Curriculum::Grab, &r, &s) - 0.2).abs() < 1e-7);
+        assert!((potential(Curriculum::Place, &r, &s) - 0.9).abs() < 1e-6);
+        // 1 cm closer pays progress_gain * 2 * 0.01 (20 * 0.02 = 0.4 with the shipped gain)
+        let closer = RewardInputs { d_gt_m: 0.04, ..s };
+        let gain = EnvConfig::default().rewards.progress_gain;
+        let paid = gain * (potential(Curriculum::Approach, &r, &s) - potential(Curriculum::Approach, &r, &closer));
+        assert!((paid - 0.4).abs() < 1e-5, "{paid}");
     }
 
     #[test]

@@ -79,6 +79,43 @@ impl LoadedPolicy {
         })
     }
 
+    /// The f32 network of a float file (its initializers `l{k}.weight`,
+    /// `l{k}.bias`), e.g. to run it on many threads (tract plans are not
+    /// shared across threads here). Equal to what tract runs.
+    pub fn weights(&self) -> Result<super::MlpWeights, ImportError> {
+        let fail = |problem: String| ImportError {
+            file: self.file.clone(),
+            problem,
+        };
+        if self.kind != PolicyKind::Float {
+            return Err(fail("an int8 file holds no f32 weights".to_string()));
+        }
+        let mut layers = Vec::new();
+        for (k, &(i, o)) in super::MlpWeights::POLICY_SHAPE.iter().enumerate() {
+            let wt = f32_data(
+                initializer(&self.model, &format!("l{k}.weight")).map_err(fail)?,
+                &[i, o],
+            )
+            .map_err(fail)?;
+            let b = f32_data(initializer(&self.model, &format!("l{k}.bias")).map_err(fail)?, &[o]).map_err(fail)?;
+            let mut w = vec![0.0_f32; i * o];
+            for a in 0..i {
+                for c in 0..o {
+                    w[c * i + a] = wt[a * o + c];
+                }
+            }
+            layers.push(super::Dense {
+                w,
+                b,
+                in_dim: i,
+                out_dim: o,
+            });
+        }
+        let net = super::MlpWeights { layers };
+        net.validate_policy().map_err(|e| fail(e.to_string()))?;
+        Ok(net)
+    }
+
     /// The tract plan (e.g. to time it).
     pub fn plan(&self) -> &Arc<TypedRunnableModel> {
         &self.plan

@@ -1,0 +1,148 @@
+//! The model card written beside each trained policy: what the network
+//! reads and writes, how it was trained, how long it took, how well it does
+//! on held-out scenes, and the files' sha256.
+
+use core::fmt::Write as _;
+use std::path::Path;
+
+use sha2::{Digest, Sha256};
+use twinarm_shared::{ACT_DIM, HIDDEN, OBS_DIM};
+
+use super::eval::EvalReport;
+use super::run::{CurriculumOutcome, RunSpec, TrainError, curriculum_name, start_name};
+
+/// The sha256 of a file, hex.
+pub fn sha256_hex(path: &Path) -> Result<String, TrainError> {
+    let bytes = std::fs::read(path).map_err(|e| TrainError::File {
+        path: path.to_path_buf(),
+        message: format!("cannot read: {e}"),
+    })?;
+    Ok(Sha256::digest(&bytes).iter().fold(String::new(), |mut s, b| {
+        let _ = write!(s, "{b:02x}");
+        s
+    }))
+}
+
+fn eval_row(name: &str, e: &EvalReport) -> String {
+    format!(
+        "| {name} | {} | {:.1} % | {:.1} % | {} | {} | {} | {} | {:.0} |\n",
+        e.episodes,
+        100.0 * e.success_rate,
+        100.0 * e.within_5cm_rate,
+        e.collision,
+        e.joint_limit,
+        e.dropped,
+        e.timeout,
+        e.mean_steps
+    )
+}
+
+fn file_name(p: &Path) -> String {
+    p.file_name()
+        .map(|f| f.to_string_lossy().into_owned())
+        .unwrap_or_default()
+}
+
+/// The card's Markdown.
+pub fn model_card(spec: &RunSpec, o: &CurriculumOutcome) -> Result<String, TrainError> {
+    let c = curriculum_name(o.curriculum);
+    let s = start_name(o.start);
+    let mut t = String::new();
+    let _ = writeln!(t, "# Policy `{s}_{c}`: curriculum {c}, start mode {s}\n");
+    let _ = writeln!(
+        t,
+        "Trained by `twinarm train --start {s} --curriculum {c}` (PPO, twinarm's hand-written trainer), seed {}, {} threads.\n",
+        spec.seed,
+        if spec.threads == 0 {
+            "all".to_string()
+        } else {
+            spec.threads.to_string()
+        }
+    );
+    t.push_str("## Files\n\n| file | sha256 |\n|---|---|\n");
+    for p in [&o.files.float_onnx, &o.files.int8_onnx] {
+        let _ = writeln!(t, "| `{}` | `{}` |", file_name(p), sha256_hex(p)?);
+    }
+    let _ = writeln!(
+        t,
+        "\nThe float file is `MatMul + Add + Relu` per layer; the int8 file has int8 weights with per-output-channel \
+         scales and `MatMulInteger` (opset 17). The core's blob is made from the int8 file \
+         (`twinarm_host::onnx::blob_from_onnx_file`). Training log: `{}`.\n",
+        file_name(&o.files.log)
+    );
+    let _ = writeln!(
+        t,
+        "## Network\n\nInput `obs` `[1, {OBS_DIM}]` f32, output `logits` `[1, {ACT_DIM}]` f32; \
+         {OBS_DIM} -> {HIDDEN} -> {HIDDEN} -> {ACT_DIM}, ReLU.\n\n\
+         Observation (`twinarm_shared::OBS_DIM`): 0..6 joint angles / pi; 6..9 TCP position (m); \
+         9..12 gripper sin yaw, cos yaw, tilt; 12..15 target cube centre (m); 15..18 target sin 4 yaw, \
+         cos 4 yaw, gripper-to-cube yaw error; 18..21 place position (m); 21 collision flag; 22 gripper closed; \
+         23 cube held; 24..30 obstacle centres relative to the TCP (m); 30..33 segment goal relative to the TCP (m).\n\n\
+         Action: logits 0..18 are six joints x (-1 degree, stay, +1 degree); 18..20 the gripper (open, close). \
+         One categorical per joint and one for the gripper.\n"
+    );
+    let p = &spec.ppo;
+    let _ = writeln!(
+        t,
+        "## Training\n\n| setting | value |\n|---|---|\n\
+         | steps | {} |\n| updates | {} |\n| wall-clock | {:.1} s ({:.2} min) on this machine |\n\
+         | batch_size | {} |\n| buffer_size | {} |\n| learning_rate | {} (linear to 0) |\n| epsilon | {} |\n\
+         | lambda | {} |\n| beta | {} |\n| num_epoch | {} |\n| gamma | {} |\n| hidden | 2 x {} |\n\
+         | time_horizon | {} ({} environments) |\n| value_coef | {} |\n| max_grad_norm | {} |\n",
+        o.steps,
+        o.updates,
+        o.wall_clock_s,
+        o.wall_clock_s / 60.0,
+        p.ppo.batch_size,
+        p.ppo.buffer_size,
+        p.ppo.learning_rate,
+        p.ppo.epsilon,
+        p.ppo.lambda,
+        p.ppo.beta,
+        p.ppo.num_epoch,
+        p.ppo.gamma,
+        p.ppo.hidden_units,
+        p.ppo.time_horizon,
+        p.envs(),
+        p.extra.value_coef,
+        p.extra.max_grad_norm,
+    );
+    let r = &spec.env.rewards;
+    let _ = writeln!(
+        t,
+        "Rewards (`assets/policy/rewards.toml`): lambda1 {}, lambda2 {}, lambda3 {}, lambda4 {}, lambda5 {}, \
+         lambda6 {}, success bonus {}, joint-limit penalty {}; grab condition D_gt < {} m, O_gt < {} degrees; \
+         training scenes: {} paper-mode scenes from seed {}.\n",
+        r.lambda1_per_m,
+        r.lambda2_per_rad,
+        r.lambda3,
+        r.lambda4_m,
+        r.lambda5_per_m,
+        r.lambda6,
+        r.success_bonus,
+        r.joint_limit_penalty,
+        spec.env.grab.distance_m,
+        spec.env.grab.angle_deg,
+        spec.env.scenes.count,
+        spec.env.scenes.first_seed
+    );
+    let u = &o.last_update;
+    let _ = writeln!(
+        t,
+        "Last update: training success rate {:.1} %, mean episode reward {:.2}, entropy {:.3}, {:.0} steps/s.\n",
+        100.0 * u.success_rate,
+        u.mean_episode_reward,
+        u.entropy,
+        u.steps_per_s
+    );
+    t.push_str(
+        "## Held-out evaluation\n\nThe standard experiment groups 1..10 (never trained on), \
+         `twinarm policy eval`.\n\n\
+         | policy | episodes | success | within 5 cm (place) | collision | joint limit | dropped | timeout | mean steps |\n\
+         |---|---|---|---|---|---|---|---|---|\n",
+    );
+    t.push_str(&eval_row("float, greedy", &o.eval_float_greedy));
+    t.push_str(&eval_row("int8 (core), greedy", &o.eval_int8_greedy));
+    t.push_str(&eval_row("int8 (core), sampled", &o.eval_int8_sample));
+    Ok(t)
+}

@@ -1,0 +1,46 @@
+//! The trainer's scripted teacher (`env::expert_action`) solves a good share
+//! of each curriculum from the adaptive start on its own, so cloning it is a
+//! useful start for PPO (it need not be perfect: PPO takes over).
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+mod env_common;
+
+use env_common::env;
+use twinarm_host::env::{Curriculum, StartMode, expert_action};
+
+fn success(c: Curriculum, episodes: u64) -> (u64, Vec<String>) {
+    let mut e = env(c, StartMode::Adaptive);
+    let mut wins = 0;
+    let mut endings = Vec::new();
+    for k in 0..episodes {
+        e.reset(500 + k).unwrap();
+        loop {
+            let s = e.step(&expert_action(&e)).unwrap();
+            if s.done {
+                wins += u64::from(s.info.success);
+                endings.push(format!(
+                    "{:?} {:.3} {:.1}",
+                    s.info.ending,
+                    s.info.d_gt_m,
+                    s.info.o_gt_rad.to_degrees()
+                ));
+                break;
+            }
+        }
+    }
+    (wins, endings)
+}
+
+#[test]
+// measured (seeds 500..530): approach 26, grab 29, place 20 of 30
+fn the_teacher_solves_a_share_of_every_curriculum() {
+    for (c, min) in [
+        (Curriculum::Approach, 20),
+        (Curriculum::Grab, 20),
+        (Curriculum::Place, 15),
+    ] {
+        let (wins, endings) = success(c, 30);
+        eprintln!("{c:?}: teacher succeeds in {wins} of 30; {endings:?}");
+        assert!(wins >= min, "{c:?}: {wins} of 30");
+    }
+}
