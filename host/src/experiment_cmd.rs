@@ -8,15 +8,18 @@ use twinarm_shared::RobotModel;
 
 use crate::atomic_write::write_atomic;
 use crate::cli::{CmdError, Output};
+use crate::experiment::protocol::Planner;
 use crate::experiment::{self, ExperimentConfig, MethodName, Summary, TaskRecord};
 use crate::input::InputError;
+use crate::planner::AdaptiveMethod;
 use crate::scene_cmd::CellArg;
 use crate::scene_gen::SceneMode;
 
 /// Arguments of `twinarm experiment`.
 #[derive(Debug, clap::Args)]
 pub(crate) struct ExperimentArgs {
-    /// Planning method (ik: the paper's CCD baseline; rl and adaptive come with the PPO issues)
+    /// Planning method (ik: the paper's CCD baseline; adaptive: IK with the approach span repaired by the
+    /// policy; rl is not available yet)
     #[arg(long, value_enum, default_value_t = MethodName::Ik)]
     method: MethodName,
     /// Number of groups of seven tasks
@@ -31,8 +34,40 @@ pub(crate) struct ExperimentArgs {
     /// Write the per-task records and the summary as JSON to this file
     #[arg(long, value_name = "FILE")]
     json: Option<PathBuf>,
+    /// The approach policy of the adaptive method (int8 ONNX or core blob; default policies/adaptive_approach.int8.onnx)
+    #[arg(long, value_name = "FILE")]
+    policy: Option<PathBuf>,
+    /// Most repair rollouts per task (the first greedy, the rest sampled)
+    #[arg(long, value_name = "N", default_value_t = 16, value_parser = clap::value_parser!(u32).range(1..=1000))]
+    tries: u32,
     #[command(flatten)]
     cell: CellArg,
+}
+
+/// The shipped approach policy of the adaptive start.
+fn shipped_policy() -> PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../policies/adaptive_approach.int8.onnx")
+}
+
+fn planner(args: &ExperimentArgs, model: &RobotModel, cell: &twinarm_shared::CellSpec) -> Result<Planner, CmdError> {
+    let ik = || crate::planner::IkMethod::new(model, cell).map_err(|e| InputError::new("--robot", e.to_string()));
+    match args.method {
+        MethodName::Ik => Ok(Planner::Ik(Box::new(ik()?))),
+        MethodName::Rl => Err(InputError::new(
+            "--method",
+            "rl (the policy from the home pose for the whole task) is not available yet; use ik or adaptive",
+        )
+        .into()),
+        MethodName::Adaptive => {
+            let path = args.policy.clone().unwrap_or_else(shipped_policy);
+            let policy = crate::policy_cmd::load_int8(&path)?;
+            let env = crate::env::EnvConfig::load(&crate::env::EnvConfig::shipped_path())
+                .map_err(|e| InputError::new("--method", e.to_string()))?;
+            let a = AdaptiveMethod::new(model, cell, policy, env, args.tries, args.seed)
+                .map_err(|e| InputError::new("--robot", e.to_string()))?;
+            Ok(Planner::Adaptive(Box::new(a)))
+        }
+    }
 }
 
 #[derive(Serialize)]
@@ -58,7 +93,8 @@ pub(crate) fn run(args: &ExperimentArgs, model: &RobotModel) -> Result<Output, C
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     bar.set_prefix(format!("{:?}", args.method));
-    let records = experiment::run(model, &cell, &config, |done, _| bar.set_position(done))
+    let planner = planner(args, model, &cell)?;
+    let records = experiment::run_with(model, &cell, &config, &planner, |done, _| bar.set_position(done))
         .map_err(|e| InputError::new("--method", e.to_string()))?;
     bar.finish_and_clear();
     let summary = Summary::of(args.method, &records);
@@ -79,10 +115,48 @@ pub(crate) fn run(args: &ExperimentArgs, model: &RobotModel) -> Result<Output, C
             out.push_str(&format!("  {n:3}  {pair}\n"));
         }
     }
+    let is_repair_failure = |f: &str| f.contains("repair") || f.contains("hand-over");
+    let repair_failed = records
+        .iter()
+        .filter(|r| r.failure.as_deref().is_some_and(is_repair_failure))
+        .count();
+    let unplanned = records.iter().filter(|r| r.failure.is_some()).count() - repair_failed;
+    let _ = summary.unplanned;
     out.push_str(&format!(
-        "\n{} tasks; {} not planned (out of reach); {} needed a tilted tool\n",
-        summary.tasks, summary.unplanned, summary.tilted
+        "\n{} tasks; {} not planned: {} out of reach, {} without a collision-free repair (not executed); {} needed a tilted tool\n",
+        summary.tasks,
+        unplanned + repair_failed,
+        unplanned,
+        repair_failed,
+        summary.tilted
     ));
+    if args.method == MethodName::Adaptive {
+        let repaired: Vec<_> = records
+            .iter()
+            .filter_map(|r| r.repair.as_ref())
+            .filter(|r| r.needed)
+            .collect();
+        let tries: u32 = repaired.iter().map(|r| r.tries).sum();
+        out.push_str(&format!(
+            "repairs: {} tasks repaired by the policy ({} tries in all)\n",
+            repaired.len(),
+            tries
+        ));
+        let mut reasons: Vec<(String, usize)> = Vec::new();
+        for r in records.iter() {
+            if let Some(f) = r.failure.as_deref().filter(|f| is_repair_failure(f)) {
+                let key = f.split(';').next().unwrap_or(f).to_string();
+                match reasons.iter_mut().find(|(k, _)| *k == key) {
+                    Some(e) => e.1 += 1,
+                    None => reasons.push((key, 1)),
+                }
+            }
+        }
+        reasons.sort_by_key(|r| core::cmp::Reverse(r.1));
+        for (k, n) in reasons {
+            out.push_str(&format!("  {n:3}  {k}\n"));
+        }
+    }
     Ok(Output {
         json: out.trim_end().to_string(),
         exit_code: 0,

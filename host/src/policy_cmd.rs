@@ -90,6 +90,20 @@ fn load_runner(policy: &Path) -> Result<Runner, InputError> {
     }
 }
 
+/// An int8 policy from a file (int8 ONNX or core blob) for the core's pass; a float file is refused.
+pub(crate) fn load_int8(path: &Path) -> Result<Box<Int8Policy>, InputError> {
+    match load_runner(path)? {
+        Runner::Int8(p) => Ok(p),
+        Runner::Float(_) => Err(InputError::new(
+            "--policy",
+            format!(
+                "{}: a float file; the planner runs the int8 policy (the .int8.onnx file)",
+                path.display()
+            ),
+        )),
+    }
+}
+
 fn eval(args: &PolicyEvalArgs) -> Result<Output, CmdError> {
     let runner = load_runner(&args.policy)?;
     let env_path = args.env_config.clone().unwrap_or_else(EnvConfig::shipped_path);

@@ -81,9 +81,10 @@ fn the_ik_experiment_prints_the_table_and_writes_every_task() {
 
 #[test]
 fn methods_not_built_yet_say_so_and_bad_arguments_exit_2() {
-    let r = twinarm(&["experiment", "--method", "adaptive", "--groups", "1"]);
-    assert_eq!(r.code, 2);
-    assert!(r.stderr.contains("not available yet"), "{}", r.stderr);
+    let r = twinarm(&["experiment", "--method", "rl", "--groups", "1"]);
+    r.assert_bad_input(&["--method", "not available yet"]);
+    let r = twinarm(&["experiment", "--method", "adaptive", "--groups", "1", "--policy", "/nonexistent.int8.onnx"]);
+    r.assert_bad_input(&["--policy", "/nonexistent.int8.onnx"]);
     assert_eq!(twinarm(&["experiment", "--groups", "0"]).code, 2);
     assert_eq!(twinarm(&["experiment", "--scenes", "moon"]).code, 2);
 }

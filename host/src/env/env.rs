@@ -238,6 +238,40 @@ impl Env {
         Err(EnvError::NoStart)
     }
 
+    /// Starts an episode on task `task` of the pool at joints `q`, the
+    /// gripper open and nothing held (approach and grab only: place starts
+    /// holding the cube). The planner's repair rollouts start this way, where
+    /// the IK path hands over. A start in collision is [`EnvError::NoStart`].
+    pub fn reset_at(&mut self, task: usize, q: JointVector) -> Result<[f32; OBS_DIM], EnvError> {
+        let c = self.spec.curriculum;
+        if c.starts_holding() {
+            return Err(EnvError::Scenes(
+                "reset_at: the place curriculum starts holding the cube".into(),
+            ));
+        }
+        let pool: &TaskPool = &self.pool;
+        let Some(t) = pool.tasks().get(task) else {
+            return Err(EnvError::Scenes(format!("reset_at: no task {task} in the pool")));
+        };
+        if !self.chain.within_limits(&q) {
+            return Err(EnvError::NoStart);
+        }
+        self.task = task;
+        self.snapshot = t.snapshot;
+        self.held = None;
+        self.gripper_closed = false;
+        let m = self.measure(&q);
+        if pool.twin(t).collides(&m.state)?.is_some() {
+            self.over = true;
+            return Err(EnvError::NoStart);
+        }
+        self.joints = q;
+        self.steps = 0;
+        self.over = false;
+        self.phi = potential(c, &self.spec.config.rewards, &self.inputs(&m, false).0);
+        Ok(self.observe(&m.tcp, false))
+    }
+
     /// TCP, twin state and held cube at joints `q` with the current gripper.
     fn measure(&self, q: &JointVector) -> Measured {
         self.measure_at(q, self.chain.tcp(q))

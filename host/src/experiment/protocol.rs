@@ -11,7 +11,7 @@ use serde::Serialize;
 use twinarm_shared::{CellSpec, JointVector, Phase, RobotModel, Scene};
 
 use super::screen::{ScreenError, Screening, screen};
-use crate::planner::{HOME, IkMethod};
+use crate::planner::{AdaptiveMethod, HOME, IkMethod, PlannedTask, RepairReport};
 use crate::scene_gen::{self, GenerateError, SceneMode};
 use crate::twin::{Twin, TwinConfig, TwinError};
 
@@ -68,6 +68,17 @@ pub struct TaskRecord {
     pub path_length_rad: f32,
     /// The least certified clearance along the path, metres (collision-free tasks).
     pub min_clearance_m: Option<f32>,
+    /// The adaptive method's repair (adaptive only).
+    pub repair: Option<RepairReport>,
+}
+
+/// The planner an experiment runs.
+#[derive(Debug)]
+pub enum Planner {
+    /// The IK method.
+    Ik(Box<IkMethod>),
+    /// The adaptive method.
+    Adaptive(Box<AdaptiveMethod>),
 }
 
 /// Why the experiment could not run.
@@ -75,7 +86,7 @@ pub struct TaskRecord {
 pub enum ExperimentError {
     /// The method is not built yet.
     #[error(
-        "method {0:?} is not available yet: the PPO policy lands with the learning issue (issue 4) and the adaptive planner with issue 5; use --method ik"
+        "method {0:?} is not available here: give the planner of that method (rl is not built yet; use ik or adaptive)"
     )]
     MethodNotAvailable(MethodName),
     /// A scene could not be generated.
@@ -109,12 +120,35 @@ pub fn run(
     model: &RobotModel,
     cell: &CellSpec,
     config: &ExperimentConfig,
-    mut progress: impl FnMut(u64, u64),
+    progress: impl FnMut(u64, u64),
 ) -> Result<Vec<TaskRecord>, ExperimentError> {
     if config.method != MethodName::Ik {
         return Err(ExperimentError::MethodNotAvailable(config.method));
     }
-    let planner = IkMethod::new(model, cell)?;
+    run_with(
+        model,
+        cell,
+        config,
+        &Planner::Ik(Box::new(IkMethod::new(model, cell)?)),
+        progress,
+    )
+}
+
+/// Runs the experiment with `planner` (which must be the one `config.method` names).
+pub fn run_with(
+    model: &RobotModel,
+    cell: &CellSpec,
+    config: &ExperimentConfig,
+    planner: &Planner,
+    mut progress: impl FnMut(u64, u64),
+) -> Result<Vec<TaskRecord>, ExperimentError> {
+    let matches = matches!(
+        (config.method, planner),
+        (MethodName::Ik, Planner::Ik(_)) | (MethodName::Adaptive, Planner::Adaptive(_))
+    );
+    if !matches {
+        return Err(ExperimentError::MethodNotAvailable(config.method));
+    }
     let total = config.groups * u64::from(cell.cubes_per_group);
     let mut records = Vec::with_capacity(usize::try_from(total).unwrap_or(0));
     let mut done = 0;
@@ -126,7 +160,7 @@ pub fn run(
         let mut joints = HOME;
         let ids: Vec<u8> = scene.cubes.iter().map(|c| c.id).collect();
         for cube in ids {
-            let record = run_task(model, cell, &planner, &scene, twin_config, group, cube, &mut joints)?;
+            let record = run_task(model, cell, planner, &scene, twin_config, group, cube, &mut joints)?;
             records.push(record);
             // measured (or failed): the cube leaves the table
             scene.cubes.retain(|c| c.id != cube);
@@ -141,7 +175,7 @@ pub fn run(
 fn run_task(
     model: &RobotModel,
     cell: &CellSpec,
-    planner: &IkMethod,
+    planner: &Planner,
     scene: &Scene,
     twin_config: TwinConfig,
     group: u64,
@@ -161,16 +195,34 @@ fn run_task(
         tilted: false,
         path_length_rad: 0.0,
         min_clearance_m: None,
+        repair: None,
     };
     let twin = Twin::new(model, cell, scene, twin_config)?;
     let t0 = Instant::now();
-    let planned = planner.plan(scene, cube, joints);
-    let screened = planned.as_ref().ok().map(|p| screen(&twin, p));
+    let outcome: Result<(PlannedTask, Result<Screening, ScreenError>), String> = match planner {
+        Planner::Ik(ik) => ik
+            .plan(scene, cube, joints)
+            .map(|p| {
+                let s = screen(&twin, &p);
+                (p, s)
+            })
+            .map_err(|e| e.to_string()),
+        Planner::Adaptive(a) => match a.plan(scene, &twin, cube, joints) {
+            Ok((p, s, repair)) => {
+                record.repair = Some(repair);
+                Ok((p, Ok(s)))
+            }
+            Err(crate::planner::AdaptiveError::Screen(e)) => {
+                return Err(ExperimentError::Screen { group, cube, source: e });
+            }
+            Err(e) => Err(e.to_string()),
+        },
+    };
     record.plan_time_us = t0.elapsed().as_secs_f64() * 1e6;
-    let planned = match planned {
-        Ok(p) => p,
+    let (planned, screened) = match outcome {
+        Ok((p, s)) => (p, Some(s)),
         Err(e) => {
-            record.failure = Some(e.to_string());
+            record.failure = Some(e);
             return Ok(record);
         }
     };

@@ -137,6 +137,7 @@ mod tests {
             tilted: false,
             path_length_rad: 1.0,
             min_clearance_m: None,
+            repair: None,
         }
     }
 

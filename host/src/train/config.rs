@@ -128,7 +128,7 @@ impl Default for PpoConfig {
             bc: BcSettings {
                 strength: 1.0,
                 anneal_fraction: 0.8,
-                label_every: 4,
+                label_every: 1,
             },
         }
     }

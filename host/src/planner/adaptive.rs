@@ -1,0 +1,434 @@
+//! The paper's adaptive method (section 2.3, Fig. 2-3): plan with IK,
+//! screen in the twin; if the path collides on the way to the cube, keep
+//! the IK path up to a hand-over point P1 before the collision, let the
+//! trained approach policy (the core's int8 network, the very pass the
+//! real-time core runs) take the arm from P1 to the cube, join it to the
+//! IK grasp (P4) and carry on with the IK path from there (each policy step
+//! shielded: a move the twin finds colliding is drawn again, up to
+//! [`SHIELD_DRAWS`] times, else the arm stands still); shortcut the
+//! policy's one-degree staircase where the twin certifies it, and certify
+//! the whole fused path again. A try that collides, times out or leaves
+//! the joint limits is followed by another with another seed (the first
+//! try is greedy), up to a bound; when every try fails the task fails with
+//! the reason, and nothing is executed.
+//!
+//! What is repaired: collisions in the approach phase (the IK method's
+//! joint-space move to above the cube, where nearly all of its collisions
+//! are). A collision in another phase is reported as not repairable yet.
+
+use std::sync::Arc;
+
+use twinarm_rt_core::policy::Int8Policy;
+use twinarm_shared::{
+    CellSpec, GripperCommand, JointVector, Method, Phase, Plan, PlanSegment, RobotModel, Scene, Segment,
+    trajectory_digest,
+};
+
+use super::ik_method::{IkMethod, PlanError};
+use super::trajectory::{PlannedTask, TrajectoryPoint};
+use crate::env::{ACTION_SLOTS, Curriculum, Env, EnvConfig, EnvError, EnvSpec, StartMode, TaskPool};
+use crate::experiment::screen::{ScreenError, Screening, screen};
+use crate::sampling::SplitMix64;
+use crate::train::heads;
+use crate::twin::{CertifyError, Grasp, Twin, TwinState};
+
+/// Where along the IK approach move (fraction from the start) the policy
+/// may take over, tried in this order: the first whose IK prefix is
+/// collision-free is P1 (the policy was trained from 0.6 .. 1).
+const HANDOVER_FRACTIONS: [f32; 5] = [0.6, 0.45, 0.3, 0.15, 0.0];
+/// Draws per step before a shielded rollout stands still.
+const SHIELD_DRAWS: u32 = 8;
+/// Longest straight joint-space shortcut tried over the policy's steps.
+const MAX_SHORTCUT: usize = 32;
+
+/// How the adaptive method did on one task.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct RepairReport {
+    /// The IK path collided and was repaired (or tried).
+    pub needed: bool,
+    /// Tries used (0 when no repair was needed).
+    pub tries: u32,
+    /// The fraction of the IK approach move where the policy took over.
+    pub handover_fraction: Option<f32>,
+    /// Policy steps in the accepted try, before shortcutting.
+    pub policy_steps: u32,
+    /// Joint waypoints of the policy part after shortcutting.
+    pub policy_waypoints: u32,
+}
+
+/// Why the adaptive method gave no plan.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum AdaptiveError {
+    /// The IK path could not be made at all.
+    #[error(transparent)]
+    Ik(#[from] PlanError),
+    /// Screening failed (a fault of the plan, not a collision).
+    #[error(transparent)]
+    Screen(#[from] ScreenError),
+    /// The collision is in a phase the policy does not repair.
+    #[error("the IK path collides in the {phase:?} phase ({pair}); only approach-phase collisions are repaired")]
+    NotRepairable {
+        /// The phase.
+        phase: Phase,
+        /// The colliding pair.
+        pair: String,
+    },
+    /// Every try failed.
+    #[error(
+        "no collision-free repair of the approach span in {tries} tries (IK collided with {pair}); endings: {endings}"
+    )]
+    RepairFailed {
+        /// Tries made.
+        tries: u32,
+        /// The pair the IK path hit.
+        pair: String,
+        /// How the tries ended.
+        endings: String,
+    },
+    /// No collision-free hand-over point on the IK approach move.
+    #[error("no collision-free hand-over point on the IK approach move ({0})")]
+    NoHandover(String),
+    /// The environment refused (a bug or a bad scene).
+    #[error("repair rollout: {0}")]
+    Env(#[from] EnvError),
+}
+
+/// The adaptive planner: the IK method plus the approach policy.
+#[derive(Debug)]
+pub struct AdaptiveMethod {
+    ik: IkMethod,
+    policy: Box<Int8Policy>,
+    model: RobotModel,
+    cell: CellSpec,
+    env: EnvConfig,
+    tries: u32,
+    seed: u64,
+}
+
+impl AdaptiveMethod {
+    /// A planner with the approach `policy`, up to `tries` rollouts a task.
+    pub fn new(
+        model: &RobotModel,
+        cell: &CellSpec,
+        policy: Box<Int8Policy>,
+        env: EnvConfig,
+        tries: u32,
+        seed: u64,
+    ) -> Result<Self, PlanError> {
+        Ok(Self {
+            ik: IkMethod::new(model, cell).map_err(|_| PlanError::BadStart)?,
+            policy,
+            model: *model,
+            cell: *cell,
+            env,
+            tries: tries.max(1),
+            seed,
+        })
+    }
+
+    /// The IK method underneath.
+    pub fn ik(&self) -> &IkMethod {
+        &self.ik
+    }
+
+    /// Plans cube `cube` of `scene` from `start`, screened in `twin` (the
+    /// scene's twin): the IK plan when it is clear, else the repaired one.
+    pub fn plan(
+        &self,
+        scene: &Scene,
+        twin: &Twin,
+        cube: u8,
+        start: &JointVector,
+    ) -> Result<(PlannedTask, Screening, RepairReport), AdaptiveError> {
+        let ik = self.ik.plan(scene, cube, start)?;
+        let screened = screen(twin, &ik)?;
+        let (collision, phase) = match &screened {
+            Screening::Clear { .. } => {
+                return Ok((
+                    ik,
+                    screened,
+                    RepairReport {
+                        needed: false,
+                        tries: 0,
+                        handover_fraction: None,
+                        policy_steps: 0,
+                        policy_waypoints: 0,
+                    },
+                ));
+            }
+            Screening::Collision { collision, phase } => (*collision, *phase),
+        };
+        let pair = format!("{} / {}", collision.pair.0, collision.pair.1);
+        if phase != Phase::Approach {
+            return Err(AdaptiveError::NotRepairable { phase, pair });
+        }
+        // the IK approach: start -> (open) -> q_pre; the descent starts at the first Grasp point
+        let q_pre = ik
+            .trajectory
+            .iter()
+            .rfind(|p| p.phase == Phase::Approach)
+            .map_or(*start, |p| p.joints);
+        let open = self.ik.geometry().approach_opening_m;
+        let lerp = |u: f32| {
+            let mut q = *start;
+            for (v, (a, b)) in q.rad.iter_mut().zip(start.rad.iter().zip(q_pre.rad.iter())) {
+                *v = a + (b - a) * u;
+            }
+            q
+        };
+        let free = |q: JointVector| TwinState::new(q, open).with_grasp(Grasp::Free);
+        let mut handover = None;
+        for u in HANDOVER_FRACTIONS {
+            let p1 = lerp(u);
+            let ok = match twin.certify_path(&[free(*start), free(p1)]) {
+                Ok(_) => true,
+                Err(CertifyError::Collision(_)) => false,
+                Err(CertifyError::Input(e)) => return Err(ScreenError::from(e).into()),
+            };
+            if ok {
+                handover = Some((u, p1));
+                break;
+            }
+        }
+        let Some((u, p1)) = handover else {
+            return Err(AdaptiveError::NoHandover(pair));
+        };
+        let pool = Arc::new(TaskPool::from_scenes(
+            &self.model,
+            &self.cell,
+            core::slice::from_ref(scene),
+        )?);
+        let task = pool
+            .tasks()
+            .iter()
+            .position(|t| t.cube.id == cube)
+            .ok_or_else(|| EnvError::Scenes(format!("cube {cube} is not a task of the scene")))?;
+        let spec = EnvSpec {
+            curriculum: Curriculum::Approach,
+            start: StartMode::Adaptive,
+            config: self.env,
+        };
+        let mut env = Env::new(pool, spec);
+        let mut endings: Vec<String> = Vec::new();
+        for k in 0..self.tries {
+            let Some(path) = self.rollout(&mut env, task, p1, k, &mut endings)? else {
+                continue;
+            };
+            let fused = self.fuse(&ik, start, p1, u, &path, twin, open)?;
+            let (planned, waypoints) = fused;
+            let screened = screen(twin, &planned)?;
+            match screened {
+                Screening::Clear { .. } => {
+                    return Ok((
+                        planned,
+                        screened,
+                        RepairReport {
+                            needed: true,
+                            tries: k + 1,
+                            handover_fraction: Some(u),
+                            policy_steps: path.len() as u32,
+                            policy_waypoints: waypoints,
+                        },
+                    ));
+                }
+                Screening::Collision { collision, phase } => {
+                    endings.push(format!(
+                        "fused path hit {} / {} in {phase:?}",
+                        collision.pair.0, collision.pair.1
+                    ));
+                }
+            }
+        }
+        let mut counted: Vec<(String, u32)> = Vec::new();
+        for e in endings {
+            match counted.iter_mut().find(|(s, _)| *s == e) {
+                Some(c) => c.1 += 1,
+                None => counted.push((e, 1)),
+            }
+        }
+        Err(AdaptiveError::RepairFailed {
+            tries: self.tries,
+            pair,
+            endings: counted
+                .iter()
+                .map(|(e, n)| format!("{n} x {e}"))
+                .collect::<Vec<_>>()
+                .join(", "),
+        })
+    }
+
+    /// One rollout of the approach policy from `p1`: the joints of every
+    /// step, or `None` (with the ending recorded) when it failed.
+    fn rollout(
+        &self,
+        env: &mut Env,
+        task: usize,
+        p1: JointVector,
+        k: u32,
+        endings: &mut Vec<String>,
+    ) -> Result<Option<Vec<JointVector>>, AdaptiveError> {
+        let mut obs = env.reset_at(task, p1)?;
+        let mut rng = SplitMix64::new(self.seed ^ u64::from(k).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+        let mut a = [1u8; ACTION_SLOTS];
+        let mut path = Vec::new();
+        loop {
+            let z = self.policy.forward(&obs);
+            // a shielded step: a move the twin finds colliding is drawn again
+            // (up to SHIELD_DRAWS times), else the arm stands still this step
+            let mut chosen = None;
+            for d in 0..SHIELD_DRAWS {
+                if k == 0 && d == 0 {
+                    heads::greedy(&z, &mut a);
+                } else {
+                    heads::sample(&z, &mut rng, &mut a);
+                }
+                a[ACTION_SLOTS - 1] = 0; // the gripper stays open on the way
+                let mut probe = env.clone();
+                let s = probe.step(&a)?;
+                if !s.info.collided && s.info.ending != Some(crate::env::Ending::JointLimit) {
+                    chosen = Some((probe, s));
+                    break;
+                }
+            }
+            let (next, s) = match chosen {
+                Some(c) => c,
+                None => {
+                    let stay = [1, 1, 1, 1, 1, 1, 0];
+                    let mut probe = env.clone();
+                    let s = probe.step(&stay)?;
+                    (probe, s)
+                }
+            };
+            *env = next;
+            obs = s.obs;
+            path.push(*env.joints());
+            if s.done {
+                if s.info.success {
+                    return Ok(Some(path));
+                }
+                endings.push(format!("{:?}", s.info.ending));
+                return Ok(None);
+            }
+        }
+    }
+
+    /// The fused plan: IK to P1, the policy's path (shortcut), a joint move
+    /// to the IK grasp, then the IK plan from its close on.
+    #[allow(clippy::too_many_arguments)]
+    fn fuse(
+        &self,
+        ik: &PlannedTask,
+        start: &JointVector,
+        p1: JointVector,
+        u: f32,
+        path: &[JointVector],
+        twin: &Twin,
+        open: f32,
+    ) -> Result<(PlannedTask, u32), AdaptiveError> {
+        let cube = ik.plan.cube_id;
+        let close = ik
+            .trajectory
+            .iter()
+            .position(|p| p.held_cube == Some(cube))
+            .ok_or(ScreenError::NoGrasp(cube))?;
+        let q_grasp = ik.trajectory[close].joints;
+        let close_segment = ik
+            .plan
+            .segments
+            .iter()
+            .position(|s| {
+                matches!(
+                    s.segment,
+                    Segment::Gripper {
+                        command: GripperCommand::Close
+                    }
+                )
+            })
+            .ok_or(ScreenError::NoGrasp(cube))?;
+        let policy = shortcut(twin, p1, path, open, cube);
+        let mut plan = Plan {
+            cube_id: cube,
+            start: *start,
+            segments: heapless::Vec::new(),
+            trajectory_digest: 0,
+        };
+        let too_many = |_| AdaptiveError::Ik(PlanError::TooManySegments);
+        let point = |q: JointVector, phase: Phase| TrajectoryPoint {
+            joints: q,
+            opening_m: open,
+            held_cube: None,
+            phase,
+        };
+        let mut trajectory = vec![point(*start, Phase::Approach), point(*start, Phase::Approach)];
+        plan.segments
+            .push(PlanSegment {
+                segment: Segment::Gripper {
+                    command: GripperCommand::Open,
+                },
+                made_by: Method::Ik,
+                phase: Phase::Approach,
+            })
+            .map_err(too_many)?;
+        let mut joint_segment = |qs: &[JointVector], by: Method, phase: Phase, plan: &mut Plan| {
+            let mut v = heapless::Vec::new();
+            for q in qs {
+                v.push(*q).map_err(|_| AdaptiveError::Ik(PlanError::TooManyWaypoints))?;
+                trajectory.push(point(*q, phase));
+            }
+            plan.segments
+                .push(PlanSegment {
+                    segment: Segment::Joint { waypoints: v },
+                    made_by: by,
+                    phase,
+                })
+                .map_err(too_many)
+        };
+        if u > 0.0 {
+            joint_segment(&[p1], Method::Ik, Phase::Approach, &mut plan)?;
+        }
+        // the policy's moves close in on the cube (finger contact with it allowed, as in training)
+        for chunk in policy.chunks(twinarm_shared::MAX_WAYPOINTS) {
+            joint_segment(chunk, Method::Policy, Phase::Grasp, &mut plan)?;
+        }
+        joint_segment(&[q_grasp], Method::Ik, Phase::Grasp, &mut plan)?;
+        for s in &ik.plan.segments[close_segment..] {
+            plan.segments.push(s.clone()).map_err(too_many)?;
+        }
+        trajectory.extend_from_slice(&ik.trajectory[close..]);
+        plan.trajectory_digest = trajectory_digest(trajectory.iter().map(|p| p.joints));
+        Ok((
+            PlannedTask {
+                plan,
+                trajectory,
+                tilted: ik.tilted,
+            },
+            policy.len() as u32,
+        ))
+    }
+}
+
+/// The policy's path with straight joint-space shortcuts wherever the twin
+/// certifies them (longest first, up to [`MAX_SHORTCUT`] steps), from `p1`;
+/// finger contact with the target cube is allowed, as in the rollout.
+fn shortcut(twin: &Twin, p1: JointVector, path: &[JointVector], open: f32, cube: u8) -> Vec<JointVector> {
+    let free = |q: JointVector| TwinState::new(q, open).with_grasp(Grasp::AtCube(cube));
+    let mut out = Vec::new();
+    let mut here = p1;
+    let mut i = 0usize; // path[..i] is covered
+    while i < path.len() {
+        let mut next = i; // take at least one step
+        let mut span = MAX_SHORTCUT.min(path.len() - i);
+        while span > 1 {
+            let j = i + span - 1;
+            if twin.certify_path(&[free(here), free(path[j])]).is_ok() {
+                next = j;
+                break;
+            }
+            span /= 2;
+        }
+        here = path[next];
+        out.push(here);
+        i = next + 1;
+    }
+    out
+}
