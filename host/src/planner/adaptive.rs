@@ -33,8 +33,8 @@ use crate::train::heads;
 use crate::twin::{CertifyError, Grasp, Twin, TwinState};
 
 /// Where along the IK approach move (fraction from the start) the policy
-/// may take over, tried in this order: the first whose IK prefix is
-/// collision-free is P1 (the policy was trained from 0.6 .. 1).
+/// may take over (P1); the tries cycle over those whose IK prefix is
+/// collision-free, in this order (the policy was trained from 0.6 .. 1).
 const HANDOVER_FRACTIONS: [f32; 5] = [0.6, 0.45, 0.3, 0.15, 0.0];
 /// Draws per step before a shielded rollout stands still.
 const SHIELD_DRAWS: u32 = 8;
@@ -177,22 +177,18 @@ impl AdaptiveMethod {
             q
         };
         let free = |q: JointVector| TwinState::new(q, open).with_grasp(Grasp::Free);
-        let mut handover = None;
+        let mut handovers = Vec::new();
         for u in HANDOVER_FRACTIONS {
             let p1 = lerp(u);
-            let ok = match twin.certify_path(&[free(*start), free(p1)]) {
-                Ok(_) => true,
-                Err(CertifyError::Collision(_)) => false,
+            match twin.certify_path(&[free(*start), free(p1)]) {
+                Ok(_) => handovers.push((u, p1)),
+                Err(CertifyError::Collision(_)) => {}
                 Err(CertifyError::Input(e)) => return Err(ScreenError::from(e).into()),
-            };
-            if ok {
-                handover = Some((u, p1));
-                break;
             }
         }
-        let Some((u, p1)) = handover else {
+        if handovers.is_empty() {
             return Err(AdaptiveError::NoHandover(pair));
-        };
+        }
         let pool = Arc::new(TaskPool::from_scenes(
             &self.model,
             &self.cell,
@@ -211,7 +207,9 @@ impl AdaptiveMethod {
         let mut env = Env::new(pool, spec);
         let mut endings: Vec<String> = Vec::new();
         for k in 0..self.tries {
-            let Some(path) = self.rollout(&mut env, task, p1, k, &mut endings)? else {
+            // the tries cycle over the collision-free hand-over points, latest first
+            let (u, p1) = handovers[k as usize % handovers.len()];
+            let Some(path) = self.rollout(&mut env, task, p1, k / handovers.len() as u32, &mut endings)? else {
                 continue;
             };
             let fused = self.fuse(&ik, start, p1, u, &path, twin, open)?;
