@@ -19,7 +19,8 @@ fn batch(rows: usize) -> Minibatch {
     let mut mb = Minibatch::default();
     for _ in 0..rows {
         mb.obs.extend((0..OBS_DIM).map(|_| r.uniform(-1.0, 1.0) as f32));
-        mb.actions.extend((0..ACTION_SLOTS).map(|k| (r.next_u64() % if k < 6 { 3 } else { 2 }) as u8));
+        mb.actions
+            .extend((0..ACTION_SLOTS).map(|k| (r.next_u64() % if k < 6 { 3 } else { 2 }) as u8));
         mb.old_logp.push(r.uniform(-8.0, -6.0) as f32);
         mb.adv.push(r.uniform(-1.0, 1.0) as f32);
         mb.returns.push(r.uniform(-5.0, 5.0) as f32);

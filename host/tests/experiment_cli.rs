@@ -83,7 +83,15 @@ fn the_ik_experiment_prints_the_table_and_writes_every_task() {
 fn methods_not_built_yet_say_so_and_bad_arguments_exit_2() {
     let r = twinarm(&["experiment", "--method", "rl", "--groups", "1"]);
     r.assert_bad_input(&["--method", "not available yet"]);
-    let r = twinarm(&["experiment", "--method", "adaptive", "--groups", "1", "--policy", "/nonexistent.int8.onnx"]);
+    let r = twinarm(&[
+        "experiment",
+        "--method",
+        "adaptive",
+        "--groups",
+        "1",
+        "--policy",
+        "/nonexistent.int8.onnx",
+    ]);
     r.assert_bad_input(&["--policy", "/nonexistent.int8.onnx"]);
     assert_eq!(twinarm(&["experiment", "--groups", "0"]).code, 2);
     assert_eq!(twinarm(&["experiment", "--scenes", "moon"]).code, 2);
@@ -162,4 +170,49 @@ fn reach_maps_the_picking_area() {
     assert!(m["straight"].as_u64().unwrap() > 40);
     assert_eq!(v["cubes_checked"].as_u64().unwrap(), 14);
     assert_eq!(twinarm(&["reach", "--step-m", "nan"]).code, 2);
+}
+
+#[test]
+fn the_adaptive_experiment_is_deterministic_and_never_executes_an_unrepaired_path() {
+    let run = |name: &str| {
+        let json = tmp(name);
+        let r = twinarm(&[
+            "experiment",
+            "--method",
+            "adaptive",
+            "--groups",
+            "2",
+            "--tries",
+            "3",
+            "--json",
+            json.to_str().unwrap(),
+        ]);
+        assert_eq!(r.code, 0, "{}", r.stderr);
+        assert!(r.stdout.contains("repairs:"), "{}", r.stdout);
+        let v: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+        v
+    };
+    let a = run("experiment-cli-adaptive-a.json");
+    let b = run("experiment-cli-adaptive-b.json");
+    let tasks = a["tasks"].as_array().unwrap();
+    assert_eq!(tasks.len(), 14);
+    for t in tasks {
+        // every executed path was certified: an adaptive task either succeeds clear or is not executed
+        assert_eq!(t["collided"], false, "{t}");
+        if let Some(f) = t["failure"].as_str() {
+            assert!(t["placing_error_mm"].is_null());
+            if f.contains("no collision-free repair") {
+                assert!(f.contains("in 3 tries") && f.contains("IK collided with"), "{f}");
+            }
+        }
+    }
+    let outcome = |v: &Value| -> Vec<(Value, Value, Value)> {
+        v["tasks"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|t| (t["cube"].clone(), t["failure"].clone(), t["repair"].clone()))
+            .collect()
+    };
+    assert_eq!(outcome(&a), outcome(&b));
 }
