@@ -1,0 +1,7 @@
+//! The gripper link: Modbus RTU over a serial port (115200 8N1), the register
+//! map as one data table, a client with timeouts and retries, and an emulator
+//! on a pseudo-terminal pair.
+
+pub mod crc;
+pub mod frame;
+pub mod registers;

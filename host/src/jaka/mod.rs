@@ -1,0 +1,1 @@
+//! The JAKA controller link.
