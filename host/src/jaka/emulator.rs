@@ -1,0 +1,326 @@
+//! The JAKA controller emulator: the command protocol on one TCP port and the
+//! status stream on another, backed by [`SimRobot`]. One command client at a
+//! time: a new connection replaces the old one (closing it); a command client
+//! that goes away while the robot is in servo mode makes the robot hold
+//! ([`SimRobot::hold`]). Usable in-process: [`SimController::spawn`] on port 0
+//! gives free ports, [`SimController::command_addr`] tells them.
+
+use std::io::{self, Write};
+use std::net::{Shutdown, SocketAddr, TcpListener, TcpStream};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
+use std::thread::{self, JoinHandle};
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+use twinarm_shared::{JAKA_ZU3, JointVector, RobotModel};
+
+use super::protocol::{Command, ErrorKind, Refusal, reply_json};
+use super::sim_robot::SimRobot;
+use super::splitter::{ObjectReader, ReadError};
+use super::status::RobotStatus;
+
+/// How often the acceptors and handlers look at the stop flag.
+const POLL: Duration = Duration::from_millis(5);
+/// How long a handler blocks in one read.
+const READ_SLICE: Duration = Duration::from_millis(50);
+
+/// Where and what the emulator serves.
+#[derive(Clone, Debug)]
+pub struct SimControllerConfig {
+    /// Command port address (port 0: any free port).
+    pub command_addr: SocketAddr,
+    /// Status stream address (port 0: any free port).
+    pub status_addr: SocketAddr,
+    /// The robot's joint and velocity limits.
+    pub model: RobotModel,
+    /// Joints at start.
+    pub start: JointVector,
+    /// Status message period.
+    pub status_period: Duration,
+}
+
+impl SimControllerConfig {
+    /// Loopback on `command_port` and `status_port` with the built-in JAKA Zu3,
+    /// at zero joints, status every 8 ms.
+    pub fn loopback(command_port: u16, status_port: u16) -> Self {
+        Self {
+            command_addr: SocketAddr::from(([127, 0, 0, 1], command_port)),
+            status_addr: SocketAddr::from(([127, 0, 0, 1], status_port)),
+            model: JAKA_ZU3,
+            start: JointVector::ZERO,
+            status_period: Duration::from_millis(8),
+        }
+    }
+}
+
+/// The robot and the time it was last advanced to.
+#[derive(Debug)]
+struct Timed {
+    robot: SimRobot,
+    at: Instant,
+}
+
+impl Timed {
+    /// The robot advanced to now.
+    fn now(&mut self) -> &mut SimRobot {
+        let now = Instant::now();
+        self.robot.advance(now.duration_since(self.at).as_secs_f32());
+        self.at = now;
+        &mut self.robot
+    }
+}
+
+#[derive(Debug)]
+struct Shared {
+    robot: Mutex<Timed>,
+    stop: AtomicBool,
+    /// Number of the current command client (0: none yet).
+    generation: AtomicU64,
+    /// The current command client, to close it when replaced.
+    current: Mutex<Option<TcpStream>>,
+    commands: AtomicU64,
+    handlers: Mutex<Vec<JoinHandle<()>>>,
+}
+
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    // a handler that panicked leaves consistent data behind (every update is one assignment)
+    m.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
+/// A running emulator; dropping it stops its threads and closes its ports.
+#[derive(Debug)]
+pub struct SimController {
+    command_addr: SocketAddr,
+    status_addr: SocketAddr,
+    shared: Arc<Shared>,
+    threads: Vec<JoinHandle<()>>,
+}
+
+impl SimController {
+    /// Binds both ports and starts serving.
+    pub fn spawn(config: SimControllerConfig) -> io::Result<Self> {
+        let commands = TcpListener::bind(config.command_addr)?;
+        let status = TcpListener::bind(config.status_addr)?;
+        commands.set_nonblocking(true)?;
+        status.set_nonblocking(true)?;
+        let command_addr = commands.local_addr()?;
+        let status_addr = status.local_addr()?;
+        let shared = Arc::new(Shared {
+            robot: Mutex::new(Timed {
+                robot: SimRobot::new(config.model, config.start),
+                at: Instant::now(),
+            }),
+            stop: AtomicBool::new(false),
+            generation: AtomicU64::new(0),
+            current: Mutex::new(None),
+            commands: AtomicU64::new(0),
+            handlers: Mutex::new(Vec::new()),
+        });
+        let s1 = Arc::clone(&shared);
+        let s2 = Arc::clone(&shared);
+        let period = config.status_period;
+        let threads = vec![
+            thread::Builder::new()
+                .name("sim-jaka-accept".into())
+                .spawn(move || accept_commands(&commands, &s1))?,
+            thread::Builder::new()
+                .name("sim-jaka-status".into())
+                .spawn(move || serve_status(&status, &s2, period))?,
+        ];
+        Ok(Self {
+            command_addr,
+            status_addr,
+            shared,
+            threads,
+        })
+    }
+
+    /// The command port's address.
+    pub fn command_addr(&self) -> SocketAddr {
+        self.command_addr
+    }
+
+    /// The status stream's address.
+    pub fn status_addr(&self) -> SocketAddr {
+        self.status_addr
+    }
+
+    /// The measured joints now.
+    pub fn joints(&self) -> JointVector {
+        lock(&self.shared.robot).now().joints()
+    }
+
+    /// The status now, as the stream would send it.
+    pub fn status(&self) -> RobotStatus {
+        lock(&self.shared.robot).now().status()
+    }
+
+    /// True in servo mode.
+    pub fn in_servo_mode(&self) -> bool {
+        lock(&self.shared.robot).now().in_servo_mode()
+    }
+
+    /// Commands answered so far (refused ones included).
+    pub fn commands_answered(&self) -> u64 {
+        self.shared.commands.load(Ordering::Relaxed)
+    }
+
+    /// Fault injection: closes the command client's connection as a
+    /// controller that drops it would (the robot holds if in servo mode).
+    pub fn drop_command_client(&self) {
+        let mut current = lock(&self.shared.current);
+        if let Some(old) = current.take() {
+            let _ = old.shutdown(Shutdown::Both);
+        }
+        // the handler that sees the close holds the robot only if still current
+        self.shared.generation.fetch_add(1, Ordering::SeqCst);
+        hold_if_servo(&self.shared, "command connection dropped");
+    }
+}
+
+impl Drop for SimController {
+    fn drop(&mut self) {
+        self.shared.stop.store(true, Ordering::SeqCst);
+        for t in self.threads.drain(..) {
+            let _ = t.join();
+        }
+        let handlers: Vec<_> = lock(&self.shared.handlers).drain(..).collect();
+        for h in handlers {
+            let _ = h.join();
+        }
+    }
+}
+
+fn hold_if_servo(shared: &Shared, why: &str) {
+    let mut robot = lock(&shared.robot);
+    let r = robot.now();
+    if r.in_servo_mode() {
+        r.hold();
+        eprintln!("sim-controller: {why} in servo mode: robot holds");
+    }
+}
+
+fn accept_commands(listener: &TcpListener, shared: &Arc<Shared>) {
+    while !shared.stop.load(Ordering::SeqCst) {
+        match listener.accept() {
+            Ok((stream, peer)) => {
+                if let Err(e) = start_client(stream, shared) {
+                    eprintln!("sim-controller: command client {peer} refused: {e}");
+                }
+            }
+            Err(e) if e.kind() == io::ErrorKind::WouldBlock => thread::sleep(POLL),
+            Err(e) => {
+                eprintln!("sim-controller: accept failed: {e}");
+                thread::sleep(POLL);
+            }
+        }
+    }
+}
+
+fn start_client(stream: TcpStream, shared: &Arc<Shared>) -> io::Result<()> {
+    stream.set_nonblocking(false)?;
+    stream.set_nodelay(true)?;
+    stream.set_read_timeout(Some(READ_SLICE))?;
+    let keep = stream.try_clone()?;
+    let generation = {
+        let mut current = lock(&shared.current);
+        if let Some(old) = current.replace(keep) {
+            // only one client: the new one replaces the old
+            let _ = old.shutdown(Shutdown::Both);
+            hold_if_servo(shared, "command client replaced");
+        }
+        shared.generation.fetch_add(1, Ordering::SeqCst) + 1
+    };
+    let s = Arc::clone(shared);
+    let h = thread::Builder::new()
+        .name("sim-jaka-client".into())
+        .spawn(move || serve_client(stream, generation, &s))?;
+    let mut handlers = lock(&shared.handlers);
+    handlers.retain(|h| !h.is_finished());
+    handlers.push(h);
+    Ok(())
+}
+
+fn serve_client(mut stream: TcpStream, generation: u64, shared: &Shared) {
+    let mut reader = ObjectReader::default();
+    let why = loop {
+        if shared.stop.load(Ordering::SeqCst) {
+            break "emulator stopping";
+        }
+        let reply = match reader.next_object(&mut stream) {
+            Ok(bytes) => answer(&bytes, shared),
+            Err(ReadError::TimedOut) => continue,
+            Err(ReadError::Split(e)) => {
+                reply_json("", Err(&Refusal::new(ErrorKind::CallFailed, format!("Exception: {e}"))))
+            }
+            Err(ReadError::Closed { .. }) => break "command client disconnected",
+            Err(ReadError::Io(_)) => break "command connection failed",
+        };
+        shared.commands.fetch_add(1, Ordering::Relaxed);
+        let Ok(bytes) = serde_json::to_vec(&reply) else {
+            continue;
+        };
+        if stream.write_all(&bytes).is_err() {
+            break "command connection failed";
+        }
+    };
+    if shared.generation.load(Ordering::SeqCst) == generation {
+        hold_if_servo(shared, why);
+    }
+}
+
+fn answer(bytes: &[u8], shared: &Shared) -> Value {
+    match Command::from_json(bytes) {
+        Ok(cmd) => {
+            let result = lock(&shared.robot).now().apply(&cmd);
+            match result {
+                Ok(fields) => reply_json(cmd.name(), Ok(fields)),
+                Err(r) => reply_json(cmd.name(), Err(&r)),
+            }
+        }
+        Err(e) => {
+            let name = serde_json::from_slice::<Value>(bytes)
+                .ok()
+                .and_then(|v| v.get("cmdName").and_then(Value::as_str).map(str::to_string))
+                .unwrap_or_default();
+            reply_json(
+                &name,
+                Err(&Refusal::new(ErrorKind::CallFailed, format!("Exception: {e}"))),
+            )
+        }
+    }
+}
+
+fn serve_status(listener: &TcpListener, shared: &Shared, period: Duration) {
+    let mut clients: Vec<TcpStream> = Vec::new();
+    let mut next = Instant::now();
+    while !shared.stop.load(Ordering::SeqCst) {
+        loop {
+            match listener.accept() {
+                Ok((s, _)) => {
+                    let ok = s.set_nonblocking(false).is_ok()
+                        && s.set_nodelay(true).is_ok()
+                        && s.set_write_timeout(Some(Duration::from_millis(100))).is_ok();
+                    if ok {
+                        clients.push(s);
+                    }
+                }
+                Err(_) => break,
+            }
+        }
+        if !clients.is_empty() {
+            let msg = lock(&shared.robot).now().status().to_json();
+            if let Ok(bytes) = serde_json::to_vec(&msg) {
+                clients.retain_mut(|c| c.write_all(&bytes).is_ok());
+            }
+        }
+        next += period;
+        let now = Instant::now();
+        if next > now {
+            thread::sleep((next - now).min(POLL.max(period)));
+        } else {
+            next = now;
+        }
+    }
+}

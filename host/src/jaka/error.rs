@@ -1,0 +1,107 @@
+//! Why a JAKA link call failed.
+
+use std::io;
+use std::net::SocketAddr;
+use std::time::Duration;
+
+use super::protocol::ErrorKind;
+use super::splitter::ReadError;
+
+/// A failed call to the controller.
+#[derive(Debug, thiserror::Error)]
+pub enum JakaError {
+    /// The TCP connection could not be made.
+    #[error("cannot connect to the JAKA controller at {addr}: {source}")]
+    Connect {
+        /// The address.
+        addr: SocketAddr,
+        /// The socket error.
+        source: io::Error,
+    },
+    /// The socket failed after connecting.
+    #[error("JAKA controller at {addr}: socket error: {source}")]
+    Io {
+        /// The address.
+        addr: SocketAddr,
+        /// The socket error.
+        source: io::Error,
+    },
+    /// No reply within the timeout; the connection is then unusable (a late
+    /// reply would be taken for the next one's), so reconnect.
+    #[error("JAKA controller at {addr}: no {what} within {timeout:?}")]
+    Timeout {
+        /// The address.
+        addr: SocketAddr,
+        /// What was awaited, e.g. `reply to servo_j`.
+        what: String,
+        /// The timeout.
+        timeout: Duration,
+    },
+    /// The controller closed the connection.
+    #[error("JAKA controller at {addr} closed the connection ({pending} bytes of a message cut off)")]
+    Disconnected {
+        /// The address.
+        addr: SocketAddr,
+        /// Bytes of an unfinished message.
+        pending: usize,
+    },
+    /// The connection was given up after an earlier timeout or stream error.
+    #[error("JAKA controller at {addr}: connection unusable after an earlier error; reconnect")]
+    Broken {
+        /// The address.
+        addr: SocketAddr,
+    },
+    /// A message that is not what the protocol says.
+    #[error("malformed {what} from the JAKA controller: {problem}")]
+    Malformed {
+        /// What message, e.g. `reply to get_joint_pos`.
+        what: &'static str,
+        /// What is wrong.
+        problem: String,
+    },
+    /// The controller refused the command.
+    #[error("JAKA controller refused {cmd}: errorCode {code} ({kind:?}): {message}")]
+    Refused {
+        /// The command's `cmdName`.
+        cmd: &'static str,
+        /// `errorCode` as sent.
+        code: String,
+        /// What the code means.
+        kind: ErrorKind,
+        /// `errorMsg`.
+        message: String,
+    },
+    /// The command was not sent: it would take the robot beyond its limits.
+    #[error("not sent: {0}")]
+    BeyondLimits(String),
+}
+
+impl JakaError {
+    /// True when the controller said the robot is not in servo mode (errorCode -8).
+    pub fn is_not_in_servo_mode(&self) -> bool {
+        matches!(
+            self,
+            Self::Refused {
+                kind: ErrorKind::NotInServoMode,
+                ..
+            }
+        )
+    }
+
+    /// The error for a failed read of `what` from `addr`.
+    pub(crate) fn from_read(addr: SocketAddr, what: &'static str, timeout: Duration, e: ReadError) -> Self {
+        match e {
+            ReadError::TimedOut => Self::Timeout {
+                addr,
+                what: what.to_string(),
+                timeout,
+            },
+            ReadError::Closed { pending } => Self::Disconnected { addr, pending },
+            ReadError::Split(s) => Self::Malformed {
+                what,
+                problem: s.to_string(),
+            },
+            ReadError::Io(source) => Self::Io { addr, source },
+        }
+    }
+}

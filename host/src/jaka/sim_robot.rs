@@ -1,0 +1,426 @@
+//! The emulated robot behind `twinarm sim-controller`: the controller's state
+//! rules (power, enable, servo mode), joint and speed limits from the robot
+//! model, and first-order joint servo dynamics. Pure: time advances only by
+//! [`SimRobot::advance`], so tests drive it step by step.
+//!
+//! Dynamics: the controller turns each accepted `servo_j` into a setpoint
+//! ramp from the previous target to the new one over the servo period
+//! (`stepNum` x 8 ms); each joint follows its setpoint as a first-order lag
+//! with time constant [`SERVO_TIME_CONSTANT_S`] (exact discretisation,
+//! 1 ms substeps), its speed clamped to the joint's velocity limit. A ramp at
+//! speed v is then followed with a steady lag of v x tau. `joint_move` ramps
+//! the setpoint at the asked speed (capped per joint by its limit; the
+//! acceleration is not modelled).
+
+use serde_json::{Map, Value};
+use twinarm_shared::{JOINT_COUNT, JointVector, RobotModel};
+
+use super::protocol::{Command, ErrorKind, Refusal, SERVO_TICK_S, rad_to_deg};
+use super::status::RobotStatus;
+
+/// Time constant of every joint's first-order servo response, seconds.
+pub const SERVO_TIME_CONSTANT_S: f32 = 0.02;
+/// Integration substep, seconds.
+const SUBSTEP_S: f32 = 0.001;
+/// Relative slack of the servo speed check, for the degree round trip.
+const SPEED_SLACK: f32 = 1e-4;
+/// Setpoint-to-joint distance below which the robot is in position, radians.
+const INPOS_RAD: f32 = 1e-4;
+
+/// A straight joint-space ramp of the setpoint.
+#[derive(Clone, Copy, Debug)]
+struct Ramp {
+    from: [f32; JOINT_COUNT],
+    to: [f32; JOINT_COUNT],
+    elapsed_s: f32,
+    duration_s: f32,
+}
+
+impl Ramp {
+    fn at(&self) -> [f32; JOINT_COUNT] {
+        let s = if self.duration_s > 0.0 {
+            (self.elapsed_s / self.duration_s).min(1.0)
+        } else {
+            1.0
+        };
+        core::array::from_fn(|i| self.from[i] + (self.to[i] - self.from[i]) * s)
+    }
+
+    fn done(&self) -> bool {
+        self.elapsed_s >= self.duration_s
+    }
+}
+
+/// The emulated robot.
+#[derive(Clone, Debug)]
+pub struct SimRobot {
+    model: RobotModel,
+    powered: bool,
+    enabled: bool,
+    servo: bool,
+    q: [f32; JOINT_COUNT],
+    setpoint: [f32; JOINT_COUNT],
+    /// The last accepted servo target (the start of the next ramp).
+    servo_target: [f32; JOINT_COUNT],
+    ramp: Option<Ramp>,
+    /// The ramp is a joint_move (not servo).
+    joint_move: bool,
+}
+
+fn ok() -> Result<Map<String, Value>, Refusal> {
+    Ok(Map::new())
+}
+
+impl SimRobot {
+    /// A robot of `model` at rest at `q0`, powered off.
+    pub fn new(model: RobotModel, q0: JointVector) -> Self {
+        Self {
+            model,
+            powered: false,
+            enabled: false,
+            servo: false,
+            q: q0.rad,
+            setpoint: q0.rad,
+            servo_target: q0.rad,
+            ramp: None,
+            joint_move: false,
+        }
+    }
+
+    /// The measured joints.
+    pub fn joints(&self) -> JointVector {
+        JointVector::from_rad(self.q)
+    }
+
+    /// The setpoint the joints follow.
+    pub fn setpoint(&self) -> JointVector {
+        JointVector::from_rad(self.setpoint)
+    }
+
+    /// True in servo mode.
+    pub fn in_servo_mode(&self) -> bool {
+        self.servo
+    }
+
+    /// The status message of this moment.
+    pub fn status(&self) -> RobotStatus {
+        let settled =
+            self.ramp.is_none() && JointVector::from_rad(self.q).max_abs_diff_rad(&self.setpoint()) < INPOS_RAD;
+        RobotStatus {
+            errcode: 0,
+            errmsg: String::new(),
+            joint_actual: self.joints(),
+            joint_command: self.setpoint(),
+            powered_on: self.powered,
+            enabled: self.enabled,
+            inpos: settled,
+            emergency_stop: false,
+            protective_stop: false,
+            on_soft_limit: false,
+        }
+    }
+
+    /// Controlled stop: the setpoint freezes where the joints are (a
+    /// first-order joint then has zero speed: it stops within one substep),
+    /// any ramp is dropped and servo mode is left.
+    pub fn hold(&mut self) {
+        self.ramp = None;
+        self.joint_move = false;
+        self.setpoint = self.q;
+        self.servo_target = self.q;
+        self.servo = false;
+    }
+
+    fn check_limits(&self, q: &JointVector) -> Result<(), Refusal> {
+        for (i, (v, j)) in q.rad.iter().zip(self.model.joints.iter()).enumerate() {
+            if !(j.lower_rad..=j.upper_rad).contains(v) {
+                return Err(Refusal::new(
+                    ErrorKind::InvalidParameter,
+                    format!(
+                        "joint {} target {:.3} deg is beyond its limits [{:.3}, {:.3}] deg",
+                        i + 1,
+                        v.to_degrees(),
+                        j.lower_rad.to_degrees(),
+                        j.upper_rad.to_degrees()
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    fn require_enabled(&self) -> Result<(), Refusal> {
+        if !self.powered {
+            return Err(Refusal::new(ErrorKind::NotPowered, "robot is not powered on"));
+        }
+        if !self.enabled {
+            return Err(Refusal::new(ErrorKind::NotEnabled, "robot is not enabled"));
+        }
+        Ok(())
+    }
+
+    /// Carries out `cmd`: the reply's own fields, or the refusal (nothing changes then).
+    pub fn apply(&mut self, cmd: &Command) -> Result<Map<String, Value>, Refusal> {
+        match cmd {
+            Command::PowerOn => {
+                self.powered = true;
+                ok()
+            }
+            Command::PowerOff => {
+                self.hold();
+                self.powered = false;
+                self.enabled = false;
+                ok()
+            }
+            Command::EnableRobot => {
+                if !self.powered {
+                    return Err(Refusal::new(ErrorKind::NotPowered, "robot is not powered on"));
+                }
+                self.enabled = true;
+                ok()
+            }
+            Command::DisableRobot => {
+                self.hold();
+                self.enabled = false;
+                ok()
+            }
+            Command::ClearError => ok(),
+            Command::GetRobotState => {
+                let mut m = Map::new();
+                m.insert(
+                    "power".into(),
+                    Value::from(if self.powered { "powered_on" } else { "powered_off" }),
+                );
+                m.insert(
+                    "enable".into(),
+                    Value::from(if self.enabled {
+                        "robot_enabled"
+                    } else {
+                        "robot_disabled"
+                    }),
+                );
+                Ok(m)
+            }
+            Command::GetJointPos => {
+                let mut m = Map::new();
+                m.insert("joint_pos".into(), Value::from(rad_to_deg(&self.joints()).to_vec()));
+                Ok(m)
+            }
+            Command::StopProgram => {
+                let servo = self.servo;
+                self.hold();
+                self.servo = servo;
+                ok()
+            }
+            Command::ServoMove(true) => {
+                self.require_enabled()?;
+                if self.joint_move {
+                    return Err(Refusal::new(ErrorKind::CallFailed, "a joint_move is in progress"));
+                }
+                self.hold();
+                self.servo = true;
+                ok()
+            }
+            Command::ServoMove(false) => {
+                self.hold();
+                ok()
+            }
+            Command::ServoJ { joints, step_num } => {
+                self.require_enabled()?;
+                if !self.servo {
+                    return Err(Refusal::new(ErrorKind::NotInServoMode, "robot is not in servo mode"));
+                }
+                self.check_limits(joints)?;
+                let period_s = SERVO_TICK_S * *step_num as f32;
+                for (i, j) in self.model.joints.iter().enumerate() {
+                    let need = (joints.rad[i] - self.servo_target[i]).abs() / period_s;
+                    if need > j.velocity_rad_s * (1.0 + SPEED_SLACK) {
+                        return Err(Refusal::new(
+                            ErrorKind::InvalidParameter,
+                            format!(
+                                "joint {} would need {:.3} deg/s over the {:.0} ms servo period, its limit is {:.3} deg/s",
+                                i + 1,
+                                need.to_degrees(),
+                                period_s * 1000.0,
+                                j.velocity_rad_s.to_degrees()
+                            ),
+                        ));
+                    }
+                }
+                self.ramp = Some(Ramp {
+                    from: self.setpoint,
+                    to: joints.rad,
+                    elapsed_s: 0.0,
+                    duration_s: period_s,
+                });
+                self.servo_target = joints.rad;
+                ok()
+            }
+            Command::JointMove {
+                joints, speed_rad_s, ..
+            } => {
+                self.require_enabled()?;
+                if self.servo {
+                    return Err(Refusal::new(
+                        ErrorKind::CallFailed,
+                        "joint_move is refused in servo mode",
+                    ));
+                }
+                self.check_limits(joints)?;
+                if !(speed_rad_s.is_finite() && *speed_rad_s > 0.0) {
+                    return Err(Refusal::new(ErrorKind::InvalidParameter, "speed must be positive"));
+                }
+                let mut duration_s = 0.0_f32;
+                for (i, j) in self.model.joints.iter().enumerate() {
+                    let v = speed_rad_s.min(j.velocity_rad_s);
+                    duration_s = duration_s.max((joints.rad[i] - self.setpoint[i]).abs() / v);
+                }
+                self.ramp = Some(Ramp {
+                    from: self.setpoint,
+                    to: joints.rad,
+                    elapsed_s: 0.0,
+                    duration_s,
+                });
+                self.joint_move = true;
+                ok()
+            }
+        }
+    }
+
+    /// Advances time by `dt_s` seconds.
+    pub fn advance(&mut self, dt_s: f32) {
+        let mut left = dt_s.max(0.0);
+        while left > 0.0 {
+            let h = left.min(SUBSTEP_S);
+            left -= h;
+            if let Some(r) = &mut self.ramp {
+                r.elapsed_s += h;
+                self.setpoint = r.at();
+                if r.done() {
+                    self.ramp = None;
+                    self.joint_move = false;
+                }
+            }
+            let alpha = 1.0 - (-h / SERVO_TIME_CONSTANT_S).exp();
+            for (i, j) in self.model.joints.iter().enumerate() {
+                let max_step = j.velocity_rad_s * h;
+                let step = ((self.setpoint[i] - self.q[i]) * alpha).clamp(-max_step, max_step);
+                self.q[i] += step;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+
+    use super::*;
+    use twinarm_shared::JAKA_ZU3;
+
+    fn ready() -> SimRobot {
+        let mut r = SimRobot::new(JAKA_ZU3, JointVector::ZERO);
+        for c in [Command::PowerOn, Command::EnableRobot, Command::ServoMove(true)] {
+            r.apply(&c).unwrap();
+        }
+        r
+    }
+
+    fn servo(q: [f32; 6]) -> Command {
+        Command::ServoJ {
+            joints: JointVector::from_rad(q),
+            step_num: 1,
+        }
+    }
+
+    #[test]
+    fn servo_j_needs_power_enable_and_servo_mode_in_that_order() {
+        let mut r = SimRobot::new(JAKA_ZU3, JointVector::ZERO);
+        let c = servo([0.001, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        assert_eq!(r.apply(&c).unwrap_err().kind, ErrorKind::NotPowered);
+        r.apply(&Command::PowerOn).unwrap();
+        assert_eq!(r.apply(&c).unwrap_err().kind, ErrorKind::NotEnabled);
+        r.apply(&Command::EnableRobot).unwrap();
+        assert_eq!(r.apply(&c).unwrap_err().kind, ErrorKind::NotInServoMode);
+        r.apply(&Command::ServoMove(true)).unwrap();
+        assert!(r.apply(&c).is_ok());
+    }
+
+    #[test]
+    fn joint_move_is_refused_in_servo_mode() {
+        let mut r = ready();
+        let c = Command::JointMove {
+            joints: JointVector::ZERO,
+            speed_rad_s: 0.5,
+            accel_rad_s2: 1.0,
+        };
+        assert_eq!(r.apply(&c).unwrap_err().kind, ErrorKind::CallFailed);
+    }
+
+    #[test]
+    fn targets_beyond_a_limit_or_too_fast_are_refused_and_nothing_moves() {
+        let mut r = ready();
+        let e = r.apply(&servo([0.0, 0.0, 3.1, 0.0, 0.0, 0.0])).unwrap_err();
+        assert_eq!(e.kind, ErrorKind::InvalidParameter);
+        assert!(e.message.contains("joint 3"), "{}", e.message);
+        // joint 1 limit 3.14 rad/s: 0.03 rad in 8 ms is 3.75 rad/s
+        let e = r.apply(&servo([0.03, 0.0, 0.0, 0.0, 0.0, 0.0])).unwrap_err();
+        assert!(e.message.contains("joint 1 would need"), "{}", e.message);
+        r.advance(0.1);
+        assert_eq!(r.joints(), JointVector::ZERO);
+        // 0.025 rad in 8 ms is 3.125 rad/s: accepted; two ticks give twice that
+        assert!(r.apply(&servo([0.025, 0.0, 0.0, 0.0, 0.0, 0.0])).is_ok());
+        let two = Command::ServoJ {
+            joints: JointVector::from_rad([0.07, 0.0, 0.0, 0.0, 0.0, 0.0]),
+            step_num: 2,
+        };
+        assert!(r.apply(&two).is_ok());
+    }
+
+    #[test]
+    fn a_step_is_followed_as_a_first_order_lag() {
+        let mut r = ready();
+        r.apply(&servo([0.02, 0.0, 0.0, 0.0, 0.0, 0.0])).unwrap();
+        r.advance(SERVO_TICK_S + 5.0 * SERVO_TIME_CONSTANT_S);
+        let q = r.joints().rad[0];
+        // within e^-5 (0.7 %) of the target after the ramp and five time constants
+        assert!((q - 0.02).abs() < 0.02 * 0.01, "{q}");
+        assert!(r.status().inpos || (q - 0.02).abs() > INPOS_RAD);
+    }
+
+    #[test]
+    fn hold_stops_the_joints_where_they_are_and_leaves_servo_mode() {
+        let mut r = ready();
+        let mut q = [0.0; 6];
+        for _ in 0..10 {
+            q[0] += 0.02;
+            r.apply(&servo(q)).unwrap();
+            r.advance(SERVO_TICK_S);
+        }
+        r.hold();
+        let at = r.joints();
+        r.advance(1.0);
+        assert!(r.joints().max_abs_diff_rad(&at) < 1e-6);
+        assert!(!r.in_servo_mode());
+        assert_eq!(r.apply(&servo(q)).unwrap_err().kind, ErrorKind::NotInServoMode);
+    }
+
+    #[test]
+    fn joint_move_reaches_its_goal_at_the_asked_speed() {
+        let mut r = SimRobot::new(JAKA_ZU3, JointVector::ZERO);
+        r.apply(&Command::PowerOn).unwrap();
+        r.apply(&Command::EnableRobot).unwrap();
+        let goal = JointVector::from_rad([0.5, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        r.apply(&Command::JointMove {
+            joints: goal,
+            speed_rad_s: 1.0,
+            accel_rad_s2: 1.0,
+        })
+        .unwrap();
+        r.advance(0.25);
+        assert!((r.setpoint().rad[0] - 0.25).abs() < 1e-3);
+        r.advance(1.0);
+        assert!(r.joints().max_abs_diff_rad(&goal) < 1e-3);
+        assert!(r.status().inpos);
+    }
+}

@@ -1,0 +1,178 @@
+//! The status stream on port 10000: the controller pushes one JSON object per
+//! period (cell-facts.md field names; joints in degrees on the wire, radians
+//! here). [`StatusReader`] reads it.
+
+use std::net::{SocketAddr, TcpStream};
+use std::time::Duration;
+
+use serde_json::{Value, json};
+use twinarm_shared::JointVector;
+
+use super::error::JakaError;
+use super::protocol::{deg_to_rad, rad_to_deg, six};
+use super::splitter::ObjectReader;
+
+/// One status message.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct RobotStatus {
+    /// `errcode` (0 = no error).
+    pub errcode: i64,
+    /// `errmsg`.
+    pub errmsg: String,
+    /// `joint_actual_position`: measured joints.
+    pub joint_actual: JointVector,
+    /// `joint_position`: commanded joints.
+    pub joint_command: JointVector,
+    /// `powered_on`.
+    pub powered_on: bool,
+    /// `enabled`.
+    pub enabled: bool,
+    /// `inpos`: the commanded motion is finished.
+    pub inpos: bool,
+    /// `emergency_stop`.
+    pub emergency_stop: bool,
+    /// `protective_stop`.
+    pub protective_stop: bool,
+    /// `on_soft_limit`.
+    pub on_soft_limit: bool,
+}
+
+/// Flags read as 0/1 numbers or booleans.
+fn flag(o: &serde_json::Map<String, Value>, name: &'static str) -> Result<bool, JakaError> {
+    match o.get(name) {
+        Some(Value::Bool(b)) => Ok(*b),
+        Some(Value::Number(n)) => Ok(n.as_f64().is_some_and(|f| f != 0.0)),
+        None => Ok(false),
+        Some(_) => Err(JakaError::Malformed {
+            what: "status message",
+            problem: format!("`{name}` is not a flag"),
+        }),
+    }
+}
+
+fn joints(o: &serde_json::Map<String, Value>, name: &'static str) -> Result<JointVector, JakaError> {
+    o.get(name)
+        .and_then(six)
+        .map(|d| deg_to_rad(&d))
+        .ok_or_else(|| JakaError::Malformed {
+            what: "status message",
+            problem: format!("`{name}` is missing or not 6 finite numbers"),
+        })
+}
+
+impl RobotStatus {
+    /// The message as the controller sends it.
+    pub fn to_json(&self) -> Value {
+        let b = |x: bool| i32::from(x);
+        json!({
+            "len": 0,
+            "errcode": self.errcode,
+            "errmsg": self.errmsg,
+            "joint_actual_position": rad_to_deg(&self.joint_actual),
+            "joint_position": rad_to_deg(&self.joint_command),
+            "powered_on": b(self.powered_on),
+            "enabled": self.enabled,
+            "inpos": self.inpos,
+            "emergency_stop": b(self.emergency_stop),
+            "protective_stop": b(self.protective_stop),
+            "on_soft_limit": b(self.on_soft_limit),
+        })
+    }
+
+    /// Reads a status message.
+    pub fn from_json(bytes: &[u8]) -> Result<Self, JakaError> {
+        let v: Value = serde_json::from_slice(bytes).map_err(|e| JakaError::Malformed {
+            what: "status message",
+            problem: e.to_string(),
+        })?;
+        let Value::Object(o) = v else {
+            return Err(JakaError::Malformed {
+                what: "status message",
+                problem: "not a JSON object".into(),
+            });
+        };
+        Ok(Self {
+            errcode: o.get("errcode").and_then(Value::as_i64).unwrap_or(0),
+            errmsg: o.get("errmsg").and_then(Value::as_str).unwrap_or("").to_string(),
+            joint_actual: joints(&o, "joint_actual_position")?,
+            joint_command: joints(&o, "joint_position")?,
+            powered_on: flag(&o, "powered_on")?,
+            enabled: flag(&o, "enabled")?,
+            inpos: flag(&o, "inpos")?,
+            emergency_stop: flag(&o, "emergency_stop")?,
+            protective_stop: flag(&o, "protective_stop")?,
+            on_soft_limit: flag(&o, "on_soft_limit")?,
+        })
+    }
+}
+
+/// Reads the status stream, one message per call.
+#[derive(Debug)]
+pub struct StatusReader {
+    addr: SocketAddr,
+    stream: TcpStream,
+    reader: ObjectReader,
+    timeout: Duration,
+}
+
+impl StatusReader {
+    /// Connects to the status port at `addr`; each [`next`](Self::next) waits
+    /// at most `timeout`.
+    pub fn connect(addr: SocketAddr, timeout: Duration) -> Result<Self, JakaError> {
+        let stream =
+            TcpStream::connect_timeout(&addr, timeout).map_err(|source| JakaError::Connect { addr, source })?;
+        stream
+            .set_read_timeout(Some(timeout))
+            .map_err(|source| JakaError::Io { addr, source })?;
+        Ok(Self {
+            addr,
+            stream,
+            reader: ObjectReader::default(),
+            timeout,
+        })
+    }
+
+    /// The next status message.
+    pub fn next(&mut self) -> Result<RobotStatus, JakaError> {
+        match self.reader.next_object(&mut self.stream) {
+            Ok(bytes) => RobotStatus::from_json(&bytes),
+            Err(e) => Err(JakaError::from_read(self.addr, "status message", self.timeout, e)),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+
+    use super::*;
+
+    #[test]
+    fn status_round_trips_through_degrees() {
+        let s = RobotStatus {
+            errcode: 0,
+            errmsg: String::new(),
+            joint_actual: JointVector::from_rad([0.1, 1.2, -0.3, 0.0, 2.0, -3.0]),
+            joint_command: JointVector::from_rad([0.1, 1.2, -0.3, 0.0, 2.0, -3.1]),
+            powered_on: true,
+            enabled: true,
+            inpos: false,
+            emergency_stop: false,
+            protective_stop: false,
+            on_soft_limit: false,
+        };
+        let v = s.to_json();
+        assert!((v["joint_actual_position"][1].as_f64().unwrap() - 1.2f64.to_degrees()).abs() < 1e-3);
+        let back = RobotStatus::from_json(&serde_json::to_vec(&v).unwrap()).unwrap();
+        assert!(back.joint_actual.max_abs_diff_rad(&s.joint_actual) < 1e-6);
+        assert_eq!((back.powered_on, back.enabled, back.inpos), (true, true, false));
+    }
+
+    #[test]
+    fn a_status_without_joints_is_refused_by_name() {
+        let e = RobotStatus::from_json(br#"{"errcode":0,"joint_position":[0,0,0,0,0,0]}"#)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("joint_actual_position"), "{e}");
+    }
+}
