@@ -1,0 +1,334 @@
+//! The JAKA client against the emulator over loopback TCP: state rules, servo
+//! tracking within the first-order model, limit refusals, controlled stops on
+//! disconnect and on a stopped servo stream, timeouts, malformed input.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use std::io::{Read, Write};
+use std::net::{TcpListener, TcpStream};
+use std::thread;
+use std::time::{Duration, Instant};
+
+use twinarm_host::jaka::protocol::{Command, ErrorKind, SERVO_TICK_S};
+use twinarm_host::jaka::sim_robot::SERVO_TIME_CONSTANT_S;
+use twinarm_host::jaka::{JakaClient, JakaError, SimController, SimControllerConfig, StatusReader, Timeouts};
+use twinarm_shared::{JAKA_ZU3, JointVector};
+
+fn sim() -> SimController {
+    SimController::spawn(SimControllerConfig::loopback(0, 0)).unwrap()
+}
+
+fn client(s: &SimController) -> JakaClient {
+    JakaClient::connect(s.command_addr(), Timeouts::default(), JAKA_ZU3).unwrap()
+}
+
+fn ready(s: &SimController) -> JakaClient {
+    let c = client(s);
+    c.power_on().unwrap();
+    c.enable().unwrap();
+    c.enter_servo().unwrap();
+    c
+}
+
+/// Waits (bounded) until `f` holds.
+fn eventually(what: &str, f: impl Fn() -> bool) {
+    let t = Instant::now();
+    while !f() {
+        assert!(t.elapsed() < Duration::from_secs(5), "never happened: {what}");
+        thread::sleep(Duration::from_millis(5));
+    }
+}
+
+fn q1(v: f32) -> JointVector {
+    JointVector::from_rad([v, 0.0, 0.0, 0.0, 0.0, 0.0])
+}
+
+#[test]
+fn state_follows_power_and_enable() {
+    let s = sim();
+    let c = client(&s);
+    let st = c.state().unwrap();
+    assert!(!st.powered_on && !st.enabled);
+    c.power_on().unwrap();
+    c.enable().unwrap();
+    let st = c.state().unwrap();
+    assert!(st.powered_on && st.enabled);
+    assert_eq!(c.joints().unwrap(), JointVector::ZERO);
+}
+
+#[test]
+fn enable_before_power_and_servo_j_outside_servo_mode_are_refused() {
+    let s = sim();
+    let c = client(&s);
+    let e = c.enable().unwrap_err();
+    assert!(
+        matches!(
+            e,
+            JakaError::Refused {
+                kind: ErrorKind::NotPowered,
+                ..
+            }
+        ),
+        "{e}"
+    );
+    c.power_on().unwrap();
+    c.enable().unwrap();
+    let e = c.servo_j(&q1(0.001)).unwrap_err();
+    assert!(e.is_not_in_servo_mode(), "{e}");
+    assert!(e.to_string().contains("errorCode -8"), "{e}");
+    assert_eq!(s.joints(), JointVector::ZERO);
+}
+
+#[test]
+fn servo_stream_is_tracked_within_the_first_order_model() {
+    let s = sim();
+    let c = ready(&s);
+    let v = 1.0_f32; // rad/s on joint 1, below its 3.14 rad/s limit
+    let step = v * SERVO_TICK_S;
+    // a ramp followed by a first-order lag of time constant tau trails it by
+    // at most v * tau once settled, plus the ramp's own period in transit
+    let max_lag = v * (SERVO_TIME_CONSTANT_S + 2.0 * SERVO_TICK_S) + 1e-4;
+    let mut target = 0.0_f32;
+    for _ in 0..60 {
+        target += step;
+        c.servo_j(&q1(target)).unwrap();
+        let q = s.joints().rad[0];
+        assert!(q <= target + 1e-5, "overshoot: {q} > {target}");
+        assert!(target - q <= max_lag, "lag {} > {max_lag}", target - q);
+        thread::sleep(Duration::from_millis(8));
+    }
+    // after the stream stops the joint settles on the last target (and the
+    // watchdog then leaves servo mode)
+    eventually("servo mode left by the watchdog", || !s.in_servo_mode());
+    assert!(
+        (s.joints().rad[0] - target).abs() < 2e-3,
+        "{} vs {target}",
+        s.joints().rad[0]
+    );
+    let at = s.joints();
+    thread::sleep(Duration::from_millis(50));
+    assert_eq!(s.joints(), at, "robot moves after the controlled stop");
+}
+
+#[test]
+fn limit_and_speed_violations_get_error_replies_and_nothing_moves() {
+    let s = sim();
+    let c = ready(&s);
+    let beyond = JointVector::from_rad([0.0, 0.0, 3.1, 0.0, 0.0, 0.0]);
+    // the client refuses it before sending
+    let before = s.commands_answered();
+    assert!(matches!(c.servo_j(&beyond), Err(JakaError::BeyondLimits(_))));
+    assert!(matches!(c.servo_j(&q1(0.1)), Err(JakaError::BeyondLimits(_))));
+    assert_eq!(s.commands_answered(), before, "nothing was sent");
+    // sent anyway, the emulator refuses it
+    let e = c
+        .send_unchecked(&Command::ServoJ {
+            joints: beyond,
+            step_num: 1,
+        })
+        .unwrap_err();
+    assert!(
+        matches!(&e, JakaError::Refused { kind: ErrorKind::InvalidParameter, message, .. } if message.contains("joint 3")),
+        "{e}"
+    );
+    let e = c
+        .send_unchecked(&Command::ServoJ {
+            joints: q1(0.1),
+            step_num: 1,
+        })
+        .unwrap_err();
+    assert!(e.to_string().contains("would need"), "{e}");
+    thread::sleep(Duration::from_millis(30));
+    assert_eq!(s.joints(), JointVector::ZERO);
+    // and the link still works
+    c.servo_j(&q1(0.01)).unwrap();
+}
+
+#[test]
+fn joint_move_is_refused_in_servo_mode() {
+    let s = sim();
+    let c = ready(&s);
+    let e = c.joint_move(&q1(0.2), 1.0, 1.0).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            JakaError::Refused {
+                kind: ErrorKind::CallFailed,
+                ..
+            }
+        ),
+        "{e}"
+    );
+    c.leave_servo().unwrap();
+    c.joint_move(&q1(0.2), 1.0, 1.0).unwrap();
+    eventually("joint_move done", || (s.joints().rad[0] - 0.2).abs() < 1e-3);
+}
+
+#[test]
+fn a_client_that_disconnects_in_servo_mode_leaves_the_robot_holding() {
+    let s = sim();
+    let mut raw = TcpStream::connect(s.command_addr()).unwrap();
+    let mut reply = [0u8; 512];
+    let mut send = |raw: &mut TcpStream, cmd: &Command| {
+        raw.write_all(&serde_json::to_vec(&cmd.to_json()).unwrap()).unwrap();
+        let n = raw.read(&mut reply).unwrap();
+        assert!(String::from_utf8_lossy(&reply[..n]).contains("\"errorCode\":\"0\""));
+    };
+    for c in [Command::PowerOn, Command::EnableRobot, Command::ServoMove(true)] {
+        send(&mut raw, &c);
+    }
+    let mut t = 0.0;
+    for _ in 0..10 {
+        t += 0.02;
+        send(
+            &mut raw,
+            &Command::ServoJ {
+                joints: q1(t),
+                step_num: 1,
+            },
+        );
+    }
+    drop(raw);
+    eventually("robot holds", || !s.in_servo_mode());
+    let at = s.joints();
+    assert!(at.rad[0] < t, "stopped short of the last target");
+    thread::sleep(Duration::from_millis(50));
+    assert_eq!(s.joints(), at);
+}
+
+#[test]
+fn a_second_client_replaces_the_first() {
+    let s = sim();
+    let first = ready(&s);
+    let second = client(&s);
+    // the replaced client's robot was holding: servo mode is left
+    eventually("servo mode left", || !s.in_servo_mode());
+    assert!(first.state().is_err(), "the first client's connection is closed");
+    assert!(second.state().unwrap().powered_on);
+}
+
+#[test]
+fn dropped_controller_connection_is_an_error_not_a_hang() {
+    let s = sim();
+    let c = ready(&s);
+    s.drop_command_client();
+    let e = c.servo_j(&q1(0.001)).unwrap_err();
+    assert!(
+        matches!(e, JakaError::Disconnected { .. } | JakaError::Io { .. }),
+        "{e}"
+    );
+    assert!(matches!(c.state(), Err(JakaError::Broken { .. })));
+    assert!(!s.in_servo_mode());
+}
+
+#[test]
+fn no_reply_within_the_timeout_is_a_timeout_and_the_link_is_given_up() {
+    let l = TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = l.local_addr().unwrap();
+    let silent = thread::spawn(move || {
+        let (mut s, _) = l.accept().unwrap();
+        let mut b = [0u8; 256];
+        while s.read(&mut b).map(|n| n > 0).unwrap_or(false) {}
+    });
+    let t = Timeouts {
+        reply: Duration::from_millis(50),
+        ..Timeouts::default()
+    };
+    let c = JakaClient::connect(addr, t, JAKA_ZU3).unwrap();
+    let e = c.power_on().unwrap_err();
+    assert!(matches!(e, JakaError::Timeout { .. }), "{e}");
+    assert!(e.to_string().contains("reply to power_on"), "{e}");
+    assert!(matches!(c.power_on(), Err(JakaError::Broken { .. })));
+    drop(c);
+    silent.join().unwrap();
+}
+
+#[test]
+fn malformed_and_partial_json_get_error_replies() {
+    let s = sim();
+    let mut raw = TcpStream::connect(s.command_addr()).unwrap();
+    raw.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
+    let mut buf = Vec::new();
+    let mut read_reply = |raw: &mut TcpStream| {
+        let mut b = [0u8; 512];
+        let n = raw.read(&mut b).unwrap();
+        buf.clear();
+        buf.extend_from_slice(&b[..n]);
+        serde_json::from_slice::<serde_json::Value>(&buf).unwrap()
+    };
+    // a command cut into pieces is still one command
+    raw.write_all(b"{\"cmdNa").unwrap();
+    thread::sleep(Duration::from_millis(20));
+    raw.write_all(b"me\":\"power_on\"}").unwrap();
+    assert_eq!(read_reply(&mut raw)["errorCode"], "0");
+    // balanced braces that are not JSON
+    raw.write_all(b"{cmdName: power_on}").unwrap();
+    let r = read_reply(&mut raw);
+    assert_eq!(r["errorCode"], "1");
+    assert!(r["errorMsg"].as_str().unwrap().contains("not a JSON object"), "{r}");
+    // an unknown command
+    raw.write_all(b"{\"cmdName\":\"fly\"}").unwrap();
+    let r = read_reply(&mut raw);
+    assert_eq!(
+        (r["cmdName"].as_str(), r["errorCode"].as_str()),
+        (Some("fly"), Some("1"))
+    );
+    // bytes outside any object
+    raw.write_all(b"hello").unwrap();
+    let r = read_reply(&mut raw);
+    assert!(r["errorMsg"].as_str().unwrap().contains("outside a JSON object"), "{r}");
+}
+
+#[test]
+fn status_stream_reports_the_robot() {
+    let s = sim();
+    let t = Timeouts {
+        servo_watchdog: Duration::from_secs(10),
+        ..Timeouts::default()
+    };
+    let c = JakaClient::connect(s.command_addr(), t, JAKA_ZU3).unwrap();
+    c.power_on().unwrap();
+    c.enable().unwrap();
+    c.enter_servo().unwrap();
+    c.servo_j(&q1(0.02)).unwrap();
+    let mut st = StatusReader::connect(s.status_addr(), Duration::from_secs(2)).unwrap();
+    let mut last = st.next().unwrap();
+    for _ in 0..20 {
+        last = st.next().unwrap();
+    }
+    assert!(last.powered_on && last.enabled);
+    assert!((last.joint_command.rad[0] - 0.02).abs() < 1e-5);
+    assert!(last.joint_actual.rad[0] > 0.0 && last.joint_actual.rad[0] <= 0.02 + 1e-5);
+}
+
+/// Measurement, not a check: servo_j round trips client -> emulator on
+/// loopback. Run with `--nocapture` to see the figures.
+#[test]
+fn servo_j_round_trip_latency() {
+    let s = sim();
+    let c = Timeouts {
+        servo_watchdog: Duration::from_secs(10),
+        ..Timeouts::default()
+    };
+    let c = JakaClient::connect(s.command_addr(), c, JAKA_ZU3).unwrap();
+    c.power_on().unwrap();
+    c.enable().unwrap();
+    c.enter_servo().unwrap();
+    let n = 2000;
+    let mut us = Vec::with_capacity(n);
+    for i in 0..n {
+        // a slow sine on joint 1, well within its speed limit
+        let q = q1(0.2 * (i as f32 * 0.01).sin());
+        let t = Instant::now();
+        c.servo_j(&q).unwrap();
+        us.push(t.elapsed().as_secs_f64() * 1e6);
+    }
+    us.sort_by(f64::total_cmp);
+    let p = |f: f64| twinarm_host::stats::quantile(&us, f).unwrap();
+    println!(
+        "servo_j round trip over {n} commands: p50 {:.1} us, p99 {:.1} us, max {:.1} us",
+        p(0.5),
+        p(0.99),
+        us[n - 1]
+    );
+    assert_eq!(us.len(), n);
+}
