@@ -1,5 +1,6 @@
 //! The `twinarm` command line: argument definitions, dispatch, output and
-//! exit codes (0 ok, 2 bad input, 3 IK not converged, 1 cannot write output).
+//! exit codes (0 ok, 2 bad input, 3 IK not converged, 1 cannot write output,
+//! 4 the controller or gripper link failed).
 
 use std::ffi::OsString;
 use std::io::{self, Write};
@@ -13,6 +14,7 @@ use crate::bench_cmd::{self, BenchIkArgs};
 use crate::bench_collision_cmd::{self, BenchCollisionArgs};
 use crate::bench_env_cmd::{self, BenchEnvArgs};
 use crate::bench_policy_cmd::{self, BenchPolicyArgs};
+use crate::diag_cmd::{self, DiagCommand};
 use crate::experiment_cmd::{self, ExperimentArgs};
 use crate::fk_cmd::{self, FkArgs};
 use crate::ik_cmd::{self, IkArgs};
@@ -22,6 +24,7 @@ use crate::policy_cmd::{self, PolicyCommand};
 use crate::reach_cmd::{self, ReachArgs};
 use crate::robot_file::{self, RobotFileError};
 use crate::scene_cmd::{self, SceneCmdError, SceneCommand};
+use crate::sim_cmd::{self, SimControllerArgs, SimGripperArgs};
 
 /// Exit code for bad input (clap uses it for usage errors too).
 pub(crate) const EXIT_BAD_INPUT: u8 = 2;
@@ -33,7 +36,8 @@ const EXIT_OUTPUT: u8 = 1;
 /// twinarm: pick-and-place planner for a JAKA Zu3 arm.
 ///
 /// Results are JSON on stdout; errors are one line on stderr.
-/// Exit codes: 0 ok, 2 bad input, 3 IK did not converge, 1 output could not be written.
+/// Exit codes: 0 ok, 2 bad input, 3 IK did not converge, 1 output could not be written,
+/// 4 the controller or gripper link failed.
 #[derive(Debug, Parser)]
 #[command(name = "twinarm", version)]
 struct Cli {
@@ -70,6 +74,13 @@ enum Command {
     /// Policies: run one on an observation
     #[command(subcommand)]
     Policy(PolicyCommand),
+    /// JAKA controller emulator on loopback (JSON commands, status stream); serves until ended
+    SimController(SimControllerArgs),
+    /// Gripper emulator (Modbus RTU) on a pseudo-terminal pair; serves until ended
+    SimGripper(SimGripperArgs),
+    /// Diagnostics of the controller and gripper links (no motion)
+    #[command(subcommand)]
+    Diag(DiagCommand),
 }
 
 #[derive(Debug, Subcommand)]
@@ -99,6 +110,9 @@ pub(crate) enum CmdError {
     /// The output could not be made or written.
     #[error("cannot write the output: {0}")]
     Output(String),
+    /// The controller or gripper link failed.
+    #[error("{0}")]
+    Link(String),
 }
 
 impl CmdError {
@@ -106,6 +120,7 @@ impl CmdError {
         match self {
             Self::Input(_) | Self::RobotFile(_) | Self::Scene(_) => EXIT_BAD_INPUT,
             Self::Output(_) => EXIT_OUTPUT,
+            Self::Link(_) => diag_cmd::EXIT_LINK,
         }
     }
 }
@@ -179,6 +194,9 @@ fn execute(cli: &Cli) -> Result<Output, CmdError> {
         Command::Plan(args) => plan_cmd::plan(args, &model),
         Command::Check(args) => plan_cmd::check(args, &model),
         Command::Reach(args) => reach_cmd::run(args, &model),
+        Command::SimController(args) => sim_cmd::controller(args, &model),
+        Command::SimGripper(args) => sim_cmd::gripper(args),
+        Command::Diag(cmd) => diag_cmd::run(cmd, &model),
     }
 }
 

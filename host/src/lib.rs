@@ -19,6 +19,7 @@ mod bench_env_cmd;
 mod bench_policy_cmd;
 pub mod cell_file;
 mod cli;
+mod diag_cmd;
 pub mod env;
 pub mod experiment;
 mod experiment_cmd;
@@ -38,6 +39,7 @@ pub mod sampling;
 mod scene_cmd;
 pub mod scene_file;
 pub mod scene_gen;
+mod sim_cmd;
 pub mod stats;
 pub mod twin;
 

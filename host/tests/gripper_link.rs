@@ -3,7 +3,7 @@
 //! and corrupt replies with retries.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-use std::time::Duration;
+use core::time::Duration;
 
 use twinarm_host::gripper::frame::ExceptionCode;
 use twinarm_host::gripper::{CTEK_MAP, GripState, Gripper, GripperConfig, GripperError, SimGripper};

@@ -3,10 +3,11 @@
 //! disconnect and on a stopped servo stream, timeouts, malformed input.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
+use core::time::Duration;
 use std::io::{Read, Write};
 use std::net::{TcpListener, TcpStream};
 use std::thread;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use twinarm_host::jaka::protocol::{Command, ErrorKind, SERVO_TICK_S};
 use twinarm_host::jaka::sim_robot::SERVO_TIME_CONSTANT_S;
@@ -291,9 +292,9 @@ fn status_stream_reports_the_robot() {
     c.enter_servo().unwrap();
     c.servo_j(&q1(0.02)).unwrap();
     let mut st = StatusReader::connect(s.status_addr(), Duration::from_secs(2)).unwrap();
-    let mut last = st.next().unwrap();
+    let mut last = st.next_status().unwrap();
     for _ in 0..20 {
-        last = st.next().unwrap();
+        last = st.next_status().unwrap();
     }
     assert!(last.powered_on && last.enabled);
     assert!((last.joint_command.rad[0] - 0.02).abs() < 1e-5);

@@ -6,8 +6,9 @@
 //! is retried up to [`GripperConfig::retries`] times; an exception response is
 //! the device's answer and is not retried.
 
+use core::time::Duration;
 use std::io::{self, Read, Write};
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use serialport::{ClearBuffer, DataBits, Parity, SerialPort, StopBits};
 use twinarm_shared::PAPER_CELL;

@@ -5,11 +5,12 @@
 //! refuses gets its exception response. Fault injection for tests: silence
 //! or corrupt the next replies, put a cube between the fingers.
 
+use core::sync::atomic::{AtomicBool, Ordering};
+use core::time::Duration;
 use std::io::{self, Read, Write};
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 use std::thread::{self, JoinHandle};
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use serialport::{SerialPort, TTYPort};
 

@@ -8,12 +8,14 @@
 //! when a servo stream stops (no `servo_j` for [`Timeouts::servo_watchdog`]),
 //! and dropping the client in servo mode does the same.
 
+use core::net::SocketAddr;
+use core::sync::atomic::{AtomicBool, Ordering};
+use core::time::Duration;
 use std::io::Write;
-use std::net::{SocketAddr, TcpStream};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::net::TcpStream;
 use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 use std::thread::{self, JoinHandle};
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use serde_json::Value;
 use twinarm_shared::{JointVector, RobotModel};

@@ -5,12 +5,14 @@
 //! ([`SimRobot::hold`]). Usable in-process: [`SimController::spawn`] on port 0
 //! gives free ports, [`SimController::command_addr`] tells them.
 
+use core::net::SocketAddr;
+use core::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use core::time::Duration;
 use std::io::{self, Write};
-use std::net::{Shutdown, SocketAddr, TcpListener, TcpStream};
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::net::{Shutdown, TcpListener, TcpStream};
 use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 use std::thread::{self, JoinHandle};
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use serde_json::Value;
 use twinarm_shared::{JAKA_ZU3, JointVector, RobotModel};
@@ -296,17 +298,12 @@ fn serve_status(listener: &TcpListener, shared: &Shared, period: Duration) {
     let mut clients: Vec<TcpStream> = Vec::new();
     let mut next = Instant::now();
     while !shared.stop.load(Ordering::SeqCst) {
-        loop {
-            match listener.accept() {
-                Ok((s, _)) => {
-                    let ok = s.set_nonblocking(false).is_ok()
-                        && s.set_nodelay(true).is_ok()
-                        && s.set_write_timeout(Some(Duration::from_millis(100))).is_ok();
-                    if ok {
-                        clients.push(s);
-                    }
-                }
-                Err(_) => break,
+        while let Ok((s, _)) = listener.accept() {
+            let ok = s.set_nonblocking(false).is_ok()
+                && s.set_nodelay(true).is_ok()
+                && s.set_write_timeout(Some(Duration::from_millis(100))).is_ok();
+            if ok {
+                clients.push(s);
             }
         }
         if !clients.is_empty() {

@@ -1,8 +1,8 @@
 //! Why a JAKA link call failed.
 
+use core::net::SocketAddr;
+use core::time::Duration;
 use std::io;
-use std::net::SocketAddr;
-use std::time::Duration;
 
 use super::protocol::ErrorKind;
 use super::splitter::ReadError;

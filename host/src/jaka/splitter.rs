@@ -256,7 +256,7 @@ mod tests {
         let leaf = prop_oneof![
             Just(Value::Null),
             any::<bool>().prop_map(Value::Bool),
-            any::<i32>().prop_map(|i| Value::from(i)),
+            any::<i32>().prop_map(Value::from),
             // strings full of the characters that matter: braces, quotes, backslashes, unicode
             "[{}\"\\\\a-z \\u{e9}\\u{1F600}\\n]{0,12}".prop_map(Value::String),
         ];

@@ -2,8 +2,9 @@
 //! period (cell-facts.md field names; joints in degrees on the wire, radians
 //! here). [`StatusReader`] reads it.
 
-use std::net::{SocketAddr, TcpStream};
-use std::time::Duration;
+use core::net::SocketAddr;
+use core::time::Duration;
+use std::net::TcpStream;
 
 use serde_json::{Value, json};
 use twinarm_shared::JointVector;
@@ -116,7 +117,7 @@ pub struct StatusReader {
 }
 
 impl StatusReader {
-    /// Connects to the status port at `addr`; each [`next`](Self::next) waits
+    /// Connects to the status port at `addr`; each [`next_status`](Self::next_status) waits
     /// at most `timeout`.
     pub fn connect(addr: SocketAddr, timeout: Duration) -> Result<Self, JakaError> {
         let stream =
@@ -133,7 +134,7 @@ impl StatusReader {
     }
 
     /// The next status message.
-    pub fn next(&mut self) -> Result<RobotStatus, JakaError> {
+    pub fn next_status(&mut self) -> Result<RobotStatus, JakaError> {
         match self.reader.next_object(&mut self.stream) {
             Ok(bytes) => RobotStatus::from_json(&bytes),
             Err(e) => Err(JakaError::from_read(self.addr, "status message", self.timeout, e)),
