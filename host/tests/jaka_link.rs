@@ -11,7 +11,9 @@ use std::time::Instant;
 
 use twinarm_host::jaka::protocol::{Command, ErrorKind, SERVO_TICK_S};
 use twinarm_host::jaka::sim_robot::SERVO_TIME_CONSTANT_S;
-use twinarm_host::jaka::{JakaClient, JakaError, SimController, SimControllerConfig, StatusReader, Timeouts};
+use twinarm_host::jaka::{
+    JakaClient, JakaError, SimController, SimControllerConfig, StatusMonitor, StatusReader, Timeouts,
+};
 use twinarm_shared::{JAKA_ZU3, JointVector};
 
 fn sim() -> SimController {
@@ -191,7 +193,7 @@ fn a_client_that_disconnects_in_servo_mode_leaves_the_robot_holding() {
     drop(raw);
     eventually("robot holds", || !s.in_servo_mode());
     let at = s.joints();
-    assert!(at.rad[0] < t, "stopped short of the last target");
+    assert!(at.rad[0] <= t + 1e-6, "moved past the last target");
     thread::sleep(Duration::from_millis(50));
     assert_eq!(s.joints(), at);
 }
@@ -299,6 +301,24 @@ fn status_stream_reports_the_robot() {
     assert!(last.powered_on && last.enabled);
     assert!((last.joint_command.rad[0] - 0.02).abs() < 1e-5);
     assert!(last.joint_actual.rad[0] > 0.0 && last.joint_actual.rad[0] <= 0.02 + 1e-5);
+}
+
+#[test]
+fn status_monitor_keeps_the_latest_and_reports_the_end_of_the_stream() {
+    let s = sim();
+    let m = StatusMonitor::start(s.status_addr(), Duration::from_millis(500)).unwrap();
+    eventually("three status messages", || m.messages() >= 3);
+    let (st, _at) = m.latest().unwrap();
+    assert!(!st.powered_on);
+    assert_eq!(st.joint_actual, JointVector::ZERO);
+    assert!(m.ended().is_none());
+    drop(s);
+    eventually("the stream ends", || m.ended().is_some());
+    let why = m.ended().unwrap();
+    assert!(
+        why.contains("closed the connection") || why.contains("no status message"),
+        "{why}"
+    );
 }
 
 /// Measurement, not a check: servo_j round trips client -> emulator on

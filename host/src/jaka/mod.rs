@@ -9,8 +9,10 @@ pub mod protocol;
 pub mod sim_robot;
 pub mod splitter;
 pub mod status;
+pub mod status_monitor;
 
 pub use client::{JakaClient, RobotState, Timeouts};
 pub use emulator::{SimController, SimControllerConfig};
 pub use error::JakaError;
 pub use status::{RobotStatus, StatusReader};
+pub use status_monitor::StatusMonitor;

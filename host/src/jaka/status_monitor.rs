@@ -1,0 +1,92 @@
+//! The status stream read in the background: the latest message and when it
+//! came, for a caller that streams `servo_j` and must not block on the
+//! status port. A stream that fails or goes silent is reported, never hidden.
+
+use core::net::SocketAddr;
+use core::sync::atomic::{AtomicBool, Ordering};
+use core::time::Duration;
+use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
+use std::thread::{self, JoinHandle};
+use std::time::Instant;
+
+use super::error::JakaError;
+use super::status::{RobotStatus, StatusReader};
+
+#[derive(Debug, Default)]
+struct Latest {
+    status: Option<(RobotStatus, Instant)>,
+    /// Why the stream ended, once it has.
+    ended: Option<String>,
+    messages: u64,
+}
+
+fn lock(m: &Mutex<Latest>) -> MutexGuard<'_, Latest> {
+    m.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
+/// A background reader of the status stream; dropping it stops it.
+#[derive(Debug)]
+pub struct StatusMonitor {
+    latest: Arc<Mutex<Latest>>,
+    stop: Arc<AtomicBool>,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl StatusMonitor {
+    /// Connects to the status port at `addr` and reads it in a thread; a read
+    /// waits at most `timeout` (a silent stream then ends with a timeout).
+    pub fn start(addr: SocketAddr, timeout: Duration) -> Result<Self, JakaError> {
+        let mut reader = StatusReader::connect(addr, timeout)?;
+        let latest = Arc::new(Mutex::new(Latest::default()));
+        let stop = Arc::new(AtomicBool::new(false));
+        let (l, s) = (Arc::clone(&latest), Arc::clone(&stop));
+        let thread = thread::Builder::new()
+            .name("jaka-status".into())
+            .spawn(move || {
+                while !s.load(Ordering::SeqCst) {
+                    match reader.next_status() {
+                        Ok(st) => {
+                            let mut g = lock(&l);
+                            g.status = Some((st, Instant::now()));
+                            g.messages += 1;
+                        }
+                        Err(e) => {
+                            lock(&l).ended = Some(e.to_string());
+                            break;
+                        }
+                    }
+                }
+            })
+            .map_err(|source| JakaError::Io { addr, source })?;
+        Ok(Self {
+            latest,
+            stop,
+            thread: Some(thread),
+        })
+    }
+
+    /// The latest status and when it arrived (`None` before the first).
+    pub fn latest(&self) -> Option<(RobotStatus, Instant)> {
+        lock(&self.latest).status.clone()
+    }
+
+    /// Messages received so far.
+    pub fn messages(&self) -> u64 {
+        lock(&self.latest).messages
+    }
+
+    /// Why the stream ended (`None` while it runs).
+    pub fn ended(&self) -> Option<String> {
+        lock(&self.latest).ended.clone()
+    }
+}
+
+impl Drop for StatusMonitor {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::SeqCst);
+        // the reader wakes within its timeout and sees the flag
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
