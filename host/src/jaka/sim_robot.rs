@@ -423,4 +423,41 @@ mod tests {
         assert!(r.joints().max_abs_diff_rad(&goal) < 1e-3);
         assert!(r.status().inpos);
     }
+
+    proptest::proptest! {
+        #[test]
+        fn any_servo_stream_keeps_joints_within_limits_and_speeds(
+            deltas in proptest::collection::vec(proptest::array::uniform6(-0.04f32..0.04), 1..60),
+            dts in proptest::collection::vec(0.0f32..0.02, 60),
+        ) {
+            let mut r = ready();
+            let mut target = [0.0f32; 6];
+            for (d, dt) in deltas.iter().zip(dts.iter()) {
+                let mut next = target;
+                for i in 0..6 {
+                    next[i] += d[i];
+                }
+                let before = r.clone();
+                let accepted = r.apply(&servo(next)).is_ok();
+                // the simple reference: accepted iff within limits and within the speed over 8 ms
+                let ok = JAKA_ZU3.joints.iter().enumerate().all(|(i, j)| {
+                    (j.lower_rad..=j.upper_rad).contains(&next[i])
+                        && (next[i] - target[i]).abs() / SERVO_TICK_S <= j.velocity_rad_s * (1.0 + SPEED_SLACK)
+                });
+                proptest::prop_assert_eq!(accepted, ok);
+                if accepted {
+                    target = next;
+                } else {
+                    proptest::prop_assert_eq!(r.setpoint(), before.setpoint());
+                }
+                let q0 = r.joints();
+                r.advance(*dt);
+                for (i, j) in JAKA_ZU3.joints.iter().enumerate() {
+                    let q = r.joints().rad[i];
+                    proptest::prop_assert!((j.lower_rad..=j.upper_rad).contains(&q));
+                    proptest::prop_assert!((q - q0.rad[i]).abs() <= j.velocity_rad_s * dt + 1e-6);
+                }
+            }
+        }
+    }
 }
