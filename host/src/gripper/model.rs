@@ -265,4 +265,34 @@ mod tests {
         assert_eq!(g.read(0x7000, 1), Err(ExceptionCode::IllegalDataAddress));
         assert_eq!(g.read(0x060A, 3), Err(ExceptionCode::IllegalDataAddress));
     }
+
+    proptest::proptest! {
+        #[test]
+        fn any_write_sequence_keeps_the_fingers_in_the_stroke(
+            ops in proptest::collection::vec((0x00FFu16..0x010A, proptest::collection::vec(0u16..12000, 1..4), 0.0f32..0.3), 1..40),
+            cube in proptest::option::of(0.0f32..0.06),
+        ) {
+            let mut g = SimGripperModel::new(CTEK_MAP, 0.05);
+            g.set_cube_width_m(cube);
+            let all = |g: &SimGripperModel| -> Vec<Vec<u16>> {
+                CTEK_MAP.all().iter().map(|r| g.read(r.address, u16::from(r.words)).unwrap()).collect()
+            };
+            for (address, values, dt) in ops {
+                let before = all(&g);
+                if g.write(address, &values).is_err() {
+                    // a refused write changes no register
+                    proptest::prop_assert_eq!(all(&g), before);
+                }
+                g.advance(dt);
+                let pos = g.read(0x060A, 1).unwrap()[0];
+                proptest::prop_assert!(pos <= 9000);
+                proptest::prop_assert!(GripState::from_register(g.read(0x060C, 1).unwrap()[0]).is_some());
+                proptest::prop_assert!((0.0..=0.05).contains(&g.opening_m()));
+                if g.state() == GripState::Caught {
+                    let w = cube.unwrap_or(0.0).min(0.05);
+                    proptest::prop_assert!((g.opening_m() - w).abs() < 1e-4 || g.opening_m() < w);
+                }
+            }
+        }
+    }
 }
