@@ -224,6 +224,21 @@ fn dropped_controller_connection_is_an_error_not_a_hang() {
 }
 
 #[test]
+fn an_injected_error_reply_is_a_typed_refusal_and_nothing_moves() {
+    let s = sim();
+    let c = ready(&s);
+    s.refuse_next(1, ErrorKind::EmergencyStop, "emergency stop pressed");
+    let e = c.servo_j(&q1(0.01)).unwrap_err();
+    assert!(
+        matches!(&e, JakaError::Refused { kind: ErrorKind::EmergencyStop, code, .. } if code == "-5"),
+        "{e}"
+    );
+    thread::sleep(Duration::from_millis(20));
+    assert_eq!(s.joints(), JointVector::ZERO);
+    c.servo_j(&q1(0.01)).unwrap();
+}
+
+#[test]
 fn no_reply_within_the_timeout_is_a_timeout_and_the_link_is_given_up() {
     let l = TcpListener::bind("127.0.0.1:0").unwrap();
     let addr = l.local_addr().unwrap();

@@ -83,6 +83,8 @@ struct Shared {
     current: Mutex<Option<TcpStream>>,
     commands: AtomicU64,
     handlers: Mutex<Vec<JoinHandle<()>>>,
+    /// Fault injection: refuse the next commands with this refusal.
+    refuse: Mutex<Option<(Refusal, u32)>>,
 }
 
 fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
@@ -118,6 +120,7 @@ impl SimController {
             current: Mutex::new(None),
             commands: AtomicU64::new(0),
             handlers: Mutex::new(Vec::new()),
+            refuse: Mutex::new(None),
         });
         let s1 = Arc::clone(&shared);
         let s2 = Arc::clone(&shared);
@@ -166,6 +169,12 @@ impl SimController {
     /// Commands answered so far (refused ones included).
     pub fn commands_answered(&self) -> u64 {
         self.shared.commands.load(Ordering::Relaxed)
+    }
+
+    /// Fault injection: the next `n` commands are refused with `kind` and
+    /// `message` (and not carried out), as a controller in error would.
+    pub fn refuse_next(&self, n: u32, kind: ErrorKind, message: &str) {
+        *lock(&self.shared.refuse) = (n > 0).then(|| (Refusal::new(kind, message), n));
     }
 
     /// Fault injection: closes the command client's connection as a
@@ -275,6 +284,17 @@ fn serve_client(mut stream: TcpStream, generation: u64, shared: &Shared) {
 fn answer(bytes: &[u8], shared: &Shared) -> Value {
     match Command::from_json(bytes) {
         Ok(cmd) => {
+            {
+                let mut refuse = lock(&shared.refuse);
+                if let Some((refusal, n)) = refuse.as_mut() {
+                    let reply = reply_json(cmd.name(), Err(refusal));
+                    *n -= 1;
+                    if *n == 0 {
+                        *refuse = None;
+                    }
+                    return reply;
+                }
+            }
             let result = lock(&shared.robot).now().apply(&cmd);
             match result {
                 Ok(fields) => reply_json(cmd.name(), Ok(fields)),
