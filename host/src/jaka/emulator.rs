@@ -146,6 +146,11 @@ impl SimController {
         self.command_addr
     }
 
+    /// The command port's address (as [`command_addr`](Self::command_addr)).
+    pub fn local_addr(&self) -> SocketAddr {
+        self.command_addr
+    }
+
     /// The status stream's address.
     pub fn status_addr(&self) -> SocketAddr {
         self.status_addr
