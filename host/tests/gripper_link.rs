@@ -13,7 +13,12 @@ const WAIT: Duration = Duration::from_secs(5);
 
 fn pair() -> (SimGripper, Gripper) {
     let sim = SimGripper::spawn(CTEK_MAP, PAPER_CELL.gripper.max_opening_m).unwrap();
-    let g = Gripper::open(sim.client_path(), GripperConfig::default()).unwrap();
+    // a generous timeout: a loaded test machine must not trip it
+    let config = GripperConfig {
+        response_timeout: Duration::from_millis(500),
+        ..GripperConfig::default()
+    };
+    let g = Gripper::open(sim.client_path(), config).unwrap();
     (sim, g)
 }
 

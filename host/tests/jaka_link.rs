@@ -20,8 +20,18 @@ fn sim() -> SimController {
     SimController::spawn(SimControllerConfig::loopback(0, 0)).unwrap()
 }
 
+/// Generous timeouts: a loaded test machine must not trip them (the
+/// watchdog's own test sets a short one).
+fn timeouts(servo_watchdog: Duration) -> Timeouts {
+    Timeouts {
+        reply: Duration::from_secs(2),
+        servo_watchdog,
+        ..Timeouts::default()
+    }
+}
+
 fn client(s: &SimController) -> JakaClient {
-    JakaClient::connect(s.command_addr(), Timeouts::default(), JAKA_ZU3).unwrap()
+    JakaClient::connect(s.command_addr(), timeouts(Duration::from_secs(2)), JAKA_ZU3).unwrap()
 }
 
 fn ready(s: &SimController) -> JakaClient {
@@ -84,7 +94,10 @@ fn enable_before_power_and_servo_j_outside_servo_mode_are_refused() {
 #[test]
 fn servo_stream_is_tracked_within_the_first_order_model() {
     let s = sim();
-    let c = ready(&s);
+    let c = JakaClient::connect(s.command_addr(), timeouts(Duration::from_millis(300)), JAKA_ZU3).unwrap();
+    c.power_on().unwrap();
+    c.enable().unwrap();
+    c.enter_servo().unwrap();
     let v = 1.0_f32; // rad/s on joint 1, below its 3.14 rad/s limit
     let step = v * SERVO_TICK_S;
     // a ramp followed by a first-order lag of time constant tau trails it by
@@ -299,14 +312,7 @@ fn malformed_and_partial_json_get_error_replies() {
 #[test]
 fn status_stream_reports_the_robot() {
     let s = sim();
-    let t = Timeouts {
-        servo_watchdog: Duration::from_secs(10),
-        ..Timeouts::default()
-    };
-    let c = JakaClient::connect(s.command_addr(), t, JAKA_ZU3).unwrap();
-    c.power_on().unwrap();
-    c.enable().unwrap();
-    c.enter_servo().unwrap();
+    let c = ready(&s);
     c.servo_j(&q1(0.02)).unwrap();
     let mut st = StatusReader::connect(s.status_addr(), Duration::from_secs(2)).unwrap();
     let mut last = st.next_status().unwrap();
@@ -341,11 +347,7 @@ fn status_monitor_keeps_the_latest_and_reports_the_end_of_the_stream() {
 #[test]
 fn servo_j_round_trip_latency() {
     let s = sim();
-    let c = Timeouts {
-        servo_watchdog: Duration::from_secs(10),
-        ..Timeouts::default()
-    };
-    let c = JakaClient::connect(s.command_addr(), c, JAKA_ZU3).unwrap();
+    let c = JakaClient::connect(s.command_addr(), timeouts(Duration::from_secs(10)), JAKA_ZU3).unwrap();
     c.power_on().unwrap();
     c.enable().unwrap();
     c.enter_servo().unwrap();

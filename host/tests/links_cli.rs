@@ -118,7 +118,7 @@ fn sim_controller_on_a_busy_port_is_refused() {
 fn diag_gripper_reads_the_emulated_gripper() {
     let sim = Emulator::start(&["sim-gripper", "--pty", "--cube-width-m", "0.03"]);
     assert!((sim.ready["cube_width_m"].as_f64().unwrap() - 0.03).abs() < 1e-6);
-    let run = twinarm(&["diag", "gripper", "--port", sim.get("port")]);
+    let run = twinarm(&["diag", "gripper", "--port", sim.get("port"), "--timeout-ms", "1000"]);
     assert_eq!(run.code, 0, "{}", run.stderr);
     let v = run.json();
     assert_eq!(v["status"]["initialized"], false);
