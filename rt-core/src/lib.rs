@@ -23,6 +23,7 @@
 )]
 
 mod ccd;
+pub mod controller;
 mod error;
 mod ik;
 mod kinematics;
@@ -30,6 +31,9 @@ mod observation;
 pub mod policy;
 mod yaw;
 
+pub use controller::{
+    Command, ConfigError, Controller, ControllerConfig, Fault, LoadError, State, Status, StepInput, StepOutput,
+};
 pub use error::IkError;
 pub use ik::{IkConfig, IkResult, IkSolver, IkState, MAX_TARGET_DISTANCE_M, PoseTarget};
 pub use kinematics::{Chain, Frames, Iso};

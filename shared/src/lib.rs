@@ -21,8 +21,11 @@
 )]
 
 mod cell;
+#[cfg(feature = "wire")]
+pub mod ipc;
 mod jaka_zu3;
 mod joints;
+mod motion_limits;
 mod plan;
 mod policy_io;
 mod pose;
@@ -32,8 +35,10 @@ mod scene;
 pub use cell::{CellError, CellSpec, GripperSpec, PAPER_CELL, Rect};
 pub use jaka_zu3::JAKA_ZU3;
 pub use joints::{JOINT_COUNT, JointVector};
+pub use motion_limits::{JAKA_ZU3_MOTION_LIMITS, MotionLimits, MotionLimitsError};
 pub use plan::{
-    GripperCommand, MAX_SEGMENTS, MAX_WAYPOINTS, Method, Phase, Plan, PlanSegment, Segment, trajectory_digest,
+    GripperCommand, MAX_SEGMENTS, MAX_WAYPOINTS, Method, Phase, Plan, PlanSegment, PolicyCurriculum, PolicySegment,
+    Segment, TrajectoryDigest, trajectory_digest,
 };
 pub use policy_io::{
     ACT_DIM, GRIPPER_CHOICES, HIDDEN, JOINT_CHOICES, JOINT_STEP_RAD, OBS_DIM, OBS_OBSTACLES, SceneSnapshot,
