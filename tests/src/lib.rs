@@ -17,7 +17,9 @@
 //! compiles a second variant of the host's dependencies once (seconds);
 //! cargo keeps both variants, so later runs are fresh.
 //!
-//! `TWINARM_BIN` overrides the lookup (e.g. to test an installed binary).
+//! `TWINARM_BIN` overrides the lookup (e.g. to test an installed binary);
+//! `twinarm-rt` (rt-core's binary, feature `runtime`) is found the same way,
+//! `TWINARM_RT_BIN` overriding it.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -92,6 +94,55 @@ fn build_twinarm() -> Result<PathBuf, String> {
 pub fn twinarm_binary() -> Result<&'static Path, &'static str> {
     static BIN: OnceLock<Result<PathBuf, String>> = OnceLock::new();
     BIN.get_or_init(build_twinarm).as_deref().map_err(String::as_str)
+}
+
+fn build_twinarm_rt() -> Result<PathBuf, String> {
+    if let Some(bin) = std::env::var_os("TWINARM_RT_BIN") {
+        return Ok(PathBuf::from(bin));
+    }
+    let (dir, profile) = profile_dir()?;
+    let target_dir = dir.parent().ok_or("profile directory has no parent")?;
+    let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
+    let status = Command::new(cargo)
+        .args([
+            "build",
+            "--quiet",
+            "-p",
+            "twinarm-rt-core",
+            "--features",
+            "runtime",
+            "--bin",
+            "twinarm-rt",
+            "--profile",
+            &profile,
+        ])
+        .arg("--target-dir")
+        .arg(target_dir)
+        .current_dir(Path::new(env!("CARGO_MANIFEST_DIR")))
+        .status()
+        .map_err(|e| format!("cannot run cargo to build twinarm-rt: {e}"))?;
+    if !status.success() {
+        return Err(format!(
+            "`cargo build -p twinarm-rt-core --features runtime` failed: {status}"
+        ));
+    }
+    let bin = dir.join(format!("twinarm-rt{}", std::env::consts::EXE_SUFFIX));
+    if bin.is_file() {
+        Ok(bin)
+    } else {
+        Err(format!("built twinarm-rt, but {} is not there", bin.display()))
+    }
+}
+
+/// Path of the `twinarm-rt` binary (rt-core's, feature `runtime`), built for
+/// this test run's profile; `TWINARM_RT_BIN` overrides it.
+///
+/// # Errors
+///
+/// When the binary cannot be found or built; the message says why.
+pub fn twinarm_rt_binary() -> Result<&'static Path, &'static str> {
+    static BIN: OnceLock<Result<PathBuf, String>> = OnceLock::new();
+    BIN.get_or_init(build_twinarm_rt).as_deref().map_err(String::as_str)
 }
 
 /// A finished run of a binary: exit code and output.

@@ -47,6 +47,8 @@ fn steps(root: &Path, test_profile: TestProfile, t: &mut Timings) -> Result<nost
     let target_dir = std::env::var_os("CARGO_TARGET_DIR").map_or_else(|| root.join("target"), Into::into);
     let mut test = cargo_in(test_args);
     test.env("TWINARM_BIN", target_dir.join(profile_dir).join("twinarm"));
+    // likewise `twinarm-rt`: the tests crate turns on rt-core's "runtime", so the workspace build makes it
+    test.env("TWINARM_RT_BIN", target_dir.join(profile_dir).join("twinarm-rt"));
     t.run("test", &mut test)?;
     nostd::prove(root, t)
 }

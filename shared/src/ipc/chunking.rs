@@ -320,3 +320,175 @@ impl PlanAssembler {
         Ok(Some((first.plan_id, plan, scene)))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use std::vec::Vec;
+
+    use proptest::prelude::*;
+
+    use super::*;
+    use crate::joints::JointVector;
+    use crate::plan::{GripperCommand, MAX_WAYPOINTS, Method, Phase, PlanSegment, Segment};
+
+    fn scene() -> SceneSnapshot {
+        SceneSnapshot {
+            target_m: [0.1, 0.45, 0.03],
+            target_yaw_rad: 0.3,
+            place_m: [0.0, -0.5, 0.03],
+            obstacles_m: [[-0.1, 0.45, 0.045], SceneSnapshot::FAR_M],
+            goal_m: [0.0, 0.4, 0.1],
+        }
+    }
+
+    fn plan(waypoints_per_segment: &[usize], digest: u64) -> Plan {
+        let mut p = Plan {
+            cube_id: 3,
+            start: JointVector::from_rad([0.1, 0.2, 0.3, 0.4, 0.5, 0.6]),
+            segments: heapless::Vec::new(),
+            trajectory_digest: digest,
+        };
+        for (k, &n) in waypoints_per_segment.iter().enumerate() {
+            let segment = if n == 0 {
+                Segment::Gripper {
+                    command: GripperCommand::Close,
+                }
+            } else {
+                let mut w = heapless::Vec::new();
+                for i in 0..n.min(MAX_WAYPOINTS) {
+                    w.push(JointVector::from_rad([i as f32 * 0.01, k as f32, -0.5, 1.0, 2.0, 3.0]))
+                        .unwrap();
+                }
+                Segment::Joint { waypoints: w }
+            };
+            p.segments
+                .push(PlanSegment {
+                    segment,
+                    made_by: Method::Ik,
+                    phase: Phase::Transfer,
+                })
+                .unwrap();
+        }
+        p
+    }
+
+    fn chunks_of(p: &Plan) -> Vec<PlanChunk> {
+        let mut buf = [0_u8; MAX_PLAN_BYTES];
+        plan_chunks(9, p, &scene(), &mut buf).unwrap().collect()
+    }
+
+    fn assemble(chunks: &[PlanChunk]) -> Result<Option<(u32, Plan, SceneSnapshot)>, ChunkError> {
+        let mut a = PlanAssembler::new();
+        let mut last = None;
+        for c in chunks {
+            last = a.push(c)?;
+        }
+        Ok(last)
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+
+        #[test]
+        fn any_plan_round_trips_through_its_chunks(
+            sizes in prop::collection::vec(0_usize..=64, 1..=32),
+            digest in any::<u64>(),
+        ) {
+            let p = plan(&sizes, digest);
+            let chunks = chunks_of(&p);
+            prop_assert!(chunks.len() <= MAX_PLAN_CHUNKS);
+            let (id, back, s) = assemble(&chunks).unwrap().unwrap();
+            prop_assert_eq!(id, 9);
+            prop_assert_eq!(back, p);
+            prop_assert_eq!(s, scene());
+        }
+
+        #[test]
+        fn a_flipped_bit_anywhere_in_the_bytes_is_a_crc_error(
+            sizes in prop::collection::vec(1_usize..=64, 1..=8),
+            which in any::<prop::sample::Index>(),
+            bit in 0_u8..8,
+        ) {
+            let mut chunks = chunks_of(&plan(&sizes, 5));
+            let k = which.index(chunks.len());
+            let at = which.index(usize::from(chunks[k].len));
+            chunks[k].bytes[at] ^= 1 << bit;
+            prop_assert_eq!(assemble(&chunks), Err(ChunkError::BadCrc { index: k as u16 }));
+        }
+
+        #[test]
+        fn random_chunks_never_panic(
+            plan_id in any::<u32>(), index in any::<u16>(), count in any::<u16>(), len in any::<u16>(),
+            total_len in any::<u32>(), digest in any::<u64>(), fill in any::<u8>(),
+        ) {
+            let mut c = PlanChunk { plan_id, index, count, len, total_len, trajectory_digest: digest, ..PlanChunk::EMPTY };
+            c.bytes = [fill; CHUNK_BYTES];
+            c.crc = crc32(&c.bytes[..usize::from(len).min(CHUNK_BYTES)]);
+            let _ = PlanAssembler::new().push(&c);
+        }
+    }
+
+    #[test]
+    fn out_of_order_missing_and_inconsistent_chunks_are_typed_errors() {
+        let p = plan(&[64; 12], 77);
+        let chunks = chunks_of(&p);
+        assert!(chunks.len() >= 3);
+        // chunk 1 missing
+        let skip: Vec<_> = [chunks[0], chunks[2]].into();
+        assert_eq!(assemble(&skip), Err(ChunkError::OutOfOrder { expected: 1, got: 2 }));
+        // no chunk 0
+        assert_eq!(
+            assemble(&chunks[1..]),
+            Err(ChunkError::OutOfOrder { expected: 0, got: 1 })
+        );
+        // another plan's id midway
+        let mut mixed = chunks.clone();
+        mixed[1].plan_id = 10;
+        assert_eq!(assemble(&mixed), Err(ChunkError::Inconsistent { index: 1 }));
+        // a short middle chunk
+        let mut short = chunks.clone();
+        short[1].len -= 1;
+        assert_eq!(
+            assemble(&short),
+            Err(ChunkError::BadLength {
+                index: 1,
+                len: short[1].len
+            })
+        );
+        // count and index nonsense
+        let mut c = chunks[0];
+        c.count = 0;
+        assert!(matches!(assemble(&[c]), Err(ChunkError::BadCount { .. })));
+        let mut c = chunks[0];
+        c.index = c.count;
+        assert!(matches!(assemble(&[c]), Err(ChunkError::IndexOutOfRange { .. })));
+        // a digest in the chunks that is not the plan's
+        let mut lied = chunks.clone();
+        for c in lied.iter_mut() {
+            c.trajectory_digest = 78;
+        }
+        assert_eq!(assemble(&lied), Err(ChunkError::DigestMismatch));
+        // after an error, a clean resend works
+        let mut a = PlanAssembler::new();
+        assert!(a.push(&chunks[1]).is_err());
+        let mut done = None;
+        for c in &chunks {
+            done = a.push(c).unwrap();
+        }
+        assert_eq!(done.unwrap().1, p);
+    }
+
+    #[test]
+    fn bytes_that_are_no_plan_are_a_decode_error() {
+        let mut c = PlanChunk {
+            plan_id: 1,
+            count: 1,
+            len: 16,
+            total_len: 16,
+            ..PlanChunk::EMPTY
+        };
+        c.bytes[..16].copy_from_slice(&[0xff; 16]);
+        c.crc = crc32(&c.bytes[..16]);
+        assert_eq!(PlanAssembler::new().push(&c), Err(ChunkError::Decode));
+    }
+}

@@ -82,3 +82,9 @@ pub fn check_version(version: u16) -> Result<(), VersionMismatch> {
         })
     }
 }
+
+/// Buffer of the core's subscriber to [`HOST_TO_CORE_SERVICE`], messages: a
+/// whole plan's chunks fit, with ticks besides.
+pub const HOST_TO_CORE_BUFFER: usize = 2 * MAX_PLAN_CHUNKS + 8;
+/// Buffer of the host's subscriber to [`CORE_TO_HOST_SERVICE`], messages.
+pub const CORE_TO_HOST_BUFFER: usize = 64;

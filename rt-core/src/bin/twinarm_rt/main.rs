@@ -1,2 +1,132 @@
-//! `twinarm-rt`: the real-time core process (placeholder until the runtime lands).
-fn main() {}
+//! `twinarm-rt`: the real-time core process. An iceoryx2 node that runs the
+//! fixed-step [`Controller`] at the servo period on absolute deadlines:
+//! plan chunks, robot state, heartbeats and commands in from the host;
+//! setpoints, status, faults and its own heartbeat out.
+//!
+//! ```text
+//! twinarm-rt [--period-ms 8] [--service-prefix twinarm] [--policy approach|grab|place=FILE]...
+//!            [--priority 80] [--max-steps N]
+//! ```
+//! It prints its set-up (memory lock, scheduling) on stderr and, at exit or
+//! on SIGUSR1, one JSON line of loop statistics on stdout.
+#![allow(clippy::std_instead_of_core, clippy::alloc_instead_of_core)]
+
+mod args;
+mod jitter;
+mod link;
+mod realtime;
+
+use core::sync::atomic::Ordering;
+
+use anyhow::Context as _;
+use twinarm_rt_core::policy::Int8Policy;
+use twinarm_rt_core::{Command, Controller, ControllerConfig, StepInput};
+use twinarm_shared::JAKA_ZU3;
+use twinarm_shared::ipc::HostCommand;
+
+use args::Args;
+use jitter::Jitter;
+use link::Link;
+
+fn main() {
+    match run() {
+        Ok(()) => {}
+        Err(e) => {
+            eprintln!("twinarm-rt: {e:#}");
+            std::process::exit(2);
+        }
+    }
+}
+
+fn load_policies(args: &Args) -> anyhow::Result<[Option<Box<Int8Policy>>; 3]> {
+    let mut out: [Option<Box<Int8Policy>>; 3] = [None, None, None];
+    for (curriculum, path) in &args.policies {
+        let bytes = std::fs::read(path).with_context(|| format!("policy file {}", path.display()))?;
+        let mut p = Box::new(Int8Policy::ZERO);
+        p.decode_into(&bytes)
+            .map_err(|e| anyhow::anyhow!("policy file {}: {e}", path.display()))?;
+        out[curriculum.index()] = Some(p);
+    }
+    Ok(out)
+}
+
+fn run() -> anyhow::Result<()> {
+    let args = Args::parse(std::env::args().skip(1))?;
+    let owned = load_policies(&args)?;
+    let policies = [owned[0].as_deref(), owned[1].as_deref(), owned[2].as_deref()];
+    realtime::install_signal_handlers();
+    // iceoryx2's own warnings (e.g. "no config file") only on request: IOX2_LOG_LEVEL=warn
+    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
+    let mut link = Link::open(&args.service_prefix)?;
+    for note in &link.notes {
+        eprintln!("twinarm-rt: {note}");
+    }
+    for note in realtime::make_realtime(args.priority) {
+        eprintln!("twinarm-rt: {note}");
+    }
+    let period_ns = args.period_us * 1_000;
+    let period_s = args.period_us as f32 * 1e-6;
+    let config = ControllerConfig {
+        period_s,
+        ..ControllerConfig::default()
+    };
+    let mut controller: Option<Controller<'_>> = None;
+    let mut jitter = Jitter::new();
+    eprintln!(
+        "twinarm-rt: running at {} us on services {}/*",
+        args.period_us, args.service_prefix
+    );
+    let mut deadline = realtime::now_ns() + period_ns;
+    let mut steps: u64 = 0;
+    loop {
+        realtime::sleep_until(deadline);
+        let woke = realtime::now_ns();
+        let late = woke.saturating_sub(deadline);
+        if realtime::TERMINATE.load(Ordering::Relaxed) {
+            break;
+        }
+        let inbox = link.receive(controller.as_mut());
+        if controller.is_none()
+            && let Some(q) = inbox.measured
+        {
+            match Controller::new(&JAKA_ZU3, config, policies, q) {
+                Ok(c) => controller = Some(c),
+                Err(e) => eprintln!("twinarm-rt: first robot state refused: {e}"),
+            }
+        }
+        if let Some(c) = controller.as_mut() {
+            let input = StepInput {
+                measured: inbox.measured.unwrap_or(*c.setpoint()),
+                heartbeat: inbox.heartbeat,
+                period_s,
+                gripper_done_seq: inbox.gripper_done_seq,
+                command: match inbox.command {
+                    HostCommand::Stop | HostCommand::Shutdown => Command::Stop,
+                    HostCommand::Clear => Command::Clear,
+                    HostCommand::None => Command::None,
+                },
+            };
+            let out = c.step(&input);
+            link.publish_step(&out, jitter.overruns());
+        } else {
+            link.publish_waiting(jitter.overruns());
+        }
+        steps += 1;
+        let done = realtime::now_ns();
+        jitter.record(late, done >= deadline + period_ns);
+        if realtime::REPORT.swap(false, Ordering::Relaxed) {
+            println!("{}", jitter.report(args.period_us));
+        }
+        if inbox.command == HostCommand::Shutdown || args.max_steps.is_some_and(|m| steps >= m) {
+            break;
+        }
+        deadline += period_ns;
+        // after a long stall, skip the missed deadlines instead of racing through them
+        if done > deadline + period_ns {
+            deadline = done - (done - deadline) % period_ns + period_ns;
+        }
+    }
+    link.publish_goodbye();
+    println!("{}", jitter.report(args.period_us));
+    Ok(())
+}

@@ -1,0 +1,73 @@
+//! Loop jitter statistics: how late each wake-up was against its absolute
+//! deadline, in a fixed histogram (no allocation in the loop).
+
+/// Bins of one microsecond; later wake-ups land in the last bin (and `max_ns`).
+const BINS: usize = 20_000;
+
+/// Lateness histogram, overruns and the worst case.
+pub(crate) struct Jitter {
+    bins: Vec<u32>,
+    count: u64,
+    max_ns: u64,
+    overruns: u64,
+}
+
+impl Jitter {
+    /// Empty statistics (the one allocation, before the loop).
+    pub(crate) fn new() -> Self {
+        Self {
+            bins: vec![0; BINS],
+            count: 0,
+            max_ns: 0,
+            overruns: 0,
+        }
+    }
+
+    /// Records a wake-up `late_ns` after its deadline; `overrun` when the
+    /// step ran past the next deadline.
+    pub(crate) fn record(&mut self, late_ns: u64, overrun: bool) {
+        let bin = ((late_ns / 1_000) as usize).min(BINS - 1);
+        if let Some(b) = self.bins.get_mut(bin) {
+            *b = b.saturating_add(1);
+        }
+        self.count += 1;
+        self.max_ns = self.max_ns.max(late_ns);
+        if overrun {
+            self.overruns += 1;
+        }
+    }
+
+    /// Deadlines missed.
+    pub(crate) fn overruns(&self) -> u64 {
+        self.overruns
+    }
+
+    /// The `q` quantile of the lateness, microseconds (bin upper edge).
+    fn quantile_us(&self, q: f64) -> u64 {
+        if self.count == 0 {
+            return 0;
+        }
+        let want = ((self.count as f64) * q).ceil().max(1.0) as u64;
+        let mut seen = 0_u64;
+        for (i, &n) in self.bins.iter().enumerate() {
+            seen += u64::from(n);
+            if seen >= want {
+                return i as u64 + 1;
+            }
+        }
+        BINS as u64
+    }
+
+    /// One line of JSON: steps, overruns, lateness p50 / p99 / max (microseconds).
+    pub(crate) fn report(&self, period_us: u64) -> String {
+        format!(
+            "{{\"steps\": {}, \"period_us\": {}, \"overruns\": {}, \"jitter_p50_us\": {}, \"jitter_p99_us\": {}, \"jitter_max_us\": {:.1}}}",
+            self.count,
+            period_us,
+            self.overruns,
+            self.quantile_us(0.5),
+            self.quantile_us(0.99),
+            self.max_ns as f64 / 1e3
+        )
+    }
+}
