@@ -306,3 +306,85 @@ fn a_message_in_another_protocol_version_is_refused_with_a_clear_message() {
     let (code, _, err) = core.wait(Duration::from_secs(10));
     assert_eq!(code, Some(0), "{err}");
 }
+
+/// Sends `plan` as chunks.
+fn send_plan(host: &mut Host, id: u32, plan: &Plan) {
+    let mut buf = [0_u8; MAX_PLAN_BYTES];
+    for chunk in plan_chunks(id, plan, &scene(), &mut buf).unwrap() {
+        let t = host.tick(HostCommand::None).with_chunk(chunk);
+        host.send(t);
+    }
+}
+
+#[test]
+fn a_host_that_goes_silent_mid_motion_is_stopped_by_the_watchdog() {
+    let p = prefix("silent");
+    let core = Core::start(&p);
+    let mut host = Host::open(&p);
+    host.run_until(|m| m.kind == CoreToHostKind::Step as u16 && m.message[0] == 0);
+    send_plan(&mut host, 3, &small_plan());
+    let seen = host.run_until(|m| m.state == CoreState::Running as u8 && m.points_done >= 2);
+    let beat_at_silence = seen.last().unwrap().heartbeat;
+    // no more ticks: the core's watchdog (25 steps) trips and it stops (within its stop bound)
+    let t0 = Instant::now();
+    let fault = loop {
+        std::thread::sleep(Duration::from_millis(2));
+        if let Some(m) = host.drain().into_iter().find(|m| m.state == CoreState::Faulted as u8) {
+            break m;
+        }
+        assert!(t0.elapsed() < TEST_TIMEOUT, "the core never stopped");
+    };
+    assert_eq!(fault.code, 1, "{}", message_text(&fault.message));
+    assert!(
+        message_text(&fault.message).contains("heartbeat"),
+        "{}",
+        message_text(&fault.message)
+    );
+    let c = Controller::new(&JAKA_ZU3, ControllerConfig::default(), [None; 3], HOME).unwrap();
+    let bound = c.config().watchdog_steps + c.stop_bound_steps(0.002) + 2;
+    let took = fault.heartbeat - beat_at_silence;
+    assert!(
+        took <= bound,
+        "stopped {took} steps after the last heartbeat, bound {bound}"
+    );
+    // it stands: a few more steps, the same setpoint
+    std::thread::sleep(Duration::from_millis(20));
+    let later = host.drain();
+    assert!(later.iter().all(|m| m.setpoint_rad == fault.setpoint_rad));
+    let t = host.tick(HostCommand::Shutdown);
+    host.send(t);
+    let (code, _, err) = core.wait(Duration::from_secs(10));
+    assert_eq!(code, Some(0), "{err}");
+}
+
+fn dead_nodes() -> usize {
+    let mut n = 0;
+    Node::<ipc::Service>::list(Config::global_config(), |s| {
+        if matches!(s, NodeState::Dead(_)) {
+            n += 1;
+        }
+        CallbackProgression::Continue
+    })
+    .unwrap();
+    n
+}
+
+#[test]
+fn a_core_killed_hard_leaves_shared_memory_that_the_next_core_removes() {
+    let p = prefix("killed");
+    let mut first = Core::start(&p);
+    let mut host = Host::open(&p);
+    host.run_until(|m| m.kind == CoreToHostKind::Step as u16);
+    first.child.kill().unwrap(); // SIGKILL: no clean-up of its own
+    first.child.wait().unwrap();
+    drop(first);
+    assert!(dead_nodes() >= 1, "the killed core left no dead node behind");
+    // the next core removes it at start (this process creates no node meanwhile)
+    let second = Core::start(&p);
+    host.run_until(|m| m.kind == CoreToHostKind::Step as u16 && m.heartbeat > 3);
+    let t = host.tick(HostCommand::Shutdown);
+    host.send(t);
+    let (code, _, err) = second.wait(Duration::from_secs(10));
+    assert_eq!(code, Some(0), "{err}");
+    assert!(err.contains("removed the shared memory of"), "{err}");
+}

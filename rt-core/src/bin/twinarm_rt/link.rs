@@ -48,25 +48,19 @@ fn state_code(s: State) -> u8 {
 impl Link {
     /// Creates the node (removing what dead nodes left behind) and the ports.
     pub(crate) fn open(prefix: &str) -> anyhow::Result<Self> {
+        // clean up after dead nodes here rather than inside node creation, to say what was removed
+        let mut config = Config::global_config().clone();
+        config.global.node.cleanup_dead_nodes_on_creation = false;
         let node = NodeBuilder::new()
+            .config(&config)
             .create::<ipc::Service>()
             .map_err(|e| anyhow!("iceoryx2 node: {e:?}"))?;
-        let mut cleaned = 0_u32;
-        let mut failed = 0_u32;
-        Node::<ipc::Service>::list(Config::global_config(), |state| {
-            if let NodeState::<ipc::Service>::Dead(view) = state {
-                match view.try_remove_stale_resources() {
-                    Ok(()) => cleaned += 1,
-                    Err(_) => failed += 1,
-                }
-            }
-            CallbackProgression::Continue
-        })
-        .map_err(|e| anyhow!("iceoryx2 node list: {e:?}"))?;
+        let report = node.try_cleanup_dead_nodes();
+        let (cleaned, failed) = (report.cleanups, report.failed_cleanups);
         let mut notes = Vec::new();
         if cleaned + failed > 0 {
             notes.push(format!(
-                "removed the shared memory of {cleaned} dead node(s){}",
+                "removed the shared memory of {cleaned} dead node(s) (a crashed process){}",
                 if failed > 0 {
                     format!(", {failed} could not be removed")
                 } else {
