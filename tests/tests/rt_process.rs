@@ -388,3 +388,28 @@ fn a_core_killed_hard_leaves_shared_memory_that_the_next_core_removes() {
     assert_eq!(code, Some(0), "{err}");
     assert!(err.contains("removed the shared memory of"), "{err}");
 }
+
+#[test]
+fn a_shutdown_mid_motion_stops_the_arm_before_the_core_ends() {
+    let p = prefix("shutdown");
+    let core = Core::start(&p);
+    let mut host = Host::open(&p);
+    host.run_until(|m| m.kind == CoreToHostKind::Step as u16 && m.message[0] == 0);
+    send_plan(&mut host, 4, &small_plan());
+    let mut seen = host.run_until(|m| m.state == CoreState::Running as u8 && m.points_done >= 2);
+    let t = host.tick(HostCommand::Shutdown);
+    host.send(t);
+    // keep the heartbeat going while the core stops
+    seen.extend(host.run_until(|m| m.kind == CoreToHostKind::Goodbye as u16));
+    let steps: Vec<&CoreToHost> = seen.iter().filter(|m| m.kind == CoreToHostKind::Step as u16).collect();
+    let last = steps.last().unwrap();
+    assert_eq!(last.state, CoreState::Faulted as u8);
+    assert_eq!(last.code, 12, "{}", message_text(&last.message));
+    let n = steps.len();
+    assert!(
+        n >= 2 && steps[n - 2].setpoint_rad == last.setpoint_rad,
+        "it ended standing"
+    );
+    let (code, _, err) = core.wait(Duration::from_secs(10));
+    assert_eq!(code, Some(0), "{err}");
+}

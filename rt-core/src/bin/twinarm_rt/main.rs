@@ -8,7 +8,9 @@
 //!            [--priority 80] [--max-steps N]
 //! ```
 //! It prints its set-up (memory lock, scheduling) on stderr and, at exit or
-//! on SIGUSR1, one JSON line of loop statistics on stdout.
+//! on SIGUSR1, one JSON line of loop statistics on stdout. A shutdown (the
+//! host's command, SIGINT / SIGTERM, or `--max-steps` reached) stops the arm
+//! first (a latched stop fault) and ends the process once it stands.
 #![allow(clippy::std_instead_of_core, clippy::alloc_instead_of_core)]
 
 mod args;
@@ -20,7 +22,7 @@ use core::sync::atomic::Ordering;
 
 use anyhow::Context as _;
 use twinarm_rt_core::policy::Int8Policy;
-use twinarm_rt_core::{Command, Controller, ControllerConfig, StepInput};
+use twinarm_rt_core::{Command, Controller, ControllerConfig, State, StepInput};
 use twinarm_shared::JAKA_ZU3;
 use twinarm_shared::ipc::HostCommand;
 
@@ -78,14 +80,14 @@ fn run() -> anyhow::Result<()> {
     );
     let mut deadline = realtime::now_ns() + period_ns;
     let mut steps: u64 = 0;
+    // a shutdown (command or signal) stops the arm first, then ends the process
+    let mut ending = false;
     loop {
         realtime::sleep_until(deadline);
         let woke = realtime::now_ns();
         let late = woke.saturating_sub(deadline);
-        if realtime::TERMINATE.load(Ordering::Relaxed) {
-            break;
-        }
         let inbox = link.receive(controller.as_mut());
+        ending |= inbox.command == HostCommand::Shutdown || realtime::TERMINATE.load(Ordering::Relaxed);
         if controller.is_none()
             && let Some(q) = inbox.measured
         {
@@ -101,6 +103,7 @@ fn run() -> anyhow::Result<()> {
                 period_s,
                 gripper_done_seq: inbox.gripper_done_seq,
                 command: match inbox.command {
+                    _ if ending => Command::Stop,
                     HostCommand::Stop | HostCommand::Shutdown => Command::Stop,
                     HostCommand::Clear => Command::Clear,
                     HostCommand::None => Command::None,
@@ -117,7 +120,11 @@ fn run() -> anyhow::Result<()> {
         if realtime::REPORT.swap(false, Ordering::Relaxed) {
             println!("{}", jitter.report(args.period_us));
         }
-        if inbox.command == HostCommand::Shutdown || args.max_steps.is_some_and(|m| steps >= m) {
+        let at_rest = controller
+            .as_ref()
+            .is_none_or(|c| matches!(c.state(), State::Idle | State::Done | State::Faulted));
+        ending |= args.max_steps.is_some_and(|m| steps >= m);
+        if ending && at_rest {
             break;
         }
         deadline += period_ns;
