@@ -4,12 +4,15 @@
 /// Bins of one microsecond; later wake-ups land in the last bin (and `max_ns`).
 const BINS: usize = 20_000;
 
-/// Lateness histogram, overruns and the worst case.
+/// Lateness histogram, overruns and the worst case; and the same for the
+/// work of each step (receive, controller step, publish).
 pub(crate) struct Jitter {
     bins: Vec<u32>,
     count: u64,
     max_ns: u64,
     overruns: u64,
+    work_bins: Vec<u32>,
+    work_max_ns: u64,
 }
 
 impl Jitter {
@@ -20,16 +23,23 @@ impl Jitter {
             count: 0,
             max_ns: 0,
             overruns: 0,
+            work_bins: vec![0; BINS],
+            work_max_ns: 0,
         }
     }
 
     /// Records a wake-up `late_ns` after its deadline; `overrun` when the
     /// step ran past the next deadline.
-    pub(crate) fn record(&mut self, late_ns: u64, overrun: bool) {
+    pub(crate) fn record(&mut self, late_ns: u64, work_ns: u64, overrun: bool) {
         let bin = ((late_ns / 1_000) as usize).min(BINS - 1);
         if let Some(b) = self.bins.get_mut(bin) {
             *b = b.saturating_add(1);
         }
+        let bin = ((work_ns / 1_000) as usize).min(BINS - 1);
+        if let Some(b) = self.work_bins.get_mut(bin) {
+            *b = b.saturating_add(1);
+        }
+        self.work_max_ns = self.work_max_ns.max(work_ns);
         self.count += 1;
         self.max_ns = self.max_ns.max(late_ns);
         if overrun {
@@ -43,13 +53,13 @@ impl Jitter {
     }
 
     /// The `q` quantile of the lateness, microseconds (bin upper edge).
-    fn quantile_us(&self, q: f64) -> u64 {
-        if self.count == 0 {
+    fn quantile_us(bins: &[u32], count: u64, q: f64) -> u64 {
+        if count == 0 {
             return 0;
         }
-        let want = ((self.count as f64) * q).ceil().max(1.0) as u64;
+        let want = ((count as f64) * q).ceil().max(1.0) as u64;
         let mut seen = 0_u64;
-        for (i, &n) in self.bins.iter().enumerate() {
+        for (i, &n) in bins.iter().enumerate() {
             seen += u64::from(n);
             if seen >= want {
                 return i as u64 + 1;
@@ -58,16 +68,21 @@ impl Jitter {
         BINS as u64
     }
 
-    /// One line of JSON: steps, overruns, lateness p50 / p99 / max (microseconds).
+    /// One line of JSON: steps, overruns, wake-up lateness and step work
+    /// p50 / p99 (microseconds, 1 us bins: upper edges) and max.
     pub(crate) fn report(&self, period_us: u64) -> String {
+        let q = |bins: &[u32], p| Self::quantile_us(bins, self.count, p);
         format!(
-            "{{\"steps\": {}, \"period_us\": {}, \"overruns\": {}, \"jitter_p50_us\": {}, \"jitter_p99_us\": {}, \"jitter_max_us\": {:.1}}}",
+            "{{\"steps\": {}, \"period_us\": {}, \"overruns\": {}, \"jitter_p50_us\": {}, \"jitter_p99_us\": {}, \"jitter_max_us\": {:.1}, \"step_work_p50_us\": {}, \"step_work_p99_us\": {}, \"step_work_max_us\": {:.1}}}",
             self.count,
             period_us,
             self.overruns,
-            self.quantile_us(0.5),
-            self.quantile_us(0.99),
-            self.max_ns as f64 / 1e3
+            q(&self.bins, 0.5),
+            q(&self.bins, 0.99),
+            self.max_ns as f64 / 1e3,
+            q(&self.work_bins, 0.5),
+            q(&self.work_bins, 0.99),
+            self.work_max_ns as f64 / 1e3
         )
     }
 }

@@ -116,7 +116,7 @@ fn run() -> anyhow::Result<()> {
         }
         steps += 1;
         let done = realtime::now_ns();
-        jitter.record(late, done >= deadline + period_ns);
+        jitter.record(late, done.saturating_sub(woke), done >= deadline + period_ns);
         if realtime::REPORT.swap(false, Ordering::Relaxed) {
             println!("{}", jitter.report(args.period_us));
         }
