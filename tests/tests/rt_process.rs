@@ -215,8 +215,17 @@ fn prefix(name: &str) -> String {
     format!("twinarm_test_{}_{name}", std::process::id())
 }
 
+/// One test at a time: a node created by one test cleans up the dead nodes
+/// another test is looking at, and the core processes share two cores.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    ONE_AT_A_TIME.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
 #[test]
 fn the_core_process_runs_a_plan_sent_over_iceoryx2_to_done() {
+    let _serial = serial();
     let p = prefix("plan");
     let core = Core::start(&p);
     let mut host = Host::open(&p);
@@ -272,6 +281,7 @@ fn the_core_process_runs_a_plan_sent_over_iceoryx2_to_done() {
 
 #[test]
 fn a_message_in_another_protocol_version_is_refused_with_a_clear_message() {
+    let _serial = serial();
     let p = prefix("version");
     let core = Core::start(&p);
     let mut host = Host::open(&p);
@@ -318,6 +328,7 @@ fn send_plan(host: &mut Host, id: u32, plan: &Plan) {
 
 #[test]
 fn a_host_that_goes_silent_mid_motion_is_stopped_by_the_watchdog() {
+    let _serial = serial();
     let p = prefix("silent");
     let core = Core::start(&p);
     let mut host = Host::open(&p);
@@ -371,6 +382,7 @@ fn dead_nodes() -> usize {
 
 #[test]
 fn a_core_killed_hard_leaves_shared_memory_that_the_next_core_removes() {
+    let _serial = serial();
     let p = prefix("killed");
     let mut first = Core::start(&p);
     let mut host = Host::open(&p);
@@ -391,6 +403,7 @@ fn a_core_killed_hard_leaves_shared_memory_that_the_next_core_removes() {
 
 #[test]
 fn a_shutdown_mid_motion_stops_the_arm_before_the_core_ends() {
+    let _serial = serial();
     let p = prefix("shutdown");
     let core = Core::start(&p);
     let mut host = Host::open(&p);
@@ -410,6 +423,43 @@ fn a_shutdown_mid_motion_stops_the_arm_before_the_core_ends() {
         n >= 2 && steps[n - 2].setpoint_rad == last.setpoint_rad,
         "it ended standing"
     );
+    let (code, _, err) = core.wait(Duration::from_secs(10));
+    assert_eq!(code, Some(0), "{err}");
+}
+
+#[test]
+fn a_plan_with_a_wrong_digest_or_a_garbled_chunk_never_moves_the_arm() {
+    let _serial = serial();
+    let p = prefix("refused");
+    let core = Core::start(&p);
+    let mut host = Host::open(&p);
+    host.run_until(|m| m.kind == CoreToHostKind::Step as u16 && m.message[0] == 0);
+    // a garbled chunk: refused with the reason, nothing loaded
+    let plan = small_plan();
+    let mut buf = [0_u8; MAX_PLAN_BYTES];
+    let mut chunk = plan_chunks(5, &plan, &scene(), &mut buf).unwrap().next().unwrap();
+    chunk.bytes[3] ^= 0x10;
+    let t = host.tick(HostCommand::None).with_chunk(chunk);
+    host.send(t);
+    let seen = host.run_until(|m| m.kind == CoreToHostKind::PlanRefused as u16);
+    let text = message_text(&seen.last().unwrap().message);
+    assert!(text.contains("CRC"), "{text}");
+    // a digest that is not the plan's trajectory: accepted, verified, refused standing still
+    let mut lied = plan.clone();
+    lied.trajectory_digest ^= 1;
+    send_plan(&mut host, 6, &lied);
+    let seen = host.run_until(|m| m.kind == CoreToHostKind::Step as u16 && m.state == CoreState::Faulted as u8);
+    let fault = seen.last().unwrap();
+    assert_eq!(fault.code, 5, "{}", message_text(&fault.message));
+    assert!(message_text(&fault.message).contains("digest"));
+    assert!(
+        seen.iter()
+            .filter(|m| m.kind == CoreToHostKind::Step as u16)
+            .all(|m| m.setpoint_rad == HOME.rad),
+        "the arm moved"
+    );
+    let t = host.tick(HostCommand::Shutdown);
+    host.send(t);
     let (code, _, err) = core.wait(Duration::from_secs(10));
     assert_eq!(code, Some(0), "{err}");
 }
