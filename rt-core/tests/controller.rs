@@ -480,3 +480,20 @@ fn two_runs_of_a_stochastic_plan_give_the_same_bits() {
         assert_eq!(x.status, y.status);
     }
 }
+
+#[test]
+fn a_servo_period_out_of_range_or_changed_mid_plan_is_a_fault() {
+    let (mut c, o, hb, _) = mid_motion(NO_POLICIES, 20);
+    let o = c.step(&StepInput {
+        period_s: 0.004,
+        ..input(o.setpoint, hb + 1, 0)
+    });
+    assert_eq!(o.status.fault, Some(Fault::PeriodInvalid));
+    let mut c = controller(NO_POLICIES, HOME);
+    let o = c.step(&StepInput {
+        period_s: f32::NAN,
+        ..input(HOME, 1, 0)
+    });
+    assert_eq!(o.status.fault, Some(Fault::PeriodInvalid));
+    assert_eq!(o.setpoint, HOME);
+}

@@ -82,6 +82,7 @@ fn run() -> anyhow::Result<()> {
     let mut steps: u64 = 0;
     // a shutdown (command or signal) stops the arm first, then ends the process
     let mut ending = false;
+    let mut refused_state = None;
     loop {
         realtime::sleep_until(deadline);
         let woke = realtime::now_ns();
@@ -90,10 +91,15 @@ fn run() -> anyhow::Result<()> {
         ending |= inbox.command == HostCommand::Shutdown || realtime::TERMINATE.load(Ordering::Relaxed);
         if controller.is_none()
             && let Some(q) = inbox.measured
+            && refused_state != Some(q)
         {
             match Controller::new(&JAKA_ZU3, config, policies, q) {
                 Ok(c) => controller = Some(c),
-                Err(e) => eprintln!("twinarm-rt: first robot state refused: {e}"),
+                Err(e) => {
+                    // said once per refused state, not once per step
+                    eprintln!("twinarm-rt: robot state {:?} refused: {e}", q.rad);
+                    refused_state = Some(q);
+                }
             }
         }
         if let Some(c) = controller.as_mut() {
