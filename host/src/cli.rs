@@ -25,8 +25,8 @@ use crate::policy_cmd::{self, PolicyCommand};
 use crate::reach_cmd::{self, ReachArgs};
 use crate::robot_file::{self, RobotFileError};
 use crate::scene_cmd::{self, SceneCmdError, SceneCommand};
-use crate::train_cmd::{self, TrainArgs};
 use crate::sim_cmd::{self, SimControllerArgs, SimGripperArgs};
+use crate::train_cmd::{self, TrainArgs};
 
 /// Exit code for bad input (clap uses it for usage errors too).
 pub(crate) const EXIT_BAD_INPUT: u8 = 2;
