@@ -26,6 +26,7 @@ mod fk_cmd;
 mod ik_cmd;
 mod input;
 pub mod onnx;
+pub mod perception;
 mod plan_cmd;
 pub mod planner;
 mod policy_cmd;

@@ -1,0 +1,14 @@
+//! Perception: ArUco markers seen by the cell's two cameras, turned into a
+//! scene (front camera) and into measured placements (rear camera).
+//!
+//! The pipeline, one stage per file: [`dictionary`] (OpenCV's marker
+//! definitions), [`camera`] (intrinsics, Brown-Conrady distortion, extrinsics),
+//! [`marker_map`] (which marker is on which object), [`detect`] (adaptive
+//! threshold, contours, quads, bits, identification, sub-pixel corners),
+//! [`pose`] (planar PnP: IPPE then Levenberg-Marquardt), [`scene_from_markers`]
+//! (object poses, outliers refused with a reason, missing objects reported).
+//! [`render`] makes synthetic camera images of a scene; the detector never
+//! uses it.
+
+pub mod camera;
+pub mod dictionary;
