@@ -12,3 +12,4 @@
 
 pub mod camera;
 pub mod dictionary;
+pub mod marker_map;
