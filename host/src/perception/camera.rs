@@ -287,6 +287,22 @@ impl CameraModel {
         )
     }
 
+    /// The Jacobian of [`Self::distort`] at `n`.
+    pub fn distortion_jacobian(&self, n: Vector2<f64>) -> nalgebra::Matrix2<f64> {
+        let Distortion { k1, k2, p1, p2, k3 } = self.distortion;
+        let (x, y) = (n.x, n.y);
+        let r2 = x * x + y * y;
+        let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
+        let dr = k1 + r2 * (2.0 * k2 + 3.0 * k3 * r2);
+        let xy = 2.0 * x * y * dr + 2.0 * p1 * x + 2.0 * p2 * y;
+        nalgebra::Matrix2::new(
+            radial + 2.0 * x * x * dr + 2.0 * p1 * y + 6.0 * p2 * x,
+            xy,
+            xy,
+            radial + 2.0 * y * y * dr + 6.0 * p1 * y + 2.0 * p2 * x,
+        )
+    }
+
     /// Normalized (undistorted) coordinates to pixels, through the distortion.
     pub fn normalized_to_px(&self, n: Vector2<f64>) -> Vector2<f64> {
         let d = self.distort(n);
@@ -305,11 +321,7 @@ impl CameraModel {
             if f.norm() < 1e-14 {
                 break;
             }
-            // Jacobian by central differences (the distortion is a smooth polynomial)
-            let h = 1e-7;
-            let jx = (self.distort(n + Vector2::new(h, 0.0)) - self.distort(n - Vector2::new(h, 0.0))) / (2.0 * h);
-            let jy = (self.distort(n + Vector2::new(0.0, h)) - self.distort(n - Vector2::new(0.0, h))) / (2.0 * h);
-            let j = nalgebra::Matrix2::from_columns(&[jx, jy]);
+            let j = self.distortion_jacobian(n);
             match j.try_inverse() {
                 Some(inv) => n -= inv * f,
                 None => break,
@@ -392,6 +404,25 @@ mod tests {
             let p = cam.position_m + ray * 0.8;
             let back = cam.project(p).unwrap();
             assert!((back - px).norm() < 1e-6, "{px:?} -> {back:?}");
+        }
+    }
+
+    #[test]
+    fn the_distortion_jacobian_matches_finite_differences() {
+        let cam = named_or_file("rear").unwrap();
+        for n in [
+            Vector2::new(0.3, -0.2),
+            Vector2::new(-0.5, 0.35),
+            Vector2::new(0.0, 0.0),
+        ] {
+            let h = 1e-6;
+            let jx = (cam.distort(n + Vector2::new(h, 0.0)) - cam.distort(n - Vector2::new(h, 0.0))) / (2.0 * h);
+            let jy = (cam.distort(n + Vector2::new(0.0, h)) - cam.distort(n - Vector2::new(0.0, h))) / (2.0 * h);
+            let j = cam.distortion_jacobian(n);
+            assert!(
+                (j.column(0) - jx).norm() < 1e-7 && (j.column(1) - jy).norm() < 1e-7,
+                "{n:?}"
+            );
         }
     }
 

@@ -13,3 +13,5 @@
 pub mod camera;
 pub mod dictionary;
 pub mod marker_map;
+pub mod render;
+pub mod sensor;
