@@ -10,8 +10,14 @@
 //! [`render`] makes synthetic camera images of a scene; the detector never
 //! uses it.
 
+pub mod bits;
 pub mod camera;
+pub mod candidates;
+pub mod detect;
 pub mod dictionary;
+pub mod homography;
+pub mod marker_image;
 pub mod marker_map;
+pub mod refine;
 pub mod render;
 pub mod sensor;
