@@ -12,14 +12,17 @@ use twinarm_shared::{JAKA_ZU3, RobotModel};
 use crate::bench_cmd::{self, BenchIkArgs};
 use crate::bench_collision_cmd::{self, BenchCollisionArgs};
 use crate::bench_env_cmd::{self, BenchEnvArgs};
+use crate::bench_perception_cmd::{self, BenchPerceptionArgs};
 use crate::bench_policy_cmd::{self, BenchPolicyArgs};
 use crate::experiment_cmd::{self, ExperimentArgs};
 use crate::fk_cmd::{self, FkArgs};
 use crate::ik_cmd::{self, IkArgs};
 use crate::input::InputError;
+use crate::perceive_cmd::{self, PerceiveArgs};
 use crate::plan_cmd::{self, CheckArgs, PlanArgs};
 use crate::policy_cmd::{self, PolicyCommand};
 use crate::reach_cmd::{self, ReachArgs};
+use crate::render_cmd::{self, RenderArgs};
 use crate::robot_file::{self, RobotFileError};
 use crate::scene_cmd::{self, SceneCmdError, SceneCommand};
 
@@ -70,6 +73,10 @@ enum Command {
     /// Policies: run one on an observation
     #[command(subcommand)]
     Policy(PolicyCommand),
+    /// A scene from a camera image: ArUco markers to cubes and obstacles (scene JSON on stdout)
+    Perceive(PerceiveArgs),
+    /// A synthetic camera image of a scene file (PNG on stdout)
+    Render(RenderArgs),
 }
 
 #[derive(Debug, Subcommand)]
@@ -82,6 +89,8 @@ enum BenchCommand {
     Policy(BenchPolicyArgs),
     /// Time the training environment: steps per second, one thread and all threads
     Env(BenchEnvArgs),
+    /// Perception on rendered images of the standard groups: detection, errors, time
+    Perception(BenchPerceptionArgs),
 }
 
 /// Why a command failed.
@@ -141,6 +150,23 @@ fn run_with(args: impl IntoIterator<Item = OsString>) -> u8 {
             return u8::try_from(e.exit_code()).unwrap_or(EXIT_BAD_INPUT);
         }
     };
+    if let Command::Render(args) = &cli.command {
+        // the one command whose output is bytes, not a line of text
+        let result = render_cmd::run(args).and_then(|png| {
+            let mut stdout = io::stdout().lock();
+            stdout
+                .write_all(&png)
+                .and_then(|()| stdout.flush())
+                .map_err(|e| CmdError::Output(e.to_string()))
+        });
+        return match result {
+            Ok(()) => 0,
+            Err(e) => {
+                let _ = writeln!(io::stderr(), "twinarm: error: {e}");
+                e.exit_code()
+            }
+        };
+    }
     let result = execute(&cli).and_then(|out| {
         let mut stdout = io::stdout().lock();
         writeln!(stdout, "{}", out.json)
@@ -174,11 +200,15 @@ fn execute(cli: &Cli) -> Result<Output, CmdError> {
         Command::Bench(BenchCommand::Policy(args)) => bench_policy_cmd::run(args),
         Command::Policy(cmd) => policy_cmd::run(cmd),
         Command::Bench(BenchCommand::Env(args)) => bench_env_cmd::run(args, &model),
+        Command::Bench(BenchCommand::Perception(args)) => bench_perception_cmd::run(args),
         Command::Scene(cmd) => scene_cmd::run(cmd),
         Command::Experiment(args) => experiment_cmd::run(args, &model),
         Command::Plan(args) => plan_cmd::plan(args, &model),
         Command::Check(args) => plan_cmd::check(args, &model),
         Command::Reach(args) => reach_cmd::run(args, &model),
+        Command::Perceive(args) => perceive_cmd::run(args),
+        // run_with writes its PNG bytes before it gets here
+        Command::Render(_) => Err(CmdError::Output("render writes PNG bytes, not a line of text".into())),
     }
 }
 

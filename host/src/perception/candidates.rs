@@ -18,6 +18,11 @@ pub struct CandidateParams {
     pub threshold_windows_px: Vec<u32>,
     /// A pixel is foreground when it is this much darker than its window's mean.
     pub threshold_constant: i32,
+    /// ... and darker than this share of that mean (not in OpenCV): ink is
+    /// far darker than paper, a wooden or painted side face is not, so a
+    /// marker's border stays apart from the dark side of its own cube across
+    /// a thin white margin. 1.0 turns it off.
+    pub max_foreground_ratio: f64,
     /// Smallest contour perimeter, as a fraction of the larger image side.
     pub min_perimeter_rate: f64,
     /// Largest contour perimeter, as a fraction of the larger image side.
@@ -35,6 +40,7 @@ impl Default for CandidateParams {
         Self {
             threshold_windows_px: vec![13, 23],
             threshold_constant: 7,
+            max_foreground_ratio: 0.6,
             min_perimeter_rate: 0.03,
             max_perimeter_rate: 4.0,
             polygonal_approx_accuracy_rate: 0.03,
@@ -63,7 +69,11 @@ impl Candidate {
 /// The foreground of an adaptive threshold: 255 where the pixel is more than
 /// `constant` below the mean of its `window` x `window` neighbourhood
 /// (OpenCV's ADAPTIVE_THRESH_MEAN_C with THRESH_BINARY_INV), else 0.
-pub fn threshold_dark(gray: &GrayImage, window: u32, constant: i32) -> GrayImage {
+///
+/// With `ratio` < 1, a foreground pixel must also be darker than `ratio`
+/// times the mean.
+pub fn threshold_dark(gray: &GrayImage, window: u32, constant: i32, ratio: f64) -> GrayImage {
+    let ratio_q10 = (ratio.clamp(0.0, 1.0) * 1024.0) as i64;
     let (w, h) = gray.dimensions();
     let (wu, hu) = (w as usize, h as usize);
     let r = (window / 2).max(1) as usize;
@@ -88,7 +98,7 @@ pub fn threshold_dark(gray: &GrayImage, window: u32, constant: i32) -> GrayImage
             let n = ((y1 - y0) * (x1 - x0)) as i64;
             // pixel < mean - C  <=>  pixel * n < sum - C * n
             let p = i64::from(src[y * wu + x]);
-            if p * n < i64::from(sum) - i64::from(constant) * n {
+            if p * n < i64::from(sum) - i64::from(constant) * n && p * n * 1024 < i64::from(sum) * ratio_q10 {
                 out[y * wu + x] = 255;
             }
         }
@@ -116,7 +126,7 @@ pub fn quads_in(binary: &GrayImage, params: &CandidateParams) -> Vec<Candidate> 
         if perimeter < min_perimeter || perimeter > max_perimeter {
             continue;
         }
-        let poly = approximate_polygon_dp(&contour.points, perimeter * params.polygonal_approx_accuracy_rate, true);
+        let poly = approximate_closed(&contour.points, perimeter * params.polygonal_approx_accuracy_rate);
         if poly.len() != 4 || !convex(&poly) {
             continue;
         }
@@ -145,6 +155,51 @@ pub fn quads_in(binary: &GrayImage, params: &CandidateParams) -> Vec<Candidate> 
     out
 }
 
+/// Douglas-Peucker on a closed contour, started at the point farthest from
+/// the centroid (a corner, where a quad has one; imageproc keeps the start
+/// point as a vertex wherever it lies), then without vertices that lie
+/// within `epsilon` of the line through their neighbours.
+fn approximate_closed(points: &[Point<i32>], epsilon: f64) -> Vec<Point<i32>> {
+    let n = points.len().max(1) as f64;
+    let (sx, sy) = points
+        .iter()
+        .fold((0.0, 0.0), |(x, y), p| (x + f64::from(p.x), y + f64::from(p.y)));
+    let (cx, cy) = (sx / n, sy / n);
+    let far = points
+        .iter()
+        .enumerate()
+        .max_by(|(_, a), (_, b)| {
+            let da = (f64::from(a.x) - cx).powi(2) + (f64::from(a.y) - cy).powi(2);
+            let db = (f64::from(b.x) - cx).powi(2) + (f64::from(b.y) - cy).powi(2);
+            da.total_cmp(&db)
+        })
+        .map_or(0, |(i, _)| i);
+    let mut rotated = points[far..].to_vec();
+    rotated.extend_from_slice(&points[..far]);
+    let mut poly = approximate_polygon_dp(&rotated, epsilon, true);
+    loop {
+        let k = poly.len();
+        if k <= 3 {
+            return poly;
+        }
+        let collinear = (0..k).find(|&i| {
+            let a = poly[(i + k - 1) % k];
+            let b = poly[i];
+            let c = poly[(i + 1) % k];
+            let (abx, aby) = (f64::from(c.x - a.x), f64::from(c.y - a.y));
+            let len = (abx * abx + aby * aby).sqrt().max(1e-9);
+            let d = (abx * f64::from(b.y - a.y) - aby * f64::from(b.x - a.x)).abs() / len;
+            d < epsilon
+        });
+        match collinear {
+            Some(i) => {
+                poly.remove(i);
+            }
+            None => return poly,
+        }
+    }
+}
+
 fn convex(p: &[Point<i32>]) -> bool {
     let mut sign = 0i64;
     for i in 0..p.len() {
@@ -170,7 +225,7 @@ fn convex(p: &[Point<i32>]) -> bool {
 pub fn candidates(gray: &GrayImage, params: &CandidateParams) -> Vec<Candidate> {
     let mut all: Vec<Candidate> = Vec::new();
     for &window in &params.threshold_windows_px {
-        let binary = threshold_dark(gray, window, params.threshold_constant);
+        let binary = threshold_dark(gray, window, params.threshold_constant, params.max_foreground_ratio);
         for c in quads_in(&binary, params) {
             let duplicate = all.iter().any(|o| {
                 let mean: f64 = (0..4).map(|i| (o.corners[i] - c.corners[i]).norm()).sum::<f64>() / 4.0;
@@ -203,12 +258,21 @@ mod tests {
 
     #[test]
     fn the_threshold_marks_dark_pixels_against_their_neighbourhood() {
-        let b = threshold_dark(&square_image(), 13, 7);
+        let b = threshold_dark(&square_image(), 13, 7, 1.0);
         assert_eq!(b.get_pixel(20, 14).0[0], 255);
         assert_eq!(b.get_pixel(5, 5).0[0], 0);
+        // a mid-grey patch beside white is not dark enough for the ratio
+        let mut grey = GrayImage::from_pixel(40, 40, Luma([230]));
+        for y in 0..40 {
+            for x in 20..40 {
+                grey.put_pixel(x, y, Luma([120]));
+            }
+        }
+        assert_eq!(threshold_dark(&grey, 13, 7, 1.0).get_pixel(21, 20).0[0], 255);
+        assert_eq!(threshold_dark(&grey, 13, 7, 0.6).get_pixel(21, 20).0[0], 0);
         // a uniform image has no foreground
         let flat = GrayImage::from_pixel(30, 30, Luma([100]));
-        assert!(threshold_dark(&flat, 13, 7).pixels().all(|p| p.0[0] == 0));
+        assert!(threshold_dark(&flat, 13, 7, 0.6).pixels().all(|p| p.0[0] == 0));
     }
 
     #[test]

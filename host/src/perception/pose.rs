@@ -167,27 +167,34 @@ pub fn refine(pose: &Pose, model: &[Vector3<f64>; 4], obs: &[Vector2<f64>; 4]) -
     Some((p, rms(&r)))
 }
 
-/// The pose of a square marker of side `side_m` from its corners in
-/// normalized undistorted coordinates (OpenCV's corner order).
-pub fn solve_square(side_m: f64, obs: &[Vector2<f64>; 4]) -> Option<MarkerPose> {
+/// Both refined poses of a square marker of side `side_m` from its corners
+/// in normalized undistorted coordinates (OpenCV's corner order), better
+/// first. A small or distant marker's two poses fit almost equally well
+/// (the planar ambiguity); a caller with prior knowledge picks between them.
+pub fn solve_square_both(side_m: f64, obs: &[Vector2<f64>; 4]) -> Option<[MarkerPose; 2]> {
     let model = square_model(side_m);
     let [a, b] = ippe_square(side_m, obs)?;
     let (pa, ea) = refine(&a, &model, obs)?;
-    let eb = refine(&b, &model, obs).map_or(f64::INFINITY, |(_, e)| e);
-    let (best, best_e, other_e) = if ea <= eb {
-        (pa, ea, eb)
-    } else {
-        let (pb, eb) = refine(&b, &model, obs)?;
-        (pb, eb, ea)
+    let (pb, eb) = refine(&b, &model, obs).unwrap_or((b, f64::INFINITY));
+    let mk = |p, e, o| MarkerPose {
+        camera_from_marker: p,
+        rms_normalized: e,
+        other_rms_normalized: o,
     };
-    if best.translation.z <= 0.0 {
+    let (first, second) = if ea <= eb {
+        (mk(pa, ea, eb), mk(pb, eb, ea))
+    } else {
+        (mk(pb, eb, ea), mk(pa, ea, eb))
+    };
+    if first.camera_from_marker.translation.z <= 0.0 {
         return None;
     }
-    Some(MarkerPose {
-        camera_from_marker: best,
-        rms_normalized: best_e,
-        other_rms_normalized: other_e,
-    })
+    Some([first, second])
+}
+
+/// The better of [`solve_square_both`].
+pub fn solve_square(side_m: f64, obs: &[Vector2<f64>; 4]) -> Option<MarkerPose> {
+    solve_square_both(side_m, obs).map(|[a, _]| a)
 }
 
 #[cfg(test)]

@@ -178,6 +178,43 @@ fn avg(it: impl Iterator<Item = [f64; 3]>, n: usize) -> [f64; 3] {
     s.map(|v| v / n as f64)
 }
 
+/// The markers of `scene` that `camera` sees whole: every corner and the
+/// centre in the image (10 px in from the border) and the first thing on the
+/// ray to each of them is that marker (not another object, not the arm).
+pub fn visible_markers(
+    scene: &Scene,
+    cell: &CellSpec,
+    camera: &CameraModel,
+    markers: &MarkerMap,
+    options: &RenderOptions,
+) -> Vec<u16> {
+    let world = World::new(scene, cell, camera, markers, options);
+    let mut out = Vec::new();
+    for (k, b) in world.blocks.iter().enumerate() {
+        let Some(m) = b.marker else { continue };
+        let [c, s] = b.cos_sin;
+        let to_world =
+            |p: Vector3<f64>| Vector3::new(b.xy_m[0] + c * p.x - s * p.y, b.xy_m[1] + s * p.x + c * p.y, p.z);
+        // points just inside the corners, and the centre
+        let mut pts: Vec<Vector3<f64>> = m
+            .corners_marker()
+            .iter()
+            .map(|q| m.marker_to_object(q * 0.97))
+            .collect();
+        pts.push(m.marker_to_object(Vector3::zeros()));
+        let seen = pts.iter().all(|p| {
+            let Some(px) = camera.project(to_world(*p)) else {
+                return false;
+            };
+            camera.in_image(px, 10.0) && (world.sample(camera, px).label >> 16) == k as u32 + 1
+        });
+        if seen {
+            out.push(m.id);
+        }
+    }
+    out
+}
+
 /// Runs `f` for rows 0..n on all cores, in order.
 fn parallel_rows<T: Send>(n: usize, f: impl Fn(usize) -> T + Sync) -> Vec<T> {
     let threads = std::thread::available_parallelism().map_or(1, |t| t.get()).clamp(1, 16);

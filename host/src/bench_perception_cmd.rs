@@ -1,0 +1,109 @@
+//! `twinarm bench perception`: perception measured on rendered images of the
+//! standard groups (1280x720): detection rate, false detections, position and
+//! yaw errors against the ground truth, detection time per image; with
+//! `--curves`, the same against sensor noise and blur.
+
+use serde::Serialize;
+use twinarm_shared::PAPER_CELL;
+
+use crate::cli::{CmdError, Output};
+use crate::input::InputError;
+use crate::perception::camera;
+use crate::perception::detect::DetectorParams;
+use crate::perception::evaluate::{Figures, evaluate_groups};
+use crate::perception::marker_map;
+use crate::perception::render::RenderOptions;
+
+/// Arguments of `twinarm bench perception`.
+#[derive(Debug, clap::Args)]
+pub(crate) struct BenchPerceptionArgs {
+    /// Standard groups rendered (group g is scene seed g)
+    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..=100))]
+    groups: u64,
+    /// The camera: front, rear, or a camera file
+    #[arg(long, default_value = "front")]
+    camera: String,
+    /// Detections timed per image (the median is kept)
+    #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u64).range(1..=100))]
+    repeats: u64,
+    /// Also measure against noise and blur (slower)
+    #[arg(long)]
+    curves: bool,
+}
+
+#[derive(Serialize)]
+struct CurvePoint {
+    noise_sigma: f64,
+    blur_sigma_px: f64,
+    detection_rate: f64,
+    false_detections: usize,
+    position_error_median_mm: Option<f64>,
+    yaw_error_median_deg: Option<f64>,
+}
+
+#[derive(Serialize)]
+struct Json {
+    camera: String,
+    width_px: u32,
+    height_px: u32,
+    groups: u64,
+    noise_sigma: f64,
+    blur_sigma_px: f64,
+    figures: Figures,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    noise_curve: Vec<CurvePoint>,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    blur_curve: Vec<CurvePoint>,
+}
+
+pub(crate) fn run(args: &BenchPerceptionArgs) -> Result<Output, CmdError> {
+    let cam = camera::named_or_file(&args.camera).map_err(|e| InputError::new("--camera", e.to_string()))?;
+    let map = marker_map::builtin(&PAPER_CELL).map_err(|e| InputError::new("--markers", e.to_string()))?;
+    let detector = DetectorParams::default();
+    let options = RenderOptions::default();
+    let run = |o: &RenderOptions, repeats: usize| {
+        evaluate_groups(&PAPER_CELL, &cam, &map, args.groups, o, &detector, repeats)
+            .map(|(f, _)| f)
+            .map_err(|e| CmdError::from(InputError::new("--groups", e.to_string())))
+    };
+    let figures = run(&options, args.repeats as usize)?;
+    let mut noise_curve = Vec::new();
+    let mut blur_curve = Vec::new();
+    if args.curves {
+        let point = |o: RenderOptions| -> Result<CurvePoint, CmdError> {
+            let f = run(&o, 1)?;
+            Ok(CurvePoint {
+                noise_sigma: o.noise_sigma,
+                blur_sigma_px: o.blur_sigma_px,
+                detection_rate: f.detection_rate,
+                false_detections: f.false_detections,
+                position_error_median_mm: f.position_error_median_mm,
+                yaw_error_median_deg: f.yaw_error_median_deg,
+            })
+        };
+        for noise_sigma in [0.0, 2.0, 5.0, 10.0, 20.0, 30.0] {
+            noise_curve.push(point(RenderOptions { noise_sigma, ..options })?);
+        }
+        for blur_sigma_px in [0.0, 0.6, 1.0, 1.5, 2.0, 3.0] {
+            blur_curve.push(point(RenderOptions {
+                blur_sigma_px,
+                ..options
+            })?);
+        }
+    }
+    let (w, h) = cam.size_px();
+    Output::json(
+        &Json {
+            camera: cam.name.clone(),
+            width_px: w,
+            height_px: h,
+            groups: args.groups,
+            noise_sigma: options.noise_sigma,
+            blur_sigma_px: options.blur_sigma_px,
+            figures,
+            noise_curve,
+            blur_curve,
+        },
+        0,
+    )
+}

@@ -1,0 +1,379 @@
+//! From detected markers to a scene: each marker's pose (planar PnP in the
+//! camera, then the world through the extrinsics), its object's pose on the
+//! table (x, y, yaw; refined on the reprojection error of the marker's
+//! corners with the object standing upright on the table, z = 0), and the
+//! checks that refuse an outlier with a reason: an id not in the map, an id
+//! seen twice, a marker too small to trust, a pose that is not upright on
+//! the table, off the table, or inside another object. Objects of the map
+//! that were not seen are listed as missing, never guessed.
+
+use core::f64::consts::{FRAC_PI_2, PI};
+use core::fmt;
+
+use nalgebra::{Matrix3, Vector2, Vector3};
+use twinarm_shared::{CellSpec, Cube, Footprint, Obstacle, Scene};
+
+use crate::perception::camera::CameraModel;
+use crate::perception::detect::Detection;
+use crate::perception::lm;
+use crate::perception::marker_map::{MarkerEntry, MarkerMap, ObjectKind, ObjectRef, object_size_m};
+use crate::perception::pose::{MarkerPose, solve_square_both};
+
+/// Acceptance limits.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AcceptParams {
+    /// Smallest side of a trusted marker in the image, pixels.
+    pub min_marker_side_px: f64,
+    /// Largest RMS corner reprojection error of an object's fit, pixels.
+    pub max_reprojection_px: f64,
+    /// Largest tilt of an object from upright, degrees.
+    pub max_tilt_deg: f64,
+    /// Largest height of an object's base above or below the table, metres.
+    pub max_base_height_m: f64,
+}
+
+impl Default for AcceptParams {
+    fn default() -> Self {
+        Self {
+            min_marker_side_px: 12.0,
+            max_reprojection_px: 1.5,
+            max_tilt_deg: 20.0,
+            max_base_height_m: 0.02,
+        }
+    }
+}
+
+/// An object's pose on the table, measured.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct ObjectPose {
+    /// The object.
+    #[serde(skip)]
+    pub object: ObjectRef,
+    /// The marker it was measured by.
+    pub marker_id: u16,
+    /// Footprint centre, metres.
+    pub xy_m: [f64; 2],
+    /// Yaw, radians, reduced by the footprint's symmetry (a square's quarter turn).
+    pub yaw_rad: f64,
+    /// Yaw as the marker gives it, not reduced, radians.
+    pub marker_yaw_rad: f64,
+    /// RMS reprojection error of the corners after the fit, pixels.
+    pub reprojection_px: f64,
+    /// Shortest side of the marker in the image, pixels.
+    pub marker_side_px: f64,
+    /// The free (6-DOF) marker pose's object base height, metres (about 0 for a good one).
+    pub pnp_base_height_m: f64,
+    /// The free marker pose's tilt from upright, degrees.
+    pub pnp_tilt_deg: f64,
+}
+
+/// Why a marker was not used.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum RefusalReason {
+    /// Its id is not in the marker map.
+    UnknownId,
+    /// The id was seen more than once.
+    DuplicateId,
+    /// Smaller than [`AcceptParams::min_marker_side_px`].
+    TooSmall {
+        /// Its shortest side, pixels.
+        side_px: f64,
+    },
+    /// No pose could be computed (degenerate corners).
+    NoPose,
+    /// The free pose is not an object standing on the table.
+    NotUpright {
+        /// Tilt, degrees.
+        tilt_deg: f64,
+        /// Base height, metres.
+        base_height_m: f64,
+    },
+    /// The fit leaves too large a reprojection error.
+    PoorFit {
+        /// RMS error, pixels.
+        rms_px: f64,
+    },
+    /// The footprint is not wholly on the table.
+    OffTable {
+        /// Where, metres.
+        xy_m: [f64; 2],
+    },
+    /// The footprint overlaps an object already accepted.
+    InsideAnother(ObjectRef),
+}
+
+impl fmt::Display for RefusalReason {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            Self::UnknownId => write!(f, "unknown id (not in the marker map)"),
+            Self::DuplicateId => write!(f, "duplicate id (seen more than once)"),
+            Self::TooSmall { side_px } => write!(f, "marker too small to trust ({side_px:.1} px side)"),
+            Self::NoPose => write!(f, "no pose (degenerate corners)"),
+            Self::NotUpright {
+                tilt_deg,
+                base_height_m,
+            } => write!(
+                f,
+                "pose is not an object standing on the table (tilt {tilt_deg:.1} deg, base {:.1} mm from the table)",
+                base_height_m * 1e3
+            ),
+            Self::PoorFit { rms_px } => write!(f, "corners fit poorly ({rms_px:.2} px RMS)"),
+            Self::OffTable { xy_m } => write!(f, "pose off the table at ({:.3}, {:.3}) m", xy_m[0], xy_m[1]),
+            Self::InsideAnother(o) => write!(f, "pose inside {o}"),
+        }
+    }
+}
+
+/// A marker that was not used, and why.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Refusal {
+    /// The marker id as decoded.
+    pub marker_id: u16,
+    /// Its centre in the image, pixels.
+    pub centre_px: [f64; 2],
+    /// Why.
+    pub reason: RefusalReason,
+}
+
+impl fmt::Display for Refusal {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "marker {} at ({:.0}, {:.0}) px refused: {}",
+            self.marker_id, self.centre_px[0], self.centre_px[1], self.reason
+        )
+    }
+}
+
+/// What perception made of one image.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Perceived {
+    /// The scene: the accepted cubes (by id) and obstacles (by index).
+    pub scene: Scene,
+    /// Every accepted object's measured pose.
+    pub objects: Vec<ObjectPose>,
+    /// Markers not used.
+    pub refused: Vec<Refusal>,
+    /// Objects of the map not seen (or whose marker was refused).
+    pub missing: Vec<ObjectRef>,
+}
+
+/// Reduces `yaw` by the symmetry of a footprint of size `x` by `y`: a square
+/// repeats every quarter turn (into [-pi/4, pi/4)), a rectangle every half
+/// turn (into [-pi/2, pi/2)), as the scene generator draws them.
+pub fn reduce_yaw(yaw: f64, size_x: f64, size_y: f64) -> f64 {
+    let period = if (size_x - size_y).abs() < 1e-9 { FRAC_PI_2 } else { PI };
+    (yaw + period / 2.0).rem_euclid(period) - period / 2.0
+}
+
+/// Smallest difference of two yaws under the symmetry of `reduce_yaw`.
+pub fn yaw_difference(a: f64, b: f64, size_x: f64, size_y: f64) -> f64 {
+    reduce_yaw(a - b, size_x, size_y).abs()
+}
+
+/// The world corners of `marker` for an object at (`x`, `y`, `yaw`) standing on the table.
+fn corners_world(marker: &MarkerEntry, x: f64, y: f64, yaw: f64) -> [Vector3<f64>; 4] {
+    let (s, c) = yaw.sin_cos();
+    let r = Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0);
+    marker
+        .corners_marker()
+        .map(|m| r * marker.marker_to_object(m) + Vector3::new(x, y, 0.0))
+}
+
+fn fit_residuals(
+    camera: &CameraModel,
+    marker: &MarkerEntry,
+    obs: &[Vector2<f64>; 4],
+    p: &[f64; 3],
+) -> Option<Vec<f64>> {
+    let mut r = Vec::with_capacity(8);
+    for (w, o) in corners_world(marker, p[0], p[1], p[2]).iter().zip(obs) {
+        let px = camera.project(*w)?;
+        r.push(px.x - o.x);
+        r.push(px.y - o.y);
+    }
+    Some(r)
+}
+
+/// The pose of the object carrying `marker`, from one detection.
+fn object_pose(
+    camera: &CameraModel,
+    cell: &CellSpec,
+    marker: &MarkerEntry,
+    d: &Detection,
+    params: &AcceptParams,
+) -> Result<ObjectPose, RefusalReason> {
+    let side_px = d.min_side_px();
+    if side_px < params.min_marker_side_px {
+        return Err(RefusalReason::TooSmall { side_px });
+    }
+    let normalized = d
+        .corners_normalized
+        .unwrap_or_else(|| d.corners_px.map(|p| camera.undistort_px(p)));
+    let poses = solve_square_both(marker.side_m, &normalized).ok_or(RefusalReason::NoPose)?;
+    // of IPPE's two poses, the upright one when both fit (the planar
+    // ambiguity of a small marker), else the better fit
+    let upright = |mp: &MarkerPose| {
+        let cm = mp.camera_from_marker;
+        let r_wm = camera.world_from_camera * cm.rotation;
+        let p_wm = camera.world_from_camera * cm.translation + camera.position_m;
+        let r_wo = r_wm * marker.face.object_from_marker().transpose();
+        let p_wo = p_wm - r_wo * Vector3::from(marker.offset_m);
+        let tilt_deg = r_wo[(2, 2)].clamp(-1.0, 1.0).acos().to_degrees();
+        (r_wo, p_wo, tilt_deg)
+    };
+    let candidates = poses.map(|p| (upright(&p), p.rms_normalized));
+    let best_rms = candidates[0].1;
+    let (r_wo, p_wo, tilt_deg) = candidates
+        .iter()
+        .filter(|(_, e)| *e <= 4.0 * best_rms + 1e-9 / camera.intrinsics.fx_px)
+        .map(|(u, _)| *u)
+        .min_by(|a, b| a.2.total_cmp(&b.2))
+        .unwrap_or(candidates[0].0);
+    let base_height_m = p_wo.z;
+    if tilt_deg > params.max_tilt_deg || base_height_m.abs() > params.max_base_height_m {
+        return Err(RefusalReason::NotUpright {
+            tilt_deg,
+            base_height_m,
+        });
+    }
+    let yaw0 = r_wo[(1, 0)].atan2(r_wo[(0, 0)]);
+    let (fit, cost) = lm::minimize(
+        [p_wo.x, p_wo.y, yaw0],
+        |p| fit_residuals(camera, marker, &d.corners_px, p),
+        40,
+    )
+    .ok_or(RefusalReason::NoPose)?;
+    let rms_px = (cost / 4.0).sqrt();
+    if rms_px > params.max_reprojection_px {
+        return Err(RefusalReason::PoorFit { rms_px });
+    }
+    let [sx, sy, _] = object_size_m(cell, marker.object);
+    Ok(ObjectPose {
+        object: marker.object_ref(),
+        marker_id: marker.id,
+        xy_m: [fit[0], fit[1]],
+        yaw_rad: reduce_yaw(fit[2], sx, sy),
+        marker_yaw_rad: (fit[2] + PI).rem_euclid(2.0 * PI) - PI,
+        reprojection_px: rms_px,
+        marker_side_px: side_px,
+        pnp_base_height_m: base_height_m,
+        pnp_tilt_deg: tilt_deg,
+    })
+}
+
+fn footprint(cell: &CellSpec, o: &ObjectPose) -> Footprint {
+    let [sx, sy, _] = object_size_m(cell, o.object.kind);
+    Footprint {
+        xy_m: [o.xy_m[0] as f32, o.xy_m[1] as f32],
+        half_m: [(sx / 2.0) as f32, (sy / 2.0) as f32],
+        yaw_rad: o.yaw_rad as f32,
+    }
+}
+
+/// Turns `detections` made in `camera`'s image into a scene, per `map` and `cell`.
+pub fn perceive(
+    detections: &[Detection],
+    camera: &CameraModel,
+    map: &MarkerMap,
+    cell: &CellSpec,
+    params: &AcceptParams,
+) -> Perceived {
+    let mut refused = Vec::new();
+    let refuse = |d: &Detection, reason| Refusal {
+        marker_id: d.id,
+        centre_px: [d.centre_px().x, d.centre_px().y],
+        reason,
+    };
+    let mut measured: Vec<ObjectPose> = Vec::new();
+    for d in detections {
+        let Some(entry) = map.by_id(d.id) else {
+            refused.push(refuse(d, RefusalReason::UnknownId));
+            continue;
+        };
+        if detections.iter().filter(|o| o.id == d.id).count() > 1 {
+            refused.push(refuse(d, RefusalReason::DuplicateId));
+            continue;
+        }
+        match object_pose(camera, cell, entry, d, params) {
+            Ok(p) => measured.push(p),
+            Err(reason) => refused.push(refuse(d, reason)),
+        }
+    }
+    // best fits first: of two overlapping objects the worse fit is refused
+    measured.sort_by(|a, b| a.reprojection_px.total_cmp(&b.reprojection_px));
+    let mut accepted: Vec<ObjectPose> = Vec::new();
+    for p in measured {
+        let fp = footprint(cell, &p);
+        let centre_px = map
+            .by_id(p.marker_id)
+            .and_then(|e| {
+                let w = corners_world(e, p.xy_m[0], p.xy_m[1], p.marker_yaw_rad);
+                let s: Vector3<f64> = w.iter().sum::<Vector3<f64>>() / 4.0;
+                camera.project(s)
+            })
+            .map_or([0.0, 0.0], |c| [c.x, c.y]);
+        let refusal = |reason| Refusal {
+            marker_id: p.marker_id,
+            centre_px,
+            reason,
+        };
+        if !fp.corners().iter().all(|c| cell.table.contains(*c)) {
+            refused.push(refusal(RefusalReason::OffTable { xy_m: p.xy_m }));
+            continue;
+        }
+        if let Some(o) = accepted.iter().find(|o| footprint(cell, o).overlaps(&fp)) {
+            refused.push(refusal(RefusalReason::InsideAnother(o.object)));
+            continue;
+        }
+        accepted.push(p);
+    }
+    accepted.sort_by_key(|p| p.object);
+    let mut scene = Scene::default();
+    for p in &accepted {
+        let xy_m = [p.xy_m[0] as f32, p.xy_m[1] as f32];
+        let yaw_rad = p.yaw_rad as f32;
+        // capacity: the map holds at most MAX_MARKERS; a scene file past the
+        // scene's capacity keeps the first ones, the rest are reported missing
+        let _ = match p.object.kind {
+            ObjectKind::Cube => scene
+                .cubes
+                .push(Cube {
+                    id: p.object.index,
+                    xy_m,
+                    yaw_rad,
+                })
+                .map_err(|_| ()),
+            ObjectKind::Obstacle => scene.obstacles.push(Obstacle { xy_m, yaw_rad }).map_err(|_| ()),
+        };
+    }
+    let missing = map
+        .markers
+        .iter()
+        .map(MarkerEntry::object_ref)
+        .filter(|o| !accepted.iter().any(|p| p.object == *o))
+        .collect();
+    Perceived {
+        scene,
+        objects: accepted,
+        refused,
+        missing,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+    use super::*;
+
+    #[test]
+    fn yaw_is_reduced_by_the_footprints_symmetry() {
+        let q = FRAC_PI_2;
+        assert!((reduce_yaw(0.3 + q, 1.0, 1.0) - 0.3).abs() < 1e-12);
+        assert!((reduce_yaw(-0.3 - 3.0 * q, 1.0, 1.0) + 0.3).abs() < 1e-12);
+        assert!((reduce_yaw(0.3 + PI, 1.0, 2.0) - 0.3).abs() < 1e-12);
+        assert!(reduce_yaw(core::f64::consts::FRAC_PI_4, 1.0, 1.0) < 0.0);
+        assert!(yaw_difference(0.78, -0.78, 1.0, 1.0) < 0.02);
+    }
+}
