@@ -366,6 +366,26 @@ mod tests {
     #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
     use super::*;
+    use crate::perception::camera::named_or_file;
+    use crate::perception::marker_map::builtin;
+    use twinarm_shared::PAPER_CELL;
+
+    /// The detection a perfect detector makes of `id` on its object at (x, y, yaw).
+    fn seen(cam: &CameraModel, map: &MarkerMap, id: u16, x: f64, y: f64, yaw: f64) -> Detection {
+        let e = map.by_id(id).unwrap();
+        let corners_px = corners_world(e, x, y, yaw).map(|w| cam.project(w).unwrap());
+        Detection {
+            id,
+            corners_px,
+            corners_normalized: None,
+            corrected_bits: 0,
+            refined: true,
+        }
+    }
+
+    fn setup() -> (CameraModel, MarkerMap) {
+        (named_or_file("front").unwrap(), builtin(&PAPER_CELL).unwrap())
+    }
 
     #[test]
     fn yaw_is_reduced_by_the_footprints_symmetry() {
@@ -375,5 +395,129 @@ mod tests {
         assert!((reduce_yaw(0.3 + PI, 1.0, 2.0) - 0.3).abs() < 1e-12);
         assert!(reduce_yaw(core::f64::consts::FRAC_PI_4, 1.0, 1.0) < 0.0);
         assert!(yaw_difference(0.78, -0.78, 1.0, 1.0) < 0.02);
+    }
+
+    #[test]
+    fn exact_corners_give_the_exact_pose_and_the_rest_is_missing() {
+        let (cam, map) = setup();
+        let d = [
+            seen(&cam, &map, 0, 0.1, 0.38, 1.2),
+            seen(&cam, &map, 40, -0.1, 0.45, 0.0),
+        ];
+        let p = perceive(&d, &cam, &map, &PAPER_CELL, &AcceptParams::default());
+        assert!(p.refused.is_empty(), "{:?}", p.refused);
+        assert_eq!(p.scene.cubes.len(), 1);
+        let c = p.scene.cubes[0];
+        assert!((f64::from(c.xy_m[0]) - 0.1).abs() < 1e-6 && (f64::from(c.xy_m[1]) - 0.38).abs() < 1e-6);
+        // 1.2 rad reduced by the quarter turn
+        assert!((f64::from(c.yaw_rad) - (1.2 - FRAC_PI_2)).abs() < 1e-6, "{}", c.yaw_rad);
+        assert_eq!(p.scene.obstacles.len(), 1);
+        assert_eq!(p.missing.len(), 7);
+        assert!(p.missing.contains(&ObjectRef {
+            kind: ObjectKind::Obstacle,
+            index: 1
+        }));
+        assert!(
+            p.objects
+                .iter()
+                .all(|o| o.pnp_tilt_deg < 1.0 && o.pnp_base_height_m.abs() < 1e-4)
+        );
+    }
+
+    #[test]
+    fn unknown_and_duplicate_ids_are_refused() {
+        let (cam, map) = setup();
+        let mut unknown = seen(&cam, &map, 1, 0.0, 0.5, 0.0);
+        unknown.id = 20;
+        let d = [
+            unknown,
+            seen(&cam, &map, 3, 0.0, 0.40, 0.0),
+            seen(&cam, &map, 3, 0.2, 0.40, 0.0),
+        ];
+        let p = perceive(&d, &cam, &map, &PAPER_CELL, &AcceptParams::default());
+        assert!(p.scene.cubes.is_empty());
+        let reasons: Vec<String> = p.refused.iter().map(|r| r.to_string()).collect();
+        assert!(reasons[0].starts_with("marker 20 at (") && reasons[0].ends_with("unknown id (not in the marker map)"));
+        assert!(reasons[1].contains("marker 3") && reasons[1].contains("duplicate id"));
+        assert!(reasons[2].contains("duplicate id"));
+    }
+
+    #[test]
+    fn a_too_small_marker_is_refused() {
+        let (cam, map) = setup();
+        let mut d = seen(&cam, &map, 2, 0.0, 0.45, 0.3);
+        let c = d.centre_px();
+        d.corners_px = d.corners_px.map(|p| c + (p - c) * (8.0 / d.min_side_px()));
+        let p = perceive(&[d], &cam, &map, &PAPER_CELL, &AcceptParams::default());
+        assert!(
+            matches!(p.refused[0].reason, RefusalReason::TooSmall { .. }),
+            "{:?}",
+            p.refused
+        );
+        assert!(
+            p.refused[0]
+                .to_string()
+                .contains("marker too small to trust (8.0 px side)")
+        );
+    }
+
+    #[test]
+    fn poses_off_the_table_inside_another_or_not_upright_are_refused() {
+        let (cam, map) = setup();
+        // off the table: the footprint crosses y = 0.6
+        let p = perceive(
+            &[seen(&cam, &map, 0, 0.0, 0.595, 0.0)],
+            &cam,
+            &map,
+            &PAPER_CELL,
+            &AcceptParams::default(),
+        );
+        assert!(
+            matches!(p.refused[0].reason, RefusalReason::OffTable { .. }),
+            "{:?}",
+            p.refused
+        );
+        // cube 5 standing inside obstacle 0
+        let d = [
+            seen(&cam, &map, 40, -0.1, 0.45, 0.0),
+            seen(&cam, &map, 5, -0.1, 0.45, 0.3),
+        ];
+        let p = perceive(&d, &cam, &map, &PAPER_CELL, &AcceptParams::default());
+        assert_eq!(p.scene.obstacles.len() + p.scene.cubes.len(), 1);
+        assert!(p.refused[0].to_string().contains("pose inside"), "{:?}", p.refused);
+        // a marker tilted 45 degrees (a cube lying on its side)
+        let e = map.by_id(4).unwrap();
+        let tilt = nalgebra::Rotation3::from_euler_angles(45f64.to_radians(), 0.0, 0.0).into_inner();
+        let corners_px = e
+            .corners_marker()
+            .map(|m| cam.project(tilt * m + Vector3::new(0.0, 0.45, 0.04)).unwrap());
+        let d = Detection {
+            id: 4,
+            corners_px,
+            corners_normalized: None,
+            corrected_bits: 0,
+            refined: true,
+        };
+        let p = perceive(&[d], &cam, &map, &PAPER_CELL, &AcceptParams::default());
+        assert!(
+            matches!(p.refused[0].reason, RefusalReason::NotUpright { .. }),
+            "{:?}",
+            p.refused
+        );
+    }
+
+    #[test]
+    fn corner_noise_moves_a_cube_by_less_than_a_millimetre() {
+        let (cam, map) = setup();
+        let mut d = seen(&cam, &map, 6, 0.22, 0.37, -0.5);
+        // a tenth of a pixel on every corner, in different directions
+        for (k, p) in d.corners_px.iter_mut().enumerate() {
+            let a = k as f64 * 1.9;
+            *p += Vector2::new(a.cos(), a.sin()) * 0.1;
+        }
+        let p = perceive(&[d], &cam, &map, &PAPER_CELL, &AcceptParams::default());
+        let c = p.scene.cubes[0];
+        let e = ((f64::from(c.xy_m[0]) - 0.22).powi(2) + (f64::from(c.xy_m[1]) - 0.37).powi(2)).sqrt();
+        assert!(e < 1e-3, "{e}");
     }
 }
