@@ -133,6 +133,16 @@ fn edge_points(gray: &GrayImage, p: Vector2<f64>, q: Vector2<f64>) -> Vec<Vector
 /// Refines the four corners of a clockwise quad; `None` when a side could
 /// not be located or a corner would move more than [`MAX_MOVE_PX`].
 pub fn refine_corners(gray: &GrayImage, corners: &[Vector2<f64>; 4], camera: Option<&CameraModel>) -> Option<Refined> {
+    // a second pass searches profiles centred on the first pass's sides
+    let first = refine_once(gray, corners, camera)?;
+    let second = refine_once(gray, &first.px, camera)?;
+    if (0..4).any(|i| (second.px[i] - corners[i]).norm() > MAX_MOVE_PX) {
+        return None;
+    }
+    Some(second)
+}
+
+fn refine_once(gray: &GrayImage, corners: &[Vector2<f64>; 4], camera: Option<&CameraModel>) -> Option<Refined> {
     let mut lines = [Line {
         n: Vector2::zeros(),
         d: 0.0,
