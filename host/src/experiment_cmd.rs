@@ -31,6 +31,9 @@ pub(crate) struct ExperimentArgs {
     /// Write the per-task records and the summary as JSON to this file
     #[arg(long, value_name = "FILE")]
     json: Option<PathBuf>,
+    /// Scenes from the front camera's rendered image, placements measured in the rear camera's
+    #[arg(long)]
+    perception: bool,
     #[command(flatten)]
     cell: CellArg,
 }
@@ -58,8 +61,15 @@ pub(crate) fn run(args: &ExperimentArgs, model: &RobotModel) -> Result<Output, C
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     bar.set_prefix(format!("{:?}", args.method));
-    let records = experiment::run(model, &cell, &config, |done, _| bar.set_position(done))
-        .map_err(|e| InputError::new("--method", e.to_string()))?;
+    let perception = if args.perception {
+        Some(experiment::perceived::CameraPerception::shipped(&cell).map_err(|e| InputError::new("--perception", e))?)
+    } else {
+        None
+    };
+    let records = experiment::run_with(model, &cell, &config, perception.as_ref(), |done, _| {
+        bar.set_position(done)
+    })
+    .map_err(|e| InputError::new("--method", e.to_string()))?;
     bar.finish_and_clear();
     let summary = Summary::of(args.method, &records);
     if let Some(path) = &args.json {

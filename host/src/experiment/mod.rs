@@ -2,10 +2,11 @@
 //! each planned by a method, screened (certified) in the twin, placed and
 //! measured; the table of the paper's Fig. 9.
 
+pub mod perceived;
 pub mod protocol;
 pub mod screen;
 pub mod summary;
 
-pub use protocol::{ExperimentConfig, ExperimentError, MethodName, TaskRecord, run};
+pub use protocol::{ExperimentConfig, ExperimentError, MethodName, TaskRecord, run, run_with};
 pub use screen::{ScreenError, Screening, screen};
 pub use summary::{Summary, paper_figures, table};

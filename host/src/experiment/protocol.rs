@@ -8,8 +8,9 @@
 use std::time::Instant;
 
 use serde::Serialize;
-use twinarm_shared::{CellSpec, JointVector, Phase, RobotModel, Scene};
+use twinarm_shared::{CellSpec, Cube, JointVector, Phase, RobotModel, Scene};
 
+use super::perceived::{CameraPerception, true_placement};
 use super::screen::{ScreenError, Screening, screen};
 use crate::planner::{HOME, IkMethod};
 use crate::scene_gen::{self, GenerateError, SceneMode};
@@ -109,6 +110,18 @@ pub fn run(
     model: &RobotModel,
     cell: &CellSpec,
     config: &ExperimentConfig,
+    progress: impl FnMut(u64, u64),
+) -> Result<Vec<TaskRecord>, ExperimentError> {
+    run_with(model, cell, config, None, progress)
+}
+
+/// [`run`], with the scenes and placements from the cameras when
+/// `perception` is given ([`CameraPerception`]).
+pub fn run_with(
+    model: &RobotModel,
+    cell: &CellSpec,
+    config: &ExperimentConfig,
+    perception: Option<&CameraPerception>,
     mut progress: impl FnMut(u64, u64),
 ) -> Result<Vec<TaskRecord>, ExperimentError> {
     if config.method != MethodName::Ik {
@@ -125,16 +138,51 @@ pub fn run(
         let twin_config = TwinConfig::default();
         let mut joints = HOME;
         let ids: Vec<u8> = scene.cubes.iter().map(|c| c.id).collect();
+        // what the planner works on: the truth, or what the front camera saw
+        let mut seen = perception.map_or_else(|| scene.clone(), |p| p.scene(group, &scene));
         for cube in ids {
-            let record = run_task(model, cell, &planner, &scene, twin_config, group, cube, &mut joints)?;
+            let camera = perception.and_then(|p| scene.cube(cube).map(|truth| (p, *truth)));
+            let record = if seen.cube(cube).is_some() {
+                run_task(
+                    model,
+                    cell,
+                    &planner,
+                    &seen,
+                    twin_config,
+                    group,
+                    cube,
+                    &mut joints,
+                    camera,
+                )?
+            } else {
+                not_perceived(group, cube)
+            };
             records.push(record);
             // measured (or failed): the cube leaves the table
             scene.cubes.retain(|c| c.id != cube);
+            seen.cubes.retain(|c| c.id != cube);
             done += 1;
             progress(done, total);
         }
     }
     Ok(records)
+}
+
+fn not_perceived(group: u64, cube: u8) -> TaskRecord {
+    TaskRecord {
+        group,
+        cube,
+        collided: false,
+        pair: None,
+        collision_phase: None,
+        first_attempt_success: false,
+        placing_error_mm: None,
+        plan_time_us: 0.0,
+        failure: Some("the front camera did not see the cube".into()),
+        tilted: false,
+        path_length_rad: 0.0,
+        min_clearance_m: None,
+    }
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -147,6 +195,7 @@ fn run_task(
     group: u64,
     cube: u8,
     joints: &mut JointVector,
+    camera: Option<(&CameraPerception, Cube)>,
 ) -> Result<TaskRecord, ExperimentError> {
     let mut record = TaskRecord {
         group,
@@ -182,9 +231,18 @@ fn run_task(
     {
         Some(Screening::Clear { certified, placed }) => {
             let [tx, ty] = cell.place_xy_m;
-            let err_m = ((placed.xy_m[0] - tx).powi(2) + (placed.xy_m[1] - ty).powi(2)).sqrt();
-            record.placing_error_mm = Some(err_m * 1e3);
-            record.first_attempt_success = err_m <= cell.place_success_radius_m;
+            // with cameras, the rear camera measures where the real cube landed
+            let measured = match (camera, scene.cube(cube)) {
+                (Some((p, truth)), Some(seen)) => p.measure_placed(group, &true_placement(&placed, &truth, seen)),
+                _ => Some(placed.xy_m),
+            };
+            if let Some(xy) = measured {
+                let err_m = ((xy[0] - tx).powi(2) + (xy[1] - ty).powi(2)).sqrt();
+                record.placing_error_mm = Some(err_m * 1e3);
+                record.first_attempt_success = err_m <= cell.place_success_radius_m;
+            } else {
+                record.failure = Some("the rear camera did not see the placed cube".into());
+            }
             record.min_clearance_m = Some(certified.min_clearance_m);
             if let Some(last) = planned.trajectory.last() {
                 *joints = last.joints;

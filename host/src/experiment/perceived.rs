@@ -1,0 +1,84 @@
+//! The experiment with perception (`twinarm experiment --perception`): each
+//! group's scene is what the front camera's rendered image shows, not the
+//! ground truth, and each placement is measured in the rear camera's
+//! rendered image, as in the paper (section 2.2).
+//!
+//! The arm grasps the cube where perception put it; the real cube was
+//! elsewhere by the perception error, and that offset travels with it to the
+//! place target (the fingers are taken not to re-centre it). The rear camera
+//! then sees the cube where it truly landed, and its measurement is the
+//! placing accuracy.
+
+use twinarm_shared::{CellSpec, Cube, Scene};
+
+use crate::perception::camera::{self, CameraModel};
+use crate::perception::detect::{DetectorParams, detect};
+use crate::perception::marker_map::{self, MarkerMap};
+use crate::perception::render::{RenderOptions, render};
+use crate::perception::scene_from_markers::{AcceptParams, perceive};
+
+/// The two cameras, the marker map and the settings.
+#[derive(Clone, Debug)]
+pub struct CameraPerception {
+    cell: CellSpec,
+    front: CameraModel,
+    rear: CameraModel,
+    map: MarkerMap,
+    detector: DetectorParams,
+    accept: AcceptParams,
+}
+
+impl CameraPerception {
+    /// The shipped cameras (`assets/cameras/front.toml`, `rear.toml`) and marker map.
+    pub fn shipped(cell: &CellSpec) -> Result<Self, String> {
+        Ok(Self {
+            cell: *cell,
+            front: camera::named_or_file("front").map_err(|e| e.to_string())?,
+            rear: camera::named_or_file("rear").map_err(|e| e.to_string())?,
+            map: marker_map::builtin(cell).map_err(|e| e.to_string())?,
+            detector: DetectorParams::default(),
+            accept: AcceptParams::default(),
+        })
+    }
+
+    fn see(&self, camera: &CameraModel, scene: &Scene, seed: u64) -> Scene {
+        let options = RenderOptions {
+            seed,
+            ..RenderOptions::default()
+        };
+        let img = image::DynamicImage::ImageRgb8(render(scene, &self.cell, camera, &self.map, &options)).to_luma8();
+        let detections = detect(&img, &self.map.dictionary, &self.detector, Some(camera));
+        perceive(&detections, camera, &self.map, &self.cell, &self.accept).scene
+    }
+
+    /// The scene the front camera's image of `truth` gives (rendered with seed `group`).
+    pub fn scene(&self, group: u64, truth: &Scene) -> Scene {
+        self.see(&self.front, truth, group)
+    }
+
+    /// Where the rear camera measures `placed` (alone in the place area), or
+    /// `None` when it does not see it.
+    pub fn measure_placed(&self, group: u64, placed: &Cube) -> Option<[f32; 2]> {
+        let mut scene = Scene::default();
+        scene.cubes.push(*placed).ok()?;
+        let seen = self.see(
+            &self.rear,
+            &scene,
+            group.wrapping_mul(1000).wrapping_add(u64::from(placed.id)),
+        );
+        seen.cube(placed.id).map(|c| c.xy_m)
+    }
+}
+
+/// Where the real cube lands when the plan, made for `seen`, put it at
+/// `placed`: offset by the perception error (`truth` - `seen`).
+pub fn true_placement(placed: &Cube, truth: &Cube, seen: &Cube) -> Cube {
+    Cube {
+        id: placed.id,
+        xy_m: [
+            placed.xy_m[0] + truth.xy_m[0] - seen.xy_m[0],
+            placed.xy_m[1] + truth.xy_m[1] - seen.xy_m[1],
+        ],
+        yaw_rad: placed.yaw_rad + truth.yaw_rad - seen.yaw_rad,
+    }
+}
