@@ -40,7 +40,10 @@ fn sharp() -> Planes {
             let mut acc = 0.0;
             for j in 0..8 {
                 for i in 0..8 {
-                    let p = Vector2::new(x as f64 - 0.5 + (i as f64 + 0.5) / 8.0, y as f64 - 0.5 + (j as f64 + 0.5) / 8.0);
+                    let p = Vector2::new(
+                        x as f64 - 0.5 + (i as f64 + 0.5) / 8.0,
+                        y as f64 - 0.5 + (j as f64 + 0.5) / 8.0,
+                    );
                     let q = homography::apply(&h, p);
                     acc += if q.x >= 0.0 && q.y >= 0.0 && q.x < 60.0 && q.y < 60.0 {
                         f64::from(m.get_pixel(q.x as u32, q.y as u32).0[0]) * 0.8 + 20.0
@@ -78,7 +81,10 @@ fn measure(base: &Planes, noise: f64, blur_px: f64) -> (f64, f64) {
         }
     }
     errors.sort_by(f64::total_cmp);
-    (f64::from(found) / 20.0, errors.get(errors.len() / 2).copied().unwrap_or(f64::NAN))
+    (
+        f64::from(found) / 20.0,
+        errors.get(errors.len() / 2).copied().unwrap_or(f64::NAN),
+    )
 }
 
 #[test]

@@ -226,9 +226,9 @@ mod tests {
             Vector2::new(13.0, 40.0),
         ];
         let r = refine_corners(&img, &rough, None).unwrap();
-        for i in 0..4 {
-            let e = (r.px[i] - truth[i]).norm();
-            assert!(e < 0.1, "corner {i}: {:?} vs {:?} ({e})", r.px[i], truth[i]);
+        for (i, (got, want)) in r.px.iter().zip(&truth).enumerate() {
+            let e = (got - want).norm();
+            assert!(e < 0.1, "corner {i}: {got:?} vs {want:?} ({e})");
         }
     }
 

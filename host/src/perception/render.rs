@@ -164,7 +164,7 @@ pub fn render(
         }
     }
     sensor::blur(&mut planes, options.blur_sigma_px);
-    sensor::add_noise(&mut planes, options.noise_sigma, options.seed ^ 0x6E6F_6973_65);
+    sensor::add_noise(&mut planes, options.noise_sigma, options.seed ^ 0x006E_6F69_7365);
     planes.to_rgb()
 }
 
@@ -273,7 +273,7 @@ impl<'a> World<'a> {
                 OBSTACLE_PAINT,
             );
         }
-        let mut rng = SplitMix64::new(o.seed ^ 0x6C69_6768_74);
+        let mut rng = SplitMix64::new(o.seed ^ 0x006C_6967_6874);
         let var = o.lighting_variation.clamp(0.0, 1.0);
         let mut vary = |nominal: f64, spread: f64| nominal + var * rng.uniform(-spread, spread);
         let elevation = vary(65f64.to_radians(), 15f64.to_radians());
@@ -292,7 +292,7 @@ impl<'a> World<'a> {
         };
         let arm = o.occlusion.then(|| {
             // a forearm-sized capsule reaching down into the middle of the view
-            let mut r = SplitMix64::new(o.seed ^ 0x6172_6D);
+            let mut r = SplitMix64::new(o.seed ^ 0x0061_726D);
             let (w, h) = camera.size_px();
             let px = Vector2::new(
                 f64::from(w) * r.uniform(0.35, 0.65),
