@@ -82,3 +82,33 @@ pub fn true_placement(placed: &Cube, truth: &Cube, seen: &Cube) -> Cube {
         yaw_rad: placed.yaw_rad + truth.yaw_rad - seen.yaw_rad,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+    use super::*;
+
+    #[test]
+    fn the_perception_error_travels_with_the_cube() {
+        let placed = Cube {
+            id: 3,
+            xy_m: [0.0, -0.5],
+            yaw_rad: 0.1,
+        };
+        let truth = Cube {
+            id: 3,
+            xy_m: [0.102, 0.401],
+            yaw_rad: 0.30,
+        };
+        let seen = Cube {
+            id: 3,
+            xy_m: [0.100, 0.400],
+            yaw_rad: 0.28,
+        };
+        let real = true_placement(&placed, &truth, &seen);
+        assert!((real.xy_m[0] - 0.002).abs() < 1e-6 && (real.xy_m[1] + 0.499).abs() < 1e-6);
+        assert!((real.yaw_rad - 0.12).abs() < 1e-6);
+        assert_eq!(real.id, 3);
+    }
+}
