@@ -10,7 +10,7 @@ use crate::cli::{CmdError, Output};
 use crate::input::InputError;
 use crate::perception::camera;
 use crate::perception::detect::DetectorParams;
-use crate::perception::evaluate::{Figures, evaluate_groups};
+use crate::perception::evaluate::{Figures, ImageResult, evaluate_groups};
 use crate::perception::marker_map;
 use crate::perception::render::RenderOptions;
 
@@ -29,6 +29,12 @@ pub(crate) struct BenchPerceptionArgs {
     /// Also measure against noise and blur (slower)
     #[arg(long)]
     curves: bool,
+    /// Adaptive-threshold window sides, pixels, comma-separated
+    #[arg(long, value_name = "W,...", default_value = "13")]
+    windows: String,
+    /// Print every image's outcome too
+    #[arg(long)]
+    per_image: bool,
 }
 
 #[derive(Serialize)]
@@ -54,24 +60,37 @@ struct Json {
     noise_curve: Vec<CurvePoint>,
     #[serde(skip_serializing_if = "Vec::is_empty")]
     blur_curve: Vec<CurvePoint>,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    images: Vec<ImageResult>,
 }
 
 pub(crate) fn run(args: &BenchPerceptionArgs) -> Result<Output, CmdError> {
     let cam = camera::named_or_file(&args.camera).map_err(|e| InputError::new("--camera", e.to_string()))?;
     let map = marker_map::builtin(&PAPER_CELL).map_err(|e| InputError::new("--markers", e.to_string()))?;
-    let detector = DetectorParams::default();
+    let mut detector = DetectorParams::default();
+    detector.candidates.threshold_windows_px = args
+        .windows
+        .split(',')
+        .map(|w| match w.trim().parse::<u32>() {
+            Ok(v) if (3..=255).contains(&v) && v % 2 == 1 => Ok(v),
+            _ => Err(InputError::new(
+                "--windows",
+                format!("`{w}` is not an odd number in 3..=255"),
+            )),
+        })
+        .collect::<Result<Vec<u32>, InputError>>()?;
     let options = RenderOptions::default();
     let run = |o: &RenderOptions, repeats: usize| {
         evaluate_groups(&PAPER_CELL, &cam, &map, args.groups, o, &detector, repeats)
-            .map(|(f, _)| f)
             .map_err(|e| CmdError::from(InputError::new("--groups", e.to_string())))
     };
-    let figures = run(&options, args.repeats as usize)?;
+    let (figures, per_image) = run(&options, args.repeats as usize)?;
+    let per_image = if args.per_image { per_image } else { Vec::new() };
     let mut noise_curve = Vec::new();
     let mut blur_curve = Vec::new();
     if args.curves {
         let point = |o: RenderOptions| -> Result<CurvePoint, CmdError> {
-            let f = run(&o, 1)?;
+            let (f, _) = run(&o, 1)?;
             Ok(CurvePoint {
                 noise_sigma: o.noise_sigma,
                 blur_sigma_px: o.blur_sigma_px,
@@ -103,6 +122,7 @@ pub(crate) fn run(args: &BenchPerceptionArgs) -> Result<Output, CmdError> {
             figures,
             noise_curve,
             blur_curve,
+            images: per_image,
         },
         0,
     )

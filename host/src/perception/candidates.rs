@@ -38,7 +38,7 @@ pub struct CandidateParams {
 impl Default for CandidateParams {
     fn default() -> Self {
         Self {
-            threshold_windows_px: vec![13, 23],
+            threshold_windows_px: vec![13],
             threshold_constant: 7,
             max_foreground_ratio: 0.6,
             min_perimeter_rate: 0.03,

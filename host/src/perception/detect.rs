@@ -9,7 +9,7 @@ use nalgebra::Vector2;
 
 use crate::perception::bits::{BitParams, read_bits};
 use crate::perception::camera::CameraModel;
-use crate::perception::candidates::{CandidateParams, candidates};
+use crate::perception::candidates::{Candidate, CandidateParams, candidates};
 use crate::perception::dictionary::Dictionary;
 use crate::perception::refine::refine_corners;
 
@@ -77,7 +77,17 @@ pub fn detect(
 ) -> Vec<Detection> {
     let mut out: Vec<Detection> = Vec::new();
     for c in candidates(gray, &params.candidates) {
-        let Ok(bits) = read_bits(gray, &c, dictionary.marker_size, &params.bits) else {
+        // corners refined first: a corner the polygon approximation cut
+        // would shift the cells of a small marker by a good part of a cell
+        let refined = if params.refine_corners {
+            refine_corners(gray, &c.corners, camera)
+        } else {
+            None
+        };
+        let quad = Candidate {
+            corners: refined.map_or(c.corners, |r| r.px),
+        };
+        let Ok(bits) = read_bits(gray, &quad, dictionary.marker_size, &params.bits) else {
             continue;
         };
         let Some(m) = dictionary.identify(&bits, params.error_correction_rate) else {
@@ -85,15 +95,13 @@ pub fn detect(
         };
         // the observed cells are the marker turned by `rotation`: corner k of
         // the marker is candidate corner (k + 4 - rotation) % 4
-        let corners = [0, 1, 2, 3].map(|k| c.corners[(k + 4 - m.rotation) % 4]);
-        let refined = if params.refine_corners {
-            refine_corners(gray, &corners, camera)
-        } else {
-            None
-        };
+        let turn = |a: [Vector2<f64>; 4]| [0, 1, 2, 3].map(|k| a[(k + 4 - m.rotation) % 4]);
         let (corners_px, corners_normalized, was_refined) = match refined {
-            Some(r) => (r.px, r.normalized, true),
-            None => (corners, camera.map(|cam| corners.map(|p| cam.undistort_px(p))), false),
+            Some(r) => (turn(r.px), r.normalized.map(turn), true),
+            None => {
+                let px = turn(c.corners);
+                (px, camera.map(|cam| px.map(|p| cam.undistort_px(p))), false)
+            }
         };
         let d = Detection {
             id: m.id,

@@ -27,8 +27,12 @@ pub struct ImageResult {
     pub visible: usize,
     /// Of those, accepted with the right object.
     pub found: usize,
-    /// Markers decoded that are not visible ones, or accepted more than 1 cm off.
+    /// Markers decoded whose object is not in the scene (or whose id is not
+    /// in the map), or accepted more than 1 cm off.
     pub false_detections: usize,
+    /// Markers the visibility test calls partly hidden that were still
+    /// decoded and accepted within 1 cm (correct, not counted as found).
+    pub found_partly_hidden: usize,
     /// Markers refused (any reason).
     pub refused: usize,
     /// Position errors of the accepted objects, mm.
@@ -37,6 +41,10 @@ pub struct ImageResult {
     pub yaw_error_deg: Vec<f64>,
     /// Detection plus scene building, ms.
     pub detect_ms: f64,
+    /// Visible marker ids not found.
+    pub missed: Vec<u16>,
+    /// Why markers were refused.
+    pub refusals: Vec<String>,
 }
 
 /// Figures over all images.
@@ -52,6 +60,8 @@ pub struct Figures {
     pub detection_rate: f64,
     /// False detections over all images.
     pub false_detections: usize,
+    /// Partly hidden markers still found, over all images.
+    pub found_partly_hidden: usize,
     /// Median position error, mm.
     pub position_error_median_mm: Option<f64>,
     /// Largest position error, mm.
@@ -80,11 +90,25 @@ pub fn score(
         group,
         visible: visible.len(),
         found: 0,
-        false_detections: decoded_ids.iter().filter(|id| !visible.contains(id)).count(),
+        false_detections: decoded_ids
+            .iter()
+            .filter(|id| {
+                map.by_id(**id).is_none_or(|e| {
+                    let o = e.object_ref();
+                    match o.kind {
+                        ObjectKind::Cube => scene.cube(o.index).is_none(),
+                        ObjectKind::Obstacle => scene.obstacles.get(usize::from(o.index)).is_none(),
+                    }
+                })
+            })
+            .count(),
+        found_partly_hidden: 0,
         refused: perceived.refused.len(),
         position_error_mm: Vec::new(),
         yaw_error_deg: Vec::new(),
         detect_ms: 0.0,
+        missed: Vec::new(),
+        refusals: perceived.refused.iter().map(|x| x.to_string()).collect(),
     };
     for p in &perceived.objects {
         let truth = match p.object.kind {
@@ -104,13 +128,20 @@ pub fn score(
             continue;
         }
         let [sx, sy, _] = object_size_m(cell, p.object.kind);
-        if visible.contains(&p.marker_id) && map.by_id(p.marker_id).is_some() {
+        if visible.contains(&p.marker_id) {
             r.found += 1;
+        } else {
+            r.found_partly_hidden += 1;
         }
         r.position_error_mm.push(e * 1e3);
         r.yaw_error_deg
             .push(yaw_difference(p.yaw_rad, f64::from(yaw), sx, sy).to_degrees());
     }
+    r.missed = visible
+        .iter()
+        .copied()
+        .filter(|id| !perceived.objects.iter().any(|p| p.marker_id == *id))
+        .collect();
     r
 }
 
@@ -173,6 +204,7 @@ pub fn figures(results: &[ImageResult]) -> Figures {
             found as f64 / visible as f64
         },
         false_detections: results.iter().map(|r| r.false_detections).sum(),
+        found_partly_hidden: results.iter().map(|r| r.found_partly_hidden).sum(),
         position_error_median_mm: quantile(&pos, 0.5),
         position_error_max_mm: pos.last().copied(),
         yaw_error_median_deg: quantile(&yaw, 0.5),

@@ -17,8 +17,19 @@ const SEARCH_PX: f64 = 2.5;
 const STEP_PX: f64 = 0.25;
 /// Smallest gradient peak accepted (grey levels per 0.5 px).
 const MIN_GRADIENT: f64 = 8.0;
-/// Largest move of a corner by the refinement, pixels.
+/// Largest move of a corner by the refinement, pixels, at least; or this
+/// share of the quad's shortest side if that is more (the polygon
+/// approximation may cut a corner of a large marker by more than 3 px).
 const MAX_MOVE_PX: f64 = 3.0;
+/// See [`MAX_MOVE_PX`].
+const MAX_MOVE_SIDE_SHARE: f64 = 0.2;
+
+fn max_move_px(corners: &[Vector2<f64>; 4]) -> f64 {
+    let side = (0..4)
+        .map(|i| (corners[(i + 1) % 4] - corners[i]).norm())
+        .fold(f64::INFINITY, f64::min);
+    MAX_MOVE_PX.max(MAX_MOVE_SIDE_SHARE * side)
+}
 
 /// Refined corners: pixels, and normalized undistorted coordinates when a
 /// camera was given.
@@ -131,15 +142,15 @@ fn edge_points(gray: &GrayImage, p: Vector2<f64>, q: Vector2<f64>) -> Vec<Vector
 }
 
 /// Refines the four corners of a clockwise quad; `None` when a side could
-/// not be located or a corner would move more than [`MAX_MOVE_PX`].
+/// not be located or a corner would move more than [`MAX_MOVE_PX`] (or the
+/// [`MAX_MOVE_SIDE_SHARE`] of the shortest side).
 pub fn refine_corners(gray: &GrayImage, corners: &[Vector2<f64>; 4], camera: Option<&CameraModel>) -> Option<Refined> {
     // a second pass searches profiles centred on the first pass's sides
     let first = refine_once(gray, corners, camera)?;
-    let second = refine_once(gray, &first.px, camera)?;
-    if (0..4).any(|i| (second.px[i] - corners[i]).norm() > MAX_MOVE_PX) {
-        return None;
+    match refine_once(gray, &first.px, camera) {
+        Some(second) if (0..4).all(|i| (second.px[i] - corners[i]).norm() <= max_move_px(corners)) => Some(second),
+        _ => Some(first),
     }
-    Some(second)
 }
 
 fn refine_once(gray: &GrayImage, corners: &[Vector2<f64>; 4], camera: Option<&CameraModel>) -> Option<Refined> {
@@ -164,7 +175,7 @@ fn refine_once(gray: &GrayImage, corners: &[Vector2<f64>; 4], camera: Option<&Ca
             Some(cam) => cam.normalized_to_px(c),
             None => c,
         };
-        if !c_px.iter().all(|v| v.is_finite()) || (c_px - corners[i]).norm() > MAX_MOVE_PX {
+        if !c_px.iter().all(|v| v.is_finite()) || (c_px - corners[i]).norm() > max_move_px(corners) {
             return None;
         }
         px[i] = c_px;
