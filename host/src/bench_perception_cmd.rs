@@ -32,6 +32,9 @@ pub(crate) struct BenchPerceptionArgs {
     /// Adaptive-threshold window sides, pixels, comma-separated
     #[arg(long, value_name = "W,...", default_value = "13")]
     windows: String,
+    /// A foreground pixel must be darker than this share of its window's mean (1 = OpenCV's rule alone)
+    #[arg(long, value_name = "R", default_value_t = 0.6)]
+    foreground_ratio: f64,
     /// Print every image's outcome too
     #[arg(long)]
     per_image: bool,
@@ -79,6 +82,14 @@ pub(crate) fn run(args: &BenchPerceptionArgs) -> Result<Output, CmdError> {
             )),
         })
         .collect::<Result<Vec<u32>, InputError>>()?;
+    if !(args.foreground_ratio > 0.0 && args.foreground_ratio <= 1.0) {
+        return Err(InputError::new(
+            "--foreground-ratio",
+            format!("{} is not in (0, 1]", args.foreground_ratio),
+        )
+        .into());
+    }
+    detector.candidates.max_foreground_ratio = args.foreground_ratio;
     let options = RenderOptions::default();
     let run = |o: &RenderOptions, repeats: usize| {
         evaluate_groups(&PAPER_CELL, &cam, &map, args.groups, o, &detector, repeats)
