@@ -33,7 +33,7 @@ pub(crate) struct BenchPerceptionArgs {
     #[arg(long, value_name = "W,...", default_value = "13")]
     windows: String,
     /// A foreground pixel must be darker than this share of its window's mean (1 = OpenCV's rule alone)
-    #[arg(long, value_name = "R", default_value_t = 0.6)]
+    #[arg(long, value_name = "R", default_value_t = 1.0)]
     foreground_ratio: f64,
     /// Print every image's outcome too
     #[arg(long)]

@@ -18,10 +18,11 @@ pub struct CandidateParams {
     pub threshold_windows_px: Vec<u32>,
     /// A pixel is foreground when it is this much darker than its window's mean.
     pub threshold_constant: i32,
-    /// ... and darker than this share of that mean (not in OpenCV): ink is
-    /// far darker than paper, a wooden or painted side face is not, so a
-    /// marker's border stays apart from the dark side of its own cube across
-    /// a thin white margin. 1.0 turns it off.
+    /// ... and darker than this share of that mean (not in OpenCV; 1.0, the
+    /// default, turns it off): ink is far darker than paper, a wooden or
+    /// painted side face is not, so with e.g. 0.6 a marker's border stays
+    /// apart from the dark side of its own cube across a thin white margin;
+    /// measured on the standard groups it costs detections under blur.
     pub max_foreground_ratio: f64,
     /// Smallest contour perimeter, as a fraction of the larger image side.
     pub min_perimeter_rate: f64,
@@ -40,7 +41,7 @@ impl Default for CandidateParams {
         Self {
             threshold_windows_px: vec![13],
             threshold_constant: 7,
-            max_foreground_ratio: 0.6,
+            max_foreground_ratio: 1.0,
             min_perimeter_rate: 0.03,
             max_perimeter_rate: 4.0,
             polygonal_approx_accuracy_rate: 0.03,
