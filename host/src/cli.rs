@@ -13,6 +13,7 @@ use twinarm_shared::{JAKA_ZU3, RobotModel};
 use crate::bench_cmd::{self, BenchIkArgs};
 use crate::bench_collision_cmd::{self, BenchCollisionArgs};
 use crate::bench_env_cmd::{self, BenchEnvArgs};
+use crate::bench_perception_cmd::{self, BenchPerceptionArgs};
 use crate::bench_policy_cmd::{self, BenchPolicyArgs};
 use crate::bench_train_cmd::{self, BenchTrainArgs};
 use crate::diag_cmd::{self, DiagCommand};
@@ -20,9 +21,11 @@ use crate::experiment_cmd::{self, ExperimentArgs};
 use crate::fk_cmd::{self, FkArgs};
 use crate::ik_cmd::{self, IkArgs};
 use crate::input::InputError;
+use crate::perceive_cmd::{self, PerceiveArgs};
 use crate::plan_cmd::{self, CheckArgs, PlanArgs};
 use crate::policy_cmd::{self, PolicyCommand};
 use crate::reach_cmd::{self, ReachArgs};
+use crate::render_cmd::{self, RenderArgs};
 use crate::robot_file::{self, RobotFileError};
 use crate::scene_cmd::{self, SceneCmdError, SceneCommand};
 use crate::sim_cmd::{self, SimControllerArgs, SimGripperArgs};
@@ -85,6 +88,10 @@ enum Command {
     /// Diagnostics of the controller and gripper links (no motion)
     #[command(subcommand)]
     Diag(DiagCommand),
+    /// A scene from a camera image: ArUco markers to cubes and obstacles (scene JSON on stdout)
+    Perceive(PerceiveArgs),
+    /// A synthetic camera image of a scene file (PNG on stdout)
+    Render(RenderArgs),
 }
 
 #[derive(Debug, Subcommand)]
@@ -99,6 +106,8 @@ enum BenchCommand {
     Env(BenchEnvArgs),
     /// Time the PPO trainer: one minibatch on one and all threads, and whole updates (training steps/s)
     Train(BenchTrainArgs),
+    /// Perception on rendered images of the standard groups: detection, errors, time
+    Perception(BenchPerceptionArgs),
 }
 
 /// Why a command failed.
@@ -162,6 +171,23 @@ fn run_with(args: impl IntoIterator<Item = OsString>) -> u8 {
             return u8::try_from(e.exit_code()).unwrap_or(EXIT_BAD_INPUT);
         }
     };
+    if let Command::Render(args) = &cli.command {
+        // the one command whose output is bytes, not a line of text
+        let result = render_cmd::run(args).and_then(|png| {
+            let mut stdout = io::stdout().lock();
+            stdout
+                .write_all(&png)
+                .and_then(|()| stdout.flush())
+                .map_err(|e| CmdError::Output(e.to_string()))
+        });
+        return match result {
+            Ok(()) => 0,
+            Err(e) => {
+                let _ = writeln!(io::stderr(), "twinarm: error: {e}");
+                e.exit_code()
+            }
+        };
+    }
     let result = execute(&cli).and_then(|out| {
         let mut stdout = io::stdout().lock();
         writeln!(stdout, "{}", out.json)
@@ -196,6 +222,7 @@ fn execute(cli: &Cli) -> Result<Output, CmdError> {
         Command::Policy(cmd) => policy_cmd::run(cmd),
         Command::Bench(BenchCommand::Env(args)) => bench_env_cmd::run(args, &model),
         Command::Bench(BenchCommand::Train(args)) => bench_train_cmd::run(args),
+        Command::Bench(BenchCommand::Perception(args)) => bench_perception_cmd::run(args),
         Command::Scene(cmd) => scene_cmd::run(cmd),
         Command::Experiment(args) => experiment_cmd::run(args, &model),
         Command::Plan(args) => plan_cmd::plan(args, &model),
@@ -205,6 +232,9 @@ fn execute(cli: &Cli) -> Result<Output, CmdError> {
         Command::SimController(args) => sim_cmd::controller(args, &model),
         Command::SimGripper(args) => sim_cmd::gripper(args),
         Command::Diag(cmd) => diag_cmd::run(cmd, &model),
+        Command::Perceive(args) => perceive_cmd::run(args),
+        // run_with writes its PNG bytes before it gets here
+        Command::Render(_) => Err(CmdError::Output("render writes PNG bytes, not a line of text".into())),
     }
 }
 

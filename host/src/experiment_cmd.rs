@@ -40,6 +40,9 @@ pub(crate) struct ExperimentArgs {
     /// Most repair rollouts per task (the first greedy, the rest sampled)
     #[arg(long, value_name = "N", default_value_t = 16, value_parser = clap::value_parser!(u32).range(1..=1000))]
     tries: u32,
+    /// Scenes from the front camera's rendered image, placements measured in the rear camera's
+    #[arg(long)]
+    perception: bool,
     #[command(flatten)]
     cell: CellArg,
 }
@@ -94,8 +97,15 @@ pub(crate) fn run(args: &ExperimentArgs, model: &RobotModel) -> Result<Output, C
     );
     bar.set_prefix(format!("{:?}", args.method));
     let planner = planner(args, model, &cell)?;
-    let records = experiment::run_with(model, &cell, &config, &planner, |done, _| bar.set_position(done))
-        .map_err(|e| InputError::new("--method", e.to_string()))?;
+    let perception = if args.perception {
+        Some(experiment::perceived::CameraPerception::shipped(&cell).map_err(|e| InputError::new("--perception", e))?)
+    } else {
+        None
+    };
+    let records = experiment::run_with(model, &cell, &config, &planner, perception.as_ref(), |done, _| {
+        bar.set_position(done)
+    })
+    .map_err(|e| InputError::new("--method", e.to_string()))?;
     bar.finish_and_clear();
     let summary = Summary::of(args.method, &records);
     if let Some(path) = &args.json {
@@ -120,15 +130,17 @@ pub(crate) fn run(args: &ExperimentArgs, model: &RobotModel) -> Result<Output, C
         .iter()
         .filter(|r| r.failure.as_deref().is_some_and(is_repair_failure))
         .count();
-    let unplanned = records.iter().filter(|r| r.failure.is_some()).count() - repair_failed;
+    let unseen = records
+        .iter()
+        .filter(|r| r.failure.as_deref().is_some_and(|f| f.contains("camera did not see")))
+        .count();
+    let failed = records.iter().filter(|r| r.failure.is_some()).count();
+    let unplanned = failed - repair_failed - unseen;
     let _ = summary.unplanned;
     out.push_str(&format!(
-        "\n{} tasks; {} not planned: {} out of reach, {} without a collision-free repair (not executed); {} needed a tilted tool\n",
-        summary.tasks,
-        unplanned + repair_failed,
-        unplanned,
-        repair_failed,
-        summary.tilted
+        "\n{} tasks; {failed} not planned or not measured: {unplanned} out of reach, {repair_failed} without a \
+         collision-free repair (not executed), {unseen} not seen by a camera; {} needed a tilted tool\n",
+        summary.tasks, summary.tilted
     ));
     if args.method == MethodName::Adaptive {
         let repaired: Vec<_> = records
