@@ -8,30 +8,15 @@ use core::hint::black_box;
 use std::sync::Arc;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use twinarm_host::env::{ACTION_SLOTS, Curriculum, Env, EnvConfig, EnvSpec, StartMode, TaskPool, expert_action};
-use twinarm_host::sampling::SplitMix64;
+use twinarm_host::env::{Curriculum, Env, EnvConfig, EnvSpec, StartMode, TaskPool, expert_action};
 use twinarm_host::train::net::{self, Activations, init_mlp};
 use twinarm_host::train::ppo::{LossSettings, Minibatch, Workspace, minibatch_grads};
 use twinarm_shared::{ACT_DIM, HIDDEN, JAKA_ZU3, OBS_DIM, PAPER_CELL};
 
-fn batch(rows: usize) -> Minibatch {
-    let mut r = SplitMix64::new(3);
-    let mut mb = Minibatch::default();
-    for _ in 0..rows {
-        mb.obs.extend((0..OBS_DIM).map(|_| r.uniform(-1.0, 1.0) as f32));
-        mb.actions
-            .extend((0..ACTION_SLOTS).map(|k| (r.next_u64() % if k < 6 { 3 } else { 2 }) as u8));
-        mb.old_logp.push(r.uniform(-8.0, -6.0) as f32);
-        mb.adv.push(r.uniform(-1.0, 1.0) as f32);
-        mb.returns.push(r.uniform(-5.0, 5.0) as f32);
-    }
-    mb
-}
-
 fn minibatch(c: &mut Criterion) {
     let actor = init_mlp(&[OBS_DIM, HIDDEN, HIDDEN, ACT_DIM], 0.01, 1);
     let critic = init_mlp(&[OBS_DIM, HIDDEN, HIDDEN, 1], 1.0, 2);
-    let mb = batch(512);
+    let mb = Minibatch::random(512, 3);
     let s = LossSettings {
         epsilon: 0.2,
         beta: 0.005,

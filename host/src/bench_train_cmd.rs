@@ -10,9 +10,8 @@ use serde::Serialize;
 use twinarm_shared::{ACT_DIM, HIDDEN, JAKA_ZU3, OBS_DIM, PAPER_CELL};
 
 use crate::cli::{CmdError, Output};
-use crate::env::{ACTION_SLOTS, Curriculum, EnvConfig, EnvSpec, StartMode, TaskPool};
+use crate::env::{Curriculum, EnvConfig, EnvSpec, StartMode, TaskPool};
 use crate::input::InputError;
-use crate::sampling::SplitMix64;
 use crate::stats::quantile;
 use crate::train::net::init_mlp;
 use crate::train::ppo::{LossSettings, Minibatch, Workspace, minibatch_grads};
@@ -45,24 +44,10 @@ struct BenchTrainJson {
     training_steps_per_s: f64,
 }
 
-fn minibatch(rows: usize) -> Minibatch {
-    let mut r = SplitMix64::new(3);
-    let mut mb = Minibatch::default();
-    for _ in 0..rows {
-        mb.obs.extend((0..OBS_DIM).map(|_| r.uniform(-1.0, 1.0) as f32));
-        mb.actions
-            .extend((0..ACTION_SLOTS).map(|k| (r.next_u64() % if k < 6 { 3 } else { 2 }) as u8));
-        mb.old_logp.push(r.uniform(-8.0, -6.0) as f32);
-        mb.adv.push(r.uniform(-1.0, 1.0) as f32);
-        mb.returns.push(r.uniform(-5.0, 5.0) as f32);
-    }
-    mb
-}
-
 fn time_minibatches(threads: usize, n: u64, batch: usize) -> f64 {
     let actor = init_mlp(&[OBS_DIM, HIDDEN, HIDDEN, ACT_DIM], 0.01, 1);
     let critic = init_mlp(&[OBS_DIM, HIDDEN, HIDDEN, 1], 1.0, 2);
-    let mb = minibatch(batch);
+    let mb = Minibatch::random(batch, 3);
     let s = LossSettings {
         epsilon: 0.2,
         beta: 0.005,

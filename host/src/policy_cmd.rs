@@ -181,22 +181,9 @@ struct RunJson {
 
 /// The logits of `policy` (a file) for `obs`.
 pub(crate) fn outputs(policy: &Path, obs: &[f32; OBS_DIM]) -> Result<[f32; ACT_DIM], InputError> {
-    let refused = |e: onnx::ImportError| InputError::new("--policy", e.to_string());
-    let bytes = std::fs::read(policy)
-        .map_err(|e| InputError::new("--policy", format!("{}: cannot read: {e}", policy.display())))?;
-    if bytes.starts_with(&BLOB_MAGIC) {
-        let core = Int8Policy::from_blob(&bytes)
-            .map_err(|e| InputError::new("--policy", format!("{}: {e}", policy.display())))?;
-        return Ok(core.forward(obs));
-    }
-    let file = onnx::load_bytes(&bytes, &policy.display().to_string()).map_err(refused)?;
-    match file.kind {
-        PolicyKind::Float => file.run(obs).map_err(refused),
-        PolicyKind::Int8 => {
-            let q = file.quantized().map_err(refused)?;
-            let core = onnx::to_core(&q).map_err(|e| InputError::new("--policy", e.to_string()))?;
-            Ok(core.forward(obs))
-        }
+    match load_runner(policy)? {
+        Runner::Int8(core) => Ok(core.forward(obs)),
+        Runner::Float(file) => file.run(obs).map_err(|e| InputError::new("--policy", e.to_string())),
     }
 }
 

@@ -30,6 +30,22 @@ pub struct Minibatch {
 }
 
 impl Minibatch {
+    /// `rows` rows of seeded random observations, actions, log-probabilities,
+    /// advantages and returns (benchmarks and tests).
+    pub fn random(rows: usize, seed: u64) -> Self {
+        let mut r = crate::sampling::SplitMix64::new(seed);
+        let mut mb = Self::default();
+        for _ in 0..rows {
+            mb.obs.extend((0..OBS_DIM).map(|_| r.uniform(-1.0, 1.0) as f32));
+            mb.actions
+                .extend((0..ACTION_SLOTS).map(|k| (r.next_u64() % if k < 6 { 3 } else { 2 }) as u8));
+            mb.old_logp.push(r.uniform(-8.0, -6.0) as f32);
+            mb.adv.push(r.uniform(-1.0, 1.0) as f32);
+            mb.returns.push(r.uniform(-5.0, 5.0) as f32);
+        }
+        mb
+    }
+
     /// Rows.
     pub fn len(&self) -> usize {
         self.old_logp.len()
