@@ -10,7 +10,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
-use twinarm_shared::{JAKA_ZU3, PAPER_CELL};
+use twinarm_shared::{ACT_DIM, JAKA_ZU3, OBS_DIM, PAPER_CELL};
 
 use super::config::PpoConfig;
 use super::eval::{EvalReport, Pick, evaluate, held_out_pool};
@@ -447,40 +447,22 @@ fn train_one(
     let core = onnx::to_core(&q).map_err(|e| file_err(&files.int8_onnx, e))?;
     let threads = spec.threads.max(1);
     let episodes = spec.eval_episodes;
-    let float_actor = &actor;
-    let eval_float_greedy = evaluate(
-        Arc::clone(held_out),
-        spec.env,
-        c,
-        spec.start,
-        episodes,
-        Pick::Greedy,
-        1,
-        threads,
-        |o| to_logits(&float_actor.forward(o)),
-    )?;
-    let eval_int8_greedy = evaluate(
-        Arc::clone(held_out),
-        spec.env,
-        c,
-        spec.start,
-        episodes,
-        Pick::Greedy,
-        1,
-        threads,
-        |o| core.forward(o),
-    )?;
-    let eval_int8_sample = evaluate(
-        Arc::clone(held_out),
-        spec.env,
-        c,
-        spec.start,
-        episodes,
-        Pick::Sample,
-        1,
-        threads,
-        |o| core.forward(o),
-    )?;
+    let held_out_eval = |pick: Pick, logits_of: &(dyn Fn(&[f32; OBS_DIM]) -> [f32; ACT_DIM] + Sync)| {
+        evaluate(
+            Arc::clone(held_out),
+            spec.env,
+            c,
+            spec.start,
+            episodes,
+            pick,
+            1,
+            threads,
+            logits_of,
+        )
+    };
+    let eval_float_greedy = held_out_eval(Pick::Greedy, &|o| to_logits(&actor.forward(o)))?;
+    let eval_int8_greedy = held_out_eval(Pick::Greedy, &|o| core.forward(o))?;
+    let eval_int8_sample = held_out_eval(Pick::Sample, &|o| core.forward(o))?;
     let outcome = CurriculumOutcome {
         curriculum: c,
         start: spec.start,
