@@ -111,44 +111,38 @@ fn eval(args: &PolicyEvalArgs) -> Result<Output, CmdError> {
     let bad = |e: crate::env::EnvError| InputError::new("policy eval", e.to_string());
     let pool = Arc::new(held_out_pool(args.groups).map_err(bad)?);
     let threads = std::thread::available_parallelism().map_or(1, core::num::NonZeroUsize::get);
+    let run = |logits_of: &(dyn Fn(&[f32; OBS_DIM]) -> [f32; ACT_DIM] + Sync)| {
+        let (c, s) = (args.curriculum, args.start);
+        evaluate(
+            pool,
+            config,
+            c,
+            s,
+            args.episodes,
+            args.pick,
+            args.seed,
+            threads,
+            logits_of,
+        )
+        .map_err(bad)
+    };
     let (kind, report) = match &runner {
         Runner::Float(p) => {
-            // tract plans are not Sync: the float network's weights run in the reference pass,
-            // checked against tract on the first observation
+            // tract plans are not Sync: the file's f32 weights run in the reference pass
+            // on every thread, first held against tract on one observation
             let w = p.weights().map_err(|e| InputError::new("--policy", e.to_string()))?;
-            let r = evaluate(
-                pool,
-                config,
-                args.curriculum,
-                args.start,
-                args.episodes,
-                args.pick,
-                args.seed,
-                threads,
-                |o| {
-                    let mut z = [0.0; ACT_DIM];
-                    z.iter_mut().zip(w.forward(o)).for_each(|(a, b)| *a = b);
-                    z
-                },
-            )
-            .map_err(bad)?;
-            ("float", r)
+            let probe = [0.1; OBS_DIM];
+            let tract = p.run(&probe).map_err(|e| InputError::new("--policy", e.to_string()))?;
+            if tract
+                .iter()
+                .zip(w.policy_logits(&probe))
+                .any(|(a, b)| (a - b).abs() > 1e-4)
+            {
+                return Err(InputError::new("--policy", "its weights and tract's run disagree").into());
+            }
+            ("float", run(&|o| w.policy_logits(o))?)
         }
-        Runner::Int8(core) => {
-            let r = evaluate(
-                pool,
-                config,
-                args.curriculum,
-                args.start,
-                args.episodes,
-                args.pick,
-                args.seed,
-                threads,
-                |o| core.forward(o),
-            )
-            .map_err(bad)?;
-            ("int8", r)
-        }
+        Runner::Int8(core) => ("int8", run(&|o| core.forward(o))?),
     };
     Output::json(
         &EvalJson {

@@ -117,6 +117,14 @@ impl MlpWeights {
         out
     }
 
+    /// The policy's logits for one observation (a policy-shaped network;
+    /// missing outputs of another shape read 0).
+    pub fn policy_logits(&self, obs: &[f32; OBS_DIM]) -> [f32; ACT_DIM] {
+        let mut z = [0.0; ACT_DIM];
+        z.iter_mut().zip(self.forward(obs)).for_each(|(a, b)| *a = b);
+        z
+    }
+
     /// The reference forward pass: the network's output for `x`.
     pub fn forward(&self, x: &[f32]) -> Vec<f32> {
         self.activations(x).pop().unwrap_or_else(|| x.to_vec())

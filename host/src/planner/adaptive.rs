@@ -114,9 +114,9 @@ impl AdaptiveMethod {
         env: EnvConfig,
         tries: u32,
         seed: u64,
-    ) -> Result<Self, PlanError> {
+    ) -> Result<Self, twinarm_shared::ModelError> {
         Ok(Self {
-            ik: IkMethod::new(model, cell).map_err(|_| PlanError::BadStart)?,
+            ik: IkMethod::new(model, cell)?,
             policy,
             model: *model,
             cell: *cell,

@@ -460,7 +460,7 @@ fn train_one(
             logits_of,
         )
     };
-    let eval_float_greedy = held_out_eval(Pick::Greedy, &|o| to_logits(&actor.forward(o)))?;
+    let eval_float_greedy = held_out_eval(Pick::Greedy, &|o| actor.policy_logits(o))?;
     let eval_int8_greedy = held_out_eval(Pick::Greedy, &|o| core.forward(o))?;
     let eval_int8_sample = held_out_eval(Pick::Sample, &|o| core.forward(o))?;
     let outcome = CurriculumOutcome {
@@ -478,12 +478,4 @@ fn train_one(
     let card = super::card::model_card(spec, &outcome)?;
     write_atomic(&files.card, card.as_bytes()).map_err(|e| file_err(&files.card, e))?;
     Ok((outcome, (trainer.state.actor, trainer.state.critic)))
-}
-
-fn to_logits(v: &[f32]) -> [f32; twinarm_shared::ACT_DIM] {
-    let mut z = [0.0; twinarm_shared::ACT_DIM];
-    for (a, b) in z.iter_mut().zip(v) {
-        *a = *b;
-    }
-    z
 }
