@@ -9,9 +9,9 @@ use twinarm_shared::RobotModel;
 use crate::atomic_write::write_atomic;
 use crate::cli::{CmdError, Output};
 use crate::experiment::protocol::Planner;
-use crate::experiment::{self, ExperimentConfig, MethodName, Summary, TaskRecord};
+use crate::experiment::{self, ExperimentConfig, FailureKind, MethodName, Summary, TaskRecord};
 use crate::input::InputError;
-use crate::planner::AdaptiveMethod;
+use crate::planner::{AdaptiveMethod, RlMethod};
 use crate::scene_cmd::CellArg;
 use crate::scene_gen::SceneMode;
 
@@ -47,22 +47,31 @@ pub(crate) struct ExperimentArgs {
     cell: CellArg,
 }
 
-/// The shipped approach policy of the adaptive start.
-fn shipped_policy() -> PathBuf {
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../policies/adaptive_approach.int8.onnx")
+/// A shipped policy file.
+fn shipped(name: &str) -> PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../policies")
+        .join(name)
 }
 
 fn planner(args: &ExperimentArgs, model: &RobotModel, cell: &twinarm_shared::CellSpec) -> Result<Planner, CmdError> {
     let ik = || crate::planner::IkMethod::new(model, cell).map_err(|e| InputError::new("--robot", e.to_string()));
     match args.method {
         MethodName::Ik => Ok(Planner::Ik(Box::new(ik()?))),
-        MethodName::Rl => Err(InputError::new(
-            "--method",
-            "rl (the policy from the home pose for the whole task) is not available yet; use ik or adaptive",
-        )
-        .into()),
+        MethodName::Rl => {
+            let load = |c: &str| crate::policy_cmd::load_int8(&shipped(&format!("rl_{c}.int8.onnx")));
+            let policies = [load("approach")?, load("grab")?, load("place")?];
+            let env = crate::env::EnvConfig::load(&crate::env::EnvConfig::shipped_path())
+                .map_err(|e| InputError::new("--method", e.to_string()))?;
+            let m = RlMethod::new(model, cell, policies, env, args.tries, args.seed)
+                .map_err(|e| InputError::new("--robot", e.to_string()))?;
+            Ok(Planner::Rl(Box::new(m)))
+        }
         MethodName::Adaptive => {
-            let path = args.policy.clone().unwrap_or_else(shipped_policy);
+            let path = args
+                .policy
+                .clone()
+                .unwrap_or_else(|| shipped("adaptive_approach.int8.onnx"));
             let policy = crate::policy_cmd::load_int8(&path)?;
             let env = crate::env::EnvConfig::load(&crate::env::EnvConfig::shipped_path())
                 .map_err(|e| InputError::new("--method", e.to_string()))?;
@@ -125,52 +134,66 @@ pub(crate) fn run(args: &ExperimentArgs, model: &RobotModel) -> Result<Output, C
             out.push_str(&format!("  {n:3}  {pair}\n"));
         }
     }
-    let is_repair_failure = |f: &str| f.contains("repair") || f.contains("hand-over");
-    let repair_failed = records
-        .iter()
-        .filter(|r| r.failure.as_deref().is_some_and(is_repair_failure))
-        .count();
-    let unseen = records
-        .iter()
-        .filter(|r| r.failure.as_deref().is_some_and(|f| f.contains("camera did not see")))
-        .count();
-    let failed = records.iter().filter(|r| r.failure.is_some()).count();
-    let unplanned = failed - repair_failed - unseen;
-    let _ = summary.unplanned;
-    out.push_str(&format!(
-        "\n{} tasks; {failed} not planned or not measured: {unplanned} out of reach, {repair_failed} without a \
-         collision-free repair (not executed), {unseen} not seen by a camera; {} needed a tilted tool\n",
-        summary.tasks, summary.tilted
-    ));
-    if args.method == MethodName::Adaptive {
-        let repaired: Vec<_> = records
-            .iter()
-            .filter_map(|r| r.repair.as_ref())
-            .filter(|r| r.needed)
-            .collect();
-        let tries: u32 = repaired.iter().map(|r| r.tries).sum();
-        out.push_str(&format!(
-            "repairs: {} tasks repaired by the policy ({} tries in all)\n",
-            repaired.len(),
-            tries
-        ));
-        let mut reasons: Vec<(String, usize)> = Vec::new();
-        for r in records.iter() {
-            if let Some(f) = r.failure.as_deref().filter(|f| is_repair_failure(f)) {
-                let key = f.split(';').next().unwrap_or(f).to_string();
-                match reasons.iter_mut().find(|(k, _)| *k == key) {
-                    Some(e) => e.1 += 1,
-                    None => reasons.push((key, 1)),
-                }
-            }
-        }
-        reasons.sort_by_key(|r| core::cmp::Reverse(r.1));
-        for (k, n) in reasons {
-            out.push_str(&format!("  {n:3}  {k}\n"));
-        }
-    }
+    out.push_str(&failure_breakdown(args.method, &summary, &records));
     Ok(Output {
         json: out.trim_end().to_string(),
         exit_code: 0,
     })
+}
+
+/// The lines under the table: why tasks were not planned, the repairs and
+/// their failures.
+fn failure_breakdown(method: MethodName, summary: &Summary, records: &[TaskRecord]) -> String {
+    let count = |k: FailureKind| records.iter().filter(|r| r.failure_kind == Some(k)).count();
+    let failed = records.iter().filter(|r| r.failure.is_some()).count();
+    let mut out = format!(
+        "\n{} tasks; {failed} not planned or not measured: {} out of reach, {} with no clear grasp (every quarter \
+         turn of the gripper hits an obstacle), {} without a collision-free repair, {} not finished by the policies, \
+         {} not seen by a camera; {} needed a tilted tool\n",
+        summary.tasks,
+        count(FailureKind::Unreachable),
+        count(FailureKind::NoClearGrasp),
+        count(FailureKind::RepairFailed),
+        count(FailureKind::PolicyFailed),
+        count(FailureKind::NotSeen),
+        summary.tilted
+    );
+    if method == MethodName::Ik {
+        return out;
+    }
+    let repaired: Vec<_> = records
+        .iter()
+        .filter(|r| r.failure.is_none())
+        .filter_map(|r| r.repair.as_ref())
+        .filter(|r| r.needed)
+        .collect();
+    let tries: u32 = repaired.iter().map(|r| r.tries).sum();
+    let turned = repaired.iter().filter(|r| r.grasp_turns != 0).count();
+    out.push_str(&format!(
+        "{}: {} tasks planned by the policy ({} tries in all; {} with another quarter turn of the grasp)\n",
+        if method == MethodName::Rl { "rl" } else { "repairs" },
+        repaired.len(),
+        tries,
+        turned
+    ));
+    let mut reasons: Vec<(String, usize)> = Vec::new();
+    for r in records {
+        let Some(f) = r.failure.as_deref() else { continue };
+        if !matches!(
+            r.failure_kind,
+            Some(FailureKind::RepairFailed | FailureKind::PolicyFailed)
+        ) {
+            continue;
+        }
+        let key = f.split(';').next().unwrap_or(f).to_string();
+        match reasons.iter_mut().find(|(k, _)| *k == key) {
+            Some(e) => e.1 += 1,
+            None => reasons.push((key, 1)),
+        }
+    }
+    reasons.sort_by_key(|r| core::cmp::Reverse(r.1));
+    for (k, n) in reasons {
+        out.push_str(&format!("  {n:3}  {k}\n"));
+    }
+    out
 }

@@ -80,9 +80,11 @@ fn the_ik_experiment_prints_the_table_and_writes_every_task() {
 }
 
 #[test]
-fn methods_not_built_yet_say_so_and_bad_arguments_exit_2() {
-    let r = twinarm(&["experiment", "--method", "rl", "--groups", "1"]);
-    r.assert_bad_input(&["--method", "not available yet"]);
+fn the_rl_method_runs_and_bad_arguments_exit_2() {
+    let r = twinarm(&["experiment", "--method", "rl", "--groups", "1", "--tries", "2"]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    assert!(r.stdout.contains("| RL (PPO) | twinarm, twin |"), "{}", r.stdout);
+    assert!(r.stdout.contains("7 tasks;"), "{}", r.stdout);
     let r = twinarm(&[
         "experiment",
         "--method",

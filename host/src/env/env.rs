@@ -272,6 +272,29 @@ impl Env {
         Ok(self.observe(&m.tcp, false))
     }
 
+    /// Goes on from where the episode stands (joints, gripper, held cube)
+    /// under curriculum `c`, with a fresh step count: the pure-RL method
+    /// chains approach, grab and place this way. Place needs the cube held.
+    pub fn continue_as(&mut self, c: Curriculum) -> Result<[f32; OBS_DIM], EnvError> {
+        if c.starts_holding() && self.held.is_none() {
+            return Err(EnvError::Scenes(format!(
+                "continue_as: the {c:?} curriculum needs the cube held"
+            )));
+        }
+        let task = &self.pool.tasks()[self.task];
+        self.snapshot = task.snapshot;
+        if c.starts_holding() {
+            self.snapshot.goal_m = task.waypoints.place;
+        }
+        self.spec.curriculum = c;
+        self.max_steps = c.settings(&self.spec.config).max_steps;
+        self.steps = 0;
+        self.over = false;
+        let m = self.measure(&self.joints);
+        self.phi = potential(c, &self.spec.config.rewards, &self.inputs(&m, false).0);
+        Ok(self.observe(&m.tcp, false))
+    }
+
     /// TCP, twin state and held cube at joints `q` with the current gripper.
     fn measure(&self, q: &JointVector) -> Measured {
         self.measure_at(q, self.chain.tcp(q))

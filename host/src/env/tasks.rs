@@ -4,7 +4,7 @@
 
 use twinarm_shared::{CellSpec, Cube, JointVector, OBS_OBSTACLES, Phase, RobotModel, Scene, SceneSnapshot};
 
-use crate::planner::{HOME, IkMethod, TaskGeometry, TaskWaypoints};
+use crate::planner::{HOME, IkMethod, PlannedTask, TaskGeometry, TaskWaypoints, first_clear_grasp};
 use crate::scene_gen::{self, SceneMode};
 use crate::twin::{Twin, TwinConfig};
 
@@ -43,6 +43,7 @@ impl Task {
 pub struct TaskPool {
     twins: Vec<Twin>,
     tasks: Vec<Task>,
+    blocked: usize,
     cell: CellSpec,
     geometry: TaskGeometry,
 }
@@ -57,58 +58,35 @@ impl TaskPool {
         Self::from_scenes(model, cell, &scenes)
     }
 
-    /// The tasks of `scenes`: every cube the IK method can plan from HOME.
+    /// The tasks of `scenes`: every cube the IK method can plan from HOME
+    /// with a clear grasp (see [`crate::planner::grasp`]), at the first
+    /// clear grasp of [`GRASP_TURNS`].
     pub fn from_scenes(model: &RobotModel, cell: &CellSpec, scenes: &[Scene]) -> Result<Self, EnvError> {
         let ik = IkMethod::new(model, cell).map_err(|e| EnvError::Scenes(e.to_string()))?;
         let geometry = *ik.geometry();
         let mut twins = Vec::with_capacity(scenes.len());
         let mut tasks = Vec::new();
+        let mut blocked = 0;
         for (k, scene) in scenes.iter().enumerate() {
             twins.push(
                 Twin::new(model, cell, scene, TwinConfig::default()).map_err(|e| EnvError::Scenes(e.to_string()))?,
             );
+            let twin = &twins[k];
             for cube in &scene.cubes {
-                let Ok(planned) = ik.plan(scene, cube.id, &HOME) else {
-                    continue;
+                // the first grasp whose IK plan is clear from the pre-grasp on;
+                // a cube with none cannot be picked from above at all
+                let clear = first_clear_grasp(&ik, twin, scene, cube.id, &HOME)
+                    .map_err(|e| EnvError::Scenes(format!("screening cube {}: {e}", cube.id)))?;
+                let planned = match clear {
+                    Some(p) => p,
+                    None => {
+                        blocked += 1;
+                        continue;
+                    }
                 };
-                let t = &planned.trajectory;
-                let Some(q_pre) = t.iter().rev().find(|p| p.phase == Phase::Approach).map(|p| p.joints) else {
-                    continue;
-                };
-                let descent: Vec<JointVector> = t
-                    .iter()
-                    .filter(|p| p.phase == Phase::Grasp && p.held_cube.is_none())
-                    .map(|p| p.joints)
-                    .collect();
-                let transfer: Vec<JointVector> = t
-                    .iter()
-                    .filter(|p| p.phase == Phase::Transfer)
-                    .map(|p| p.joints)
-                    .collect();
-                if descent.is_empty() || transfer.is_empty() {
-                    continue;
+                if let Some(task) = task_of_plan(k, scene, cube, &planned, cell, &geometry) {
+                    tasks.push(task);
                 }
-                let waypoints = TaskWaypoints::new(cell, &geometry, cube);
-                let mut obstacles_m = [SceneSnapshot::FAR_M; OBS_OBSTACLES];
-                for (slot, o) in obstacles_m.iter_mut().zip(scene.obstacles.iter()) {
-                    *slot = [o.xy_m[0], o.xy_m[1], cell.obstacle_size_m[2] / 2.0];
-                }
-                let half = cell.cube_size_m[2] / 2.0;
-                tasks.push(Task {
-                    scene: k,
-                    cube: *cube,
-                    waypoints,
-                    q_pre,
-                    descent,
-                    transfer,
-                    snapshot: SceneSnapshot {
-                        target_m: [cube.xy_m[0], cube.xy_m[1], half],
-                        target_yaw_rad: cube.yaw_rad,
-                        place_m: [cell.place_xy_m[0], cell.place_xy_m[1], half + geometry.release_gap_m],
-                        obstacles_m,
-                        goal_m: waypoints.grasp,
-                    },
-                });
             }
         }
         if tasks.is_empty() {
@@ -117,6 +95,33 @@ impl TaskPool {
         Ok(Self {
             twins,
             tasks,
+            blocked,
+            cell: *cell,
+            geometry,
+        })
+    }
+
+    /// One task: picking cube `cube` of `scene` along the IK plan
+    /// `planned` (the adaptive method's repair rollouts start on it).
+    pub fn for_plan(
+        model: &RobotModel,
+        cell: &CellSpec,
+        scene: &Scene,
+        cube: u8,
+        planned: &PlannedTask,
+    ) -> Result<Self, EnvError> {
+        let geometry = TaskGeometry::for_cell(cell);
+        let twin = Twin::new(model, cell, scene, TwinConfig::default()).map_err(|e| EnvError::Scenes(e.to_string()))?;
+        let c = scene
+            .cube(cube)
+            .ok_or_else(|| EnvError::Scenes(format!("cube {cube} is not in the scene")))?;
+        let task = task_of_plan(0, scene, c, planned, cell, &geometry).ok_or_else(|| {
+            EnvError::Scenes(format!("the plan for cube {cube} has no approach, descent or transfer"))
+        })?;
+        Ok(Self {
+            twins: vec![twin],
+            tasks: vec![task],
+            blocked: 0,
             cell: *cell,
             geometry,
         })
@@ -125,6 +130,12 @@ impl TaskPool {
     /// The tasks.
     pub fn tasks(&self) -> &[Task] {
         &self.tasks
+    }
+
+    /// Cubes of the scenes left out because no grasp of theirs is clear
+    /// (every quarter turn's descent or grasp hits an obstacle).
+    pub fn blocked(&self) -> usize {
+        self.blocked
     }
 
     /// The twin of task `task`'s scene.
@@ -141,4 +152,52 @@ impl TaskPool {
     pub fn geometry(&self) -> &TaskGeometry {
         &self.geometry
     }
+}
+
+/// The task of picking `cube` of `scene` (scene index `k`) along the IK
+/// plan `planned`; `None` when the plan has no approach, descent or transfer.
+fn task_of_plan(
+    k: usize,
+    scene: &Scene,
+    cube: &Cube,
+    planned: &PlannedTask,
+    cell: &CellSpec,
+    geometry: &TaskGeometry,
+) -> Option<Task> {
+    let t = &planned.trajectory;
+    let q_pre = t.iter().rev().find(|p| p.phase == Phase::Approach).map(|p| p.joints)?;
+    let descent: Vec<JointVector> = t
+        .iter()
+        .filter(|p| p.phase == Phase::Grasp && p.held_cube.is_none())
+        .map(|p| p.joints)
+        .collect();
+    let transfer: Vec<JointVector> = t
+        .iter()
+        .filter(|p| p.phase == Phase::Transfer)
+        .map(|p| p.joints)
+        .collect();
+    if descent.is_empty() || transfer.is_empty() {
+        return None;
+    }
+    let waypoints = TaskWaypoints::new(cell, geometry, cube);
+    let mut obstacles_m = [SceneSnapshot::FAR_M; OBS_OBSTACLES];
+    for (slot, o) in obstacles_m.iter_mut().zip(scene.obstacles.iter()) {
+        *slot = [o.xy_m[0], o.xy_m[1], cell.obstacle_size_m[2] / 2.0];
+    }
+    let half = cell.cube_size_m[2] / 2.0;
+    Some(Task {
+        scene: k,
+        cube: *cube,
+        waypoints,
+        q_pre,
+        descent,
+        transfer,
+        snapshot: SceneSnapshot {
+            target_m: [cube.xy_m[0], cube.xy_m[1], half],
+            target_yaw_rad: cube.yaw_rad,
+            place_m: [cell.place_xy_m[0], cell.place_xy_m[1], half + geometry.release_gap_m],
+            obstacles_m,
+            goal_m: waypoints.grasp,
+        },
+    })
 }

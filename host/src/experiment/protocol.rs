@@ -12,7 +12,7 @@ use twinarm_shared::{CellSpec, Cube, JointVector, Phase, RobotModel, Scene};
 
 use super::perceived::{CameraPerception, true_placement};
 use super::screen::{ScreenError, Screening, screen};
-use crate::planner::{AdaptiveMethod, HOME, IkMethod, PlannedTask, RepairReport};
+use crate::planner::{AdaptiveError, AdaptiveMethod, HOME, IkMethod, PlannedTask, RepairReport, RlError, RlMethod};
 use crate::scene_gen::{self, GenerateError, SceneMode};
 use crate::twin::{Twin, TwinConfig, TwinError};
 
@@ -63,6 +63,8 @@ pub struct TaskRecord {
     pub plan_time_us: f64,
     /// Why the task was not planned, when it was not.
     pub failure: Option<String>,
+    /// The kind of that failure.
+    pub failure_kind: Option<FailureKind>,
     /// The tool had to tilt for some waypoint.
     pub tilted: bool,
     /// Joint-space path length, radians.
@@ -80,6 +82,24 @@ pub enum Planner {
     Ik(Box<IkMethod>),
     /// The adaptive method.
     Adaptive(Box<AdaptiveMethod>),
+    /// The pure-RL method.
+    Rl(Box<RlMethod>),
+}
+
+/// Why a task was not planned, by kind (the text is in [`TaskRecord::failure`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FailureKind {
+    /// A waypoint is out of the IK's reach (or the plan does not fit).
+    Unreachable,
+    /// No grasp of the cube is clear of the obstacles: no method can pick it from above.
+    NoClearGrasp,
+    /// The adaptive method found no collision-free repair.
+    RepairFailed,
+    /// The RL method's policies did not finish the task.
+    PolicyFailed,
+    /// A camera did not see the cube.
+    NotSeen,
 }
 
 /// Why the experiment could not run.
@@ -149,7 +169,9 @@ pub fn run_with(
 ) -> Result<Vec<TaskRecord>, ExperimentError> {
     let matches = matches!(
         (config.method, planner),
-        (MethodName::Ik, Planner::Ik(_)) | (MethodName::Adaptive, Planner::Adaptive(_))
+        (MethodName::Ik, Planner::Ik(_))
+            | (MethodName::Adaptive, Planner::Adaptive(_))
+            | (MethodName::Rl, Planner::Rl(_))
     );
     if !matches {
         return Err(ExperimentError::MethodNotAvailable(config.method));
@@ -205,6 +227,7 @@ fn not_perceived(group: u64, cube: u8) -> TaskRecord {
         placing_error_mm: None,
         plan_time_us: 0.0,
         failure: Some("the front camera did not see the cube".into()),
+        failure_kind: Some(FailureKind::NotSeen),
         tilted: false,
         path_length_rad: 0.0,
         min_clearance_m: None,
@@ -234,6 +257,7 @@ fn run_task(
         placing_error_mm: None,
         plan_time_us: 0.0,
         failure: None,
+        failure_kind: None,
         tilted: false,
         path_length_rad: 0.0,
         min_clearance_m: None,
@@ -241,30 +265,55 @@ fn run_task(
     };
     let twin = Twin::new(model, cell, scene, twin_config)?;
     let t0 = Instant::now();
-    let outcome: Result<(PlannedTask, Result<Screening, ScreenError>), String> = match planner {
+    let outcome: Result<(PlannedTask, Result<Screening, ScreenError>), (FailureKind, String)> = match planner {
         Planner::Ik(ik) => ik
             .plan(scene, cube, joints)
             .map(|p| {
                 let s = screen(&twin, &p);
                 (p, s)
             })
-            .map_err(|e| e.to_string()),
+            .map_err(|e| (FailureKind::Unreachable, e.to_string())),
         Planner::Adaptive(a) => match a.plan(scene, &twin, cube, joints) {
             Ok((p, s, repair)) => {
                 record.repair = Some(repair);
                 Ok((p, Ok(s)))
             }
-            Err(crate::planner::AdaptiveError::Screen(e)) => {
+            Err(AdaptiveError::Screen(e)) => {
                 return Err(ExperimentError::Screen { group, cube, source: e });
             }
-            Err(e) => Err(e.to_string()),
+            Err(e) => {
+                let kind = match e {
+                    AdaptiveError::Ik(_) => FailureKind::Unreachable,
+                    AdaptiveError::NoClearGrasp { .. } => FailureKind::NoClearGrasp,
+                    _ => FailureKind::RepairFailed,
+                };
+                Err((kind, e.to_string()))
+            }
+        },
+        Planner::Rl(m) => match m.plan(scene, &twin, cube, joints) {
+            Ok((p, s, repair)) => {
+                record.repair = Some(repair);
+                Ok((p, Ok(s)))
+            }
+            Err(RlError::Screen(e)) => {
+                return Err(ExperimentError::Screen { group, cube, source: e });
+            }
+            Err(e) => {
+                let kind = match e {
+                    RlError::NoClearGrasp(_) => FailureKind::NoClearGrasp,
+                    RlError::Plan(_) => FailureKind::Unreachable,
+                    _ => FailureKind::PolicyFailed,
+                };
+                Err((kind, e.to_string()))
+            }
         },
     };
     record.plan_time_us = t0.elapsed().as_secs_f64() * 1e6;
     let (planned, screened) = match outcome {
         Ok((p, s)) => (p, Some(s)),
-        Err(e) => {
+        Err((kind, e)) => {
             record.failure = Some(e);
+            record.failure_kind = Some(kind);
             return Ok(record);
         }
     };
@@ -287,6 +336,7 @@ fn run_task(
                 record.first_attempt_success = err_m <= cell.place_success_radius_m;
             } else {
                 record.failure = Some("the rear camera did not see the placed cube".into());
+                record.failure_kind = Some(FailureKind::NotSeen);
             }
             record.min_clearance_m = Some(certified.min_clearance_m);
             if let Some(last) = planned.trajectory.last() {

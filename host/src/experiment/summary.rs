@@ -134,6 +134,7 @@ mod tests {
             placing_error_mm: placed,
             plan_time_us: t,
             failure: None,
+            failure_kind: None,
             tilted: false,
             path_length_rad: 1.0,
             min_clearance_m: None,

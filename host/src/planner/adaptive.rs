@@ -5,7 +5,7 @@
 //! real-time core runs) take the arm from P1 to the cube, join it to the
 //! IK grasp (P4) and carry on with the IK path from there (each policy step
 //! shielded: a move the twin finds colliding is drawn again, up to
-//! [`SHIELD_DRAWS`] times, else the arm stands still); shortcut the
+//! [`super::rollout::SHIELD_DRAWS`] times, else the arm stands still); shortcut the
 //! policy's one-degree staircase where the twin certifies it, and certify
 //! the whole fused path again. A try that collides, times out or leaves
 //! the joint limits is followed by another with another seed (the first
@@ -24,25 +24,36 @@ use twinarm_shared::{
     trajectory_digest,
 };
 
+use super::grasp::{GRASP_TURNS, pre_grasp_index, screen_from_pre_grasp};
 use super::ik_method::{IkMethod, PlanError};
+use super::rollout::{GRIPPER_OPEN, shielded_step};
 use super::trajectory::{PlannedTask, TrajectoryPoint};
-use crate::env::{ACTION_SLOTS, Curriculum, Env, EnvConfig, EnvError, EnvSpec, StartMode, TaskPool};
+use crate::env::{Curriculum, Env, EnvConfig, EnvError, EnvSpec, StartMode, TaskPool};
 use crate::experiment::screen::{ScreenError, Screening, screen};
 use crate::sampling::SplitMix64;
-use crate::train::heads;
 use crate::twin::{CertifyError, Grasp, Twin, TwinState};
 
 /// Where along the IK approach move (fraction from the start) the policy
 /// may take over (P1); the tries cycle over those whose IK prefix is
 /// collision-free, in this order (the policy was trained from 0.6 .. 1).
 const HANDOVER_FRACTIONS: [f32; 5] = [0.6, 0.45, 0.3, 0.15, 0.0];
-/// Draws per step before a shielded rollout stands still.
-const SHIELD_DRAWS: u32 = 8;
 /// Longest straight joint-space shortcut tried over the policy's steps.
 const MAX_SHORTCUT: usize = 32;
+/// Every this many policy steps the rollout tries to rejoin the IK path
+/// (P4): a certified straight joint move from where the policy is to an IK
+/// point past the collision ends the try.
+const INTERCEPT_EVERY: usize = 4;
+
+/// How a successful rollout ended.
+struct Rollout {
+    /// The joints of every policy step.
+    path: Vec<JointVector>,
+    /// The IK trajectory index the policy rejoins (P4).
+    rejoin: usize,
+}
 
 /// How the adaptive method did on one task.
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
 pub struct RepairReport {
     /// The IK path collided and was repaired (or tried).
     pub needed: bool,
@@ -54,6 +65,8 @@ pub struct RepairReport {
     pub policy_steps: u32,
     /// Joint waypoints of the policy part after shortcutting.
     pub policy_waypoints: u32,
+    /// The grasp used, in quarter turns of yaw from the IK method's (0: the same).
+    pub grasp_turns: i8,
 }
 
 /// Why the adaptive method gave no plan.
@@ -71,6 +84,19 @@ pub enum AdaptiveError {
         /// The phase.
         phase: Phase,
         /// The colliding pair.
+        pair: String,
+    },
+    /// Every grasp of the cube collides from its pre-grasp on (the straight
+    /// descent, the close or later): no repair of the approach span can help.
+    #[error(
+        "no clear grasp: at each of the {grasps} grasps tried (quarter turns of yaw) the IK path from the pre-grasp on collides; the cube's own grasp hits {pair} in the {phase:?} phase"
+    )]
+    NoClearGrasp {
+        /// Grasps tried.
+        grasps: u32,
+        /// The phase of the collision with the cube's own grasp.
+        phase: Phase,
+        /// Its colliding pair.
         pair: String,
     },
     /// Every try failed.
@@ -142,26 +168,76 @@ impl AdaptiveMethod {
     ) -> Result<(PlannedTask, Screening, RepairReport), AdaptiveError> {
         let ik = self.ik.plan(scene, cube, start)?;
         let screened = screen(twin, &ik)?;
-        let (collision, phase) = match &screened {
-            Screening::Clear { .. } => {
-                return Ok((
-                    ik,
-                    screened,
-                    RepairReport {
-                        needed: false,
-                        tries: 0,
-                        handover_fraction: None,
-                        policy_steps: 0,
-                        policy_waypoints: 0,
-                    },
-                ));
-            }
-            Screening::Collision { collision, phase } => (*collision, *phase),
+        let Screening::Collision { collision, phase } = screened else {
+            return Ok((ik, screened, RepairReport::default()));
         };
         let pair = format!("{} / {}", collision.pair.0, collision.pair.1);
-        if phase != Phase::Approach {
-            return Err(AdaptiveError::NotRepairable { phase, pair });
+        // the grasps in turn: the IK's own, then the cube's other quarter turns
+        let mut first_error: Option<AdaptiveError> = None;
+        let mut grasps = 0;
+        for turns in GRASP_TURNS {
+            let candidate = if turns == 0 {
+                ik.clone()
+            } else {
+                match self.ik.plan_grasp(scene, cube, start, turns) {
+                    Ok(c) => c,
+                    Err(_) => continue, // that grasp is out of reach
+                }
+            };
+            grasps += 1;
+            match self.repair_grasp(scene, twin, cube, start, candidate, turns, &pair) {
+                Ok(done) => return Ok(done),
+                Err(e @ (AdaptiveError::Screen(_) | AdaptiveError::Env(_))) => return Err(e),
+                Err(e) => {
+                    // a failed repair says more than a blocked grasp
+                    let better = !matches!(e, AdaptiveError::NoClearGrasp { .. })
+                        && matches!(first_error, Some(AdaptiveError::NoClearGrasp { .. }));
+                    if first_error.is_none() || better {
+                        first_error = Some(e);
+                    }
+                }
+            }
         }
+        Err(match first_error {
+            Some(AdaptiveError::NoClearGrasp { phase, pair, .. }) => {
+                AdaptiveError::NoClearGrasp { grasps, phase, pair }
+            }
+            Some(e) => e,
+            None => AdaptiveError::NotRepairable { phase, pair },
+        })
+    }
+
+    /// Repairs the IK plan `ik` that grips `turns` quarter turns from the
+    /// cube's yaw: its part from the pre-grasp on must be clear; the
+    /// approach span, if it collides, is re-planned by the policy.
+    #[allow(clippy::too_many_arguments)]
+    fn repair_grasp(
+        &self,
+        scene: &Scene,
+        twin: &Twin,
+        cube: u8,
+        start: &JointVector,
+        ik: PlannedTask,
+        turns: i8,
+        ik_pair: &str,
+    ) -> Result<(PlannedTask, Screening, RepairReport), AdaptiveError> {
+        if let Screening::Collision { collision, phase } = screen_from_pre_grasp(twin, &ik)? {
+            return Err(AdaptiveError::NoClearGrasp {
+                grasps: 1,
+                phase,
+                pair: format!("{} / {}", collision.pair.0, collision.pair.1),
+            });
+        }
+        let screened = screen(twin, &ik)?;
+        if let Screening::Clear { .. } = screened {
+            let report = RepairReport {
+                needed: true,
+                grasp_turns: turns,
+                ..RepairReport::default()
+            };
+            return Ok((ik, screened, report));
+        }
+        let pair = ik_pair.to_string();
         // the IK approach: start -> (open) -> q_pre; the descent starts at the first Grasp point
         let q_pre = ik
             .trajectory
@@ -189,30 +265,46 @@ impl AdaptiveMethod {
         if handovers.is_empty() {
             return Err(AdaptiveError::NoHandover(pair));
         }
-        let pool = Arc::new(TaskPool::from_scenes(
-            &self.model,
-            &self.cell,
-            core::slice::from_ref(scene),
-        )?);
-        let task = pool
-            .tasks()
-            .iter()
-            .position(|t| t.cube.id == cube)
-            .ok_or_else(|| EnvError::Scenes(format!("cube {cube} is not a task of the scene")))?;
+        let pool = Arc::new(TaskPool::for_plan(&self.model, &self.cell, scene, cube, &ik)?);
+        let task = 0;
         let spec = EnvSpec {
             curriculum: Curriculum::Approach,
             start: StartMode::Adaptive,
             config: self.env,
         };
         let mut env = Env::new(pool, spec);
+        // P4 candidates: the IK pre-grasp and its descent, up to the grasp
+        let q_pre_at = pre_grasp_index(&ik);
+        let close = ik
+            .trajectory
+            .iter()
+            .position(|p| p.held_cube == Some(cube))
+            .ok_or(ScreenError::NoGrasp(cube))?;
+        let candidates = [q_pre_at, (q_pre_at + close) / 2];
+        let rejoin_at = |q: &JointVector| -> Option<usize> {
+            candidates
+                .iter()
+                .copied()
+                .find(|&j| j < close && twin.certify_path(&[free(*q), free(ik.trajectory[j].joints)]).is_ok())
+        };
+        let grasp_at = close - 1;
         let mut endings: Vec<String> = Vec::new();
         for k in 0..self.tries {
             // the tries cycle over the collision-free hand-over points, latest first
             let (u, p1) = handovers[k as usize % handovers.len()];
-            let Some(path) = self.rollout(&mut env, task, p1, k / handovers.len() as u32, &mut endings)? else {
+            let Some(Rollout { path, rejoin }) = self.rollout(
+                &mut env,
+                task,
+                p1,
+                k / handovers.len() as u32,
+                grasp_at,
+                &rejoin_at,
+                &mut endings,
+            )?
+            else {
                 continue;
             };
-            let fused = self.fuse(&ik, start, p1, u, &path, twin, open)?;
+            let fused = self.fuse(&ik, start, p1, u, &path, rejoin, twin, open)?;
             let (planned, waypoints) = fused;
             let screened = screen(twin, &planned)?;
             match screened {
@@ -226,6 +318,7 @@ impl AdaptiveMethod {
                             handover_fraction: Some(u),
                             policy_steps: path.len() as u32,
                             policy_waypoints: waypoints,
+                            grasp_turns: turns,
                         },
                     ));
                 }
@@ -237,81 +330,55 @@ impl AdaptiveMethod {
                 }
             }
         }
-        let mut counted: Vec<(String, u32)> = Vec::new();
-        for e in endings {
-            match counted.iter_mut().find(|(s, _)| *s == e) {
-                Some(c) => c.1 += 1,
-                None => counted.push((e, 1)),
-            }
-        }
         Err(AdaptiveError::RepairFailed {
             tries: self.tries,
             pair,
-            endings: counted
-                .iter()
-                .map(|(e, n)| format!("{n} x {e}"))
-                .collect::<Vec<_>>()
-                .join(", "),
+            endings: super::rl_method::count(endings),
         })
     }
 
-    /// One rollout of the approach policy from `p1`: the joints of every
-    /// step, or `None` (with the ending recorded) when it failed.
+    /// One rollout of the approach policy from `p1`, ended by reaching the
+    /// cube (rejoining the IK path at its grasp, `grasp_at`) or by
+    /// `rejoin_at` finding a certified move back onto the IK path; `None`
+    /// (with the ending recorded) when it failed.
+    #[allow(clippy::too_many_arguments)]
     fn rollout(
         &self,
         env: &mut Env,
         task: usize,
         p1: JointVector,
         k: u32,
+        grasp_at: usize,
+        rejoin_at: &dyn Fn(&JointVector) -> Option<usize>,
         endings: &mut Vec<String>,
-    ) -> Result<Option<Vec<JointVector>>, AdaptiveError> {
+    ) -> Result<Option<Rollout>, AdaptiveError> {
         let mut obs = env.reset_at(task, p1)?;
         let mut rng = SplitMix64::new(self.seed ^ u64::from(k).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-        let mut a = [1u8; ACTION_SLOTS];
         let mut path = Vec::new();
         loop {
-            let z = self.policy.forward(&obs);
-            // a shielded step: a move the twin finds colliding is drawn again
-            // (up to SHIELD_DRAWS times), else the arm stands still this step
-            let mut chosen = None;
-            for d in 0..SHIELD_DRAWS {
-                if k == 0 && d == 0 {
-                    heads::greedy(&z, &mut a);
-                } else {
-                    heads::sample(&z, &mut rng, &mut a);
-                }
-                a[ACTION_SLOTS - 1] = 0; // the gripper stays open on the way
-                let mut probe = env.clone();
-                let s = probe.step(&a)?;
-                if !s.info.collided && s.info.ending != Some(crate::env::Ending::JointLimit) {
-                    chosen = Some((probe, s));
-                    break;
-                }
-            }
-            let (next, s) = match chosen {
-                Some(c) => c,
-                None => {
-                    let stay = [1, 1, 1, 1, 1, 1, 0];
-                    let mut probe = env.clone();
-                    let s = probe.step(&stay)?;
-                    (probe, s)
-                }
-            };
-            *env = next;
+            // the gripper stays open on the way
+            let s = shielded_step(env, &self.policy, &obs, k == 0, &mut rng, Some(GRIPPER_OPEN))?;
             obs = s.obs;
             path.push(*env.joints());
             if s.done {
                 if s.info.success {
-                    return Ok(Some(path));
+                    return Ok(Some(Rollout { path, rejoin: grasp_at }));
                 }
                 endings.push(format!("{:?}", s.info.ending));
                 return Ok(None);
+            }
+            if path.len() % INTERCEPT_EVERY == 0
+                && let Some(rejoin) = rejoin_at(env.joints())
+            {
+                return Ok(Some(Rollout { path, rejoin }));
             }
         }
     }
 
     /// The fused plan: IK to P1, the policy's path (shortcut), a joint move
-    /// to the IK grasp, then the IK plan from its close on.
+    /// back onto the IK path at trajectory point `rejoin` (P4: the
+    /// pre-grasp, a point of the descent, or the grasp), then the IK plan
+    /// from there on.
     #[allow(clippy::too_many_arguments)]
     fn fuse(
         &self,
@@ -320,6 +387,7 @@ impl AdaptiveMethod {
         p1: JointVector,
         u: f32,
         path: &[JointVector],
+        rejoin: usize,
         twin: &Twin,
         open: f32,
     ) -> Result<(PlannedTask, u32), AdaptiveError> {
@@ -329,7 +397,6 @@ impl AdaptiveMethod {
             .iter()
             .position(|p| p.held_cube == Some(cube))
             .ok_or(ScreenError::NoGrasp(cube))?;
-        let q_grasp = ik.trajectory[close].joints;
         let close_segment = ik
             .plan
             .segments
@@ -343,6 +410,9 @@ impl AdaptiveMethod {
                 )
             })
             .ok_or(ScreenError::NoGrasp(cube))?;
+        if rejoin >= close {
+            return Err(ScreenError::NoGrasp(cube).into());
+        }
         let policy = shortcut(twin, p1, path, open, cube);
         let mut plan = Plan {
             cube_id: cube,
@@ -388,7 +458,11 @@ impl AdaptiveMethod {
         for chunk in policy.chunks(twinarm_shared::MAX_WAYPOINTS) {
             joint_segment(chunk, Method::Policy, Phase::Grasp, &mut plan)?;
         }
-        joint_segment(&[q_grasp], Method::Ik, Phase::Grasp, &mut plan)?;
+        // back onto the IK path at P4, then the rest of its descent
+        let tail: Vec<JointVector> = ik.trajectory[rejoin..close].iter().map(|p| p.joints).collect();
+        for chunk in tail.chunks(twinarm_shared::MAX_WAYPOINTS) {
+            joint_segment(chunk, Method::Ik, Phase::Grasp, &mut plan)?;
+        }
         for s in &ik.plan.segments[close_segment..] {
             plan.segments.push(s.clone()).map_err(too_many)?;
         }

@@ -5,12 +5,12 @@
 
 use twinarm_rt_core::{Chain, IkConfig, IkSolver, PoseTarget, tool_yaw_and_tilt_rad};
 use twinarm_shared::{
-    CellSpec, GripperCommand, JointVector, MAX_WAYPOINTS, Method, ModelError, Phase, Plan, PlanSegment, RobotModel,
-    Scene, Segment, trajectory_digest,
+    CellSpec, GripperCommand, JointVector, MAX_WAYPOINTS, Method, ModelError, Phase, RobotModel, Scene,
 };
 
+use super::builder::Builder;
 use super::task::{TaskGeometry, TaskWaypoints};
-use super::trajectory::{PlannedTask, TrajectoryPoint};
+use super::trajectory::PlannedTask;
 
 /// Why a task could not be planned.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -45,65 +45,6 @@ pub struct IkMethod {
     solver: IkSolver,
     cell: CellSpec,
     geometry: TaskGeometry,
-}
-
-/// Builds a plan and its trajectory segment by segment.
-struct Builder {
-    plan: Plan,
-    trajectory: Vec<TrajectoryPoint>,
-    opening_m: f32,
-    held: Option<u8>,
-    tilted: bool,
-}
-
-impl Builder {
-    fn last(&self) -> JointVector {
-        self.trajectory.last().map_or(self.plan.start, |p| p.joints)
-    }
-
-    fn push(&mut self, segment: Segment, phase: Phase) -> Result<(), PlanError> {
-        self.plan
-            .segments
-            .push(PlanSegment {
-                segment,
-                made_by: Method::Ik,
-                phase,
-            })
-            .map_err(|_| PlanError::TooManySegments)
-    }
-
-    fn joints(&mut self, waypoints: &[JointVector], phase: Phase) -> Result<(), PlanError> {
-        let mut v = heapless::Vec::new();
-        for q in waypoints {
-            v.push(*q).map_err(|_| PlanError::TooManyWaypoints)?;
-            self.trajectory.push(TrajectoryPoint {
-                joints: *q,
-                opening_m: self.opening_m,
-                held_cube: self.held,
-                phase,
-            });
-        }
-        self.push(Segment::Joint { waypoints: v }, phase)
-    }
-
-    fn gripper(
-        &mut self,
-        command: GripperCommand,
-        opening_m: f32,
-        held: Option<u8>,
-        phase: Phase,
-    ) -> Result<(), PlanError> {
-        self.opening_m = opening_m;
-        self.held = held;
-        let q = self.last();
-        self.trajectory.push(TrajectoryPoint {
-            joints: q,
-            opening_m,
-            held_cube: held,
-            phase,
-        });
-        self.push(Segment::Gripper { command }, phase)
-    }
 }
 
 impl IkMethod {
@@ -182,29 +123,28 @@ impl IkMethod {
     /// Plans picking cube `cube_id` of `scene` and placing it at the target,
     /// starting at joints `start`.
     pub fn plan(&self, scene: &Scene, cube_id: u8, start: &JointVector) -> Result<PlannedTask, PlanError> {
+        self.plan_grasp(scene, cube_id, start, 0)
+    }
+
+    /// As [`IkMethod::plan`], gripping the cube `quarter_turns` quarter
+    /// turns of yaw away from its own yaw (a square cube grips the same at
+    /// every quarter turn; the gripper's palm and fingers do not sit the
+    /// same beside its neighbours).
+    pub fn plan_grasp(
+        &self,
+        scene: &Scene,
+        cube_id: u8,
+        start: &JointVector,
+        quarter_turns: i8,
+    ) -> Result<PlannedTask, PlanError> {
         let cube = scene.cube(cube_id).ok_or(PlanError::NoSuchCube(cube_id))?;
         if !self.solver.chain().within_limits(start) {
             return Err(PlanError::BadStart);
         }
-        let w = TaskWaypoints::new(&self.cell, &self.geometry, cube);
+        let mut w = TaskWaypoints::new(&self.cell, &self.geometry, cube);
+        w.yaw_rad += f32::from(quarter_turns) * core::f32::consts::FRAC_PI_2;
         let open = self.geometry.approach_opening_m;
-        let mut b = Builder {
-            plan: Plan {
-                cube_id,
-                start: *start,
-                segments: heapless::Vec::new(),
-                trajectory_digest: 0,
-            },
-            trajectory: vec![TrajectoryPoint {
-                joints: *start,
-                opening_m: open,
-                held_cube: None,
-                phase: Phase::Approach,
-            }],
-            opening_m: open,
-            held: None,
-            tilted: false,
-        };
+        let mut b = Builder::new(cube_id, *start, open, Method::Ik);
         // approach: open, then one joint-space move to above the cube
         b.gripper(GripperCommand::Open, open, None, Phase::Approach)?;
         let (q_pre, t) = self.reach("pre-grasp", w.pre_grasp, w.yaw_rad, start)?;
@@ -244,12 +184,7 @@ impl IkMethod {
         let (up, t) = self.vertical("retreat", w.place, w.retreat, yaw_held, &q)?;
         b.tilted |= t;
         b.joints(&up, Phase::Retreat)?;
-        b.plan.trajectory_digest = trajectory_digest(b.trajectory.iter().map(|p| p.joints));
-        Ok(PlannedTask {
-            plan: b.plan,
-            trajectory: b.trajectory,
-            tilted: b.tilted,
-        })
+        Ok(b.finish())
     }
 }
 
@@ -259,7 +194,7 @@ mod tests {
 
     use super::*;
     use crate::planner::HOME;
-    use twinarm_shared::{Cube, JAKA_ZU3, PAPER_CELL};
+    use twinarm_shared::{Cube, JAKA_ZU3, PAPER_CELL, trajectory_digest};
 
     fn scene() -> Scene {
         let mut s = Scene::default();

@@ -2,11 +2,17 @@
 //! into a [`twinarm_shared::Plan`] with its joint trajectory.
 
 pub mod adaptive;
+mod builder;
+pub mod grasp;
 pub mod ik_method;
+pub mod rl_method;
+pub mod rollout;
 pub mod task;
 pub mod trajectory;
 
 pub use adaptive::{AdaptiveError, AdaptiveMethod, RepairReport};
+pub use grasp::{GRASP_TURNS, first_clear_grasp, pre_grasp_index, screen_from_pre_grasp};
 pub use ik_method::{IkMethod, PlanError};
+pub use rl_method::{RlError, RlMethod};
 pub use task::{HOME, TaskGeometry, TaskWaypoints};
 pub use trajectory::{PlannedTask, TrajectoryPoint};
