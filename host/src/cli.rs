@@ -26,10 +26,12 @@ use crate::plan_cmd::{self, CheckArgs, PlanArgs};
 use crate::policy_cmd::{self, PolicyCommand};
 use crate::reach_cmd::{self, ReachArgs};
 use crate::render_cmd::{self, RenderArgs};
+use crate::replay_cmd::{self, ReplayArgs};
 use crate::robot_file::{self, RobotFileError};
 use crate::scene_cmd::{self, SceneCmdError, SceneCommand};
 use crate::sim_cmd::{self, SimControllerArgs, SimGripperArgs};
 use crate::train_cmd::{self, TrainArgs};
+use crate::ui::{self, UiArgs};
 
 /// Exit code for bad input (clap uses it for usage errors too).
 pub(crate) const EXIT_BAD_INPUT: u8 = 2;
@@ -92,6 +94,10 @@ enum Command {
     Perceive(PerceiveArgs),
     /// A synthetic camera image of a scene file (PNG on stdout)
     Render(RenderArgs),
+    /// Summarise a recording (as `--record` writes it); bad, truncated or other-version files are refused
+    Replay(ReplayArgs),
+    /// The twin on a web page: serves the page and its WebSocket API; `--robot sim|tcp://HOST:PORT` picks the arm
+    Ui(UiArgs),
 }
 
 #[derive(Debug, Subcommand)]
@@ -212,6 +218,12 @@ fn load_model(robot: Option<&PathBuf>) -> Result<RobotModel, RobotFileError> {
 }
 
 fn execute(cli: &Cli) -> Result<Output, CmdError> {
+    if let Command::Ui(args) = &cli.command {
+        // for `ui`, `--robot sim|tcp://HOST:PORT` names the arm to drive, any other value a model file
+        let link = cli.robot.as_ref().and_then(|p| p.to_str()).filter(|t| ui::is_link(t));
+        let model = load_model(cli.robot.as_ref().filter(|_| link.is_none()))?;
+        return ui::run(args, link, &model);
+    }
     let model = load_model(cli.robot.as_ref())?;
     match &cli.command {
         Command::Fk(args) => fk_cmd::run(args, &model),
@@ -235,6 +247,8 @@ fn execute(cli: &Cli) -> Result<Output, CmdError> {
         Command::Perceive(args) => perceive_cmd::run(args),
         // run_with writes its PNG bytes before it gets here
         Command::Render(_) => Err(CmdError::Output("render writes PNG bytes, not a line of text".into())),
+        Command::Replay(args) => replay_cmd::run(args),
+        Command::Ui(_) => Err(CmdError::Output("ui is dispatched above".into())),
     }
 }
 

@@ -12,6 +12,7 @@ use crate::experiment::protocol::Planner;
 use crate::experiment::{self, ExperimentConfig, MethodName, Summary, TaskRecord};
 use crate::input::InputError;
 use crate::planner::AdaptiveMethod;
+use crate::record::Recorder;
 use crate::scene_cmd::CellArg;
 use crate::scene_gen::SceneMode;
 
@@ -43,6 +44,9 @@ pub(crate) struct ExperimentArgs {
     /// Scenes from the front camera's rendered image, placements measured in the rear camera's
     #[arg(long)]
     perception: bool,
+    /// Write a recording of every task (scene, plan, trajectory, screening, figures) to this file
+    #[arg(long, value_name = "FILE")]
+    record: Option<PathBuf>,
     #[command(flatten)]
     cell: CellArg,
 }
@@ -102,12 +106,36 @@ pub(crate) fn run(args: &ExperimentArgs, model: &RobotModel) -> Result<Output, C
     } else {
         None
     };
-    let records = experiment::run_with(model, &cell, &config, &planner, perception.as_ref(), |done, _| {
-        bar.set_position(done)
-    })
+    let mut recorder = match &args.record {
+        Some(_) => {
+            Some(Recorder::new("experiment", model, &cell).map_err(|e| InputError::new("--robot", e.to_string()))?)
+        }
+        None => None,
+    };
+    let ik = match &planner {
+        Planner::Adaptive(a) => Some(a.ik()),
+        Planner::Ik(_) => None,
+    };
+    let records = experiment::run_observed(
+        model,
+        &cell,
+        &config,
+        &planner,
+        perception.as_ref(),
+        |done, _| bar.set_position(done),
+        |obs| {
+            if let Some(r) = recorder.as_mut() {
+                r.add_observed(args.method, &obs, ik);
+            }
+        },
+    )
     .map_err(|e| InputError::new("--method", e.to_string()))?;
     bar.finish_and_clear();
     let summary = Summary::of(args.method, &records);
+    if let (Some(path), Some(r)) = (&args.record, recorder.as_mut()) {
+        r.set_summary(&summary);
+        r.save(path).map_err(|e| CmdError::Output(e.to_string()))?;
+    }
     if let Some(path) = &args.json {
         let report = Report {
             config: &config,

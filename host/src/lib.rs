@@ -39,7 +39,9 @@ pub mod plot_font;
 mod policy_cmd;
 pub mod reach;
 mod reach_cmd;
+pub mod record;
 mod render_cmd;
+mod replay_cmd;
 pub mod robot_file;
 pub mod sampling;
 mod scene_cmd;
@@ -50,5 +52,6 @@ pub mod stats;
 pub mod train;
 mod train_cmd;
 pub mod twin;
+pub mod ui;
 
 pub use cli::run;

@@ -10,6 +10,7 @@ use crate::cli::{CmdError, Output};
 use crate::experiment::{MethodName, Screening, screen};
 use crate::input::{self, InputError};
 use crate::planner::{HOME, IkMethod, PlannedTask};
+use crate::record::{Recorder, TaskMetrics};
 use crate::scene_cmd::{CellArg, SceneCmdError};
 use crate::scene_file;
 use crate::twin::{Grasp, Twin, TwinConfig, TwinState};
@@ -29,6 +30,9 @@ pub(crate) struct PlanArgs {
     /// Start joints q1,...,q6 in radians (default: the home pose)
     #[arg(long, value_name = "Q", allow_hyphen_values = true)]
     start: Option<String>,
+    /// Write a recording (scene, plan, trajectory, screening) to this file
+    #[arg(long, value_name = "FILE")]
+    record: Option<PathBuf>,
     #[command(flatten)]
     cell: CellArg,
 }
@@ -98,7 +102,28 @@ pub(crate) fn plan(args: &PlanArgs, model: &RobotModel) -> Result<Output, CmdErr
         .map_err(|e| InputError::new("--cube", e.to_string()))?;
     let twin = Twin::new(model, &cell, &scene, TwinConfig::default())
         .map_err(|e| InputError::new("--scene", e.to_string()))?;
-    let screening = match screen(&twin, &planned).map_err(|e| InputError::new("--cube", e.to_string()))? {
+    let screened = screen(&twin, &planned).map_err(|e| InputError::new("--cube", e.to_string()))?;
+    if let Some(path) = &args.record {
+        let mut rec = Recorder::new("plan", model, &cell).map_err(|e| InputError::new("--robot", e.to_string()))?;
+        let scene_index = rec.add_scene(None, &scene);
+        let recorded = rec.screening(&screened);
+        let metrics = TaskMetrics {
+            path_length_rad: planned.path_length_rad(),
+            tilted: planned.tilted,
+            ..TaskMetrics::default()
+        };
+        rec.add_task(
+            scene_index,
+            None,
+            args.method,
+            args.cube,
+            Some(&planned),
+            recorded,
+            metrics,
+        );
+        rec.save(path).map_err(|e| CmdError::Output(e.to_string()))?;
+    }
+    let screening = match screened {
         Screening::Clear { certified, placed } => {
             let [tx, ty] = cell.place_xy_m;
             let e = ((placed.xy_m[0] - tx).powi(2) + (placed.xy_m[1] - ty).powi(2)).sqrt();

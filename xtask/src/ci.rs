@@ -8,7 +8,7 @@ use anyhow::Result;
 use crate::step::Timings;
 use crate::{TestProfile, cargo, nostd};
 
-/// Runs fmt, clippy, the tests and the no_std proof in `root`.
+/// Runs fmt, clippy, the tests, the page's build and browser tests, and the no_std proof in `root`.
 pub(crate) fn run(root: &Path, test_profile: TestProfile) -> Result<()> {
     let mut t = Timings::default();
     let result = steps(root, test_profile, &mut t);
@@ -50,5 +50,23 @@ fn steps(root: &Path, test_profile: TestProfile, t: &mut Timings) -> Result<nost
     // likewise `twinarm-rt`: the tests crate turns on rt-core's "runtime", so the workspace build makes it
     test.env("TWINARM_RT_BIN", target_dir.join(profile_dir).join("twinarm-rt"));
     t.run("test", &mut test)?;
+    ui(root, &target_dir.join(profile_dir).join("twinarm"), t)?;
     nostd::prove(root, t)
+}
+
+/// The page (`ui/web`): npm packages from the committed lock, the Vite build
+/// that `twinarm ui` serves, and the browser tests in headless Chromium
+/// against the `twinarm` binary the tests built.
+fn ui(root: &Path, twinarm: &Path, t: &mut Timings) -> Result<()> {
+    let web = root.join("ui/web");
+    let npm = |args: &[&str]| {
+        let mut c = Command::new("npm");
+        c.current_dir(&web).args(args);
+        c
+    };
+    t.run("ui: npm ci", &mut npm(&["ci", "--no-audit", "--no-fund"]))?;
+    t.run("ui: build the page", &mut npm(&["run", "build"]))?;
+    let mut browser = Command::new("node");
+    browser.current_dir(root).arg("ui/tests/browser.mjs").arg(twinarm);
+    t.run("ui: browser tests", &mut browser)
 }

@@ -17,7 +17,7 @@ use crate::scene_gen::{self, GenerateError, SceneMode};
 use crate::twin::{Twin, TwinConfig, TwinError};
 
 /// The planning methods of the paper.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum MethodName {
     /// CCD inverse kinematics through the task's waypoints (the paper's baseline).
@@ -145,7 +145,36 @@ pub fn run_with(
     config: &ExperimentConfig,
     planner: &Planner,
     perception: Option<&CameraPerception>,
+    progress: impl FnMut(u64, u64),
+) -> Result<Vec<TaskRecord>, ExperimentError> {
+    run_observed(model, cell, config, planner, perception, progress, |_| {})
+}
+
+/// One task as it was run, for a recording: the scene it was planned in,
+/// the plan and its screening (when there was a plan) and its record.
+#[derive(Debug)]
+pub struct TaskObservation<'a> {
+    /// The scene as the planner saw it.
+    pub scene: &'a Scene,
+    /// Where the arm stood when the task was planned.
+    pub start: JointVector,
+    /// The plan, when one was made.
+    pub planned: Option<&'a PlannedTask>,
+    /// What screening found, when the plan was screened.
+    pub screening: Option<&'a Screening>,
+    /// The task's record.
+    pub record: &'a TaskRecord,
+}
+
+/// [`run_with`], calling `observe` with every task once it is done.
+pub fn run_observed(
+    model: &RobotModel,
+    cell: &CellSpec,
+    config: &ExperimentConfig,
+    planner: &Planner,
+    perception: Option<&CameraPerception>,
     mut progress: impl FnMut(u64, u64),
+    mut observe: impl FnMut(TaskObservation<'_>),
 ) -> Result<Vec<TaskRecord>, ExperimentError> {
     let matches = matches!(
         (config.method, planner),
@@ -179,9 +208,18 @@ pub fn run_with(
                     cube,
                     &mut joints,
                     camera,
+                    &mut observe,
                 )?
             } else {
-                not_perceived(group, cube)
+                let r = not_perceived(group, cube);
+                observe(TaskObservation {
+                    scene: &seen,
+                    start: joints,
+                    planned: None,
+                    screening: None,
+                    record: &r,
+                });
+                r
             };
             records.push(record);
             // measured (or failed): the cube leaves the table
@@ -223,6 +261,7 @@ fn run_task(
     cube: u8,
     joints: &mut JointVector,
     camera: Option<(&CameraPerception, Cube)>,
+    observe: &mut impl FnMut(TaskObservation<'_>),
 ) -> Result<TaskRecord, ExperimentError> {
     let mut record = TaskRecord {
         group,
@@ -265,20 +304,27 @@ fn run_task(
         Ok((p, s)) => (p, Some(s)),
         Err(e) => {
             record.failure = Some(e);
+            observe(TaskObservation {
+                scene,
+                start: *joints,
+                planned: None,
+                screening: None,
+                record: &record,
+            });
             return Ok(record);
         }
     };
     record.tilted = planned.tilted;
     record.path_length_rad = planned.path_length_rad();
-    match screened
+    let screened = screened
         .transpose()
-        .map_err(|source| ExperimentError::Screen { group, cube, source })?
-    {
+        .map_err(|source| ExperimentError::Screen { group, cube, source })?;
+    match &screened {
         Some(Screening::Clear { certified, placed }) => {
             let [tx, ty] = cell.place_xy_m;
             // with cameras, the rear camera measures where the real cube landed
             let measured = match (camera, scene.cube(cube)) {
-                (Some((p, truth)), Some(seen)) => p.measure_placed(group, &true_placement(&placed, &truth, seen)),
+                (Some((p, truth)), Some(seen)) => p.measure_placed(group, &true_placement(placed, &truth, seen)),
                 _ => Some(placed.xy_m),
             };
             if let Some(xy) = measured {
@@ -296,9 +342,16 @@ fn run_task(
         Some(Screening::Collision { collision, phase }) => {
             record.collided = true;
             record.pair = Some([collision.pair.0.to_string(), collision.pair.1.to_string()]);
-            record.collision_phase = Some(phase);
+            record.collision_phase = Some(*phase);
         }
         None => {}
     }
+    observe(TaskObservation {
+        scene,
+        start: planned.plan.start,
+        planned: Some(&planned),
+        screening: screened.as_ref(),
+        record: &record,
+    });
     Ok(record)
 }

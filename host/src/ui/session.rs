@@ -1,0 +1,588 @@
+//! The state behind the page: the scene in use, the last plan, the robot
+//! link, the execution thread, this session's recording; and the answer to
+//! every request. A refused request changes nothing.
+
+use core::sync::atomic::{AtomicBool, Ordering};
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
+use std::time::Instant;
+
+use serde_json::{Value, json};
+use tokio::sync::broadcast;
+use twinarm_shared::{CellSpec, GripperCommand, JointVector, OBS_OBSTACLES, Plan, RobotModel, Scene, SceneSnapshot};
+
+use super::api::{self, Request, SceneSource};
+use super::executor::{self, ExecConfig, LiveState};
+use super::robot_link::RobotLink;
+use crate::experiment::perceived::CameraPerception;
+use crate::experiment::{self, ExperimentConfig, MethodName, Planner, Screening, Summary, screen};
+use crate::planner::{AdaptiveMethod, IkMethod, TaskGeometry};
+use crate::record::{ExecutedSample, RecordedScreening, Recorder, Recording, TaskMetrics};
+use crate::scene_gen::{self, SceneMode};
+use crate::twin::{Twin, TwinConfig};
+
+/// The last plan, ready to execute when certified.
+#[derive(Debug, Clone)]
+struct LastPlan {
+    plan: Plan,
+    last_point: JointVector,
+    certified: bool,
+    cube: u8,
+    task: usize,
+}
+
+/// Mutable session state (behind one lock; never held while the arm moves).
+#[derive(Debug)]
+struct Inner {
+    scene: Scene,
+    scene_label: String,
+    last_plan: Option<LastPlan>,
+    recorder: Recorder,
+    last_experiment: Option<Value>,
+}
+
+/// Everything the server shares between connections.
+#[derive(Debug)]
+pub struct App {
+    model: RobotModel,
+    cell: CellSpec,
+    geometry: TaskGeometry,
+    ik: IkMethod,
+    adaptive: Result<AdaptiveMethod, String>,
+    link: Arc<RobotLink>,
+    inner: Mutex<Inner>,
+    executing: AtomicBool,
+    stop: AtomicBool,
+    events: broadcast::Sender<String>,
+    record_path: Option<PathBuf>,
+    policy_path: PathBuf,
+    exec: ExecConfig,
+    info: Value,
+}
+
+fn lock(m: &Mutex<Inner>) -> MutexGuard<'_, Inner> {
+    m.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
+/// Settings of a session.
+#[derive(Debug)]
+pub struct SessionConfig {
+    /// The arm.
+    pub model: RobotModel,
+    /// The cell.
+    pub cell: CellSpec,
+    /// The first scene and what it is.
+    pub scene: (Scene, String),
+    /// The adaptive method, or why it is not available.
+    pub adaptive: Result<AdaptiveMethod, String>,
+    /// Write this session's recording here after every plan and execution.
+    pub record_path: Option<PathBuf>,
+    /// The adaptive method's approach policy.
+    pub policy_path: PathBuf,
+    /// Execution settings.
+    pub exec: ExecConfig,
+    /// The cameras' view cones (for the page).
+    pub cameras: Value,
+}
+
+impl App {
+    /// A session driving `link`.
+    pub fn new(config: SessionConfig, link: RobotLink) -> Result<Arc<Self>, String> {
+        let SessionConfig {
+            model,
+            cell,
+            scene,
+            adaptive,
+            record_path,
+            policy_path,
+            mut exec,
+            cameras,
+        } = config;
+        let ik = IkMethod::new(&model, &cell).map_err(|e| format!("robot model: {e}"))?;
+        let geometry = *ik.geometry();
+        exec.open_m = geometry.approach_opening_m;
+        exec.closed_m = cell.cube_size_m[0];
+        let recorder = Recorder::new("ui", &model, &cell).map_err(|e| format!("robot model: {e}"))?;
+        let (events, _) = broadcast::channel(1024);
+        let info = json!({
+            "type": "info",
+            "robot": model,
+            "cell": cell,
+            "cameras": cameras,
+            "link": link.name(),
+            "sim": link.is_sim(),
+            "gripper": "simulated (no gripper link in the UI)",
+            "methods": {
+                "ik": null,
+                "adaptive": adaptive.as_ref().err(),
+                "rl": "rl (the policy from the home pose for the whole task) is not built yet",
+            },
+            "approach_opening_m": geometry.approach_opening_m,
+            "period_s": exec.period_s,
+        });
+        Ok(Arc::new(Self {
+            model,
+            cell,
+            geometry,
+            ik,
+            adaptive,
+            link: Arc::new(link),
+            inner: Mutex::new(Inner {
+                scene: scene.0,
+                scene_label: scene.1,
+                last_plan: None,
+                recorder,
+                last_experiment: None,
+            }),
+            executing: AtomicBool::new(false),
+            stop: AtomicBool::new(false),
+            events,
+            record_path,
+            policy_path,
+            exec,
+            info,
+        }))
+    }
+
+    /// The message sent to every page on connect.
+    pub fn info(&self) -> &Value {
+        &self.info
+    }
+
+    /// A receiver of the pushed messages.
+    pub fn subscribe(&self) -> broadcast::Receiver<String> {
+        self.events.subscribe()
+    }
+
+    fn push(&self, v: &Value) {
+        // no page connected is fine
+        let _ = self.events.send(v.to_string());
+    }
+
+    /// Whether a motion runs.
+    pub fn executing(&self) -> bool {
+        self.executing.load(Ordering::SeqCst)
+    }
+
+    /// The current scene message.
+    pub fn scene_message(&self) -> Value {
+        let inner = lock(&self.inner);
+        json!({"type": "scene", "scene": inner.scene, "label": inner.scene_label})
+    }
+
+    /// The last experiment's table, if one ran.
+    pub fn last_experiment(&self) -> Option<Value> {
+        lock(&self.inner).last_experiment.clone()
+    }
+
+    /// The robot's state now (idle: read through the client).
+    pub fn state(&self) -> Result<Value, String> {
+        let q = self.link.measured().map_err(|e| format!("robot link: {e}"))?;
+        Ok(self.idle_state(&q))
+    }
+
+    fn tcp_m(&self, q: &JointVector) -> [f32; 3] {
+        lock(&self.inner).recorder.tcp_m(q)
+    }
+
+    fn idle_state(&self, q: &JointVector) -> Value {
+        json!({
+            "type": "state",
+            "executing": self.executing(),
+            "joints": q.rad,
+            "tcp_m": self.tcp_m(q),
+            "emulator_joints": self.link.emulator_joints().map(|e| e.rad),
+        })
+    }
+
+    fn live_state(&self, s: &LiveState, tcp_m: [f32; 3]) -> Value {
+        json!({
+            "type": "state",
+            "executing": true,
+            "t_s": s.t_s,
+            "joints": s.measured.rad,
+            "setpoint": s.setpoint.rad,
+            "tcp_m": tcp_m,
+            "controller": format!("{:?}", s.state).to_lowercase(),
+            "points_done": s.points_done,
+            "points_total": s.points_total,
+            "segment": s.segment,
+            "gripper": match s.gripper { GripperCommand::Open => "open", GripperCommand::Close => "close" },
+            "opening_m": s.opening_m,
+        })
+    }
+
+    /// Pushes an idle state (the state thread calls this while no motion runs).
+    pub fn push_idle_state(&self) {
+        if self.executing() {
+            return;
+        }
+        match self.link.measured() {
+            Ok(q) => self.push(&self.idle_state(&q)),
+            Err(e) => self.push(&json!({"type": "state", "executing": false, "link_error": e.to_string()})),
+        }
+    }
+
+    /// Answers one text message.
+    pub fn handle(self: &Arc<Self>, text: &str) -> Value {
+        let parsed = api::parse(text);
+        let request = match parsed.request {
+            Ok(r) => r,
+            Err(e) => return api::error(parsed.id, parsed.kind.as_deref(), &e),
+        };
+        let name = request.name();
+        match self.answer(request) {
+            Ok(body) => api::reply(parsed.id, name, body),
+            Err(e) => api::error(parsed.id, Some(name), &e),
+        }
+    }
+
+    fn answer(self: &Arc<Self>, request: Request) -> Result<Value, String> {
+        match request {
+            Request::GetScene { source } => self.get_scene(&source),
+            Request::Plan { cube, method } => self.plan(cube, method),
+            Request::Execute => self.execute(),
+            Request::Stop => {
+                if !self.executing() {
+                    return Err("no motion is running".into());
+                }
+                self.stop.store(true, Ordering::SeqCst);
+                Ok(json!({"stopping": true}))
+            }
+            Request::State => {
+                if self.executing() {
+                    let q = self.link.measured().map_err(|e| format!("robot link: {e}"))?;
+                    return Ok(self.idle_state(&q));
+                }
+                self.state()
+            }
+            Request::Replay { path } => self.replay(path.as_deref()),
+            Request::Experiment { method, groups } => self.experiment(method, groups),
+        }
+    }
+
+    fn get_scene(&self, source: &SceneSource) -> Result<Value, String> {
+        if self.executing() && *source != SceneSource::Current {
+            return Err("a motion is running: the scene changes once it has ended".into());
+        }
+        let (scene, label) = match source {
+            SceneSource::Current => {
+                let inner = lock(&self.inner);
+                (inner.scene.clone(), inner.scene_label.clone())
+            }
+            SceneSource::File { path } => (
+                crate::scene_file::load(Path::new(path), &self.cell).map_err(|e| e.to_string())?,
+                format!("file {path}"),
+            ),
+            SceneSource::Group { group, mode } => {
+                check_group(*group)?;
+                (
+                    scene_gen::generate(&self.cell, *group, *mode).map_err(|e| e.to_string())?,
+                    format!("group {group} ({mode:?})"),
+                )
+            }
+            SceneSource::Perception { group } => {
+                check_group(*group)?;
+                let truth = scene_gen::generate(&self.cell, *group, SceneMode::Paper).map_err(|e| e.to_string())?;
+                let cams = CameraPerception::shipped(&self.cell)?;
+                (cams.scene(*group, &truth), String::new())
+            }
+        };
+        let label = match source {
+            SceneSource::Perception { group } => format!(
+                "perception: group {group} seen by the front camera ({} cubes, {} obstacles)",
+                scene.cubes.len(),
+                scene.obstacles.len()
+            ),
+            _ => label,
+        };
+        {
+            let mut inner = lock(&self.inner);
+            inner.scene = scene.clone();
+            inner.scene_label = label.clone();
+            inner.last_plan = None;
+        }
+        let msg = json!({"type": "scene", "scene": scene, "label": label});
+        self.push(&msg);
+        Ok(json!({"scene": scene, "label": label}))
+    }
+
+    fn plan(&self, cube: u8, method: MethodName) -> Result<Value, String> {
+        if self.executing() {
+            return Err("a motion is running: plan once it has ended".into());
+        }
+        let scene = lock(&self.inner).scene.clone();
+        if scene.cube(cube).is_none() {
+            let ids: Vec<u8> = scene.cubes.iter().map(|c| c.id).collect();
+            return Err(format!("unknown cube {cube}: the scene has cubes {ids:?}"));
+        }
+        let adaptive = match method {
+            MethodName::Ik => None,
+            MethodName::Adaptive => Some(
+                self.adaptive
+                    .as_ref()
+                    .map_err(|e| format!("adaptive is not available: {e}"))?,
+            ),
+            MethodName::Rl => {
+                return Err(
+                    "rl (the policy from the home pose for the whole task) is not built yet; use ik or adaptive".into(),
+                );
+            }
+        };
+        let start = self.link.measured().map_err(|e| format!("robot link: {e}"))?;
+        let twin = Twin::new(&self.model, &self.cell, &scene, TwinConfig::default()).map_err(|e| e.to_string())?;
+        let t0 = Instant::now();
+        let outcome = match adaptive {
+            None => self
+                .ik
+                .plan(&scene, cube, &start)
+                .map_err(|e| e.to_string())
+                .and_then(|p| {
+                    let s = screen(&twin, &p).map_err(|e| e.to_string())?;
+                    Ok((p, s, None))
+                }),
+            Some(a) => a
+                .plan(&scene, &twin, cube, &start)
+                .map(|(p, s, r)| (p, s, Some(r)))
+                .map_err(|e| e.to_string()),
+        };
+        let plan_time_us = t0.elapsed().as_secs_f64() * 1e6;
+        let mut inner = lock(&self.inner);
+        let scene_index = inner.recorder.add_scene(None, &scene);
+        let (task, last) = match outcome {
+            Ok((planned, screening, repair)) => {
+                let certified = matches!(screening, Screening::Clear { .. });
+                let recorded = inner.recorder.screening(&screening);
+                let metrics = TaskMetrics {
+                    plan_time_us,
+                    path_length_rad: planned.path_length_rad(),
+                    tilted: planned.tilted,
+                    first_attempt_success: matches!(&recorded, RecordedScreening::Certified { placing_error_mm, .. }
+                        if *placing_error_mm <= self.cell.place_success_radius_m * 1e3),
+                    placing_error_mm: match &recorded {
+                        RecordedScreening::Certified { placing_error_mm, .. } => Some(*placing_error_mm),
+                        _ => None,
+                    },
+                    repair_tries: repair.as_ref().map(|r| r.tries),
+                    ..TaskMetrics::default()
+                };
+                let task = inner
+                    .recorder
+                    .add_task(scene_index, None, method, cube, Some(&planned), recorded, metrics);
+                if repair.as_ref().is_some_and(|r| r.needed) {
+                    inner.recorder.add_ik_collision(task, &self.ik, &scene, cube, &start);
+                }
+                let last_point = planned.trajectory.last().map_or(start, |p| p.joints);
+                (
+                    task,
+                    Some(LastPlan {
+                        plan: planned.plan,
+                        last_point,
+                        certified,
+                        cube,
+                        task,
+                    }),
+                )
+            }
+            Err(reason) => {
+                let metrics = TaskMetrics {
+                    plan_time_us,
+                    ..TaskMetrics::default()
+                };
+                let task = inner.recorder.add_task(
+                    scene_index,
+                    None,
+                    method,
+                    cube,
+                    None,
+                    RecordedScreening::NotPlanned { reason },
+                    metrics,
+                );
+                if method == MethodName::Adaptive {
+                    inner.recorder.add_ik_collision(task, &self.ik, &scene, cube, &start);
+                }
+                (task, None)
+            }
+        };
+        let certified = last.as_ref().is_some_and(|l| l.certified);
+        inner.last_plan = last;
+        let recorded = inner.recorder.recording().tasks.get(task).cloned();
+        self.save(&inner);
+        Ok(json!({"task": recorded, "certified": certified, "executable": certified}))
+    }
+
+    fn save(&self, inner: &Inner) {
+        if let Some(path) = &self.record_path
+            && let Err(e) = inner.recorder.save(path)
+        {
+            self.push(&json!({"type": "fault", "fault": e.to_string()}));
+        }
+    }
+
+    fn snapshot(&self, scene: &Scene, cube: u8) -> SceneSnapshot {
+        let half = self.cell.cube_size_m[2] / 2.0;
+        let (xy, yaw) = scene.cube(cube).map_or(([0.0; 2], 0.0), |c| (c.xy_m, c.yaw_rad));
+        let mut obstacles_m = [SceneSnapshot::FAR_M; OBS_OBSTACLES];
+        for (slot, o) in obstacles_m.iter_mut().zip(scene.obstacles.iter()) {
+            *slot = [o.xy_m[0], o.xy_m[1], self.cell.obstacle_size_m[2] / 2.0];
+        }
+        SceneSnapshot {
+            target_m: [xy[0], xy[1], half],
+            target_yaw_rad: yaw,
+            place_m: [
+                self.cell.place_xy_m[0],
+                self.cell.place_xy_m[1],
+                half + self.geometry.release_gap_m,
+            ],
+            obstacles_m,
+            goal_m: [xy[0], xy[1], self.geometry.grasp_z_m],
+        }
+    }
+
+    fn execute(self: &Arc<Self>) -> Result<Value, String> {
+        let (last, snapshot) = {
+            let inner = lock(&self.inner);
+            let Some(last) = inner.last_plan.clone() else {
+                return Err("nothing to execute: plan a cube first".into());
+            };
+            if !last.certified {
+                return Err("the last plan is not certified collision-free: it is never executed".into());
+            }
+            let snapshot = self.snapshot(&inner.scene, last.cube);
+            (last, snapshot)
+        };
+        if self
+            .executing
+            .compare_exchange(false, true, Ordering::SeqCst, Ordering::SeqCst)
+            .is_err()
+        {
+            return Err("a motion is running: wait for it to end (or stop it)".into());
+        }
+        self.stop.store(false, Ordering::SeqCst);
+        let app = Arc::clone(self);
+        let spawned = std::thread::Builder::new()
+            .name("ui-execute".into())
+            .stack_size(super::STACK_BYTES)
+            .spawn(move || app.run_execution(&last, &snapshot));
+        if let Err(e) = spawned {
+            self.executing.store(false, Ordering::SeqCst);
+            return Err(format!("cannot start the execution thread: {e}"));
+        }
+        Ok(json!({"started": true}))
+    }
+
+    fn run_execution(&self, last: &LastPlan, snapshot: &SceneSnapshot) {
+        let chain = twinarm_rt_core::Chain::new(&self.model);
+        let mut n = 0_u32;
+        let outcome = executor::execute(
+            &self.link,
+            &self.model,
+            &executor::Job {
+                plan: &last.plan,
+                last_point: &last.last_point,
+                snapshot,
+            },
+            &self.exec,
+            &self.stop,
+            |s| {
+                n += 1;
+                if n % 4 == 1 || s.state != twinarm_rt_core::State::Running {
+                    let tcp = chain.as_ref().map_or([0.0; 3], |c| {
+                        let t = c.tcp(&s.measured).t;
+                        [t.x, t.y, t.z]
+                    });
+                    self.push(&self.live_state(s, tcp));
+                }
+            },
+        );
+        let mut inner = lock(&self.inner);
+        let samples: Vec<ExecutedSample> = outcome.samples.clone();
+        if let Some(t) = inner.recorder.task_mut(last.task) {
+            t.executed = samples;
+            t.gripper_events.clone_from(&outcome.gripper);
+            t.faults.clone_from(&outcome.faults);
+            t.metrics.max_following_error_rad = Some(outcome.max_following_error_rad);
+            t.metrics.end_error_rad = outcome.end_error_rad;
+        }
+        if outcome.completed {
+            // placed and measured: the cube leaves the table, as in the experiment
+            inner.scene.cubes.retain(|c| c.id != last.cube);
+        }
+        inner.last_plan = None;
+        self.save(&inner);
+        let scene = inner.scene.clone();
+        let label = inner.scene_label.clone();
+        drop(inner);
+        self.executing.store(false, Ordering::SeqCst);
+        let faults: Vec<&str> = outcome.faults.iter().map(|f| f.fault.as_str()).collect();
+        self.push(&json!({
+            "type": "execution_done",
+            "completed": outcome.completed,
+            "cube": last.cube,
+            "steps": outcome.samples.len(),
+            "duration_s": outcome.samples.last().map_or(0.0, |s| s.t_s),
+            "max_following_error_rad": outcome.max_following_error_rad,
+            "end_error_rad": outcome.end_error_rad,
+            "overruns": outcome.overruns,
+            "gripper_events": outcome.gripper.len(),
+            "faults": faults,
+        }));
+        self.push(&json!({"type": "scene", "scene": scene, "label": label}));
+        self.push_idle_state();
+    }
+
+    fn replay(&self, path: Option<&str>) -> Result<Value, String> {
+        let rec: Recording = match path {
+            Some(p) => Recording::load(Path::new(p)).map_err(|e| e.to_string())?,
+            None => lock(&self.inner).recorder.recording().clone(),
+        };
+        if rec.tasks.iter().all(|t| t.trajectory.is_empty()) {
+            return Err(format!(
+                "{}: no task of the recording has a trajectory to replay",
+                path.unwrap_or("this session's recording")
+            ));
+        }
+        Ok(json!({"recording": rec}))
+    }
+
+    fn experiment(&self, method: MethodName, groups: u64) -> Result<Value, String> {
+        if !(1..=10).contains(&groups) {
+            return Err(format!("groups must be 1 to 10, not {groups}"));
+        }
+        let planner = match method {
+            MethodName::Ik => Planner::Ik(Box::new(self.ik)),
+            MethodName::Adaptive => {
+                if let Err(e) = &self.adaptive {
+                    return Err(format!("adaptive is not available: {e}"));
+                }
+                Planner::Adaptive(Box::new(super::load_adaptive(
+                    &self.model,
+                    &self.cell,
+                    &self.policy_path,
+                )?))
+            }
+            MethodName::Rl => return Err("rl is not built yet; use ik or adaptive".into()),
+        };
+        let config = ExperimentConfig {
+            method,
+            groups,
+            seed: 1,
+            scenes: SceneMode::Paper,
+        };
+        let records = experiment::run_with(&self.model, &self.cell, &config, &planner, None, |_, _| {})
+            .map_err(|e| e.to_string())?;
+        let summary = Summary::of(method, &records);
+        let table = experiment::table(core::slice::from_ref(&summary));
+        let v = json!({"table": table, "summary": summary, "groups": groups, "method": method});
+        lock(&self.inner).last_experiment = Some(v.clone());
+        Ok(v)
+    }
+}
+
+fn check_group(group: u64) -> Result<(), String> {
+    if (1..=100_000).contains(&group) {
+        Ok(())
+    } else {
+        Err(format!("group must be 1 to 100000, not {group}"))
+    }
+}

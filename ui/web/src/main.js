@@ -1,0 +1,330 @@
+// The page: one WebSocket to `twinarm ui`, the cell in 3D, the panels.
+import { CellView } from './scene3d.js';
+import { tcpPosition } from './kinematics.js';
+
+const $ = (id) => document.getElementById(id);
+const view = new CellView($('view'));
+if (!view.webgl) $('webgl-note').textContent = 'WebGL is not available in this browser: the 3D view is off (the panels work).';
+
+const state = {
+  info: null,
+  scene: null,
+  selectedCube: null,
+  task: null, // the last planned task (recorded form)
+  executable: false,
+  executing: false,
+  live: null,
+  mode: 'live', // or 'replay'
+  replay: null, // { recording, task, frames, index, playing, ended }
+  errors: [],
+  nextId: 1,
+  pending: new Map(),
+};
+
+// ---- WebSocket -------------------------------------------------------------
+const ws = new WebSocket(`${location.protocol === 'https:' ? 'wss' : 'ws'}://${location.host}/ws`);
+ws.onopen = () => { $('link').textContent = 'connected'; };
+ws.onclose = () => { $('link').textContent = 'disconnected'; $('link').className = 'error'; };
+ws.onmessage = (ev) => {
+  let m;
+  try { m = JSON.parse(ev.data); } catch (e) { showError(`bad message from the server: ${e}`); return; }
+  if (m.id != null && state.pending.has(m.id)) {
+    const { resolve } = state.pending.get(m.id);
+    state.pending.delete(m.id);
+    resolve(m);
+  } else if (m.type === 'error') {
+    showError(m.error);
+  }
+  onPush(m);
+};
+
+function request(type, fields = {}) {
+  const id = state.nextId++;
+  return new Promise((resolve) => {
+    state.pending.set(id, { resolve });
+    ws.send(JSON.stringify({ id, type, ...fields }));
+  }).then((m) => {
+    if (m.type === 'error') showError(`${type}: ${m.error}`);
+    return m;
+  });
+}
+
+function sendRaw(text) { // for the tests: exactly these bytes
+  ws.send(text);
+}
+
+function showError(text) {
+  state.errors.push(text);
+  const li = document.createElement('li');
+  li.textContent = text;
+  $('faults').prepend(li);
+}
+
+// ---- pushes ----------------------------------------------------------------
+function onPush(m) {
+  switch (m.type) {
+    case 'info':
+      state.info = m;
+      $('link').textContent = `robot: ${m.link}; gripper: ${m.gripper}`;
+      $('link').className = '';
+      view.setCell(m.cell, m.cameras);
+      view.setRobot(m.robot, m.cell);
+      for (const [k, why] of Object.entries(m.methods)) {
+        const o = [...$('method').options].find((x) => x.value === k);
+        if (o && why) o.textContent = `${k} (not available)`;
+      }
+      break;
+    case 'scene':
+      setScene(m.scene, m.label);
+      break;
+    case 'state':
+      onState(m);
+      break;
+    case 'execution_done':
+      state.executing = false;
+      state.executable = false;
+      $('execute').disabled = true;
+      $('plan-info').textContent = m.completed
+        ? `executed: ${m.steps} servo steps, ${m.duration_s.toFixed(2)} s; max following error ${(m.max_following_error_rad * 1e3).toFixed(2)} mrad; end error ${m.end_error_rad == null ? '-' : (m.end_error_rad * 1e3).toFixed(3) + ' mrad'}`
+        : 'execution ended without completing';
+      $('plan-info').dataset.executed = m.completed ? 'yes' : 'no';
+      for (const f of m.faults) showError(`execution: ${f}`);
+      break;
+    case 'fault':
+      showError(m.fault);
+      break;
+    case 'experiment':
+      showExperiment(m.experiment);
+      break;
+    default:
+      break;
+  }
+}
+
+function setScene(scene, label) {
+  state.scene = scene;
+  $('scene-label').textContent = `${label}: ${scene.cubes.length} cubes, ${scene.obstacles.length} obstacles`;
+  $('scene-label').dataset.cubes = scene.cubes.length;
+  $('scene-label').dataset.obstacles = scene.obstacles.length;
+  const sel = $('cube');
+  const keep = state.selectedCube;
+  sel.innerHTML = '';
+  for (const c of scene.cubes) {
+    const o = document.createElement('option');
+    o.value = c.id;
+    o.textContent = `cube ${c.id} (${c.xy_m[0].toFixed(3)}, ${c.xy_m[1].toFixed(3)})`;
+    sel.appendChild(o);
+  }
+  if (scene.cubes.some((c) => c.id === keep)) sel.value = keep;
+  state.selectedCube = scene.cubes.length ? Number(sel.value) : null;
+  view.setScene(scene, state.selectedCube);
+}
+
+const fmt = (v, d = 4) => (v == null ? '-' : Number(v).toFixed(d));
+
+function onState(m) {
+  state.live = m;
+  if (m.executing !== undefined) state.executing = m.executing;
+  if (m.joints && state.mode === 'live') {
+    view.pose(m.joints);
+    if (m.opening_m != null) view.setOpening(m.opening_m);
+  }
+  const rows = [
+    ['link', m.link_error ? `error: ${m.link_error}` : 'ok'],
+    ['moving', m.executing ? 'yes' : 'no'],
+    ['controller', m.controller || 'idle'],
+    ['joints (deg)', m.joints ? m.joints.map((q) => (q * 180 / Math.PI).toFixed(2)).join(' ') : '-'],
+    ['TCP (m)', m.tcp_m ? m.tcp_m.map((v) => fmt(v, 3)).join(' ') : '-'],
+    ['progress', m.points_total ? `${m.points_done} / ${m.points_total} points, segment ${m.segment}` : '-'],
+    ['gripper', m.gripper ? `${m.gripper} (${fmt((m.opening_m || 0) * 1e3, 1)} mm)` : '-'],
+  ];
+  $('robot-state').innerHTML = rows.map(([k, v]) => `<tr><td>${k}</td><td>${v}</td></tr>`).join('');
+}
+
+// ---- scene, plan, execute --------------------------------------------------
+$('scene-load').onclick = async () => {
+  const src = $('scene-source').value;
+  const arg = $('scene-arg').value.trim();
+  const f = src === 'file' ? { source: 'file', path: arg } : { source: src, group: Number(arg) };
+  const r = await request('get_scene', f);
+  if (r.type === 'reply') { setScene(r.scene, r.label); clearPlan(); }
+};
+$('cube').onchange = () => {
+  state.selectedCube = Number($('cube').value);
+  if (state.scene) view.setScene(state.scene, state.selectedCube);
+};
+
+function clearPlan() {
+  state.task = null;
+  state.executable = false;
+  $('execute').disabled = true;
+  $('plan-info').textContent = 'no plan';
+  view.drawTask(null);
+}
+
+$('plan').onclick = async () => {
+  state.mode = 'live';
+  const r = await request('plan', { cube: Number($('cube').value), method: $('method').value });
+  if (r.type !== 'reply') return;
+  state.task = r.task;
+  state.executable = r.executable;
+  $('execute').disabled = !r.executable;
+  view.drawTask(r.task);
+  $('plan-info').innerHTML = describeTask(r.task);
+  $('plan-info').dataset.certified = r.certified ? 'yes' : 'no';
+};
+
+function describeTask(t) {
+  const s = t.screening;
+  const segs = t.plan ? t.plan.segments : [];
+  const policy = segs.filter((g) => g.made_by === 'policy').length;
+  let head;
+  if (s.result === 'certified') head = `<span class="ok">certified</span>, least clearance ${fmt(s.min_clearance_m * 1e3, 1)} mm, placing error ${fmt(s.placing_error_mm, 2)} mm`;
+  else if (s.result === 'collision') head = `<span class="error">collides</span>: ${s.pair.join(' / ')} in ${s.phase} (never executed)`;
+  else head = `<span class="error">not planned</span>: ${s.reason}`;
+  const ik = t.ik_collision ? `; the IK path hit ${t.ik_collision.pair.join(' / ')} (marked)` : '';
+  return `${t.method} cube ${t.cube}: ${head}. ${segs.length} segments (${policy} by the policy), ${t.trajectory.length} points, plan ${fmt(t.metrics.plan_time_us / 1e3, 2)} ms${ik}`;
+}
+
+$('execute').onclick = async () => {
+  state.mode = 'live';
+  const r = await request('execute');
+  if (r.type === 'reply') {
+    state.executing = true;
+    $('execute').disabled = true;
+    $('plan-info').dataset.executed = 'running';
+  }
+};
+$('stop').onclick = () => request('stop');
+
+// ---- replay ----------------------------------------------------------------
+$('replay-load').onclick = async () => {
+  const path = $('replay-path').value.trim();
+  const r = await request('replay', path ? { path } : {});
+  if (r.type !== 'reply') return;
+  const rec = r.recording;
+  state.replay = { recording: rec, frames: [], index: 0, playing: false, ended: false };
+  const sel = $('replay-task');
+  sel.innerHTML = '';
+  rec.tasks.forEach((t, i) => {
+    if (!t.trajectory.length && !t.executed.length) return;
+    const o = document.createElement('option');
+    o.value = i;
+    o.textContent = `task ${i}: ${t.method} cube ${t.cube}${t.group != null ? ` (group ${t.group})` : ''}${t.executed.length ? ', executed' : ''}`;
+    sel.appendChild(o);
+  });
+  if (rec.summary) showExperiment({ summary: rec.summary, table: null });
+  selectReplayTask(Number(sel.value));
+};
+$('replay-task').onchange = () => selectReplayTask(Number($('replay-task').value));
+
+function selectReplayTask(i) {
+  const rp = state.replay;
+  const t = rp.recording.tasks[i];
+  const scene = rp.recording.scenes[t.scene];
+  // executed steps when there are any (measured joints), else the planned path, 10 frames a segment
+  let frames = [];
+  let source;
+  if (t.executed.length) {
+    frames = t.executed.map((e) => ({ q: e.measured, t: e.t_s }));
+    source = 'executed';
+  } else {
+    const pts = t.trajectory;
+    for (let k = 0; k + 1 < pts.length; k++) {
+      for (let s = 0; s < 10; s++) {
+        const u = s / 10;
+        frames.push({ q: pts[k].joints.map((a, j) => a + (pts[k + 1].joints[j] - a) * u), t: (k * 10 + s) * 0.02, opening: pts[k + 1].opening_m });
+      }
+    }
+    if (pts.length) frames.push({ q: pts[pts.length - 1].joints, t: pts.length * 0.2, opening: pts[pts.length - 1].opening_m });
+    source = 'planned';
+  }
+  Object.assign(rp, { task: i, frames, index: 0, playing: false, ended: false, source });
+  state.mode = 'replay';
+  setScene(scene.scene, `replay: ${rp.recording.source} recording, scene ${t.scene}`);
+  view.drawTask(t);
+  $('replay-slider').max = Math.max(0, frames.length - 1);
+  $('replay-slider').value = 0;
+  $('replay-slider').disabled = frames.length === 0;
+  $('replay-play').disabled = frames.length === 0;
+  showFrame(0);
+}
+
+function showFrame(k) {
+  const rp = state.replay;
+  if (!rp || !rp.frames.length) return;
+  rp.index = Math.max(0, Math.min(k, rp.frames.length - 1));
+  const f = rp.frames[rp.index];
+  view.pose(f.q);
+  if (f.opening != null) view.setOpening(f.opening);
+  $('replay-slider').value = rp.index;
+  rp.ended = rp.index === rp.frames.length - 1;
+  $('replay-info').textContent = `${rp.source} path, frame ${rp.index + 1} / ${rp.frames.length}, t = ${f.t.toFixed(2)} s${rp.ended ? ' (end)' : ''}`;
+  $('replay-info').dataset.ended = rp.ended ? 'yes' : 'no';
+}
+
+$('replay-slider').oninput = () => { state.mode = 'replay'; showFrame(Number($('replay-slider').value)); };
+$('replay-play').onclick = () => {
+  const rp = state.replay;
+  if (!rp) return;
+  state.mode = 'replay';
+  if (rp.ended) showFrame(0);
+  rp.playing = !rp.playing;
+  $('replay-play').textContent = rp.playing ? 'pause' : 'play';
+  let last = performance.now();
+  const t0 = rp.frames[rp.index].t;
+  let clock = t0;
+  const tick = (now) => {
+    if (!rp.playing || state.replay !== rp) return;
+    clock += (now - last) / 1000;
+    last = now;
+    let k = rp.index;
+    while (k + 1 < rp.frames.length && rp.frames[k + 1].t <= clock) k++;
+    showFrame(k);
+    if (rp.ended) {
+      rp.playing = false;
+      $('replay-play').textContent = 'play';
+      return;
+    }
+    requestAnimationFrame(tick);
+  };
+  requestAnimationFrame(tick);
+};
+
+// ---- experiment ------------------------------------------------------------
+$('exp-run').onclick = async () => {
+  $('experiment').textContent = 'running…';
+  const r = await request('experiment', { method: $('exp-method').value, groups: Number($('exp-groups').value) });
+  if (r.type === 'reply') showExperiment(r);
+  else $('experiment').textContent = 'failed';
+};
+
+function showExperiment(e) {
+  const s = e.summary;
+  let html = '';
+  if (e.table) {
+    const lines = e.table.trim().split('\n').filter((l) => l.startsWith('|') && !/^\|[-| ]+\|$/.test(l));
+    html += '<table class="md">' + lines.map((l, i) => {
+      const cells = l.split('|').slice(1, -1).map((c) => c.trim());
+      const tag = i === 0 ? 'th' : 'td';
+      return `<tr>${cells.map((c) => `<${tag}>${c}</${tag}>`).join('')}</tr>`;
+    }).join('') + '</table>';
+  }
+  if (s) html += `<div>${s.method}: ${s.tasks} tasks, collision avoidance ${fmt(s.collision_avoidance_pct, 0)} %, first-attempt success ${fmt(s.first_attempt_success_pct, 0)} %</div>`;
+  $('experiment').innerHTML = html;
+  $('experiment').dataset.tasks = s ? s.tasks : '';
+}
+
+// ---- what the tests read -----------------------------------------------------
+window.twinarm = {
+  displayedJoints: () => (view.joints ? view.joints.slice() : null),
+  displayedTcp: () => (view.joints && state.info ? tcpPosition(state.info.robot, view.joints) : null),
+  live: () => state.live,
+  counts: () => ({ ...view.counts }),
+  errors: () => state.errors.slice(),
+  replay: () => (state.replay ? { index: state.replay.index, frames: state.replay.frames.length, ended: state.replay.ended, source: state.replay.source } : null),
+  executing: () => state.executing,
+  webgl: view.webgl,
+  sendRaw,
+  request,
+};

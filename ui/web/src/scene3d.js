@@ -1,0 +1,244 @@
+// The cell in 3D: table, areas, cubes, obstacles, place target, cameras'
+// view cones, the robot (link capsules and gripper, posed from joints),
+// planned paths and collision marks. World frame: z up, metres.
+import * as THREE from 'three';
+import { OrbitControls } from 'three/examples/jsm/controls/OrbitControls.js';
+import { forward } from './kinematics.js';
+
+const COLORS = { ik: 0x1f6fd1, policy: 0xf08c00, ikbad: 0x999999, hit: 0xee0000 };
+
+function webglAvailable() {
+  try {
+    const c = document.createElement('canvas');
+    return !!(c.getContext('webgl2') || c.getContext('webgl'));
+  } catch {
+    return false;
+  }
+}
+
+export class CellView {
+  constructor(container) {
+    this.container = container;
+    this.scene = new THREE.Scene();
+    this.scene.background = new THREE.Color(0xdde3e8);
+    this.camera = new THREE.PerspectiveCamera(45, 1, 0.01, 20);
+    this.camera.up.set(0, 0, 1);
+    this.camera.position.set(1.25, -1.1, 1.0);
+    this.webgl = webglAvailable();
+    if (this.webgl) {
+      this.renderer = new THREE.WebGLRenderer({ antialias: true, preserveDrawingBuffer: true });
+      this.renderer.setPixelRatio(window.devicePixelRatio || 1);
+      container.appendChild(this.renderer.domElement);
+      this.controls = new OrbitControls(this.camera, this.renderer.domElement);
+      this.controls.target.set(0, 0.05, 0.1);
+      this.controls.update();
+    }
+    this.scene.add(new THREE.HemisphereLight(0xffffff, 0x667788, 1.6));
+    const sun = new THREE.DirectionalLight(0xffffff, 1.4);
+    sun.position.set(1, -1, 2);
+    this.scene.add(sun);
+    this.cellGroup = new THREE.Group();
+    this.objects = new THREE.Group();
+    this.robot = new THREE.Group();
+    this.paths = new THREE.Group();
+    this.scene.add(this.cellGroup, this.objects, this.robot, this.paths);
+    this.linkGroups = [];
+    this.fingers = [];
+    this.counts = { cubes: 0, obstacles: 0, ikSegments: 0, policySegments: 0, ikBad: 0, collisions: 0 };
+    window.addEventListener('resize', () => this.resize());
+    this.resize();
+    const loop = () => {
+      this.render();
+      requestAnimationFrame(loop);
+    };
+    requestAnimationFrame(loop);
+  }
+
+  resize() {
+    const w = this.container.clientWidth || 800;
+    const h = this.container.clientHeight || 600;
+    this.camera.aspect = w / h;
+    this.camera.updateProjectionMatrix();
+    if (this.renderer) this.renderer.setSize(w, h, false);
+  }
+
+  render() {
+    if (this.renderer) this.renderer.render(this.scene, this.camera);
+  }
+
+  setCell(cell, cameras) {
+    this.cell = cell;
+    this.cellGroup.clear();
+    const t = cell.table;
+    const [w, d] = [t.max_xy_m[0] - t.min_xy_m[0], t.max_xy_m[1] - t.min_xy_m[1]];
+    const table = new THREE.Mesh(
+      new THREE.BoxGeometry(w, d, 0.02),
+      new THREE.MeshStandardMaterial({ color: 0xc8b89a }),
+    );
+    table.position.set((t.min_xy_m[0] + t.max_xy_m[0]) / 2, (t.min_xy_m[1] + t.max_xy_m[1]) / 2, -0.01);
+    this.cellGroup.add(table);
+    this.cellGroup.add(rectOutline(cell.picking_area, 0x2a7a2a));
+    const ring = new THREE.Mesh(
+      new THREE.RingGeometry(cell.place_success_radius_m * 0.6, cell.place_success_radius_m, 48),
+      new THREE.MeshBasicMaterial({ color: 0xcc2288, side: THREE.DoubleSide }),
+    );
+    ring.position.set(cell.place_xy_m[0], cell.place_xy_m[1], 0.0008);
+    this.cellGroup.add(ring);
+    for (const c of cameras || []) {
+      const pts = [];
+      const a = new THREE.Vector3(...c.apex_m);
+      const cs = c.corners_m.map((p) => new THREE.Vector3(...p));
+      for (const p of cs) pts.push(a, p);
+      for (let i = 0; i < 4; i++) pts.push(cs[i], cs[(i + 1) % 4]);
+      const g = new THREE.BufferGeometry().setFromPoints(pts);
+      this.cellGroup.add(new THREE.LineSegments(g, new THREE.LineBasicMaterial({ color: 0x7733aa })));
+      const body = new THREE.Mesh(new THREE.BoxGeometry(0.04, 0.04, 0.04), new THREE.MeshStandardMaterial({ color: 0x333333 }));
+      body.position.copy(a);
+      this.cellGroup.add(body);
+    }
+  }
+
+  setScene(sceneData, selectedCube) {
+    this.objects.clear();
+    const cell = this.cell;
+    if (!cell) return;
+    this.counts.cubes = sceneData.cubes.length;
+    this.counts.obstacles = sceneData.obstacles.length;
+    for (const c of sceneData.cubes) {
+      const [sx, sy, sz] = cell.cube_size_m;
+      const sel = c.id === selectedCube;
+      const m = new THREE.Mesh(
+        new THREE.BoxGeometry(sx, sy, sz),
+        new THREE.MeshStandardMaterial({ color: sel ? 0xffcc00 : 0xd04040, emissive: sel ? 0x443300 : 0x000000 }),
+      );
+      m.position.set(c.xy_m[0], c.xy_m[1], sz / 2);
+      m.rotation.z = c.yaw_rad;
+      m.userData.cube = c.id;
+      this.objects.add(m);
+    }
+    for (const o of sceneData.obstacles) {
+      const [sx, sy, sz] = cell.obstacle_size_m;
+      const m = new THREE.Mesh(new THREE.BoxGeometry(sx, sy, sz), new THREE.MeshStandardMaterial({ color: 0x556070 }));
+      m.position.set(o.xy_m[0], o.xy_m[1], sz / 2);
+      m.rotation.z = o.yaw_rad;
+      this.objects.add(m);
+    }
+  }
+
+  setRobot(model, cell) {
+    this.model = model;
+    this.robot.clear();
+    this.linkGroups = [];
+    for (let i = 0; i < 7; i++) {
+      const g = new THREE.Group();
+      g.matrixAutoUpdate = false;
+      this.robot.add(g);
+      this.linkGroups.push(g);
+    }
+    const mat = new THREE.MeshStandardMaterial({ color: 0xe8e8e8, transparent: true, opacity: 0.9 });
+    for (const c of model.capsules) {
+      if (c.radius_m <= 0) continue;
+      const a = new THREE.Vector3(...c.a_m);
+      const b = new THREE.Vector3(...c.b_m);
+      const len = a.distanceTo(b);
+      const mesh = new THREE.Mesh(new THREE.CapsuleGeometry(c.radius_m, Math.max(len, 1e-6), 6, 16), mat);
+      mesh.position.copy(a.clone().add(b).multiplyScalar(0.5));
+      if (len > 1e-9) mesh.quaternion.setFromUnitVectors(new THREE.Vector3(0, 1, 0), b.clone().sub(a).normalize());
+      this.linkGroups[c.link].add(mesh);
+    }
+    const gs = cell.gripper;
+    const gmat = new THREE.MeshStandardMaterial({ color: 0x404448 });
+    const palm = new THREE.Mesh(new THREE.BoxGeometry(...gs.palm_size_m), gmat);
+    palm.position.set(0, 0, gs.palm_size_m[2] / 2);
+    this.linkGroups[6].add(palm);
+    this.fingers = [-1, 1].map(() => {
+      const f = new THREE.Mesh(new THREE.BoxGeometry(...gs.finger_size_m), gmat);
+      this.linkGroups[6].add(f);
+      return f;
+    });
+    this.setOpening(gs.max_opening_m);
+  }
+
+  setOpening(opening) {
+    if (!this.cell) return;
+    const gs = this.cell.gripper;
+    const [t, , l] = gs.finger_size_m;
+    this.fingers.forEach((f, i) => {
+      const s = i === 0 ? -1 : 1;
+      f.position.set(s * (opening / 2 + t / 2), 0, gs.palm_size_m[2] + l / 2);
+    });
+    this.opening = opening;
+  }
+
+  pose(q) {
+    if (!this.model) return;
+    const fk = forward(this.model, q);
+    fk.links.forEach((m, i) => {
+      this.linkGroups[i].matrix.copy(m);
+      this.linkGroups[i].matrixWorldNeedsUpdate = true;
+    });
+    this.joints = q.slice();
+  }
+
+  // task: a recorded task (trajectory with segment and made_by per point).
+  drawTask(task) {
+    this.paths.clear();
+    this.counts.ikSegments = 0;
+    this.counts.policySegments = 0;
+    this.counts.ikBad = 0;
+    this.counts.collisions = 0;
+    if (!task) return;
+    const line = (pts, color, dashed) => {
+      const g = new THREE.BufferGeometry().setFromPoints(pts.map((p) => new THREE.Vector3(...p)));
+      const m = dashed
+        ? new THREE.LineDashedMaterial({ color, dashSize: 0.01, gapSize: 0.008 })
+        : new THREE.LineBasicMaterial({ color, linewidth: 2 });
+      const l = new THREE.Line(g, m);
+      if (dashed) l.computeLineDistances();
+      this.paths.add(l);
+    };
+    if (task.ik_trajectory && task.ik_trajectory.length) {
+      line(task.ik_trajectory.map((p) => p.tcp_m), COLORS.ikbad, true);
+      this.counts.ikBad = 1;
+    }
+    // one polyline per run of points made by the same method (joined at the seams)
+    const traj = task.trajectory || [];
+    let run = [];
+    let by = null;
+    const flush = () => {
+      if (run.length > 1) {
+        line(run, by === 'policy' ? COLORS.policy : COLORS.ik, false);
+        if (by === 'policy') this.counts.policySegments++;
+        else this.counts.ikSegments++;
+      }
+    };
+    for (const p of traj) {
+      if (by !== null && p.made_by !== by) {
+        flush();
+        run = [run[run.length - 1]];
+      }
+      by = p.made_by;
+      run.push(p.tcp_m);
+    }
+    flush();
+    const hits = [];
+    if (task.ik_collision) hits.push(task.ik_collision);
+    if (task.screening && task.screening.result === 'collision') hits.push(task.screening);
+    for (const h of hits) {
+      const s = new THREE.Mesh(new THREE.SphereGeometry(0.012, 16, 12), new THREE.MeshBasicMaterial({ color: COLORS.hit }));
+      s.position.set(...h.tcp_m);
+      this.paths.add(s);
+      this.counts.collisions++;
+    }
+  }
+}
+
+function rectOutline(r, color) {
+  const [x0, y0] = r.min_xy_m;
+  const [x1, y1] = r.max_xy_m;
+  const z = 0.0005;
+  const pts = [
+    [x0, y0], [x1, y0], [x1, y1], [x0, y1], [x0, y0],
+  ].map(([x, y]) => new THREE.Vector3(x, y, z));
+  return new THREE.Line(new THREE.BufferGeometry().setFromPoints(pts), new THREE.LineBasicMaterial({ color }));
+}
