@@ -1,0 +1,101 @@
+//! `--record` on `plan` and `experiment`, and `twinarm replay`: recordings
+//! are written, read back, summarised; bad, truncated and other-version
+//! files are refused with the reason.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+mod cli_common;
+
+use std::path::{Path, PathBuf};
+
+use cli_common::twinarm;
+
+fn tmp(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("record-cli-{name}"))
+}
+
+#[test]
+fn plan_and_experiment_recordings_replay_with_their_summary() {
+    let scene = tmp("scene.json");
+    let generated = twinarm(&["scene", "generate", "--seed", "1"]);
+    assert_eq!(generated.code, 0);
+    std::fs::write(&scene, &generated.stdout).unwrap();
+    let rec = tmp("plan.json");
+    let plan = twinarm(&[
+        "plan",
+        "--scene",
+        scene.to_str().unwrap(),
+        "--cube",
+        "0",
+        "--record",
+        rec.to_str().unwrap(),
+    ]);
+    assert_eq!(plan.code, 0, "{}", plan.stderr);
+    let r = twinarm(&["replay", rec.to_str().unwrap()]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let s = r.json();
+    assert_eq!(s["source"], "plan");
+    assert_eq!(s["version"], 1);
+    assert_eq!(s["tasks"], 1);
+    // the plan's own figures and the recording agree
+    let planned = plan.json();
+    let certified = planned["screening"]["result"] == "certified";
+    assert_eq!(s["certified"], u64::from(certified));
+    assert_eq!(s["trajectory_points"], planned["trajectory"].as_array().unwrap().len());
+
+    let rec = tmp("experiment.json");
+    let e = twinarm(&[
+        "experiment",
+        "--method",
+        "ik",
+        "--groups",
+        "1",
+        "--record",
+        rec.to_str().unwrap(),
+    ]);
+    assert_eq!(e.code, 0, "{}", e.stderr);
+    let r = twinarm(&["replay", rec.to_str().unwrap()]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let s = r.json();
+    assert_eq!(s["source"], "experiment");
+    assert_eq!(s["tasks"], 7);
+    assert_eq!(
+        s["certified"].as_u64().unwrap() + s["collided"].as_u64().unwrap() + s["not_planned"].as_u64().unwrap(),
+        7
+    );
+    assert_eq!(s["experiment"]["tasks"], 7);
+    // every segment of the IK method is made by IK
+    assert_eq!(s["policy_segments"], 0);
+    assert!(s["ik_segments"].as_u64().unwrap() > 0);
+}
+
+#[test]
+fn bad_truncated_and_other_version_recordings_are_refused() {
+    let rec = tmp("good.json");
+    let scene = tmp("scene2.json");
+    std::fs::write(&scene, twinarm(&["scene", "generate", "--seed", "2"]).stdout).unwrap();
+    let plan = twinarm(&[
+        "plan",
+        "--scene",
+        scene.to_str().unwrap(),
+        "--cube",
+        "1",
+        "--record",
+        rec.to_str().unwrap(),
+    ]);
+    assert_eq!(plan.code, 0, "{}", plan.stderr);
+    let text = std::fs::read_to_string(&rec).unwrap();
+
+    let truncated = tmp("truncated.json");
+    std::fs::write(&truncated, &text[..text.len() / 3]).unwrap();
+    twinarm(&["replay", truncated.to_str().unwrap()]).assert_bad_input(&["truncated.json", "truncated"]);
+
+    let v9 = tmp("v9.json");
+    std::fs::write(&v9, text.replacen("\"version\":1", "\"version\":9", 1)).unwrap();
+    twinarm(&["replay", v9.to_str().unwrap()]).assert_bad_input(&["v9.json", "version 9", "reads version 1"]);
+
+    twinarm(&["replay", scene.to_str().unwrap()]).assert_bad_input(&["not a twinarm recording"]);
+    let garbage = tmp("garbage.json");
+    std::fs::write(&garbage, b"\x00\x01 not json").unwrap();
+    twinarm(&["replay", garbage.to_str().unwrap()]).assert_bad_input(&["garbage.json", "malformed JSON"]);
+    twinarm(&["replay", "/nonexistent/r.json"]).assert_bad_input(&["/nonexistent/r.json", "cannot read"]);
+}

@@ -1,0 +1,153 @@
+//! The UI's request handling without a browser: a session on the in-process
+//! JAKA emulator answers scene, plan, execute, state and replay requests;
+//! bad requests are refused with the reason and change nothing; a plan is
+//! executed through the JAKA client and the emulator ends where the plan does.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use core::time::Duration;
+use std::sync::Arc;
+use std::time::Instant;
+
+use serde_json::{Value, json};
+use twinarm_host::scene_gen::{self, SceneMode};
+use twinarm_host::ui::executor::ExecConfig;
+use twinarm_host::ui::robot_link::{RobotArg, RobotLink};
+use twinarm_host::ui::session::{App, SessionConfig};
+use twinarm_shared::{JAKA_ZU3, PAPER_CELL};
+
+fn app() -> Arc<App> {
+    let scene = scene_gen::generate(&PAPER_CELL, 1, SceneMode::Paper).unwrap();
+    let link = RobotLink::connect(&RobotArg::Sim, &JAKA_ZU3).unwrap();
+    App::new(
+        SessionConfig {
+            model: JAKA_ZU3,
+            cell: PAPER_CELL,
+            scene: (scene, "group 1".into()),
+            adaptive: Err("not loaded in this test".into()),
+            record_path: None,
+            policy_path: "none".into(),
+            exec: ExecConfig {
+                velocity_scale: 0.5,
+                ..ExecConfig::default()
+            },
+            cameras: json!([]),
+        },
+        link,
+    )
+    .unwrap()
+}
+
+fn ask(app: &Arc<App>, v: Value) -> Value {
+    app.handle(&v.to_string())
+}
+
+fn error_of(v: &Value) -> String {
+    assert_eq!(v["type"], "error", "expected an error: {v}");
+    v["error"].as_str().unwrap().to_string()
+}
+
+#[test]
+fn bad_requests_are_refused_with_the_reason_and_change_nothing() {
+    let app = app();
+    let before = app.scene_message();
+    assert!(error_of(&app.handle("{nope")).contains("malformed JSON"));
+    assert!(error_of(&app.handle("{\"id\": 1}")).contains("needs a \"type\""));
+    let e = error_of(&ask(&app, json!({"id": 2, "type": "plan", "cube": 9, "method": "ik"})));
+    assert!(e.contains("unknown cube 9"), "{e}");
+    let e = error_of(&ask(
+        &app,
+        json!({"id": 3, "type": "plan", "cube": 0, "method": "adaptive"}),
+    ));
+    assert!(e.contains("not available"), "{e}");
+    let e = error_of(&ask(&app, json!({"id": 4, "type": "execute"})));
+    assert!(e.contains("nothing to execute"), "{e}");
+    let e = error_of(&ask(
+        &app,
+        json!({"id": 5, "type": "get_scene", "source": "file", "path": "/no/such.json"}),
+    ));
+    assert!(e.contains("/no/such.json"), "{e}");
+    let e = error_of(&ask(&app, json!({"id": 6, "type": "replay", "path": "/no/such.json"})));
+    assert!(e.contains("cannot read"), "{e}");
+    let e = error_of(&ask(
+        &app,
+        json!({"id": 7, "type": "experiment", "method": "ik", "groups": 0}),
+    ));
+    assert!(e.contains("groups must be 1 to 10"), "{e}");
+    assert_eq!(app.scene_message(), before);
+    // scenes from a generated group and from the front camera's rendered image
+    let r = ask(
+        &app,
+        json!({"id": 10, "type": "get_scene", "source": "group", "group": 2}),
+    );
+    assert_eq!(r["scene"]["cubes"].as_array().unwrap().len(), 7, "{r}");
+    let r = ask(
+        &app,
+        json!({"id": 11, "type": "get_scene", "source": "perception", "group": 2}),
+    );
+    assert_eq!(r["type"], "reply", "{r}");
+    assert!(r["label"].as_str().unwrap().starts_with("perception"), "{r}");
+    assert!(!r["scene"]["cubes"].as_array().unwrap().is_empty(), "{r}");
+    let r = ask(
+        &app,
+        json!({"id": 12, "type": "get_scene", "source": "group", "group": 1}),
+    );
+    assert_eq!(r["type"], "reply", "{r}");
+    // a colliding plan is answered, drawn, and never executed
+    let r = ask(&app, json!({"id": 8, "type": "plan", "cube": 1, "method": "ik"}));
+    assert_eq!(r["type"], "reply", "{r}");
+    assert_eq!(r["certified"], false);
+    assert_eq!(r["task"]["screening"]["result"], "collision");
+    let e = error_of(&ask(&app, json!({"id": 9, "type": "execute"})));
+    assert!(e.contains("not certified"), "{e}");
+}
+
+#[test]
+fn a_certified_plan_executes_on_the_emulator_and_is_recorded() {
+    let app = app();
+    let r = ask(&app, json!({"id": 1, "type": "plan", "cube": 0, "method": "ik"}));
+    assert_eq!(r["type"], "reply", "{r}");
+    assert_eq!(r["certified"], true, "{r}");
+    let last: Vec<f64> = r["task"]["trajectory"].as_array().unwrap().last().unwrap()["joints"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    let r = ask(&app, json!({"id": 2, "type": "execute"}));
+    assert_eq!(r["started"], true, "{r}");
+    // while it moves: a second execute, a new plan or a new scene are refused
+    let e = error_of(&ask(&app, json!({"id": 3, "type": "execute"})));
+    assert!(e.contains("a motion is running"), "{e}");
+    let e = error_of(&ask(&app, json!({"id": 4, "type": "plan", "cube": 2, "method": "ik"})));
+    assert!(e.contains("a motion is running"), "{e}");
+    let e = error_of(&ask(
+        &app,
+        json!({"id": 5, "type": "get_scene", "source": "group", "group": 3}),
+    ));
+    assert!(e.contains("a motion is running"), "{e}");
+    let t0 = Instant::now();
+    while app.executing() {
+        assert!(t0.elapsed() < Duration::from_secs(300), "the motion did not end");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let s = ask(&app, json!({"id": 6, "type": "state"}));
+    let emu: Vec<f64> = s["emulator_joints"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    let d = emu.iter().zip(&last).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    assert!(d < 1e-3, "the emulator ends {d} rad from the plan's last point");
+    // the placed cube left the table
+    let scene = app.scene_message();
+    assert!(scene["scene"]["cubes"].as_array().unwrap().iter().all(|c| c["id"] != 0));
+    // the session's recording has the execution
+    let r = ask(&app, json!({"id": 7, "type": "replay"}));
+    let task = &r["recording"]["tasks"][0];
+    assert!(task["executed"].as_array().unwrap().len() > 100);
+    assert_eq!(task["gripper_events"].as_array().unwrap().len(), 3, "open, close, open");
+    assert!(task["faults"].as_array().unwrap().is_empty(), "{}", task["faults"]);
+    let fe = task["metrics"]["max_following_error_rad"].as_f64().unwrap();
+    assert!(fe < 0.05, "following error {fe} rad");
+}
