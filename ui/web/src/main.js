@@ -1,6 +1,6 @@
 // The page: one WebSocket to `twinarm ui`, the cell in 3D, the panels.
 import { CellView } from './scene3d.js';
-import { tcpPosition } from './kinematics.js';
+import { forward, tcpPosition } from './kinematics.js';
 
 const $ = (id) => document.getElementById(id);
 const view = new CellView($('view'));
@@ -120,6 +120,28 @@ function setScene(scene, label) {
   view.setScene(scene, state.selectedCube);
 }
 
+// Follows a cube through a motion: it rides with the TCP while held and
+// stays where it was let go. `step(q, heldId)` returns its world matrix.
+class CubeTracker {
+  constructor(id) {
+    this.id = id;
+    this.last = view.cubeHome(id);
+    this.offset = null;
+  }
+
+  step(q, held) {
+    if (!this.last || !state.info) return null;
+    if (held) {
+      const tcp = forward(state.info.robot, q).tcp;
+      if (!this.offset) this.offset = tcp.clone().invert().multiply(this.last);
+      this.last = tcp.multiply(this.offset);
+    } else {
+      this.offset = null;
+    }
+    return this.last.clone();
+  }
+}
+
 const fmt = (v, d = 4) => (v == null ? '-' : Number(v).toFixed(d));
 
 function onState(m) {
@@ -128,6 +150,11 @@ function onState(m) {
   if (m.joints && state.mode === 'live') {
     view.pose(m.joints);
     if (m.opening_m != null) view.setOpening(m.opening_m);
+    if (m.executing && m.gripper && state.task) {
+      if (!state.tracker || state.tracker.id !== state.task.cube) state.tracker = new CubeTracker(state.task.cube);
+      const cm = state.tracker.step(m.joints, m.gripper === 'close');
+      if (cm) view.setCubeMatrix(state.task.cube, cm);
+    }
   }
   const rows = [
     ['link', m.link_error ? `error: ${m.link_error}` : 'ok'],
@@ -157,6 +184,7 @@ $('cube').onchange = () => {
 function clearPlan() {
   state.task = null;
   state.executable = false;
+  state.tracker = null;
   $('execute').disabled = true;
   $('plan-info').textContent = 'no plan';
   view.drawTask(null);
@@ -167,6 +195,7 @@ $('plan').onclick = async () => {
   const r = await request('plan', { cube: Number($('cube').value), method: $('method').value });
   if (r.type !== 'reply') return;
   state.task = r.task;
+  state.tracker = null;
   state.executable = r.executable;
   $('execute').disabled = !r.executable;
   view.drawTask(r.task);
@@ -226,23 +255,34 @@ function selectReplayTask(i) {
   let frames = [];
   let source;
   if (t.executed.length) {
-    frames = t.executed.map((e) => ({ q: e.measured, t: e.t_s }));
+    // held from a close command to the next open command
+    const ev = t.gripper_events;
+    const heldAt = (ts) => {
+      let h = false;
+      for (const e of ev) if (e.t_s <= ts) h = e.command === 'close';
+      return h;
+    };
+    frames = t.executed.map((e) => ({ q: e.measured, t: e.t_s, held: heldAt(e.t_s) }));
     source = 'executed';
   } else {
     const pts = t.trajectory;
     for (let k = 0; k + 1 < pts.length; k++) {
       for (let s = 0; s < 10; s++) {
         const u = s / 10;
-        frames.push({ q: pts[k].joints.map((a, j) => a + (pts[k + 1].joints[j] - a) * u), t: (k * 10 + s) * 0.02, opening: pts[k + 1].opening_m });
+        frames.push({ q: pts[k].joints.map((a, j) => a + (pts[k + 1].joints[j] - a) * u), t: (k * 10 + s) * 0.02, opening: pts[k + 1].opening_m, held: pts[k].held_cube === t.cube && pts[k + 1].held_cube === t.cube });
       }
     }
-    if (pts.length) frames.push({ q: pts[pts.length - 1].joints, t: pts.length * 0.2, opening: pts[pts.length - 1].opening_m });
+    if (pts.length) frames.push({ q: pts[pts.length - 1].joints, t: pts.length * 0.2, opening: pts[pts.length - 1].opening_m, held: false });
     source = 'planned';
   }
   Object.assign(rp, { task: i, frames, index: 0, playing: false, ended: false, source });
   state.mode = 'replay';
   setScene(scene.scene, `replay: ${rp.recording.source} recording, scene ${t.scene}`);
   view.drawTask(t);
+  // the cube's pose in every frame, computed once (the slider can jump anywhere)
+  const tracker = new CubeTracker(t.cube);
+  for (const f of frames) f.cube = tracker.step(f.q, f.held);
+  rp.cube = t.cube;
   $('replay-slider').max = Math.max(0, frames.length - 1);
   $('replay-slider').value = 0;
   $('replay-slider').disabled = frames.length === 0;
@@ -257,6 +297,7 @@ function showFrame(k) {
   const f = rp.frames[rp.index];
   view.pose(f.q);
   if (f.opening != null) view.setOpening(f.opening);
+  if (f.cube) view.setCubeMatrix(rp.cube, f.cube);
   $('replay-slider').value = rp.index;
   rp.ended = rp.index === rp.frames.length - 1;
   $('replay-info').textContent = `${rp.source} path, frame ${rp.index + 1} / ${rp.frames.length}, t = ${f.t.toFixed(2)} s${rp.ended ? ' (end)' : ''}`;

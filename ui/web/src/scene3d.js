@@ -100,6 +100,7 @@ export class CellView {
 
   setScene(sceneData, selectedCube) {
     this.objects.clear();
+    this.cubeMeshes = new Map();
     const cell = this.cell;
     if (!cell) return;
     this.counts.cubes = sceneData.cubes.length;
@@ -114,6 +115,8 @@ export class CellView {
       m.position.set(c.xy_m[0], c.xy_m[1], sz / 2);
       m.rotation.z = c.yaw_rad;
       m.userData.cube = c.id;
+      m.updateMatrix();
+      this.cubeMeshes.set(c.id, { mesh: m, home: m.matrix.clone() });
       this.objects.add(m);
     }
     for (const o of sceneData.obstacles) {
@@ -168,6 +171,19 @@ export class CellView {
       f.position.set(s * (opening / 2 + t / 2), 0, gs.palm_size_m[2] + l / 2);
     });
     this.opening = opening;
+  }
+
+  // the world pose of cube `id` where the scene put it (null: no such cube)
+  cubeHome(id) {
+    const c = this.cubeMeshes && this.cubeMeshes.get(id);
+    return c ? c.home.clone() : null;
+  }
+
+  // puts cube `id` at the world pose `m` (a held or placed cube)
+  setCubeMatrix(id, m) {
+    const c = this.cubeMeshes && this.cubeMeshes.get(id);
+    if (!c) return;
+    m.decompose(c.mesh.position, c.mesh.quaternion, c.mesh.scale);
   }
 
   pose(q) {
