@@ -3,7 +3,8 @@
 // the scene of a given scene file, a plan is requested and drawn, execution
 // moves the robot on the page (the joints the page shows match the
 // emulator's), a replay reaches its end, bad requests show errors and change
-// nothing. A screenshot goes to target/ui-test/.
+// nothing. Screenshots go to target/ui-test/ (ui-plan.png: the repaired
+// plan drawn; ui.png: the page at the end).
 //
 // Usage: node ui/tests/browser.mjs [path/to/twinarm]   (default target/debug/twinarm)
 // Environment: CHROMIUM (default /usr/bin/chromium).
@@ -153,17 +154,28 @@ try {
     assert(d.dis, 'execute is enabled for a colliding plan');
   });
 
-  let planned;
-  await check('an adaptive plan is requested and drawn (certified, IK part drawn)', async () => {
+  await check('a generated group loads from the scene picker', async () => {
+    await page.selectOption('#scene-source', 'group');
+    await page.fill('#scene-arg', '4');
+    await page.click('#scene-load');
+    await until(page, 'group 4', () => /group 4/.test(document.getElementById('scene-label').textContent));
+    const n = await page.evaluate(() => document.getElementById('scene-label').dataset.cubes);
+    assert(n === '7', `group 4 shows ${n} cubes`);
+  });
+
+  await check('an adaptive plan is drawn: IK part, repaired part, the IK collision marked; certified', async () => {
+    // group 4, cube 0 from the home pose: the IK approach collides and the policy repairs it
     await page.selectOption('#method', 'adaptive');
     await page.selectOption('#cube', '0');
     await page.evaluate(() => { delete document.getElementById('plan-info').dataset.certified; });
     await page.click('#plan');
     await until(page, 'the plan', () => document.getElementById('plan-info').dataset.certified);
-    planned = await page.evaluate(() => ({ c: document.getElementById('plan-info').dataset.certified, n: window.twinarm.counts(), dis: document.getElementById('execute').disabled }));
-    assert(planned.c === 'yes', 'cube 0 should be certified');
-    assert(planned.n.ikSegments >= 1, `drawn: ${JSON.stringify(planned.n)}`);
-    assert(!planned.dis, 'execute stays disabled for a certified plan');
+    const p = await page.evaluate(() => ({ c: document.getElementById('plan-info').dataset.certified, n: window.twinarm.counts(), dis: document.getElementById('execute').disabled, text: document.getElementById('plan-info').textContent }));
+    assert(p.c === 'yes', `group 4 cube 0 should be certified: ${p.text}`);
+    assert(p.n.ikSegments >= 1 && p.n.policySegments >= 1, `drawn: ${JSON.stringify(p.n)}`);
+    assert(p.n.ikBad === 1 && p.n.collisions >= 1, `the IK path and its collision are not drawn: ${JSON.stringify(p.n)}`);
+    assert(!p.dis, 'execute stays disabled for a certified plan');
+    await page.screenshot({ path: join(out, 'ui-plan.png') });
   });
 
   await check("execution moves the robot on the page and ends where the emulator's joints are", async () => {
@@ -187,7 +199,7 @@ try {
     assert(e < 2e-3, `page shows ${r.shown}, emulator is at ${r.emulator} (${e} rad apart)`);
     assert(!r.errors.some((x) => /^execution:/.test(x)), `execution faults: ${r.errors}`);
     const cubes = await page.evaluate(() => document.getElementById('scene-label').dataset.cubes);
-    assert(cubes === '3', `the placed cube is still on the table (${cubes} cubes)`);
+    assert(cubes === '6', `the placed cube is still on the table (${cubes} cubes)`);
   });
 
   await check('a replay of the recording reaches its end', async () => {

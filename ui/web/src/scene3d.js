@@ -23,14 +23,14 @@ export class CellView {
     this.scene.background = new THREE.Color(0xdde3e8);
     this.camera = new THREE.PerspectiveCamera(45, 1, 0.01, 20);
     this.camera.up.set(0, 0, 1);
-    this.camera.position.set(1.25, -1.1, 1.0);
+    this.camera.position.set(0.95, -0.75, 0.75);
     this.webgl = webglAvailable();
     if (this.webgl) {
       this.renderer = new THREE.WebGLRenderer({ antialias: true, preserveDrawingBuffer: true });
       this.renderer.setPixelRatio(window.devicePixelRatio || 1);
       container.appendChild(this.renderer.domElement);
       this.controls = new OrbitControls(this.camera, this.renderer.domElement);
-      this.controls.target.set(0, 0.05, 0.1);
+      this.controls.target.set(0, 0.1, 0.1);
       this.controls.update();
     }
     this.scene.add(new THREE.HemisphereLight(0xffffff, 0x667788, 1.6));
@@ -204,14 +204,17 @@ export class CellView {
     this.counts.ikBad = 0;
     this.counts.collisions = 0;
     if (!task) return;
+    // a tube along the TCP positions (WebGL draws lines one pixel wide)
     const line = (pts, color, dashed) => {
-      const g = new THREE.BufferGeometry().setFromPoints(pts.map((p) => new THREE.Vector3(...p)));
-      const m = dashed
-        ? new THREE.LineDashedMaterial({ color, dashSize: 0.01, gapSize: 0.008 })
-        : new THREE.LineBasicMaterial({ color, linewidth: 2 });
-      const l = new THREE.Line(g, m);
-      if (dashed) l.computeLineDistances();
-      this.paths.add(l);
+      const vs = pts.map((p) => new THREE.Vector3(...p));
+      const path = new THREE.CurvePath();
+      for (let i = 0; i + 1 < vs.length; i++) {
+        if (vs[i].distanceTo(vs[i + 1]) > 1e-6) path.add(new THREE.LineCurve3(vs[i], vs[i + 1]));
+      }
+      if (!path.curves.length) return;
+      const g = new THREE.TubeGeometry(path, Math.max(8, path.curves.length * 4), dashed ? 0.0015 : 0.0025, 6, false);
+      const m = new THREE.MeshBasicMaterial({ color, transparent: dashed, opacity: dashed ? 0.6 : 1 });
+      this.paths.add(new THREE.Mesh(g, m));
     };
     if (task.ik_trajectory && task.ik_trajectory.length) {
       line(task.ik_trajectory.map((p) => p.tcp_m), COLORS.ikbad, true);
