@@ -32,6 +32,7 @@ export class CellView {
       this.controls = new OrbitControls(this.camera, this.renderer.domElement);
       this.controls.target.set(0, 0.1, 0.1);
       this.controls.update();
+      this.controls.addEventListener('change', () => { this.dirty = true; });
     }
     this.scene.add(new THREE.HemisphereLight(0xffffff, 0x667788, 1.6));
     const sun = new THREE.DirectionalLight(0xffffff, 1.4);
@@ -47,8 +48,13 @@ export class CellView {
     this.counts = { cubes: 0, obstacles: 0, ikSegments: 0, policySegments: 0, ikBad: 0, collisions: 0 };
     window.addEventListener('resize', () => this.resize());
     this.resize();
+    // draws only when something changed (software WebGL is costly on a shared CPU)
+    this.dirty = true;
     const loop = () => {
-      this.render();
+      if (this.dirty) {
+        this.dirty = false;
+        this.render();
+      }
       requestAnimationFrame(loop);
     };
     requestAnimationFrame(loop);
@@ -60,6 +66,7 @@ export class CellView {
     this.camera.aspect = w / h;
     this.camera.updateProjectionMatrix();
     if (this.renderer) this.renderer.setSize(w, h, false);
+    this.dirty = true;
   }
 
   render() {
@@ -67,6 +74,7 @@ export class CellView {
   }
 
   setCell(cell, cameras) {
+    this.dirty = true;
     this.cell = cell;
     this.cellGroup.clear();
     const t = cell.table;
@@ -99,6 +107,7 @@ export class CellView {
   }
 
   setScene(sceneData, selectedCube) {
+    this.dirty = true;
     this.objects.clear();
     this.cubeMeshes = new Map();
     const cell = this.cell;
@@ -129,6 +138,7 @@ export class CellView {
   }
 
   setRobot(model, cell) {
+    this.dirty = true;
     this.model = model;
     this.robot.clear();
     this.linkGroups = [];
@@ -163,6 +173,7 @@ export class CellView {
   }
 
   setOpening(opening) {
+    this.dirty = true;
     if (!this.cell) return;
     const gs = this.cell.gripper;
     const [t, , l] = gs.finger_size_m;
@@ -181,12 +192,14 @@ export class CellView {
 
   // puts cube `id` at the world pose `m` (a held or placed cube)
   setCubeMatrix(id, m) {
+    this.dirty = true;
     const c = this.cubeMeshes && this.cubeMeshes.get(id);
     if (!c) return;
     m.decompose(c.mesh.position, c.mesh.quaternion, c.mesh.scale);
   }
 
   pose(q) {
+    this.dirty = true;
     if (!this.model) return;
     const fk = forward(this.model, q);
     fk.links.forEach((m, i) => {
@@ -198,6 +211,7 @@ export class CellView {
 
   // task: a recorded task (trajectory with segment and made_by per point).
   drawTask(task) {
+    this.dirty = true;
     this.paths.clear();
     this.counts.ikSegments = 0;
     this.counts.policySegments = 0;
