@@ -151,3 +151,49 @@ fn a_certified_plan_executes_on_the_emulator_and_is_recorded() {
     let fe = task["metrics"]["max_following_error_rad"].as_f64().unwrap();
     assert!(fe < 0.05, "following error {fe} rad");
 }
+
+#[test]
+fn a_stop_request_ends_the_motion_with_a_recorded_fault_and_the_arm_standing() {
+    let app = app();
+    let r = ask(&app, json!({"id": 1, "type": "plan", "cube": 0, "method": "ik"}));
+    assert_eq!(r["certified"], true, "{r}");
+    let e = error_of(&ask(&app, json!({"id": 2, "type": "stop"})));
+    assert!(e.contains("no motion is running"), "{e}");
+    assert_eq!(ask(&app, json!({"id": 3, "type": "execute"}))["started"], true);
+    std::thread::sleep(Duration::from_millis(600));
+    assert_eq!(ask(&app, json!({"id": 4, "type": "stop"}))["stopping"], true);
+    let t0 = Instant::now();
+    while app.executing() {
+        assert!(t0.elapsed() < Duration::from_secs(60), "the motion did not stop");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let r = ask(&app, json!({"id": 5, "type": "replay"}));
+    let task = &r["recording"]["tasks"][0];
+    let faults = task["faults"].to_string();
+    assert!(faults.contains("stop requested"), "{faults}");
+    // not placed: the cube is still on the table, and the plan is gone
+    assert!(
+        app.scene_message()["scene"]["cubes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|c| c["id"] == 0)
+    );
+    let e = error_of(&ask(&app, json!({"id": 6, "type": "execute"})));
+    assert!(e.contains("nothing to execute"), "{e}");
+    // the arm stands where the controller stopped it
+    let a = ask(&app, json!({"id": 7, "type": "state"}))["emulator_joints"].clone();
+    std::thread::sleep(Duration::from_millis(200));
+    let b = ask(&app, json!({"id": 8, "type": "state"}))["emulator_joints"].clone();
+    let moved = a
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(b.as_array().unwrap())
+        .map(|(x, y)| (x.as_f64().unwrap() - y.as_f64().unwrap()).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        moved < 1e-4,
+        "the arm still moves after the stop ({moved} rad in 200 ms)"
+    );
+}
