@@ -197,3 +197,47 @@ fn a_stop_request_ends_the_motion_with_a_recorded_fault_and_the_arm_standing() {
         "the arm still moves after the stop ({moved} rad in 200 ms)"
     );
 }
+
+#[test]
+fn a_controller_at_a_tcp_address_is_driven_the_same_way() {
+    use twinarm_host::jaka::{SimController, SimControllerConfig};
+    let mut config = SimControllerConfig::loopback(0, 0);
+    config.start = twinarm_host::planner::HOME;
+    let sim = SimController::spawn(config).unwrap();
+    let link = RobotLink::connect(&RobotArg::Tcp(sim.command_addr()), &JAKA_ZU3).unwrap();
+    assert!(!link.is_sim());
+    let scene = scene_gen::generate(&PAPER_CELL, 1, SceneMode::Paper).unwrap();
+    let app = App::new(
+        SessionConfig {
+            model: JAKA_ZU3,
+            cell: PAPER_CELL,
+            scene: (scene, "group 1".into()),
+            adaptive: Err("not loaded in this test".into()),
+            record_path: None,
+            policy_path: "none".into(),
+            exec: ExecConfig {
+                velocity_scale: 0.5,
+                ..ExecConfig::default()
+            },
+            cameras: json!([]),
+        },
+        link,
+    )
+    .unwrap();
+    let r = ask(&app, json!({"id": 1, "type": "plan", "cube": 0, "method": "ik"}));
+    assert_eq!(r["certified"], true, "{r}");
+    let last = r["task"]["trajectory"].as_array().unwrap().last().unwrap()["joints"].clone();
+    assert_eq!(ask(&app, json!({"id": 2, "type": "execute"}))["started"], true);
+    let t0 = Instant::now();
+    while app.executing() {
+        assert!(t0.elapsed() < Duration::from_secs(300), "the motion did not end");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    // no emulator of its own: the state says so, the controller's joints are where the plan ends
+    assert!(ask(&app, json!({"id": 3, "type": "state"}))["emulator_joints"].is_null());
+    let q = sim.joints();
+    for (j, v) in last.as_array().unwrap().iter().enumerate() {
+        let d = (f64::from(q.rad[j]) - v.as_f64().unwrap()).abs();
+        assert!(d < 1e-3, "joint {j} ends {d} rad from the plan");
+    }
+}
