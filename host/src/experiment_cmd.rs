@@ -9,19 +9,25 @@ use twinarm_shared::RobotModel;
 use crate::atomic_write::write_atomic;
 use crate::cli::{CmdError, Output};
 use crate::experiment::protocol::Planner;
+use crate::experiment::report;
 use crate::experiment::{self, ExperimentConfig, FailureKind, MethodName, Summary, TaskRecord};
 use crate::input::InputError;
 use crate::planner::{AdaptiveMethod, RlMethod};
+use crate::record::Recorder;
 use crate::scene_cmd::CellArg;
 use crate::scene_gen::SceneMode;
 
 /// Arguments of `twinarm experiment`.
 #[derive(Debug, clap::Args)]
 pub(crate) struct ExperimentArgs {
-    /// Planning method (ik: the paper's CCD baseline; adaptive: IK with the approach span repaired by the
-    /// policy; rl is not available yet)
-    #[arg(long, value_enum, default_value_t = MethodName::Ik)]
-    method: MethodName,
+    /// Planning method (ik: the paper's CCD baseline; rl: the policies alone from the home pose; adaptive: IK
+    /// with the colliding approach span repaired by the policy; all: the three on the same scenes)
+    #[arg(long, value_enum, default_value_t = MethodChoice::Ik)]
+    method: MethodChoice,
+    /// Write a report (Markdown, the Fig. 9 bars, per repaired task the IK path against the repaired one seen
+    /// from above and from the side, and the JSON records) into this folder
+    #[arg(long, value_name = "DIR")]
+    report: Option<PathBuf>,
     /// Number of groups of seven tasks
     #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..=1000))]
     groups: u64,
@@ -43,8 +49,35 @@ pub(crate) struct ExperimentArgs {
     /// Scenes from the front camera's rendered image, placements measured in the rear camera's
     #[arg(long)]
     perception: bool,
+    /// Write a recording of every task (scene, plan, trajectory, screening, figures) to this file
+    #[arg(long, value_name = "FILE")]
+    record: Option<PathBuf>,
     #[command(flatten)]
     cell: CellArg,
+}
+
+/// `--method`: one of the paper's methods, or all three.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum MethodChoice {
+    /// CCD inverse kinematics through the task's waypoints (the paper's baseline)
+    Ik,
+    /// The PPO policies from the home pose (the paper's pure-RL method)
+    Rl,
+    /// IK first, the colliding span re-planned by the policy (the paper's method)
+    Adaptive,
+    /// The three methods on the same scenes
+    All,
+}
+
+impl MethodChoice {
+    fn methods(self) -> Vec<MethodName> {
+        match self {
+            Self::Ik => vec![MethodName::Ik],
+            Self::Rl => vec![MethodName::Rl],
+            Self::Adaptive => vec![MethodName::Adaptive],
+            Self::All => vec![MethodName::Ik, MethodName::Rl, MethodName::Adaptive],
+        }
+    }
 }
 
 /// A shipped policy file.
@@ -54,9 +87,14 @@ fn shipped(name: &str) -> PathBuf {
         .join(name)
 }
 
-fn planner(args: &ExperimentArgs, model: &RobotModel, cell: &twinarm_shared::CellSpec) -> Result<Planner, CmdError> {
+fn planner(
+    args: &ExperimentArgs,
+    method: MethodName,
+    model: &RobotModel,
+    cell: &twinarm_shared::CellSpec,
+) -> Result<Planner, CmdError> {
     let ik = || crate::planner::IkMethod::new(model, cell).map_err(|e| InputError::new("--robot", e.to_string()));
-    match args.method {
+    match method {
         MethodName::Ik => Ok(Planner::Ik(Box::new(ik()?))),
         MethodName::Rl => {
             let load = |c: &str| crate::policy_cmd::load_int8(&shipped(&format!("rl_{c}.int8.onnx")));
@@ -91,54 +129,137 @@ struct Report<'a> {
 
 pub(crate) fn run(args: &ExperimentArgs, model: &RobotModel) -> Result<Output, CmdError> {
     let cell = args.cell.load().map_err(crate::scene_cmd::SceneCmdError::from)?;
-    let config = ExperimentConfig {
-        method: args.method,
-        groups: args.groups,
-        seed: args.seed,
-        scenes: args.scenes,
-    };
-    let total = args.groups * u64::from(cell.cubes_per_group);
-    // draws only on a terminal
-    let bar = indicatif::ProgressBar::new(total);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} tasks {elapsed}")
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-    );
-    bar.set_prefix(format!("{:?}", args.method));
-    let planner = planner(args, model, &cell)?;
+    let methods = args.method.methods();
+    // every planner is loaded first: a bad policy file fails before any work
+    let planners = methods
+        .iter()
+        .map(|&m| planner(args, m, model, &cell))
+        .collect::<Result<Vec<_>, _>>()?;
     let perception = if args.perception {
         Some(experiment::perceived::CameraPerception::shipped(&cell).map_err(|e| InputError::new("--perception", e))?)
     } else {
         None
     };
-    let records = experiment::run_with(model, &cell, &config, &planner, perception.as_ref(), |done, _| {
-        bar.set_position(done)
-    })
-    .map_err(|e| InputError::new("--method", e.to_string()))?;
-    bar.finish_and_clear();
-    let summary = Summary::of(args.method, &records);
-    if let Some(path) = &args.json {
-        let report = Report {
-            config: &config,
-            summary: &summary,
-            tasks: &records,
+    let mut recorder = match &args.record {
+        Some(_) => {
+            Some(Recorder::new("experiment", model, &cell).map_err(|e| InputError::new("--robot", e.to_string()))?)
+        }
+        None => None,
+    };
+    let chain = twinarm_rt_core::Chain::new(model).map_err(|e| InputError::new("--robot", e.to_string()))?;
+    let mut runs: Vec<MethodRun> = Vec::new();
+    for (&method, planner) in methods.iter().zip(planners.iter()) {
+        let config = ExperimentConfig {
+            method,
+            groups: args.groups,
+            seed: args.seed,
+            scenes: args.scenes,
         };
-        let mut text = serde_json::to_string_pretty(&report).map_err(|e| CmdError::Output(e.to_string()))?;
+        let total = args.groups * u64::from(cell.cubes_per_group);
+        // draws only on a terminal
+        let bar = indicatif::ProgressBar::new(total);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} tasks {elapsed}")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        bar.set_prefix(format!("{method:?}"));
+        let ik = match planner {
+            Planner::Adaptive(a) => Some(a.ik()),
+            Planner::Ik(_) | Planner::Rl(_) => None,
+        };
+        let mut paths: Vec<report::TaskPaths> = Vec::new();
+        let records = experiment::run_observed(
+            model,
+            &cell,
+            &config,
+            planner,
+            perception.as_ref(),
+            |done, _| bar.set_position(done),
+            |obs| {
+                if let Some(r) = recorder.as_mut() {
+                    r.add_observed(method, &obs, ik);
+                }
+                if args.report.is_some()
+                    && let Some(p) = report::TaskPaths::of(&chain, model, &cell, method, &obs, ik)
+                {
+                    paths.push(p);
+                }
+            },
+        )
+        .map_err(|e| InputError::new("--method", e.to_string()))?;
+        bar.finish_and_clear();
+        let summary = Summary::of(method, &records);
+        runs.push(MethodRun {
+            config,
+            summary,
+            records,
+            paths,
+        });
+    }
+    let summaries: Vec<Summary> = runs.iter().map(|r| r.summary.clone()).collect();
+    if let (Some(path), Some(r)) = (&args.record, recorder.as_mut()) {
+        match summaries.as_slice() {
+            [one] => r.set_summary(one),
+            many => r.set_summaries(many),
+        }
+        r.save(path).map_err(|e| CmdError::Output(e.to_string()))?;
+    }
+    if let Some(path) = &args.json {
+        let mut text = json_report(&runs)?;
         text.push('\n');
         write_atomic(path, text.as_bytes()).map_err(|e| CmdError::Output(format!("{}: {e}", path.display())))?;
     }
-    let mut out = experiment::table(core::slice::from_ref(&summary));
-    if !summary.collisions_by_pair.is_empty() {
-        out.push_str("\ncollisions by pair (moving / static):\n");
-        for (pair, n) in &summary.collisions_by_pair {
-            out.push_str(&format!("  {n:3}  {pair}\n"));
+    let mut out = experiment::table(&summaries);
+    out.push('\n');
+    out.push_str(&experiment::summary::planning_table(&summaries));
+    for run in &runs {
+        if runs.len() > 1 {
+            out.push_str(&format!("\n{}:\n", experiment::summary::name(run.summary.method)));
         }
+        if !run.summary.collisions_by_pair.is_empty() {
+            out.push_str("\ncollisions by pair (moving / static):\n");
+            for (pair, n) in &run.summary.collisions_by_pair {
+                out.push_str(&format!("  {n:3}  {pair}\n"));
+            }
+        }
+        out.push_str(&failure_breakdown(run.summary.method, &run.summary, &run.records));
     }
-    out.push_str(&failure_breakdown(args.method, &summary, &records));
+    if let Some(dir) = &args.report {
+        let written = report::write(dir, &runs, &out).map_err(|e| CmdError::Output(e.to_string()))?;
+        out.push_str(&format!("\nreport: {}\n", written.display()));
+    }
     Ok(Output {
         json: out.trim_end().to_string(),
         exit_code: 0,
     })
+}
+
+/// One method's run of the experiment.
+pub(crate) struct MethodRun {
+    /// What ran.
+    pub(crate) config: ExperimentConfig,
+    /// Its figures.
+    pub(crate) summary: Summary,
+    /// Its tasks.
+    pub(crate) records: Vec<TaskRecord>,
+    /// The paths of the tasks the policy planned or repaired (with `--report`).
+    pub(crate) paths: Vec<report::TaskPaths>,
+}
+
+/// The JSON of `--json`: one method's config, summary and tasks, or a list of them.
+fn json_report(runs: &[MethodRun]) -> Result<String, CmdError> {
+    fn one(r: &MethodRun) -> Report<'_> {
+        Report {
+            config: &r.config,
+            summary: &r.summary,
+            tasks: &r.records,
+        }
+    }
+    let text = match runs {
+        [r] => serde_json::to_string_pretty(&one(r)),
+        many => serde_json::to_string_pretty(&many.iter().map(one).collect::<Vec<_>>()),
+    };
+    text.map_err(|e| CmdError::Output(e.to_string()))
 }
 
 /// The lines under the table: why tasks were not planned, the repairs and

@@ -4,9 +4,13 @@
 
 pub mod perceived;
 pub mod protocol;
+pub mod report;
 pub mod screen;
 pub mod summary;
 
-pub use protocol::{ExperimentConfig, ExperimentError, FailureKind, MethodName, Planner, TaskRecord, run, run_with};
+pub use protocol::{
+    ExperimentConfig, ExperimentError, FailureKind, MethodName, Planner, TaskObservation, TaskRecord, run,
+    run_observed, run_with,
+};
 pub use screen::{ScreenError, Screening, screen};
 pub use summary::{Summary, paper_figures, table};

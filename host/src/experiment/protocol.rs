@@ -17,7 +17,7 @@ use crate::scene_gen::{self, GenerateError, SceneMode};
 use crate::twin::{Twin, TwinConfig, TwinError};
 
 /// The planning methods of the paper.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum MethodName {
     /// CCD inverse kinematics through the task's waypoints (the paper's baseline).
@@ -105,10 +105,8 @@ pub enum FailureKind {
 /// Why the experiment could not run.
 #[derive(Debug, thiserror::Error)]
 pub enum ExperimentError {
-    /// The method is not built yet.
-    #[error(
-        "method {0:?} is not available here: give the planner of that method (rl is not built yet; use ik or adaptive)"
-    )]
+    /// The planner given is not the one the method names.
+    #[error("method {0:?} is not available here: give the planner of that method")]
     MethodNotAvailable(MethodName),
     /// A scene could not be generated.
     #[error("group {group}: {source}")]
@@ -165,7 +163,36 @@ pub fn run_with(
     config: &ExperimentConfig,
     planner: &Planner,
     perception: Option<&CameraPerception>,
+    progress: impl FnMut(u64, u64),
+) -> Result<Vec<TaskRecord>, ExperimentError> {
+    run_observed(model, cell, config, planner, perception, progress, |_| {})
+}
+
+/// One task as it was run, for a recording: the scene it was planned in,
+/// the plan and its screening (when there was a plan) and its record.
+#[derive(Debug)]
+pub struct TaskObservation<'a> {
+    /// The scene as the planner saw it.
+    pub scene: &'a Scene,
+    /// Where the arm stood when the task was planned.
+    pub start: JointVector,
+    /// The plan, when one was made.
+    pub planned: Option<&'a PlannedTask>,
+    /// What screening found, when the plan was screened.
+    pub screening: Option<&'a Screening>,
+    /// The task's record.
+    pub record: &'a TaskRecord,
+}
+
+/// [`run_with`], calling `observe` with every task once it is done.
+pub fn run_observed(
+    model: &RobotModel,
+    cell: &CellSpec,
+    config: &ExperimentConfig,
+    planner: &Planner,
+    perception: Option<&CameraPerception>,
     mut progress: impl FnMut(u64, u64),
+    mut observe: impl FnMut(TaskObservation<'_>),
 ) -> Result<Vec<TaskRecord>, ExperimentError> {
     let matches = matches!(
         (config.method, planner),
@@ -201,9 +228,18 @@ pub fn run_with(
                     cube,
                     &mut joints,
                     camera,
+                    &mut observe,
                 )?
             } else {
-                not_perceived(group, cube)
+                let r = not_perceived(group, cube);
+                observe(TaskObservation {
+                    scene: &seen,
+                    start: joints,
+                    planned: None,
+                    screening: None,
+                    record: &r,
+                });
+                r
             };
             records.push(record);
             // measured (or failed): the cube leaves the table
@@ -246,6 +282,7 @@ fn run_task(
     cube: u8,
     joints: &mut JointVector,
     camera: Option<(&CameraPerception, Cube)>,
+    observe: &mut impl FnMut(TaskObservation<'_>),
 ) -> Result<TaskRecord, ExperimentError> {
     let mut record = TaskRecord {
         group,
@@ -314,20 +351,27 @@ fn run_task(
         Err((kind, e)) => {
             record.failure = Some(e);
             record.failure_kind = Some(kind);
+            observe(TaskObservation {
+                scene,
+                start: *joints,
+                planned: None,
+                screening: None,
+                record: &record,
+            });
             return Ok(record);
         }
     };
     record.tilted = planned.tilted;
     record.path_length_rad = planned.path_length_rad();
-    match screened
+    let screened = screened
         .transpose()
-        .map_err(|source| ExperimentError::Screen { group, cube, source })?
-    {
+        .map_err(|source| ExperimentError::Screen { group, cube, source })?;
+    match &screened {
         Some(Screening::Clear { certified, placed }) => {
             let [tx, ty] = cell.place_xy_m;
             // with cameras, the rear camera measures where the real cube landed
             let measured = match (camera, scene.cube(cube)) {
-                (Some((p, truth)), Some(seen)) => p.measure_placed(group, &true_placement(&placed, &truth, seen)),
+                (Some((p, truth)), Some(seen)) => p.measure_placed(group, &true_placement(placed, &truth, seen)),
                 _ => Some(placed.xy_m),
             };
             if let Some(xy) = measured {
@@ -346,9 +390,16 @@ fn run_task(
         Some(Screening::Collision { collision, phase }) => {
             record.collided = true;
             record.pair = Some([collision.pair.0.to_string(), collision.pair.1.to_string()]);
-            record.collision_phase = Some(phase);
+            record.collision_phase = Some(*phase);
         }
         None => {}
     }
+    observe(TaskObservation {
+        scene,
+        start: planned.plan.start,
+        planned: Some(&planned),
+        screening: screened.as_ref(),
+        record: &record,
+    });
     Ok(record)
 }

@@ -31,6 +31,22 @@ pub struct Summary {
     pub tilted: usize,
     /// Collisions by pair, most frequent first.
     pub collisions_by_pair: Vec<(String, usize)>,
+    /// Planning time of the planned tasks that needed no repair (or policy), median and p95, microseconds.
+    pub plan_time_direct_us: Option<(f64, f64)>,
+    /// Planning time of the planned tasks the policy planned or repaired, median and p95, microseconds.
+    pub plan_time_policy_us: Option<(f64, f64)>,
+    /// Tasks the policy planned or repaired.
+    pub policy_tasks: usize,
+    /// Policy rollouts (tries) over those tasks.
+    pub tries: u32,
+    /// Median joint-space path length of the planned tasks, radians.
+    pub path_length_median_rad: Option<f64>,
+}
+
+/// Median and p95 of `times`, when there are any.
+fn spread(mut times: Vec<f64>) -> Option<(f64, f64)> {
+    times.sort_by(f64::total_cmp);
+    Some((quantile(&times, 0.5)?, quantile(&times, 0.95)?))
 }
 
 impl Summary {
@@ -55,6 +71,11 @@ impl Summary {
             }
         }
         pairs.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(&b.0)));
+        let planned: Vec<&TaskRecord> = records.iter().filter(|r| r.failure_kind.is_none()).collect();
+        let by_policy = |r: &&TaskRecord| r.repair.as_ref().is_some_and(|p| p.needed);
+        let policy: Vec<&TaskRecord> = planned.iter().copied().filter(by_policy).collect();
+        let mut lengths: Vec<f64> = planned.iter().map(|r| f64::from(r.path_length_rad)).collect();
+        lengths.sort_by(f64::total_cmp);
         Self {
             method,
             tasks: n,
@@ -67,6 +88,17 @@ impl Summary {
             unplanned: records.iter().filter(|r| r.failure.is_some()).count(),
             tilted: records.iter().filter(|r| r.tilted).count(),
             collisions_by_pair: pairs,
+            plan_time_direct_us: spread(
+                planned
+                    .iter()
+                    .filter(|r| !by_policy(r))
+                    .map(|r| r.plan_time_us)
+                    .collect(),
+            ),
+            plan_time_policy_us: spread(policy.iter().map(|r| r.plan_time_us).collect()),
+            policy_tasks: policy.len(),
+            tries: policy.iter().filter_map(|r| r.repair.as_ref()).map(|p| p.tries).sum(),
+            path_length_median_rad: quantile(&lengths, 0.5),
         }
     }
 }
@@ -81,7 +113,8 @@ pub fn paper_figures(method: MethodName) -> (f64, f64, f64) {
     }
 }
 
-fn name(m: MethodName) -> &'static str {
+/// The method's name in the tables.
+pub fn name(m: MethodName) -> &'static str {
     match m {
         MethodName::Ik => "IK (CCD)",
         MethodName::Rl => "RL (PPO)",
@@ -112,6 +145,29 @@ pub fn table(summaries: &[Summary]) -> String {
             s.plan_time_median_us / 1e3,
             s.plan_time_p95_us / 1e3,
             s.tasks
+        ));
+    }
+    out
+}
+
+/// The second table: how each method planned (planning time split by
+/// whether the policy was needed, tries, path length).
+pub fn planning_table(summaries: &[Summary]) -> String {
+    let ms = |t: Option<(f64, f64)>| t.map_or("-".to_string(), |(m, p)| format!("{:.2} / {:.2}", m / 1e3, p / 1e3));
+    let mut out = String::new();
+    out.push_str(
+        "| method | plan time, no policy needed: median / p95 (ms) | plan time, policy planned or repaired: median / p95 (ms) | tasks by the policy | tries | path length median (rad) |\n",
+    );
+    out.push_str("|---|---|---|---|---|---|\n");
+    for s in summaries {
+        out.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} |\n",
+            name(s.method),
+            ms(s.plan_time_direct_us),
+            ms(s.plan_time_policy_us),
+            s.policy_tasks,
+            s.tries,
+            s.path_length_median_rad.map_or("-".to_string(), |l| format!("{l:.2}"))
         ));
     }
     out
