@@ -218,3 +218,45 @@ fn the_adaptive_experiment_is_deterministic_and_never_executes_an_unrepaired_pat
     };
     assert_eq!(outcome(&a), outcome(&b));
 }
+
+#[test]
+fn all_three_methods_run_on_the_same_scenes_and_write_a_report() {
+    let out = tmp("experiment-cli-report");
+    let _ = std::fs::remove_dir_all(&out);
+    let r = twinarm(&[
+        "experiment",
+        "--method",
+        "all",
+        "--groups",
+        "1",
+        "--seed",
+        "4",
+        "--tries",
+        "4",
+        "--report",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    for row in [
+        "| IK (CCD) | twinarm, twin |",
+        "| RL (PPO) | twinarm, twin |",
+        "| adaptive (CCD+PPO) | twinarm, twin |",
+    ] {
+        assert!(r.stdout.contains(row), "no row {row}: {}", r.stdout);
+    }
+    for f in ["report.md", "fig9.png", "results.json"] {
+        let p = out.join(f);
+        assert!(
+            std::fs::metadata(&p).map(|m| m.len() > 0).unwrap_or(false),
+            "{} missing",
+            p.display()
+        );
+    }
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(md.contains("![Fig. 9](fig9.png)"), "{md}");
+    // group 4 cube 0 is repaired from home (see adaptive_repair.rs): its paths are drawn
+    assert!(out.join("paths/g1_c0_adaptive.png").exists(), "{md}");
+    let results: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
+    assert_eq!(results.as_array().map(Vec::len), Some(3));
+}
