@@ -49,6 +49,10 @@ pub(crate) struct ExperimentArgs {
     /// Scenes from the front camera's rendered image, placements measured in the rear camera's
     #[arg(long)]
     perception: bool,
+    /// Error models for the cube pose, the grasp and the robot (none: the twin's truth; realistic: see
+    /// host/src/experiment/noise.rs), so placing accuracy reads against the paper's physical cell
+    #[arg(long, value_enum, default_value_t = NoiseChoice::None, conflicts_with = "perception")]
+    noise: NoiseChoice,
     /// Write a recording of every task (scene, plan, trajectory, screening, figures) to this file
     #[arg(long, value_name = "FILE")]
     record: Option<PathBuf>,
@@ -76,6 +80,24 @@ impl MethodChoice {
             Self::Rl => vec![MethodName::Rl],
             Self::Adaptive => vec![MethodName::Adaptive],
             Self::All => vec![MethodName::Ik, MethodName::Rl, MethodName::Adaptive],
+        }
+    }
+}
+
+/// `--noise`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum NoiseChoice {
+    /// No error: the twin's truth
+    None,
+    /// Perception 1 mm / 0.5 degree, grasp offset 1 mm, repeatability 0.02 mm (chosen figures)
+    Realistic,
+}
+
+impl NoiseChoice {
+    fn model(self) -> Option<experiment::noise::NoiseModel> {
+        match self {
+            Self::None => None,
+            Self::Realistic => Some(experiment::noise::NoiseModel::REALISTIC),
         }
     }
 }
@@ -154,6 +176,7 @@ pub(crate) fn run(args: &ExperimentArgs, model: &RobotModel) -> Result<Output, C
             groups: args.groups,
             seed: args.seed,
             scenes: args.scenes,
+            noise: args.noise.model(),
         };
         let total = args.groups * u64::from(cell.cubes_per_group);
         // draws only on a terminal

@@ -2,6 +2,7 @@
 //! each planned by a method, screened (certified) in the twin, placed and
 //! measured; the table of the paper's Fig. 9.
 
+pub mod noise;
 pub mod perceived;
 pub mod protocol;
 pub mod report;

@@ -10,6 +10,7 @@ use std::time::Instant;
 use serde::Serialize;
 use twinarm_shared::{CellSpec, Cube, JointVector, Phase, RobotModel, Scene};
 
+use super::noise::NoiseModel;
 use super::perceived::{CameraPerception, true_placement};
 use super::screen::{ScreenError, Screening, screen};
 use crate::planner::{AdaptiveError, AdaptiveMethod, HOME, IkMethod, PlannedTask, RepairReport, RlError, RlMethod};
@@ -40,6 +41,17 @@ pub struct ExperimentConfig {
     pub seed: u64,
     /// Paper layout or random obstacles.
     pub scenes: SceneMode,
+    /// Perception, grasp and repeatability errors (`--noise realistic`); none when `None`.
+    pub noise: Option<NoiseModel>,
+}
+
+/// Where a task's cube pose came from, with the true cube.
+#[derive(Clone, Copy, Debug)]
+enum Sensed<'a> {
+    /// The shipped cameras' rendered images.
+    Cameras(&'a CameraPerception),
+    /// The truth plus the noise model's errors.
+    Noise(&'a NoiseModel),
 }
 
 /// One task's outcome.
@@ -214,9 +226,18 @@ pub fn run_observed(
         let mut joints = HOME;
         let ids: Vec<u8> = scene.cubes.iter().map(|c| c.id).collect();
         // what the planner works on: the truth, or what the front camera saw
-        let mut seen = perception.map_or_else(|| scene.clone(), |p| p.scene(group, &scene));
+        let sensed = match (perception, config.noise.as_ref()) {
+            (Some(p), _) => Some(Sensed::Cameras(p)),
+            (None, Some(n)) => Some(Sensed::Noise(n)),
+            (None, None) => None,
+        };
+        let mut seen = match sensed {
+            Some(Sensed::Cameras(p)) => p.scene(group, &scene),
+            Some(Sensed::Noise(n)) => n.perceive(group, &scene),
+            None => scene.clone(),
+        };
         for cube in ids {
-            let camera = perception.and_then(|p| scene.cube(cube).map(|truth| (p, *truth)));
+            let camera = sensed.and_then(|p| scene.cube(cube).map(|truth| (p, *truth)));
             let record = if seen.cube(cube).is_some() {
                 run_task(
                     model,
@@ -281,7 +302,7 @@ fn run_task(
     group: u64,
     cube: u8,
     joints: &mut JointVector,
-    camera: Option<(&CameraPerception, Cube)>,
+    camera: Option<(Sensed<'_>, Cube)>,
     observe: &mut impl FnMut(TaskObservation<'_>),
 ) -> Result<TaskRecord, ExperimentError> {
     let mut record = TaskRecord {
@@ -371,7 +392,12 @@ fn run_task(
             let [tx, ty] = cell.place_xy_m;
             // with cameras, the rear camera measures where the real cube landed
             let measured = match (camera, scene.cube(cube)) {
-                (Some((p, truth)), Some(seen)) => p.measure_placed(group, &true_placement(placed, &truth, seen)),
+                (Some((Sensed::Cameras(p), truth)), Some(seen)) => {
+                    p.measure_placed(group, &true_placement(placed, &truth, seen))
+                }
+                (Some((Sensed::Noise(n), truth)), Some(seen)) => {
+                    Some(n.land(group, &true_placement(placed, &truth, seen)))
+                }
                 _ => Some(placed.xy_m),
             };
             if let Some(xy) = measured {

@@ -572,6 +572,7 @@ impl App {
             groups,
             seed: 1,
             scenes: SceneMode::Paper,
+            noise: None,
         };
         let records = experiment::run_with(&self.model, &self.cell, &config, &planner, None, |_, _| {})
             .map_err(|e| e.to_string())?;
