@@ -27,6 +27,7 @@ use crate::policy_cmd::{self, PolicyCommand};
 use crate::reach_cmd::{self, ReachArgs};
 use crate::render_cmd::{self, RenderArgs};
 use crate::robot_file::{self, RobotFileError};
+use crate::run_cmd::{self, RunArgs};
 use crate::scene_cmd::{self, SceneCmdError, SceneCommand};
 use crate::sim_cmd::{self, SimControllerArgs, SimGripperArgs};
 use crate::train_cmd::{self, TrainArgs};
@@ -92,6 +93,9 @@ enum Command {
     Perceive(PerceiveArgs),
     /// A synthetic camera image of a scene file (PNG on stdout)
     Render(RenderArgs),
+    /// Plan the standard groups and execute the certified tasks through twinarm-rt on the robot
+    /// (`--robot sim|tcp://HOST:PORT`, default sim: emulated controller and gripper; the model is the built-in one)
+    Run(RunArgs),
 }
 
 #[derive(Debug, Subcommand)]
@@ -212,6 +216,10 @@ fn load_model(robot: Option<&PathBuf>) -> Result<RobotModel, RobotFileError> {
 }
 
 fn execute(cli: &Cli) -> Result<Output, CmdError> {
+    if let Command::Run(args) = &cli.command {
+        // for `run`, --robot names the robot to run on, not a model file
+        return run_cmd::run(args, cli.robot.as_deref(), &JAKA_ZU3);
+    }
     let model = load_model(cli.robot.as_ref())?;
     match &cli.command {
         Command::Fk(args) => fk_cmd::run(args, &model),
@@ -234,6 +242,7 @@ fn execute(cli: &Cli) -> Result<Output, CmdError> {
         Command::Diag(cmd) => diag_cmd::run(cmd, &model),
         Command::Perceive(args) => perceive_cmd::run(args),
         // run_with writes its PNG bytes before it gets here
+        Command::Run(_) => Err(CmdError::Output("run is dispatched before the model is loaded".into())),
         Command::Render(_) => Err(CmdError::Output("render writes PNG bytes, not a line of text".into())),
     }
 }

@@ -41,6 +41,8 @@ pub mod reach;
 mod reach_cmd;
 mod render_cmd;
 pub mod robot_file;
+pub mod run;
+mod run_cmd;
 pub mod sampling;
 mod scene_cmd;
 pub mod scene_file;

@@ -87,7 +87,14 @@ pub(crate) fn controller(args: &SimControllerArgs, model: &RobotModel) -> Result
     config.model = *model;
     config.start = start;
     config.status_period = Duration::from_millis(args.status_period_ms);
-    let sim = SimController::spawn(config).map_err(|e| {
+    // a stand-in for a controller with real-time firmware: its threads on SCHED_FIFO where permitted
+    let (sim, note) = crate::run::thread_priority::spawn_realtime(
+        "controller emulator",
+        crate::run::thread_priority::EMULATOR_PRIORITY,
+        || SimController::spawn(config),
+    );
+    eprintln!("twinarm: {note}");
+    let sim = sim.map_err(|e| {
         InputError::new(
             "--port",
             format!(
@@ -129,8 +136,13 @@ pub(crate) fn gripper(args: &SimGripperArgs) -> Result<Output, CmdError> {
         }
         None => None,
     };
-    let sim = SimGripper::spawn(CTEK_MAP, max_opening_m)
-        .map_err(|e| InputError::new("--pty", format!("cannot create a pseudo-terminal pair: {e}")))?;
+    let (sim, note) = crate::run::thread_priority::spawn_realtime(
+        "gripper emulator",
+        crate::run::thread_priority::EMULATOR_PRIORITY,
+        || SimGripper::spawn(CTEK_MAP, max_opening_m),
+    );
+    eprintln!("twinarm: {note}");
+    let sim = sim.map_err(|e| InputError::new("--pty", format!("cannot create a pseudo-terminal pair: {e}")))?;
     sim.set_cube_width_m(cube);
     print_ready(&GripperReady {
         port: sim.client_path(),

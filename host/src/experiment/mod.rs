@@ -7,6 +7,8 @@ pub mod protocol;
 pub mod screen;
 pub mod summary;
 
-pub use protocol::{ExperimentConfig, ExperimentError, MethodName, Planner, TaskRecord, run, run_with};
+pub use protocol::{
+    Executor, ExperimentConfig, ExperimentError, MethodName, Planner, TaskRecord, run, run_executing, run_with,
+};
 pub use screen::{ScreenError, Screening, screen};
 pub use summary::{Summary, paper_figures, table};

@@ -5,6 +5,7 @@
 //! the operator takes its cube away and the arm starts the next task from
 //! where it stood.
 
+use core::ops::ControlFlow;
 use std::time::Instant;
 
 use serde::Serialize;
@@ -145,7 +146,29 @@ pub fn run_with(
     config: &ExperimentConfig,
     planner: &Planner,
     perception: Option<&CameraPerception>,
+    progress: impl FnMut(u64, u64),
+) -> Result<Vec<TaskRecord>, ExperimentError> {
+    run_executing(model, cell, config, planner, perception, progress, &mut |_, _, _| {
+        ControlFlow::Continue(())
+    })
+}
+
+/// What [`run_executing`] hands the executor for every certified task: the
+/// group, the scene the task was planned in, and the planned task. The
+/// executor returns [`ControlFlow::Break`] to end the experiment there (it
+/// keeps its own reason); the records so far are returned.
+pub type Executor<'a> = dyn FnMut(u64, &Scene, &PlannedTask) -> ControlFlow<()> + 'a;
+
+/// As [`run_with`], calling `execute` with every certified task before the
+/// next task is planned (the next task starts where the certified one ends).
+pub fn run_executing(
+    model: &RobotModel,
+    cell: &CellSpec,
+    config: &ExperimentConfig,
+    planner: &Planner,
+    perception: Option<&CameraPerception>,
     mut progress: impl FnMut(u64, u64),
+    execute: &mut Executor<'_>,
 ) -> Result<Vec<TaskRecord>, ExperimentError> {
     let matches = matches!(
         (config.method, planner),
@@ -168,7 +191,7 @@ pub fn run_with(
         let mut seen = perception.map_or_else(|| scene.clone(), |p| p.scene(group, &scene));
         for cube in ids {
             let camera = perception.and_then(|p| scene.cube(cube).map(|truth| (p, *truth)));
-            let record = if seen.cube(cube).is_some() {
+            let (record, flow) = if seen.cube(cube).is_some() {
                 run_task(
                     model,
                     cell,
@@ -179,11 +202,15 @@ pub fn run_with(
                     cube,
                     &mut joints,
                     camera,
+                    execute,
                 )?
             } else {
-                not_perceived(group, cube)
+                (not_perceived(group, cube), ControlFlow::Continue(()))
             };
             records.push(record);
+            if flow.is_break() {
+                return Ok(records);
+            }
             // measured (or failed): the cube leaves the table
             scene.cubes.retain(|c| c.id != cube);
             seen.cubes.retain(|c| c.id != cube);
@@ -223,7 +250,8 @@ fn run_task(
     cube: u8,
     joints: &mut JointVector,
     camera: Option<(&CameraPerception, Cube)>,
-) -> Result<TaskRecord, ExperimentError> {
+    execute: &mut Executor<'_>,
+) -> Result<(TaskRecord, ControlFlow<()>), ExperimentError> {
     let mut record = TaskRecord {
         group,
         cube,
@@ -265,9 +293,10 @@ fn run_task(
         Ok((p, s)) => (p, Some(s)),
         Err(e) => {
             record.failure = Some(e);
-            return Ok(record);
+            return Ok((record, ControlFlow::Continue(())));
         }
     };
+    let mut flow = ControlFlow::Continue(());
     record.tilted = planned.tilted;
     record.path_length_rad = planned.path_length_rad();
     match screened
@@ -289,6 +318,7 @@ fn run_task(
                 record.failure = Some("the rear camera did not see the placed cube".into());
             }
             record.min_clearance_m = Some(certified.min_clearance_m);
+            flow = execute(group, scene, &planned);
             if let Some(last) = planned.trajectory.last() {
                 *joints = last.joints;
             }
@@ -300,5 +330,5 @@ fn run_task(
         }
         None => {}
     }
-    Ok(record)
+    Ok((record, flow))
 }

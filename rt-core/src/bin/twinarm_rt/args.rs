@@ -12,10 +12,15 @@ pub(crate) struct Args {
     pub(crate) policies: Vec<(PolicyCurriculum, PathBuf)>,
     pub(crate) priority: i32,
     pub(crate) max_steps: Option<u64>,
+    /// The controller's following-error bound, radians (default: the controller's own).
+    pub(crate) following_error_rad: Option<f32>,
+    /// Step once per host message instead of on the clock (IPC round-trip benchmark).
+    pub(crate) step_on_message: bool,
 }
 
 const USAGE: &str = "usage: twinarm-rt [--period-ms MS (1..=100, default 8)] [--service-prefix NAME] \
-                     [--policy approach|grab|place=FILE]... [--priority 1..=99] [--max-steps N]";
+                     [--policy approach|grab|place=FILE]... [--priority 1..=99] [--max-steps N] \
+                     [--following-error-rad R (0 < R <= 0.5)] [--step-on-message]";
 
 impl Args {
     pub(crate) fn parse(mut it: impl Iterator<Item = String>) -> anyhow::Result<Self> {
@@ -25,6 +30,8 @@ impl Args {
             policies: Vec::new(),
             priority: 80,
             max_steps: None,
+            following_error_rad: None,
+            step_on_message: false,
         };
         while let Some(flag) = it.next() {
             let mut value = |name: &str| it.next().ok_or_else(|| anyhow!("{name} needs a value\n{USAGE}"));
@@ -71,6 +78,17 @@ impl Args {
                     let v = value("--max-steps")?;
                     a.max_steps = Some(v.parse().map_err(|_| anyhow!("--max-steps {v}: not a count"))?);
                 }
+                "--following-error-rad" => {
+                    let v = value("--following-error-rad")?;
+                    let r: f32 = v
+                        .parse()
+                        .map_err(|_| anyhow!("--following-error-rad {v}: not a number\n{USAGE}"))?;
+                    if !(r > 0.0 && r <= 0.5) {
+                        bail!("--following-error-rad {v}: must be within (0, 0.5] rad");
+                    }
+                    a.following_error_rad = Some(r);
+                }
+                "--step-on-message" => a.step_on_message = true,
                 "--help" | "-h" => bail!("{USAGE}"),
                 other => bail!("unknown argument {other:?}\n{USAGE}"),
             }

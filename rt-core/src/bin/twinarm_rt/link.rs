@@ -23,6 +23,8 @@ pub(crate) struct Inbox {
     pub(crate) gripper_done_seq: u16,
     /// The last command other than `None` in this step's messages.
     pub(crate) command: HostCommand,
+    /// Messages taken this step.
+    pub(crate) messages: u32,
 }
 
 /// The node and its ports.
@@ -134,6 +136,7 @@ impl Link {
     /// Takes every waiting host message; plans that complete are loaded into `controller`.
     pub(crate) fn receive(&mut self, mut controller: Option<&mut Controller<'_>>) -> Inbox {
         let mut command = HostCommand::None;
+        let mut messages = 0;
         loop {
             let sample = match self.inbox.receive() {
                 Ok(Some(s)) => s,
@@ -144,6 +147,7 @@ impl Link {
                 }
             };
             let m: &HostToCore = sample.payload();
+            messages += 1;
             if let Err(e) = check_version(m.version) {
                 self.reply(CoreToHostKind::VersionRefused, 0, m.version, &e.to_string());
                 continue;
@@ -183,6 +187,7 @@ impl Link {
             heartbeat: self.heartbeat,
             gripper_done_seq: self.gripper_done_seq,
             command,
+            messages,
         }
     }
 

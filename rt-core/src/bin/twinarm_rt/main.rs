@@ -5,8 +5,11 @@
 //!
 //! ```text
 //! twinarm-rt [--period-ms 8] [--service-prefix twinarm] [--policy approach|grab|place=FILE]...
-//!            [--priority 80] [--max-steps N]
+//!            [--priority 80] [--max-steps N] [--following-error-rad R] [--step-on-message]
 //! ```
+//! `--step-on-message` steps as soon as a host message arrives (or at the
+//! deadline when none does), spinning meanwhile: for measuring the IPC round
+//! trip host -> core -> host, not for driving a robot on a clock.
 //! It prints its set-up (memory lock, scheduling) on stderr and, at exit or
 //! on SIGUSR1, one JSON line of loop statistics on stdout. A shutdown (the
 //! host's command, SIGINT / SIGTERM, or `--max-steps` reached) stops the arm
@@ -68,9 +71,11 @@ fn run() -> anyhow::Result<()> {
     }
     let period_ns = args.period_us * 1_000;
     let period_s = args.period_us as f32 * 1e-6;
+    let defaults = ControllerConfig::default();
     let config = ControllerConfig {
         period_s,
-        ..ControllerConfig::default()
+        following_error_rad: args.following_error_rad.unwrap_or(defaults.following_error_rad),
+        ..defaults
     };
     let mut controller: Option<Controller<'_>> = None;
     let mut jitter = Jitter::new();
@@ -84,10 +89,22 @@ fn run() -> anyhow::Result<()> {
     let mut ending = false;
     let mut refused_state = None;
     loop {
-        realtime::sleep_until(deadline);
-        let woke = realtime::now_ns();
+        let (woke, inbox) = if args.step_on_message {
+            // the host's message starts the step; the deadline only when none comes
+            loop {
+                let inbox = link.receive(controller.as_mut());
+                let now = realtime::now_ns();
+                if inbox.messages > 0 || now >= deadline || realtime::TERMINATE.load(Ordering::Relaxed) {
+                    deadline = deadline.min(now);
+                    break (now, inbox);
+                }
+                core::hint::spin_loop();
+            }
+        } else {
+            realtime::sleep_until(deadline);
+            (realtime::now_ns(), link.receive(controller.as_mut()))
+        };
         let late = woke.saturating_sub(deadline);
-        let inbox = link.receive(controller.as_mut());
         ending |= inbox.command == HostCommand::Shutdown || realtime::TERMINATE.load(Ordering::Relaxed);
         if controller.is_none()
             && let Some(q) = inbox.measured

@@ -1,0 +1,236 @@
+//! The host-side executor: starts `twinarm-rt` as a child process, connects
+//! the robot and the gripper, runs the relay on its own thread and hands it
+//! certified tasks one at a time. [`Executor::finish`] shuts the core down
+//! and returns what was measured.
+
+use core::time::Duration;
+use std::path::PathBuf;
+use std::sync::mpsc::{self, Receiver, Sender};
+use std::thread::JoinHandle;
+
+use twinarm_shared::{JointVector, RobotModel};
+
+use super::core_link::CoreLink;
+use super::core_process::{CoreProcess, CoreReport};
+use super::deviation::max_deviation_rad;
+use super::error::RunError;
+use super::gripper_worker::GripperWorker;
+use super::relay::{Executed, Relay, RelayStats, Request, TaskExecution};
+use super::robot_link::{RobotAddrs, RobotLink};
+use super::task_input::TaskInput;
+use crate::gripper::{Gripper, GripperConfig};
+
+/// Joints within this of the home pose count as standing there, radians.
+pub const HOME_TOLERANCE_RAD: f32 = 1e-3;
+
+/// What to execute on.
+#[derive(Clone, Debug)]
+pub struct ExecutorConfig {
+    /// The robot model (the client's limit checks).
+    pub model: RobotModel,
+    /// The JAKA controller.
+    pub robot: RobotAddrs,
+    /// The gripper's serial device.
+    pub gripper_port: String,
+    /// The `twinarm-rt` binary.
+    pub core_bin: PathBuf,
+    /// The core's servo period, milliseconds.
+    pub period_ms: u32,
+    /// The iceoryx2 service prefix (unique per run).
+    pub service_prefix: String,
+    /// Where every task starts.
+    pub home: JointVector,
+    /// No core step for this long: the core is lost.
+    pub core_timeout: Duration,
+    /// The core's following-error bound, radians (`None`: the controller's default).
+    pub following_error_rad: Option<f32>,
+}
+
+/// The whole run's measurements.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunStats {
+    /// The relay's.
+    pub relay: RelayStats,
+    /// The core's loop statistics.
+    pub core: Option<CoreReport>,
+    /// Why the core's statistics are missing.
+    pub core_report_error: Option<String>,
+}
+
+/// A running executor.
+#[derive(Debug)]
+pub struct Executor {
+    core: Option<CoreProcess>,
+    requests: Sender<Request>,
+    results: Receiver<Result<Executed, RunError>>,
+    thread: Option<JoinHandle<Result<RelayStats, RunError>>>,
+    next_id: u32,
+}
+
+fn not_at_home(q: &JointVector, home: &JointVector) -> Option<RunError> {
+    let off = q
+        .rad
+        .iter()
+        .zip(home.rad.iter())
+        .any(|(a, b)| (a - b).abs() > HOME_TOLERANCE_RAD);
+    off.then_some(RunError::NotAtHome {
+        joints_rad: q.rad,
+        home_rad: home.rad,
+        tolerance_rad: HOME_TOLERANCE_RAD,
+    })
+}
+
+impl Executor {
+    /// Starts the core, connects the robot (which must stand at the home
+    /// pose) and the gripper (initialised, opened), and starts the relay.
+    pub fn start(config: &ExecutorConfig) -> Result<Self, RunError> {
+        let bound = config.following_error_rad.map(|r| r.to_string());
+        let extra: Vec<&str> = bound
+            .as_deref()
+            .map(|b| vec!["--following-error-rad", b])
+            .unwrap_or_default();
+        let core = CoreProcess::spawn(&config.core_bin, &config.service_prefix, config.period_ms, &extra)?;
+        let (req_tx, req_rx) = mpsc::channel::<Request>();
+        let (res_tx, res_rx) = mpsc::channel::<Result<Executed, RunError>>();
+        let (ready_tx, ready_rx) = mpsc::channel::<Result<(), String>>();
+        let c = config.clone();
+        let thread = std::thread::Builder::new()
+            .name("relay".into())
+            .spawn(move || -> Result<RelayStats, RunError> {
+                eprintln!(
+                    "twinarm: {}",
+                    super::thread_priority::make_this_thread_realtime(
+                        "relay thread",
+                        super::thread_priority::RELAY_PRIORITY
+                    )
+                );
+                let setup = || -> Result<Relay, RunError> {
+                    let robot = RobotLink::connect(c.robot, &c.model)?;
+                    let q = robot.first_measurement(Duration::from_secs(2))?;
+                    if let Some(e) = not_at_home(&q, &c.home) {
+                        return Err(e);
+                    }
+                    let gripper = Gripper::open(&c.gripper_port, GripperConfig::default()).map_err(|source| {
+                        RunError::Gripper {
+                            what: "opening the port",
+                            source,
+                        }
+                    })?;
+                    let gripper = GripperWorker::start(gripper)?;
+                    let link = CoreLink::open(&c.service_prefix)?;
+                    Ok(Relay {
+                        link,
+                        robot,
+                        gripper,
+                        core_timeout: c.core_timeout,
+                        start_timeout: Duration::from_secs(10),
+                    })
+                };
+                match setup() {
+                    Ok(relay) => {
+                        let _ = ready_tx.send(Ok(()));
+                        relay.run(&req_rx, &res_tx)
+                    }
+                    Err(e) => {
+                        let _ = ready_tx.send(Err(e.to_string()));
+                        Err(e)
+                    }
+                }
+            })
+            .map_err(|e| RunError::RelayGone(format!("cannot start the relay thread: {e}")))?;
+        let mut ex = Self {
+            core: Some(core),
+            requests: req_tx,
+            results: res_rx,
+            thread: Some(thread),
+            next_id: 1,
+        };
+        match ready_rx.recv() {
+            Ok(Ok(())) => Ok(ex),
+            _ => Err(ex.relay_error()),
+        }
+    }
+
+    /// The relay's own error once it has ended (joined), with the core's exit when it was lost.
+    fn relay_error(&mut self) -> RunError {
+        let e = match self.thread.take().map(JoinHandle::join) {
+            Some(Ok(Err(e))) => e,
+            Some(Ok(Ok(_))) => RunError::RelayGone("the relay ended without an error".into()),
+            Some(Err(_)) => RunError::RelayGone("the relay thread panicked".into()),
+            None => RunError::RelayGone("the relay has already ended".into()),
+        };
+        match e {
+            RunError::CoreLost { silent_ms, exit: None } => {
+                // give a dying process a moment to be reaped
+                std::thread::sleep(Duration::from_millis(20));
+                RunError::CoreLost {
+                    silent_ms,
+                    exit: self.core.as_mut().and_then(CoreProcess::exit),
+                }
+            }
+            other => other,
+        }
+    }
+
+    /// The core process (tests kill it).
+    pub fn core_pid(&self) -> Option<u32> {
+        self.core.as_ref().map(CoreProcess::id)
+    }
+
+    /// Executes one certified task and waits until it is done.
+    pub fn execute(&mut self, task: TaskInput) -> Result<TaskExecution, RunError> {
+        let id = self.next_id;
+        self.next_id += 1;
+        let sent = self.requests.send(Request::Execute {
+            id,
+            plan: Box::new(task.plan.clone()),
+            snapshot: task.snapshot,
+        });
+        if sent.is_err() {
+            return Err(self.relay_error());
+        }
+        match self.results.recv() {
+            Ok(Ok(done)) => Ok(TaskExecution {
+                plan_id: done.plan_id,
+                cube: done.cube,
+                steps: done.steps,
+                points: done.points,
+                max_deviation_rad: max_deviation_rad(&task.certified, &done.measured),
+                max_setpoint_deviation_rad: max_deviation_rad(&task.certified, &done.setpoints),
+                digest: done.digest,
+                duration_s: done.duration_s,
+            }),
+            Ok(Err(_)) | Err(_) => Err(self.relay_error()),
+        }
+    }
+
+    /// Shuts the core down (it stops the arm first), leaves servo mode and
+    /// returns the run's measurements.
+    pub fn finish(mut self) -> Result<RunStats, RunError> {
+        let _ = self.requests.send(Request::Finish);
+        let relay = match self.thread.take().map(JoinHandle::join) {
+            Some(Ok(r)) => r?,
+            Some(Err(_)) => return Err(RunError::RelayGone("the relay thread panicked".into())),
+            None => return Err(RunError::RelayGone("the relay has already ended".into())),
+        };
+        let (core, core_report_error) = match self.core.take().map(|c| c.finish(Duration::from_secs(5))) {
+            Some(Ok(r)) => (Some(r), None),
+            Some(Err(e)) => (None, Some(e)),
+            None => (None, Some("no core process".into())),
+        };
+        Ok(RunStats {
+            relay,
+            core,
+            core_report_error,
+        })
+    }
+}
+
+impl Drop for Executor {
+    fn drop(&mut self) {
+        let _ = self.requests.send(Request::Finish);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}

@@ -1,0 +1,34 @@
+//! Execution on the robot: certified plans go to `twinarm-rt` over
+//! iceoryx2, the core's setpoints go to the JAKA controller (`servo_j` each
+//! servo period), the measured joints come back from the status stream to
+//! the core, the gripper runs over Modbus on gripper segments, and the
+//! executed joints are held against the certified trajectory.
+//!
+//! ```text
+//!  Executor::execute --plan--> relay thread --chunks, ticks--> twinarm-rt (child process)
+//!                               |   ^                               |
+//!                      servo_j  v   | status stream     setpoints, status, faults
+//!                          JAKA controller             <------------'
+//!                               gripper worker (Modbus RTU)
+//! ```
+//!
+//! Any fault (the core's, a link's, a lost core, a refused plan) ends in a
+//! controlled stop and a [`RunError`] that names what failed.
+
+pub mod core_link;
+pub mod core_process;
+pub mod deviation;
+pub mod error;
+pub mod executor;
+pub mod gripper_worker;
+pub mod relay;
+pub mod robot_link;
+pub mod task_input;
+pub mod thread_priority;
+
+pub use core_process::{CoreProcess, CoreReport, locate};
+pub use error::RunError;
+pub use executor::{Executor, ExecutorConfig, RunStats};
+pub use relay::{RelayStats, TaskExecution};
+pub use robot_link::RobotAddrs;
+pub use task_input::TaskInput;

@@ -1,0 +1,427 @@
+//! The relay loop, on a thread of its own: each step message of the core is
+//! answered at once. Its setpoint goes to the robot (`servo_j`), its gripper
+//! command to the gripper worker, and a tick goes back with a new heartbeat,
+//! the measured joints and the gripper's progress. Plans come in from the
+//! executor, results go back. On any fault the robot is stopped under
+//! control (the core asked to stop and followed while it decelerates, then
+//! servo mode left) before the error is reported.
+
+use core::time::Duration;
+use std::collections::VecDeque;
+use std::sync::mpsc::{Receiver, Sender, TryRecvError};
+use std::time::Instant;
+
+use twinarm_shared::ipc::{
+    CoreState, CoreToHost, CoreToHostKind, HostCommand, PROTOCOL_VERSION, RobotState, message_text,
+};
+use twinarm_shared::{GripperCommand, JointVector, Plan, SceneSnapshot};
+
+use super::core_link::CoreLink;
+use super::error::RunError;
+use super::gripper_worker::GripperWorker;
+use super::robot_link::RobotLink;
+
+/// What the executor asks of the relay.
+#[derive(Debug)]
+pub(crate) enum Request {
+    /// Run a certified plan.
+    Execute {
+        /// Plan id (unique in the run).
+        id: u32,
+        /// The plan.
+        plan: Box<Plan>,
+        /// Its scene snapshot.
+        snapshot: SceneSnapshot,
+    },
+    /// Shut the core down, leave servo mode, end.
+    Finish,
+}
+
+/// One task as the relay saw it run: every setpoint and measurement.
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct Executed {
+    pub(crate) plan_id: u32,
+    pub(crate) cube: u8,
+    pub(crate) steps: u32,
+    pub(crate) points: u32,
+    pub(crate) digest: u64,
+    pub(crate) duration_s: f64,
+    pub(crate) measured: Vec<JointVector>,
+    pub(crate) setpoints: Vec<JointVector>,
+}
+
+/// One task as executed.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct TaskExecution {
+    /// Plan id.
+    pub plan_id: u32,
+    /// The cube.
+    pub cube: u8,
+    /// Core steps from acceptance to done.
+    pub steps: u32,
+    /// Trajectory points the core ran.
+    pub points: u32,
+    /// Largest distance of a measured joint vector from the certified path, radians.
+    pub max_deviation_rad: f32,
+    /// Largest distance of a setpoint from the certified path, radians.
+    pub max_setpoint_deviation_rad: f32,
+    /// The digest the core ran (equal to the certified one).
+    pub digest: u64,
+    /// Wall-clock time from sending the plan to done, seconds.
+    pub duration_s: f64,
+}
+
+/// What the relay measured over the whole run.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RelayStats {
+    /// Step messages answered.
+    pub steps: u64,
+    /// Time from sending a tick to the first core step that echoes it, microseconds
+    /// (includes the wait for the core's next servo step).
+    pub tick_to_step_us: Vec<f64>,
+    /// Time to answer one step message (status read, `servo_j`, tick), microseconds.
+    pub answer_us: Vec<f64>,
+}
+
+/// The relay's parts.
+pub(crate) struct Relay {
+    pub(crate) link: CoreLink,
+    pub(crate) robot: RobotLink,
+    pub(crate) gripper: GripperWorker,
+    /// No step from the core for this long: the core is lost.
+    pub(crate) core_timeout: Duration,
+    /// The first step may take this long (process start).
+    pub(crate) start_timeout: Duration,
+}
+
+struct Running {
+    id: u32,
+    cube: u8,
+    expected_digest: u64,
+    measured: Vec<JointVector>,
+    setpoints: Vec<JointVector>,
+    accepted: bool,
+    steps: u32,
+    sent: Instant,
+}
+
+struct Loop {
+    robot_state: RobotState,
+    gripper_requested: u16,
+    last_step: Option<Instant>,
+    started: Instant,
+    sent: VecDeque<(u32, Instant)>,
+    stats: RelayStats,
+    last_setpoint: Option<JointVector>,
+    last_fault: Option<(u32, u16, String)>,
+    /// The core has taken a robot state and runs its controller.
+    core_ready: bool,
+}
+
+fn is_waiting(m: &CoreToHost) -> bool {
+    m.kind == CoreToHostKind::Step as u16 && m.state == CoreState::Idle as u8 && m.code == 0 && m.message[0] != 0
+}
+
+impl Relay {
+    /// Runs until `Finish` or the first error; every request gets one answer on `results`.
+    pub(crate) fn run(
+        mut self,
+        requests: &Receiver<Request>,
+        results: &Sender<Result<Executed, RunError>>,
+    ) -> Result<RelayStats, RunError> {
+        let mut l = Loop {
+            robot_state: RobotState {
+                joints_rad: [0.0; 6],
+                gripper_done_seq: 0,
+                valid: 0,
+                reserved: 0,
+            },
+            gripper_requested: 0,
+            last_step: None,
+            started: Instant::now(),
+            sent: VecDeque::new(),
+            stats: RelayStats::default(),
+            last_setpoint: None,
+            last_fault: None,
+            core_ready: false,
+        };
+        let mut running: Option<Running> = None;
+        loop {
+            if running.is_none() && l.core_ready {
+                match requests.try_recv() {
+                    Ok(Request::Execute { id, plan, snapshot }) => {
+                        if let Err(e) = self.link.send_plan(id, &plan, &snapshot, l.robot_state) {
+                            return self.fail(&mut l, e, results);
+                        }
+                        running = Some(Running {
+                            id,
+                            cube: plan.cube_id,
+                            expected_digest: plan.trajectory_digest,
+                            measured: Vec::new(),
+                            setpoints: Vec::new(),
+                            accepted: false,
+                            steps: 0,
+                            sent: Instant::now(),
+                        });
+                    }
+                    Ok(Request::Finish) | Err(TryRecvError::Disconnected) => return self.finish(&mut l),
+                    Err(TryRecvError::Empty) => {}
+                }
+            }
+            match self.turn(&mut l, &mut running) {
+                Ok(Some(done)) => {
+                    running = None;
+                    if results.send(Ok(done)).is_err() {
+                        return self.finish(&mut l);
+                    }
+                }
+                Ok(None) => {}
+                Err(e) => return self.fail(&mut l, e, results),
+            }
+        }
+    }
+
+    /// Takes every waiting core message and answers the steps; a finished task when one finished.
+    fn turn(&mut self, l: &mut Loop, running: &mut Option<Running>) -> Result<Option<Executed>, RunError> {
+        let mut stepped = false;
+        let mut finished = None;
+        while let Some(m) = self.link.receive()? {
+            let t = Instant::now();
+            if m.version != PROTOCOL_VERSION {
+                return Err(RunError::BadCoreMessage(format!(
+                    "protocol version {} (this host speaks {PROTOCOL_VERSION})",
+                    m.version
+                )));
+            }
+            let text = message_text(&m.message).to_string();
+            match CoreToHostKind::from_wire(m.kind) {
+                Some(CoreToHostKind::VersionRefused) => return Err(RunError::VersionRefused(text)),
+                Some(CoreToHostKind::PlanRefused) => {
+                    return Err(RunError::PlanRefused {
+                        plan_id: m.plan_id,
+                        code: m.code,
+                        message: text,
+                    });
+                }
+                Some(CoreToHostKind::PlanAccepted) => {
+                    if let Some(r) = running.as_mut().filter(|r| r.id == m.plan_id) {
+                        r.accepted = true;
+                    }
+                }
+                Some(CoreToHostKind::Goodbye) => {
+                    return Err(RunError::CoreLost {
+                        silent_ms: 0,
+                        exit: Some(format!("twinarm-rt said goodbye: {text}")),
+                    });
+                }
+                Some(CoreToHostKind::Step) => {
+                    l.last_step = Some(t);
+                    stepped = true;
+                    while l
+                        .sent
+                        .front()
+                        .is_some_and(|(s, _)| s.wrapping_sub(m.host_seq_echo) as i32 <= 0)
+                    {
+                        if let Some((s, at)) = l.sent.pop_front()
+                            && s == m.host_seq_echo
+                        {
+                            l.stats.tick_to_step_us.push(t.duration_since(at).as_secs_f64() * 1e6);
+                        }
+                    }
+                    if is_waiting(&m) {
+                        continue;
+                    }
+                    l.core_ready = true;
+                    let state = CoreState::from_wire(m.state)
+                        .ok_or_else(|| RunError::BadCoreMessage(format!("unknown state {}", m.state)))?;
+                    let setpoint = JointVector::from_rad(m.setpoint_rad);
+                    if !setpoint.is_finite() {
+                        return Err(RunError::BadCoreMessage("a setpoint that is not finite".into()));
+                    }
+                    self.robot.servo(&setpoint)?;
+                    l.last_setpoint = Some(setpoint);
+                    if m.gripper_seq != l.gripper_requested {
+                        let command = if m.gripper == 1 {
+                            GripperCommand::Close
+                        } else {
+                            GripperCommand::Open
+                        };
+                        self.gripper.command(m.gripper_seq, command)?;
+                        l.gripper_requested = m.gripper_seq;
+                    }
+                    if state == CoreState::Faulted || state == CoreState::Stopping {
+                        l.last_fault = Some((m.plan_id, m.code, text.clone()));
+                    }
+                    if let Some(r) = running.as_mut().filter(|r| r.id == m.plan_id && r.accepted) {
+                        r.steps += 1;
+                        r.setpoints.push(setpoint);
+                        if l.robot_state.valid == 1 {
+                            r.measured.push(JointVector::from_rad(l.robot_state.joints_rad));
+                        }
+                        match state {
+                            CoreState::Faulted | CoreState::Stopping => {
+                                return Err(RunError::CoreFault {
+                                    plan_id: m.plan_id,
+                                    code: m.code,
+                                    message: text,
+                                });
+                            }
+                            CoreState::Done if m.points_total > 0 => {
+                                if m.digest != r.expected_digest {
+                                    return Err(RunError::DigestMismatch {
+                                        plan_id: r.id,
+                                        expected: r.expected_digest,
+                                        got: m.digest,
+                                    });
+                                }
+                                finished = Some(Executed {
+                                    plan_id: r.id,
+                                    cube: r.cube,
+                                    steps: r.steps,
+                                    points: m.points_done,
+                                    digest: m.digest,
+                                    duration_s: r.sent.elapsed().as_secs_f64(),
+                                    measured: core::mem::take(&mut r.measured),
+                                    setpoints: core::mem::take(&mut r.setpoints),
+                                });
+                                *running = None;
+                            }
+                            _ => {}
+                        }
+                    } else if state == CoreState::Faulted {
+                        return Err(RunError::CoreFault {
+                            plan_id: m.plan_id,
+                            code: m.code,
+                            message: text,
+                        });
+                    }
+                }
+                None => return Err(RunError::BadCoreMessage(format!("unknown kind {}", m.kind))),
+            }
+        }
+        if let Some(r) = self.gripper.poll() {
+            l.robot_state.gripper_done_seq = r?.seq;
+        }
+        if stepped {
+            let t = Instant::now();
+            let q = self.robot.measured()?;
+            l.robot_state.joints_rad = q.rad;
+            l.robot_state.valid = 1;
+            let seq = self.link.tick(l.robot_state, HostCommand::None)?;
+            l.sent.push_back((seq, Instant::now()));
+            if l.sent.len() > 64 {
+                l.sent.pop_front();
+            }
+            l.stats.steps += 1;
+            l.stats.answer_us.push(t.elapsed().as_secs_f64() * 1e6);
+        } else {
+            let silent = l.last_step.map_or(l.started.elapsed(), |t| t.elapsed());
+            let limit = if l.last_step.is_some() {
+                self.core_timeout
+            } else {
+                self.start_timeout
+            };
+            if silent > limit {
+                return Err(RunError::CoreLost {
+                    silent_ms: silent.as_millis() as u64,
+                    exit: None,
+                });
+            }
+            std::thread::sleep(Duration::from_micros(100));
+        }
+        Ok(finished)
+    }
+
+    /// Controlled stop after `error`, which is then reported (to the waiting request, and returned).
+    fn fail(
+        mut self,
+        l: &mut Loop,
+        error: RunError,
+        results: &Sender<Result<Executed, RunError>>,
+    ) -> Result<RelayStats, RunError> {
+        let core_alive = !matches!(error, RunError::CoreLost { .. } | RunError::Ipc { .. });
+        let robot_alive = !matches!(
+            error,
+            RunError::Robot { .. } | RunError::StatusStream(_) | RunError::RobotStopped(_)
+        );
+        if core_alive {
+            // the core decelerates along its path; the robot follows its setpoints until it stands
+            let t0 = Instant::now();
+            let mut standing = 0;
+            while t0.elapsed() < Duration::from_secs(2) && standing < 3 {
+                let mut stepped = false;
+                while let Ok(Some(m)) = self.link.receive() {
+                    if m.kind != CoreToHostKind::Step as u16 || is_waiting(&m) {
+                        continue;
+                    }
+                    stepped = true;
+                    if robot_alive {
+                        let _ = self.robot.servo(&JointVector::from_rad(m.setpoint_rad));
+                    }
+                    if matches!(
+                        CoreState::from_wire(m.state),
+                        Some(CoreState::Faulted | CoreState::Idle | CoreState::Done)
+                    ) {
+                        standing += 1;
+                    }
+                }
+                if stepped {
+                    if let Ok(q) = self.robot.measured() {
+                        l.robot_state.joints_rad = q.rad;
+                    }
+                    let _ = self.link.tick(l.robot_state, HostCommand::Stop);
+                } else {
+                    std::thread::sleep(Duration::from_micros(200));
+                }
+            }
+        }
+        let stop = self.robot.stop();
+        let error = match stop {
+            Err(e) if robot_alive => RunError::RobotStopped(format!("{error}; and the controlled stop failed: {e}")),
+            _ => error,
+        };
+        // the executor takes the error itself from the thread's result
+        let _ = results.send(Err(RunError::RelayGone(error.to_string())));
+        Err(error)
+    }
+
+    /// Shuts the core down (it stops the arm first), then leaves servo mode.
+    fn finish(mut self, l: &mut Loop) -> Result<RelayStats, RunError> {
+        let t0 = Instant::now();
+        let mut said = false;
+        let mut goodbye = false;
+        while t0.elapsed() < Duration::from_secs(5) && !goodbye {
+            let mut stepped = false;
+            while let Ok(Some(m)) = self.link.receive() {
+                if m.kind == CoreToHostKind::Goodbye as u16 {
+                    goodbye = true;
+                } else if m.kind == CoreToHostKind::Step as u16 && !is_waiting(&m) {
+                    stepped = true;
+                    self.robot.servo(&JointVector::from_rad(m.setpoint_rad))?;
+                } else if m.kind == CoreToHostKind::Step as u16 {
+                    stepped = true;
+                }
+            }
+            if stepped && !goodbye {
+                if let Ok(q) = self.robot.measured() {
+                    l.robot_state.joints_rad = q.rad;
+                }
+                self.link.tick(
+                    l.robot_state,
+                    if said { HostCommand::None } else { HostCommand::Shutdown },
+                )?;
+                said = true;
+            } else {
+                std::thread::sleep(Duration::from_micros(200));
+            }
+        }
+        self.robot.stop()?;
+        if !goodbye {
+            return Err(RunError::CoreLost {
+                silent_ms: t0.elapsed().as_millis() as u64,
+                exit: Some("no goodbye after the shutdown command".into()),
+            });
+        }
+        Ok(core::mem::take(&mut l.stats))
+    }
+}

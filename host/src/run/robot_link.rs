@@ -1,0 +1,106 @@
+//! The robot side of a run: the JAKA command client (power, enable, servo
+//! mode, `servo_j`, controlled stop) and the status stream read in the
+//! background (measured joints, errors and stops), behind one type.
+
+use core::net::SocketAddr;
+use core::time::Duration;
+
+use twinarm_shared::{JointVector, RobotModel};
+
+use super::error::RunError;
+use crate::jaka::{JakaClient, StatusMonitor, Timeouts};
+
+/// A status message older than this is a silent stream.
+pub const STATUS_STALE: Duration = Duration::from_millis(200);
+
+/// The controller's addresses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct RobotAddrs {
+    /// Command port (JSON commands and replies).
+    pub command: SocketAddr,
+    /// Status stream port.
+    pub status: SocketAddr,
+}
+
+/// The connected robot.
+#[derive(Debug)]
+pub struct RobotLink {
+    client: JakaClient,
+    monitor: StatusMonitor,
+    in_servo: bool,
+}
+
+fn robot(what: &'static str) -> impl FnOnce(crate::jaka::JakaError) -> RunError {
+    move |source| RunError::Robot { what, source }
+}
+
+impl RobotLink {
+    /// Connects to both ports, powers on and enables the robot (no motion).
+    pub fn connect(addrs: RobotAddrs, model: &RobotModel) -> Result<Self, RunError> {
+        let client = JakaClient::connect(addrs.command, Timeouts::default(), *model).map_err(robot("connecting"))?;
+        let monitor = StatusMonitor::start(addrs.status, Duration::from_secs(1)).map_err(robot("status stream"))?;
+        client.power_on().map_err(robot("power_on"))?;
+        client.enable().map_err(robot("enable_robot"))?;
+        Ok(Self {
+            client,
+            monitor,
+            in_servo: false,
+        })
+    }
+
+    /// The measured joints from the latest status message; an error when the
+    /// stream ended, went silent, or reports an error or a stop.
+    pub fn measured(&self) -> Result<JointVector, RunError> {
+        if let Some(why) = self.monitor.ended() {
+            return Err(RunError::StatusStream(why));
+        }
+        let (s, at) = self
+            .monitor
+            .latest()
+            .ok_or_else(|| RunError::StatusStream("no status message yet".into()))?;
+        if at.elapsed() > STATUS_STALE {
+            return Err(RunError::StatusStream(format!(
+                "no status message for {} ms",
+                at.elapsed().as_millis()
+            )));
+        }
+        if s.errcode != 0 {
+            return Err(RunError::RobotStopped(format!("error {}: {}", s.errcode, s.errmsg)));
+        }
+        if s.emergency_stop || s.protective_stop {
+            return Err(RunError::RobotStopped(
+                if s.emergency_stop {
+                    "an emergency stop"
+                } else {
+                    "a protective stop"
+                }
+                .into(),
+            ));
+        }
+        Ok(s.joint_actual)
+    }
+
+    /// Waits (at most `within`) for the first status message, then [`measured`](Self::measured).
+    pub fn first_measurement(&self, within: Duration) -> Result<JointVector, RunError> {
+        let t0 = std::time::Instant::now();
+        while self.monitor.latest().is_none() && self.monitor.ended().is_none() && t0.elapsed() < within {
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        self.measured()
+    }
+
+    /// One `servo_j` to `q` (entering servo mode first if needed).
+    pub fn servo(&mut self, q: &JointVector) -> Result<(), RunError> {
+        if !self.in_servo {
+            self.client.enter_servo().map_err(robot("servo_move"))?;
+            self.in_servo = true;
+        }
+        self.client.servo_j(q).map_err(robot("servo_j"))
+    }
+
+    /// Controlled stop: leaves servo mode, `stop_program`.
+    pub fn stop(&mut self) -> Result<(), RunError> {
+        self.in_servo = false;
+        self.client.stop().map_err(robot("controlled stop"))
+    }
+}

@@ -1,0 +1,431 @@
+//! `twinarm run`: the experiment executed. The host plans every task of the
+//! standard groups with the chosen method; the certified ones run through
+//! `twinarm-rt` (a child process, over iceoryx2) on the robot and the
+//! gripper; the others are reported and not executed. With `sim` (the
+//! default) the JAKA controller and the gripper are emulated in this process
+//! (loopback TCP, a pseudo-terminal pair).
+
+use core::ops::ControlFlow;
+use core::time::Duration;
+use std::net::ToSocketAddrs;
+use std::path::PathBuf;
+
+use serde::Serialize;
+use twinarm_shared::{CellSpec, PAPER_CELL, RobotModel};
+
+use crate::atomic_write::write_atomic;
+use crate::cli::{CmdError, Output};
+use crate::experiment::protocol::Planner;
+use crate::experiment::{self, ExperimentConfig, MethodName, Summary, TaskRecord};
+use crate::gripper::{CTEK_MAP, SimGripper};
+use crate::input::InputError;
+use crate::jaka::sim_robot::SERVO_TIME_CONSTANT_S;
+use crate::jaka::{SimController, SimControllerConfig};
+use crate::planner::{AdaptiveMethod, HOME, IkMethod};
+use crate::run::thread_priority::{EMULATOR_PRIORITY, spawn_realtime};
+use crate::run::{Executor, ExecutorConfig, RobotAddrs, RunError, RunStats, TaskExecution, TaskInput, locate};
+use crate::scene_gen::SceneMode;
+use crate::stats::quantile;
+
+/// Arguments of `twinarm run` (its `--robot` is the global one, read as the robot to run on).
+#[derive(Debug, clap::Args)]
+pub(crate) struct RunArgs {
+    /// The gripper: sim (an emulator on a pseudo-terminal pair in this process) or a serial device
+    #[arg(long, default_value = "sim", value_name = "sim|/dev/ttyX")]
+    gripper: String,
+    /// Planning method
+    #[arg(long, value_enum, default_value_t = MethodName::Adaptive)]
+    method: MethodName,
+    /// Number of standard groups of seven tasks
+    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..=1000))]
+    groups: u64,
+    /// The twinarm-rt binary (default: TWINARM_RT_BIN, else beside this executable)
+    #[arg(long, value_name = "PATH")]
+    rt_bin: Option<PathBuf>,
+    /// Write the per-task records, executions and figures as JSON to this file
+    #[arg(long, value_name = "FILE")]
+    json: Option<PathBuf>,
+    /// Status stream port of a tcp:// robot
+    #[arg(long, default_value_t = crate::jaka::protocol::STATUS_PORT)]
+    status_port: u16,
+    /// The core's servo period, milliseconds (JAKA servo_j: 8)
+    #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u32).range(1..=100))]
+    period_ms: u32,
+    /// The approach policy of the adaptive method (default policies/adaptive_approach.int8.onnx)
+    #[arg(long, value_name = "FILE")]
+    policy: Option<PathBuf>,
+    /// Most repair rollouts per task (adaptive)
+    #[arg(long, value_name = "N", default_value_t = 16, value_parser = clap::value_parser!(u32).range(1..=1000))]
+    tries: u32,
+}
+
+/// The robot to run on, from `--robot`.
+#[derive(Clone, Debug, PartialEq, Eq)]
+enum RobotTarget {
+    Sim,
+    Tcp(String),
+}
+
+fn robot_target(value: Option<&std::path::Path>) -> Result<RobotTarget, InputError> {
+    let Some(v) = value else {
+        return Ok(RobotTarget::Sim);
+    };
+    let text = v.to_string_lossy();
+    if text == "sim" {
+        Ok(RobotTarget::Sim)
+    } else if let Some(addr) = text.strip_prefix("tcp://") {
+        Ok(RobotTarget::Tcp(addr.to_string()))
+    } else {
+        Err(InputError::new(
+            "--robot",
+            format!("{text:?}: `twinarm run` takes sim or tcp://HOST:PORT (the controller to run on)"),
+        ))
+    }
+}
+
+/// Largest distance the emulator's first-order servo lags behind a path it
+/// follows, radians: the fastest planned joint speed times its time constant
+/// plus one servo period.
+pub(crate) fn tracking_bound_rad(model: &RobotModel, period_ms: u32) -> f32 {
+    let scale = twinarm_rt_core::ControllerConfig::default().velocity_scale;
+    let v = model.joints.iter().map(|j| j.velocity_rad_s).fold(0.0, f32::max) * scale;
+    v * (SERVO_TIME_CONSTANT_S + period_ms as f32 * 1e-3)
+}
+
+/// The core's following-error bound on this link, radians: measured joints
+/// lag the setpoint by the servo's lag at the fastest planned speed plus
+/// three servo periods of transport (status stream period, relay, core step).
+pub(crate) fn following_error_bound_rad(model: &RobotModel, period_ms: u32) -> f32 {
+    let scale = twinarm_rt_core::ControllerConfig::default().velocity_scale;
+    let v = model.joints.iter().map(|j| j.velocity_rad_s).fold(0.0, f32::max) * scale;
+    v * (SERVO_TIME_CONSTANT_S + 3.0 * period_ms as f32 * 1e-3)
+}
+
+fn shipped_policy() -> PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../policies/adaptive_approach.int8.onnx")
+}
+
+fn planner(args: &RunArgs, model: &RobotModel, cell: &CellSpec) -> Result<Planner, CmdError> {
+    match args.method {
+        MethodName::Ik => Ok(Planner::Ik(Box::new(
+            IkMethod::new(model, cell).map_err(|e| InputError::new("--robot", e.to_string()))?,
+        ))),
+        MethodName::Rl => Err(InputError::new("--method", "rl is not available yet; use ik or adaptive").into()),
+        MethodName::Adaptive => {
+            let path = args.policy.clone().unwrap_or_else(shipped_policy);
+            let policy = crate::policy_cmd::load_int8(&path)?;
+            let env = crate::env::EnvConfig::load(&crate::env::EnvConfig::shipped_path())
+                .map_err(|e| InputError::new("--method", e.to_string()))?;
+            let a = AdaptiveMethod::new(model, cell, policy, env, args.tries, 1)
+                .map_err(|e| InputError::new("--robot", e.to_string()))?;
+            Ok(Planner::Adaptive(Box::new(a)))
+        }
+    }
+}
+
+/// Where the figures come from.
+#[derive(Debug, Serialize)]
+struct Figures {
+    tasks: usize,
+    certified: usize,
+    executed: usize,
+    not_executed: usize,
+    faults: usize,
+    fault: Option<String>,
+    max_deviation_rad: f32,
+    max_setpoint_deviation_rad: f32,
+    tracking_bound_rad: f32,
+    digests_equal: bool,
+    jitter_p50_us: Option<f64>,
+    jitter_p99_us: Option<f64>,
+    jitter_max_us: Option<f64>,
+    overruns: Option<u64>,
+    step_work_p50_us: Option<f64>,
+    step_work_p99_us: Option<f64>,
+    core_steps: Option<u64>,
+    tick_to_step_p50_us: Option<f64>,
+    tick_to_step_p99_us: Option<f64>,
+    answer_p50_us: Option<f64>,
+    answer_p99_us: Option<f64>,
+    period_ms: u32,
+    robot: String,
+    gripper: String,
+}
+
+#[derive(Serialize)]
+struct Report<'a> {
+    config: &'a ExperimentConfig,
+    summary: &'a Summary,
+    figures: &'a Figures,
+    tasks: &'a [TaskRecord],
+    executions: &'a [TaskExecution],
+}
+
+fn sorted(mut v: Vec<f64>) -> Vec<f64> {
+    v.sort_by(f64::total_cmp);
+    v
+}
+
+/// Runs `twinarm run`; `robot` is the global `--robot` value.
+pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &RobotModel) -> Result<Output, CmdError> {
+    let target = robot_target(robot)?;
+    // iceoryx2's own warnings (e.g. "no config file") only on request: IOX2_LOG_LEVEL=warn
+    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
+    let cell = PAPER_CELL;
+    let core_bin = locate(args.rt_bin.as_deref()).map_err(|e| InputError::new("--rt-bin", e.to_string()))?;
+    let planner = planner(args, model, &cell)?;
+    // the emulators live as long as the run
+    let mut _sim_controller = None;
+    let mut _sim_gripper = None;
+    let (addrs, robot_name) = match &target {
+        RobotTarget::Sim => {
+            let mut config = SimControllerConfig::loopback(0, 0);
+            config.model = *model;
+            config.start = HOME;
+            let (sim, note) = spawn_realtime("controller emulator", EMULATOR_PRIORITY, || {
+                SimController::spawn(config)
+            });
+            eprintln!("twinarm: {note}");
+            let sim = sim.map_err(|e| CmdError::Link(format!("controller emulator: {e}")))?;
+            let a = RobotAddrs {
+                command: sim.command_addr(),
+                status: sim.status_addr(),
+            };
+            _sim_controller = Some(sim);
+            (a, format!("sim (emulator on {})", a.command))
+        }
+        RobotTarget::Tcp(text) => {
+            let command = text
+                .to_socket_addrs()
+                .ok()
+                .and_then(|mut a| a.next())
+                .ok_or_else(|| InputError::new("--robot", format!("tcp://{text}: not a HOST:PORT address")))?;
+            let mut status = command;
+            status.set_port(args.status_port);
+            (RobotAddrs { command, status }, format!("tcp://{command}"))
+        }
+    };
+    let gripper_port = if args.gripper == "sim" {
+        let (sim, note) = spawn_realtime("gripper emulator", EMULATOR_PRIORITY, || {
+            SimGripper::spawn(CTEK_MAP, cell.gripper.max_opening_m)
+        });
+        eprintln!("twinarm: {note}");
+        let sim = sim.map_err(|e| CmdError::Link(format!("gripper emulator: {e}")))?;
+        // the cube between the fingers whenever they close
+        sim.set_cube_width_m(Some(cell.cube_size_m[0]));
+        let p = sim.client_path().to_string();
+        _sim_gripper = Some(sim);
+        p
+    } else {
+        args.gripper.clone()
+    };
+    let config = ExperimentConfig {
+        method: args.method,
+        groups: args.groups,
+        seed: 1,
+        scenes: SceneMode::Paper,
+    };
+    let exec_config = ExecutorConfig {
+        model: *model,
+        robot: addrs,
+        gripper_port: gripper_port.clone(),
+        core_bin,
+        period_ms: args.period_ms,
+        service_prefix: format!("twinarm_run_{}", std::process::id()),
+        home: HOME,
+        core_timeout: Duration::from_millis(200),
+        following_error_rad: Some(following_error_bound_rad(model, args.period_ms)),
+    };
+    let mut executor = Executor::start(&exec_config).map_err(|e| CmdError::Link(e.to_string()))?;
+    let mut executions: Vec<TaskExecution> = Vec::new();
+    let mut fault: Option<RunError> = None;
+    let mut certified = 0;
+    let records = experiment::run_executing(
+        model,
+        &cell,
+        &config,
+        &planner,
+        None,
+        |_, _| {},
+        &mut |_, scene, planned| {
+            certified += 1;
+            let r = TaskInput::new(&cell, scene, planned).and_then(|t| executor.execute(t));
+            match r {
+                Ok(done) => {
+                    executions.push(done);
+                    ControlFlow::Continue(())
+                }
+                Err(e) => {
+                    fault = Some(e);
+                    ControlFlow::Break(())
+                }
+            }
+        },
+    )
+    .map_err(|e| InputError::new("--method", e.to_string()))?;
+    let stats = if fault.is_none() {
+        match executor.finish() {
+            Ok(s) => Some(s),
+            Err(e) => {
+                fault = Some(e);
+                None
+            }
+        }
+    } else {
+        drop(executor);
+        None
+    };
+    let summary = Summary::of(args.method, &records);
+    let figures = figures(
+        &records,
+        &executions,
+        certified,
+        stats.as_ref(),
+        fault.as_ref(),
+        tracking_bound_rad(model, args.period_ms),
+        args.period_ms,
+        robot_name,
+        gripper_port,
+    );
+    if let Some(path) = &args.json {
+        let report = Report {
+            config: &config,
+            summary: &summary,
+            figures: &figures,
+            tasks: &records,
+            executions: &executions,
+        };
+        let mut text = serde_json::to_string_pretty(&report).map_err(|e| CmdError::Output(e.to_string()))?;
+        text.push('\n');
+        write_atomic(path, text.as_bytes()).map_err(|e| CmdError::Output(format!("{}: {e}", path.display())))?;
+    }
+    let mut out = experiment::table(core::slice::from_ref(&summary));
+    out.push_str(&describe(&figures));
+    if let Some(e) = &fault {
+        eprintln!("twinarm: error: {e}");
+    }
+    Ok(Output {
+        json: out.trim_end().to_string(),
+        exit_code: if fault.is_some() { crate::diag_cmd::EXIT_LINK } else { 0 },
+    })
+}
+
+#[allow(clippy::too_many_arguments)]
+fn figures(
+    records: &[TaskRecord],
+    executions: &[TaskExecution],
+    certified: usize,
+    stats: Option<&RunStats>,
+    fault: Option<&RunError>,
+    tracking_bound_rad: f32,
+    period_ms: u32,
+    robot: String,
+    gripper: String,
+) -> Figures {
+    let core = stats.and_then(|s| s.core);
+    let ticks = sorted(stats.map(|s| s.relay.tick_to_step_us.clone()).unwrap_or_default());
+    let answers = sorted(stats.map(|s| s.relay.answer_us.clone()).unwrap_or_default());
+    Figures {
+        tasks: records.len(),
+        certified,
+        executed: executions.len(),
+        not_executed: records.len() - executions.len(),
+        faults: usize::from(fault.is_some()),
+        fault: fault.map(ToString::to_string),
+        max_deviation_rad: executions.iter().map(|e| e.max_deviation_rad).fold(0.0, f32::max),
+        max_setpoint_deviation_rad: executions
+            .iter()
+            .map(|e| e.max_setpoint_deviation_rad)
+            .fold(0.0, f32::max),
+        tracking_bound_rad,
+        // the relay refuses a task whose digest differs, so every executed one is equal
+        digests_equal: fault.is_none_or(|f| !matches!(f, RunError::DigestMismatch { .. })),
+        jitter_p50_us: core.map(|c| c.jitter_p50_us),
+        jitter_p99_us: core.map(|c| c.jitter_p99_us),
+        jitter_max_us: core.map(|c| c.jitter_max_us),
+        overruns: core.map(|c| c.overruns),
+        step_work_p50_us: core.map(|c| c.step_work_p50_us),
+        step_work_p99_us: core.map(|c| c.step_work_p99_us),
+        core_steps: core.map(|c| c.steps),
+        tick_to_step_p50_us: quantile(&ticks, 0.5),
+        tick_to_step_p99_us: quantile(&ticks, 0.99),
+        answer_p50_us: quantile(&answers, 0.5),
+        answer_p99_us: quantile(&answers, 0.99),
+        period_ms,
+        robot,
+        gripper,
+    }
+}
+
+fn opt(v: Option<f64>) -> String {
+    v.map_or_else(|| "-".into(), |x| format!("{x:.0}"))
+}
+
+fn describe(f: &Figures) -> String {
+    let mut s = format!(
+        "\nexecution through twinarm-rt at {} ms (robot {}, gripper {}):\n",
+        f.period_ms, f.robot, f.gripper
+    );
+    s.push_str(&format!(
+        "  tasks done: {} of {} certified ({} tasks; {} not executed: not certified or after a fault)\n",
+        f.executed, f.certified, f.tasks, f.not_executed
+    ));
+    s.push_str(&format!(
+        "  faults: {}{}\n",
+        f.faults,
+        f.fault.as_deref().map(|e| format!(" ({e})")).unwrap_or_default()
+    ));
+    s.push_str(&format!(
+        "  executed vs certified joint deviation, max: {:.4} rad (setpoints {:.6} rad; emulator tracking bound {:.4} rad)\n",
+        f.max_deviation_rad, f.max_setpoint_deviation_rad, f.tracking_bound_rad
+    ));
+    s.push_str(&format!(
+        "  core trajectory digests equal to the certified ones: {}\n",
+        if f.digests_equal { "all" } else { "no" }
+    ));
+    s.push_str(&format!(
+        "  loop jitter p50 / p99 / max: {} / {} / {} us, overruns {}; step work p50 / p99: {} / {} us ({} steps)\n",
+        opt(f.jitter_p50_us),
+        opt(f.jitter_p99_us),
+        opt(f.jitter_max_us),
+        f.overruns.map_or_else(|| "-".into(), |o| o.to_string()),
+        opt(f.step_work_p50_us),
+        opt(f.step_work_p99_us),
+        f.core_steps.map_or_else(|| "-".into(), |o| o.to_string()),
+    ));
+    s.push_str(&format!(
+        "  tick -> core step p50 / p99: {} / {} us (includes the wait for the core's next servo step; \
+         `twinarm bench ipc` gives the IPC round trip); host answer per step p50 / p99: {} / {} us\n",
+        opt(f.tick_to_step_p50_us),
+        opt(f.tick_to_step_p99_us),
+        opt(f.answer_p50_us),
+        opt(f.answer_p99_us)
+    ));
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use std::path::Path;
+
+    use super::*;
+
+    #[test]
+    fn the_robot_target_is_sim_or_a_tcp_address() {
+        assert_eq!(robot_target(None).unwrap(), RobotTarget::Sim);
+        assert_eq!(robot_target(Some(Path::new("sim"))).unwrap(), RobotTarget::Sim);
+        assert_eq!(
+            robot_target(Some(Path::new("tcp://127.0.0.1:10001"))).unwrap(),
+            RobotTarget::Tcp("127.0.0.1:10001".into())
+        );
+        let e = robot_target(Some(Path::new("assets/robot/jaka_zu3.toml"))).unwrap_err();
+        assert!(e.to_string().contains("--robot"), "{e}");
+    }
+
+    #[test]
+    fn the_tracking_bound_is_the_lag_at_the_fastest_planned_speed() {
+        let b = tracking_bound_rad(&twinarm_shared::JAKA_ZU3, 8);
+        // 3.84 rad/s x 0.5 x (20 + 8) ms
+        assert!((b - 3.84 * 0.5 * 0.028).abs() < 1e-4, "{b}");
+    }
+}
