@@ -13,6 +13,7 @@ use twinarm_shared::{JAKA_ZU3, RobotModel};
 use crate::bench_cmd::{self, BenchIkArgs};
 use crate::bench_collision_cmd::{self, BenchCollisionArgs};
 use crate::bench_env_cmd::{self, BenchEnvArgs};
+use crate::bench_ipc_cmd::{self, BenchIpcArgs};
 use crate::bench_perception_cmd::{self, BenchPerceptionArgs};
 use crate::bench_policy_cmd::{self, BenchPolicyArgs};
 use crate::bench_train_cmd::{self, BenchTrainArgs};
@@ -112,6 +113,8 @@ enum BenchCommand {
     Train(BenchTrainArgs),
     /// Perception on rendered images of the standard groups: detection, errors, time
     Perception(BenchPerceptionArgs),
+    /// IPC round trip host -> twinarm-rt -> host, controller step time, loop jitter at 1 kHz
+    Ipc(BenchIpcArgs),
 }
 
 /// Why a command failed.
@@ -231,6 +234,7 @@ fn execute(cli: &Cli) -> Result<Output, CmdError> {
         Command::Bench(BenchCommand::Env(args)) => bench_env_cmd::run(args, &model),
         Command::Bench(BenchCommand::Train(args)) => bench_train_cmd::run(args),
         Command::Bench(BenchCommand::Perception(args)) => bench_perception_cmd::run(args),
+        Command::Bench(BenchCommand::Ipc(args)) => bench_ipc_cmd::run(args, &model),
         Command::Scene(cmd) => scene_cmd::run(cmd),
         Command::Experiment(args) => experiment_cmd::run(args, &model),
         Command::Plan(args) => plan_cmd::plan(args, &model),

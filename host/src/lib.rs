@@ -16,6 +16,7 @@ pub mod atomic_write;
 mod bench_cmd;
 mod bench_collision_cmd;
 mod bench_env_cmd;
+mod bench_ipc_cmd;
 mod bench_perception_cmd;
 mod bench_policy_cmd;
 mod bench_train_cmd;
