@@ -19,9 +19,9 @@ use crate::experiment::protocol::Planner;
 use crate::experiment::{self, ExperimentConfig, MethodName, Summary, TaskRecord};
 use crate::gripper::{CTEK_MAP, SimGripper};
 use crate::input::InputError;
-use crate::jaka::sim_robot::SERVO_TIME_CONSTANT_S;
 use crate::jaka::{SimController, SimControllerConfig};
 use crate::planner::{AdaptiveMethod, HOME, IkMethod};
+use crate::run::bounds::{following_error_bound_rad, tracking_bound_rad};
 use crate::run::thread_priority::{EMULATOR_PRIORITY, spawn_realtime};
 use crate::run::{Executor, ExecutorConfig, RobotAddrs, RunError, RunStats, TaskExecution, TaskInput, locate};
 use crate::scene_gen::SceneMode;
@@ -81,24 +81,6 @@ fn robot_target(value: Option<&std::path::Path>) -> Result<RobotTarget, InputErr
             format!("{text:?}: `twinarm run` takes sim or tcp://HOST:PORT (the controller to run on)"),
         ))
     }
-}
-
-/// Largest distance the emulator's first-order servo lags behind a path it
-/// follows, radians: the fastest planned joint speed times its time constant
-/// plus one servo period.
-pub(crate) fn tracking_bound_rad(model: &RobotModel, period_ms: u32) -> f32 {
-    let scale = twinarm_rt_core::ControllerConfig::default().velocity_scale;
-    let v = model.joints.iter().map(|j| j.velocity_rad_s).fold(0.0, f32::max) * scale;
-    v * (SERVO_TIME_CONSTANT_S + period_ms as f32 * 1e-3)
-}
-
-/// The core's following-error bound on this link, radians: measured joints
-/// lag the setpoint by the servo's lag at the fastest planned speed plus
-/// three servo periods of transport (status stream period, relay, core step).
-pub(crate) fn following_error_bound_rad(model: &RobotModel, period_ms: u32) -> f32 {
-    let scale = twinarm_rt_core::ControllerConfig::default().velocity_scale;
-    let v = model.joints.iter().map(|j| j.velocity_rad_s).fold(0.0, f32::max) * scale;
-    v * (SERVO_TIME_CONSTANT_S + 3.0 * period_ms as f32 * 1e-3)
 }
 
 fn shipped_policy() -> PathBuf {
@@ -420,12 +402,5 @@ mod tests {
         );
         let e = robot_target(Some(Path::new("assets/robot/jaka_zu3.toml"))).unwrap_err();
         assert!(e.to_string().contains("--robot"), "{e}");
-    }
-
-    #[test]
-    fn the_tracking_bound_is_the_lag_at_the_fastest_planned_speed() {
-        let b = tracking_bound_rad(&twinarm_shared::JAKA_ZU3, 8);
-        // 3.84 rad/s x 0.5 x (20 + 8) ms
-        assert!((b - 3.84 * 0.5 * 0.028).abs() < 1e-4, "{b}");
     }
 }

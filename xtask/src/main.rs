@@ -5,12 +5,15 @@
 //!   suite, and the no_std proof, in that order, stopping at the first failure.
 //! - `cargo xtask bench`: the criterion benches of rt-core and `twinarm bench ik`.
 //! - `cargo xtask train`: trains the shipped policies into `policies/`.
+//! - `cargo xtask hil`: the emulators, the host and the core as separate
+//!   processes, the standard groups end to end.
 
 // A std-only tool: the core-over-std lints are for the no_std crates.
 #![allow(clippy::std_instead_of_core, clippy::alloc_instead_of_core)]
 
 mod bench;
 mod ci;
+mod hil;
 mod nostd;
 mod step;
 mod train;
@@ -47,6 +50,15 @@ enum Task {
         #[arg(last = true)]
         criterion_args: Vec<String>,
     },
+    /// Hardware-in-the-loop simulation: emulators, host and core as separate processes, groups end to end.
+    Hil {
+        /// Standard groups to run.
+        #[arg(long, default_value_t = 10)]
+        groups: u32,
+        /// Planning method (ik or adaptive).
+        #[arg(long, default_value = "adaptive")]
+        method: String,
+    },
     /// Train the shipped policies into policies/ (all curricula; adaptive, then rl).
     Train {
         /// Start modes to train.
@@ -81,6 +93,7 @@ fn main() -> ExitCode {
             criterion_args,
         } => bench::run(&root, samples, &criterion_args),
         Task::Train { start, steps, seed } => train::run(&root, &start, steps, seed),
+        Task::Hil { groups, method } => hil::run(&root, groups, &method),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -88,7 +88,20 @@ impl CoreProcess {
     /// Starts `path` on services `prefix/*` at `period_ms`, with `extra` arguments.
     pub fn spawn(path: &Path, prefix: &str, period_ms: u32, extra: &[&str]) -> Result<Self, RunError> {
         let period = period_ms.to_string();
-        let mut child = Command::new(path)
+        let mut command = Command::new(path);
+        // a host that dies (even by SIGKILL) takes the core down with it: SIGTERM,
+        // on which the core stops the arm and ends (its watchdog would stop it too)
+        // SAFETY: prctl is async-signal-safe and touches no memory of the parent.
+        unsafe {
+            std::os::unix::process::CommandExt::pre_exec(&mut command, || {
+                if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) == 0 {
+                    Ok(())
+                } else {
+                    Err(std::io::Error::last_os_error())
+                }
+            });
+        }
+        let mut child = command
             .args(["--period-ms", &period, "--service-prefix", prefix])
             .args(extra)
             .stdin(Stdio::null())

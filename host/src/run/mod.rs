@@ -15,6 +15,7 @@
 //! Any fault (the core's, a link's, a lost core, a refused plan) ends in a
 //! controlled stop and a [`RunError`] that names what failed.
 
+pub mod bounds;
 pub mod core_link;
 pub mod core_process;
 pub mod deviation;

@@ -375,6 +375,27 @@ impl Relay {
                 }
             }
         }
+        if core_alive {
+            // then end the core, so it leaves nothing behind
+            let t0 = Instant::now();
+            let mut said = false;
+            'ending: while t0.elapsed() < Duration::from_secs(2) {
+                let mut stepped = false;
+                while let Ok(Some(m)) = self.link.receive() {
+                    if m.kind == CoreToHostKind::Goodbye as u16 {
+                        break 'ending;
+                    }
+                    stepped |= m.kind == CoreToHostKind::Step as u16;
+                }
+                if stepped {
+                    let command = if said { HostCommand::None } else { HostCommand::Shutdown };
+                    let _ = self.link.tick(l.robot_state, command);
+                    said = true;
+                } else {
+                    std::thread::sleep(Duration::from_micros(200));
+                }
+            }
+        }
         let stop = self.robot.stop();
         let error = match stop {
             Err(e) if robot_alive => RunError::RobotStopped(format!("{error}; and the controlled stop failed: {e}")),

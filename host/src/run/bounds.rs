@@ -1,0 +1,41 @@
+//! The bounds a run is held to on the emulated link: how far the emulator's
+//! first-order servo lags behind what it is told, at the fastest speed the
+//! controller plans with.
+
+use twinarm_shared::RobotModel;
+
+use crate::jaka::sim_robot::SERVO_TIME_CONSTANT_S;
+
+/// The fastest joint speed the controller plans with, rad/s.
+fn fastest_planned_rad_s(model: &RobotModel) -> f32 {
+    let scale = twinarm_rt_core::ControllerConfig::default().velocity_scale;
+    model.joints.iter().map(|j| j.velocity_rad_s).fold(0.0, f32::max) * scale
+}
+
+/// Largest distance the emulator's servo lags behind a path it follows,
+/// radians: the fastest planned joint speed times its time constant plus one
+/// servo period.
+pub fn tracking_bound_rad(model: &RobotModel, period_ms: u32) -> f32 {
+    fastest_planned_rad_s(model) * (SERVO_TIME_CONSTANT_S + period_ms as f32 * 1e-3)
+}
+
+/// The core's following-error bound on this link, radians: measured joints
+/// lag the setpoint by the servo's lag at the fastest planned speed plus
+/// three servo periods of transport (status stream period, relay, core step).
+pub fn following_error_bound_rad(model: &RobotModel, period_ms: u32) -> f32 {
+    fastest_planned_rad_s(model) * (SERVO_TIME_CONSTANT_S + 3.0 * period_ms as f32 * 1e-3)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_bounds_are_the_lag_at_the_fastest_planned_speed() {
+        let m = twinarm_shared::JAKA_ZU3;
+        // 3.84 rad/s x 0.5 x (20 + 8) ms, and x (20 + 24) ms
+        assert!((tracking_bound_rad(&m, 8) - 3.84 * 0.5 * 0.028).abs() < 1e-4);
+        assert!((following_error_bound_rad(&m, 8) - 3.84 * 0.5 * 0.044).abs() < 1e-4);
+        assert!(following_error_bound_rad(&m, 8) > tracking_bound_rad(&m, 8));
+    }
+}
