@@ -63,7 +63,7 @@ pub(crate) struct RunArgs {
 #[derive(Clone, Debug, PartialEq, Eq)]
 enum RobotTarget {
     Sim,
-    Tcp(String),
+    Tcp(core::net::SocketAddr),
 }
 
 fn robot_target(value: Option<&std::path::Path>) -> Result<RobotTarget, InputError> {
@@ -74,7 +74,11 @@ fn robot_target(value: Option<&std::path::Path>) -> Result<RobotTarget, InputErr
     if text == "sim" {
         Ok(RobotTarget::Sim)
     } else if let Some(addr) = text.strip_prefix("tcp://") {
-        Ok(RobotTarget::Tcp(addr.to_string()))
+        addr.to_socket_addrs()
+            .ok()
+            .and_then(|mut a| a.next())
+            .map(RobotTarget::Tcp)
+            .ok_or_else(|| InputError::new("--robot", format!("tcp://{addr}: not a HOST:PORT address")))
     } else {
         Err(InputError::new(
             "--robot",
@@ -176,12 +180,8 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
             _sim_controller = Some(sim);
             (a, format!("sim (emulator on {})", a.command))
         }
-        RobotTarget::Tcp(text) => {
-            let command = text
-                .to_socket_addrs()
-                .ok()
-                .and_then(|mut a| a.next())
-                .ok_or_else(|| InputError::new("--robot", format!("tcp://{text}: not a HOST:PORT address")))?;
+        RobotTarget::Tcp(command) => {
+            let command = *command;
             let mut status = command;
             status.set_port(args.status_port);
             (RobotAddrs { command, status }, format!("tcp://{command}"))
@@ -398,7 +398,7 @@ mod tests {
         assert_eq!(robot_target(Some(Path::new("sim"))).unwrap(), RobotTarget::Sim);
         assert_eq!(
             robot_target(Some(Path::new("tcp://127.0.0.1:10001"))).unwrap(),
-            RobotTarget::Tcp("127.0.0.1:10001".into())
+            RobotTarget::Tcp("127.0.0.1:10001".parse().unwrap())
         );
         let e = robot_target(Some(Path::new("assets/robot/jaka_zu3.toml"))).unwrap_err();
         assert!(e.to_string().contains("--robot"), "{e}");

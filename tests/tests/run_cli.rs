@@ -1,0 +1,67 @@
+//! `twinarm run` from another process: one standard group end to end through
+//! `twinarm-rt` (a child of `twinarm run`) on the emulated controller and
+//! gripper, and its bad input.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, missing_docs)]
+
+use std::process::Command;
+
+use twinarm_tests::{run_twinarm, twinarm_binary, twinarm_rt_binary};
+
+#[test]
+fn one_group_runs_end_to_end_with_every_certified_task_done_and_no_fault() {
+    let dir = std::env::temp_dir().join(format!("twinarm_run_cli_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let json = dir.join("run.json");
+    let out = Command::new(twinarm_binary().unwrap())
+        .args(["run", "--method", "ik", "--groups", "1", "--json"])
+        .arg(&json)
+        .env("TWINARM_RT_BIN", twinarm_rt_binary().unwrap())
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{stdout}\n{stderr}");
+    assert!(stdout.contains("| IK (CCD) | twinarm, twin |"), "{stdout}");
+    assert!(stdout.contains("faults: 0"), "{stdout}");
+    let report: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let f = &report["figures"];
+    let certified = f["certified"].as_u64().unwrap();
+    assert!(certified >= 1, "{f}");
+    assert_eq!(f["executed"].as_u64().unwrap(), certified, "every certified task ran");
+    assert_eq!(f["faults"].as_u64().unwrap(), 0);
+    assert_eq!(f["digests_equal"], serde_json::Value::Bool(true));
+    let dev = f["max_deviation_rad"].as_f64().unwrap();
+    let bound = f["tracking_bound_rad"].as_f64().unwrap();
+    assert!(dev > 0.0 && dev <= bound, "deviation {dev} rad, bound {bound} rad");
+    assert!(f["max_setpoint_deviation_rad"].as_f64().unwrap() < 1e-4, "{f}");
+    assert!(f["core_steps"].as_u64().unwrap() > 0);
+    let tasks = report["tasks"].as_array().unwrap();
+    assert_eq!(tasks.len(), 7);
+    // every executed task is a certified one, with the core's digest
+    for e in report["executions"].as_array().unwrap() {
+        let cube = e["cube"].as_u64().unwrap();
+        let t = tasks.iter().find(|t| t["cube"].as_u64() == Some(cube)).unwrap();
+        assert_eq!(t["collided"], serde_json::Value::Bool(false), "{t}");
+        assert!(t["failure"].is_null(), "{t}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_robot_that_is_not_sim_or_tcp_and_a_missing_core_binary_are_bad_input() {
+    let r = run_twinarm(&["run", "--robot", "assets/robot/jaka_zu3.toml"]).unwrap();
+    assert_eq!(r.code, Some(2), "{r:?}");
+    assert!(
+        r.stderr.contains("--robot") && r.stderr.contains("tcp://HOST:PORT"),
+        "{}",
+        r.stderr
+    );
+    let r = run_twinarm(&["run", "--rt-bin", "/nonexistent/twinarm-rt"]).unwrap();
+    assert_eq!(r.code, Some(2), "{r:?}");
+    assert!(r.stderr.contains("/nonexistent/twinarm-rt"), "{}", r.stderr);
+    assert!(r.stderr.contains("cargo build --release --bins"), "{}", r.stderr);
+    let r = run_twinarm(&["run", "--robot", "tcp://nowhere"]).unwrap();
+    assert_eq!(r.code, Some(2), "{r:?}");
+    assert!(r.stderr.contains("not a HOST:PORT"), "{}", r.stderr);
+}
