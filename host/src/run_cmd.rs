@@ -320,8 +320,8 @@ fn figures(
             .map(|e| e.max_setpoint_deviation_rad)
             .fold(0.0, f32::max),
         tracking_bound_rad,
-        // the relay refuses a task whose digest differs, so every executed one is equal
-        digests_equal: fault.is_none_or(|f| !matches!(f, RunError::DigestMismatch { .. })),
+        digests_equal: executions.iter().all(|e| e.digest == e.certified_digest)
+            && fault.is_none_or(|f| !matches!(f, RunError::DigestMismatch { .. })),
         jitter_p50_us: core.map(|c| c.jitter_p50_us),
         jitter_p99_us: core.map(|c| c.jitter_p99_us),
         jitter_max_us: core.map(|c| c.jitter_max_us),

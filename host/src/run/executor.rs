@@ -198,6 +198,7 @@ impl Executor {
                 max_deviation_rad: max_deviation_rad(&task.certified, &done.measured),
                 max_setpoint_deviation_rad: max_deviation_rad(&task.certified, &done.setpoints),
                 digest: done.digest,
+                certified_digest: task.plan.trajectory_digest,
                 duration_s: done.duration_s,
             }),
             Ok(Err(_)) | Err(_) => Err(self.relay_error()),

@@ -65,8 +65,10 @@ pub struct TaskExecution {
     pub max_deviation_rad: f32,
     /// Largest distance of a setpoint from the certified path, radians.
     pub max_setpoint_deviation_rad: f32,
-    /// The digest the core ran (equal to the certified one).
+    /// The digest of the trajectory the core ran.
     pub digest: u64,
+    /// The certified trajectory's digest (the plan's).
+    pub certified_digest: u64,
     /// Wall-clock time from sending the plan to done, seconds.
     pub duration_s: f64,
 }
@@ -112,8 +114,6 @@ struct Loop {
     started: Instant,
     sent: VecDeque<(u32, Instant)>,
     stats: RelayStats,
-    last_setpoint: Option<JointVector>,
-    last_fault: Option<(u32, u16, String)>,
     /// The core has taken a robot state and runs its controller.
     core_ready: bool,
 }
@@ -141,8 +141,6 @@ impl Relay {
             started: Instant::now(),
             sent: VecDeque::new(),
             stats: RelayStats::default(),
-            last_setpoint: None,
-            last_fault: None,
             core_ready: false,
         };
         let mut running: Option<Running> = None;
@@ -239,7 +237,6 @@ impl Relay {
                         return Err(RunError::BadCoreMessage("a setpoint that is not finite".into()));
                     }
                     self.robot.servo(&setpoint)?;
-                    l.last_setpoint = Some(setpoint);
                     if m.gripper_seq != l.gripper_requested {
                         let command = if m.gripper == 1 {
                             GripperCommand::Close
@@ -248,9 +245,6 @@ impl Relay {
                         };
                         self.gripper.command(m.gripper_seq, command)?;
                         l.gripper_requested = m.gripper_seq;
-                    }
-                    if state == CoreState::Faulted || state == CoreState::Stopping {
-                        l.last_fault = Some((m.plan_id, m.code, text.clone()));
                     }
                     if let Some(r) = running.as_mut().filter(|r| r.id == m.plan_id && r.accepted) {
                         r.steps += 1;
