@@ -22,10 +22,12 @@ use crate::input::InputError;
 use crate::jaka::{SimController, SimControllerConfig};
 use crate::planner::{AdaptiveMethod, HOME, IkMethod};
 use crate::run::bounds::{following_error_bound_rad, tracking_bound_rad};
+use crate::run::return_move::return_move;
 use crate::run::thread_priority::{EMULATOR_PRIORITY, spawn_realtime};
 use crate::run::{Executor, ExecutorConfig, RobotAddrs, RunError, RunStats, TaskExecution, TaskInput, locate};
 use crate::scene_gen::SceneMode;
 use crate::stats::quantile;
+use crate::twin::{Twin, TwinConfig};
 
 /// Arguments of `twinarm run` (its `--robot` is the global one, read as the robot to run on).
 #[derive(Debug, clap::Args)]
@@ -122,6 +124,7 @@ struct Figures {
     max_setpoint_deviation_rad: f32,
     tracking_bound_rad: f32,
     digests_equal: bool,
+    moves_between_groups: usize,
     jitter_p50_us: Option<f64>,
     jitter_p99_us: Option<f64>,
     jitter_max_us: Option<f64>,
@@ -222,6 +225,8 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
     let mut executions: Vec<TaskExecution> = Vec::new();
     let mut fault: Option<RunError> = None;
     let mut certified = 0;
+    let mut arm = HOME;
+    let mut moves = 0;
     let records = experiment::run_executing(
         model,
         &cell,
@@ -231,10 +236,34 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
         |_, _| {},
         &mut |_, scene, planned| {
             certified += 1;
-            let r = TaskInput::new(&cell, scene, planned).and_then(|t| executor.execute(t));
+            let start = planned.plan.start;
+            let away = arm.rad.iter().zip(start.rad.iter()).any(|(a, b)| (a - b).abs() > 1e-4);
+            // a new group starts at home: first a certified move there from where the arm stands
+            let moved = if away {
+                moves += 1;
+                Twin::new(model, &cell, scene, TwinConfig::default())
+                    .map_err(|e| RunError::NotExecutable {
+                        cube: planned.plan.cube_id,
+                        problem: format!("twin: {e}"),
+                    })
+                    .and_then(|twin| {
+                        let snapshot = crate::run::task_input::snapshot(&cell, scene, planned.plan.cube_id)?;
+                        return_move(model, &cell, &twin, snapshot, planned.plan.cube_id, arm, start)
+                    })
+                    .and_then(|t| executor.execute(t))
+                    .map(drop)
+            } else {
+                Ok(())
+            };
+            let r = moved
+                .and_then(|()| TaskInput::new(&cell, scene, planned))
+                .and_then(|t| executor.execute(t));
             match r {
                 Ok(done) => {
                     executions.push(done);
+                    if let Some(last) = planned.trajectory.last() {
+                        arm = last.joints;
+                    }
                     ControlFlow::Continue(())
                 }
                 Err(e) => {
@@ -265,6 +294,7 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
         stats.as_ref(),
         fault.as_ref(),
         tracking_bound_rad(model, args.period_ms),
+        moves,
         args.period_ms,
         robot_name,
         gripper_port,
@@ -300,6 +330,7 @@ fn figures(
     stats: Option<&RunStats>,
     fault: Option<&RunError>,
     tracking_bound_rad: f32,
+    moves_between_groups: usize,
     period_ms: u32,
     robot: String,
     gripper: String,
@@ -320,6 +351,7 @@ fn figures(
             .map(|e| e.max_setpoint_deviation_rad)
             .fold(0.0, f32::max),
         tracking_bound_rad,
+        moves_between_groups,
         digests_equal: executions.iter().all(|e| e.digest == e.certified_digest)
             && fault.is_none_or(|f| !matches!(f, RunError::DigestMismatch { .. })),
         jitter_p50_us: core.map(|c| c.jitter_p50_us),
@@ -362,8 +394,9 @@ fn describe(f: &Figures) -> String {
         f.max_deviation_rad, f.max_setpoint_deviation_rad, f.tracking_bound_rad
     ));
     s.push_str(&format!(
-        "  core trajectory digests equal to the certified ones: {}\n",
-        if f.digests_equal { "all" } else { "no" }
+        "  core trajectory digests equal to the certified ones: {}; certified moves home between groups: {}\n",
+        if f.digests_equal { "all" } else { "no" },
+        f.moves_between_groups
     ));
     s.push_str(&format!(
         "  loop jitter p50 / p99 / max: {} / {} / {} us, overruns {}; step work p50 / p99: {} / {} us ({} steps)\n",

@@ -23,6 +23,7 @@ pub mod error;
 pub mod executor;
 pub mod gripper_worker;
 pub mod relay;
+pub mod return_move;
 pub mod robot_link;
 pub mod task_input;
 pub mod thread_priority;
