@@ -93,7 +93,6 @@ pub(crate) fn controller(args: &SimControllerArgs, model: &RobotModel) -> Result
         crate::run::thread_priority::EMULATOR_PRIORITY,
         || SimController::spawn(config),
     );
-    eprintln!("twinarm: {note}");
     let sim = sim.map_err(|e| {
         InputError::new(
             "--port",
@@ -103,6 +102,8 @@ pub(crate) fn controller(args: &SimControllerArgs, model: &RobotModel) -> Result
             ),
         )
     })?;
+    // said once serving, so a refusal stays one error line
+    eprintln!("twinarm: {note}");
     print_ready(&ControllerReady {
         command_addr: sim.command_addr().to_string(),
         status_addr: sim.status_addr().to_string(),
@@ -141,9 +142,9 @@ pub(crate) fn gripper(args: &SimGripperArgs) -> Result<Output, CmdError> {
         crate::run::thread_priority::EMULATOR_PRIORITY,
         || SimGripper::spawn(CTEK_MAP, max_opening_m),
     );
-    eprintln!("twinarm: {note}");
     let sim = sim.map_err(|e| InputError::new("--pty", format!("cannot create a pseudo-terminal pair: {e}")))?;
     sim.set_cube_width_m(cube);
+    eprintln!("twinarm: {note}");
     print_ready(&GripperReady {
         port: sim.client_path(),
         unit: CTEK_MAP.unit,
