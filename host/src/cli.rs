@@ -13,6 +13,7 @@ use twinarm_shared::{JAKA_ZU3, RobotModel};
 use crate::bench_cmd::{self, BenchIkArgs};
 use crate::bench_collision_cmd::{self, BenchCollisionArgs};
 use crate::bench_env_cmd::{self, BenchEnvArgs};
+use crate::bench_ipc_cmd::{self, BenchIpcArgs};
 use crate::bench_perception_cmd::{self, BenchPerceptionArgs};
 use crate::bench_policy_cmd::{self, BenchPolicyArgs};
 use crate::bench_train_cmd::{self, BenchTrainArgs};
@@ -28,6 +29,7 @@ use crate::reach_cmd::{self, ReachArgs};
 use crate::render_cmd::{self, RenderArgs};
 use crate::replay_cmd::{self, ReplayArgs};
 use crate::robot_file::{self, RobotFileError};
+use crate::run_cmd::{self, RunArgs};
 use crate::scene_cmd::{self, SceneCmdError, SceneCommand};
 use crate::sim_cmd::{self, SimControllerArgs, SimGripperArgs};
 use crate::train_cmd::{self, TrainArgs};
@@ -98,6 +100,9 @@ enum Command {
     Replay(ReplayArgs),
     /// The twin on a web page: serves the page and its WebSocket API; `--robot sim|tcp://HOST:PORT` picks the arm
     Ui(UiArgs),
+    /// Plan the standard groups and execute the certified tasks through twinarm-rt on the robot
+    /// (`--robot sim|tcp://HOST:PORT`, default sim: emulated controller and gripper; the model is the built-in one)
+    Run(RunArgs),
 }
 
 #[derive(Debug, Subcommand)]
@@ -114,6 +119,8 @@ enum BenchCommand {
     Train(BenchTrainArgs),
     /// Perception on rendered images of the standard groups: detection, errors, time
     Perception(BenchPerceptionArgs),
+    /// IPC round trip host -> twinarm-rt -> host, controller step time, loop jitter at 1 kHz
+    Ipc(BenchIpcArgs),
 }
 
 /// Why a command failed.
@@ -224,6 +231,10 @@ fn execute(cli: &Cli) -> Result<Output, CmdError> {
         let model = load_model(cli.robot.as_ref().filter(|_| link.is_none()))?;
         return ui::run(args, link, &model);
     }
+    if let Command::Run(args) = &cli.command {
+        // for `run`, --robot names the robot to run on, not a model file
+        return run_cmd::run(args, cli.robot.as_deref(), &JAKA_ZU3);
+    }
     let model = load_model(cli.robot.as_ref())?;
     match &cli.command {
         Command::Fk(args) => fk_cmd::run(args, &model),
@@ -235,6 +246,7 @@ fn execute(cli: &Cli) -> Result<Output, CmdError> {
         Command::Bench(BenchCommand::Env(args)) => bench_env_cmd::run(args, &model),
         Command::Bench(BenchCommand::Train(args)) => bench_train_cmd::run(args),
         Command::Bench(BenchCommand::Perception(args)) => bench_perception_cmd::run(args),
+        Command::Bench(BenchCommand::Ipc(args)) => bench_ipc_cmd::run(args, &model),
         Command::Scene(cmd) => scene_cmd::run(cmd),
         Command::Experiment(args) => experiment_cmd::run(args, &model),
         Command::Plan(args) => plan_cmd::plan(args, &model),
@@ -246,6 +258,7 @@ fn execute(cli: &Cli) -> Result<Output, CmdError> {
         Command::Diag(cmd) => diag_cmd::run(cmd, &model),
         Command::Perceive(args) => perceive_cmd::run(args),
         // run_with writes its PNG bytes before it gets here
+        Command::Run(_) => Err(CmdError::Output("run is dispatched before the model is loaded".into())),
         Command::Render(_) => Err(CmdError::Output("render writes PNG bytes, not a line of text".into())),
         Command::Replay(args) => replay_cmd::run(args),
         Command::Ui(_) => Err(CmdError::Output("ui is dispatched above".into())),

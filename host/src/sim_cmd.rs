@@ -87,7 +87,13 @@ pub(crate) fn controller(args: &SimControllerArgs, model: &RobotModel) -> Result
     config.model = *model;
     config.start = start;
     config.status_period = Duration::from_millis(args.status_period_ms);
-    let sim = SimController::spawn(config).map_err(|e| {
+    // a stand-in for a controller with real-time firmware: its threads on SCHED_FIFO where permitted
+    let (sim, note) = crate::run::thread_priority::spawn_realtime(
+        "controller emulator",
+        crate::run::thread_priority::EMULATOR_PRIORITY,
+        || SimController::spawn(config),
+    );
+    let sim = sim.map_err(|e| {
         InputError::new(
             "--port",
             format!(
@@ -96,6 +102,8 @@ pub(crate) fn controller(args: &SimControllerArgs, model: &RobotModel) -> Result
             ),
         )
     })?;
+    // said once serving, so a refusal stays one error line
+    eprintln!("twinarm: {note}");
     print_ready(&ControllerReady {
         command_addr: sim.command_addr().to_string(),
         status_addr: sim.status_addr().to_string(),
@@ -129,9 +137,14 @@ pub(crate) fn gripper(args: &SimGripperArgs) -> Result<Output, CmdError> {
         }
         None => None,
     };
-    let sim = SimGripper::spawn(CTEK_MAP, max_opening_m)
-        .map_err(|e| InputError::new("--pty", format!("cannot create a pseudo-terminal pair: {e}")))?;
+    let (sim, note) = crate::run::thread_priority::spawn_realtime(
+        "gripper emulator",
+        crate::run::thread_priority::EMULATOR_PRIORITY,
+        || SimGripper::spawn(CTEK_MAP, max_opening_m),
+    );
+    let sim = sim.map_err(|e| InputError::new("--pty", format!("cannot create a pseudo-terminal pair: {e}")))?;
     sim.set_cube_width_m(cube);
+    eprintln!("twinarm: {note}");
     print_ready(&GripperReady {
         port: sim.client_path(),
         unit: CTEK_MAP.unit,

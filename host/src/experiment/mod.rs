@@ -10,8 +10,8 @@ pub mod screen;
 pub mod summary;
 
 pub use protocol::{
-    ExperimentConfig, ExperimentError, FailureKind, MethodName, Planner, TaskObservation, TaskRecord, run,
-    run_observed, run_with,
+    Executor, ExperimentConfig, ExperimentError, FailureKind, MethodName, Planner, TaskObservation, TaskRecord, run,
+    run_executing, run_observed, run_with,
 };
 pub use screen::{ScreenError, Screening, screen};
 pub use summary::{Summary, paper_figures, table};

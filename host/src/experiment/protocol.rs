@@ -5,6 +5,7 @@
 //! the operator takes its cube away and the arm starts the next task from
 //! where it stood.
 
+use core::ops::ControlFlow;
 use std::time::Instant;
 
 use serde::Serialize;
@@ -203,7 +204,39 @@ pub fn run_observed(
     config: &ExperimentConfig,
     planner: &Planner,
     perception: Option<&CameraPerception>,
+    progress: impl FnMut(u64, u64),
+    observe: impl FnMut(TaskObservation<'_>),
+) -> Result<Vec<TaskRecord>, ExperimentError> {
+    run_executing(
+        model,
+        cell,
+        config,
+        planner,
+        perception,
+        progress,
+        &mut |_, _, _| ControlFlow::Continue(()),
+        observe,
+    )
+}
+
+/// What [`run_executing`] hands the executor for every certified task: the
+/// group, the scene the task was planned in, and the planned task. The
+/// executor returns [`ControlFlow::Break`] to end the experiment there (it
+/// keeps its own reason); the records so far are returned.
+pub type Executor<'a> = dyn FnMut(u64, &Scene, &PlannedTask) -> ControlFlow<()> + 'a;
+
+/// As [`run_observed`], calling `execute` with every certified task before
+/// the next task is planned (the next task starts where the certified one
+/// ends), and `observe` once the task is done.
+#[allow(clippy::too_many_arguments)]
+pub fn run_executing(
+    model: &RobotModel,
+    cell: &CellSpec,
+    config: &ExperimentConfig,
+    planner: &Planner,
+    perception: Option<&CameraPerception>,
     mut progress: impl FnMut(u64, u64),
+    execute: &mut Executor<'_>,
     mut observe: impl FnMut(TaskObservation<'_>),
 ) -> Result<Vec<TaskRecord>, ExperimentError> {
     let matches = matches!(
@@ -238,7 +271,7 @@ pub fn run_observed(
         };
         for cube in ids {
             let camera = sensed.and_then(|p| scene.cube(cube).map(|truth| (p, *truth)));
-            let record = if seen.cube(cube).is_some() {
+            let (record, flow) = if seen.cube(cube).is_some() {
                 run_task(
                     model,
                     cell,
@@ -249,6 +282,7 @@ pub fn run_observed(
                     cube,
                     &mut joints,
                     camera,
+                    execute,
                     &mut observe,
                 )?
             } else {
@@ -260,9 +294,12 @@ pub fn run_observed(
                     screening: None,
                     record: &r,
                 });
-                r
+                (r, ControlFlow::Continue(()))
             };
             records.push(record);
+            if flow.is_break() {
+                return Ok(records);
+            }
             // measured (or failed): the cube leaves the table
             scene.cubes.retain(|c| c.id != cube);
             seen.cubes.retain(|c| c.id != cube);
@@ -303,8 +340,9 @@ fn run_task(
     cube: u8,
     joints: &mut JointVector,
     camera: Option<(Sensed<'_>, Cube)>,
+    execute: &mut Executor<'_>,
     observe: &mut impl FnMut(TaskObservation<'_>),
-) -> Result<TaskRecord, ExperimentError> {
+) -> Result<(TaskRecord, ControlFlow<()>), ExperimentError> {
     let mut record = TaskRecord {
         group,
         cube,
@@ -379,9 +417,10 @@ fn run_task(
                 screening: None,
                 record: &record,
             });
-            return Ok(record);
+            return Ok((record, ControlFlow::Continue(())));
         }
     };
+    let mut flow = ControlFlow::Continue(());
     record.tilted = planned.tilted;
     record.path_length_rad = planned.path_length_rad();
     let screened = screened
@@ -409,6 +448,7 @@ fn run_task(
                 record.failure_kind = Some(FailureKind::NotSeen);
             }
             record.min_clearance_m = Some(certified.min_clearance_m);
+            flow = execute(group, scene, &planned);
             if let Some(last) = planned.trajectory.last() {
                 *joints = last.joints;
             }
@@ -427,5 +467,5 @@ fn run_task(
         screening: screened.as_ref(),
         record: &record,
     });
-    Ok(record)
+    Ok((record, flow))
 }
