@@ -5,6 +5,7 @@
 //! default) the JAKA controller and the gripper are emulated in this process
 //! (loopback TCP, a pseudo-terminal pair).
 
+use core::cell::{Cell, RefCell};
 use core::ops::ControlFlow;
 use core::time::Duration;
 use std::net::ToSocketAddrs;
@@ -21,6 +22,7 @@ use crate::gripper::{CTEK_MAP, SimGripper};
 use crate::input::InputError;
 use crate::jaka::{SimController, SimControllerConfig};
 use crate::planner::{AdaptiveMethod, HOME, IkMethod};
+use crate::record::{ExecutedSample, RecordedFault, Recorder};
 use crate::run::bounds::{following_error_bound_rad, tracking_bound_rad};
 use crate::run::return_move::return_move;
 use crate::run::thread_priority::{EMULATOR_PRIORITY, spawn_realtime};
@@ -47,6 +49,9 @@ pub(crate) struct RunArgs {
     /// Write the per-task records, executions and figures as JSON to this file
     #[arg(long, value_name = "FILE")]
     json: Option<PathBuf>,
+    /// Write a recording of the run (plans, certified and executed trajectories, faults) to this file
+    #[arg(long, value_name = "FILE")]
+    record: Option<PathBuf>,
     /// Status stream port of a tcp:// robot
     #[arg(long, default_value_t = crate::jaka::protocol::STATUS_PORT)]
     status_port: u16,
@@ -223,7 +228,18 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
         following_error_rad: Some(following_error_bound_rad(model, args.period_ms)),
     };
     let mut executor = Executor::start(&exec_config).map_err(|e| CmdError::Link(e.to_string()))?;
-    let mut executions: Vec<TaskExecution> = Vec::new();
+    let executions: RefCell<Vec<TaskExecution>> = RefCell::new(Vec::new());
+    // the execution of the task being observed (execute runs before observe)
+    let just_executed: Cell<Option<usize>> = Cell::new(None);
+    let mut recorder = match &args.record {
+        Some(_) => Some(Recorder::new("run", model, &cell).map_err(|e| InputError::new("--robot", e.to_string()))?),
+        None => None,
+    };
+    let ik = match &planner {
+        Planner::Adaptive(a) => Some(a.ik()),
+        Planner::Ik(_) | Planner::Rl(_) => None,
+    };
+    let run_started = std::time::Instant::now();
     let mut fault: Option<RunError> = None;
     let mut certified = 0;
     let mut arm = HOME;
@@ -261,7 +277,9 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
                 .and_then(|t| executor.execute(t));
             match r {
                 Ok(done) => {
-                    executions.push(done);
+                    let mut e = executions.borrow_mut();
+                    e.push(done);
+                    just_executed.set(Some(e.len() - 1));
                     if let Some(last) = planned.trajectory.last() {
                         arm = last.joints;
                     }
@@ -273,9 +291,28 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
                 }
             }
         },
-        |_| {},
+        |obs| {
+            let Some(r) = recorder.as_mut() else { return };
+            let task = r.add_observed(args.method, &obs, ik);
+            if obs.planned.is_some()
+                && let Some(i) = just_executed.take()
+                && let Some(done) = executions.borrow().get(i)
+            {
+                for (t_s, setpoint, measured) in &done.samples {
+                    r.executed(
+                        task,
+                        ExecutedSample {
+                            t_s: *t_s,
+                            setpoint: setpoint.rad,
+                            measured: measured.rad,
+                        },
+                    );
+                }
+            }
+        },
     )
     .map_err(|e| InputError::new("--method", e.to_string()))?;
+    let executions = executions.into_inner();
     let stats = if fault.is_none() {
         match executor.finish() {
             Ok(s) => Some(s),
@@ -289,6 +326,19 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
         None
     };
     let summary = Summary::of(args.method, &records);
+    if let (Some(path), Some(r)) = (&args.record, recorder.as_mut()) {
+        if let Some(e) = &fault {
+            r.fault(
+                None,
+                RecordedFault {
+                    t_s: run_started.elapsed().as_secs_f64(),
+                    fault: e.to_string(),
+                },
+            );
+        }
+        r.set_summary(&summary);
+        r.save(path).map_err(|e| CmdError::Output(e.to_string()))?;
+    }
     let figures = figures(
         &records,
         &executions,

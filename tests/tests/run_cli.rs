@@ -12,9 +12,12 @@ fn one_group_runs_end_to_end_with_every_certified_task_done_and_no_fault() {
     let dir = std::env::temp_dir().join(format!("twinarm_run_cli_{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let json = dir.join("run.json");
+    let rec = dir.join("run.recording.json");
     let out = Command::new(twinarm_binary().unwrap())
         .args(["run", "--method", "ik", "--groups", "1", "--json"])
         .arg(&json)
+        .arg("--record")
+        .arg(&rec)
         .env("TWINARM_RT_BIN", twinarm_rt_binary().unwrap())
         .current_dir(&dir)
         .output()
@@ -45,6 +48,23 @@ fn one_group_runs_end_to_end_with_every_certified_task_done_and_no_fault() {
         assert_eq!(t["collided"], serde_json::Value::Bool(false), "{t}");
         assert!(t["failure"].is_null(), "{t}");
     }
+    // the recording holds every task, and the executed ones with their samples
+    let replay = Command::new(twinarm_binary().unwrap())
+        .arg("replay")
+        .arg(&rec)
+        .output()
+        .unwrap();
+    assert_eq!(
+        replay.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&replay.stderr)
+    );
+    let r: serde_json::Value = serde_json::from_slice(&replay.stdout).unwrap();
+    assert_eq!(r["source"], "run");
+    assert_eq!(r["tasks"].as_u64(), Some(7));
+    assert_eq!(r["executed_tasks"].as_u64(), Some(certified));
+    assert!(r["executed_steps"].as_u64().unwrap() > 0, "{r}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

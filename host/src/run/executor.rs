@@ -200,6 +200,7 @@ impl Executor {
                 digest: done.digest,
                 certified_digest: task.plan.trajectory_digest,
                 duration_s: done.duration_s,
+                samples: done.samples,
             }),
             Ok(Err(_)) | Err(_) => Err(self.relay_error()),
         }

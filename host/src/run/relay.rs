@@ -48,6 +48,8 @@ pub(crate) struct Executed {
     pub(crate) duration_s: f64,
     pub(crate) measured: Vec<JointVector>,
     pub(crate) setpoints: Vec<JointVector>,
+    /// Per core step: seconds since the plan was sent, the setpoint, the last measured joints.
+    pub(crate) samples: Vec<(f64, JointVector, JointVector)>,
 }
 
 /// One task as executed.
@@ -71,6 +73,10 @@ pub struct TaskExecution {
     pub certified_digest: u64,
     /// Wall-clock time from sending the plan to done, seconds.
     pub duration_s: f64,
+    /// Per core step: seconds since the plan was sent, the setpoint, the last measured joints
+    /// (for recordings; not in the JSON).
+    #[serde(skip)]
+    pub samples: Vec<(f64, JointVector, JointVector)>,
 }
 
 /// What the relay measured over the whole run.
@@ -102,6 +108,7 @@ struct Running {
     expected_digest: u64,
     measured: Vec<JointVector>,
     setpoints: Vec<JointVector>,
+    samples: Vec<(f64, JointVector, JointVector)>,
     accepted: bool,
     steps: u32,
     sent: Instant,
@@ -157,6 +164,7 @@ impl Relay {
                             expected_digest: plan.trajectory_digest,
                             measured: Vec::new(),
                             setpoints: Vec::new(),
+                            samples: Vec::new(),
                             accepted: false,
                             steps: 0,
                             sent: Instant::now(),
@@ -252,6 +260,11 @@ impl Relay {
                         if l.robot_state.valid == 1 {
                             r.measured.push(JointVector::from_rad(l.robot_state.joints_rad));
                         }
+                        r.samples.push((
+                            r.sent.elapsed().as_secs_f64(),
+                            setpoint,
+                            JointVector::from_rad(l.robot_state.joints_rad),
+                        ));
                         match state {
                             CoreState::Faulted | CoreState::Stopping => {
                                 return Err(RunError::CoreFault {
@@ -277,6 +290,7 @@ impl Relay {
                                     duration_s: r.sent.elapsed().as_secs_f64(),
                                     measured: core::mem::take(&mut r.measured),
                                     setpoints: core::mem::take(&mut r.setpoints),
+                                    samples: core::mem::take(&mut r.samples),
                                 });
                                 *running = None;
                             }
