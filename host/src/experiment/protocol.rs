@@ -329,6 +329,29 @@ fn not_perceived(group: u64, cube: u8) -> TaskRecord {
     }
 }
 
+/// What a task's plan came to: the plan and its screening, or why there is none.
+type Outcome = Result<(PlannedTask, Result<Screening, ScreenError>), (FailureKind, String)>;
+
+/// A policy planner's (adaptive, rl) result as the record takes it: the
+/// repair report goes into `record`; `classify` gives a failure's kind, or
+/// the screening fault that is the experiment's error.
+fn policy_outcome<E: core::fmt::Display>(
+    result: Result<(PlannedTask, Screening, RepairReport), E>,
+    record: &mut TaskRecord,
+    classify: impl FnOnce(E) -> Result<FailureKind, ScreenError>,
+) -> Result<Outcome, ScreenError> {
+    match result {
+        Ok((p, s, repair)) => {
+            record.repair = Some(repair);
+            Ok(Ok((p, Ok(s))))
+        }
+        Err(e) => {
+            let text = e.to_string();
+            Ok(Err((classify(e)?, text)))
+        }
+    }
+}
+
 #[allow(clippy::too_many_arguments)]
 fn run_task(
     model: &RobotModel,
@@ -361,7 +384,7 @@ fn run_task(
     };
     let twin = Twin::new(model, cell, scene, twin_config)?;
     let t0 = Instant::now();
-    let outcome: Result<(PlannedTask, Result<Screening, ScreenError>), (FailureKind, String)> = match planner {
+    let outcome: Outcome = match planner {
         Planner::Ik(ik) => ik
             .plan(scene, cube, joints)
             .map(|p| {
@@ -369,40 +392,20 @@ fn run_task(
                 (p, s)
             })
             .map_err(|e| (FailureKind::Unreachable, e.to_string())),
-        Planner::Adaptive(a) => match a.plan(scene, &twin, cube, joints) {
-            Ok((p, s, repair)) => {
-                record.repair = Some(repair);
-                Ok((p, Ok(s)))
-            }
-            Err(AdaptiveError::Screen(e)) => {
-                return Err(ExperimentError::Screen { group, cube, source: e });
-            }
-            Err(e) => {
-                let kind = match e {
-                    AdaptiveError::Ik(_) => FailureKind::Unreachable,
-                    AdaptiveError::NoClearGrasp { .. } => FailureKind::NoClearGrasp,
-                    _ => FailureKind::RepairFailed,
-                };
-                Err((kind, e.to_string()))
-            }
-        },
-        Planner::Rl(m) => match m.plan(scene, &twin, cube, joints) {
-            Ok((p, s, repair)) => {
-                record.repair = Some(repair);
-                Ok((p, Ok(s)))
-            }
-            Err(RlError::Screen(e)) => {
-                return Err(ExperimentError::Screen { group, cube, source: e });
-            }
-            Err(e) => {
-                let kind = match e {
-                    RlError::NoClearGrasp(_) => FailureKind::NoClearGrasp,
-                    RlError::Plan(_) => FailureKind::Unreachable,
-                    _ => FailureKind::PolicyFailed,
-                };
-                Err((kind, e.to_string()))
-            }
-        },
+        Planner::Adaptive(a) => policy_outcome(a.plan(scene, &twin, cube, joints), &mut record, |e| match e {
+            AdaptiveError::Screen(e) => Err(e),
+            AdaptiveError::Ik(_) => Ok(FailureKind::Unreachable),
+            AdaptiveError::NoClearGrasp { .. } => Ok(FailureKind::NoClearGrasp),
+            _ => Ok(FailureKind::RepairFailed),
+        })
+        .map_err(|source| ExperimentError::Screen { group, cube, source })?,
+        Planner::Rl(m) => policy_outcome(m.plan(scene, &twin, cube, joints), &mut record, |e| match e {
+            RlError::Screen(e) => Err(e),
+            RlError::NoClearGrasp(_) => Ok(FailureKind::NoClearGrasp),
+            RlError::Plan(_) => Ok(FailureKind::Unreachable),
+            _ => Ok(FailureKind::PolicyFailed),
+        })
+        .map_err(|source| ExperimentError::Screen { group, cube, source })?,
     };
     record.plan_time_us = t0.elapsed().as_secs_f64() * 1e6;
     let (planned, screened) = match outcome {

@@ -176,16 +176,17 @@ impl AdaptiveMethod {
         let mut first_error: Option<AdaptiveError> = None;
         let mut grasps = 0;
         for turns in GRASP_TURNS {
-            let candidate = if turns == 0 {
-                ik.clone()
+            // the IK's own grasp is screened already
+            let (candidate, known) = if turns == 0 {
+                (ik.clone(), Some(Screening::Collision { collision, phase }))
             } else {
                 match self.ik.plan_grasp(scene, cube, start, turns) {
-                    Ok(c) => c,
+                    Ok(c) => (c, None),
                     Err(_) => continue, // that grasp is out of reach
                 }
             };
             grasps += 1;
-            match self.repair_grasp(scene, twin, cube, start, candidate, turns, &pair) {
+            match self.repair_grasp(scene, twin, cube, start, candidate, known, turns, &pair) {
                 Ok(done) => return Ok(done),
                 Err(e @ (AdaptiveError::Screen(_) | AdaptiveError::Env(_))) => return Err(e),
                 Err(e) => {
@@ -208,8 +209,9 @@ impl AdaptiveMethod {
     }
 
     /// Repairs the IK plan `ik` that grips `turns` quarter turns from the
-    /// cube's yaw: its part from the pre-grasp on must be clear; the
-    /// approach span, if it collides, is re-planned by the policy.
+    /// cube's yaw (`screened`: its screening, when known): its part from the
+    /// pre-grasp on must be clear; the approach span, if it collides, is
+    /// re-planned by the policy.
     #[allow(clippy::too_many_arguments)]
     fn repair_grasp(
         &self,
@@ -218,6 +220,7 @@ impl AdaptiveMethod {
         cube: u8,
         start: &JointVector,
         ik: PlannedTask,
+        screened: Option<Screening>,
         turns: i8,
         ik_pair: &str,
     ) -> Result<(PlannedTask, Screening, RepairReport), AdaptiveError> {
@@ -228,7 +231,10 @@ impl AdaptiveMethod {
                 pair: format!("{} / {}", collision.pair.0, collision.pair.1),
             });
         }
-        let screened = screen(twin, &ik)?;
+        let screened = match screened {
+            Some(s) => s,
+            None => screen(twin, &ik)?,
+        };
         if let Screening::Clear { .. } = screened {
             let report = RepairReport {
                 needed: true,
