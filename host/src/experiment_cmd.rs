@@ -115,27 +115,38 @@ fn planner(
     model: &RobotModel,
     cell: &twinarm_shared::CellSpec,
 ) -> Result<Planner, CmdError> {
+    build_planner(method, args.policy.as_deref(), args.tries, args.seed, model, cell)
+}
+
+/// The planner of `method` with the shipped policies (`policy`, when
+/// given, in place of the adaptive method's approach policy), up to
+/// `tries` policy rollouts a task, seeded by `seed`.
+pub(crate) fn build_planner(
+    method: MethodName,
+    policy: Option<&std::path::Path>,
+    tries: u32,
+    seed: u64,
+    model: &RobotModel,
+    cell: &twinarm_shared::CellSpec,
+) -> Result<Planner, CmdError> {
     let ik = || crate::planner::IkMethod::new(model, cell).map_err(|e| InputError::new("--robot", e.to_string()));
+    let env = || {
+        crate::env::EnvConfig::load(&crate::env::EnvConfig::shipped_path())
+            .map_err(|e| InputError::new("--method", e.to_string()))
+    };
     match method {
         MethodName::Ik => Ok(Planner::Ik(Box::new(ik()?))),
         MethodName::Rl => {
             let load = |c: &str| crate::policy_cmd::load_int8(&shipped(&format!("rl_{c}.int8.onnx")));
             let policies = [load("approach")?, load("grab")?, load("place")?];
-            let env = crate::env::EnvConfig::load(&crate::env::EnvConfig::shipped_path())
-                .map_err(|e| InputError::new("--method", e.to_string()))?;
-            let m = RlMethod::new(model, cell, policies, env, args.tries, args.seed)
+            let m = RlMethod::new(model, cell, policies, env()?, tries, seed)
                 .map_err(|e| InputError::new("--robot", e.to_string()))?;
             Ok(Planner::Rl(Box::new(m)))
         }
         MethodName::Adaptive => {
-            let path = args
-                .policy
-                .clone()
-                .unwrap_or_else(|| shipped("adaptive_approach.int8.onnx"));
+            let path = policy.map_or_else(|| shipped("adaptive_approach.int8.onnx"), |p| p.to_path_buf());
             let policy = crate::policy_cmd::load_int8(&path)?;
-            let env = crate::env::EnvConfig::load(&crate::env::EnvConfig::shipped_path())
-                .map_err(|e| InputError::new("--method", e.to_string()))?;
-            let a = AdaptiveMethod::new(model, cell, policy, env, args.tries, args.seed)
+            let a = AdaptiveMethod::new(model, cell, policy, env()?, tries, seed)
                 .map_err(|e| InputError::new("--robot", e.to_string()))?;
             Ok(Planner::Adaptive(Box::new(a)))
         }
@@ -313,12 +324,16 @@ fn failure_breakdown(method: MethodName, summary: &Summary, records: &[TaskRecor
         .collect();
     let tries: u32 = repaired.iter().map(|r| r.tries).sum();
     let turned = repaired.iter().filter(|r| r.grasp_turns != 0).count();
+    let high = repaired.iter().filter(|r| r.grasp_high).count();
+    let by_policy = repaired.iter().filter(|r| r.tries > 0).count();
     out.push_str(&format!(
-        "{}: {} tasks planned by the policy ({} tries in all; {} with another quarter turn of the grasp)\n",
+        "{}: {} tasks needed more than the IK path: {} planned by the policy ({} tries in all); {} with another quarter turn of the grasp, {} with the high grasp\n",
         if method == MethodName::Rl { "rl" } else { "repairs" },
         repaired.len(),
+        by_policy,
         tries,
-        turned
+        turned,
+        high
     ));
     let mut reasons: Vec<(String, usize)> = Vec::new();
     for r in records {

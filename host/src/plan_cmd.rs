@@ -7,9 +7,10 @@ use serde::Serialize;
 use twinarm_shared::{Cube, RobotModel};
 
 use crate::cli::{CmdError, Output};
-use crate::experiment::{MethodName, Screening, screen};
+use crate::experiment::{MethodName, Planner, Screening, screen};
+use crate::experiment_cmd::build_planner;
 use crate::input::{self, InputError};
-use crate::planner::{HOME, IkMethod, PlannedTask};
+use crate::planner::{HOME, PlannedTask, RepairReport};
 use crate::record::{Recorder, TaskMetrics};
 use crate::scene_cmd::{CellArg, SceneCmdError};
 use crate::scene_file;
@@ -27,6 +28,12 @@ pub(crate) struct PlanArgs {
     /// Planning method
     #[arg(long, value_enum, default_value_t = MethodName::Ik)]
     method: MethodName,
+    /// Policy rollouts a task, at most (rl, adaptive)
+    #[arg(long, default_value_t = 16)]
+    tries: u32,
+    /// Seed of the policy's sampled tries (rl, adaptive)
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
     /// Start joints q1,...,q6 in radians (default: the home pose)
     #[arg(long, value_name = "Q", allow_hyphen_values = true)]
     start: Option<String>,
@@ -77,32 +84,43 @@ struct PlanJson<'a> {
     #[serde(flatten)]
     planned: &'a PlannedTask,
     screening: ScreeningJson,
+    /// How the rl or adaptive method got there (policy tries, the grasp).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    repair: Option<RepairReport>,
 }
 
 pub(crate) fn plan(args: &PlanArgs, model: &RobotModel) -> Result<Output, CmdError> {
-    if args.method != MethodName::Ik {
-        return Err(InputError::new(
-            "--method",
-            format!(
-                "{:?} is not available yet (the PPO policy lands with issues 4 and 5); use ik",
-                args.method
-            ),
-        )
-        .into());
-    }
     let cell = args.cell.load().map_err(SceneCmdError::from)?;
     let scene = scene_file::load(&args.scene, &cell).map_err(SceneCmdError::from)?;
     let start = match &args.start {
         Some(t) => input::joints("--start", t, model)?,
         None => HOME,
     };
-    let planner = IkMethod::new(model, &cell).map_err(|e| InputError::new("--robot", e.to_string()))?;
-    let planned = planner
-        .plan(&scene, args.cube, &start)
-        .map_err(|e| InputError::new("--cube", e.to_string()))?;
+    let planner = build_planner(args.method, None, args.tries, args.seed, model, &cell)?;
     let twin = Twin::new(model, &cell, &scene, TwinConfig::default())
         .map_err(|e| InputError::new("--scene", e.to_string()))?;
-    let screened = screen(&twin, &planned).map_err(|e| InputError::new("--cube", e.to_string()))?;
+    let cube_err = |e: String| CmdError::from(InputError::new("--cube", e));
+    let (planned, screened, repair) = match &planner {
+        Planner::Ik(ik) => {
+            let planned = ik
+                .plan(&scene, args.cube, &start)
+                .map_err(|e| cube_err(e.to_string()))?;
+            let screened = screen(&twin, &planned).map_err(|e| cube_err(e.to_string()))?;
+            (planned, screened, None)
+        }
+        Planner::Adaptive(a) => {
+            let (p, s, r) = a
+                .plan(&scene, &twin, args.cube, &start)
+                .map_err(|e| cube_err(e.to_string()))?;
+            (p, s, Some(r))
+        }
+        Planner::Rl(m) => {
+            let (p, s, r) = m
+                .plan(&scene, &twin, args.cube, &start)
+                .map_err(|e| cube_err(e.to_string()))?;
+            (p, s, Some(r))
+        }
+    };
     if let Some(path) = &args.record {
         let mut rec = Recorder::new("plan", model, &cell).map_err(|e| InputError::new("--robot", e.to_string()))?;
         let scene_index = rec.add_scene(None, &scene);
@@ -147,6 +165,7 @@ pub(crate) fn plan(args: &PlanArgs, model: &RobotModel) -> Result<Output, CmdErr
             method: args.method,
             planned: &planned,
             screening,
+            repair,
         },
         0,
     )

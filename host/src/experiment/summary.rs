@@ -31,8 +31,12 @@ pub struct Summary {
     pub tilted: usize,
     /// Collisions by pair, most frequent first.
     pub collisions_by_pair: Vec<(String, usize)>,
-    /// Planning time of the planned tasks that needed no repair (or policy), median and p95, microseconds.
+    /// Planning time of the planned tasks whose IK path was certified as
+    /// first planned, median and p95, microseconds.
     pub plan_time_direct_us: Option<(f64, f64)>,
+    /// Planning time of the planned tasks certified with another grasp's
+    /// IK path (no policy), median and p95, microseconds.
+    pub plan_time_regrasp_us: Option<(f64, f64)>,
     /// Planning time of the planned tasks the policy planned or repaired, median and p95, microseconds.
     pub plan_time_policy_us: Option<(f64, f64)>,
     /// Tasks the policy planned or repaired.
@@ -72,7 +76,8 @@ impl Summary {
         }
         pairs.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(&b.0)));
         let planned: Vec<&TaskRecord> = records.iter().filter(|r| r.failure_kind.is_none()).collect();
-        let by_policy = |r: &&TaskRecord| r.repair.as_ref().is_some_and(|p| p.needed);
+        let by_policy = |r: &&TaskRecord| r.repair.as_ref().is_some_and(|p| p.needed && p.tries > 0);
+        let regrasped = |r: &&TaskRecord| r.repair.as_ref().is_some_and(|p| p.needed && p.tries == 0);
         let policy: Vec<&TaskRecord> = planned.iter().copied().filter(by_policy).collect();
         let mut lengths: Vec<f64> = planned.iter().map(|r| f64::from(r.path_length_rad)).collect();
         lengths.sort_by(f64::total_cmp);
@@ -91,7 +96,14 @@ impl Summary {
             plan_time_direct_us: spread(
                 planned
                     .iter()
-                    .filter(|r| !by_policy(r))
+                    .filter(|r| !by_policy(r) && !regrasped(r))
+                    .map(|r| r.plan_time_us)
+                    .collect(),
+            ),
+            plan_time_regrasp_us: spread(
+                planned
+                    .iter()
+                    .filter(|r| regrasped(r))
                     .map(|r| r.plan_time_us)
                     .collect(),
             ),
@@ -156,14 +168,15 @@ pub fn planning_table(summaries: &[Summary]) -> String {
     let ms = |t: Option<(f64, f64)>| t.map_or("-".to_string(), |(m, p)| format!("{:.2} / {:.2}", m / 1e3, p / 1e3));
     let mut out = String::new();
     out.push_str(
-        "| method | plan time, no policy needed: median / p95 (ms) | plan time, policy planned or repaired: median / p95 (ms) | tasks by the policy | tries | path length median (rad) |\n",
+        "| method | plan time, IK path certified as planned: median / p95 (ms) | plan time, another grasp's IK path: median / p95 (ms) | plan time, policy planned or repaired: median / p95 (ms) | tasks by the policy | tries | path length median (rad) |\n",
     );
-    out.push_str("|---|---|---|---|---|---|\n");
+    out.push_str("|---|---|---|---|---|---|---|\n");
     for s in summaries {
         out.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {} |\n",
+            "| {} | {} | {} | {} | {} | {} | {} |\n",
             name(s.method),
             ms(s.plan_time_direct_us),
+            ms(s.plan_time_regrasp_us),
             ms(s.plan_time_policy_us),
             s.policy_tasks,
             s.tries,

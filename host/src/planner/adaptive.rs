@@ -24,8 +24,9 @@ use twinarm_shared::{
     trajectory_digest,
 };
 
-use super::grasp::{GRASP_TURNS, pre_grasp_index, screen_from_pre_grasp};
+use super::grasp::{GRASPS, GraspChoice, grasp_looks_clear, pre_grasp_index, screen_from_pre_grasp};
 use super::ik_method::{IkMethod, PlanError};
+use super::probe::move_looks_clear;
 use super::rollout::{GRIPPER_OPEN, shielded_step};
 use super::trajectory::{PlannedTask, TrajectoryPoint};
 use crate::env::{Curriculum, Env, EnvConfig, EnvError, EnvSpec, StartMode, TaskPool};
@@ -43,6 +44,26 @@ const MAX_SHORTCUT: usize = 32;
 /// (P4): a certified straight joint move from where the policy is to an IK
 /// point past the collision ends the try.
 const INTERCEPT_EVERY: usize = 4;
+
+/// The policy's repair of one grasp's IK plan, between its tries.
+struct GraspRepair {
+    /// The grasp.
+    grasp: GraspChoice,
+    /// Its IK plan.
+    ik: PlannedTask,
+    /// The trajectory indices where a rollout may rejoin the IK plan (P4).
+    rejoins: [usize; 2],
+    /// The index of the IK plan's close.
+    close: usize,
+    /// The one-task environment the rollouts run in.
+    env: Env,
+    /// The collision-free hand-over points (P1) and their fractions of the approach move.
+    handovers: Vec<(f32, JointVector)>,
+    /// Tries made.
+    tries: u32,
+    /// How the failed tries ended.
+    endings: Vec<String>,
+}
 
 /// How a successful rollout ended.
 struct Rollout {
@@ -67,6 +88,9 @@ pub struct RepairReport {
     pub policy_waypoints: u32,
     /// The grasp used, in quarter turns of yaw from the IK method's (0: the same).
     pub grasp_turns: i8,
+    /// The grasp used is the high one (the pads on the cube's top, the palm
+    /// above the obstacles).
+    pub grasp_high: bool,
 }
 
 /// Why the adaptive method gave no plan.
@@ -89,7 +113,7 @@ pub enum AdaptiveError {
     /// Every grasp of the cube collides from its pre-grasp on (the straight
     /// descent, the close or later): no repair of the approach span can help.
     #[error(
-        "no clear grasp: at each of the {grasps} grasps tried (quarter turns of yaw) the IK path from the pre-grasp on collides; the cube's own grasp hits {pair} in the {phase:?} phase"
+        "no clear grasp: at each of the {grasps} grasps tried (quarter turns of yaw, standard and high) the IK path from the pre-grasp on collides; the cube's own grasp hits {pair} in the {phase:?} phase"
     )]
     NoClearGrasp {
         /// Grasps tried.
@@ -101,11 +125,13 @@ pub enum AdaptiveError {
     },
     /// Every try failed.
     #[error(
-        "no collision-free repair of the approach span in {tries} tries (IK collided with {pair}); endings: {endings}"
+        "no collision-free repair of the approach span in {tries} tries at {grasps} grasp(s) (IK collided with {pair}); endings at the first: {endings}"
     )]
     RepairFailed {
-        /// Tries made.
+        /// Tries made, at every grasp repaired.
         tries: u32,
+        /// Grasps whose approach span the policy tried to repair.
+        grasps: u32,
         /// The pair the IK path hit.
         pair: String,
         /// How the tries ended.
@@ -172,25 +198,45 @@ impl AdaptiveMethod {
             return Ok((ik, screened, RepairReport::default()));
         };
         let pair = format!("{} / {}", collision.pair.0, collision.pair.1);
-        // the grasps in turn: the IK's own, then the cube's other quarter turns
-        let mut first_error: Option<AdaptiveError> = None;
-        let mut grasps = 0;
-        for turns in GRASP_TURNS {
-            // the IK's own grasp is screened already
-            let (candidate, known) = if turns == 0 {
-                (ik.clone(), Some(Screening::Collision { collision, phase }))
-            } else {
-                match self.ik.plan_grasp(scene, cube, start, turns) {
-                    Ok(c) => (c, None),
-                    Err(_) => continue, // that grasp is out of reach
+        // 1. the cube's other grasps (quarter turns, the high grasp) by IK
+        // alone: the first whose whole IK path the twin certifies
+        let mut grasps = 1;
+        let mut candidates = vec![(GraspChoice::STANDARD, ik, Screening::Collision { collision, phase })];
+        for grasp in GRASPS.into_iter().skip(1) {
+            match grasp_looks_clear(&self.ik, twin, scene, cube, start, grasp)? {
+                None => continue, // out of reach, or the cell has no high grasp
+                Some(false) => {
+                    grasps += 1; // blocked at the cube itself
+                    continue;
                 }
+                Some(true) => grasps += 1,
+            }
+            let Ok(planned) = self.ik.plan_grasp(scene, cube, start, grasp) else {
+                continue;
             };
-            grasps += 1;
-            match self.repair_grasp(scene, twin, cube, start, candidate, known, turns, &pair) {
-                Ok(done) => return Ok(done),
+            let screened = screen(twin, &planned)?;
+            if let Screening::Clear { .. } = screened {
+                let report = RepairReport {
+                    needed: true,
+                    grasp_turns: grasp.quarter_turns,
+                    grasp_high: grasp.high,
+                    ..RepairReport::default()
+                };
+                return Ok((planned, screened, report));
+            }
+            candidates.push((grasp, planned, screened));
+        }
+        // 2. the policy repairs the approach span: the grasps whose IK path
+        // is clear from the pre-grasp on, a try at each in turn (so the
+        // first repair found is the cheapest), up to the bound at each
+        let mut first_error: Option<AdaptiveError> = None;
+        let mut repairs = Vec::new();
+        for (grasp, candidate, _) in candidates {
+            match self.prepare_repair(scene, twin, cube, start, candidate, grasp, &pair) {
+                Ok(r) => repairs.push(r),
                 Err(e @ (AdaptiveError::Screen(_) | AdaptiveError::Env(_))) => return Err(e),
                 Err(e) => {
-                    // a failed repair says more than a blocked grasp
+                    // a missing hand-over point says more than a blocked grasp
                     let better = !matches!(e, AdaptiveError::NoClearGrasp { .. })
                         && matches!(first_error, Some(AdaptiveError::NoClearGrasp { .. }));
                     if first_error.is_none() || better {
@@ -198,6 +244,24 @@ impl AdaptiveMethod {
                     }
                 }
             }
+        }
+        let mut tries = 0;
+        for _ in 0..self.tries {
+            for r in repairs.iter_mut() {
+                tries += 1;
+                if let Some((planned, screened, mut report)) = self.try_repair(r, twin, start)? {
+                    report.tries = tries;
+                    return Ok((planned, screened, report));
+                }
+            }
+        }
+        if let Some(first) = repairs.first() {
+            return Err(AdaptiveError::RepairFailed {
+                tries,
+                grasps: repairs.len() as u32,
+                pair,
+                endings: super::rl_method::count(first.endings.clone()),
+            });
         }
         Err(match first_error {
             Some(AdaptiveError::NoClearGrasp { phase, pair, .. }) => {
@@ -208,22 +272,21 @@ impl AdaptiveMethod {
         })
     }
 
-    /// Repairs the IK plan `ik` that grips `turns` quarter turns from the
-    /// cube's yaw (`screened`: its screening, when known): its part from the
-    /// pre-grasp on must be clear; the approach span, if it collides, is
-    /// re-planned by the policy.
+    /// Readies the policy's repair of the IK plan `ik` (colliding in its
+    /// approach span) that grips the cube as `grasp` says: its part from the
+    /// pre-grasp on must be clear ([`AdaptiveError::NoClearGrasp`]) and its
+    /// approach move must have a collision-free hand-over point.
     #[allow(clippy::too_many_arguments)]
-    fn repair_grasp(
+    fn prepare_repair(
         &self,
         scene: &Scene,
         twin: &Twin,
         cube: u8,
         start: &JointVector,
         ik: PlannedTask,
-        screened: Option<Screening>,
-        turns: i8,
+        grasp: GraspChoice,
         ik_pair: &str,
-    ) -> Result<(PlannedTask, Screening, RepairReport), AdaptiveError> {
+    ) -> Result<GraspRepair, AdaptiveError> {
         if let Screening::Collision { collision, phase } = screen_from_pre_grasp(twin, &ik)? {
             return Err(AdaptiveError::NoClearGrasp {
                 grasps: 1,
@@ -231,19 +294,6 @@ impl AdaptiveMethod {
                 pair: format!("{} / {}", collision.pair.0, collision.pair.1),
             });
         }
-        let screened = match screened {
-            Some(s) => s,
-            None => screen(twin, &ik)?,
-        };
-        if let Screening::Clear { .. } = screened {
-            let report = RepairReport {
-                needed: true,
-                grasp_turns: turns,
-                ..RepairReport::default()
-            };
-            return Ok((ik, screened, report));
-        }
-        let pair = ik_pair.to_string();
         // the IK approach: start -> (open) -> q_pre; the descent starts at the first Grasp point
         let q_pre = ik
             .trajectory
@@ -269,16 +319,14 @@ impl AdaptiveMethod {
             }
         }
         if handovers.is_empty() {
-            return Err(AdaptiveError::NoHandover(pair));
+            return Err(AdaptiveError::NoHandover(ik_pair.to_string()));
         }
         let pool = Arc::new(TaskPool::for_plan(&self.model, &self.cell, scene, cube, &ik)?);
-        let task = 0;
         let spec = EnvSpec {
             curriculum: Curriculum::Approach,
             start: StartMode::Adaptive,
             config: self.env,
         };
-        let mut env = Env::new(pool, spec);
         // P4 candidates: the IK pre-grasp and its descent, up to the grasp
         let q_pre_at = pre_grasp_index(&ik);
         let close = ik
@@ -286,61 +334,75 @@ impl AdaptiveMethod {
             .iter()
             .position(|p| p.held_cube == Some(cube))
             .ok_or(ScreenError::NoGrasp(cube))?;
-        let candidates = [q_pre_at, (q_pre_at + close) / 2];
-        let rejoin_at = |q: &JointVector| -> Option<usize> {
-            candidates
-                .iter()
-                .copied()
-                .find(|&j| j < close && twin.certify_path(&[free(*q), free(ik.trajectory[j].joints)]).is_ok())
-        };
-        let grasp_at = close - 1;
-        let mut endings: Vec<String> = Vec::new();
-        for k in 0..self.tries {
-            // the tries cycle over the collision-free hand-over points, latest first
-            let (u, p1) = handovers[k as usize % handovers.len()];
-            let Some(Rollout { path, rejoin }) = self.rollout(
-                &mut env,
-                task,
-                p1,
-                k / handovers.len() as u32,
-                grasp_at,
-                &rejoin_at,
-                &mut endings,
-            )?
-            else {
-                continue;
-            };
-            let fused = self.fuse(&ik, start, p1, u, &path, rejoin, twin, open)?;
-            let (planned, waypoints) = fused;
-            let screened = screen(twin, &planned)?;
-            match screened {
-                Screening::Clear { .. } => {
-                    return Ok((
-                        planned,
-                        screened,
-                        RepairReport {
-                            needed: true,
-                            tries: k + 1,
-                            handover_fraction: Some(u),
-                            policy_steps: path.len() as u32,
-                            policy_waypoints: waypoints,
-                            grasp_turns: turns,
-                        },
-                    ));
-                }
-                Screening::Collision { collision, phase } => {
-                    endings.push(format!(
-                        "fused path hit {} / {} in {phase:?}",
-                        collision.pair.0, collision.pair.1
-                    ));
-                }
-            }
-        }
-        Err(AdaptiveError::RepairFailed {
-            tries: self.tries,
-            pair,
-            endings: super::rl_method::count(endings),
+        Ok(GraspRepair {
+            grasp,
+            rejoins: [q_pre_at, (q_pre_at + close) / 2],
+            close,
+            ik,
+            env: Env::new(pool, spec),
+            handovers,
+            tries: 0,
+            endings: Vec::new(),
         })
+    }
+
+    /// One more try of repair `r`: a rollout from its next hand-over point,
+    /// fused and screened; `None` when the try failed (its ending recorded).
+    fn try_repair(
+        &self,
+        r: &mut GraspRepair,
+        twin: &Twin,
+        start: &JointVector,
+    ) -> Result<Option<(PlannedTask, Screening, RepairReport)>, AdaptiveError> {
+        let open = self.ik.geometry().approach_opening_m;
+        let free = |q: JointVector| TwinState::new(q, open).with_grasp(Grasp::Free);
+        let (ik, rejoins, close) = (&r.ik, r.rejoins, r.close);
+        let rejoin_at = |q: &JointVector| -> Option<usize> {
+            rejoins.iter().copied().find(|&j| {
+                let to = ik.trajectory[j].joints;
+                j < close
+                    && move_looks_clear(twin, q, &to, open, Grasp::Free)
+                    && twin.certify_path(&[free(*q), free(to)]).is_ok()
+            })
+        };
+        let k = r.tries;
+        r.tries += 1;
+        // the tries cycle over the collision-free hand-over points, latest first
+        let (u, p1) = r.handovers[k as usize % r.handovers.len()];
+        let Some(Rollout { path, rejoin }) = self.rollout(
+            &mut r.env,
+            0,
+            p1,
+            k / r.handovers.len() as u32,
+            close - 1,
+            &rejoin_at,
+            &mut r.endings,
+        )?
+        else {
+            return Ok(None);
+        };
+        let (planned, waypoints) = self.fuse(ik, start, p1, u, &path, rejoin, twin, open)?;
+        let screened = screen(twin, &planned)?;
+        if let Screening::Collision { collision, phase } = screened {
+            r.endings.push(format!(
+                "fused path hit {} / {} in {phase:?}",
+                collision.pair.0, collision.pair.1
+            ));
+            return Ok(None);
+        }
+        Ok(Some((
+            planned,
+            screened,
+            RepairReport {
+                needed: true,
+                tries: k + 1,
+                handover_fraction: Some(u),
+                policy_steps: path.len() as u32,
+                policy_waypoints: waypoints,
+                grasp_turns: r.grasp.quarter_turns,
+                grasp_high: r.grasp.high,
+            },
+        )))
     }
 
     /// One rollout of the approach policy from `p1`, ended by reaching the
@@ -498,7 +560,9 @@ fn shortcut(twin: &Twin, p1: JointVector, path: &[JointVector], open: f32, cube:
         let mut span = MAX_SHORTCUT.min(path.len() - i);
         while span > 1 {
             let j = i + span - 1;
-            if twin.certify_path(&[free(here), free(path[j])]).is_ok() {
+            if move_looks_clear(twin, &here, &path[j], open, Grasp::AtCube(cube))
+                && twin.certify_path(&[free(here), free(path[j])]).is_ok()
+            {
                 next = j;
                 break;
             }

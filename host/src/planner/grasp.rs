@@ -11,11 +11,54 @@ use twinarm_shared::{JointVector, Phase, Scene};
 use super::ik_method::IkMethod;
 use super::trajectory::PlannedTask;
 use crate::experiment::screen::{ScreenError, Screening, screen};
-use crate::twin::Twin;
+use crate::twin::{Grasp, Twin, TwinState};
 
 /// The grasps tried, in quarter turns of yaw from the cube's own (the IK
 /// method's) grasp, in this order.
 pub const GRASP_TURNS: [i8; 4] = [0, 1, -1, 2];
+
+/// One way of gripping a cube: a quarter turn of yaw from its own, at the
+/// standard height (the catch centre just above the cube's middle, where
+/// the policies are trained to grab) or the high grasp (the pads on the
+/// cube's top, the palm above the obstacles: [`crate::planner::TaskGeometry::high_grasp`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct GraspChoice {
+    /// Quarter turns of yaw from the cube's own.
+    pub quarter_turns: i8,
+    /// The high grasp.
+    pub high: bool,
+}
+
+impl GraspChoice {
+    /// The IK method's own grasp.
+    pub const STANDARD: Self = Self {
+        quarter_turns: 0,
+        high: false,
+    };
+
+    /// At the standard height, `quarter_turns` from the cube's yaw.
+    pub const fn turned(quarter_turns: i8) -> Self {
+        Self {
+            quarter_turns,
+            high: false,
+        }
+    }
+}
+
+/// Every grasp the adaptive method tries, in this order: the standard
+/// height at each of [`GRASP_TURNS`], then the high grasp at each.
+pub const GRASPS: [GraspChoice; 8] = {
+    let mut out = [GraspChoice::STANDARD; 8];
+    let mut k = 0;
+    while k < 8 {
+        out[k] = GraspChoice {
+            quarter_turns: GRASP_TURNS[k % 4],
+            high: k >= 4,
+        };
+        k += 1;
+    }
+    out
+};
 
 /// The index of `planned`'s pre-grasp: its last approach point.
 pub fn pre_grasp_index(planned: &PlannedTask) -> usize {
@@ -38,7 +81,8 @@ pub fn screen_from_pre_grasp(twin: &Twin, planned: &PlannedTask) -> Result<Scree
 }
 
 /// The IK plan of cube `cube` from `start` at the first grasp of
-/// [`GRASP_TURNS`] that is clear from the pre-grasp on; `None` when no
+/// [`GRASP_TURNS`] at the standard height (the grasps the policies are
+/// trained on) that is clear from the pre-grasp on; `None` when no such
 /// grasp is clear (or none is in reach).
 pub fn first_clear_grasp(
     ik: &IkMethod,
@@ -48,7 +92,7 @@ pub fn first_clear_grasp(
     start: &JointVector,
 ) -> Result<Option<PlannedTask>, ScreenError> {
     for turns in GRASP_TURNS {
-        let Ok(planned) = ik.plan_grasp(scene, cube, start, turns) else {
+        let Ok(planned) = ik.plan_grasp(scene, cube, start, GraspChoice::turned(turns)) else {
             continue;
         };
         if let Screening::Clear { .. } = screen_from_pre_grasp(twin, &planned)? {
@@ -56,4 +100,27 @@ pub fn first_clear_grasp(
         }
     }
     Ok(None)
+}
+
+/// Whether grasp `grasp` of cube `cube` looks clear: the arm at the grasp,
+/// fingers open around the cube, collides with nothing (finger contact with
+/// the cube itself allowed); `None` when the grasp is out of reach (or the
+/// cell has no high grasp).
+/// About two IK solves and one check: a blocked grasp (most of them are
+/// blocked at the cube itself) is skipped without planning and screening
+/// its whole path; a clear look still needs the screening.
+pub fn grasp_looks_clear(
+    ik: &IkMethod,
+    twin: &Twin,
+    scene: &Scene,
+    cube: u8,
+    start: &JointVector,
+    grasp: GraspChoice,
+) -> Result<Option<bool>, ScreenError> {
+    let Ok(q) = ik.grasp_joints(scene, cube, start, grasp) else {
+        return Ok(None);
+    };
+    let open = ik.geometry().approach_opening_m;
+    let state = TwinState::new(q, open).with_grasp(Grasp::AtCube(cube));
+    Ok(Some(twin.collides(&state)?.is_none()))
 }

@@ -9,6 +9,7 @@ use twinarm_shared::{
 };
 
 use super::builder::Builder;
+use super::grasp::GraspChoice;
 use super::task::{TaskGeometry, TaskWaypoints};
 use super::trajectory::PlannedTask;
 
@@ -37,6 +38,9 @@ pub enum PlanError {
     /// The plan needs more segments than it holds.
     #[error("the plan needs more segments than a plan holds")]
     TooManySegments,
+    /// A high grasp was asked for where the standard grasp is as high already.
+    #[error("the cell has no high grasp: its obstacles are not taller than the standard grasp's palm")]
+    NoHighGrasp,
 }
 
 /// The IK planner for one robot and cell.
@@ -45,22 +49,32 @@ pub struct IkMethod {
     solver: IkSolver,
     cell: CellSpec,
     geometry: TaskGeometry,
+    high: Option<TaskGeometry>,
 }
 
 impl IkMethod {
     /// A planner for `model` in `cell` with the default task geometry.
     pub fn new(model: &RobotModel, cell: &CellSpec) -> Result<Self, ModelError> {
         let solver = IkSolver::new(Chain::new(model)?, IkConfig::default());
+        let geometry = TaskGeometry::for_cell(cell);
+        let tcp_to_fingertip_m = model.tool.fingertip_length_m - model.tool.tcp.xyz_m[2];
         Ok(Self {
             solver,
             cell: *cell,
-            geometry: TaskGeometry::for_cell(cell),
+            geometry,
+            high: geometry.high_grasp(cell, tcp_to_fingertip_m),
         })
     }
 
-    /// The task geometry.
+    /// The task geometry (of the standard grasp).
     pub fn geometry(&self) -> &TaskGeometry {
         &self.geometry
+    }
+
+    /// The task geometry of the high grasp, when the cell has one
+    /// ([`TaskGeometry::high_grasp`]).
+    pub fn high_geometry(&self) -> Option<&TaskGeometry> {
+        self.high.as_ref()
     }
 
     /// The IK solver (and through it the chain).
@@ -120,30 +134,58 @@ impl IkMethod {
         Ok((out, tilted))
     }
 
+    /// The joints at grasp `grasp` of cube `cube_id` (the fingers open
+    /// around it), reached as the plan reaches it: the pre-grasp from
+    /// `start`, then the grasp from there (in one solve, not the plan's
+    /// dense descent). A cheap look at a grasp before the whole plan is made.
+    pub fn grasp_joints(
+        &self,
+        scene: &Scene,
+        cube_id: u8,
+        start: &JointVector,
+        grasp: GraspChoice,
+    ) -> Result<JointVector, PlanError> {
+        let cube = scene.cube(cube_id).ok_or(PlanError::NoSuchCube(cube_id))?;
+        let geometry = if grasp.high {
+            self.high.as_ref().ok_or(PlanError::NoHighGrasp)?
+        } else {
+            &self.geometry
+        };
+        let w = TaskWaypoints::new(&self.cell, geometry, cube);
+        let yaw = w.yaw_rad + f32::from(grasp.quarter_turns) * core::f32::consts::FRAC_PI_2;
+        let (q_pre, _) = self.reach("pre-grasp", w.pre_grasp, yaw, start)?;
+        Ok(self.reach("grasp", w.grasp, yaw, &q_pre)?.0)
+    }
+
     /// Plans picking cube `cube_id` of `scene` and placing it at the target,
     /// starting at joints `start`.
     pub fn plan(&self, scene: &Scene, cube_id: u8, start: &JointVector) -> Result<PlannedTask, PlanError> {
-        self.plan_grasp(scene, cube_id, start, 0)
+        self.plan_grasp(scene, cube_id, start, GraspChoice::STANDARD)
     }
 
-    /// As [`IkMethod::plan`], gripping the cube `quarter_turns` quarter
-    /// turns of yaw away from its own yaw (a square cube grips the same at
-    /// every quarter turn; the gripper's palm and fingers do not sit the
-    /// same beside its neighbours).
+    /// As [`IkMethod::plan`], gripping the cube as `grasp` says: some
+    /// quarter turns of yaw away from its own yaw (a square cube grips the
+    /// same at every quarter turn; the gripper's palm and fingers do not sit
+    /// the same beside its neighbours), at the standard or the high grasp.
     pub fn plan_grasp(
         &self,
         scene: &Scene,
         cube_id: u8,
         start: &JointVector,
-        quarter_turns: i8,
+        grasp: GraspChoice,
     ) -> Result<PlannedTask, PlanError> {
         let cube = scene.cube(cube_id).ok_or(PlanError::NoSuchCube(cube_id))?;
         if !self.solver.chain().within_limits(start) {
             return Err(PlanError::BadStart);
         }
-        let mut w = TaskWaypoints::new(&self.cell, &self.geometry, cube);
-        w.yaw_rad += f32::from(quarter_turns) * core::f32::consts::FRAC_PI_2;
-        let open = self.geometry.approach_opening_m;
+        let geometry = if grasp.high {
+            self.high.as_ref().ok_or(PlanError::NoHighGrasp)?
+        } else {
+            &self.geometry
+        };
+        let mut w = TaskWaypoints::new(&self.cell, geometry, cube);
+        w.yaw_rad += f32::from(grasp.quarter_turns) * core::f32::consts::FRAC_PI_2;
+        let open = geometry.approach_opening_m;
         let mut b = Builder::new(cube_id, *start, open, Method::Ik);
         // approach: open, then one joint-space move to above the cube
         b.gripper(GripperCommand::Open, open, None, Phase::Approach)?;

@@ -5,13 +5,16 @@ pub mod adaptive;
 mod builder;
 pub mod grasp;
 pub mod ik_method;
+pub mod probe;
 pub mod rl_method;
 pub mod rollout;
 pub mod task;
 pub mod trajectory;
 
 pub use adaptive::{AdaptiveError, AdaptiveMethod, RepairReport};
-pub use grasp::{GRASP_TURNS, first_clear_grasp, pre_grasp_index, screen_from_pre_grasp};
+pub use grasp::{
+    GRASP_TURNS, GRASPS, GraspChoice, first_clear_grasp, grasp_looks_clear, pre_grasp_index, screen_from_pre_grasp,
+};
 pub use ik_method::{IkMethod, PlanError};
 pub use rl_method::{RlError, RlMethod};
 pub use task::{HOME, TaskGeometry, TaskWaypoints};

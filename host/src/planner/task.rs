@@ -41,7 +41,37 @@ impl TaskGeometry {
             vertical_step_m: 0.01,
         }
     }
+
+    /// The geometry of the high grasp, for a cube beside an obstacle taller
+    /// than it: the catch centre raised until the palm's bottom face clears
+    /// the obstacles' tops by [`HIGH_GRASP_CLEARANCE_M`], but no higher than
+    /// leaves the finger pads [`MIN_PAD_CONTACT_M`] of the cube; the transfer
+    /// is raised by as much, so the held cube (hanging lower under the
+    /// fingers) crosses as high as with the standard grasp. `None` when the
+    /// standard grasp is as high already. `tcp_to_fingertip_m`: how far the
+    /// fingertips reach past the TCP (the robot model's tool).
+    pub fn high_grasp(&self, cell: &CellSpec, tcp_to_fingertip_m: f32) -> Option<Self> {
+        let finger_m = cell.gripper.finger_size_m[2];
+        // palm bottom = TCP - tcp_to_fingertip + finger length
+        let palm_above_tcp_m = finger_m - tcp_to_fingertip_m;
+        let clear_z = cell.obstacle_size_m[2] + HIGH_GRASP_CLEARANCE_M - palm_above_tcp_m;
+        let cap_z = cell.cube_size_m[2] - MIN_PAD_CONTACT_M + tcp_to_fingertip_m;
+        let z = clear_z.min(cap_z);
+        let raise = z - self.grasp_z_m;
+        (raise > 1e-4).then(|| Self {
+            grasp_z_m: z,
+            transfer_z_m: self.transfer_z_m + raise,
+            ..*self
+        })
+    }
 }
+
+/// How far the palm's bottom face stays above the obstacles' tops at the
+/// high grasp, metres (the twin's gripper margin is 2 mm of it).
+pub const HIGH_GRASP_CLEARANCE_M: f32 = 0.005;
+/// The least length of the cube the finger pads hold at the high grasp,
+/// metres (chosen: 2 cm of a 6 cm wooden block, the pads' own width).
+pub const MIN_PAD_CONTACT_M: f32 = 0.02;
 
 /// TCP positions of a task (tool straight down), metres, and the grasp yaw.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -111,5 +141,32 @@ mod tests {
         let cube_bottom = w.transfer[2] - g.grasp_z_m;
         assert!(cube_bottom > PAPER_CELL.obstacle_size_m[2]);
         assert!(g.approach_opening_m > PAPER_CELL.cube_size_m[0]);
+    }
+
+    #[test]
+    fn the_high_grasp_clears_the_obstacles_with_the_palm_and_keeps_the_pads_on_the_cube() {
+        let g = TaskGeometry::for_cell(&PAPER_CELL);
+        // the paper cell: fingers 5.5 cm, fingertips 1.5 cm past the TCP
+        let h = g.high_grasp(&PAPER_CELL, 0.015).unwrap();
+        let palm_bottom = h.grasp_z_m - 0.015 + 0.055;
+        assert!(
+            (palm_bottom - (0.09 + HIGH_GRASP_CLEARANCE_M)).abs() < 1e-6,
+            "{palm_bottom}"
+        );
+        let pad_contact = 0.06 - (h.grasp_z_m - 0.015);
+        assert!(pad_contact >= MIN_PAD_CONTACT_M - 1e-6, "{pad_contact}");
+        // the held cube crosses as high as with the standard grasp
+        let bottom = |g: &TaskGeometry| g.transfer_z_m - g.grasp_z_m;
+        assert!((bottom(&h) - bottom(&g)).abs() < 1e-6);
+        assert_eq!((h.pre_height_m, h.release_gap_m), (g.pre_height_m, g.release_gap_m));
+        // obstacles lower than the standard grasp's palm: nothing to raise
+        let mut low = PAPER_CELL;
+        low.obstacle_size_m[2] = 0.03;
+        assert!(g.high_grasp(&low, 0.015).is_none());
+        // short fingers: the palm cannot clear; capped by the pads' contact
+        let mut short = PAPER_CELL;
+        short.gripper.finger_size_m[2] = 0.02;
+        let c = g.high_grasp(&short, 0.015).unwrap();
+        assert!((c.grasp_z_m - (0.06 - MIN_PAD_CONTACT_M + 0.015)).abs() < 1e-6);
     }
 }
