@@ -22,7 +22,7 @@ use crate::gripper::{CTEK_MAP, SimGripper};
 use crate::input::InputError;
 use crate::jaka::{SimController, SimControllerConfig};
 use crate::planner::{AdaptiveMethod, HOME, IkMethod};
-use crate::record::{ExecutedSample, RecordedFault, Recorder};
+use crate::record::{ExecutedSample, GripperEvent, RecordedFault, Recorder};
 use crate::run::bounds::{following_error_bound_rad, tracking_bound_rad};
 use crate::run::return_move::return_move;
 use crate::run::thread_priority::{EMULATOR_PRIORITY, spawn_realtime};
@@ -49,7 +49,7 @@ pub(crate) struct RunArgs {
     /// Write the per-task records, executions and figures as JSON to this file
     #[arg(long, value_name = "FILE")]
     json: Option<PathBuf>,
-    /// Write a recording of the run (plans, certified and executed trajectories, faults) to this file
+    /// Write a recording of the run (plans, certified and executed trajectories, gripper events, faults) to this file
     #[arg(long, value_name = "FILE")]
     record: Option<PathBuf>,
     /// Status stream port of a tcp:// robot
@@ -231,6 +231,8 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
     let executions: RefCell<Vec<TaskExecution>> = RefCell::new(Vec::new());
     // the execution of the task being observed (execute runs before observe)
     let just_executed: Cell<Option<usize>> = Cell::new(None);
+    // the gripper events of the task whose execution failed, for its recording
+    let failed_gripper: RefCell<Vec<GripperEvent>> = RefCell::new(Vec::new());
     let mut recorder = match &args.record {
         Some(_) => Some(Recorder::new("run", model, &cell).map_err(|e| InputError::new("--robot", e.to_string()))?),
         None => None,
@@ -286,6 +288,7 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
                     ControlFlow::Continue(())
                 }
                 Err(e) => {
+                    failed_gripper.replace(executor.take_failed_gripper_events());
                     fault = Some(e);
                     ControlFlow::Break(())
                 }
@@ -294,10 +297,18 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
         |obs| {
             let Some(r) = recorder.as_mut() else { return };
             let task = r.add_observed(args.method, &obs, ik);
+            if obs.planned.is_some() {
+                for event in failed_gripper.take() {
+                    r.gripper(task, event);
+                }
+            }
             if obs.planned.is_some()
                 && let Some(i) = just_executed.take()
                 && let Some(done) = executions.borrow().get(i)
             {
+                for event in &done.gripper_events {
+                    r.gripper(task, event.clone());
+                }
                 for (t_s, setpoint, measured) in &done.samples {
                     r.executed(
                         task,

@@ -65,6 +65,29 @@ fn one_group_runs_end_to_end_with_every_certified_task_done_and_no_fault() {
     assert_eq!(r["tasks"].as_u64(), Some(7));
     assert_eq!(r["executed_tasks"].as_u64(), Some(certified));
     assert!(r["executed_steps"].as_u64().unwrap() > 0, "{r}");
+    // and every gripper command of the executed tasks with its outcome: a close on the cube, an open
+    assert!(r["gripper_events"].as_u64().unwrap() >= 2 * certified, "{r}");
+    let recording: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&rec).unwrap()).unwrap();
+    for t in recording["tasks"].as_array().unwrap() {
+        let events = t["gripper_events"].as_array().unwrap();
+        if t["executed"].as_array().unwrap().is_empty() {
+            assert!(events.is_empty(), "{events:?}");
+            continue;
+        }
+        let close = events.iter().find(|e| e["command"] == "close").unwrap();
+        assert_eq!(close["object_held"], serde_json::Value::Bool(true), "{close}");
+        assert!(close["fault"].is_null(), "{close}");
+        let (at, done) = (close["t_s"].as_f64().unwrap(), close["done_t_s"].as_f64().unwrap());
+        assert!(done > at && at > 0.0, "{close}");
+        let gap = close["opening_m"].as_f64().unwrap();
+        assert!(gap > 0.0 && gap < 0.05, "{close}");
+        assert!(
+            events
+                .iter()
+                .any(|e| e["command"] == "open" && e["object_held"] == false),
+            "{events:?}"
+        );
+    }
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -26,7 +26,8 @@
 //!                | { "result": "not_planned", "reason": ".." },
 //!     "ik_collision": null | { ...the collision of the IK path the adaptive method repaired... },
 //!     "executed": [ { "t_s": 0.008, "setpoint": [6], "measured": [6] } ],
-//!     "gripper_events": [ { "t_s": 0.0, "command": "open", "done_t_s": 0.3 } ],
+//!     "gripper_events": [ { "t_s": 0.0, "command": "close", "done_t_s": 0.3,
+//!                           "opening_m": 0.025, "object_held": true, "fault": null } ],
 //!     "faults": [ { "t_s": 1.2, "fault": "following error ..." } ],
 //!     "metrics": { "plan_time_us": .., "path_length_rad": .., "first_attempt_success": true, ... }
 //!   } ],
@@ -40,7 +41,11 @@
 //! and `made_by` say which plan segment, and so which method, made each point
 //! (point 0 is the start and belongs to segment 0). `tcp_m` is the TCP
 //! position at the point from the host's forward kinematics, for drawing.
+//! A gripper event's `opening_m`, `object_held` and `fault` may be left out
+//! (read as null): `opening_m` and `object_held` are what the gripper
+//! reported once its fingers stopped, `fault` why the command failed.
 
+pub mod default_path;
 pub mod recorder;
 pub mod recording;
 

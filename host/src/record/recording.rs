@@ -102,8 +102,8 @@ pub struct ExecutedSample {
     pub measured: [f32; 6],
 }
 
-/// A gripper command during an execution.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+/// A gripper command during an execution, and its outcome.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GripperEvent {
     /// When it was commanded, seconds since the execution started.
@@ -112,6 +112,15 @@ pub struct GripperEvent {
     pub command: GripperCommand,
     /// When the gripper reported it done (none: it never did).
     pub done_t_s: Option<f64>,
+    /// The gap between the fingers once they stopped, metres (none: not known).
+    #[serde(default)]
+    pub opening_m: Option<f32>,
+    /// The gripper reported an object held once the fingers stopped (none: not known).
+    #[serde(default)]
+    pub object_held: Option<bool>,
+    /// Why the command failed (none: it did not).
+    #[serde(default)]
+    pub fault: Option<String>,
 }
 
 /// A fault, with when it happened.
@@ -371,6 +380,14 @@ impl Recording {
                     return Err(format!("tasks[{i}].executed[{k}] is not finite or goes back in time"));
                 }
                 last_t = e.t_s;
+            }
+            for (k, g) in t.gripper_events.iter().enumerate() {
+                let done_ok = g.done_t_s.is_none_or(|d| d.is_finite() && d >= g.t_s);
+                if !g.t_s.is_finite() || !done_ok || g.opening_m.is_some_and(|o| !o.is_finite()) {
+                    return Err(format!(
+                        "tasks[{i}].gripper_events[{k}] is not finite or is done before it was commanded"
+                    ));
+                }
             }
             if let Some(plan) = &t.plan
                 && plan.cube_id != t.cube

@@ -7,6 +7,7 @@ use core::time::Duration;
 use std::path::PathBuf;
 use std::sync::mpsc::{self, Receiver, Sender};
 use std::thread::JoinHandle;
+use std::time::Instant;
 
 use twinarm_shared::{JointVector, RobotModel};
 
@@ -14,11 +15,12 @@ use super::core_link::CoreLink;
 use super::core_process::{CoreProcess, CoreReport};
 use super::deviation::max_deviation_rad;
 use super::error::RunError;
-use super::gripper_worker::GripperWorker;
+use super::gripper_worker::{GripperLog, GripperLogEntry, GripperWorker, take_log};
 use super::relay::{Executed, Relay, RelayStats, Request, TaskExecution};
 use super::robot_link::{RobotAddrs, RobotLink};
 use super::task_input::TaskInput;
 use crate::gripper::{Gripper, GripperConfig};
+use crate::record::GripperEvent;
 
 /// Joints within this of the home pose count as standing there, radians.
 pub const HOME_TOLERANCE_RAD: f32 = 1e-3;
@@ -65,6 +67,27 @@ pub struct Executor {
     results: Receiver<Result<Executed, RunError>>,
     thread: Option<JoinHandle<Result<RelayStats, RunError>>>,
     next_id: u32,
+    gripper_log: GripperLog,
+    /// The gripper events of the last task that failed, until taken.
+    failed_gripper_events: Vec<GripperEvent>,
+    /// When the last task was sent.
+    task_sent: Option<Instant>,
+}
+
+/// `entries` as a recording's events, their times counted from `zero`.
+pub fn gripper_events(entries: &[GripperLogEntry], zero: Instant) -> Vec<GripperEvent> {
+    let since = |t: Instant| t.saturating_duration_since(zero).as_secs_f64();
+    entries
+        .iter()
+        .map(|e| GripperEvent {
+            t_s: since(e.commanded_at),
+            command: e.command,
+            done_t_s: e.done_at.map(since),
+            opening_m: e.opening_m,
+            object_held: e.object_held,
+            fault: e.fault.clone(),
+        })
+        .collect()
 }
 
 fn not_at_home(q: &JointVector, home: &JointVector) -> Option<RunError> {
@@ -94,6 +117,8 @@ impl Executor {
         let (res_tx, res_rx) = mpsc::channel::<Result<Executed, RunError>>();
         let (ready_tx, ready_rx) = mpsc::channel::<Result<(), String>>();
         let c = config.clone();
+        let gripper_log = GripperLog::default();
+        let log = gripper_log.clone();
         let thread = std::thread::Builder::new()
             .name("relay".into())
             .spawn(move || -> Result<RelayStats, RunError> {
@@ -116,7 +141,7 @@ impl Executor {
                             source,
                         }
                     })?;
-                    let gripper = GripperWorker::start(gripper)?;
+                    let gripper = GripperWorker::start(gripper, log)?;
                     let link = CoreLink::open(&c.service_prefix)?;
                     Ok(Relay {
                         link,
@@ -144,6 +169,9 @@ impl Executor {
             results: res_rx,
             thread: Some(thread),
             next_id: 1,
+            gripper_log,
+            failed_gripper_events: Vec::new(),
+            task_sent: None,
         };
         match ready_rx.recv() {
             Ok(Ok(())) => Ok(ex),
@@ -177,14 +205,36 @@ impl Executor {
         self.core.as_ref().map(CoreProcess::id)
     }
 
-    /// Executes one certified task and waits until it is done.
+    /// The gripper events of the last task whose execution failed (the
+    /// command that failed with its fault among them); empty once taken.
+    pub fn take_failed_gripper_events(&mut self) -> Vec<GripperEvent> {
+        core::mem::take(&mut self.failed_gripper_events)
+    }
+
+    /// Executes one certified task and waits until it is done. A task that
+    /// fails leaves its gripper events for [`Self::take_failed_gripper_events`].
     pub fn execute(&mut self, task: TaskInput) -> Result<TaskExecution, RunError> {
+        let r = self.execute_inner(&task);
+        if r.is_err() {
+            // the relay has ended (joined) and with it the gripper thread: the log is complete
+            let zero = self.task_sent.unwrap_or_else(Instant::now);
+            self.failed_gripper_events = gripper_events(&take_log(&self.gripper_log), zero);
+        }
+        r
+    }
+
+    fn execute_inner(&mut self, task: &TaskInput) -> Result<TaskExecution, RunError> {
         let id = self.next_id;
         self.next_id += 1;
+        // commands of an earlier task that were never claimed are not this task's
+        drop(take_log(&self.gripper_log));
+        let zero = Instant::now();
+        self.task_sent = Some(zero);
         let sent = self.requests.send(Request::Execute {
             id,
             plan: Box::new(task.plan.clone()),
             snapshot: task.snapshot,
+            sent: zero,
         });
         if sent.is_err() {
             return Err(self.relay_error());
@@ -200,6 +250,7 @@ impl Executor {
                 digest: done.digest,
                 certified_digest: task.plan.trajectory_digest,
                 duration_s: done.duration_s,
+                gripper_events: gripper_events(&take_log(&self.gripper_log), zero),
                 samples: done.samples,
             }),
             Ok(Err(_)) | Err(_) => Err(self.relay_error()),

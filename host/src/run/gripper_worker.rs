@@ -1,10 +1,15 @@
 //! The gripper on a thread of its own, so a finger motion (up to a second
 //! of Modbus polling) never holds up the servo stream: commands go in by
 //! sequence number, and each comes back done (with the grip state) or failed.
+//! The thread also logs every command it runs, with when it was commanded,
+//! when it was done, where the fingers stopped and why it failed, into a
+//! [`GripperLog`] the executor turns into a recording's gripper events.
 
 use core::time::Duration;
 use std::sync::mpsc::{self, Receiver, Sender, TryRecvError};
+use std::sync::{Arc, Mutex, PoisonError};
 use std::thread::JoinHandle;
+use std::time::Instant;
 
 use twinarm_shared::GripperCommand;
 
@@ -23,10 +28,61 @@ pub struct GripperDone {
     pub status: GripperStatus,
 }
 
+/// One command as the gripper thread ran it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GripperLogEntry {
+    /// The command's sequence number.
+    pub seq: u16,
+    /// Open or close.
+    pub command: GripperCommand,
+    /// When the relay commanded it.
+    pub commanded_at: Instant,
+    /// When the fingers stopped or the command failed (none: still running).
+    pub done_at: Option<Instant>,
+    /// The gap between the fingers once they stopped, metres (none: not known).
+    pub opening_m: Option<f32>,
+    /// An object was held once the fingers stopped (none: not known).
+    pub object_held: Option<bool>,
+    /// Why it failed (none: it did not, or it is still running).
+    pub fault: Option<String>,
+}
+
+/// The gripper thread's log, shared with whoever reads it (it grows until
+/// drained with [`take_log`]).
+pub type GripperLog = Arc<Mutex<Vec<GripperLogEntry>>>;
+
+/// Takes every entry logged so far out of `log`.
+pub fn take_log(log: &GripperLog) -> Vec<GripperLogEntry> {
+    core::mem::take(&mut *log.lock().unwrap_or_else(PoisonError::into_inner))
+}
+
+/// Enters a finished command's outcome into its log entry.
+fn log_outcome(log: &GripperLog, seq: u16, r: &Result<GripperStatus, RunError>) {
+    let mut entries = log.lock().unwrap_or_else(PoisonError::into_inner);
+    let Some(e) = entries.iter_mut().rev().find(|e| e.seq == seq) else {
+        return;
+    };
+    e.done_at = Some(Instant::now());
+    match r {
+        Ok(status) => {
+            e.opening_m = Some(status.opening_m);
+            e.object_held = Some(status.object_held);
+        }
+        Err(err) => {
+            if let RunError::GripperMissed { opening_m, .. } = err {
+                // the fingers stopped, but not as commanded: closed on nothing, or opened still holding
+                e.opening_m = Some(*opening_m);
+                e.object_held = Some(e.command == GripperCommand::Open);
+            }
+            e.fault = Some(err.to_string());
+        }
+    }
+}
+
 /// The worker thread and its channels.
 #[derive(Debug)]
 pub struct GripperWorker {
-    commands: Option<Sender<(u16, GripperCommand)>>,
+    commands: Option<Sender<(u16, GripperCommand, Instant)>>,
     results: Receiver<Result<GripperDone, RunError>>,
     thread: Option<JoinHandle<()>>,
 }
@@ -62,7 +118,8 @@ fn run_one(gripper: &mut Gripper, command: GripperCommand) -> Result<GripperStat
 impl GripperWorker {
     /// Initialises and opens `gripper` (blocking, before the servo stream
     /// starts), then serves commands on a thread.
-    pub fn start(mut gripper: Gripper) -> Result<Self, RunError> {
+    /// Every command it runs is logged in `log`.
+    pub fn start(mut gripper: Gripper, log: GripperLog) -> Result<Self, RunError> {
         gripper.init().map_err(|source| RunError::Gripper {
             what: "initialising",
             source,
@@ -72,13 +129,27 @@ impl GripperWorker {
             source,
         })?;
         run_one(&mut gripper, GripperCommand::Open)?;
-        let (ctx, crx) = mpsc::channel::<(u16, GripperCommand)>();
+        let (ctx, crx) = mpsc::channel::<(u16, GripperCommand, Instant)>();
         let (rtx, rrx) = mpsc::channel();
         let thread = std::thread::Builder::new()
             .name("gripper".into())
             .spawn(move || {
-                for (seq, command) in crx {
-                    let r = run_one(&mut gripper, command).map(|status| GripperDone { seq, status });
+                for (seq, command, commanded_at) in crx {
+                    log.lock()
+                        .unwrap_or_else(PoisonError::into_inner)
+                        .push(GripperLogEntry {
+                            seq,
+                            command,
+                            commanded_at,
+                            done_at: None,
+                            opening_m: None,
+                            object_held: None,
+                            fault: None,
+                        });
+                    let r = run_one(&mut gripper, command);
+                    // logged before the relay hears of it: a finished task's log is complete
+                    log_outcome(&log, seq, &r);
+                    let r = r.map(|status| GripperDone { seq, status });
                     let failed = r.is_err();
                     if rtx.send(r).is_err() || failed {
                         break;
@@ -97,7 +168,7 @@ impl GripperWorker {
     pub fn command(&self, seq: u16, command: GripperCommand) -> Result<(), RunError> {
         self.commands
             .as_ref()
-            .and_then(|c| c.send((seq, command)).ok())
+            .and_then(|c| c.send((seq, command, Instant::now())).ok())
             .ok_or_else(|| RunError::RelayGone("the gripper thread has ended".into()))
     }
 
@@ -118,5 +189,70 @@ impl Drop for GripperWorker {
         if let Some(t) = self.thread.take() {
             let _ = t.join();
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+    use super::*;
+    use crate::gripper::{CTEK_MAP, GripperConfig, SimGripper};
+    use twinarm_shared::PAPER_CELL;
+
+    fn wait_result(w: &GripperWorker) -> Result<GripperDone, RunError> {
+        let t0 = Instant::now();
+        loop {
+            if let Some(r) = w.poll() {
+                return r;
+            }
+            assert!(
+                t0.elapsed() < Duration::from_secs(10),
+                "no answer from the gripper thread"
+            );
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+
+    #[test]
+    fn every_command_is_logged_with_its_outcome_and_a_missed_grip_with_its_fault() {
+        let sim = SimGripper::spawn(CTEK_MAP, PAPER_CELL.gripper.max_opening_m).unwrap();
+        let cube_m = PAPER_CELL.cube_size_m[0];
+        sim.set_cube_width_m(Some(cube_m));
+        let gripper = Gripper::open(sim.client_path(), GripperConfig::default()).unwrap();
+        let log = GripperLog::default();
+        let w = GripperWorker::start(gripper, log.clone()).unwrap();
+        assert!(
+            take_log(&log).is_empty(),
+            "the opening at start is not a task's command"
+        );
+        w.command(1, GripperCommand::Close).unwrap();
+        let done = wait_result(&w).unwrap();
+        assert_eq!(done.seq, 1);
+        w.command(2, GripperCommand::Open).unwrap();
+        wait_result(&w).unwrap();
+        let entries = take_log(&log);
+        assert_eq!(entries.len(), 2, "{entries:?}");
+        let close = &entries[0];
+        assert_eq!((close.seq, close.command), (1, GripperCommand::Close));
+        assert!(close.done_at.is_some_and(|d| d >= close.commanded_at));
+        assert_eq!(close.object_held, Some(true));
+        let gap = close.opening_m.unwrap();
+        assert!((gap - cube_m).abs() < 2e-3, "closed on the cube at {gap} m");
+        assert!(close.fault.is_none());
+        assert_eq!(entries[1].object_held, Some(false));
+        assert!(entries[1].opening_m.unwrap() > gap);
+        // no cube between the fingers: the close fails, logged with its fault before it is reported
+        sim.set_cube_width_m(None);
+        w.command(3, GripperCommand::Close).unwrap();
+        assert!(wait_result(&w).is_err());
+        let entries = take_log(&log);
+        assert_eq!(entries.len(), 1, "{entries:?}");
+        assert_eq!(entries[0].object_held, Some(false));
+        assert!(
+            entries[0].fault.as_deref().is_some_and(|f| !f.is_empty()),
+            "{entries:?}"
+        );
+        assert!(entries[0].done_at.is_some());
     }
 }

@@ -20,6 +20,7 @@ use super::core_link::CoreLink;
 use super::error::RunError;
 use super::gripper_worker::GripperWorker;
 use super::robot_link::RobotLink;
+use crate::record::GripperEvent;
 
 /// What the executor asks of the relay.
 #[derive(Debug)]
@@ -32,6 +33,8 @@ pub(crate) enum Request {
         plan: Box<Plan>,
         /// Its scene snapshot.
         snapshot: SceneSnapshot,
+        /// When the executor sent it: the zero of the task's times.
+        sent: Instant,
     },
     /// Shut the core down, leave servo mode, end.
     Finish,
@@ -73,6 +76,8 @@ pub struct TaskExecution {
     pub certified_digest: u64,
     /// Wall-clock time from sending the plan to done, seconds.
     pub duration_s: f64,
+    /// Every gripper command of the task and its outcome (times from sending the plan).
+    pub gripper_events: Vec<GripperEvent>,
     /// Per core step: seconds since the plan was sent, the setpoint, the last measured joints
     /// (for recordings; not in the JSON).
     #[serde(skip)]
@@ -154,7 +159,12 @@ impl Relay {
         loop {
             if running.is_none() && l.core_ready {
                 match requests.try_recv() {
-                    Ok(Request::Execute { id, plan, snapshot }) => {
+                    Ok(Request::Execute {
+                        id,
+                        plan,
+                        snapshot,
+                        sent,
+                    }) => {
                         if let Err(e) = self.link.send_plan(id, &plan, &snapshot, l.robot_state) {
                             return self.fail(&mut l, e, results);
                         }
@@ -167,7 +177,7 @@ impl Relay {
                             samples: Vec::new(),
                             accepted: false,
                             steps: 0,
-                            sent: Instant::now(),
+                            sent,
                         });
                     }
                     Ok(Request::Finish) | Err(TryRecvError::Disconnected) => return self.finish(&mut l),

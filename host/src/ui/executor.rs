@@ -223,13 +223,18 @@ pub fn execute(
                 t_s,
                 command: o.gripper,
                 done_t_s: None,
+                opening_m: None,
+                object_held: None,
+                fault: None,
             });
         }
         let since = gripper_since.elapsed().as_secs_f64();
         if gripper_done_seq != gripper_seq && since >= cfg.gripper_time_s {
             gripper_done_seq = gripper_seq;
             if let Some(e) = out.gripper.last_mut() {
+                // the simulated fingers end where they were sent (nothing is sensed)
                 e.done_t_s = Some(t_s);
+                e.opening_m = Some(opening_to);
             }
         }
         let u = if cfg.gripper_time_s > 0.0 {
