@@ -13,7 +13,7 @@ use crate::experiment::report;
 use crate::experiment::{self, ExperimentConfig, FailureKind, MethodName, Summary, TaskRecord};
 use crate::input::InputError;
 use crate::planner::{AdaptiveMethod, RlMethod};
-use crate::record::Recorder;
+use crate::record::{Recorder, default_path};
 use crate::scene_cmd::CellArg;
 use crate::scene_gen::SceneMode;
 
@@ -53,9 +53,13 @@ pub(crate) struct ExperimentArgs {
     /// host/src/experiment/noise.rs), so placing accuracy reads against the paper's physical cell
     #[arg(long, value_enum, default_value_t = NoiseChoice::None, conflicts_with = "perception")]
     noise: NoiseChoice,
-    /// Write a recording of every task (scene, plan, trajectory, screening, figures) to this file
+    /// Write the recording of every task (scene, plan, trajectory, screening, figures) to this file (default:
+    /// DIR/recording.json with --report, else a new file in ./recordings/)
     #[arg(long, value_name = "FILE")]
     record: Option<PathBuf>,
+    /// Write no recording (unless --record or --report names where)
+    #[arg(long, conflicts_with = "record")]
+    no_record: bool,
     #[command(flatten)]
     cell: CellArg,
 }
@@ -142,6 +146,47 @@ fn planner(
     }
 }
 
+/// Where the recording goes.
+#[derive(Clone, Debug, PartialEq, Eq)]
+enum Destination {
+    /// This file (`--record`, or the report folder's `recording.json`).
+    File(PathBuf),
+    /// A new file in `./recordings/`.
+    Default,
+}
+
+/// Every experiment leaves a recording: at `--record`, in the `--report`
+/// folder, else (without `--no-record`) in `./recordings/`.
+fn recording_destinations(args: &ExperimentArgs) -> Vec<Destination> {
+    let mut out = Vec::new();
+    if let Some(path) = &args.record {
+        out.push(Destination::File(path.clone()));
+    }
+    if let Some(dir) = &args.report {
+        out.push(Destination::File(dir.join("recording.json")));
+    }
+    if out.is_empty() && !args.no_record {
+        out.push(Destination::Default);
+    }
+    out
+}
+
+/// A new file in `./recordings/` named after the run (created with the folder; an existing file is never reused).
+fn default_recording_path(args: &ExperimentArgs) -> Result<PathBuf, CmdError> {
+    let method = format!("{:?}", args.method).to_lowercase();
+    let unix_s = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    let stem = default_path::experiment_stem(1, args.groups, args.seed, &method, unix_s);
+    let dir = PathBuf::from(default_path::DEFAULT_DIR);
+    default_path::reserve(&dir, &stem).map_err(|e| {
+        CmdError::Output(format!(
+            "the default recording in {}/: {e} (--record FILE names another place, --no-record writes none)",
+            dir.display()
+        ))
+    })
+}
+
 #[derive(Serialize)]
 struct Report<'a> {
     config: &'a ExperimentConfig,
@@ -162,11 +207,11 @@ pub(crate) fn run(args: &ExperimentArgs, model: &RobotModel) -> Result<Output, C
     } else {
         None
     };
-    let mut recorder = match &args.record {
-        Some(_) => {
-            Some(Recorder::new("experiment", model, &cell).map_err(|e| InputError::new("--robot", e.to_string()))?)
-        }
-        None => None,
+    let mut destinations = recording_destinations(args);
+    let mut recorder = if destinations.is_empty() {
+        None
+    } else {
+        Some(Recorder::new("experiment", model, &cell).map_err(|e| InputError::new("--robot", e.to_string()))?)
     };
     let chain = twinarm_rt_core::Chain::new(model).map_err(|e| InputError::new("--robot", e.to_string()))?;
     let mut runs: Vec<MethodRun> = Vec::new();
@@ -220,12 +265,24 @@ pub(crate) fn run(args: &ExperimentArgs, model: &RobotModel) -> Result<Output, C
         });
     }
     let summaries: Vec<Summary> = runs.iter().map(|r| r.summary.clone()).collect();
-    if let (Some(path), Some(r)) = (&args.record, recorder.as_mut()) {
+    let mut recorded: Vec<PathBuf> = Vec::new();
+    if let Some(r) = recorder.as_mut() {
         match summaries.as_slice() {
             [one] => r.set_summary(one),
             many => r.set_summaries(many),
         }
-        r.save(path).map_err(|e| CmdError::Output(e.to_string()))?;
+        if let Some(dir) = &args.report {
+            std::fs::create_dir_all(dir).map_err(|e| CmdError::Output(format!("{}: {e}", dir.display())))?;
+        }
+        for d in destinations.drain(..) {
+            let path = match d {
+                Destination::File(path) => path,
+                Destination::Default => default_recording_path(args)?,
+            };
+            r.save(&path).map_err(|e| CmdError::Output(e.to_string()))?;
+            eprintln!("twinarm: recording written to {}", path.display());
+            recorded.push(path);
+        }
     }
     if let Some(path) = &args.json {
         let mut text = json_report(&runs)?;
@@ -250,6 +307,9 @@ pub(crate) fn run(args: &ExperimentArgs, model: &RobotModel) -> Result<Output, C
     if let Some(dir) = &args.report {
         let written = report::write(dir, &runs, &out).map_err(|e| CmdError::Output(e.to_string()))?;
         out.push_str(&format!("\nreport: {}\n", written.display()));
+    }
+    for path in &recorded {
+        out.push_str(&format!("\nrecording: {}\n", path.display()));
     }
     Ok(Output {
         json: out.trim_end().to_string(),

@@ -28,6 +28,7 @@ fn the_ik_experiment_prints_the_table_and_writes_every_task() {
     let json = tmp("experiment-cli-ik.json");
     let r = twinarm(&[
         "experiment",
+        "--no-record",
         "--method",
         "ik",
         "--groups",
@@ -66,7 +67,14 @@ fn the_ik_experiment_prints_the_table_and_writes_every_task() {
     }
     // the same run twice gives the same outcomes (timings aside)
     let again = tmp("experiment-cli-ik-again.json");
-    twinarm(&["experiment", "--groups", "2", "--json", again.to_str().unwrap()]);
+    twinarm(&[
+        "experiment",
+        "--no-record",
+        "--groups",
+        "2",
+        "--json",
+        again.to_str().unwrap(),
+    ]);
     let b: Value = serde_json::from_str(&std::fs::read_to_string(&again).unwrap()).unwrap();
     let outcome = |v: &Value| -> Vec<(Value, Value, Value)> {
         v["tasks"]
@@ -81,12 +89,22 @@ fn the_ik_experiment_prints_the_table_and_writes_every_task() {
 
 #[test]
 fn the_rl_method_runs_and_bad_arguments_exit_2() {
-    let r = twinarm(&["experiment", "--method", "rl", "--groups", "1", "--tries", "2"]);
+    let r = twinarm(&[
+        "experiment",
+        "--no-record",
+        "--method",
+        "rl",
+        "--groups",
+        "1",
+        "--tries",
+        "2",
+    ]);
     assert_eq!(r.code, 0, "{}", r.stderr);
     assert!(r.stdout.contains("| RL (PPO) | twinarm, twin |"), "{}", r.stdout);
     assert!(r.stdout.contains("7 tasks;"), "{}", r.stdout);
     let r = twinarm(&[
         "experiment",
+        "--no-record",
         "--method",
         "adaptive",
         "--groups",
@@ -180,6 +198,7 @@ fn the_adaptive_experiment_is_deterministic_and_never_executes_an_unrepaired_pat
         let json = tmp(name);
         let r = twinarm(&[
             "experiment",
+            "--no-record",
             "--method",
             "adaptive",
             "--groups",
@@ -259,4 +278,17 @@ fn all_three_methods_run_on_the_same_scenes_and_write_a_report() {
     let results: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
     assert_eq!(results.as_array().map(Vec::len), Some(3));
+    // the report folder holds the run's recording: every method's tasks and the three summaries
+    let rec = out.join("recording.json");
+    assert!(
+        r.stdout.contains(&format!("recording: {}", rec.display())),
+        "{}",
+        r.stdout
+    );
+    let s = twinarm(&["replay", rec.to_str().unwrap()]);
+    assert_eq!(s.code, 0, "{}", s.stderr);
+    let s = s.json();
+    assert_eq!(s["source"], "experiment");
+    assert_eq!(s["tasks"], 21);
+    assert_eq!(s["experiment"].as_array().map(Vec::len), Some(3), "{s}");
 }

@@ -99,3 +99,55 @@ fn bad_truncated_and_other_version_recordings_are_refused() {
     twinarm(&["replay", garbage.to_str().unwrap()]).assert_bad_input(&["garbage.json", "malformed JSON"]);
     twinarm(&["replay", "/nonexistent/r.json"]).assert_bad_input(&["/nonexistent/r.json", "cannot read"]);
 }
+
+#[test]
+fn an_experiment_without_record_leaves_a_new_recording_in_recordings_and_no_record_leaves_none() {
+    let dir = tmp("record-cli-default");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let run = |extra: &[&str]| {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_twinarm"))
+            .args(["experiment", "--method", "ik", "--groups", "1"])
+            .args(extra)
+            .current_dir(&dir)
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+        String::from_utf8(out.stdout).unwrap()
+    };
+    let listing = || {
+        let mut v: Vec<String> = std::fs::read_dir(dir.join("recordings"))
+            .map(|d| {
+                d.map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+                    .collect()
+            })
+            .unwrap_or_default();
+        v.sort();
+        v
+    };
+    let first = run(&[]);
+    let files = listing();
+    assert_eq!(files.len(), 1, "{files:?}");
+    assert!(
+        files[0].starts_with("experiment-g1-1-seed1-ik-") && files[0].ends_with(".json"),
+        "{files:?}"
+    );
+    assert!(
+        first.contains(&format!("recording: recordings/{}", files[0])),
+        "{first}"
+    );
+    let path = dir.join("recordings").join(&files[0]);
+    let r = twinarm(&["replay", path.to_str().unwrap()]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    assert_eq!(r.json()["tasks"], 7);
+    let before = std::fs::read(&path).unwrap();
+    // a second run (perhaps in the same second) gets a new file and leaves the first alone
+    run(&[]);
+    assert_eq!(listing().len(), 2, "{:?}", listing());
+    assert_eq!(std::fs::read(&path).unwrap(), before);
+    // --no-record: none
+    let out = run(&["--no-record"]);
+    assert!(!out.contains("recording:"), "{out}");
+    assert_eq!(listing().len(), 2, "{:?}", listing());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
