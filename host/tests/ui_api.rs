@@ -24,6 +24,7 @@ fn app() -> Arc<App> {
             cell: PAPER_CELL,
             scene: (scene, "group 1".into()),
             adaptive: Err("not loaded in this test".into()),
+            rl: Err("not loaded in this test".into()),
             record_path: None,
             policy_path: "none".into(),
             exec: ExecConfig {
@@ -59,6 +60,8 @@ fn bad_requests_are_refused_with_the_reason_and_change_nothing() {
         json!({"id": 3, "type": "plan", "cube": 0, "method": "adaptive"}),
     ));
     assert!(e.contains("not available"), "{e}");
+    let e = error_of(&ask(&app, json!({"id": 3, "type": "plan", "cube": 0, "method": "rl"})));
+    assert!(e.contains("rl is not available: not loaded in this test"), "{e}");
     let e = error_of(&ask(&app, json!({"id": 4, "type": "execute"})));
     assert!(e.contains("nothing to execute"), "{e}");
     let e = error_of(&ask(
@@ -213,6 +216,7 @@ fn a_controller_at_a_tcp_address_is_driven_the_same_way() {
             cell: PAPER_CELL,
             scene: (scene, "group 1".into()),
             adaptive: Err("not loaded in this test".into()),
+            rl: Err("not loaded in this test".into()),
             record_path: None,
             policy_path: "none".into(),
             exec: ExecConfig {
@@ -239,5 +243,48 @@ fn a_controller_at_a_tcp_address_is_driven_the_same_way() {
     for (j, v) in last.as_array().unwrap().iter().enumerate() {
         let d = (f64::from(q.rad[j]) - v.as_f64().unwrap()).abs();
         assert!(d < 1e-3, "joint {j} ends {d} rad from the plan");
+    }
+}
+
+#[test]
+fn an_rl_plan_is_answered_with_its_path_or_its_own_error_and_only_a_certified_one_executes() {
+    let scene = scene_gen::generate(&PAPER_CELL, 1, SceneMode::Paper).unwrap();
+    let link = RobotLink::connect(&RobotArg::Sim, &JAKA_ZU3).unwrap();
+    let rl = twinarm_host::ui::load_rl(&JAKA_ZU3, &PAPER_CELL);
+    assert!(rl.is_ok(), "the shipped rl policies load: {:?}", rl.as_ref().err());
+    let app = App::new(
+        SessionConfig {
+            model: JAKA_ZU3,
+            cell: PAPER_CELL,
+            scene: (scene, "group 1".into()),
+            adaptive: Err("not loaded in this test".into()),
+            rl,
+            record_path: None,
+            policy_path: "none".into(),
+            exec: ExecConfig::default(),
+            cameras: json!([]),
+        },
+        link,
+    )
+    .unwrap();
+    assert!(app.info()["methods"]["rl"].is_null(), "{}", app.info());
+    let r = ask(&app, json!({"id": 1, "type": "plan", "cube": 0, "method": "rl"}));
+    assert_eq!(r["type"], "reply", "{r}");
+    let task = &r["task"];
+    assert_eq!(task["method"], "rl", "{task}");
+    match task["screening"]["result"].as_str().unwrap() {
+        "certified" => {
+            assert_eq!(r["executable"], true, "{r}");
+            assert!(!task["trajectory"].as_array().unwrap().is_empty(), "{task}");
+        }
+        "collision" => assert_eq!(r["executable"], false, "{r}"),
+        "not_planned" => {
+            assert_eq!(r["executable"], false, "{r}");
+            let reason = task["screening"]["reason"].as_str().unwrap();
+            assert!(reason.starts_with("rl: "), "the rl method's own error: {reason}");
+            let e = error_of(&ask(&app, json!({"id": 2, "type": "execute"})));
+            assert!(e.contains("nothing to execute"), "{e}");
+        }
+        other => panic!("unexpected screening {other}: {task}"),
     }
 }

@@ -3,12 +3,14 @@
 // the scene of a given scene file, a plan is requested and drawn, execution
 // moves the robot on the page (the joints the page shows match the
 // emulator's), a replay reaches its end, bad requests show errors and change
-// nothing. Screenshots go to target/ui-test/ (ui-plan.png: the repaired
-// plan drawn; ui.png: the page at the end).
+// nothing, an rl plan shows its path or its error, and a recording made by
+// `twinarm experiment` replays a certified task to its end. Screenshots go
+// to target/ui-test/ (ui-plan.png: the repaired plan drawn; ui.png: the
+// page at the end).
 //
 // Usage: node ui/tests/browser.mjs [path/to/twinarm]   (default target/debug/twinarm)
 // Environment: CHROMIUM (default /usr/bin/chromium).
-import { spawn } from 'node:child_process';
+import { spawn, spawnSync } from 'node:child_process';
 import { mkdirSync, mkdtempSync, rmSync, existsSync } from 'node:fs';
 import { tmpdir } from 'node:os';
 import { join, resolve, dirname } from 'node:path';
@@ -27,6 +29,20 @@ mkdirSync(out, { recursive: true });
 const recordPath = join(out, 'session.recording.json');
 rmSync(recordPath, { force: true });
 const sceneFile = join(here, 'scene.json');
+const experimentRecord = join(out, 'experiment.recording.json');
+rmSync(experimentRecord, { force: true });
+
+// a recording of the experiment (group 1, adaptive), made with the binary under test before the page starts
+function makeExperimentRecording() {
+  const r = spawnSync(bin, ['experiment', '--groups', '1', '--method', 'adaptive', '--record', experimentRecord], {
+    cwd: root,
+    encoding: 'utf8',
+    timeout: 600000,
+  });
+  if (r.status !== 0) {
+    throw new Error(`twinarm experiment --record exited with ${r.status}: ${r.stderr || r.error}`);
+  }
+}
 
 const results = [];
 const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
@@ -88,6 +104,7 @@ let server;
 let context;
 const profile = mkdtempSync(join(tmpdir(), 'twinarm-chromium-'));
 try {
+  makeExperimentRecording();
   server = await startServer();
   console.log(`twinarm ui at ${server.ready.url}`);
   context = await chromium.launchPersistentContext(profile, {
@@ -127,7 +144,7 @@ try {
     await page.evaluate(() => window.twinarm.sendRaw('{this is not json'));
     await page.evaluate(() => window.twinarm.request('plan', { cube: 42, method: 'ik' }));
     await page.evaluate(() => window.twinarm.request('execute'));
-    await page.evaluate(() => window.twinarm.request('plan', { cube: 0, method: 'rl' }));
+    await page.evaluate(() => window.twinarm.request('plan', { cube: 0, method: 'teleport' }));
     const errs = await until(page, 'four errors', (n) => {
       const e = window.twinarm.errors();
       return e.length >= n + 4 ? e.slice(n) : null;
@@ -136,11 +153,31 @@ try {
     assert(/malformed JSON/.test(all), `no malformed-JSON error in ${all}`);
     assert(/unknown cube 42: the scene has cubes \[0, 1, 2, 6\]/.test(all), `no unknown-cube error in ${all}`);
     assert(/nothing to execute/.test(all), `no nothing-to-execute error in ${all}`);
-    assert(/rl .*not offered on the page yet/.test(all), `no rl error in ${all}`);
+    assert(/teleport/.test(all), `no unknown-method error in ${all}`);
     const shown = await page.$$eval('#faults li', (l) => l.map((x) => x.textContent).join('\n'));
     assert(/unknown cube 42/.test(shown), 'the unknown-cube error is not on the page');
     const d = await page.evaluate(() => document.getElementById('scene-label').dataset.cubes);
     assert(d === '4', `the scene changed to ${d} cubes`);
+  });
+
+  await check('an rl plan shows its path or its own error', async () => {
+    const offered = await page.$eval('#method option[value="rl"]', (o) => o.textContent);
+    assert(offered === 'rl', `the rl method is offered as "${offered}"`);
+    await page.selectOption('#method', 'rl');
+    await page.selectOption('#cube', '0');
+    await page.evaluate(() => { delete document.getElementById('plan-info').dataset.result; });
+    await page.click('#plan');
+    const result = await until(page, 'the rl plan', () => document.getElementById('plan-info').dataset.result, null, 300000);
+    const d = await page.evaluate(() => ({ text: document.getElementById('plan-info').textContent, n: window.twinarm.counts(), dis: document.getElementById('execute').disabled }));
+    assert(/^rl cube 0/.test(d.text), `the plan shown is not the rl one: ${d.text}`);
+    if (result === 'not_planned') {
+      assert(/not planned: rl: \S/.test(d.text), `no rl error shown: ${d.text}`);
+      assert(d.dis, 'execute is enabled without a plan');
+    } else {
+      assert(d.n.ikSegments + d.n.policySegments >= 1, `the rl path is not drawn: ${JSON.stringify(d.n)}`);
+      assert(d.dis === (result !== 'certified'), `execute enabled: ${!d.dis} for a ${result} plan`);
+    }
+    console.log(`     rl plan: ${d.text}`);
   });
 
   await check('a colliding IK path is drawn with its collision marked and cannot be executed', async () => {
@@ -212,6 +249,25 @@ try {
     await page.selectOption('#replay-task', idx);
     const r0 = await page.evaluate(() => window.twinarm.replay());
     assert(r0.source === 'executed' && r0.frames > 10 && !r0.ended, `replay ${JSON.stringify(r0)}`);
+    await page.click('#replay-play');
+    await until(page, 'the end of the replay', () => document.getElementById('replay-info').dataset.ended === 'yes', null, 180000);
+    const r1 = await page.evaluate(() => window.twinarm.replay());
+    assert(r1.ended && r1.index === r1.frames - 1, `replay ${JSON.stringify(r1)}`);
+  });
+
+  await check("a recording of `twinarm experiment` replays a certified task to its end", async () => {
+    await page.fill('#replay-path', experimentRecord);
+    await page.click('#replay-load');
+    await until(page, 'the experiment recording', () => /replay: experiment recording/.test(document.getElementById('scene-label').textContent));
+    const opts = await page.$$eval('#replay-task option', (os) => os.map((o) => ({ value: o.value, result: o.dataset.result, text: o.textContent })));
+    assert(opts.length >= 1 && opts.every((o) => /group 1/.test(o.text)), `tasks offered: ${JSON.stringify(opts)}`);
+    const certified = opts.find((o) => o.result === 'certified');
+    assert(certified, `no certified task offered: ${JSON.stringify(opts)}`);
+    await page.selectOption('#replay-task', certified.value);
+    const r0 = await page.evaluate(() => window.twinarm.replay());
+    assert(r0.source === 'planned' && r0.frames > 10 && !r0.ended, `replay ${JSON.stringify(r0)}`);
+    const tasks = await page.evaluate(() => document.getElementById('experiment').dataset.tasks);
+    assert(tasks === '7', `the recording's experiment summary shows ${tasks} tasks`);
     await page.click('#replay-play');
     await until(page, 'the end of the replay', () => document.getElementById('replay-info').dataset.ended === 'yes', null, 180000);
     const r1 = await page.evaluate(() => window.twinarm.replay());

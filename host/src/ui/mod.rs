@@ -22,7 +22,7 @@ use twinarm_shared::{CellSpec, RobotModel};
 use crate::cli::{CmdError, Output};
 use crate::input::InputError;
 use crate::perception::camera;
-use crate::planner::AdaptiveMethod;
+use crate::planner::{AdaptiveMethod, RlMethod};
 use crate::scene_cmd::CellArg;
 use crate::scene_gen::{self, SceneMode};
 use executor::ExecConfig;
@@ -76,6 +76,21 @@ pub fn load_adaptive(model: &RobotModel, cell: &CellSpec, path: &Path) -> Result
     let policy = crate::policy_cmd::load_int8(path).map_err(|e| format!("{}: {}", e.arg, e.message))?;
     let env = crate::env::EnvConfig::load(&crate::env::EnvConfig::shipped_path()).map_err(|e| e.to_string())?;
     AdaptiveMethod::new(model, cell, policy, env, 16, 1).map_err(|e| e.to_string())
+}
+
+/// A shipped policy of the rl start (`policies/rl_{curriculum}.int8.onnx`).
+pub fn shipped_rl_policy(curriculum: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../policies/rl_{curriculum}.int8.onnx"))
+}
+
+/// The pure-RL method with the shipped approach, grab and place policies of
+/// the rl start (16 tries, seed 1, as `experiment --method rl`).
+pub fn load_rl(model: &RobotModel, cell: &CellSpec) -> Result<RlMethod, String> {
+    let load =
+        |c: &str| crate::policy_cmd::load_int8(&shipped_rl_policy(c)).map_err(|e| format!("{}: {}", e.arg, e.message));
+    let policies = [load("approach")?, load("grab")?, load("place")?];
+    let env = crate::env::EnvConfig::load(&crate::env::EnvConfig::shipped_path()).map_err(|e| e.to_string())?;
+    RlMethod::new(model, cell, policies, env, 16, 1).map_err(|e| e.to_string())
 }
 
 /// The shipped cameras' view cones: apex and four far corners (1 m deep), metres.
@@ -149,6 +164,10 @@ pub(crate) fn run(args: &UiArgs, robot_link: Option<&str>, model: &RobotModel) -
     if let Err(e) = &adaptive {
         eprintln!("ui: the adaptive method is not available: {e}");
     }
+    let rl = load_rl(model, &cell);
+    if let Err(e) = &rl {
+        eprintln!("ui: the rl method is not available: {e}");
+    }
     let link = RobotLink::connect(&arm, model).map_err(|e| CmdError::Link(format!("{flag} {text}: {e}")))?;
     let exec = ExecConfig {
         velocity_scale: args.velocity_scale,
@@ -160,6 +179,7 @@ pub(crate) fn run(args: &UiArgs, robot_link: Option<&str>, model: &RobotModel) -
             cell,
             scene,
             adaptive,
+            rl,
             record_path: args.record.clone(),
             policy_path,
             exec,

@@ -16,7 +16,7 @@ use super::executor::{self, ExecConfig, LiveState};
 use super::robot_link::RobotLink;
 use crate::experiment::perceived::CameraPerception;
 use crate::experiment::{self, ExperimentConfig, MethodName, Planner, Screening, Summary, screen};
-use crate::planner::{AdaptiveMethod, IkMethod, TaskGeometry};
+use crate::planner::{AdaptiveMethod, IkMethod, RlMethod, TaskGeometry};
 use crate::record::{ExecutedSample, RecordedScreening, Recorder, Recording, TaskMetrics};
 use crate::scene_gen::{self, SceneMode};
 use crate::twin::{Twin, TwinConfig};
@@ -29,6 +29,15 @@ struct LastPlan {
     certified: bool,
     cube: u8,
     task: usize,
+}
+
+/// The policy planner a plan request names.
+#[derive(Clone, Copy, Debug)]
+enum PolicyPlanner<'a> {
+    /// IK, the colliding span repaired by the approach policy.
+    Adaptive(&'a AdaptiveMethod),
+    /// The rl start's policies alone.
+    Rl(&'a RlMethod),
 }
 
 /// Mutable session state (behind one lock; never held while the arm moves).
@@ -49,6 +58,7 @@ pub struct App {
     geometry: TaskGeometry,
     ik: IkMethod,
     adaptive: Result<AdaptiveMethod, String>,
+    rl: Result<RlMethod, String>,
     link: Arc<RobotLink>,
     inner: Mutex<Inner>,
     executing: AtomicBool,
@@ -75,6 +85,8 @@ pub struct SessionConfig {
     pub scene: (Scene, String),
     /// The adaptive method, or why it is not available.
     pub adaptive: Result<AdaptiveMethod, String>,
+    /// The pure-RL method, or why it is not available.
+    pub rl: Result<RlMethod, String>,
     /// Write this session's recording here after every plan and execution.
     pub record_path: Option<PathBuf>,
     /// The adaptive method's approach policy.
@@ -93,6 +105,7 @@ impl App {
             cell,
             scene,
             adaptive,
+            rl,
             record_path,
             policy_path,
             mut exec,
@@ -115,7 +128,7 @@ impl App {
             "methods": {
                 "ik": null,
                 "adaptive": adaptive.as_ref().err(),
-                "rl": "rl (the policies alone from the home pose) is not offered on the page yet: run `twinarm experiment --method rl`",
+                "rl": rl.as_ref().err(),
             },
             "approach_opening_m": geometry.approach_opening_m,
             "period_s": exec.period_s,
@@ -126,6 +139,7 @@ impl App {
             geometry,
             ik,
             adaptive,
+            rl,
             link: Arc::new(link),
             inner: Mutex::new(Inner {
                 scene: scene.0,
@@ -316,23 +330,21 @@ impl App {
             let ids: Vec<u8> = scene.cubes.iter().map(|c| c.id).collect();
             return Err(format!("unknown cube {cube}: the scene has cubes {ids:?}"));
         }
-        let adaptive = match method {
+        let policy = match method {
             MethodName::Ik => None,
-            MethodName::Adaptive => Some(
+            MethodName::Adaptive => Some(PolicyPlanner::Adaptive(
                 self.adaptive
                     .as_ref()
                     .map_err(|e| format!("adaptive is not available: {e}"))?,
-            ),
-            MethodName::Rl => {
-                return Err(
-                    "rl (the policies alone from the home pose) is not offered on the page yet: use ik or adaptive here, or `twinarm experiment --method rl`".into(),
-                );
-            }
+            )),
+            MethodName::Rl => Some(PolicyPlanner::Rl(
+                self.rl.as_ref().map_err(|e| format!("rl is not available: {e}"))?,
+            )),
         };
         let start = self.link.measured().map_err(|e| format!("robot link: {e}"))?;
         let twin = Twin::new(&self.model, &self.cell, &scene, TwinConfig::default()).map_err(|e| e.to_string())?;
         let t0 = Instant::now();
-        let outcome = match adaptive {
+        let outcome = match policy {
             None => self
                 .ik
                 .plan(&scene, cube, &start)
@@ -341,10 +353,14 @@ impl App {
                     let s = screen(&twin, &p).map_err(|e| e.to_string())?;
                     Ok((p, s, None))
                 }),
-            Some(a) => a
+            Some(PolicyPlanner::Adaptive(a)) => a
                 .plan(&scene, &twin, cube, &start)
                 .map(|(p, s, r)| (p, s, Some(r)))
                 .map_err(|e| e.to_string()),
+            Some(PolicyPlanner::Rl(m)) => m
+                .plan(&scene, &twin, cube, &start)
+                .map(|(p, s, r)| (p, s, Some(r)))
+                .map_err(|e| format!("rl: {e}")),
         };
         let plan_time_us = t0.elapsed().as_secs_f64() * 1e6;
         let mut inner = lock(&self.inner);
@@ -549,24 +565,25 @@ impl App {
         if !(1..=10).contains(&groups) {
             return Err(format!("groups must be 1 to 10, not {groups}"));
         }
-        let planner =
-            match method {
-                MethodName::Ik => Planner::Ik(Box::new(self.ik)),
-                MethodName::Adaptive => {
-                    if let Err(e) = &self.adaptive {
-                        return Err(format!("adaptive is not available: {e}"));
-                    }
-                    Planner::Adaptive(Box::new(super::load_adaptive(
-                        &self.model,
-                        &self.cell,
-                        &self.policy_path,
-                    )?))
+        let planner = match method {
+            MethodName::Ik => Planner::Ik(Box::new(self.ik)),
+            MethodName::Adaptive => {
+                if let Err(e) = &self.adaptive {
+                    return Err(format!("adaptive is not available: {e}"));
                 }
-                MethodName::Rl => return Err(
-                    "rl is not offered on the page yet: use ik or adaptive here, or `twinarm experiment --method rl`"
-                        .into(),
-                ),
-            };
+                Planner::Adaptive(Box::new(super::load_adaptive(
+                    &self.model,
+                    &self.cell,
+                    &self.policy_path,
+                )?))
+            }
+            MethodName::Rl => {
+                if let Err(e) = &self.rl {
+                    return Err(format!("rl is not available: {e}"));
+                }
+                Planner::Rl(Box::new(super::load_rl(&self.model, &self.cell)?))
+            }
+        };
         let config = ExperimentConfig {
             method,
             groups,

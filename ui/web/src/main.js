@@ -200,6 +200,7 @@ $('plan').onclick = async () => {
   $('execute').disabled = !r.executable;
   view.drawTask(r.task);
   $('plan-info').innerHTML = describeTask(r.task);
+  $('plan-info').dataset.result = r.task.screening.result;
   $('plan-info').dataset.certified = r.certified ? 'yes' : 'no';
 };
 
@@ -235,13 +236,21 @@ $('replay-load').onclick = async () => {
   state.replay = { recording: rec, frames: [], index: 0, playing: false, ended: false };
   const sel = $('replay-task');
   sel.innerHTML = '';
+  const result = { certified: 'certified', collision: 'collides', not_planned: 'not planned' };
   rec.tasks.forEach((t, i) => {
     if (!t.trajectory.length && !t.executed.length) return;
     const o = document.createElement('option');
     o.value = i;
-    o.textContent = `task ${i}: ${t.method} cube ${t.cube}${t.group != null ? ` (group ${t.group})` : ''}${t.executed.length ? ', executed' : ''}`;
+    o.dataset.result = t.screening.result;
+    o.dataset.executed = t.executed.length ? 'yes' : 'no';
+    o.textContent = `task ${i}: ${t.method} cube ${t.cube}${t.group != null ? ` (group ${t.group})` : ''}, ${result[t.screening.result] || t.screening.result}${t.executed.length ? ', executed' : ''}`;
     sel.appendChild(o);
   });
+  if (!sel.options.length) {
+    $('replay-info').textContent = 'the recording has no task with a path to replay';
+    return;
+  }
+  // an experiment's recording: its summary (one method's, or a list with --method all)
   if (rec.summary) showExperiment({ summary: rec.summary, table: null });
   selectReplayTask(Number(sel.value));
 };
@@ -277,7 +286,8 @@ function selectReplayTask(i) {
   }
   Object.assign(rp, { task: i, frames, index: 0, playing: false, ended: false, source });
   state.mode = 'replay';
-  setScene(scene.scene, `replay: ${rp.recording.source} recording, scene ${t.scene}`);
+  const group = t.group != null ? `, group ${t.group}` : '';
+  setScene(scene.scene, `replay: ${rp.recording.source} recording, scene ${t.scene}${group}`);
   view.drawTask(t);
   // the cube's pose in every frame, computed once (the slider can jump anywhere)
   const tracker = new CubeTracker(t.cube);
@@ -335,13 +345,14 @@ $('replay-play').onclick = () => {
 // ---- experiment ------------------------------------------------------------
 $('exp-run').onclick = async () => {
   $('experiment').textContent = 'running…';
+  $('experiment').dataset.tasks = ''; // the table shown is this run's, not an earlier one's
   const r = await request('experiment', { method: $('exp-method').value, groups: Number($('exp-groups').value) });
   if (r.type === 'reply') showExperiment(r);
   else $('experiment').textContent = 'failed';
 };
 
 function showExperiment(e) {
-  const s = e.summary;
+  const all = Array.isArray(e.summary) ? e.summary : (e.summary ? [e.summary] : []);
   let html = '';
   if (e.table) {
     const lines = e.table.trim().split('\n').filter((l) => l.startsWith('|') && !/^\|[-| ]+\|$/.test(l));
@@ -351,9 +362,9 @@ function showExperiment(e) {
       return `<tr>${cells.map((c) => `<${tag}>${c}</${tag}>`).join('')}</tr>`;
     }).join('') + '</table>';
   }
-  if (s) html += `<div>${s.method}: ${s.tasks} tasks, collision avoidance ${fmt(s.collision_avoidance_pct, 0)} %, first-attempt success ${fmt(s.first_attempt_success_pct, 0)} %</div>`;
+  for (const s of all) html += `<div>${s.method}: ${s.tasks} tasks, collision avoidance ${fmt(s.collision_avoidance_pct, 0)} %, first-attempt success ${fmt(s.first_attempt_success_pct, 0)} %</div>`;
   $('experiment').innerHTML = html;
-  $('experiment').dataset.tasks = s ? s.tasks : '';
+  $('experiment').dataset.tasks = all.length ? all[0].tasks : '';
 }
 
 // ---- what the tests read -----------------------------------------------------
