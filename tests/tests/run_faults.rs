@@ -209,6 +209,15 @@ fn a_silent_gripper_is_a_timeout_that_stops_the_arm() {
     assert!(matches!(e, RunError::Gripper { .. }), "{text}");
     assert!(text.contains("no response"), "{text}");
     assert_stopped(&rig.controller);
+    // the failed command is the task's last gripper event, with its fault, for the recording
+    let events = rig.executor.take_failed_gripper_events();
+    let last = events.last().expect("no gripper event of the failed task");
+    assert!(
+        last.fault.as_deref().is_some_and(|f| f.contains("no response")),
+        "{events:?}"
+    );
+    assert!(last.done_t_s.is_some_and(|d| d >= last.t_s), "{events:?}");
+    assert!(rig.executor.take_failed_gripper_events().is_empty(), "taken once");
     drop(rig);
     assert_no_shared_memory_left();
 }
