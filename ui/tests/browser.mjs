@@ -11,7 +11,7 @@
 // Usage: node ui/tests/browser.mjs [path/to/twinarm]   (default target/debug/twinarm)
 // Environment: CHROMIUM (default /usr/bin/chromium).
 import { spawn, spawnSync } from 'node:child_process';
-import { mkdirSync, mkdtempSync, rmSync, existsSync } from 'node:fs';
+import { mkdirSync, mkdtempSync, rmSync, rmdirSync, existsSync } from 'node:fs';
 import { tmpdir } from 'node:os';
 import { join, resolve, dirname } from 'node:path';
 import { fileURLToPath } from 'node:url';
@@ -183,6 +183,8 @@ try {
   await check('a colliding IK path is drawn with its collision marked and cannot be executed', async () => {
     await page.selectOption('#method', 'ik');
     await page.selectOption('#cube', '1');
+    // the rl plan before left its marks: wait for this plan's
+    await page.evaluate(() => { delete document.getElementById('plan-info').dataset.certified; });
     await page.click('#plan');
     await until(page, 'the plan', () => document.getElementById('plan-info').dataset.certified);
     const d = await page.evaluate(() => ({ c: document.getElementById('plan-info').dataset.certified, n: window.twinarm.counts(), dis: document.getElementById('execute').disabled }));
@@ -281,6 +283,20 @@ try {
     await until(page, 'the table', () => document.getElementById('experiment').dataset.tasks === '7');
     const rows = await page.$$eval('#experiment table tr', (r) => r.length);
     assert(rows >= 2, `the table has ${rows} rows`);
+    // it left a recording (in recordings/ of the server's directory), offered for replay
+    const rec = await page.evaluate(() => document.getElementById('experiment').dataset.recording);
+    assert(/^recordings\/experiment-g1-1-seed1-ik-\d+(-\d+)?\.json$/.test(rec), `the experiment's recording: "${rec}"`);
+    const file = join(root, rec);
+    try {
+      assert(existsSync(file), `${file} is missing`);
+      assert((await page.inputValue('#replay-path')) === rec, 'the recording is not offered for replay');
+      await page.click('#replay-load');
+      // the ik experiment's tasks (the recording replayed before was an adaptive one)
+      await until(page, 'its replay', () => [...document.querySelectorAll('#replay-task option')].some((o) => /: ik cube/.test(o.textContent)));
+    } finally {
+      rmSync(file, { force: true });
+      try { rmdirSync(join(root, 'recordings')); } catch { /* not empty, or not there: left alone */ }
+    }
   });
 
   await page.screenshot({ path: join(out, 'ui.png') });

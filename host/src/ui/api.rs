@@ -13,12 +13,12 @@
 //! | request `type` | fields | reply |
 //! |---|---|---|
 //! | `get_scene` | `source`: `file` (+`path`), `group` (+`group`, `mode`), `perception` (+`group`), `current` | `scene` |
-//! | `plan` | `cube`, `method` (`ik`, `adaptive`, `rl`) | the plan, its trajectory, screening, the IK path and collision it repaired |
+//! | `plan` | `cube`, `method` (`ik`, `adaptive`, `rl`) | the plan, its trajectory, screening, the IK path and collision it repaired; a method that made no plan: its reason (`not_planned`) |
 //! | `execute` | | `started`; the motion then streams `state` |
 //! | `stop` | | `stopping` |
 //! | `state` | | the robot state; in `sim` also the emulator's own joints |
 //! | `replay` | `path` (a recording file), or none for this session's recording | the recording |
-//! | `experiment` | `method`, `groups` (1..=10) | the Fig. 9 table and summary |
+//! | `experiment` | `method`, `groups` (1..=10) | the Fig. 9 table and summary; `recording`: the new file in `recordings/` it left (or `recording_error`) |
 
 use serde::Deserialize;
 use serde_json::{Value, json};

@@ -17,7 +17,7 @@ use super::robot_link::RobotLink;
 use crate::experiment::perceived::CameraPerception;
 use crate::experiment::{self, ExperimentConfig, MethodName, Planner, Screening, Summary, screen};
 use crate::planner::{AdaptiveMethod, IkMethod, RlMethod, TaskGeometry};
-use crate::record::{ExecutedSample, RecordedScreening, Recorder, Recording, TaskMetrics};
+use crate::record::{ExecutedSample, RecordedScreening, Recorder, Recording, TaskMetrics, default_path};
 use crate::scene_gen::{self, SceneMode};
 use crate::twin::{Twin, TwinConfig};
 
@@ -591,13 +591,54 @@ impl App {
             scenes: SceneMode::Paper,
             noise: None,
         };
-        let records = experiment::run_with(&self.model, &self.cell, &config, &planner, None, |_, _| {})
-            .map_err(|e| e.to_string())?;
+        // every experiment leaves a recording, as `twinarm experiment` does
+        let mut recorder = Recorder::new("experiment", &self.model, &self.cell).map_err(|e| e.to_string())?;
+        let ik = match &planner {
+            Planner::Adaptive(a) => Some(a.ik()),
+            Planner::Ik(_) | Planner::Rl(_) => None,
+        };
+        let records = experiment::run_observed(
+            &self.model,
+            &self.cell,
+            &config,
+            &planner,
+            None,
+            |_, _| {},
+            |obs| {
+                recorder.add_observed(method, &obs, ik);
+            },
+        )
+        .map_err(|e| e.to_string())?;
         let summary = Summary::of(method, &records);
+        recorder.set_summary(&summary);
+        let (recording, recording_error) = match self.save_experiment(&recorder, method, groups) {
+            Ok(p) => (Some(p.display().to_string()), None),
+            Err(e) => {
+                self.push(&json!({"type": "fault", "fault": e}));
+                (None, Some(e))
+            }
+        };
         let table = experiment::table(core::slice::from_ref(&summary));
-        let v = json!({"table": table, "summary": summary, "groups": groups, "method": method});
+        let v = json!({"table": table, "summary": summary, "groups": groups, "method": method,
+            "recording": recording, "recording_error": recording_error});
         lock(&self.inner).last_experiment = Some(v.clone());
         Ok(v)
+    }
+}
+
+impl App {
+    /// Writes an experiment's recording to a new file in `recordings/` of the current directory.
+    fn save_experiment(&self, recorder: &Recorder, method: MethodName, groups: u64) -> Result<PathBuf, String> {
+        let unix_s = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_secs());
+        let method = format!("{method:?}").to_lowercase();
+        let stem = default_path::experiment_stem(1, groups, 1, &method, unix_s);
+        let dir = Path::new(default_path::DEFAULT_DIR);
+        let path = default_path::reserve(dir, &stem)
+            .map_err(|e| format!("the experiment's recording in {}/: {e}", dir.display()))?;
+        recorder.save(&path).map_err(|e| e.to_string())?;
+        Ok(path)
     }
 }
 

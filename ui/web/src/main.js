@@ -363,8 +363,14 @@ function showExperiment(e) {
     }).join('') + '</table>';
   }
   for (const s of all) html += `<div>${s.method}: ${s.tasks} tasks, collision avoidance ${fmt(s.collision_avoidance_pct, 0)} %, first-attempt success ${fmt(s.first_attempt_success_pct, 0)} %</div>`;
+  if (e.recording) {
+    // the run's recording, ready to replay
+    html += `<div>recording: ${e.recording}</div>`;
+    $('replay-path').value = e.recording;
+  }
   $('experiment').innerHTML = html;
   $('experiment').dataset.tasks = all.length ? all[0].tasks : '';
+  $('experiment').dataset.recording = e.recording || '';
 }
 
 // ---- what the tests read -----------------------------------------------------
