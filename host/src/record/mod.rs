@@ -1,5 +1,6 @@
-//! Recordings: one JSON file per `plan`, `experiment`, `ui` session (and,
-//! once wired, `run`) with everything needed to replay it and judge it.
+//! Recordings: one JSON file per `plan`, `experiment`, `run` or `ui` session
+//! with everything needed to replay it and judge it. Every `experiment`
+//! leaves one (a new file in [`default_path::DEFAULT_DIR`] unless told where).
 //!
 //! # Format, version 1
 //!

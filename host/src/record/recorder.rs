@@ -15,7 +15,7 @@ use crate::planner::{IkMethod, PlannedTask};
 use crate::twin::{MotionCollision, Twin, TwinConfig};
 
 /// Builds a [`Recording`]. `twinarm plan`, `twinarm experiment` and the UI
-/// write through it; `twinarm run` can too.
+/// write through it, and so does `twinarm run`.
 ///
 /// ```
 /// use twinarm_host::record::Recorder;
