@@ -91,8 +91,11 @@ mod tests {
                     (0..6).map(|j| (p[j] - (a[j] + t * (b[j] - a[j]))).abs()).fold(0.0, f32::max)
                 })
                 .fold(f32::INFINITY, f32::min);
+            // the samples miss the true nearest point by up to half a step, along which the
+            // max-norm distance changes by at most the largest joint difference times the step
+            let slope = (0..6).map(|j| (b[j] - a[j]).abs()).fold(0.0, f32::max);
+            prop_assert!(d >= dense - slope * 0.5e-3 - 1e-5, "{} < {}", d, dense);
             // the Euclidean projection is not the max-norm nearest point: within sqrt(6)
-            prop_assert!(d >= dense - 1e-4);
             prop_assert!(d <= dense * 6.0_f32.sqrt() + 1e-4);
         }
     }
