@@ -13,7 +13,7 @@ use crate::cli::{CmdError, Output};
 use crate::env::{Curriculum, EnvConfig, StartMode};
 use crate::input::{self, InputError};
 use crate::onnx::{self, PolicyKind};
-use crate::train::eval::{EvalReport, Pick, evaluate, held_out_pool};
+use crate::train::eval::{EvalReport, Pick, evaluate, evaluate_teacher, held_out_pool};
 use std::sync::Arc;
 
 /// Policy commands.
@@ -29,8 +29,11 @@ pub(crate) enum PolicyCommand {
 #[derive(Debug, clap::Args)]
 pub(crate) struct PolicyEvalArgs {
     /// Policy file: float or int8 ONNX, or a core blob (int8 runs through the core's integer pass)
-    #[arg(long, value_name = "FILE")]
-    policy: PathBuf,
+    #[arg(long, value_name = "FILE", required_unless_present = "teacher")]
+    policy: Option<PathBuf>,
+    /// Act with the scripted teacher (the trainer's cloning target) instead of a policy: the ceiling
+    #[arg(long, conflicts_with_all = ["policy", "pick"])]
+    teacher: bool,
     /// The curriculum to evaluate
     #[arg(long, value_enum)]
     curriculum: Curriculum,
@@ -56,11 +59,14 @@ pub(crate) struct PolicyEvalArgs {
 
 #[derive(Debug, Serialize)]
 struct EvalJson {
-    policy: PathBuf,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    policy: Option<PathBuf>,
     kind: &'static str,
     curriculum: Curriculum,
     start: StartMode,
-    pick: Pick,
+    /// How the policy's actions were picked (absent for the teacher).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pick: Option<Pick>,
     report: EvalReport,
 }
 
@@ -105,7 +111,10 @@ pub(crate) fn load_int8(path: &Path) -> Result<Box<Int8Policy>, InputError> {
 }
 
 fn eval(args: &PolicyEvalArgs) -> Result<Output, CmdError> {
-    let runner = load_runner(&args.policy)?;
+    let runner = match &args.policy {
+        Some(p) if !args.teacher => Some(load_runner(p)?),
+        _ => None,
+    };
     let env_path = args.env_config.clone().unwrap_or_else(EnvConfig::shipped_path);
     let config = EnvConfig::load(&env_path).map_err(|e| InputError::new("--env-config", e.to_string()))?;
     let bad = |e: crate::env::EnvError| InputError::new("policy eval", e.to_string());
@@ -114,7 +123,7 @@ fn eval(args: &PolicyEvalArgs) -> Result<Output, CmdError> {
     let run = |logits_of: &(dyn Fn(&[f32; OBS_DIM]) -> [f32; ACT_DIM] + Sync)| {
         let (c, s) = (args.curriculum, args.start);
         evaluate(
-            pool,
+            Arc::clone(&pool),
             config,
             c,
             s,
@@ -127,7 +136,20 @@ fn eval(args: &PolicyEvalArgs) -> Result<Output, CmdError> {
         .map_err(bad)
     };
     let (kind, report) = match &runner {
-        Runner::Float(p) => {
+        None => (
+            "teacher",
+            evaluate_teacher(
+                Arc::clone(&pool),
+                config,
+                args.curriculum,
+                args.start,
+                args.episodes,
+                args.seed,
+                threads,
+            )
+            .map_err(bad)?,
+        ),
+        Some(Runner::Float(p)) => {
             // tract plans are not Sync: the file's f32 weights run in the reference pass
             // on every thread, first held against tract on one observation
             let w = p.weights().map_err(|e| InputError::new("--policy", e.to_string()))?;
@@ -142,7 +164,7 @@ fn eval(args: &PolicyEvalArgs) -> Result<Output, CmdError> {
             }
             ("float", run(&|o| w.policy_logits(o))?)
         }
-        Runner::Int8(core) => ("int8", run(&|o| core.forward(o))?),
+        Some(Runner::Int8(core)) => ("int8", run(&|o| core.forward(o))?),
     };
     Output::json(
         &EvalJson {
@@ -150,7 +172,7 @@ fn eval(args: &PolicyEvalArgs) -> Result<Output, CmdError> {
             kind,
             curriculum: args.curriculum,
             start: args.start,
-            pick: args.pick,
+            pick: (!args.teacher).then_some(args.pick),
             report,
         },
         0,

@@ -157,3 +157,56 @@ fn bad_settings_and_arguments_are_refused() {
     r.assert_bad_input(&["--policy", "/nonexistent.onnx"]);
     assert!(!out.join("adaptive_approach.onnx").exists());
 }
+
+#[test]
+fn the_teacher_is_evaluated_as_a_policy_would_be_and_needs_no_policy_file() {
+    let r = twinarm(&[
+        "policy",
+        "eval",
+        "--teacher",
+        "--curriculum",
+        "grab",
+        "--episodes",
+        "6",
+        "--groups",
+        "1",
+    ]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let j = r.json();
+    assert_eq!(j["kind"], "teacher");
+    assert!(j.get("policy").is_none() && j.get("pick").is_none(), "{j}");
+    let rep = &j["report"];
+    assert_eq!(rep["episodes"], 6);
+    let ended: u64 = ["success", "collision", "joint_limit", "dropped", "timeout"]
+        .iter()
+        .map(|k| rep[*k].as_u64().unwrap())
+        .sum();
+    assert_eq!(ended, 6, "{rep}");
+    // the same seed, the same episodes
+    let again = twinarm(&[
+        "policy",
+        "eval",
+        "--teacher",
+        "--curriculum",
+        "grab",
+        "--episodes",
+        "6",
+        "--groups",
+        "1",
+    ]);
+    assert_eq!(again.json()["report"], j["report"]);
+    // neither a policy and the teacher together, nor neither
+    let both = twinarm(&[
+        "policy",
+        "eval",
+        "--teacher",
+        "--policy",
+        "x.onnx",
+        "--curriculum",
+        "grab",
+    ]);
+    assert_eq!(both.code, 2, "{}", both.stderr);
+    let none = twinarm(&["policy", "eval", "--curriculum", "grab"]);
+    assert_eq!(none.code, 2, "{}", none.stderr);
+    assert!(none.stderr.contains("--policy"), "{}", none.stderr);
+}

@@ -10,6 +10,7 @@ use twinarm_shared::{ACT_DIM, OBS_DIM};
 use super::heads;
 use crate::env::{
     ACTION_SLOTS, Curriculum, Ending, Env, EnvConfig, EnvError, EnvSpec, StartMode, TaskPool, episode_seed,
+    expert_action,
 };
 use crate::sampling::SplitMix64;
 use crate::scene_gen;
@@ -88,13 +89,56 @@ pub fn evaluate<F>(
 where
     F: Fn(&[f32; OBS_DIM]) -> [f32; ACT_DIM] + Sync,
 {
+    let act = |_: &Env, obs: &[f32; OBS_DIM], rng: &mut SplitMix64, a: &mut [u8; ACTION_SLOTS]| {
+        let z = logits_of(obs);
+        match pick {
+            Pick::Greedy => heads::greedy(&z, a),
+            Pick::Sample => heads::sample(&z, rng, a),
+        }
+    };
+    evaluate_with(pool, config, curriculum, start, episodes, seed, threads, act)
+}
+
+/// As [`evaluate`], acting with the scripted teacher ([`expert_action`], the
+/// trainer's cloning target) instead of a policy: the ceiling cloning can reach.
+pub fn evaluate_teacher(
+    pool: Arc<TaskPool>,
+    config: EnvConfig,
+    curriculum: Curriculum,
+    start: StartMode,
+    episodes: u32,
+    seed: u64,
+    threads: usize,
+) -> Result<EvalReport, EnvError> {
+    let act = |env: &Env, _: &[f32; OBS_DIM], _: &mut SplitMix64, a: &mut [u8; ACTION_SLOTS]| {
+        *a = expert_action(env);
+    };
+    evaluate_with(pool, config, curriculum, start, episodes, seed, threads, act)
+}
+
+/// The episodes of [`evaluate`], each step's action from `act` (the
+/// environment, its observation, the episode's sampler).
+#[allow(clippy::too_many_arguments)]
+fn evaluate_with<A>(
+    pool: Arc<TaskPool>,
+    config: EnvConfig,
+    curriculum: Curriculum,
+    start: StartMode,
+    episodes: u32,
+    seed: u64,
+    threads: usize,
+    act: A,
+) -> Result<EvalReport, EnvError>
+where
+    A: Fn(&Env, &[f32; OBS_DIM], &mut SplitMix64, &mut [u8; ACTION_SLOTS]) + Sync,
+{
     let spec = EnvSpec {
         curriculum,
         start,
         config,
     };
     let threads = threads.max(1);
-    let f = &logits_of;
+    let f = &act;
     let per_thread: Vec<Result<ThreadResult, EnvError>> = std::thread::scope(|s| {
         let handles: Vec<_> = (0..threads)
             .map(|t| {
@@ -109,11 +153,7 @@ where
                         let mut rng = SplitMix64::new(seed ^ (i as u64).wrapping_mul(0xD134_2543_DE82_EF95));
                         let mut a = [0u8; ACTION_SLOTS];
                         loop {
-                            let z = f(&obs);
-                            match pick {
-                                Pick::Greedy => heads::greedy(&z, &mut a),
-                                Pick::Sample => heads::sample(&z, &mut rng, &mut a),
-                            }
+                            f(&env, &obs, &mut rng, &mut a);
                             let st = env.step(&a)?;
                             obs = st.obs;
                             if st.done {
