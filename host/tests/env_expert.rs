@@ -44,3 +44,24 @@ fn the_teacher_solves_a_share_of_every_curriculum() {
         assert!(wins >= min, "{c:?}: {wins} of 30");
     }
 }
+
+#[test]
+// measured before the teacher screened moves as the environment does: 6 of
+// 200 held-out place episodes ended with the held cube pushed into the table
+fn the_place_teacher_never_pushes_the_cube_into_the_table_and_ends_near_the_place() {
+    let mut e = env(Curriculum::Place, StartMode::Adaptive);
+    let (mut near, n) = (0, 20);
+    for k in 0..n {
+        e.reset(900 + k).unwrap();
+        loop {
+            let s = e.step(&expert_action(&e)).unwrap();
+            if s.done {
+                assert!(!s.info.collided, "episode {k}: {:?}", s.info.contact);
+                assert!(s.info.holding, "episode {k}: dropped");
+                near += u32::from(s.info.d_tp_m < 0.05);
+                break;
+            }
+        }
+    }
+    assert!(near >= 15, "{near} of {n} within 5 cm");
+}

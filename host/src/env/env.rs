@@ -197,6 +197,24 @@ impl Env {
         self.gripper_closed
     }
 
+    /// The held cube (its frame in the TCP frame), while one is held.
+    pub fn held(&self) -> Option<&HeldCube> {
+        self.held.as_ref()
+    }
+
+    /// True when joints `q` with the current gripper and held cube are what
+    /// [`Env::step`] accepts without ending the episode: within the limits,
+    /// collision-free and the held cube not pushed into the table. (The
+    /// scripted teacher screens its moves with it.)
+    pub fn clear_at(&self, q: &JointVector) -> bool {
+        if !self.chain.within_limits(q) {
+            return false;
+        }
+        let m = self.measure(q);
+        let task = &self.pool.tasks()[self.task];
+        !m.pushed_into_table && matches!(self.pool.twin(task).collides(&m.state), Ok(None))
+    }
+
     /// Starts an episode drawn from `seed` (the same seed, the same episode).
     pub fn reset(&mut self, seed: u64) -> Result<[f32; OBS_DIM], EnvError> {
         let mut rng = SplitMix64::new(seed ^ RESET_SALT);

@@ -1,29 +1,41 @@
 //! A scripted teacher for the trainer's behavioural-cloning term (as
 //! ML-Agents' `behavioral_cloning` option): of the 729 joint moves, the one
-//! that lowers a funnel cost most among those the twin finds collision-free
-//! and within limits; stays when none improves. About 150 us a call (729
-//! forward kinematics), not optimal: the policy learns from it early and
-//! PPO takes over as its weight anneals to zero.
+//! that lowers a funnel cost most among those the environment would accept
+//! ([`Env::clear_at`]: within limits, collision-free, the held cube not
+//! pushed into the table); stays when none improves. About 150 us a call
+//! (729 forward kinematics). `twinarm policy eval --teacher` measures it on
+//! the held-out scenes: the ceiling of what cloning it can give.
 //!
 //! Costs (metres): approach and grab lead the TCP to the cube centre
 //! through a funnel, `3 h + |z - z_aim| + 0.15 O_gt`, with `h` the
 //! horizontal distance and `z_aim` the cube centre over the cube, rising
 //! 4 mm per mm away up to where the fingertips clear the obstacles; place
-//! leads the TCP to its release point above the place target the same way.
+//! leads the held cube's centre (not the TCP: a tilted tool carries it
+//! aside) to [`PLACE_AIM_ABOVE_M`] above its release point the same way,
+//! keeping the tool upright. `h` is measured around the robot's base
+//! (radial and arc length at the mean radius), so a long transfer swings
+//! around the base instead of cutting across it; near the aim it is the
+//! horizontal distance.
 //! Gripper: open in approach, closed once the grab condition holds in grab,
 //! closed in place.
 
+use twinarm_rt_core::{tool_yaw_and_tilt_rad, wrap_pi};
 use twinarm_shared::{JOINT_COUNT, JOINT_STEP_RAD, JointVector};
 
 use super::curriculum::Curriculum;
 use super::env::{ACTION_SLOTS, Env};
 use super::reward::{d_gt_m, grab_condition, o_gt_rad};
-use crate::twin::{Grasp, TwinState};
 
 /// Height (TCP) where the fingertips clear the obstacles when approaching, metres.
 const SAFE_Z_APPROACH_M: f32 = 0.13;
-/// Height (TCP) where the held cube clears the obstacles when placing, metres.
-const SAFE_Z_PLACE_M: f32 = 0.16;
+/// Height of the held cube's centre where it clears the obstacles when placing, metres.
+const SAFE_Z_PLACE_M: f32 = 0.155;
+/// The place aim: this far above the release point (success allows up to
+/// `place.success_height_m` above it; below it, under 2 mm of slack, the
+/// cube is pushed into the table), metres.
+pub const PLACE_AIM_ABOVE_M: f32 = 0.008;
+/// Weight of the tool's tilt in the place cost, metres per radian.
+const PLACE_TILT_M_PER_RAD: f32 = 0.15;
 
 /// Joint moves: every joint -1, 0 or +1 degree.
 const CANDIDATES: u32 = 729;
@@ -39,6 +51,15 @@ fn apply(q: &JointVector, code: u32) -> JointVector {
     p
 }
 
+/// The horizontal distance from `p` to `aim` measured around the robot's
+/// base (at the origin): radial difference and arc at the mean radius, metres.
+fn around_base_m(p: [f32; 2], aim: [f32; 2]) -> f32 {
+    let (r, ra) = (p[0].hypot(p[1]), aim[0].hypot(aim[1]));
+    let dth = wrap_pi(p[1].atan2(p[0]) - aim[1].atan2(aim[0]));
+    let arc = 0.5 * (r + ra) * dth;
+    ((r - ra).powi(2) + arc * arc).sqrt()
+}
+
 /// The teacher's action for the environment's current state.
 pub fn expert_action(env: &Env) -> [u8; ACTION_SLOTS] {
     let pool = env.pool();
@@ -48,24 +69,28 @@ pub fn expert_action(env: &Env) -> [u8; ACTION_SLOTS] {
     let s = env.snapshot();
     let c = env.spec().curriculum;
     let q = *env.joints();
-    let (aim, safe_z, orient) = match c {
-        Curriculum::Approach | Curriculum::Grab => (s.target_m, SAFE_Z_APPROACH_M, 0.15),
+    let (aim, safe_z) = match c {
+        Curriculum::Approach | Curriculum::Grab => (s.target_m, SAFE_Z_APPROACH_M),
         Curriculum::Place => {
             let mut p = s.place_m;
-            p[2] += pool.geometry().grasp_z_m - pool.cell().cube_size_m[2] / 2.0;
-            (p, SAFE_Z_PLACE_M, 0.0)
+            p[2] += PLACE_AIM_ABOVE_M;
+            (p, SAFE_Z_PLACE_M)
         }
     };
+    let held = env.held().copied();
     let cost = |q: &JointVector| {
         let t = chain.tcp(q);
-        let h = ((t.t.x - aim[0]).powi(2) + (t.t.y - aim[1]).powi(2)).sqrt();
-        let z_aim = aim[2] + (4.0 * h).min((safe_z - aim[2]).max(0.0));
-        let o = if orient > 0.0 {
-            orient * o_gt_rad(&t.r, s.target_yaw_rad)
-        } else {
-            0.0
+        let (o, at) = match (c, held) {
+            (Curriculum::Place, Some(h)) => {
+                let (_, tilt) = tool_yaw_and_tilt_rad(&t.r);
+                (PLACE_TILT_M_PER_RAD * tilt, t.compose(&h.tcp_to_cube).t)
+            }
+            (Curriculum::Place, None) => (0.0, t.t),
+            _ => (0.15 * o_gt_rad(&t.r, s.target_yaw_rad), t.t),
         };
-        3.0 * h + (t.t.z - z_aim).abs() + o
+        let h = around_base_m([at.x, at.y], [aim[0], aim[1]]);
+        let z_aim = aim[2] + (4.0 * h).min((safe_z - aim[2]).max(0.0));
+        3.0 * h + (at.z - z_aim).abs() + o
     };
     let here = cost(&q);
     let tcp_now = chain.tcp(&q);
@@ -83,19 +108,6 @@ pub fn expert_action(env: &Env) -> [u8; ACTION_SLOTS] {
     if c == Curriculum::Grab && condition {
         return a; // close where it is
     }
-    let held = if env.holding() {
-        match twin.attach_cube(&task.q_grasp(), task.cube.id) {
-            Ok(h) => Some(h.with_resting(true)),
-            Err(_) => return a,
-        }
-    } else {
-        None
-    };
-    let opening = match held {
-        Some(_) => pool.cell().cube_size_m[0],
-        None if env.gripper_closed() => 0.0,
-        None => pool.geometry().approach_opening_m,
-    };
     // every joint move (3^6), best first; the first collision-free one that improves
     let mut cands: Vec<(f32, u32)> = (0..CANDIDATES)
         .map(|code| (cost(&apply(&q, code)), code))
@@ -104,15 +116,7 @@ pub fn expert_action(env: &Env) -> [u8; ACTION_SLOTS] {
     cands.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
     for (_, code) in cands {
         let p = apply(&q, code);
-        if !chain.within_limits(&p) {
-            continue;
-        }
-        let grasp = match held {
-            Some(h) => Grasp::Holding(h),
-            None => Grasp::AtCube(task.cube.id),
-        };
-        let state = TwinState::new(p, opening).with_grasp(grasp);
-        if matches!(twin.collides(&state), Ok(None)) {
+        if env.clear_at(&p) {
             let mut n = code;
             for v in a.iter_mut().take(JOINT_COUNT) {
                 *v = (n % 3) as u8;
