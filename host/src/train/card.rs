@@ -51,7 +51,8 @@ pub fn model_card(spec: &RunSpec, o: &CurriculumOutcome) -> Result<String, Train
     let _ = writeln!(t, "# Policy `{s}_{c}`: curriculum {c}, start mode {s}\n");
     let _ = writeln!(
         t,
-        "Trained by `twinarm train --start {s} --curriculum {c}` (PPO, twinarm's hand-written trainer), seed {}, {} threads.\n",
+        "Trained by `twinarm train --start {s} --curriculum {c}{}` (PPO, twinarm's hand-written trainer), seed {}, {} threads.\n",
+        spec.steps.map(|n| format!(" --steps {n}")).unwrap_or_default(),
         spec.seed,
         if spec.threads == 0 {
             "all".to_string()
@@ -88,7 +89,9 @@ pub fn model_card(spec: &RunSpec, o: &CurriculumOutcome) -> Result<String, Train
          | steps | {} |\n| updates | {} |\n| wall-clock | {:.1} s ({:.2} min) on this machine |\n\
          | batch_size | {} |\n| buffer_size | {} |\n| learning_rate | {} (linear to 0) |\n| epsilon | {} |\n\
          | lambda | {} |\n| beta | {} |\n| num_epoch | {} |\n| gamma | {} |\n| hidden | 2 x {} |\n\
-         | time_horizon | {} ({} environments) |\n| value_coef | {} |\n| max_grad_norm | {} |\n",
+         | time_horizon | {} ({} environments) |\n| value_coef | {} |\n| max_grad_norm | {} |\n\
+         | cloning of the teacher (bc) | weight {} decaying linearly to {} over {} of the steps, then {}; \
+         every {} step(s) labelled |\n",
         o.steps,
         o.updates,
         o.wall_clock_s,
@@ -106,6 +109,11 @@ pub fn model_card(spec: &RunSpec, o: &CurriculumOutcome) -> Result<String, Train
         p.envs(),
         p.extra.value_coef,
         p.extra.max_grad_norm,
+        p.bc.strength,
+        p.bc.floor,
+        p.bc.anneal_fraction,
+        p.bc.floor,
+        p.bc.label_every,
     );
     let r = &spec.env.rewards;
     let _ = writeln!(
@@ -141,6 +149,7 @@ pub fn model_card(spec: &RunSpec, o: &CurriculumOutcome) -> Result<String, Train
          | policy | episodes | success | within 5 cm (place) | collision | joint limit | dropped | timeout | mean steps |\n\
          |---|---|---|---|---|---|---|---|---|\n",
     );
+    t.push_str(&eval_row("scripted teacher (the ceiling of cloning)", &o.eval_teacher));
     t.push_str(&eval_row("float, greedy", &o.eval_float_greedy));
     t.push_str(&eval_row("int8 (core), greedy", &o.eval_int8_greedy));
     t.push_str(&eval_row("int8 (core), sampled", &o.eval_int8_sample));

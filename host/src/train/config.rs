@@ -49,18 +49,41 @@ pub struct ExtraSettings {
 
 /// Behavioural cloning of the scripted teacher ([`crate::env::expert_action`]),
 /// as ML-Agents' `behavioral_cloning` option: the loss gains
-/// `strength * (-log pi(a_teacher | s))` on the states the policy visits,
-/// the weight decaying linearly to zero over the first `anneal_fraction` of the steps.
+/// `w * (-log pi(a_teacher | s))` on the states the policy visits, the
+/// weight `w` decaying linearly from `strength` to `floor` over the first
+/// `anneal_fraction` of the steps and staying at `floor` after (a floor
+/// above 0 keeps the teacher labelling the policy's own states to the end,
+/// as DAgger does).
 #[derive(Clone, Copy, Debug, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct BcSettings {
     /// Initial weight (0: off, pure PPO).
     pub strength: f32,
-    /// Share of the step budget over which the weight decays to zero.
+    /// Share of the step budget over which the weight decays to `floor`.
     pub anneal_fraction: f32,
+    /// The weight after the decay (0: PPO alone at the end).
+    pub floor: f32,
     /// The teacher labels every environment's state on every this many steps
     /// (it costs about 150 us a label; the rows between carry no cloning term).
     pub label_every: usize,
+}
+
+impl BcSettings {
+    /// The cloning weight after `steps` of a `max_steps` budget: linear from
+    /// `strength` to `floor` over `anneal_fraction` of the budget, `floor`
+    /// after; 0 when `strength` is 0.
+    pub fn weight_at(&self, steps: u64, max_steps: u64) -> f32 {
+        if self.strength <= 0.0 {
+            return 0.0;
+        }
+        let span = f64::from(self.anneal_fraction) * max_steps as f64;
+        let left = if span > 0.0 {
+            (1.0 - steps as f64 / span).max(0.0)
+        } else {
+            0.0
+        };
+        (f64::from(self.floor) + f64::from(self.strength - self.floor) * left) as f32
+    }
 }
 
 /// The whole file.
@@ -128,6 +151,7 @@ impl Default for PpoConfig {
             bc: BcSettings {
                 strength: 1.0,
                 anneal_fraction: 0.8,
+                floor: 0.0,
                 label_every: 1,
             },
         }
@@ -204,6 +228,11 @@ impl PpoConfig {
         )?;
         check(unit(self.bc.anneal_fraction), "bc.anneal_fraction", "in 0 ..= 1")?;
         check(
+            self.bc.floor.is_finite() && self.bc.floor >= 0.0 && self.bc.floor <= self.bc.strength,
+            "bc.floor",
+            "a finite number in 0 ..= bc.strength",
+        )?;
+        check(
             (1..=1000).contains(&self.bc.label_every),
             "bc.label_every",
             "in 1 ..= 1000",
@@ -247,6 +276,43 @@ mod tests {
         let c = PpoConfig::load(&PpoConfig::shipped_path()).unwrap();
         assert_eq!(c, PpoConfig::default());
         assert_eq!(c.envs(), 160);
+    }
+
+    #[test]
+    fn the_cloning_weight_decays_to_its_floor_and_stays() {
+        let b = BcSettings {
+            strength: 1.0,
+            anneal_fraction: 0.8,
+            floor: 0.5,
+            label_every: 1,
+        };
+        // by hand: 1000 steps, decay over 800
+        assert_eq!(b.weight_at(0, 1000), 1.0);
+        assert!((b.weight_at(400, 1000) - 0.75).abs() < 1e-6);
+        assert_eq!(b.weight_at(800, 1000), 0.5);
+        assert_eq!(b.weight_at(1000, 1000), 0.5);
+        assert_eq!(BcSettings { floor: 0.0, ..b }.weight_at(900, 1000), 0.0);
+        assert_eq!(
+            BcSettings {
+                strength: 0.0,
+                floor: 0.0,
+                ..b
+            }
+            .weight_at(0, 1000),
+            0.0
+        );
+        assert_eq!(
+            BcSettings {
+                anneal_fraction: 0.0,
+                ..b
+            }
+            .weight_at(0, 1000),
+            0.5
+        );
+        // a floor above the strength is refused, naming the field
+        let mut c = PpoConfig::default();
+        c.bc.floor = 2.0;
+        assert!(c.validate().unwrap_err().to_string().contains("bc.floor"));
     }
 
     #[test]

@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 use twinarm_shared::{ACT_DIM, JAKA_ZU3, OBS_DIM, PAPER_CELL};
 
 use super::config::PpoConfig;
-use super::eval::{EvalReport, Pick, evaluate, held_out_pool};
+use super::eval::{EvalReport, Pick, evaluate, evaluate_teacher, held_out_pool};
 use super::trainer::{TrainState, Trainer, UpdateStats};
 use crate::atomic_write::write_atomic;
 use crate::env::{Curriculum, EnvConfig, EnvError, EnvSpec, StartMode, TaskPool};
@@ -127,6 +127,8 @@ pub struct CurriculumOutcome {
     pub wall_clock_s: f64,
     /// The last update's figures.
     pub last_update: UpdateStats,
+    /// Held-out evaluation of the scripted teacher (the cloning target).
+    pub eval_teacher: EvalReport,
     /// Held-out evaluation of the float policy, greedy.
     pub eval_float_greedy: EvalReport,
     /// Held-out evaluation of the int8 policy (the core's integer pass), greedy.
@@ -460,6 +462,7 @@ fn train_one(
             logits_of,
         )
     };
+    let eval_teacher = evaluate_teacher(Arc::clone(held_out), spec.env, c, spec.start, episodes, 1, threads)?;
     let eval_float_greedy = held_out_eval(Pick::Greedy, &|o| actor.policy_logits(o))?;
     let eval_int8_greedy = held_out_eval(Pick::Greedy, &|o| core.forward(o))?;
     let eval_int8_sample = held_out_eval(Pick::Sample, &|o| core.forward(o))?;
@@ -470,6 +473,7 @@ fn train_one(
         updates: trainer.state.updates,
         wall_clock_s: wall_s,
         last_update: last,
+        eval_teacher,
         eval_float_greedy,
         eval_int8_greedy,
         eval_int8_sample,

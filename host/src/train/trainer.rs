@@ -219,15 +219,10 @@ impl Trainer {
         self.state.steps >= self.max_steps
     }
 
-    /// The cloning weight now (linear decay to zero over `bc.anneal_fraction` of the budget).
+    /// The cloning weight now: linear decay from `bc.strength` to `bc.floor`
+    /// over `bc.anneal_fraction` of the budget, `bc.floor` after.
     pub fn bc_weight(&self) -> f32 {
-        let b = self.cfg.bc;
-        let span = f64::from(b.anneal_fraction) * self.max_steps as f64;
-        if b.strength <= 0.0 || span <= 0.0 {
-            return 0.0;
-        }
-        let left = 1.0 - self.state.steps as f64 / span;
-        (f64::from(b.strength) * left.max(0.0)) as f32
+        self.cfg.bc.weight_at(self.state.steps, self.max_steps)
     }
 
     /// The learning rate now (linear decay to zero at the budget).
