@@ -32,7 +32,8 @@ fn success(c: Curriculum, episodes: u64) -> (u64, Vec<String>) {
 }
 
 #[test]
-// measured (seeds 500..530): approach 26, grab 29, place 20 of 30
+// measured (seeds 500..530): approach 27, grab 28, place 25 of 30 (before the teacher screened
+// moves as the env does and aimed the held cube: 26, 29, 20)
 fn the_teacher_solves_a_share_of_every_curriculum() {
     for (c, min) in [
         (Curriculum::Approach, 20),
