@@ -362,8 +362,8 @@ fn failure_breakdown(method: MethodName, summary: &Summary, records: &[TaskRecor
     let count = |k: FailureKind| records.iter().filter(|r| r.failure_kind == Some(k)).count();
     let failed = records.iter().filter(|r| r.failure.is_some()).count();
     let mut out = format!(
-        "\n{} tasks; {failed} not planned or not measured: {} out of reach, {} with no clear grasp (every quarter \
-         turn of the gripper hits an obstacle), {} without a collision-free repair, {} not finished by the policies, \
+        "\n{} tasks; {failed} not planned or not measured: {} out of reach, {} with no clear grasp (every grasp \
+         tried, each quarter turn at the standard and the high grasp, hits an obstacle), {} without a collision-free repair, {} not finished by the policies, \
          {} not seen by a camera; {} needed a tilted tool\n",
         summary.tasks,
         count(FailureKind::Unreachable),
