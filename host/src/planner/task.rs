@@ -58,7 +58,7 @@ impl TaskGeometry {
         let cap_z = cell.cube_size_m[2] - MIN_PAD_CONTACT_M + tcp_to_fingertip_m;
         let z = clear_z.min(cap_z);
         let raise = z - self.grasp_z_m;
-        (raise > 1e-4).then(|| Self {
+        (raise > 1e-4).then_some(Self {
             grasp_z_m: z,
             transfer_z_m: self.transfer_z_m + raise,
             ..*self
