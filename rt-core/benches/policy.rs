@@ -12,10 +12,10 @@ use twinarm_shared::{ACT_DIM, HIDDEN, OBS_DIM};
 fn network() -> Box<Int8Policy> {
     let mut rng = Pcg32::new(11, 0);
     let mut p = Box::new(Int8Policy::ZERO);
-    let mut fill = |rows: &mut [i8]| rows.iter_mut().for_each(|w| *w = rng.next_u32() as i8);
-    p.l1.weights.iter_mut().for_each(|r| fill(r));
-    p.l2.weights.iter_mut().for_each(|r| fill(r));
-    p.l3.weights.iter_mut().for_each(|r| fill(r));
+    let mut next = || rng.next_u32() as i8;
+    p.l1.set_weights(|_, _| next());
+    p.l2.set_weights(|_, _| next());
+    p.l3.set_weights(|_, _| next());
     p.l1.input_scale = 1.6 / 127.0;
     p.l2.input_scale = 0.05;
     p.l3.input_scale = 0.05;

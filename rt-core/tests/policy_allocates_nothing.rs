@@ -35,9 +35,7 @@ fn allocations_during<R>(f: impl Fn() -> R) -> usize {
 fn network() -> Box<Int8Policy> {
     let mut p = Box::new(Int8Policy::ZERO);
     let mut rng = Pcg32::new(5, 0);
-    for row in p.l2.weights.iter_mut() {
-        row.iter_mut().for_each(|w| *w = rng.next_u32() as i8);
-    }
+    p.l2.set_weights(|_, _| rng.next_u32() as i8);
     p.l1.out_scale = [0.01; _];
     p.l2.out_scale = [0.01; _];
     p.l3.out_scale = [0.01; _];

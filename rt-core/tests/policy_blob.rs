@@ -8,11 +8,7 @@ use twinarm_shared::{ACT_DIM, HIDDEN};
 
 fn sample_policy() -> Int8Policy {
     let mut p = Int8Policy::ZERO;
-    for (j, row) in p.l1.weights.iter_mut().enumerate() {
-        for (i, w) in row.iter_mut().enumerate() {
-            *w = ((i * 7 + j * 3) % 255) as i8;
-        }
-    }
+    p.l1.set_weights(|j, i| ((i * 7 + j * 3) % 255) as i8);
     p.l1.input_scale = 0.01;
     p.l2.input_scale = 0.02;
     p.l3.input_scale = 0.03;

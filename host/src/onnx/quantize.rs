@@ -202,9 +202,8 @@ impl QuantizedMlp {
 
 fn core_layer<const IN: usize, const OUT: usize>(l: &QuantizedDense, out: &mut Int8Layer<IN, OUT>) {
     out.input_scale = l.input_scale;
-    for (row, src) in out.weights.iter_mut().zip(l.weights.chunks_exact(IN)) {
-        row.copy_from_slice(src);
-    }
+    // `validate_policy` made sure there are `IN * OUT` weights, row-major
+    out.set_weights(|j, i| l.weights.get(j * IN + i).copied().unwrap_or(0));
     out.out_scale.copy_from_slice(&l.out_scale);
     out.bias.copy_from_slice(&l.bias);
 }

@@ -167,7 +167,7 @@ impl<const IN: usize, const OUT: usize> Serialize for LayerOut<'_, IN, OUT> {
         t.serialize_element(&(IN as u16))?;
         t.serialize_element(&(OUT as u16))?;
         t.serialize_element(&l.input_scale)?;
-        t.serialize_element(&Bytes(IN * OUT, l.weights.iter().flatten().map(|&w| w as u8)))?;
+        t.serialize_element(&Bytes(IN * OUT, l.weights_row_major().map(|w| w as u8)))?;
         t.serialize_element(&le_bytes(&l.out_scale))?;
         t.serialize_element(&le_bytes(&l.bias))?;
         t.end()
@@ -208,11 +208,8 @@ fn le_floats(bytes: &[u8]) -> impl Iterator<Item = f32> + '_ {
 /// Copies a checked wire layer into `out`.
 fn fill_layer<const IN: usize, const OUT: usize>(l: &LayerIn<'_>, out: &mut Int8Layer<IN, OUT>) {
     out.input_scale = l.input_scale;
-    for (row, chunk) in out.weights.iter_mut().zip(l.weights.chunks_exact(IN)) {
-        for (w, &b) in row.iter_mut().zip(chunk.iter()) {
-            *w = b as i8;
-        }
-    }
+    // `check_layer` made sure there are `IN * OUT` weights, row-major
+    out.set_weights(|j, i| l.weights.get(j * IN + i).map_or(0, |&b| b as i8));
     for (s, v) in out.out_scale.iter_mut().zip(le_floats(l.out_scale)) {
         *s = v;
     }
@@ -260,7 +257,7 @@ impl Int8Policy {
         Ok(())
     }
 
-    /// Decodes a blob into a new network (about 24 kB: on a small stack,
+    /// Decodes a blob into a new network (about 48 kB: on a small stack,
     /// prefer [`Int8Policy::decode_into`] a static).
     pub fn from_blob(bytes: &[u8]) -> Result<Self, BlobError> {
         let mut p = Self::ZERO;
@@ -307,7 +304,7 @@ mod tests {
     #[test]
     fn zero_network_round_trips_through_a_blob() {
         let mut p = Int8Policy::ZERO;
-        p.l1.weights[3][5] = -7;
+        assert!(p.l1.set_weight(3, 5, -7));
         p.l2.out_scale = [0.5; HIDDEN];
         p.l1.out_scale = [0.25; HIDDEN];
         p.l3.out_scale = [2.0; ACT_DIM];

@@ -23,6 +23,7 @@
 //! ```
 
 mod blob;
+mod kernel;
 mod network;
 mod sampler;
 

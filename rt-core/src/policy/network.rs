@@ -9,15 +9,22 @@
 //! 3. `y_j = (acc_j as f32) * out_scale_j + bias_j`, two f32 roundings (no fused multiply-add);
 //! 4. ReLU on the hidden layers; the last layer's `y` are the logits.
 
+use super::kernel;
 use twinarm_shared::{ACT_DIM, GRIPPER_CHOICES, HIDDEN, JOINT_CHOICES, JOINT_COUNT, OBS_DIM};
 
 /// One int8 dense layer, `IN` inputs and `OUT` outputs.
+///
+/// The weights are private: they live in the layout of the integer kernel
+/// (widened to `i16`, input pairs interleaved: `2 * IN * OUT` bytes), set
+/// at load time; read and write them with [`Int8Layer::weight`],
+/// [`Int8Layer::set_weight`], [`Int8Layer::set_weights`] and
+/// [`Int8Layer::weights_row_major`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct Int8Layer<const IN: usize, const OUT: usize> {
     /// Scale of this layer's quantised input: `x ~ q * input_scale`; finite and > 0.
     pub input_scale: f32,
-    /// Weights, symmetric int8 (zero point 0), `weights[out][in]`.
-    pub weights: [[i8; IN]; OUT],
+    /// Symmetric int8 weights (zero point 0), in the kernel's layout; every value fits `i8`.
+    weights: [[i16; OUT]; IN],
     /// Per output: `input_scale * weight_scale_j` (the dequantisation multiplier of the `i32` sums).
     pub out_scale: [f32; OUT],
     /// Per output bias, float.
@@ -28,10 +35,51 @@ impl<const IN: usize, const OUT: usize> Int8Layer<IN, OUT> {
     /// A layer of zeros with input scale 1.
     pub const ZERO: Self = Self {
         input_scale: 1.0,
-        weights: [[0; IN]; OUT],
+        weights: [[0; OUT]; IN],
         out_scale: [0.0; OUT],
         bias: [0.0; OUT],
     };
+
+    /// The weight from input `input` to output `out`, or `None` out of range.
+    #[inline]
+    pub fn weight(&self, out: usize, input: usize) -> Option<i8> {
+        let s = kernel::slot(IN, OUT, out, input)?;
+        // every stored value came from an `i8`
+        self.weights.as_flattened().get(s).map(|&w| w as i8)
+    }
+
+    /// Sets the weight from input `input` to output `out`; `false` (and
+    /// nothing changed) if either index is out of range.
+    #[inline]
+    #[must_use = "an index out of range changes nothing"]
+    pub fn set_weight(&mut self, out: usize, input: usize, w: i8) -> bool {
+        match kernel::slot(IN, OUT, out, input).and_then(|s| self.weights.as_flattened_mut().get_mut(s)) {
+            Some(slot) => {
+                *slot = i16::from(w);
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// Sets every weight to `f(out, input)`, called in row-major order
+    /// (`out` outer, `input` inner), the order an `out x in` matrix is stored in.
+    pub fn set_weights(&mut self, mut f: impl FnMut(usize, usize) -> i8) {
+        let flat = self.weights.as_flattened_mut();
+        for out in 0..OUT {
+            for input in 0..IN {
+                let w = f(out, input);
+                if let Some(slot) = kernel::slot(IN, OUT, out, input).and_then(|s| flat.get_mut(s)) {
+                    *slot = i16::from(w);
+                }
+            }
+        }
+    }
+
+    /// The weights as an `out x in` row-major matrix (`IN * OUT` values).
+    pub fn weights_row_major(&self) -> impl Iterator<Item = i8> + Clone + '_ {
+        (0..OUT).flat_map(move |out| (0..IN).map(move |input| self.weight(out, input).unwrap_or(0)))
+    }
 
     /// Quantises `x` into `q` with this layer's input scale (int8 values,
     /// held widened to `i16` for the dot products).
@@ -39,41 +87,52 @@ impl<const IN: usize, const OUT: usize> Int8Layer<IN, OUT> {
     pub fn quantize_input(&self, x: &[f32; IN], q: &mut [i16; IN]) {
         let inv = 1.0 / self.input_scale;
         for (qi, &xi) in q.iter_mut().zip(x.iter()) {
-            *qi = i16::from(quantize(xi, inv));
+            *qi = quantize_wide(xi, inv);
         }
+    }
+
+    /// The exact `i32` sums `acc_j = sum_i q_i * w_ji` (input pairs that are both zero skipped).
+    #[inline]
+    pub fn accumulate(&self, q: &[i16; IN], acc: &mut [i32; OUT]) {
+        let mut pairs = [kernel::Pair::default(); IN];
+        let n = kernel::nonzero_pairs(q, &mut pairs);
+        let last = if IN % 2 == 1 { q.last().copied().unwrap_or(0) } else { 0 };
+        kernel::accumulate(&self.weights, pairs.get(..n).unwrap_or(&[]), last, acc);
     }
 
     /// `y = dequantise(W q) + b` (no activation).
     #[inline]
     pub fn affine(&self, q: &[i16; IN], y: &mut [f32; OUT]) {
-        for (((yj, row), &s), &b) in y
-            .iter_mut()
-            .zip(self.weights.iter())
-            .zip(self.out_scale.iter())
-            .zip(self.bias.iter())
-        {
-            let acc = dot_i8(row, q);
-            *yj = (acc as f32) * s + b;
-        }
+        let mut acc = [0_i32; OUT];
+        self.accumulate(q, &mut acc);
+        dequantize(&acc, &self.out_scale, &self.bias, y);
     }
 }
 
-/// `sum q_i w_i` in `i32`, exact (|q w| <= 2^14, so any `IN` up to 2^17
-/// fits), hence independent of the order. Sixteen independent lane sums let
-/// the compiler vectorise with multiply-add-pairs instructions (`pmaddwd`).
+/// `y_j = (acc_j as f32) * out_scale_j + bias_j` (two roundings, no fused multiply-add).
 #[inline]
-fn dot_i8<const IN: usize>(w: &[i8; IN], q: &[i16; IN]) -> i32 {
-    const LANES: usize = 16;
-    let mut lanes = [0_i32; LANES];
-    let (wc, qc) = (w.chunks_exact(LANES), q.chunks_exact(LANES));
-    let (wr, qr) = (wc.remainder(), qc.remainder());
-    for (a, b) in wc.zip(qc) {
-        for ((l, &x), &y) in lanes.iter_mut().zip(a).zip(b) {
-            *l += i32::from(x) * i32::from(y);
-        }
+fn dequantize<const N: usize>(acc: &[i32; N], out_scale: &[f32; N], bias: &[f32; N], y: &mut [f32; N]) {
+    for (((yj, &a), &s), &b) in y.iter_mut().zip(acc).zip(out_scale).zip(bias) {
+        *yj = (a as f32) * s + b;
     }
-    let tail: i32 = wr.iter().zip(qr).map(|(&a, &b)| i32::from(a) * i32::from(b)).sum();
-    lanes.iter().sum::<i32>() + tail
+}
+
+/// The next layer's quantised input from this layer's sums: per element
+/// the steps of [`dequantize`], [`relu`] and [`Int8Layer::quantize_input`]
+/// (with `1 / next_input_scale`), in that order.
+#[inline]
+fn requantize_relu<const N: usize>(
+    acc: &[i32; N],
+    out_scale: &[f32; N],
+    bias: &[f32; N],
+    next_input_scale: f32,
+    q: &mut [i16; N],
+) {
+    let inv = 1.0 / next_input_scale;
+    for (((qj, &a), &s), &b) in q.iter_mut().zip(acc).zip(out_scale).zip(bias) {
+        let y = relu((a as f32) * s + b);
+        *qj = quantize_wide(y, inv);
+    }
 }
 
 /// `clamp(round_half_even(x * inv_scale), -128, 127)`; NaN gives 0.
@@ -83,15 +142,29 @@ fn dot_i8<const IN: usize>(w: &[i8; IN], q: &[i16; IN]) -> i32 {
 /// (IEEE round-to-nearest-even, which Rust guarantees).
 #[inline]
 pub fn quantize(x: f32, inv_scale: f32) -> i8 {
+    // in -128..=127, so exact
+    quantize_wide(x, inv_scale) as i8
+}
+
+/// [`quantize`] held in an `i16`: the same value, by a conversion that
+/// vectorises (a saturating `as` does not).
+///
+/// The rounded `r` is NaN or an integer in `[-128, 127]`; then
+/// `r + 1.5 * 2^23` is an integer in `[2^23, 2^24)`, where `f32` holds every
+/// integer, so the addition is exact and its bits are `0x4B40_0000 + r`.
+#[inline]
+fn quantize_wide(x: f32, inv_scale: f32) -> i16 {
     const TOINT: f32 = 8_388_608.0; // 2^23
+    const MAGIC: f32 = 12_582_912.0; // 1.5 * 2^23, bits 0x4B40_0000
     let v = (x * inv_scale).clamp(-128.0, 127.0);
     let r = if v >= 0.0 {
         (v + TOINT) - TOINT
     } else {
         (v - TOINT) + TOINT
     };
-    // NaN stayed NaN through both; `as` turns it into 0
-    r as i8
+    let int = ((r + MAGIC).to_bits() as i32).wrapping_sub(MAGIC.to_bits() as i32);
+    // NaN stayed NaN through both roundings: 0, as a saturating cast makes it
+    if r.is_nan() { 0 } else { int as i16 }
 }
 
 /// The policy MLP in int8: `OBS_DIM -> HIDDEN -> ReLU -> HIDDEN -> ReLU -> ACT_DIM`.
@@ -117,29 +190,25 @@ impl Int8Policy {
     /// NaN observation component is quantised to 0.
     pub fn forward(&self, obs: &[f32; OBS_DIM]) -> [f32; ACT_DIM] {
         let mut q0 = [0_i16; OBS_DIM];
-        let mut h = [0.0_f32; HIDDEN];
+        let mut acc = [0_i32; HIDDEN];
         let mut qh = [0_i16; HIDDEN];
+        let mut acc3 = [0_i32; ACT_DIM];
         let mut logits = [0.0_f32; ACT_DIM];
         self.l1.quantize_input(obs, &mut q0);
-        self.l1.affine(&q0, &mut h);
-        relu(&mut h);
-        self.l2.quantize_input(&h, &mut qh);
-        self.l2.affine(&qh, &mut h);
-        relu(&mut h);
-        self.l3.quantize_input(&h, &mut qh);
-        self.l3.affine(&qh, &mut logits);
+        self.l1.accumulate(&q0, &mut acc);
+        requantize_relu(&acc, &self.l1.out_scale, &self.l1.bias, self.l2.input_scale, &mut qh);
+        self.l2.accumulate(&qh, &mut acc);
+        requantize_relu(&acc, &self.l2.out_scale, &self.l2.bias, self.l3.input_scale, &mut qh);
+        self.l3.accumulate(&qh, &mut acc3);
+        dequantize(&acc3, &self.l3.out_scale, &self.l3.bias, &mut logits);
         logits
     }
 }
 
-/// `max(x, 0)` in place, as ONNX Relu (a NaN stays NaN, then quantises to 0).
+/// `max(x, 0)`, as ONNX Relu (a NaN stays NaN, then quantises to 0).
 #[inline]
-fn relu<const N: usize>(x: &mut [f32; N]) {
-    for v in x.iter_mut() {
-        if *v < 0.0 {
-            *v = 0.0;
-        }
-    }
+fn relu(x: f32) -> f32 {
+    if x < 0.0 { 0.0 } else { x }
 }
 
 /// One policy action (paper eq. 6): each joint -1, 0 or +1 step, gripper open or close.
@@ -198,7 +267,143 @@ pub fn greedy_action(logits: &[f32; ACT_DIM]) -> PolicyAction {
 
 #[cfg(test)]
 mod tests {
+    use proptest::prelude::*;
+
     use super::*;
+
+    /// The forward pass as it was before the pair kernel (row-major dot
+    /// products over every input, ReLU as its own pass): the reference the
+    /// new one must equal bit for bit.
+    fn old_forward(p: &Int8Policy, obs: &[f32; OBS_DIM]) -> [f32; ACT_DIM] {
+        fn layer<const IN: usize, const OUT: usize>(l: &Int8Layer<IN, OUT>, x: &[f32; IN], hidden: bool) -> [f32; OUT] {
+            let inv = 1.0 / l.input_scale;
+            let q: [i32; IN] = core::array::from_fn(|i| i32::from(quantize(x[i], inv)));
+            let mut y: [f32; OUT] = core::array::from_fn(|j| {
+                let acc: i32 = (0..IN).map(|i| i32::from(l.weight(j, i).unwrap()) * q[i]).sum();
+                (acc as f32) * l.out_scale[j] + l.bias[j]
+            });
+            if hidden {
+                for v in y.iter_mut() {
+                    if *v < 0.0 {
+                        *v = 0.0;
+                    }
+                }
+            }
+            y
+        }
+        let h = layer(&p.l1, obs, true);
+        let h = layer(&p.l2, &h, true);
+        layer(&p.l3, &h, false)
+    }
+
+    fn layer_strategy<const IN: usize, const OUT: usize>() -> impl Strategy<Value = Int8Layer<IN, OUT>> {
+        (
+            proptest::collection::vec(any::<i8>(), IN * OUT),
+            1e-3_f32..0.5,
+            proptest::collection::vec(1e-5_f32..1e-2, OUT),
+            proptest::collection::vec(-1.0_f32..1.0, OUT),
+        )
+            .prop_map(|(w, input_scale, out_scale, bias)| {
+                let mut l = Int8Layer::ZERO;
+                l.set_weights(|j, i| w[j * IN + i]);
+                l.input_scale = input_scale;
+                l.out_scale.copy_from_slice(&out_scale);
+                l.bias.copy_from_slice(&bias);
+                l
+            })
+    }
+
+    fn policy_strategy() -> impl Strategy<Value = Box<Int8Policy>> {
+        (layer_strategy(), layer_strategy(), layer_strategy())
+            .prop_map(|(l1, l2, l3)| Box::new(Int8Policy { l1, l2, l3 }))
+    }
+
+    fn obs_value() -> impl Strategy<Value = f32> {
+        prop_oneof![
+            8 => -2.0_f32..2.0,
+            1 => prop_oneof![Just(f32::NAN), Just(f32::INFINITY), Just(-1e30), Just(0.0), Just(-0.0)],
+        ]
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+
+        #[test]
+        fn forward_equals_the_old_row_major_pass_bit_for_bit(
+            p in policy_strategy(),
+            batch in proptest::collection::vec(proptest::array::uniform(obs_value()), 4),
+        ) {
+            for obs in &batch {
+                prop_assert_eq!(p.forward(obs).map(f32::to_bits), old_forward(&p, obs).map(f32::to_bits));
+            }
+        }
+
+        #[test]
+        fn weights_read_back_as_set(w in proptest::collection::vec(any::<i8>(), OBS_DIM * HIDDEN)) {
+            let mut l = Int8Layer::<OBS_DIM, HIDDEN>::ZERO;
+            l.set_weights(|j, i| w[j * OBS_DIM + i]);
+            prop_assert!(l.weights_row_major().eq(w.iter().copied()));
+            prop_assert_eq!(l.weight(HIDDEN - 1, OBS_DIM - 1), w.last().copied());
+            let mut m = Int8Layer::<OBS_DIM, HIDDEN>::ZERO;
+            for j in 0..HIDDEN {
+                for i in 0..OBS_DIM {
+                    prop_assert!(m.set_weight(j, i, w[j * OBS_DIM + i]));
+                }
+            }
+            prop_assert_eq!(m, l);
+        }
+    }
+
+    #[test]
+    fn weight_indices_out_of_range_are_refused() {
+        let mut l = Int8Layer::<OBS_DIM, HIDDEN>::ZERO;
+        assert!(!l.set_weight(HIDDEN, 0, 1));
+        assert!(!l.set_weight(0, OBS_DIM, 1));
+        assert_eq!(l.weight(HIDDEN, 0), None);
+        assert_eq!(l.weight(0, OBS_DIM), None);
+        assert_eq!(l, Int8Layer::ZERO);
+    }
+
+    /// `quantize` as it was (a saturating cast straight to `i8`).
+    fn old_quantize(x: f32, inv_scale: f32) -> i8 {
+        const TOINT: f32 = 8_388_608.0;
+        let v = (x * inv_scale).clamp(-128.0, 127.0);
+        let r = if v >= 0.0 {
+            (v + TOINT) - TOINT
+        } else {
+            (v - TOINT) + TOINT
+        };
+        r as i8
+    }
+
+    proptest! {
+        #[test]
+        fn quantize_equals_the_old_cast(x in any::<f32>(), inv in prop_oneof![Just(1.0_f32), 1e-3_f32..1e3]) {
+            prop_assert_eq!(quantize(x, inv), old_quantize(x, inv));
+            prop_assert_eq!(quantize_wide(x, inv), i16::from(old_quantize(x, inv)));
+        }
+    }
+
+    #[test]
+    fn quantize_equals_the_old_cast_on_every_half_step() {
+        for k in -600..=600 {
+            let x = k as f32 * 0.5;
+            for v in [x, x + f32::EPSILON * x.abs(), x - f32::EPSILON * x.abs(), -x] {
+                assert_eq!(quantize(v, 1.0), old_quantize(v, 1.0), "{v}");
+            }
+        }
+        for v in [
+            f32::NAN,
+            -f32::NAN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::MAX,
+            f32::MIN,
+            -0.0,
+        ] {
+            assert_eq!(quantize(v, 1.0), old_quantize(v, 1.0), "{v}");
+        }
+    }
 
     #[test]
     fn quantize_rounds_half_to_even_and_saturates() {
