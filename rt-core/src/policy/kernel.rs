@@ -17,15 +17,6 @@
 //! run-time detection) and the portable one (every other target), tested
 //! equal below.
 
-/// One input pair that is not all zero: its index and its two inputs.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub(super) struct Pair {
-    /// The pair index `p` (inputs `2p` and `2p + 1`).
-    pub(super) index: u16,
-    /// The two inputs, `[q_2p, q_2p+1]`.
-    pub(super) q: [i16; 2],
-}
-
 /// The flat position of weight `(out, input)` in the layout, or `None` out of range.
 #[inline]
 pub(super) const fn slot(inputs: usize, outputs: usize, out: usize, input: usize) -> Option<usize> {
@@ -38,62 +29,82 @@ pub(super) const fn slot(inputs: usize, outputs: usize, out: usize, input: usize
     }
 }
 
-/// The pairs of `q` that hold a non-zero input, into `pairs`; returns how
-/// many (branch-free: every pair is written, only the count depends on `q`).
+/// The indices `p` of the input pairs `(q_2p, q_2p+1)` that are not both
+/// zero, into `pairs`; returns how many (branch-free: every slot up to the
+/// last pair is written, only the count depends on `q`).
 #[inline]
-pub(super) fn nonzero_pairs<const IN: usize>(q: &[i16; IN], pairs: &mut [Pair; IN]) -> usize {
+pub(super) fn nonzero_pairs<const IN: usize>(q: &[i16; IN], pairs: &mut [u16; IN]) -> usize {
     let mut n = 0;
     for (p, two) in q.chunks_exact(2).enumerate() {
         let &[a, b] = two else { continue };
         if let Some(slot) = pairs.get_mut(n) {
-            *slot = Pair {
-                index: p as u16,
-                q: [a, b],
-            };
+            *slot = p as u16;
         }
         n += usize::from((a | b) != 0);
     }
     n
 }
 
+/// The two inputs of pair `p`, `[q_2p, q_2p+1]` (zeros out of range: never, for the listed pairs).
+#[inline(always)]
+fn pair_inputs(q: &[i16], p: u16) -> [i16; 2] {
+    let i = 2 * usize::from(p);
+    match q.get(i..i + 2) {
+        Some(&[a, b]) => [a, b],
+        _ => [0, 0],
+    }
+}
+
 /// `acc_j = sum_i q_i * w_ji` over the weights `w` (the layout above), the
-/// non-zero input pairs `pairs` of `q` and the odd last input `last`
-/// (`q_{IN-1}` when `IN` is odd, else ignored).
+/// inputs `q` and the indices `pairs` of its pairs that are not both zero
+/// (the odd last input, if any, is always summed).
 #[inline]
 pub(super) fn accumulate<const IN: usize, const OUT: usize>(
     w: &[[i16; OUT]; IN],
-    pairs: &[Pair],
-    last: i16,
+    q: &[i16; IN],
+    pairs: &[u16],
     acc: &mut [i32; OUT],
 ) {
     #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
     {
-        if OUT >= x86::MIN_OUT {
+        if OUT >= avx2::MIN_OUT && avx2::available() {
+            // SAFETY: `available` found AVX2 on this CPU, enabled by the OS.
+            unsafe { avx2::accumulate(w, q, pairs, acc) };
+            return;
+        }
+        if OUT >= sse2::MIN_OUT {
             // SAFETY: the kernel needs SSE2 only, and the cfg above says this
             // build has it everywhere (it is part of the x86-64 baseline).
-            unsafe { x86::accumulate(w, pairs, last, acc) };
+            unsafe { sse2::accumulate(w, q, pairs, acc) };
             return;
         }
     }
-    accumulate_portable(w, pairs, last, acc);
+    accumulate_portable(w, q, pairs, acc);
+}
+
+/// The odd last input `q_{IN-1}`, or 0 for an even `IN`.
+#[inline(always)]
+fn odd_last<const IN: usize>(q: &[i16; IN]) -> i16 {
+    if IN % 2 == 1 { q.last().copied().unwrap_or(0) } else { 0 }
 }
 
 /// The portable kernel (any target; the reference of the SIMD one).
 pub(super) fn accumulate_portable<const IN: usize, const OUT: usize>(
     w: &[[i16; OUT]; IN],
-    pairs: &[Pair],
-    last: i16,
+    q: &[i16; IN],
+    pairs: &[u16],
     acc: &mut [i32; OUT],
 ) {
     *acc = [0; OUT];
+    let last = odd_last(q);
     let flat = w.as_flattened();
     let (paired, odd) = flat.split_at(flat.len() - (IN % 2) * OUT);
-    for pair in pairs {
-        let start = usize::from(pair.index) * 2 * OUT;
+    for &p in pairs {
+        let start = usize::from(p) * 2 * OUT;
         let Some(ws) = paired.get(start..start + 2 * OUT) else {
             continue;
         };
-        let (qa, qb) = (i32::from(pair.q[0]), i32::from(pair.q[1]));
+        let [qa, qb] = pair_inputs(q, p).map(i32::from);
         for (a, two) in acc.iter_mut().zip(ws.chunks_exact(2)) {
             *a += i32::from(two[0]) * qa + i32::from(two[1]) * qb;
         }
@@ -107,117 +118,9 @@ pub(super) fn accumulate_portable<const IN: usize, const OUT: usize>(
 }
 
 #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
-mod x86 {
-    //! SSE2 (the x86-64 baseline, so always present): blocks of `4 V`
-    //! outputs held in `V` `i32x4` accumulators (`V` = 8, or `OUT / 4` for
-    //! a small `OUT`), every non-zero pair one `pmaddwd` per four outputs. A last
-    //! partial block is the block that ends at `OUT` (it overlaps the one
-    //! before; the overlap is computed twice, to the same exact values).
-
-    use core::arch::x86_64::{
-        __m128i, _mm_add_epi32, _mm_loadu_si128, _mm_madd_epi16, _mm_set1_epi32, _mm_setzero_si128, _mm_storeu_si128,
-        _mm_unpackhi_epi16, _mm_unpacklo_epi16,
-    };
-
-    use super::Pair;
-
-    /// The smallest `OUT` this kernel takes (one block of four accumulators).
-    pub(super) const MIN_OUT: usize = 16;
-
-    /// Eight `i16` as a vector.
-    #[inline]
-    #[target_feature(enable = "sse2")]
-    fn load(v: &[i16; 8]) -> __m128i {
-        // SAFETY: `v` is 16 readable bytes; `loadu` has no alignment requirement.
-        unsafe { _mm_loadu_si128(v.as_ptr().cast()) }
-    }
-
-    /// `i16` at `start..start + 8` of `s` as a vector, or zeros if out of range (never, by the callers' bounds).
-    #[inline]
-    #[target_feature(enable = "sse2")]
-    fn load_at(s: &[i16], start: usize) -> __m128i {
-        match s.get(start..start + 8).and_then(|c| <&[i16; 8]>::try_from(c).ok()) {
-            Some(v) => load(v),
-            None => _mm_setzero_si128(),
-        }
-    }
-
-    /// The two inputs of a pair in every `i32` lane: `pmaddwd`'s other operand.
-    #[inline]
-    #[target_feature(enable = "sse2")]
-    fn broadcast(q: [i16; 2]) -> __m128i {
-        let word = u32::from(q[0] as u16) | (u32::from(q[1] as u16) << 16);
-        _mm_set1_epi32(word as i32)
-    }
-
-    /// See [`super::accumulate`]; needs `OUT >= MIN_OUT` (computes nothing otherwise).
-    #[inline]
-    #[target_feature(enable = "sse2")]
-    pub(super) fn accumulate<const IN: usize, const OUT: usize>(
-        w: &[[i16; OUT]; IN],
-        pairs: &[Pair],
-        last: i16,
-        acc: &mut [i32; OUT],
-    ) {
-        // one block of exactly `OUT` outputs where it fits in registers (the
-        // policy's 20 logits: five accumulators), else blocks of 32
-        match (OUT % 4, OUT / 4) {
-            (0, 4) => blocks::<IN, OUT, 4>(w, pairs, last, acc),
-            (0, 5) => blocks::<IN, OUT, 5>(w, pairs, last, acc),
-            (0, 6) => blocks::<IN, OUT, 6>(w, pairs, last, acc),
-            (0, 7) => blocks::<IN, OUT, 7>(w, pairs, last, acc),
-            (_, 0..8) => blocks::<IN, OUT, 4>(w, pairs, last, acc),
-            _ => blocks::<IN, OUT, 8>(w, pairs, last, acc),
-        }
-    }
-
-    /// The kernel with `V` accumulators per block; nothing if `OUT < 4 V`.
-    #[inline]
-    #[target_feature(enable = "sse2")]
-    fn blocks<const IN: usize, const OUT: usize, const V: usize>(
-        w: &[[i16; OUT]; IN],
-        pairs: &[Pair],
-        last: i16,
-        acc: &mut [i32; OUT],
-    ) {
-        let block = 4 * V;
-        let flat = w.as_flattened();
-        let (paired, odd) = flat.split_at(flat.len() - (IN % 2) * OUT);
-        let Some(last_block) = OUT.checked_sub(block) else {
-            return;
-        };
-        for b in 0..OUT.div_ceil(block) {
-            let o = (b * block).min(last_block);
-            let mut a = [_mm_setzero_si128(); V];
-            for pair in pairs {
-                let start = usize::from(pair.index) * 2 * OUT + 2 * o;
-                let Some(ws) = paired.get(start..start + 2 * block) else {
-                    continue;
-                };
-                let q = broadcast(pair.q);
-                for (k, ak) in a.iter_mut().enumerate() {
-                    *ak = _mm_add_epi32(*ak, _mm_madd_epi16(load_at(ws, 8 * k), q));
-                }
-            }
-            if IN % 2 == 1 && last != 0 {
-                // (w, 0) pairs against (q, 0): one product per lane
-                let q = broadcast([last, 0]);
-                let zero = _mm_setzero_si128();
-                for (k, two) in a.chunks_exact_mut(2).enumerate() {
-                    let col = load_at(odd, o + 8 * k);
-                    two[0] = _mm_add_epi32(two[0], _mm_madd_epi16(_mm_unpacklo_epi16(col, zero), q));
-                    two[1] = _mm_add_epi32(two[1], _mm_madd_epi16(_mm_unpackhi_epi16(col, zero), q));
-                }
-            }
-            if let Some(out) = acc.get_mut(o..o + block) {
-                for (chunk, ak) in out.chunks_exact_mut(4).zip(a.iter()) {
-                    // SAFETY: `chunk` is 4 writable `i32`s (16 bytes); `storeu` has no alignment requirement.
-                    unsafe { _mm_storeu_si128(chunk.as_mut_ptr().cast(), *ak) };
-                }
-            }
-        }
-    }
-}
+mod avx2;
+#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+mod sse2;
 
 #[cfg(test)]
 mod tests {
@@ -241,15 +144,41 @@ mod tests {
         out
     }
 
+    /// The dispatched kernel's sums and the portable kernel's, after
+    /// checking that every x86-64 kernel this CPU runs gives the same.
     fn run<const IN: usize, const OUT: usize>(w: &[[i16; OUT]; IN], q: &[i16; IN]) -> ([i32; OUT], [i32; OUT]) {
-        let mut pairs = [Pair::default(); IN];
+        let mut pairs = [0; IN];
         let n = nonzero_pairs(q, &mut pairs);
-        let last = if IN % 2 == 1 { q[IN - 1] } else { 0 };
         let mut fast = [7; OUT];
-        accumulate(w, &pairs[..n], last, &mut fast);
+        accumulate(w, q, &pairs[..n], &mut fast);
         let mut portable = [7; OUT];
-        accumulate_portable(w, &pairs[..n], last, &mut portable);
+        accumulate_portable(w, q, &pairs[..n], &mut portable);
+        #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+        {
+            if OUT >= sse2::MIN_OUT {
+                let mut v = [7; OUT];
+                // SAFETY: SSE2 is in every x86-64 build (the cfg above).
+                unsafe { sse2::accumulate(w, q, &pairs[..n], &mut v) };
+                assert_eq!(v, portable, "SSE2");
+            }
+            if OUT >= avx2::MIN_OUT && avx2::available() {
+                let mut v = [7; OUT];
+                // SAFETY: `available` found AVX2.
+                unsafe { avx2::accumulate(w, q, &pairs[..n], &mut v) };
+                assert_eq!(v, portable, "AVX2");
+            }
+        }
         (fast, portable)
+    }
+
+    /// Which kernels the tests here compare (printed, so a log shows whether AVX2 was covered).
+    #[test]
+    fn kernels_compared() {
+        #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+        println!(
+            "x86-64 kernels compared with the portable one: SSE2, AVX2: {}",
+            avx2::available()
+        );
     }
 
     #[test]
@@ -272,6 +201,27 @@ mod tests {
         check::<128, 20>();
         check::<3, 5>();
         check::<1, 1>();
+    }
+
+    #[test]
+    fn odd_and_overlapping_shapes_equal_the_reference() {
+        fn check<const IN: usize, const OUT: usize>() {
+            let f = |j: usize, i: usize| ((j * 31 + i * 17) % 256) as u8 as i8;
+            let q: [i16; IN] = core::array::from_fn(|i| if i % 3 == 0 { 0 } else { ((i * 37) % 256) as i16 - 128 });
+            let (fast, portable) = run(&layout::<IN, OUT>(f), &q);
+            assert_eq!(portable, reference::<IN, OUT>(f, &q), "{IN} x {OUT}");
+            assert_eq!(fast, portable, "{IN} x {OUT}");
+        }
+        check::<33, 128>();
+        check::<33, 20>();
+        check::<1, 16>();
+        check::<2, 16>();
+        check::<5, 17>();
+        check::<9, 63>();
+        check::<9, 64>();
+        check::<9, 72>();
+        check::<9, 100>();
+        check::<9, 4>();
     }
 
     #[test]

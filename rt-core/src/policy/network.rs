@@ -94,10 +94,9 @@ impl<const IN: usize, const OUT: usize> Int8Layer<IN, OUT> {
     /// The exact `i32` sums `acc_j = sum_i q_i * w_ji` (input pairs that are both zero skipped).
     #[inline]
     pub fn accumulate(&self, q: &[i16; IN], acc: &mut [i32; OUT]) {
-        let mut pairs = [kernel::Pair::default(); IN];
+        let mut pairs = [0_u16; IN];
         let n = kernel::nonzero_pairs(q, &mut pairs);
-        let last = if IN % 2 == 1 { q.last().copied().unwrap_or(0) } else { 0 };
-        kernel::accumulate(&self.weights, pairs.get(..n).unwrap_or(&[]), last, acc);
+        kernel::accumulate(&self.weights, q, pairs.get(..n).unwrap_or(&[]), acc);
     }
 
     /// `y = dequantise(W q) + b` (no activation).
