@@ -1,9 +1,8 @@
 //! The AVX2 kernel, used when the CPU has AVX2 and the OS saves its
 //! registers (found once at run time with CPUID and XGETBV, no `std`
 //! needed): the SSE2 kernel at twice the width, blocks of `8 V` outputs in
-//! `V` `i32x8` accumulators (`V` = 8, or 2 for an `OUT` under 64; a last
-//! partial block overlaps the one before, computed twice to the same exact
-//! values). Every non-zero pair is one `vpmaddwd` per eight outputs.
+//! `V` = 8 `i32x8` accumulators (a last partial block overlaps the one
+//! before, computed twice to the same exact values). Every non-zero pair is one `vpmaddwd` per eight outputs.
 
 use core::arch::x86_64::{
     __cpuid, __cpuid_count, __m256i, _mm_loadu_si128, _mm256_add_epi32, _mm256_cvtepi16_epi32, _mm256_loadu_si256,
@@ -13,8 +12,10 @@ use core::sync::atomic::{AtomicU8, Ordering};
 
 use super::{odd_last, pair_inputs};
 
-/// The smallest `OUT` this kernel takes (one block of two accumulators).
-pub(super) const MIN_OUT: usize = 16;
+/// The smallest `OUT` this kernel takes: one block of eight accumulators
+/// (for fewer outputs the SSE2 kernel's single exact block measured faster
+/// than two overlapping blocks of two here).
+pub(super) const MIN_OUT: usize = 64;
 
 /// Whether this CPU runs AVX2 code (detected on the first call, then cached).
 #[inline]
@@ -105,11 +106,7 @@ pub(super) fn accumulate<const IN: usize, const OUT: usize>(
     pairs: &[u16],
     acc: &mut [i32; OUT],
 ) {
-    if OUT >= 64 {
-        blocks::<IN, OUT, 8>(w, q, pairs, acc);
-    } else {
-        blocks::<IN, OUT, 2>(w, q, pairs, acc);
-    }
+    blocks::<IN, OUT, 8>(w, q, pairs, acc);
 }
 
 /// The kernel with `V` accumulators per block; nothing if `OUT < 8 V`.
