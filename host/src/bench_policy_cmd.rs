@@ -33,6 +33,8 @@ pub(crate) struct BenchPolicyArgs {
 struct BenchPolicyJson {
     steps: u64,
     seed: u64,
+    /// The core's integer kernel on this machine (`avx2`, `sse2` or `portable`).
+    core_kernel: &'static str,
     core_int8_us: f64,
     tract_f32_us: f64,
     tract_int8_us: f64,
@@ -114,6 +116,7 @@ pub(crate) fn run(args: &BenchPolicyArgs) -> Result<Output, CmdError> {
         &BenchPolicyJson {
             steps: args.steps,
             seed: args.seed,
+            core_kernel: twinarm_rt_core::policy::int8_kernel(),
             core_int8_us: core_m,
             tract_f32_us: f32_m,
             tract_int8_us: i8_m,

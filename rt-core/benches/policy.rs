@@ -1,4 +1,5 @@
-//! The core's int8 policy forward pass (goal <= 2 us per step), greedy and
+//! The core's int8 policy forward pass (goal <= 2 us per step; also with
+//! every hidden unit on, the worst case for its zero skipping), greedy and
 //! sampled action selection, and decoding a blob.
 #![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
 
@@ -29,6 +30,13 @@ fn bench_policy(c: &mut Criterion) {
     let p = network();
     let obs: [f32; OBS_DIM] = core::array::from_fn(|i| ((i as f32) * 0.37).sin());
     c.bench_function("policy/forward_int8", |b| b.iter(|| p.forward(black_box(&obs))));
+    // every hidden unit on (no zero inputs to skip): the pass's worst case
+    let mut dense = p.clone();
+    dense.l1.bias = [3.0; HIDDEN];
+    dense.l2.bias = [3.0; HIDDEN];
+    c.bench_function("policy/forward_int8_dense", |b| {
+        b.iter(|| dense.forward(black_box(&obs)))
+    });
     let logits = p.forward(&obs);
     c.bench_function("policy/greedy_action", |b| b.iter(|| greedy_action(black_box(&logits))));
     let mut rng = Pcg32::new(1, 1);

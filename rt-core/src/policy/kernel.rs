@@ -82,6 +82,20 @@ pub(super) fn accumulate<const IN: usize, const OUT: usize>(
     accumulate_portable(w, q, pairs, acc);
 }
 
+/// The kernel that runs the policy's wide layers on this machine: `"avx2"`
+/// (AVX2 for layers of 64 outputs and more, SSE2 for the logits), `"sse2"`
+/// (any other x86-64) or `"portable"` (every other target).
+pub fn name() -> &'static str {
+    #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+    {
+        if avx2::available() { "avx2" } else { "sse2" }
+    }
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
+    {
+        "portable"
+    }
+}
+
 /// The odd last input `q_{IN-1}`, or 0 for an even `IN`.
 #[inline(always)]
 fn odd_last<const IN: usize>(q: &[i16; IN]) -> i16 {

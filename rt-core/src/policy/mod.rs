@@ -1,6 +1,8 @@
 //! The policy on the core: the int8 MLP (`OBS_DIM -> HIDDEN -> ReLU ->
-//! HIDDEN -> ReLU -> ACT_DIM`) with its allocation-free integer forward pass,
-//! greedy and sampled actions, and the blob the host sends it.
+//! HIDDEN -> ReLU -> ACT_DIM`) with its allocation-free integer forward pass
+//! (weights laid out at load for a `pmaddwd` kernel over input pairs, zero
+//! pairs skipped: SSE2, AVX2 when the CPU has it, or portable), greedy and
+//! sampled actions, and the blob the host sends it.
 //!
 //! ```
 //! use twinarm_rt_core::policy::{Int8Policy, Pcg32, BLOB_MAX_BYTES, greedy_action, sample_action};
@@ -28,5 +30,6 @@ mod network;
 mod sampler;
 
 pub use blob::{BLOB_MAGIC, BLOB_MAX_BYTES, BLOB_VERSION, BlobError, crc32};
+pub use kernel::name as int8_kernel;
 pub use network::{Int8Layer, Int8Policy, PolicyAction, argmax, greedy_action, quantize};
 pub use sampler::{Pcg32, sample_action, sample_softmax};
