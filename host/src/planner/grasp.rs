@@ -120,7 +120,14 @@ pub fn grasp_looks_clear(
     let Ok(q) = ik.grasp_joints(scene, cube, start, grasp) else {
         return Ok(None);
     };
-    let open = ik.geometry().approach_opening_m;
+    let geometry = if grasp.high {
+        ik.high_geometry()
+    } else {
+        Some(ik.geometry())
+    };
+    let Some(open) = geometry.map(|g| g.approach_opening_m) else {
+        return Ok(None);
+    };
     let state = TwinState::new(q, open).with_grasp(Grasp::AtCube(cube));
     Ok(Some(twin.collides(&state)?.is_none()))
 }
