@@ -120,12 +120,7 @@ pub fn grasp_looks_clear(
     let Ok(q) = ik.grasp_joints(scene, cube, start, grasp) else {
         return Ok(None);
     };
-    let geometry = if grasp.high {
-        ik.high_geometry()
-    } else {
-        Some(ik.geometry())
-    };
-    let Some(open) = geometry.map(|g| g.approach_opening_m) else {
+    let Ok(open) = ik.geometry_of(grasp).map(|g| g.approach_opening_m) else {
         return Ok(None);
     };
     let state = TwinState::new(q, open).with_grasp(Grasp::AtCube(cube));

@@ -77,6 +77,16 @@ impl IkMethod {
         self.high.as_ref()
     }
 
+    /// The task geometry `grasp` is planned with: the standard one, or the
+    /// high grasp's ([`PlanError::NoHighGrasp`] when the cell has none).
+    pub fn geometry_of(&self, grasp: GraspChoice) -> Result<&TaskGeometry, PlanError> {
+        if grasp.high {
+            self.high.as_ref().ok_or(PlanError::NoHighGrasp)
+        } else {
+            Ok(&self.geometry)
+        }
+    }
+
     /// The IK solver (and through it the chain).
     pub fn solver(&self) -> &IkSolver {
         &self.solver
@@ -146,11 +156,7 @@ impl IkMethod {
         grasp: GraspChoice,
     ) -> Result<JointVector, PlanError> {
         let cube = scene.cube(cube_id).ok_or(PlanError::NoSuchCube(cube_id))?;
-        let geometry = if grasp.high {
-            self.high.as_ref().ok_or(PlanError::NoHighGrasp)?
-        } else {
-            &self.geometry
-        };
+        let geometry = self.geometry_of(grasp)?;
         let w = TaskWaypoints::new(&self.cell, geometry, cube);
         let yaw = w.yaw_rad + f32::from(grasp.quarter_turns) * core::f32::consts::FRAC_PI_2;
         let (q_pre, _) = self.reach("pre-grasp", w.pre_grasp, yaw, start)?;
@@ -178,11 +184,7 @@ impl IkMethod {
         if !self.solver.chain().within_limits(start) {
             return Err(PlanError::BadStart);
         }
-        let geometry = if grasp.high {
-            self.high.as_ref().ok_or(PlanError::NoHighGrasp)?
-        } else {
-            &self.geometry
-        };
+        let geometry = self.geometry_of(grasp)?;
         let mut w = TaskWaypoints::new(&self.cell, geometry, cube);
         w.yaw_rad += f32::from(grasp.quarter_turns) * core::f32::consts::FRAC_PI_2;
         let open = geometry.approach_opening_m;
