@@ -1,37 +1,35 @@
 //! The paper's adaptive method (section 2.3, Fig. 2-3): plan with IK,
 //! screen in the twin; if the path collides on the way to the cube, keep
 //! the IK path up to a hand-over point P1 before the collision, let the
-//! trained approach policy (the core's int8 network, the very pass the
-//! real-time core runs) take the arm from P1 to the cube, join it to the
-//! IK grasp (P4) and carry on with the IK path from there (each policy step
-//! shielded: a move the twin finds colliding is drawn again, up to
-//! [`super::rollout::SHIELD_DRAWS`] times, else the arm stands still); shortcut the
-//! policy's one-degree staircase where the twin certifies it, and certify
-//! the whole fused path again. A try that collides, times out or leaves
-//! the joint limits is followed by another with another seed (the first
-//! try is greedy), up to a bound; when every try fails the task fails with
-//! the reason, and nothing is executed.
+//! trained approach policy take the arm from P1 to the cube, join it to the
+//! IK grasp (P4) and carry on with the IK path from there. The rollouts run
+//! through the real-time core's own path generator
+//! ([`super::core_rollout`]: the core's int8 pass, observation and seeded
+//! sampler, exactly what `twinarm-rt` runs for a policy segment), each
+//! point screened in the twin as it comes. Shortcut the policy's one-degree
+//! staircase where the twin certifies it, and certify the whole fused path
+//! again. A try that collides, times out or leaves the joint limits is
+//! followed by another with another seed (the first try is greedy), up to a
+//! bound; when every try fails the task fails with the reason, and nothing
+//! is executed.
 //!
 //! What is repaired: collisions in the approach phase (the IK method's
 //! joint-space move to above the cube, where nearly all of its collisions
 //! are). A collision in another phase is reported as not repairable yet.
 
-use std::sync::Arc;
-
 use twinarm_rt_core::policy::Int8Policy;
 use twinarm_shared::{
-    CellSpec, GripperCommand, JointVector, Method, Phase, Plan, PlanSegment, RobotModel, Scene, Segment,
+    CellSpec, GripperCommand, JointVector, Method, Phase, Plan, PlanSegment, RobotModel, Scene, SceneSnapshot, Segment,
     trajectory_digest,
 };
 
+use super::core_rollout::{CoreRollout, RolloutEnd, run_core_rollout};
 use super::grasp::{GRASPS, GraspChoice, grasp_looks_clear, pre_grasp_index, screen_from_pre_grasp};
 use super::ik_method::{IkMethod, PlanError};
 use super::probe::move_looks_clear;
-use super::rollout::{GRIPPER_OPEN, shielded_step};
 use super::trajectory::{PlannedTask, TrajectoryPoint};
-use crate::env::{Curriculum, Env, EnvConfig, EnvError, EnvSpec, StartMode, TaskPool};
+use crate::env::{EnvConfig, EnvError, TaskPool};
 use crate::experiment::screen::{ScreenError, Screening, screen};
-use crate::sampling::SplitMix64;
 use crate::twin::{CertifyError, Grasp, Twin, TwinState};
 
 /// Where along the IK approach move (fraction from the start) the policy
@@ -55,8 +53,8 @@ struct GraspRepair {
     rejoins: [usize; 2],
     /// The index of the IK plan's close.
     close: usize,
-    /// The one-task environment the rollouts run in.
-    env: Env,
+    /// The scene as the core sees it, its goal the grasp point.
+    snapshot: SceneSnapshot,
     /// The collision-free hand-over points (P1) and their fractions of the approach move.
     handovers: Vec<(f32, JointVector)>,
     /// Tries made.
@@ -321,12 +319,7 @@ impl AdaptiveMethod {
         if handovers.is_empty() {
             return Err(AdaptiveError::NoHandover(ik_pair.to_string()));
         }
-        let pool = Arc::new(TaskPool::for_plan(&self.model, &self.cell, scene, cube, &ik)?);
-        let spec = EnvSpec {
-            curriculum: Curriculum::Approach,
-            start: StartMode::Adaptive,
-            config: self.env,
-        };
+        let pool = TaskPool::for_plan(&self.model, &self.cell, scene, cube, &ik)?;
         // P4 candidates: the IK pre-grasp and its descent, up to the grasp
         let q_pre_at = pre_grasp_index(&ik);
         let close = ik
@@ -339,7 +332,7 @@ impl AdaptiveMethod {
             rejoins: [q_pre_at, (q_pre_at + close) / 2],
             close,
             ik,
-            env: Env::new(pool, spec),
+            snapshot: pool.tasks()[0].snapshot,
             handovers,
             tries: 0,
             endings: Vec::new(),
@@ -370,8 +363,9 @@ impl AdaptiveMethod {
         // the tries cycle over the collision-free hand-over points, latest first
         let (u, p1) = r.handovers[k as usize % r.handovers.len()];
         let Some(Rollout { path, rejoin }) = self.rollout(
-            &mut r.env,
-            0,
+            twin,
+            &r.snapshot,
+            ik.plan.cube_id,
             p1,
             k / r.handovers.len() as u32,
             close - 1,
@@ -405,42 +399,50 @@ impl AdaptiveMethod {
         )))
     }
 
-    /// One rollout of the approach policy from `p1`, ended by reaching the
-    /// cube (rejoining the IK path at its grasp, `grasp_at`) or by
-    /// `rejoin_at` finding a certified move back onto the IK path; `None`
-    /// (with the ending recorded) when it failed.
+    /// One rollout of the approach policy from `p1` through the core's path
+    /// generator ([`run_core_rollout`]; try `k`: the first greedy, the rest
+    /// sampled with their own seeds), ended by reaching the cube (rejoining
+    /// the IK path at its grasp, `grasp_at`) or by `rejoin_at` finding a
+    /// certified move back onto the IK path; `None` (with the ending
+    /// recorded) when it failed.
     #[allow(clippy::too_many_arguments)]
     fn rollout(
         &self,
-        env: &mut Env,
-        task: usize,
+        twin: &Twin,
+        snapshot: &SceneSnapshot,
+        cube: u8,
         p1: JointVector,
         k: u32,
         grasp_at: usize,
         rejoin_at: &dyn Fn(&JointVector) -> Option<usize>,
         endings: &mut Vec<String>,
     ) -> Result<Option<Rollout>, AdaptiveError> {
-        let mut obs = env.reset_at(task, p1)?;
-        let mut rng = SplitMix64::new(self.seed ^ u64::from(k).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-        let mut path = Vec::new();
-        loop {
-            // the gripper stays open on the way
-            let s = shielded_step(env, &self.policy, &obs, k == 0, &mut rng, Some(GRIPPER_OPEN))?;
-            obs = s.obs;
-            path.push(*env.joints());
-            if s.done {
-                if s.info.success {
-                    return Ok(Some(Rollout { path, rejoin: grasp_at }));
-                }
-                endings.push(format!("{:?}", s.info.ending));
+        let spec = CoreRollout {
+            start: p1,
+            snapshot: *snapshot,
+            cube,
+            opening_m: self.ik.geometry().approach_opening_m,
+            goal_m: snapshot.goal_m,
+            tolerance_m: self.env.grab.distance_m,
+            max_steps: self.env.approach.max_steps,
+            seed: self.seed ^ u64::from(k).wrapping_mul(0x9E37_79B9_7F4A_7C15),
+            stochastic: k != 0,
+        };
+        let (path, end) = run_core_rollout(self.ik.solver(), &self.policy, twin, &spec, INTERCEPT_EVERY, rejoin_at)
+            .map_err(ScreenError::from)?;
+        let rejoin = match end {
+            RolloutEnd::Reached => grasp_at,
+            RolloutEnd::Rejoined(j) => j,
+            other => {
+                endings.push(format!("{other:?}"));
                 return Ok(None);
             }
-            if path.len() % INTERCEPT_EVERY == 0
-                && let Some(rejoin) = rejoin_at(env.joints())
-            {
-                return Ok(Some(Rollout { path, rejoin }));
-            }
+        };
+        if path.is_empty() {
+            endings.push("no policy step".into());
+            return Ok(None);
         }
+        Ok(Some(Rollout { path, rejoin }))
     }
 
     /// The fused plan: IK to P1, the policy's path (shortcut), a joint move

@@ -3,6 +3,7 @@
 
 pub mod adaptive;
 mod builder;
+pub mod core_rollout;
 pub mod grasp;
 pub mod ik_method;
 pub mod probe;
