@@ -366,6 +366,40 @@ impl IkSolver {
             })
         }
     }
+
+    /// Full-pose CCD from `seed` alone, without restarts from the branch
+    /// seeds: the tool vertical first (unless `tilt_first`), then, if that
+    /// does not converge, allowing a tilt of up to [`IkConfig::max_tilt_rad`].
+    /// For dense lines (a vertical descent or lift) whose points must stay
+    /// on the seed's branch; `tilt_first` for a point past one that already
+    /// needed a tilt, where the vertical tool is most likely still out of
+    /// reach. A result that has not converged says so; the caller may then
+    /// fall back to [`IkSolver::solve_pose`].
+    pub fn solve_pose_warm(
+        &self,
+        target: &PoseTarget,
+        seed: &JointVector,
+        tilt_first: bool,
+    ) -> Result<IkResult, IkError> {
+        check_target(&target.position_m, target.yaw_rad)?;
+        self.check_seed(seed)?;
+        let per_start = u32::from(self.config.max_sweeps_per_start);
+        let run = |cone: f32| {
+            let goal = Goal::Pose(self.pose_goal(target, seed, cone));
+            self.run(&mut IkState::new(*seed), &goal, per_start)
+        };
+        let cone = self.config.max_tilt_rad.max(0.0);
+        if tilt_first && cone > 0.0 {
+            return Ok(run(cone));
+        }
+        let straight = run(0.0);
+        if straight.converged || cone <= 0.0 {
+            return Ok(straight);
+        }
+        let mut tilted = run(cone);
+        tilted.iterations += straight.iterations;
+        Ok(tilted)
+    }
 }
 
 /// Targets farther than this from the world origin are refused (the arm
@@ -505,5 +539,40 @@ mod tests {
         assert!(r.converged, "{r:?}");
         let (yaw, _) = tool_yaw_and_tilt_rad(&s.chain().tcp(&r.joints).r);
         assert!(wrap_pi(yaw - 0.7).abs() < 1e-3, "{yaw}");
+    }
+
+    #[test]
+    fn the_warm_solve_follows_a_vertical_line_from_its_seed_tilting_where_needed() {
+        // a lift at the far corner of the picking area: vertical at first,
+        // tilted higher up (the tool vertical is out of reach there)
+        let s = solver();
+        let home = JointVector::from_rad([FRAC_PI_2, FRAC_PI_2, -FRAC_PI_2, FRAC_PI_2, FRAC_PI_2, 0.0]);
+        let target = |z: f32| PoseTarget::tool_down([0.2, 0.52, z], 0.0);
+        let mut q = s.solve_pose(&target(0.03), &home).unwrap().joints;
+        let (mut seen_straight, mut seen_tilted, mut tilted) = (false, false, false);
+        for k in 1..=30 {
+            let t = target(0.03 + 0.01 * k as f32);
+            let warm = s.solve_pose_warm(&t, &q, tilted).unwrap();
+            assert!(warm.converged, "z {}: {warm:?}", t.position_m[2]);
+            // the same answer as the full solve wherever that converges from the seed
+            let full = s.solve_pose(&t, &q).unwrap();
+            if !warm.tilted {
+                assert_eq!(warm.joints, full.joints);
+            }
+            // continuous: no branch jump between neighbouring points
+            for (a, b) in warm.joints.rad.iter().zip(q.rad.iter()) {
+                assert!((a - b).abs() < 0.2, "z {}: {warm:?} from {q:?}", t.position_m[2]);
+            }
+            seen_straight |= !warm.tilted;
+            seen_tilted |= warm.tilted;
+            tilted = warm.tilted;
+            q = warm.joints;
+        }
+        assert!(seen_straight && seen_tilted);
+        // refused inputs as the full solve refuses them
+        assert_eq!(
+            s.solve_pose_warm(&PoseTarget::tool_down([f32::NAN, 0.4, 0.1], 0.0), &home, false),
+            Err(IkError::TargetNotFinite)
+        );
     }
 }

@@ -134,10 +134,25 @@ impl IkMethod {
         let mut q = *seed;
         let mut out = Vec::with_capacity(n);
         let mut tilted = false;
+        let mut last_tilted = false;
         for k in 1..=n {
             let z = from[2] + dz * (k as f32 / n as f32);
-            let (next, t) = self.reach(waypoint, [to[0], to[1], z], yaw_rad, &q)?;
+            let p = [to[0], to[1], z];
+            // a dense line stays on the seed's branch: from the seed alone
+            // (tilted first past a point that needed a tilt), the branch
+            // restarts only if that fails
+            let fast = self
+                .solver
+                .solve_pose_warm(&PoseTarget::tool_down(p, yaw_rad), &q, last_tilted)
+                .ok()
+                .filter(|r| r.converged)
+                .map(|r| (r.joints, r.tilted));
+            let (next, t) = match fast {
+                Some(r) => r,
+                None => self.reach(waypoint, p, yaw_rad, &q)?,
+            };
             tilted |= t;
+            last_tilted = t;
             q = next;
             out.push(q);
         }
