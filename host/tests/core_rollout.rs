@@ -8,7 +8,7 @@
 use std::path::Path;
 
 use twinarm_host::env::{EnvConfig, TaskPool};
-use twinarm_host::planner::core_rollout::{CoreRollout, RolloutEnd, run_core_rollout};
+use twinarm_host::planner::core_rollout::{CoreRollout, RolloutEnd, RolloutOutcome, run_core_rollout};
 use twinarm_host::planner::{HOME, IkMethod};
 use twinarm_host::twin::{Twin, TwinConfig};
 use twinarm_rt_core::controller::{PathItem, certify};
@@ -130,8 +130,16 @@ fn the_rollout_is_the_cores_own_path_and_reaches_the_cube() {
     let p = policy();
     let (ik, spec) = rollout_spec(7, false);
     let s = scene(&[]);
-    let (path, end) = run_core_rollout(ik.solver(), &p, &twin(&s), &spec, 4, &|_| None).unwrap();
+    let RolloutOutcome {
+        points: path,
+        end,
+        closest_goal_m,
+    } = run_core_rollout(ik.solver(), &p, &twin(&s), &spec, 4, &|_| None).unwrap();
     assert_eq!(end, RolloutEnd::Reached, "{} steps", path.len());
+    // it ended within the tolerance of the goal, which no point before the last was
+    let tcp = |q: &JointVector| (ik.solver().chain().tcp(q).t - nalgebra::Vector3::from(spec.goal_m)).norm();
+    assert!(closest_goal_m <= spec.tolerance_m && closest_goal_m == tcp(&path[path.len() - 1]));
+    assert!(path[..path.len() - 1].iter().all(|q| tcp(q) > spec.tolerance_m));
     assert!(path.len() >= 10, "{} steps", path.len());
     let (core, ok) = core_points(&ik, &p, &spec);
     assert!(ok);
@@ -157,20 +165,23 @@ fn rollouts_are_deterministic_for_a_seed_and_seeds_differ() {
     assert_eq!(first, again);
     let (_, b) = rollout_spec(4, true);
     let other = run_core_rollout(ik.solver(), &p, &t, &b, 4, &|_| None).unwrap();
-    assert_ne!(first.0, other.0);
-    assert_eq!(core_points(&ik, &p, &a).0[..first.0.len()], first.0[..]);
+    assert_ne!(first.points, other.points);
+    assert_eq!(core_points(&ik, &p, &a).0[..first.points.len()], first.points[..]);
 }
 
 #[test]
 fn the_twin_the_budget_and_a_rejoin_end_a_rollout() {
     let p = policy();
     let (ik, spec) = rollout_spec(7, false);
-    let (free, _) = run_core_rollout(ik.solver(), &p, &twin(&scene(&[])), &spec, 4, &|_| None).unwrap();
+    let free = run_core_rollout(ik.solver(), &p, &twin(&scene(&[])), &spec, 4, &|_| None)
+        .unwrap()
+        .points;
     // obstacles the policy does not see (its snapshot is the plain scene's)
     // just beside the cube: the fingers reach it on the way down
     let c = CUBE_XY_M;
     let walled = scene(&[[c[0] + 0.046, c[1]], [c[0] - 0.046, c[1]]]);
-    let (hit, end) = run_core_rollout(ik.solver(), &p, &twin(&walled), &spec, 4, &|_| None).unwrap();
+    let RolloutOutcome { points: hit, end, .. } =
+        run_core_rollout(ik.solver(), &p, &twin(&walled), &spec, 4, &|_| None).unwrap();
     assert!(
         matches!(&end, RolloutEnd::Collision(pair) if pair.contains("obstacle")),
         "{end:?}"
@@ -179,12 +190,12 @@ fn the_twin_the_budget_and_a_rejoin_end_a_rollout() {
     assert_eq!(hit[..], free[..hit.len()]);
     // the budget
     let short = CoreRollout { max_steps: 3, ..spec };
-    let (steps, end) = run_core_rollout(ik.solver(), &p, &twin(&scene(&[])), &short, 4, &|_| None).unwrap();
-    assert_eq!((steps.len(), end), (3, RolloutEnd::Timeout));
+    let r = run_core_rollout(ik.solver(), &p, &twin(&scene(&[])), &short, 4, &|_| None).unwrap();
+    assert_eq!((r.points.len(), r.end), (3, RolloutEnd::Timeout));
     // a rejoin found at the eighth point
-    let (steps, end) = run_core_rollout(ik.solver(), &p, &twin(&scene(&[])), &spec, 4, &|q| {
+    let r = run_core_rollout(ik.solver(), &p, &twin(&scene(&[])), &spec, 4, &|q| {
         (*q == free[7]).then_some(42)
     })
     .unwrap();
-    assert_eq!((steps.len(), end), (8, RolloutEnd::Rejoined(42)));
+    assert_eq!((r.points.len(), r.end), (8, RolloutEnd::Rejoined(42)));
 }

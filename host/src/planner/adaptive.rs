@@ -1,7 +1,9 @@
 //! The paper's adaptive method (section 2.3, Fig. 2-3): plan with IK,
 //! screen in the twin; if the path collides on the way to the cube, keep
-//! the IK path up to a hand-over point P1 before the collision, let the
-//! trained approach policy take the arm from P1 to the cube, join it to the
+//! the IK path up to a hand-over point P1 before the collision (or, when
+//! the task does not start at HOME, first try P1 on the line the policy was
+//! trained on, from HOME to the pre-grasp, reached by a certified joint
+//! move), let the trained approach policy take the arm from P1 to the cube, join it to the
 //! IK grasp (P4) and carry on with the IK path from there. The rollouts run
 //! through the real-time core's own path generator
 //! ([`super::core_rollout`]: the core's int8 pass, observation and seeded
@@ -23,10 +25,11 @@ use twinarm_shared::{
     trajectory_digest,
 };
 
-use super::core_rollout::{CoreRollout, RolloutEnd, run_core_rollout};
+use super::core_rollout::{CoreRollout, RolloutEnd, RolloutOutcome, run_core_rollout};
 use super::grasp::{GRASPS, GraspChoice, grasp_looks_clear, pre_grasp_index, screen_from_pre_grasp};
 use super::ik_method::{IkMethod, PlanError};
 use super::probe::move_looks_clear;
+use super::task::HOME;
 use super::trajectory::{PlannedTask, TrajectoryPoint};
 use crate::env::{EnvConfig, EnvError, TaskPool};
 use crate::experiment::screen::{ScreenError, Screening, screen};
@@ -36,6 +39,11 @@ use crate::twin::{CertifyError, Grasp, Twin, TwinState};
 /// may take over (P1); the tries cycle over those whose IK prefix is
 /// collision-free, in this order (the policy was trained from 0.6 .. 1).
 const HANDOVER_FRACTIONS: [f32; 5] = [0.6, 0.45, 0.3, 0.15, 0.0];
+/// Where along the straight joint line from HOME to the pre-grasp P1 may
+/// also lie, when the task does not start at HOME: the approach policy's
+/// training starts (`adaptive.approach_from` .. 1 of that line), reached
+/// from the start by a certified joint move. Tried first.
+const HOME_HANDOVER_FRACTIONS: [f32; 3] = [0.6, 0.75, 0.9];
 /// Longest straight joint-space shortcut tried over the policy's steps.
 const MAX_SHORTCUT: usize = 32;
 /// Every this many policy steps the rollout tries to rejoin the IK path
@@ -55,12 +63,25 @@ struct GraspRepair {
     close: usize,
     /// The scene as the core sees it, its goal the grasp point.
     snapshot: SceneSnapshot,
-    /// The collision-free hand-over points (P1) and their fractions of the approach move.
-    handovers: Vec<(f32, JointVector)>,
+    /// The hand-over points (P1) whose move from the start is collision-free, in the order tried.
+    handovers: Vec<Handover>,
     /// Tries made.
     tries: u32,
     /// How the failed tries ended.
     endings: Vec<String>,
+    /// The least distance of the TCP from the grasp point over the tries, metres.
+    closest_goal_m: f32,
+}
+
+/// A hand-over point P1.
+#[derive(Clone, Copy, Debug)]
+struct Handover {
+    /// Its fraction of the line it lies on.
+    fraction: f32,
+    /// The line runs from HOME to the pre-grasp (else: the IK approach move, from the start).
+    from_home: bool,
+    /// Its joints.
+    joints: JointVector,
 }
 
 /// How a successful rollout ended.
@@ -78,8 +99,12 @@ pub struct RepairReport {
     pub needed: bool,
     /// Tries used (0 when no repair was needed).
     pub tries: u32,
-    /// The fraction of the IK approach move where the policy took over.
+    /// The fraction of the IK approach move where the policy took over
+    /// (with `handover_from_home`: of the joint line from HOME to the pre-grasp).
     pub handover_fraction: Option<f32>,
+    /// The policy took over on the joint line from HOME to the pre-grasp
+    /// (where it was trained to), reached from the start by a joint move.
+    pub handover_from_home: bool,
     /// Policy steps in the accepted try, before shortcutting.
     pub policy_steps: u32,
     /// Joint waypoints of the policy part after shortcutting.
@@ -123,7 +148,7 @@ pub enum AdaptiveError {
     },
     /// Every try failed.
     #[error(
-        "no collision-free repair of the approach span in {tries} tries at {grasps} grasp(s) (IK collided with {pair}); endings at the first: {endings}"
+        "no collision-free repair of the approach span in {tries} tries at {grasps} grasp(s) (IK collided with {pair}); the closest a try got to the grasp point: {closest_mm:.0} mm; endings at the first grasp: {endings}"
     )]
     RepairFailed {
         /// Tries made, at every grasp repaired.
@@ -132,7 +157,9 @@ pub enum AdaptiveError {
         grasps: u32,
         /// The pair the IK path hit.
         pair: String,
-        /// How the tries ended.
+        /// The least distance of the TCP from the grasp point over every try, millimetres.
+        closest_mm: f32,
+        /// How the tries at the first grasp ended.
         endings: String,
     },
     /// No collision-free hand-over point on the IK approach move.
@@ -258,6 +285,7 @@ impl AdaptiveMethod {
                 tries,
                 grasps: repairs.len() as u32,
                 pair,
+                closest_mm: repairs.iter().map(|r| r.closest_goal_m).fold(f32::INFINITY, f32::min) * 1e3,
                 endings: super::rl_method::count(first.endings.clone()),
             });
         }
@@ -299,19 +327,31 @@ impl AdaptiveMethod {
             .rfind(|p| p.phase == Phase::Approach)
             .map_or(*start, |p| p.joints);
         let open = self.ik.geometry().approach_opening_m;
-        let lerp = |u: f32| {
-            let mut q = *start;
-            for (v, (a, b)) in q.rad.iter_mut().zip(start.rad.iter().zip(q_pre.rad.iter())) {
+        let lerp = |from: &JointVector, u: f32| {
+            let mut q = *from;
+            for (v, (a, b)) in q.rad.iter_mut().zip(from.rad.iter().zip(q_pre.rad.iter())) {
                 *v = a + (b - a) * u;
             }
             q
         };
         let free = |q: JointVector| TwinState::new(q, open).with_grasp(Grasp::Free);
+        let home_line: &[f32] = if *start != HOME { &HOME_HANDOVER_FRACTIONS } else { &[] };
+        let candidates = home_line
+            .iter()
+            .map(|&u| Handover {
+                fraction: u,
+                from_home: true,
+                joints: lerp(&HOME, u),
+            })
+            .chain(HANDOVER_FRACTIONS.iter().map(|&u| Handover {
+                fraction: u,
+                from_home: false,
+                joints: lerp(start, u),
+            }));
         let mut handovers = Vec::new();
-        for u in HANDOVER_FRACTIONS {
-            let p1 = lerp(u);
-            match twin.certify_path(&[free(*start), free(p1)]) {
-                Ok(_) => handovers.push((u, p1)),
+        for h in candidates {
+            match twin.certify_path(&[free(*start), free(h.joints)]) {
+                Ok(_) => handovers.push(h),
                 Err(CertifyError::Collision(_)) => {}
                 Err(CertifyError::Input(e)) => return Err(ScreenError::from(e).into()),
             }
@@ -336,6 +376,7 @@ impl AdaptiveMethod {
             handovers,
             tries: 0,
             endings: Vec::new(),
+            closest_goal_m: f32::INFINITY,
         })
     }
 
@@ -361,7 +402,8 @@ impl AdaptiveMethod {
         let k = r.tries;
         r.tries += 1;
         // the tries cycle over the collision-free hand-over points, latest first
-        let (u, p1) = r.handovers[k as usize % r.handovers.len()];
+        let h = r.handovers[k as usize % r.handovers.len()];
+        let (u, p1) = (h.fraction, h.joints);
         let Some(Rollout { path, rejoin }) = self.rollout(
             twin,
             &r.snapshot,
@@ -371,11 +413,12 @@ impl AdaptiveMethod {
             close - 1,
             &rejoin_at,
             &mut r.endings,
+            &mut r.closest_goal_m,
         )?
         else {
             return Ok(None);
         };
-        let (planned, waypoints) = self.fuse(ik, start, p1, u, &path, rejoin, twin, open)?;
+        let (planned, waypoints) = self.fuse(ik, start, p1, &path, rejoin, twin, open)?;
         let screened = screen(twin, &planned)?;
         if let Screening::Collision { collision, phase } = screened {
             r.endings.push(format!(
@@ -391,6 +434,7 @@ impl AdaptiveMethod {
                 needed: true,
                 tries: k + 1,
                 handover_fraction: Some(u),
+                handover_from_home: h.from_home,
                 policy_steps: path.len() as u32,
                 policy_waypoints: waypoints,
                 grasp_turns: r.grasp.quarter_turns,
@@ -416,6 +460,7 @@ impl AdaptiveMethod {
         grasp_at: usize,
         rejoin_at: &dyn Fn(&JointVector) -> Option<usize>,
         endings: &mut Vec<String>,
+        closest_goal_m: &mut f32,
     ) -> Result<Option<Rollout>, AdaptiveError> {
         let spec = CoreRollout {
             start: p1,
@@ -428,8 +473,13 @@ impl AdaptiveMethod {
             seed: self.seed ^ u64::from(k).wrapping_mul(0x9E37_79B9_7F4A_7C15),
             stochastic: k != 0,
         };
-        let (path, end) = run_core_rollout(self.ik.solver(), &self.policy, twin, &spec, INTERCEPT_EVERY, rejoin_at)
+        let RolloutOutcome {
+            points: path,
+            end,
+            closest_goal_m: closest,
+        } = run_core_rollout(self.ik.solver(), &self.policy, twin, &spec, INTERCEPT_EVERY, rejoin_at)
             .map_err(ScreenError::from)?;
+        *closest_goal_m = closest_goal_m.min(closest);
         let rejoin = match end {
             RolloutEnd::Reached => grasp_at,
             RolloutEnd::Rejoined(j) => j,
@@ -455,7 +505,6 @@ impl AdaptiveMethod {
         ik: &PlannedTask,
         start: &JointVector,
         p1: JointVector,
-        u: f32,
         path: &[JointVector],
         rejoin: usize,
         twin: &Twin,
@@ -521,7 +570,7 @@ impl AdaptiveMethod {
                 })
                 .map_err(too_many)
         };
-        if u > 0.0 {
+        if p1 != *start {
             joint_segment(&[p1], Method::Ik, Phase::Approach, &mut plan)?;
         }
         // the policy's moves close in on the cube (finger contact with it allowed, as in training)

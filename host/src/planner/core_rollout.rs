@@ -57,10 +57,21 @@ pub enum RolloutEnd {
     Refused(String),
 }
 
+/// What a rollout did.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RolloutOutcome {
+    /// The policy's points, P1 excluded, up to the end (a colliding point excluded).
+    pub points: Vec<JointVector>,
+    /// How it ended.
+    pub end: RolloutEnd,
+    /// The least distance of the TCP from the goal over the points, metres
+    /// (infinite when there were none).
+    pub closest_goal_m: f32,
+}
+
 /// Runs `rollout` with the approach `policy` through the core's path
 /// generator, screening every point in `twin`; every `every` points
-/// `rejoin` may end it. Returns the policy's points (P1 excluded) and how
-/// it ended. Bounded by `rollout.max_steps` decisions.
+/// `rejoin` may end it. Bounded by `rollout.max_steps` decisions.
 pub fn run_core_rollout(
     solver: &IkSolver,
     policy: &Int8Policy,
@@ -68,7 +79,7 @@ pub fn run_core_rollout(
     rollout: &CoreRollout,
     every: usize,
     rejoin: &dyn Fn(&JointVector) -> Option<usize>,
-) -> Result<(Vec<JointVector>, RolloutEnd), TwinError> {
+) -> Result<RolloutOutcome, TwinError> {
     let mut plan = Plan {
         cube_id: rollout.cube,
         start: rollout.start,
@@ -93,6 +104,8 @@ pub fn run_core_rollout(
     let mut end = None;
     let mut twin_error = None;
     let mut first = true;
+    let mut closest_goal_m = f32::INFINITY;
+    let goal = nalgebra::Vector3::from(rollout.goal_m);
     let generated = certify(&plan, &rollout.snapshot, solver, &policies, false, |item| {
         let PathItem::Point(q) = item else {
             return true;
@@ -113,6 +126,7 @@ pub fn run_core_rollout(
             }
         }
         path.push(*q);
+        closest_goal_m = closest_goal_m.min((solver.chain().tcp(q).t - goal).norm());
         if path.len() % every.max(1) == 0
             && let Some(j) = rejoin(q)
         {
@@ -131,5 +145,9 @@ pub fn run_core_rollout(
         Err(Fault::PolicyGoalNotReached { .. }) => RolloutEnd::Timeout,
         Err(other) => RolloutEnd::Refused(other.to_string()),
     };
-    Ok((path, end))
+    Ok(RolloutOutcome {
+        points: path,
+        end,
+        closest_goal_m,
+    })
 }
