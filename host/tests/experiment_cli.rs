@@ -222,8 +222,17 @@ fn the_adaptive_experiment_is_deterministic_and_never_executes_an_unrepaired_pat
         assert_eq!(t["collided"], false, "{t}");
         if let Some(f) = t["failure"].as_str() {
             assert!(t["placing_error_mm"].is_null());
-            if f.contains("no collision-free repair") {
-                assert!(f.contains("in 3 tries") && f.contains("IK collided with"), "{f}");
+            if let Some(rest) = f.split("no collision-free repair of the approach span in ").nth(1) {
+                // --tries bounds the tries at each grasp repaired
+                let words: Vec<&str> = rest.split_whitespace().collect();
+                let tries: u32 = words[0].parse().unwrap();
+                let grasps: u32 = words[3].parse().unwrap();
+                assert!(words[1] == "tries" && words[4].starts_with("grasp"), "{f}");
+                assert_eq!(tries, 3 * grasps, "{f}");
+                assert!(
+                    f.contains("IK collided with") && f.contains("the closest a try got"),
+                    "{f}"
+                );
             }
         }
     }
