@@ -21,7 +21,7 @@ use crate::experiment::{self, ExperimentConfig, MethodName, Summary, TaskRecord}
 use crate::gripper::{CTEK_MAP, SimGripper};
 use crate::input::InputError;
 use crate::jaka::{SimController, SimControllerConfig};
-use crate::planner::{AdaptiveMethod, HOME, IkMethod};
+use crate::planner::{AdaptiveMethod, HOME, IkMethod, TaskGeometry};
 use crate::record::{ExecutedSample, GripperEvent, RecordedFault, Recorder};
 use crate::run::bounds::{following_error_bound_rad, tracking_bound_rad};
 use crate::run::return_move::return_move;
@@ -226,6 +226,7 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
         home: HOME,
         core_timeout: Duration::from_millis(200),
         following_error_rad: Some(following_error_bound_rad(model, args.period_ms)),
+        open_to_m: TaskGeometry::for_cell(&cell).approach_opening_m,
     };
     let mut executor = Executor::start(&exec_config).map_err(|e| CmdError::Link(e.to_string()))?;
     let executions: RefCell<Vec<TaskExecution>> = RefCell::new(Vec::new());

@@ -15,7 +15,7 @@ use twinarm_host::experiment::{Screening, screen};
 use twinarm_host::gripper::{CTEK_MAP, SimGripper};
 use twinarm_host::jaka::protocol::ErrorKind;
 use twinarm_host::jaka::{SimController, SimControllerConfig};
-use twinarm_host::planner::{HOME, IkMethod};
+use twinarm_host::planner::{HOME, IkMethod, TaskGeometry};
 use twinarm_host::run::bounds::following_error_bound_rad;
 use twinarm_host::run::thread_priority::{EMULATOR_PRIORITY, spawn_realtime};
 use twinarm_host::run::{Executor, ExecutorConfig, RobotAddrs, RunError, TaskInput};
@@ -83,6 +83,7 @@ fn rig(name: &str) -> Rig {
         home: HOME,
         core_timeout: Duration::from_millis(200),
         following_error_rad: Some(following_error_bound_rad(&JAKA_ZU3, 8)),
+        open_to_m: TaskGeometry::for_cell(&PAPER_CELL).approach_opening_m,
     })
     .unwrap();
     Rig {

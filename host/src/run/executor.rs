@@ -46,6 +46,10 @@ pub struct ExecutorConfig {
     pub core_timeout: Duration,
     /// The core's following-error bound, radians (`None`: the controller's default).
     pub following_error_rad: Option<f32>,
+    /// The finger gap an open command opens to, metres: the gap the twin
+    /// certified the plans with (the planner's `TaskGeometry::approach_opening_m`),
+    /// not the gripper's full stroke.
+    pub open_to_m: f32,
 }
 
 /// The whole run's measurements.
@@ -141,7 +145,7 @@ impl Executor {
                             source,
                         }
                     })?;
-                    let gripper = GripperWorker::start(gripper, log)?;
+                    let gripper = GripperWorker::start(gripper, log, c.open_to_m)?;
                     let link = CoreLink::open(&c.service_prefix)?;
                     Ok(Relay {
                         link,

@@ -87,13 +87,13 @@ pub struct GripperWorker {
     thread: Option<JoinHandle<()>>,
 }
 
-fn run_one(gripper: &mut Gripper, command: GripperCommand) -> Result<GripperStatus, RunError> {
+fn run_one(gripper: &mut Gripper, command: GripperCommand, open_to_m: f32) -> Result<GripperStatus, RunError> {
     let what = match command {
         GripperCommand::Open => "opening",
         GripperCommand::Close => "closing",
     };
     match command {
-        GripperCommand::Open => gripper.open_fingers(),
+        GripperCommand::Open => gripper.command_opening_m(open_to_m),
         GripperCommand::Close => gripper.close_fingers(),
     }
     .map_err(|source| RunError::Gripper { what, source })?;
@@ -117,9 +117,10 @@ fn run_one(gripper: &mut Gripper, command: GripperCommand) -> Result<GripperStat
 
 impl GripperWorker {
     /// Initialises and opens `gripper` (blocking, before the servo stream
-    /// starts), then serves commands on a thread.
+    /// starts), then serves commands on a thread. An open command opens the
+    /// fingers to `open_to_m` (the gap the plans were certified with).
     /// Every command it runs is logged in `log`.
-    pub fn start(mut gripper: Gripper, log: GripperLog) -> Result<Self, RunError> {
+    pub fn start(mut gripper: Gripper, log: GripperLog, open_to_m: f32) -> Result<Self, RunError> {
         gripper.init().map_err(|source| RunError::Gripper {
             what: "initialising",
             source,
@@ -128,7 +129,7 @@ impl GripperWorker {
             what: "initialising",
             source,
         })?;
-        run_one(&mut gripper, GripperCommand::Open)?;
+        run_one(&mut gripper, GripperCommand::Open, open_to_m)?;
         let (ctx, crx) = mpsc::channel::<(u16, GripperCommand, Instant)>();
         let (rtx, rrx) = mpsc::channel();
         let thread = std::thread::Builder::new()
@@ -146,7 +147,7 @@ impl GripperWorker {
                             object_held: None,
                             fault: None,
                         });
-                    let r = run_one(&mut gripper, command);
+                    let r = run_one(&mut gripper, command, open_to_m);
                     // logged before the relay hears of it: a finished task's log is complete
                     log_outcome(&log, seq, &r);
                     let r = r.map(|status| GripperDone { seq, status });
@@ -221,7 +222,10 @@ mod tests {
         sim.set_cube_width_m(Some(cube_m));
         let gripper = Gripper::open(sim.client_path(), GripperConfig::default()).unwrap();
         let log = GripperLog::default();
-        let w = GripperWorker::start(gripper, log.clone()).unwrap();
+        // open to the planner's approach gap, short of the full stroke
+        let open_to_m = 0.045;
+        assert!(open_to_m < PAPER_CELL.gripper.max_opening_m);
+        let w = GripperWorker::start(gripper, log.clone(), open_to_m).unwrap();
         assert!(
             take_log(&log).is_empty(),
             "the opening at start is not a task's command"
@@ -241,7 +245,8 @@ mod tests {
         assert!((gap - cube_m).abs() < 2e-3, "closed on the cube at {gap} m");
         assert!(close.fault.is_none());
         assert_eq!(entries[1].object_held, Some(false));
-        assert!(entries[1].opening_m.unwrap() > gap);
+        let opened = entries[1].opening_m.unwrap();
+        assert!((opened - open_to_m).abs() < 1e-3, "opened to {opened} m");
         // no cube between the fingers: the close fails, logged with its fault before it is reported
         sim.set_cube_width_m(None);
         w.command(3, GripperCommand::Close).unwrap();
