@@ -1,6 +1,7 @@
-//! The trainer's scripted teacher (`env::expert_action`) solves a good share
-//! of each curriculum from the adaptive start on its own, so cloning it is a
-//! useful start for PPO (it need not be perfect: PPO takes over).
+//! The trainer's scripted teacher (`env::expert_action`, following each
+//! task's IK route) solves nearly every episode of each curriculum from the
+//! adaptive start on its own, never collides, and closes the gripper only
+//! when it grasps.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 mod env_common;
@@ -32,13 +33,13 @@ fn success(c: Curriculum, episodes: u64) -> (u64, Vec<String>) {
 }
 
 #[test]
-// measured (seeds 500..530): approach 27, grab 28, place 25 of 30 (before the teacher screened
-// moves as the env does and aimed the held cube: 26, 29, 20)
-fn the_teacher_solves_a_share_of_every_curriculum() {
+// measured (seeds 500..530): approach 29, grab 30, place 30 of 30 with the route teacher
+// (the funnel-only teacher: 27, 28, 25)
+fn the_teacher_solves_nearly_every_episode_of_every_curriculum() {
     for (c, min) in [
-        (Curriculum::Approach, 20),
-        (Curriculum::Grab, 20),
-        (Curriculum::Place, 15),
+        (Curriculum::Approach, 28),
+        (Curriculum::Grab, 29),
+        (Curriculum::Place, 28),
     ] {
         let (wins, endings) = success(c, 30);
         eprintln!("{c:?}: teacher succeeds in {wins} of 30; {endings:?}");
@@ -65,4 +66,28 @@ fn the_place_teacher_never_pushes_the_cube_into_the_table_and_ends_near_the_plac
         }
     }
     assert!(near >= 15, "{near} of {n} within 5 cm");
+}
+
+#[test]
+fn the_grab_teacher_closes_only_in_the_step_that_grasps_often_with_the_move() {
+    let mut e = env(Curriculum::Grab, StartMode::Adaptive);
+    let (n, mut with_move) = (20u64, 0u64);
+    for k in 0..n {
+        e.reset(700 + k).unwrap();
+        loop {
+            let a = expert_action(&e);
+            let s = e.step(&a).unwrap();
+            if a[6] == 1 {
+                // a close grasps at once: the episode ends in success there
+                assert!(s.info.success, "episode {k}: closed on nothing: {:?}", s.info);
+                with_move += u64::from(a[..6].iter().any(|&v| v != 1));
+            }
+            if s.done {
+                assert!(s.info.success, "episode {k}: {:?}", s.info.ending);
+                break;
+            }
+        }
+    }
+    eprintln!("closed with the move that met the condition in {with_move} of {n}");
+    assert!(with_move >= n / 2, "{with_move} of {n}");
 }

@@ -1,12 +1,17 @@
 //! A scripted teacher for the trainer's behavioural-cloning term (as
-//! ML-Agents' `behavioral_cloning` option): of the 729 joint moves, the one
-//! that lowers a funnel cost most among those the environment would accept
-//! ([`Env::clear_at`]: within limits, collision-free, the held cube not
-//! pushed into the table); stays when none improves. About 150 us a call
-//! (729 forward kinematics). `twinarm policy eval --teacher` measures it on
-//! the held-out scenes: the ceiling of what cloning it can give.
+//! ML-Agents' `behavioral_cloning` option). It is privileged: it follows
+//! the task's joint-space route (the IK plan's joints, [`super::route`]),
+//! stepping every joint one degree towards the next route point, a move
+//! the environment would accept ([`Env::clear_at`]: within limits,
+//! collision-free, the held cube not pushed into the table); one forward
+//! kinematics and one collision check a call. Only when that move is
+//! blocked or there is nothing left to follow does it fall back to the
+//! funnel search: of the 729 joint moves, the one that lowers a funnel
+//! cost most among those the environment accepts (about 150 us); it stays
+//! when none improves. `twinarm policy eval --teacher` measures it on the
+//! held-out scenes: the ceiling of what cloning it can give.
 //!
-//! Costs (metres): approach and grab lead the TCP to the cube centre
+//! Funnel costs (metres): approach and grab lead the TCP to the cube centre
 //! through a funnel, `3 h + |z - z_aim| + 0.15 O_gt`, with `h` the
 //! horizontal distance and `z_aim` the cube centre over the cube, rising
 //! 4 mm per mm away up to where the fingertips clear the obstacles; place
@@ -16,8 +21,10 @@
 //! (radial and arc length at the mean radius), so a long transfer swings
 //! around the base instead of cutting across it; near the aim it is the
 //! horizontal distance.
-//! Gripper: open in approach, closed once the grab condition holds in grab,
-//! closed in place.
+//! Gripper: open in approach; in grab, closed in the very step whose move
+//! meets the grab condition (or at once when it already holds), so the
+//! close label sits on the state before the grasp pose as well; closed in
+//! place.
 
 use twinarm_rt_core::{tool_yaw_and_tilt_rad, wrap_pi};
 use twinarm_shared::{JOINT_COUNT, JOINT_STEP_RAD, JointVector};
@@ -25,6 +32,7 @@ use twinarm_shared::{JOINT_COUNT, JOINT_STEP_RAD, JointVector};
 use super::curriculum::Curriculum;
 use super::env::{ACTION_SLOTS, Env};
 use super::reward::{d_gt_m, grab_condition, o_gt_rad};
+use super::route::sign_step;
 
 /// Height (TCP) where the fingertips clear the obstacles when approaching, metres.
 const SAFE_Z_APPROACH_M: f32 = 0.13;
@@ -60,8 +68,92 @@ fn around_base_m(p: [f32; 2], aim: [f32; 2]) -> f32 {
     ((r - ra).powi(2) + arc * arc).sqrt()
 }
 
+/// `q` moved by the joint choices `a` (0 = -1 degree, 1 = stay, 2 = +1).
+fn apply_choices(q: &JointVector, a: &[u8; JOINT_COUNT]) -> JointVector {
+    let mut p = *q;
+    for (v, &c) in p.rad.iter_mut().zip(a.iter()) {
+        *v += (f32::from(c) - 1.0) * JOINT_STEP_RAD;
+    }
+    p
+}
+
 /// The teacher's action for the environment's current state.
 pub fn expert_action(env: &Env) -> [u8; ACTION_SLOTS] {
+    let pool = env.pool();
+    let task = &pool.tasks()[env.task_index()];
+    let chain = pool.twin(task).chain();
+    let s = env.snapshot();
+    let c = env.spec().curriculum;
+    let q = *env.joints();
+    let grab = &env.spec().config.grab;
+    let condition_at = |q: &JointVector| {
+        let t = chain.tcp(q);
+        grab_condition(grab, d_gt_m(&t.t, &s.target_m), o_gt_rad(&t.r, s.target_yaw_rad))
+    };
+    let mut a = [1u8; ACTION_SLOTS];
+    a[JOINT_COUNT] = match c {
+        Curriculum::Approach => 0,
+        Curriculum::Grab => u8::from(env.holding()),
+        Curriculum::Place => 1,
+    };
+    let grabbing = c == Curriculum::Grab && !env.gripper_closed();
+    if c == Curriculum::Grab && !env.holding() && condition_at(&q) {
+        // close where it is (open first if it closed on nothing)
+        a[JOINT_COUNT] = u8::from(grabbing);
+        return a;
+    }
+    let route = match c {
+        Curriculum::Approach | Curriculum::Grab => &task.grasp_route,
+        Curriculum::Place => &task.place_route,
+    };
+    let aim = route.aim(&q).map(|(aim, _)| aim);
+    let moved = aim
+        .map(|aim| sign_step(&q, &aim))
+        .filter(|step| step.iter().any(|&v| v != 1) && env.clear_at(&apply_choices(&q, step)))
+        .or_else(|| aim.and_then(|aim| towards_move(env, &aim)))
+        .or_else(|| funnel_move(env));
+    if let Some(step) = moved {
+        a[..JOINT_COUNT].copy_from_slice(&step);
+        if grabbing && condition_at(&apply_choices(&q, &step)) {
+            a[JOINT_COUNT] = 1; // the move meets the condition: close with it
+        }
+    }
+    a
+}
+
+/// When the sign step is blocked: of the 729 joint moves, the one nearest
+/// `aim` in joint space (sum of squared differences) among those nearer
+/// than staying that the environment accepts; `None` when none is.
+fn towards_move(env: &Env, aim: &JointVector) -> Option<[u8; JOINT_COUNT]> {
+    let q = *env.joints();
+    let dist = |p: &JointVector| -> f32 { p.rad.iter().zip(aim.rad.iter()).map(|(x, y)| (x - y) * (x - y)).sum() };
+    let here = dist(&q);
+    let mut cands: Vec<(f32, u32)> = (0..CANDIDATES)
+        .map(|code| (dist(&apply(&q, code)), code))
+        .filter(|&(v, _)| v < here - 1e-9)
+        .collect();
+    cands.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
+    cands
+        .into_iter()
+        .find(|&(_, code)| env.clear_at(&apply(&q, code)))
+        .map(|(_, code)| choices(code))
+}
+
+/// The joint choices of move `code` (base-3 digits, joint 1 first).
+fn choices(code: u32) -> [u8; JOINT_COUNT] {
+    let mut a = [1u8; JOINT_COUNT];
+    let mut n = code;
+    for v in a.iter_mut() {
+        *v = (n % 3) as u8;
+        n /= 3;
+    }
+    a
+}
+
+/// The funnel search's move: of the 729 joint moves, the one that lowers
+/// the funnel cost most among those the environment accepts; `None` when
+/// none improves.
+fn funnel_move(env: &Env) -> Option<[u8; JOINT_COUNT]> {
     let pool = env.pool();
     let task = &pool.tasks()[env.task_index()];
     let twin = pool.twin(task);
@@ -93,37 +185,14 @@ pub fn expert_action(env: &Env) -> [u8; ACTION_SLOTS] {
         3.0 * h + (at.z - z_aim).abs() + o
     };
     let here = cost(&q);
-    let tcp_now = chain.tcp(&q);
-    let condition = grab_condition(
-        &env.spec().config.grab,
-        d_gt_m(&tcp_now.t, &s.target_m),
-        o_gt_rad(&tcp_now.r, s.target_yaw_rad),
-    );
-    let mut a = [1u8; ACTION_SLOTS];
-    a[JOINT_COUNT] = match c {
-        Curriculum::Approach => 0,
-        Curriculum::Grab => u8::from(condition || env.holding()),
-        Curriculum::Place => 1,
-    };
-    if c == Curriculum::Grab && condition {
-        return a; // close where it is
-    }
     // every joint move (3^6), best first; the first collision-free one that improves
     let mut cands: Vec<(f32, u32)> = (0..CANDIDATES)
         .map(|code| (cost(&apply(&q, code)), code))
         .filter(|&(v, _)| v < here - 1e-6)
         .collect();
     cands.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
-    for (_, code) in cands {
-        let p = apply(&q, code);
-        if env.clear_at(&p) {
-            let mut n = code;
-            for v in a.iter_mut().take(JOINT_COUNT) {
-                *v = (n % 3) as u8;
-                n /= 3;
-            }
-            break;
-        }
-    }
-    a
+    cands
+        .into_iter()
+        .find(|&(_, code)| env.clear_at(&apply(&q, code)))
+        .map(|(_, code)| choices(code))
 }

@@ -65,6 +65,7 @@ pub mod curriculum;
 mod env;
 pub mod expert;
 pub mod reward;
+pub mod route;
 pub mod tasks;
 pub mod vec_env;
 

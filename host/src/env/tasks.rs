@@ -10,6 +10,7 @@ use crate::twin::{Twin, TwinConfig};
 
 use super::config::ScenesConfig;
 use super::env::EnvError;
+use super::route::Route;
 
 /// One pick-and-place task: a cube of a scene and its IK path from [`HOME`].
 #[derive(Clone, Debug)]
@@ -26,6 +27,14 @@ pub struct Task {
     pub descent: Vec<JointVector>,
     /// The IK path from the grasp up, across and down to the pre-place.
     pub transfer: Vec<JointVector>,
+    /// The IK path from the pre-place down to the release, holding the cube.
+    pub place_descent: Vec<JointVector>,
+    /// The teacher's route to the grasp: the plan's start (HOME in a generated pool), the pre-grasp, the descent
+    /// (the IK plan's joints; clear from the pre-grasp on).
+    pub grasp_route: Route,
+    /// The teacher's route to the release: the grasp, the transfer, the
+    /// place descent (clear all the way, holding the cube).
+    pub place_route: Route,
     /// The snapshot the policy sees, with the goal left at the grasp.
     pub snapshot: SceneSnapshot,
 }
@@ -176,9 +185,22 @@ fn task_of_plan(
         .filter(|p| p.phase == Phase::Transfer)
         .map(|p| p.joints)
         .collect();
+    let place_descent: Vec<JointVector> = t
+        .iter()
+        .filter(|p| p.phase == Phase::Place && p.held_cube.is_some())
+        .map(|p| p.joints)
+        .collect();
     if descent.is_empty() || transfer.is_empty() {
         return None;
     }
+    let q_grasp = descent.last().copied().unwrap_or(q_pre);
+    let mut via = vec![planned.plan.start, q_pre];
+    via.extend_from_slice(&descent);
+    let grasp_route = Route::through(&via);
+    let mut via = vec![q_grasp];
+    via.extend_from_slice(&transfer);
+    via.extend_from_slice(&place_descent);
+    let place_route = Route::through(&via);
     let waypoints = TaskWaypoints::new(cell, geometry, cube);
     let mut obstacles_m = [SceneSnapshot::FAR_M; OBS_OBSTACLES];
     for (slot, o) in obstacles_m.iter_mut().zip(scene.obstacles.iter()) {
@@ -192,6 +214,9 @@ fn task_of_plan(
         q_pre,
         descent,
         transfer,
+        place_descent,
+        grasp_route,
+        place_route,
         snapshot: SceneSnapshot {
             target_m: [cube.xy_m[0], cube.xy_m[1], half],
             target_yaw_rad: cube.yaw_rad,
