@@ -45,6 +45,13 @@ pub const PLACE_AIM_ABOVE_M: f32 = 0.008;
 /// Weight of the tool's tilt in the place cost, metres per radian.
 const PLACE_TILT_M_PER_RAD: f32 = 0.15;
 
+/// Route points the teacher aims beyond the next one ([`super::route::Route::aim`]).
+/// Held-out teacher success (approach / grab / place, 200 episodes each):
+/// 0: 98 / 100 / 100 %, 2: 100 / 100 / 100 %, 4 and 8: 99 / 100 / 100 %;
+/// a steadier heading also makes labels a policy can fit better (a
+/// 0.6 M-step approach run: cloning loss 3.1 against 4.2 at 0).
+pub const ROUTE_LOOKAHEAD: usize = 2;
+
 /// Joint moves: every joint -1, 0 or +1 degree.
 const CANDIDATES: u32 = 729;
 
@@ -106,7 +113,7 @@ pub fn expert_action(env: &Env) -> [u8; ACTION_SLOTS] {
         Curriculum::Approach | Curriculum::Grab => &task.grasp_route,
         Curriculum::Place => &task.place_route,
     };
-    let aim = route.aim(&q).map(|(aim, _)| aim);
+    let aim = route.aim(&q, ROUTE_LOOKAHEAD).map(|(aim, _)| aim);
     let moved = aim
         .map(|aim| sign_step(&q, &aim))
         .filter(|step| step.iter().any(|&v| v != 1) && env.clear_at(&apply_choices(&q, step)))

@@ -74,13 +74,15 @@ impl Route {
 
     /// Where the teacher aims from `q`: the first point after the nearest
     /// one that some joint of `q` is more than [`DEAD_BAND_RAD`] away from,
-    /// or the last point; with whether it is the last.
-    pub fn aim(&self, q: &JointVector) -> Option<(JointVector, bool)> {
+    /// then `lookahead` points further (a steadier heading: the same joints
+    /// keep moving), or the last point; with whether it is the last.
+    pub fn aim(&self, q: &JointVector, lookahead: usize) -> Option<(JointVector, bool)> {
         let (i, _) = self.nearest(q)?;
         let last = self.points.len() - 1;
         let j = (i + 1..=last)
             .find(|&j| max_abs_diff_rad(&self.points[j], q) > DEAD_BAND_RAD)
             .unwrap_or(last);
+        let j = (j + lookahead).min(last);
         Some((self.points[j], j == last))
     }
 }
@@ -129,17 +131,23 @@ mod tests {
     fn the_aim_is_the_first_point_past_the_dead_band_after_the_nearest() {
         let r = Route::through(&[deg([0.0; 6]), deg([5.0, 0.0, 0.0, 0.0, 0.0, 0.0])]);
         // at 2.2 degrees: nearest is point 2, point 3 is 0.8 degrees away
-        let (aim, last) = r.aim(&deg([2.2, 0.0, 0.0, 0.0, 0.0, 0.0])).unwrap();
+        let (aim, last) = r.aim(&deg([2.2, 0.0, 0.0, 0.0, 0.0, 0.0]), 0).unwrap();
         assert_eq!(aim, r.points()[3]);
         assert!(!last);
         // at 2.8: nearest is point 3 (0.2 away), point 4 is 1.2 away
-        let (aim, _) = r.aim(&deg([2.8, 0.0, 0.0, 0.0, 0.0, 0.0])).unwrap();
+        let (aim, _) = r.aim(&deg([2.8, 0.0, 0.0, 0.0, 0.0, 0.0]), 0).unwrap();
         assert_eq!(aim, r.points()[4]);
         // at the end the aim is the last point
-        let (aim, last) = r.aim(&deg([5.1, 0.0, 0.0, 0.0, 0.0, 0.0])).unwrap();
+        let (aim, last) = r.aim(&deg([5.1, 0.0, 0.0, 0.0, 0.0, 0.0]), 0).unwrap();
         assert_eq!(aim, r.points()[5]);
         assert!(last);
-        assert!(Route::default().aim(&deg([0.0; 6])).is_none());
+        // a lookahead aims further along, never past the end
+        assert_eq!(r.aim(&deg([2.2, 0.0, 0.0, 0.0, 0.0, 0.0]), 1).unwrap().0, r.points()[4]);
+        assert_eq!(
+            r.aim(&deg([2.2, 0.0, 0.0, 0.0, 0.0, 0.0]), 9).unwrap(),
+            (r.points()[5], true)
+        );
+        assert!(Route::default().aim(&deg([0.0; 6]), 0).is_none());
     }
 
     #[test]
