@@ -35,7 +35,7 @@ pub(crate) struct TrainArgs {
     /// The curriculum (all: approach, grab, place chained)
     #[arg(long, value_enum, default_value_t = CurriculumArg::All)]
     curriculum: CurriculumArg,
-    /// Environment steps per curriculum (default: extra.max_steps of the PPO settings)
+    /// Environment steps per curriculum (default: the PPO settings' [steps] entry, else extra.max_steps)
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=1_000_000_000))]
     steps: Option<u64>,
     /// Output folder (refused if it holds this run's files, unless --resume)
@@ -108,6 +108,8 @@ pub(crate) fn run(args: &TrainArgs) -> Result<Output, CmdError> {
         progress: !args.quiet,
         eval_episodes: args.eval_episodes,
         checkpoint_every: args.checkpoint_every,
+        ppo_config: args.ppo_config.clone(),
+        env_config: args.env_config.clone(),
     };
     let outcomes = run::run(&spec).map_err(train_error)?;
     plot::plot_dir(&args.out).map_err(train_error)?;

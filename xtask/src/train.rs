@@ -1,6 +1,8 @@
 //! `cargo xtask train`: trains the shipped policies into `policies/`: the
 //! three curricula chained for the adaptive start, then for the rl start
-//! (release build of `twinarm train`), and draws the Fig. 6 plot there.
+//! (release build of `twinarm train`, the settings of
+//! `assets/policy/train.toml`, 2 threads: a run is deterministic for a seed
+//! and a thread count), and draws the Fig. 6 plot there.
 //! Earlier files of a start mode are moved to `policies/previous/` first,
 //! so nothing already saved is lost.
 
@@ -50,6 +52,10 @@ pub(crate) fn run(root: &Path, starts: &[String], steps: Option<u64>, seed: u64)
             "all",
             "--out",
             "policies",
+            "--ppo-config",
+            "assets/policy/train.toml",
+            "--threads",
+            "2",
             "--seed",
         ]);
         cmd.arg(seed.to_string());

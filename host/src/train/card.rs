@@ -51,8 +51,16 @@ pub fn model_card(spec: &RunSpec, o: &CurriculumOutcome) -> Result<String, Train
     let _ = writeln!(t, "# Policy `{s}_{c}`: curriculum {c}, start mode {s}\n");
     let _ = writeln!(
         t,
-        "Trained by `twinarm train --start {s} --curriculum {c}{}` (PPO, twinarm's hand-written trainer), seed {}, {} threads.\n",
+        "Trained by `twinarm train --start {s} --curriculum {c}{}{}{}` (PPO, twinarm's hand-written trainer), seed {}, {} threads.\n",
         spec.steps.map(|n| format!(" --steps {n}")).unwrap_or_default(),
+        spec.ppo_config
+            .as_ref()
+            .map(|p| format!(" --ppo-config {}", p.display()))
+            .unwrap_or_default(),
+        spec.env_config
+            .as_ref()
+            .map(|p| format!(" --env-config {}", p.display()))
+            .unwrap_or_default(),
         spec.seed,
         if spec.threads == 0 {
             "all".to_string()
@@ -118,9 +126,15 @@ pub fn model_card(spec: &RunSpec, o: &CurriculumOutcome) -> Result<String, Train
     let r = &spec.env.rewards;
     let _ = writeln!(
         t,
-        "Rewards (`assets/policy/rewards.toml`): lambda1 {}, lambda2 {}, lambda3 {}, lambda4 {}, lambda5 {}, \
+        "Rewards (`{}`): lambda1 {}, lambda2 {}, lambda3 {}, lambda4 {}, lambda5 {}, \
          lambda6 {}, success bonus {}, joint-limit penalty {}; grab condition D_gt < {} m, O_gt < {} degrees; \
-         training scenes: {} paper-mode scenes from seed {}.\n",
+         training scenes: {} paper-mode scenes from seed {}.\n\n\
+         Teacher (`twinarm_host::env::expert_action`): follows each task's IK route (sign step per joint \
+         towards the route point {} beyond the next, checked as a step is; a joint-space, then the funnel \
+         search only when blocked); in grab it closes with the move that meets the grab condition.\n",
+        spec.env_config
+            .as_ref()
+            .map_or_else(|| "assets/policy/rewards.toml".to_string(), |p| p.display().to_string()),
         r.lambda1_per_m,
         r.lambda2_per_rad,
         r.lambda3,
@@ -132,7 +146,8 @@ pub fn model_card(spec: &RunSpec, o: &CurriculumOutcome) -> Result<String, Train
         spec.env.grab.distance_m,
         spec.env.grab.angle_deg,
         spec.env.scenes.count,
-        spec.env.scenes.first_seed
+        spec.env.scenes.first_seed,
+        crate::env::expert::ROUTE_LOOKAHEAD,
     );
     let u = &o.last_update;
     let _ = writeln!(

@@ -7,6 +7,8 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 use twinarm_shared::HIDDEN;
 
+use crate::env::Curriculum;
+
 /// The paper's Table 2.
 #[derive(Clone, Copy, Debug, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
@@ -86,6 +88,19 @@ impl BcSettings {
     }
 }
 
+/// Step budgets per curriculum (the optional `[steps]` table); a curriculum
+/// left out trains for `extra.max_steps`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct StepBudgets {
+    /// Approach's budget.
+    pub approach: Option<u64>,
+    /// Grab's budget.
+    pub grab: Option<u64>,
+    /// Place's budget.
+    pub place: Option<u64>,
+}
+
 /// The whole file.
 #[derive(Clone, Copy, Debug, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
@@ -96,6 +111,9 @@ pub struct PpoConfig {
     pub extra: ExtraSettings,
     /// Behavioural cloning of the teacher.
     pub bc: BcSettings,
+    /// Per-curriculum step budgets (optional).
+    #[serde(default)]
+    pub steps: StepBudgets,
 }
 
 /// Why the settings were refused.
@@ -154,6 +172,7 @@ impl Default for PpoConfig {
                 floor: 0.0,
                 label_every: 1,
             },
+            steps: StepBudgets::default(),
         }
     }
 }
@@ -174,6 +193,17 @@ impl PpoConfig {
     /// Environments stepped together: `buffer_size / time_horizon`.
     pub fn envs(&self) -> usize {
         self.ppo.buffer_size / self.ppo.time_horizon.max(1)
+    }
+
+    /// Environment steps for curriculum `c`: its `[steps]` entry, else `extra.max_steps`.
+    pub fn max_steps_for(&self, c: Curriculum) -> u64 {
+        let s = &self.steps;
+        match c {
+            Curriculum::Approach => s.approach,
+            Curriculum::Grab => s.grab,
+            Curriculum::Place => s.place,
+        }
+        .unwrap_or(self.extra.max_steps)
     }
 
     /// Checks every field; the first problem names its field.
@@ -221,6 +251,13 @@ impl PpoConfig {
             "a finite number > 0",
         )?;
         check(e.max_steps >= 1, "extra.max_steps", "at least 1")?;
+        for (v, field) in [
+            (self.steps.approach, "steps.approach"),
+            (self.steps.grab, "steps.grab"),
+            (self.steps.place, "steps.place"),
+        ] {
+            check(v.is_none_or(|n| n >= 1), field, "at least 1")?;
+        }
         check(
             self.bc.strength.is_finite() && (0.0..=100.0).contains(&self.bc.strength),
             "bc.strength",
@@ -259,9 +296,15 @@ impl PpoConfig {
         Self::from_toml(&text, path)
     }
 
-    /// The shipped file, `assets/policy/ppo.toml`.
+    /// The shipped file, `assets/policy/ppo.toml` (the paper's Table 2).
     pub fn shipped_path() -> PathBuf {
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/policy/ppo.toml")
+    }
+
+    /// The settings the shipped policies are trained with (`cargo xtask
+    /// train`), `assets/policy/train.toml`.
+    pub fn train_path() -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/policy/train.toml")
     }
 }
 
@@ -313,6 +356,18 @@ mod tests {
         let mut c = PpoConfig::default();
         c.bc.floor = 2.0;
         assert!(c.validate().unwrap_err().to_string().contains("bc.floor"));
+    }
+
+    #[test]
+    fn the_train_file_sets_per_curriculum_budgets_and_a_missing_one_falls_back() {
+        let c = PpoConfig::load(&PpoConfig::train_path()).unwrap();
+        assert_eq!(c.max_steps_for(Curriculum::Approach), c.steps.approach.unwrap());
+        let d = PpoConfig::default();
+        assert_eq!(d.max_steps_for(Curriculum::Place), 600_000);
+        let text = std::fs::read_to_string(PpoConfig::train_path()).unwrap();
+        let bad = text.replace("grab = ", "grab = 0 #");
+        let e = PpoConfig::from_toml(&bad, Path::new("t.toml")).unwrap_err();
+        assert!(e.to_string().contains("steps.grab"), "{e}");
     }
 
     #[test]

@@ -27,7 +27,7 @@ pub struct RunSpec {
     /// Curricula, in order (each carries on from the one before it, or from
     /// the previous curriculum's files in `out` when it is not listed).
     pub curricula: Vec<Curriculum>,
-    /// Steps per curriculum (`None`: the config's `extra.max_steps`).
+    /// Steps per curriculum (`None`: the config's `[steps]` entry or `extra.max_steps`).
     pub steps: Option<u64>,
     /// Output folder.
     pub out: PathBuf,
@@ -47,6 +47,11 @@ pub struct RunSpec {
     pub eval_episodes: u32,
     /// Checkpoint every this many updates.
     pub checkpoint_every: u64,
+    /// The PPO settings file given on the command line (`None`: the shipped
+    /// default), named in the model cards.
+    pub ppo_config: Option<PathBuf>,
+    /// The environment settings file given (`None`: the shipped default).
+    pub env_config: Option<PathBuf>,
 }
 
 /// Why a run stopped.
@@ -274,13 +279,13 @@ pub fn run(spec: &RunSpec) -> Result<Vec<CurriculumOutcome>, TrainError> {
     std::fs::create_dir_all(&spec.out).map_err(|e| file_err(&spec.out, format!("cannot create: {e}")))?;
     let pool = Arc::new(TaskPool::generate(&JAKA_ZU3, &PAPER_CELL, &spec.env.scenes)?);
     let held_out = Arc::new(held_out_pool(10)?);
-    let max_steps = spec.steps.unwrap_or(spec.ppo.extra.max_steps);
     let mut outcomes = Vec::new();
     let mut carried: Option<(MlpWeights, MlpWeights)> = None;
     for (k, &c) in spec.curricula.iter().enumerate() {
         if k == 0 {
             carried = previous_weights(spec, c)?;
         }
+        let max_steps = spec.steps.unwrap_or_else(|| spec.ppo.max_steps_for(c));
         let outcome = train_one(spec, c, max_steps, &pool, &held_out, carried.take())?;
         carried = Some(outcome.1);
         outcomes.push(outcome.0);
