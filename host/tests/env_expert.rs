@@ -33,7 +33,8 @@ fn success(c: Curriculum, episodes: u64) -> (u64, Vec<String>) {
 }
 
 #[test]
-// measured (seeds 500..530): approach 29, grab 30, place 30 of 30 with the route teacher
+// measured (seeds 500..530): approach 30, grab 30, place 30 of 30 with the route teacher
+// (29, 30, 30 without its look-ahead)
 // (the funnel-only teacher: 27, 28, 25)
 fn the_teacher_solves_nearly_every_episode_of_every_curriculum() {
     for (c, min) in [
