@@ -66,7 +66,7 @@ pub struct BcSettings {
     /// The weight after the decay (0: PPO alone at the end).
     pub floor: f32,
     /// The teacher labels every environment's state on every this many steps
-    /// (it costs about 150 us a label; the rows between carry no cloning term).
+    /// (2-4 us a label on average; the rows between carry no cloning term).
     pub label_every: usize,
 }
 
