@@ -134,15 +134,27 @@ pub fn expert_action(env: &Env) -> [u8; ACTION_SLOTS] {
 fn towards_move(env: &Env, aim: &JointVector) -> Option<[u8; JOINT_COUNT]> {
     let q = *env.joints();
     let dist = |p: &JointVector| -> f32 { p.rad.iter().zip(aim.rad.iter()).map(|(x, y)| (x - y) * (x - y)).sum() };
-    let here = dist(&q);
+    best_clear_move(env, &q, dist, 1e-9)
+}
+
+/// Of the 729 joint moves from `q`, the one with the least `cost` among
+/// those that lower it by more than `eps` and that the environment accepts
+/// (ties: the lower move code); `None` when none is.
+fn best_clear_move(
+    env: &Env,
+    q: &JointVector,
+    cost: impl Fn(&JointVector) -> f32,
+    eps: f32,
+) -> Option<[u8; JOINT_COUNT]> {
+    let here = cost(q);
     let mut cands: Vec<(f32, u32)> = (0..CANDIDATES)
-        .map(|code| (dist(&apply(&q, code)), code))
-        .filter(|&(v, _)| v < here - 1e-9)
+        .map(|code| (cost(&apply(q, code)), code))
+        .filter(|&(v, _)| v < here - eps)
         .collect();
     cands.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
     cands
         .into_iter()
-        .find(|&(_, code)| env.clear_at(&apply(&q, code)))
+        .find(|&(_, code)| env.clear_at(&apply(q, code)))
         .map(|(_, code)| choices(code))
 }
 
@@ -191,15 +203,6 @@ fn funnel_move(env: &Env) -> Option<[u8; JOINT_COUNT]> {
         let z_aim = aim[2] + (4.0 * h).min((safe_z - aim[2]).max(0.0));
         3.0 * h + (at.z - z_aim).abs() + o
     };
-    let here = cost(&q);
     // every joint move (3^6), best first; the first collision-free one that improves
-    let mut cands: Vec<(f32, u32)> = (0..CANDIDATES)
-        .map(|code| (cost(&apply(&q, code)), code))
-        .filter(|&(v, _)| v < here - 1e-6)
-        .collect();
-    cands.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
-    cands
-        .into_iter()
-        .find(|&(_, code)| env.clear_at(&apply(&q, code)))
-        .map(|(_, code)| choices(code))
+    best_clear_move(env, &q, cost, 1e-6)
 }
