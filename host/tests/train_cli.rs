@@ -160,7 +160,7 @@ fn bad_settings_and_arguments_are_refused() {
 
 #[test]
 fn the_teacher_is_evaluated_as_a_policy_would_be_and_needs_no_policy_file() {
-    let r = twinarm(&[
+    let args = [
         "policy",
         "eval",
         "--teacher",
@@ -170,7 +170,8 @@ fn the_teacher_is_evaluated_as_a_policy_would_be_and_needs_no_policy_file() {
         "6",
         "--groups",
         "1",
-    ]);
+    ];
+    let r = twinarm(&args);
     assert_eq!(r.code, 0, "{}", r.stderr);
     let j = r.json();
     assert_eq!(j["kind"], "teacher");
@@ -183,17 +184,7 @@ fn the_teacher_is_evaluated_as_a_policy_would_be_and_needs_no_policy_file() {
         .sum();
     assert_eq!(ended, 6, "{rep}");
     // the same seed, the same episodes
-    let again = twinarm(&[
-        "policy",
-        "eval",
-        "--teacher",
-        "--curriculum",
-        "grab",
-        "--episodes",
-        "6",
-        "--groups",
-        "1",
-    ]);
+    let again = twinarm(&args);
     assert_eq!(again.json()["report"], j["report"]);
     // neither a policy and the teacher together, nor neither
     let both = twinarm(&[
