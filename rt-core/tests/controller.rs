@@ -497,3 +497,20 @@ fn a_servo_period_out_of_range_or_changed_mid_plan_is_a_fault() {
     assert_eq!(o.status.fault, Some(Fault::PeriodInvalid));
     assert_eq!(o.setpoint, HOME);
 }
+
+#[test]
+fn a_waypoint_after_a_long_line_is_commanded_bit_for_bit() {
+    // found by the property test above: the guard's `prev + (next - prev)` moved the last setpoint by an ulp
+    let start = JointVector::from_rad([0.0; JOINT_COUNT]);
+    let wps = vec![
+        JointVector::from_rad([-5.004_300_6, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        JointVector::from_rad([-8.303_027e-5, 0.0, 0.0, 0.0, 0.0, 0.0]),
+    ];
+    let plan = plan_of(start, vec![joint(&wps)], &NO_POLICIES);
+    let mut c = controller(NO_POLICIES, start);
+    c.load(&plan, &snapshot()).unwrap();
+    let (r, outs) = run(&mut c);
+    assert!(r.is_ok(), "{r:?}");
+    assert!(outs.iter().any(|o| o.setpoint == wps[0]));
+    assert_eq!(outs.last().unwrap().setpoint, wps[1]);
+}

@@ -50,21 +50,21 @@ impl SetpointGuard {
             let vmax = limits.velocity_rad_s[j] * dt_s * (1.0 + RELATIVE_SLACK) + ABSOLUTE_SLACK_RAD;
             let amax = limits.acceleration_rad_s2[j] * dt_s * dt_s * (1.0 + RELATIVE_SLACK) + ABSOLUTE_SLACK_RAD;
             let prev = self.last.rad[j];
-            let mut v = if out.rad[j].is_finite() { out.rad[j] - prev } else { 0.0 };
+            let v = if out.rad[j].is_finite() { out.rad[j] - prev } else { 0.0 };
             let lo = self.velocity_step[j] - amax;
             let hi = self.velocity_step[j] + amax;
             let vc = v.clamp(lo.max(-vmax), hi.min(vmax));
-            if vc != v {
-                v = vc;
+            // untouched, the setpoint passes bit for bit: `prev + (next - prev)`
+            // can differ from `next` by an ulp in f32
+            let mut q = if vc == v && out.rad[j].is_finite() {
+                out.rad[j]
+            } else {
                 clamped.get_or_insert(j as u8);
-            }
-            let mut q = prev + v;
+                prev + vc
+            };
             let (lower, upper) = (chain.lower_rad()[j], chain.upper_rad()[j]);
             if !(q >= lower && q <= upper) {
                 q = q.clamp(lower, upper);
-                clamped.get_or_insert(j as u8);
-            }
-            if !out.rad[j].is_finite() {
                 clamped.get_or_insert(j as u8);
             }
             self.velocity_step[j] = q - prev;
@@ -106,5 +106,16 @@ mod tests {
         let (q, c) = g.pass(&bad, &chain, &JAKA_ZU3_MOTION_LIMITS, 0.008);
         assert_eq!(c, Some(3));
         assert!(q.is_finite());
+    }
+
+    #[test]
+    fn a_setpoint_within_the_limits_passes_bit_for_bit() {
+        // in f32, -0.00020603026 + (-8.303027e-5 - -0.00020603026) != -8.303027e-5
+        let chain = Chain::new(&JAKA_ZU3).unwrap();
+        let prev = JointVector::from_rad([-0.000_206_030_26, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        let next = JointVector::from_rad([-8.303_027e-5, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        assert_ne!(prev.rad[0] + (next.rad[0] - prev.rad[0]), next.rad[0]);
+        let mut g = SetpointGuard::at_rest(prev);
+        assert_eq!(g.pass(&next, &chain, &JAKA_ZU3_MOTION_LIMITS, 0.008), (next, None));
     }
 }
