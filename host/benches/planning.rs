@@ -35,13 +35,13 @@ fn adaptive(c: &mut Criterion) {
     p.decode_into(&bytes).unwrap();
     let env = EnvConfig::load(&EnvConfig::shipped_path()).unwrap();
     let m = AdaptiveMethod::new(&JAKA_ZU3, &PAPER_CELL, p, env, 16, 1).unwrap();
-    // group 10, cube 5: the IK path collides, the policy repairs it (as in tests/adaptive_repair.rs)
-    let s = standard_group(&PAPER_CELL, 10).unwrap();
+    // group 22, cube 6 from home: no grasp's IK path is clear, the policy repairs it (the UI's browser test plans the same task)
+    let s = standard_group(&PAPER_CELL, 22).unwrap();
     let t = Twin::new(&JAKA_ZU3, &PAPER_CELL, &s, TwinConfig::default()).unwrap();
-    let (_, _, r) = m.plan(&s, &t, 5, &HOME).unwrap();
+    let (_, _, r) = m.plan(&s, &t, 6, &HOME).unwrap();
     assert!(r.needed && r.tries >= 1, "{r:?}");
     c.bench_function("plan/adaptive/policy_repair", |b| {
-        b.iter(|| m.plan(black_box(&s), &t, 5, &HOME).unwrap())
+        b.iter(|| m.plan(black_box(&s), &t, 6, &HOME).unwrap())
     });
 }
 

@@ -15,7 +15,9 @@ use twinarm_host::planner::{
 };
 use twinarm_host::twin::{Grasp, Twin, TwinConfig, TwinState};
 use twinarm_rt_core::policy::Int8Policy;
-use twinarm_shared::{Cube, JAKA_ZU3, JOINT_STEP_RAD, Method, Obstacle, PAPER_CELL, Phase, Scene};
+use twinarm_shared::{
+    Cube, GripperCommand, JAKA_ZU3, JOINT_STEP_RAD, JointVector, Method, Obstacle, PAPER_CELL, Phase, Scene, Segment,
+};
 
 fn policy() -> Box<Int8Policy> {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../policies/adaptive_approach.int8.onnx");
@@ -64,49 +66,75 @@ fn twin(s: &Scene) -> Twin {
     Twin::new(&JAKA_ZU3, &PAPER_CELL, s, TwinConfig::default()).unwrap()
 }
 
-/// The standard group 10, cube 5, from home: the IK path's swing to the
-/// pre-grasp hits an obstacle, no other grasp's IK path is clear; the
-/// policy repairs it (the UI's browser test shows the same task).
-fn repaired() -> (Scene, AdaptiveMethod, PlannedTask, RepairReport) {
-    let s = twinarm_host::scene_gen::generate(&PAPER_CELL, 10, twinarm_host::scene_gen::SceneMode::Paper).unwrap();
+/// The cube of the standard group 3 the fixture repairs.
+const CUBE: u8 = 1;
+
+/// The standard group 3, cube 1, as the experiment meets it: cube 0 picked
+/// from home and gone, the arm where that task ended (over the place
+/// target). The IK path's swing to the pre-grasp hits an obstacle and no
+/// grasp's IK path is clear from there; the policy repairs it. (From home,
+/// every cube of groups 1-20 with a clear grasp is planned by IK alone.)
+/// Returns the scene, the start, the method, the fused plan and the report.
+fn repaired() -> (Scene, JointVector, AdaptiveMethod, PlannedTask, RepairReport) {
     let m = method(1);
-    let (p, screened, r) = m.plan(&s, &twin(&s), 5, &HOME).unwrap();
+    let (s, start) = after_the_first_task(&m);
+    let (p, screened, r) = m.plan(&s, &twin(&s), CUBE, &start).unwrap();
     assert!(matches!(screened, Screening::Clear { .. }));
     assert!(r.needed && r.tries >= 1 && r.policy_steps >= 1, "{r:?}");
-    (s, m, p, r)
+    (s, start, m, p, r)
+}
+
+/// Group 3 after its first task: the scene without cube 0, and where `m`'s plan of it ended.
+fn after_the_first_task(m: &AdaptiveMethod) -> (Scene, JointVector) {
+    let mut s = twinarm_host::scene_gen::generate(&PAPER_CELL, 3, twinarm_host::scene_gen::SceneMode::Paper).unwrap();
+    let (first, _, _) = m.plan(&s, &twin(&s), 0, &HOME).unwrap();
+    s.cubes.retain(|c| c.id != 0);
+    (s, first.trajectory.last().unwrap().joints)
 }
 
 #[test]
 fn the_policy_takes_over_before_the_ik_collision_and_hands_back_after_it_both_points_clear() {
     on_big_stack(|| {
-        let (s, m, fused, r) = repaired();
+        let (s, start, m, fused, r) = repaired();
         let t = twin(&s);
         let grasp = GraspChoice {
             quarter_turns: r.grasp_turns,
             high: r.grasp_high,
         };
-        let ik = m.ik().plan_grasp(&s, 5, &HOME, grasp).unwrap();
+        let ik = m.ik().plan_grasp(&s, CUBE, &start, grasp).unwrap();
         let Screening::Collision { collision, phase } = screen(&t, &ik).unwrap() else {
             panic!("the IK path of this task must collide");
         };
         assert_eq!(phase, Phase::Approach);
-        // P1: on the IK approach move, before the collision (u below the collision's parameter)
-        let u = r.handover_fraction.unwrap();
-        assert!(
-            u < collision.s,
-            "hand-over {u} is not before the collision at {}",
-            collision.s
-        );
         let open = m.ik().geometry().approach_opening_m;
         let free = |q| TwinState::new(q, open).with_grasp(Grasp::Free);
         let policy_at = fused.trajectory.iter().position(|p| p.phase == Phase::Grasp).unwrap();
         let p1 = fused.trajectory[policy_at - 1].joints;
-        // the IK prefix up to P1 is certified, with clearance
-        let prefix = t.certify_path(&[free(HOME), free(p1)]).unwrap();
+        // P1: before the collision on the IK approach move, or on the line
+        // from home to the pre-grasp (where the approach policy is trained to start)
+        let u = r.handover_fraction.unwrap();
+        let pre = ik.trajectory.iter().rposition(|p| p.phase == Phase::Approach).unwrap();
+        let from = if r.handover_from_home { HOME } else { start };
+        if !r.handover_from_home {
+            assert!(
+                u < collision.s,
+                "hand-over {u} is not before the collision at {}",
+                collision.s
+            );
+        }
+        for j in 0..6 {
+            let want = from.rad[j] + (ik.trajectory[pre].joints.rad[j] - from.rad[j]) * u;
+            assert!(
+                (p1.rad[j] - want).abs() < 1e-5,
+                "P1 joint {j}: {} against {want}",
+                p1.rad[j]
+            );
+        }
+        // the prefix up to P1 is certified, with clearance
+        let prefix = t.certify_path(&[free(start), free(p1)]).unwrap();
         assert!(prefix.min_clearance_m > 0.0);
         // P4: the fused path rejoins the IK trajectory at one of its descent points (or the grasp)
-        let close = ik.trajectory.iter().position(|p| p.held_cube == Some(5)).unwrap();
-        let pre = ik.trajectory.iter().rposition(|p| p.phase == Phase::Approach).unwrap();
+        let close = ik.trajectory.iter().position(|p| p.held_cube == Some(CUBE)).unwrap();
         let rejoined = fused
             .trajectory
             .iter()
@@ -114,7 +142,7 @@ fn the_policy_takes_over_before_the_ik_collision_and_hands_back_after_it_both_po
             .expect("the fused path never meets the IK descent");
         assert!(rejoined > policy_at);
         // and from P4 on, the fused path is the IK path
-        let fused_close = fused.trajectory.iter().position(|p| p.held_cube == Some(5)).unwrap();
+        let fused_close = fused.trajectory.iter().position(|p| p.held_cube == Some(CUBE)).unwrap();
         assert_eq!(
             fused.trajectory[fused_close..]
                 .iter()
@@ -131,23 +159,53 @@ fn the_policy_takes_over_before_the_ik_collision_and_hands_back_after_it_both_po
 #[test]
 fn the_fused_path_is_continuous_and_the_core_regenerates_its_digest() {
     on_big_stack(|| {
-        let (s, m, fused, _) = repaired();
-        // consecutive points of the policy's part are at most the shortcut span of one-degree steps apart
+        let (s, _, m, fused, _) = repaired();
+        // consecutive points of the policy's part, from P1 on, are at most
+        // the shortcut span of one-degree steps apart
         let bound = 32.0 * JOINT_STEP_RAD + 1e-4;
-        let policy_points: Vec<_> = fused.trajectory.iter().filter(|p| p.phase == Phase::Grasp).collect();
-        for w in policy_points.windows(2) {
-            for (a, b) in w[0].joints.rad.iter().zip(w[1].joints.rad.iter()) {
-                assert!(
-                    (a - b).abs() <= bound,
-                    "a jump of {} rad inside the policy part",
-                    (a - b).abs()
-                );
+        let mut last = fused.plan.start;
+        let mut seams = Vec::new();
+        for seg in &fused.plan.segments {
+            let waypoints = match &seg.segment {
+                Segment::Joint { waypoints } => waypoints,
+                // up to the close: the repaired span
+                Segment::Gripper {
+                    command: GripperCommand::Close,
+                } => break,
+                _ => continue,
+            };
+            if seg.made_by == Method::Policy {
+                for q in waypoints {
+                    for (a, b) in last.rad.iter().zip(q.rad.iter()) {
+                        assert!(
+                            (a - b).abs() <= bound,
+                            "a jump of {} rad inside the policy part",
+                            (a - b).abs()
+                        );
+                    }
+                    last = *q;
+                }
+            } else {
+                if let Some(first) = waypoints.first() {
+                    seams.push((last, *first));
+                }
+                last = *waypoints.last().unwrap();
             }
+        }
+        // the seams (start to P1, the policy's end back to P4) are certified
+        // joint moves with clearance, held to the limits like any move
+        let open = m.ik().geometry().approach_opening_m;
+        let free = |q| TwinState::new(q, open).with_grasp(Grasp::Free);
+        let t = twin(&s);
+        assert!(seams.len() >= 2, "{seams:?}");
+        for (a, b) in &seams {
+            assert!(JAKA_ZU3.within_limits(a) && JAKA_ZU3.within_limits(b));
+            assert!(t.certify_path(&[free(*a), free(*b)]).unwrap().min_clearance_m > 0.0);
         }
         // every move of the whole path, seams included, is certified by the twin
         assert!(matches!(screen(&twin(&s), &fused).unwrap(), Screening::Clear { .. }));
         // the core, generating the path as it will execute it, gets the same points and digest
-        let pool = TaskPool::for_plan(&JAKA_ZU3, &PAPER_CELL, &s, 5, &fused).unwrap();
+        let pool = TaskPool::for_plan(&JAKA_ZU3, &PAPER_CELL, &s, CUBE, &fused).unwrap();
         let snapshot = pool.tasks()[0].snapshot;
         let summary = twinarm_rt_core::controller::certify(
             &fused.plan,
@@ -236,10 +294,12 @@ fn a_cube_in_the_open_needs_no_repair() {
 #[test]
 fn plans_are_deterministic_for_a_seed() {
     on_big_stack(|| {
-        let s = twinarm_host::scene_gen::generate(&PAPER_CELL, 4, twinarm_host::scene_gen::SceneMode::Paper).unwrap();
+        // a task the policy repairs, so the seeded tries are part of the plan
+        let (s, start) = after_the_first_task(&method(7));
         let t = twin(&s);
-        let a = method(7).plan(&s, &t, 0, &HOME).unwrap();
-        let b = method(7).plan(&s, &t, 0, &HOME).unwrap();
+        let a = method(7).plan(&s, &t, CUBE, &start).unwrap();
+        let b = method(7).plan(&s, &t, CUBE, &start).unwrap();
+        assert!(a.2.policy_steps > 0, "{:?}", a.2);
         assert_eq!(a.0, b.0);
         assert_eq!(a.2, b.2);
     });

@@ -195,23 +195,23 @@ try {
 
   await check('a generated group loads from the scene picker', async () => {
     await page.selectOption('#scene-source', 'group');
-    await page.fill('#scene-arg', '10');
+    await page.fill('#scene-arg', '22');
     await page.click('#scene-load');
-    await until(page, 'group 10', () => /group 10/.test(document.getElementById('scene-label').textContent));
+    await until(page, 'group 22', () => /group 22/.test(document.getElementById('scene-label').textContent));
     const n = await page.evaluate(() => document.getElementById('scene-label').dataset.cubes);
-    assert(n === '7', `group 10 shows ${n} cubes`);
+    assert(n === '7', `group 22 shows ${n} cubes`);
   });
 
   await check('an adaptive plan is drawn: IK part, repaired part, the IK collision marked; certified', async () => {
-    // group 10, cube 5 from the home pose: the IK approach collides, the
-    // cube's other grasps do not clear it by IK alone, the policy repairs it
+    // group 22, cube 6 from the home pose: the IK approach collides, no
+    // grasp's IK path is clear by IK alone, the policy repairs it
     await page.selectOption('#method', 'adaptive');
-    await page.selectOption('#cube', '5');
+    await page.selectOption('#cube', '6');
     await page.evaluate(() => { delete document.getElementById('plan-info').dataset.certified; });
     await page.click('#plan');
     await until(page, 'the plan', () => document.getElementById('plan-info').dataset.certified);
     const p = await page.evaluate(() => ({ c: document.getElementById('plan-info').dataset.certified, n: window.twinarm.counts(), dis: document.getElementById('execute').disabled, text: document.getElementById('plan-info').textContent }));
-    assert(p.c === 'yes', `group 10 cube 5 should be certified: ${p.text}`);
+    assert(p.c === 'yes', `group 22 cube 6 should be certified: ${p.text}`);
     assert(p.n.ikSegments >= 1 && p.n.policySegments >= 1, `drawn: ${JSON.stringify(p.n)}`);
     assert(p.n.ikBad === 1 && p.n.collisions >= 1, `the IK path and its collision are not drawn: ${JSON.stringify(p.n)}`);
     assert(!p.dis, 'execute stays disabled for a certified plan');
