@@ -363,7 +363,7 @@ fn failure_breakdown(method: MethodName, summary: &Summary, records: &[TaskRecor
     let failed = records.iter().filter(|r| r.failure.is_some()).count();
     let mut out = format!(
         "\n{} tasks; {failed} not planned or not measured: {} out of reach, {} with no clear grasp (every grasp \
-         tried, each quarter turn at the standard and the high grasp, hits an obstacle), {} without a collision-free repair, {} not finished by the policies, \
+         tried, each quarter turn at the standard and the high grasp, centred and off-centre, hits an obstacle), {} without a collision-free repair, {} not finished by the policies, \
          {} not seen by a camera; {} needed a tilted tool\n",
         summary.tasks,
         count(FailureKind::Unreachable),
@@ -385,15 +385,18 @@ fn failure_breakdown(method: MethodName, summary: &Summary, records: &[TaskRecor
     let tries: u32 = repaired.iter().map(|r| r.tries).sum();
     let turned = repaired.iter().filter(|r| r.grasp_turns != 0).count();
     let high = repaired.iter().filter(|r| r.grasp_high).count();
-    let by_policy = repaired.iter().filter(|r| r.tries > 0).count();
+    let off_centre = repaired.iter().filter(|r| r.grasp_offset_mm != 0).count();
+    // (an off-centre grasp's IK path may come after the policy's failed tries)
+    let by_policy = repaired.iter().filter(|r| r.policy_steps > 0).count();
     out.push_str(&format!(
-        "{}: {} tasks needed more than the IK path: {} planned by the policy ({} tries in all); {} with another quarter turn of the grasp, {} with the high grasp\n",
+        "{}: {} tasks needed more than the IK path: {} planned by the policy ({} tries in all); {} with another quarter turn of the grasp, {} with the high grasp, {} with the pads off the faces' middle\n",
         if method == MethodName::Rl { "rl" } else { "repairs" },
         repaired.len(),
         by_policy,
         tries,
         turned,
-        high
+        high,
+        off_centre
     ));
     let mut reasons: Vec<(String, usize)> = Vec::new();
     for r in records {

@@ -100,6 +100,7 @@ fn the_policy_takes_over_before_the_ik_collision_and_hands_back_after_it_both_po
         let grasp = GraspChoice {
             quarter_turns: r.grasp_turns,
             high: r.grasp_high,
+            offset_mm: r.grasp_offset_mm,
         };
         let ik = m.ik().plan_grasp(&s, CUBE, &start, grasp).unwrap();
         let Screening::Collision { collision, phase } = screen(&t, &ik).unwrap() else {
@@ -233,12 +234,12 @@ fn a_walled_in_cube_gives_the_specific_error_and_no_plan() {
         let m = method(1);
         let err = m.plan(&s, &twin(&s), 0, &HOME).unwrap_err();
         match &err {
-            // four quarter turns at the standard and at the high grasp
-            AdaptiveError::NoClearGrasp { grasps, .. } => assert_eq!(*grasps, 8),
+            // four quarter turns at the standard and at the high grasp, centred and 4 mm to either side
+            AdaptiveError::NoClearGrasp { grasps, .. } => assert_eq!(*grasps, 24),
             other => panic!("expected NoClearGrasp, got {other:?}"),
         }
         let text = err.to_string();
-        assert!(text.contains("no clear grasp") && text.contains("8 grasps"), "{text}");
+        assert!(text.contains("no clear grasp") && text.contains("24 grasps"), "{text}");
     });
 }
 
@@ -278,6 +279,44 @@ fn the_high_grasp_picks_cubes_that_no_standard_grasp_can() {
             rescued >= 1,
             "none of the blocked cubes {blocked:?} was picked with the high grasp"
         );
+    });
+}
+
+#[test]
+fn an_off_centre_grasp_picks_a_cube_no_centred_grasp_clears_and_places_it_on_the_target() {
+    on_big_stack(|| {
+        // the standard group 10 after its first task: at cube 1 (1 cm from
+        // obstacle 0) every centred grasp's fingers hit the obstacle
+        let mut s =
+            twinarm_host::scene_gen::generate(&PAPER_CELL, 10, twinarm_host::scene_gen::SceneMode::Paper).unwrap();
+        let m = method(1);
+        let (first, _, _) = m.plan(&s, &twin(&s), 0, &HOME).unwrap();
+        let start = first.trajectory.last().unwrap().joints;
+        s.cubes.retain(|c| c.id != 0);
+        let t = twin(&s);
+        let (p, screened, r) = m.plan(&s, &t, 1, &start).unwrap();
+        assert!(r.needed && r.grasp_offset_mm != 0, "{r:?}");
+        let Screening::Clear { placed, .. } = screened else {
+            panic!("not certified");
+        };
+        // the held cube's centre lands on the place target, though the TCP held it off-centre
+        let e = ((placed.xy_m[0] - PAPER_CELL.place_xy_m[0]).powi(2)
+            + (placed.xy_m[1] - PAPER_CELL.place_xy_m[1]).powi(2))
+        .sqrt();
+        assert!(e < 1e-4, "placed {} mm off", e * 1e3);
+        // and no centred grasp's IK path is clear from the pre-grasp on
+        for grasp in twinarm_host::planner::GRASPS {
+            if let Ok(ik) = m.ik().plan_grasp(&s, 1, &start, grasp) {
+                assert!(
+                    !matches!(
+                        twinarm_host::planner::screen_from_pre_grasp(&t, &ik).unwrap(),
+                        Screening::Clear { .. }
+                    ),
+                    "{grasp:?} is clear"
+                );
+            }
+        }
+        assert_eq!(p.plan.cube_id, 1);
     });
 }
 

@@ -26,7 +26,7 @@ use twinarm_shared::{
 };
 
 use super::core_rollout::{CoreRollout, RolloutEnd, RolloutOutcome, run_core_rollout};
-use super::grasp::{GRASPS, GraspChoice, grasp_looks_clear, pre_grasp_index, screen_from_pre_grasp};
+use super::grasp::{GRASPS, GraspChoice, OFF_CENTRE_GRASPS, grasp_looks_clear, pre_grasp_index, screen_from_pre_grasp};
 use super::ik_method::{IkMethod, PlanError};
 use super::probe::move_looks_clear;
 use super::task::HOME;
@@ -114,6 +114,22 @@ pub struct RepairReport {
     /// The grasp used is the high one (the pads on the cube's top, the palm
     /// above the obstacles).
     pub grasp_high: bool,
+    /// The pads' offset along the cube's faces, mm (0: centred; see
+    /// [`super::grasp::OFF_CENTRE_MM`]).
+    pub grasp_offset_mm: i8,
+}
+
+impl RepairReport {
+    /// Another grasp's IK path, certified as planned.
+    fn by_ik(grasp: GraspChoice) -> Self {
+        Self {
+            needed: true,
+            grasp_turns: grasp.quarter_turns,
+            grasp_high: grasp.high,
+            grasp_offset_mm: grasp.offset_mm,
+            ..Self::default()
+        }
+    }
 }
 
 /// Why the adaptive method gave no plan.
@@ -136,7 +152,7 @@ pub enum AdaptiveError {
     /// Every grasp of the cube collides from its pre-grasp on (the straight
     /// descent, the close or later): no repair of the approach span can help.
     #[error(
-        "no clear grasp: at each of the {grasps} grasps tried (quarter turns of yaw, standard and high) the IK path from the pre-grasp on collides; the cube's own grasp hits {pair} in the {phase:?} phase"
+        "no clear grasp: at each of the {grasps} grasps tried (quarter turns of yaw, standard and high, centred and off-centre) the IK path from the pre-grasp on collides; the cube's own grasp hits {pair} in the {phase:?} phase"
     )]
     NoClearGrasp {
         /// Grasps tried.
@@ -228,26 +244,11 @@ impl AdaptiveMethod {
         let mut grasps = 1;
         let mut candidates = vec![(GraspChoice::STANDARD, ik, Screening::Collision { collision, phase })];
         for grasp in GRASPS.into_iter().skip(1) {
-            match grasp_looks_clear(&self.ik, twin, scene, cube, start, grasp)? {
-                None => continue, // out of reach, or the cell has no high grasp
-                Some(false) => {
-                    grasps += 1; // blocked at the cube itself
-                    continue;
-                }
-                Some(true) => grasps += 1,
-            }
-            let Ok(planned) = self.ik.plan_grasp(scene, cube, start, grasp) else {
+            let Some((planned, screened)) = self.ik_grasp(scene, twin, cube, start, grasp, &mut grasps)? else {
                 continue;
             };
-            let screened = screen(twin, &planned)?;
             if let Screening::Clear { .. } = screened {
-                let report = RepairReport {
-                    needed: true,
-                    grasp_turns: grasp.quarter_turns,
-                    grasp_high: grasp.high,
-                    ..RepairReport::default()
-                };
-                return Ok((planned, screened, report));
+                return Ok((planned, screened, RepairReport::by_ik(grasp)));
             }
             candidates.push((grasp, planned, screened));
         }
@@ -255,31 +256,31 @@ impl AdaptiveMethod {
         // is clear from the pre-grasp on, a try at each in turn (so the
         // first repair found is the cheapest), up to the bound at each
         let mut first_error: Option<AdaptiveError> = None;
-        let mut repairs = Vec::new();
-        for (grasp, candidate, _) in candidates {
-            match self.prepare_repair(scene, twin, cube, start, candidate, grasp, &pair) {
-                Ok(r) => repairs.push(r),
-                Err(e @ (AdaptiveError::Screen(_) | AdaptiveError::Env(_))) => return Err(e),
-                Err(e) => {
-                    // a missing hand-over point says more than a blocked grasp
-                    let better = !matches!(e, AdaptiveError::NoClearGrasp { .. })
-                        && matches!(first_error, Some(AdaptiveError::NoClearGrasp { .. }));
-                    if first_error.is_none() || better {
-                        first_error = Some(e);
-                    }
-                }
-            }
-        }
         let mut tries = 0;
-        for _ in 0..self.tries {
-            for r in repairs.iter_mut() {
-                tries += 1;
-                if let Some((planned, screened, mut report)) = self.try_repair(r, twin, start)? {
-                    report.tries = tries;
-                    return Ok((planned, screened, report));
-                }
-            }
+        let mut repairs = self.prepare_repairs(scene, twin, cube, start, candidates, &pair, &mut first_error)?;
+        if let Some(done) = self.run_tries(&mut repairs, twin, start, &mut tries)? {
+            return Ok(done);
         }
+        // 3. the last resort: the pads slid along the cube's faces (a
+        // centred grasp, even the policy's, is the better grip), by IK
+        // alone, then repaired as above
+        let mut off_centre = Vec::new();
+        for grasp in OFF_CENTRE_GRASPS {
+            let Some((planned, screened)) = self.ik_grasp(scene, twin, cube, start, grasp, &mut grasps)? else {
+                continue;
+            };
+            if let Screening::Clear { .. } = screened {
+                let mut report = RepairReport::by_ik(grasp);
+                report.tries = tries;
+                return Ok((planned, screened, report));
+            }
+            off_centre.push((grasp, planned, screened));
+        }
+        let mut more = self.prepare_repairs(scene, twin, cube, start, off_centre, &pair, &mut first_error)?;
+        if let Some(done) = self.run_tries(&mut more, twin, start, &mut tries)? {
+            return Ok(done);
+        }
+        repairs.extend(more);
         if let Some(first) = repairs.first() {
             return Err(AdaptiveError::RepairFailed {
                 tries,
@@ -296,6 +297,91 @@ impl AdaptiveMethod {
             Some(e) => e,
             None => AdaptiveError::NotRepairable { phase, pair },
         })
+    }
+
+    /// The repairs of `candidates` (grasps whose IK path collides) that can
+    /// be tried; why the others cannot goes to `first_error` (the most
+    /// specific reason kept). Screening and environment faults end the plan.
+    #[allow(clippy::too_many_arguments)]
+    fn prepare_repairs(
+        &self,
+        scene: &Scene,
+        twin: &Twin,
+        cube: u8,
+        start: &JointVector,
+        candidates: Vec<(GraspChoice, PlannedTask, Screening)>,
+        pair: &str,
+        first_error: &mut Option<AdaptiveError>,
+    ) -> Result<Vec<GraspRepair>, AdaptiveError> {
+        let mut repairs = Vec::new();
+        for (grasp, candidate, _) in candidates {
+            match self.prepare_repair(scene, twin, cube, start, candidate, grasp, pair) {
+                Ok(r) => repairs.push(r),
+                Err(e @ (AdaptiveError::Screen(_) | AdaptiveError::Env(_))) => return Err(e),
+                Err(e) => {
+                    // a missing hand-over point says more than a blocked grasp
+                    let better = !matches!(e, AdaptiveError::NoClearGrasp { .. })
+                        && matches!(first_error, Some(AdaptiveError::NoClearGrasp { .. }));
+                    if first_error.is_none() || better {
+                        *first_error = Some(e);
+                    }
+                }
+            }
+        }
+        Ok(repairs)
+    }
+
+    /// Tries the repairs in turn, a try at each per round, up to the
+    /// configured bound of rounds; `tries` counts every try.
+    fn run_tries(
+        &self,
+        repairs: &mut [GraspRepair],
+        twin: &Twin,
+        start: &JointVector,
+        tries: &mut u32,
+    ) -> Result<Option<(PlannedTask, Screening, RepairReport)>, AdaptiveError> {
+        if repairs.is_empty() {
+            return Ok(None);
+        }
+        for _ in 0..self.tries {
+            for r in repairs.iter_mut() {
+                *tries += 1;
+                if let Some((planned, screened, mut report)) = self.try_repair(r, twin, start)? {
+                    report.tries = *tries;
+                    return Ok(Some((planned, screened, report)));
+                }
+            }
+        }
+        Ok(None)
+    }
+
+    /// The IK plan of `grasp` of cube `cube` from `start`, screened in
+    /// `twin`; `None` when the grasp is out of reach or blocked at the cube
+    /// itself (a cheap look first: [`grasp_looks_clear`]). `counted` counts
+    /// the grasps tried (those in reach).
+    fn ik_grasp(
+        &self,
+        scene: &Scene,
+        twin: &Twin,
+        cube: u8,
+        start: &JointVector,
+        grasp: GraspChoice,
+        counted: &mut u32,
+    ) -> Result<Option<(PlannedTask, Screening)>, AdaptiveError> {
+        match grasp_looks_clear(&self.ik, twin, scene, cube, start, grasp)? {
+            None => return Ok(None), // out of reach, or the cell has no high grasp
+            Some(looks_clear) => {
+                *counted += 1;
+                if !looks_clear {
+                    return Ok(None);
+                }
+            }
+        }
+        let Ok(planned) = self.ik.plan_grasp(scene, cube, start, grasp) else {
+            return Ok(None);
+        };
+        let screened = screen(twin, &planned)?;
+        Ok(Some((planned, screened)))
     }
 
     /// Readies the policy's repair of the IK plan `ik` (colliding in its
@@ -439,6 +525,7 @@ impl AdaptiveMethod {
                 policy_waypoints: waypoints,
                 grasp_turns: r.grasp.quarter_turns,
                 grasp_high: r.grasp.high,
+                grasp_offset_mm: r.grasp.offset_mm,
             },
         )))
     }

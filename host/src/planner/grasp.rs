@@ -27,6 +27,10 @@ pub struct GraspChoice {
     pub quarter_turns: i8,
     /// The high grasp.
     pub high: bool,
+    /// How far the pads sit off the middle of the cube's faces, along the
+    /// faces (the tool's y axis), millimetres; 0: centred. See
+    /// [`OFF_CENTRE_MM`].
+    pub offset_mm: i8,
 }
 
 impl GraspChoice {
@@ -34,6 +38,7 @@ impl GraspChoice {
     pub const STANDARD: Self = Self {
         quarter_turns: 0,
         high: false,
+        offset_mm: 0,
     };
 
     /// At the standard height, `quarter_turns` from the cube's yaw.
@@ -41,9 +46,22 @@ impl GraspChoice {
         Self {
             quarter_turns,
             high: false,
+            offset_mm: 0,
         }
     }
+
+    /// The pads' offset along the faces, metres.
+    pub fn offset_m(&self) -> f32 {
+        f32::from(self.offset_mm) * 1e-3
+    }
 }
+
+/// The off-centre grasps' offsets, millimetres: the 2 cm pads slid along the
+/// cube's 3 cm faces, stopping 1 mm short of the edge (chosen), so that a
+/// pad beside an obstacle can keep clear of it where the centred pad hits.
+/// The held cube then rides off the TCP by as much, and the place waypoints
+/// are shifted so that its centre lands on the target.
+pub const OFF_CENTRE_MM: [i8; 2] = [-4, 4];
 
 /// Every grasp the adaptive method tries, in this order: the standard
 /// height at each of [`GRASP_TURNS`], then the high grasp at each.
@@ -54,6 +72,24 @@ pub const GRASPS: [GraspChoice; 8] = {
         out[k] = GraspChoice {
             quarter_turns: GRASP_TURNS[k % 4],
             high: k >= 4,
+            offset_mm: 0,
+        };
+        k += 1;
+    }
+    out
+};
+
+/// The off-centre grasps, tried by IK alone after [`GRASPS`] (the policies
+/// are trained on centred grasps, so none is repaired): each of [`GRASPS`]
+/// at each of [`OFF_CENTRE_MM`].
+pub const OFF_CENTRE_GRASPS: [GraspChoice; 16] = {
+    let mut out = [GraspChoice::STANDARD; 16];
+    let mut k = 0;
+    while k < 16 {
+        let g = GRASPS[k / 2];
+        out[k] = GraspChoice {
+            offset_mm: OFF_CENTRE_MM[k % 2],
+            ..g
         };
         k += 1;
     }

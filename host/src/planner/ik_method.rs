@@ -119,14 +119,40 @@ impl IkMethod {
         if grasp.quarter_turns == 0 {
             return self.reach("pre-grasp", p, cube_yaw_rad, start);
         }
-        let (start_yaw, _) = tool_yaw_and_tilt_rad(&self.solver.chain().tcp(start).r);
-        let own = cube_yaw_nearest_rad(cube_yaw_rad, start_yaw);
         let target = PoseTarget {
             position_m: p,
-            yaw_rad: wrap_pi(own + f32::from(grasp.quarter_turns) * core::f32::consts::FRAC_PI_2),
+            yaw_rad: self.grasp_yaw_rad(cube_yaw_rad, grasp, start),
             quarter_turn_symmetric: false,
         };
         self.reach_target("pre-grasp", &target, start)
+    }
+
+    /// The tool yaw `grasp` grips a cube of yaw `cube_yaw_rad` with, from
+    /// `start`: the quarter turn of the cube's yaw nearest the start's tool
+    /// yaw (the cube's own grasp), plus the grasp's quarter turns.
+    fn grasp_yaw_rad(&self, cube_yaw_rad: f32, grasp: GraspChoice, start: &JointVector) -> f32 {
+        let (start_yaw, _) = tool_yaw_and_tilt_rad(&self.solver.chain().tcp(start).r);
+        let own = cube_yaw_nearest_rad(cube_yaw_rad, start_yaw);
+        wrap_pi(own + f32::from(grasp.quarter_turns) * core::f32::consts::FRAC_PI_2)
+    }
+
+    /// The task's waypoints for `grasp` of `cube` from `start`: an
+    /// off-centre grasp shifts them along the pads' faces (the tool's y axis
+    /// at the grasp yaw).
+    fn waypoints(
+        &self,
+        geometry: &TaskGeometry,
+        cube: &twinarm_shared::Cube,
+        grasp: GraspChoice,
+        start: &JointVector,
+    ) -> TaskWaypoints {
+        let w = TaskWaypoints::new(&self.cell, geometry, cube);
+        if grasp.offset_mm == 0 {
+            return w;
+        }
+        let (s, c) = self.grasp_yaw_rad(cube.yaw_rad, grasp, start).sin_cos();
+        let d = grasp.offset_m();
+        w.shifted([-s * d, c * d])
     }
 
     fn reach_target(
@@ -207,7 +233,7 @@ impl IkMethod {
     ) -> Result<JointVector, PlanError> {
         let cube = scene.cube(cube_id).ok_or(PlanError::NoSuchCube(cube_id))?;
         let geometry = self.geometry_of(grasp)?;
-        let w = TaskWaypoints::new(&self.cell, geometry, cube);
+        let w = self.waypoints(geometry, cube, grasp, start);
         let (q_pre, _) = self.reach_pre_grasp(w.pre_grasp, w.yaw_rad, grasp, start)?;
         let yaw = if grasp.quarter_turns == 0 {
             w.yaw_rad
@@ -239,7 +265,7 @@ impl IkMethod {
             return Err(PlanError::BadStart);
         }
         let geometry = self.geometry_of(grasp)?;
-        let mut w = TaskWaypoints::new(&self.cell, geometry, cube);
+        let mut w = self.waypoints(geometry, cube, grasp, start);
         let open = geometry.approach_opening_m;
         let mut b = Builder::new(cube_id, *start, open, Method::Ik);
         // approach: open, then one joint-space move to above the cube
@@ -354,6 +380,40 @@ mod tests {
             let d = wrap_pi(yaws[k] - yaws[0] - turns * core::f32::consts::FRAC_PI_2);
             assert!(d.abs() < 1e-3, "turn {turns}: yaw {} against {}", yaws[k], yaws[0]);
         }
+    }
+
+    #[test]
+    fn an_off_centre_grasp_holds_the_cube_off_the_tcp_and_places_its_centre_on_the_target() {
+        let m = IkMethod::new(&JAKA_ZU3, &PAPER_CELL).unwrap();
+        let chain = m.solver().chain();
+        let grasp = GraspChoice {
+            quarter_turns: 1,
+            high: false,
+            offset_mm: -4,
+        };
+        let p = m.plan_grasp(&scene(), 3, &HOME, grasp).unwrap();
+        let at = p.trajectory.iter().position(|t| t.held_cube == Some(3)).unwrap();
+        let tcp = chain.tcp(&p.trajectory[at].joints);
+        // the TCP sits 4 mm off the cube's centre, along the pads' faces (across the closing direction)
+        let d = [tcp.t.x - 0.05, tcp.t.y - 0.40];
+        assert!(((d[0] * d[0] + d[1] * d[1]).sqrt() - 0.004).abs() < 1e-4, "{d:?}");
+        let x = tcp.r * nalgebra::Vector3::x();
+        assert!(
+            (d[0] * x.x + d[1] * x.y).abs() < 1e-4,
+            "the offset is along the closing direction"
+        );
+        // at the release the TCP is off the target by the same vector: the cube's centre lands on it
+        let release = p.trajectory.iter().rposition(|t| t.held_cube == Some(3)).unwrap();
+        let r = chain.tcp(&p.trajectory[release].joints).t;
+        let e = [
+            r.x - PAPER_CELL.place_xy_m[0] - d[0],
+            r.y - PAPER_CELL.place_xy_m[1] - d[1],
+        ];
+        assert!(e[0].abs() < 2e-4 && e[1].abs() < 2e-4, "{e:?}");
+        // the cheap look reaches the same grasp
+        let q = m.grasp_joints(&scene(), 3, &HOME, grasp).unwrap();
+        let look = chain.tcp(&q).t;
+        assert!((look - tcp.t).norm() < 1e-3);
     }
 
     #[test]

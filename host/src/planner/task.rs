@@ -113,6 +113,26 @@ impl TaskWaypoints {
             yaw_rad: cube.yaw_rad,
         }
     }
+
+    /// The same waypoints with the TCP `shift_xy_m` off the cube's centre
+    /// all the way (an off-centre grasp): the held cube rides `-shift` off
+    /// the TCP at a constant tool yaw, so the place waypoints move by the
+    /// same vector and the cube's centre lands on the target.
+    pub fn shifted(mut self, shift_xy_m: [f32; 2]) -> Self {
+        for p in [
+            &mut self.pre_grasp,
+            &mut self.grasp,
+            &mut self.lift,
+            &mut self.transfer,
+            &mut self.pre_place,
+            &mut self.place,
+            &mut self.retreat,
+        ] {
+            p[0] += shift_xy_m[0];
+            p[1] += shift_xy_m[1];
+        }
+        self
+    }
 }
 
 #[cfg(test)]
