@@ -3,7 +3,7 @@
 //! vertical moves as dense IK waypoints, the gripper opened and closed
 //! standing still. It ignores obstacles: whatever it hits, the twin measures.
 
-use twinarm_rt_core::{Chain, IkConfig, IkSolver, PoseTarget, tool_yaw_and_tilt_rad};
+use twinarm_rt_core::{Chain, IkConfig, IkSolver, PoseTarget, cube_yaw_nearest_rad, tool_yaw_and_tilt_rad, wrap_pi};
 use twinarm_shared::{
     CellSpec, GripperCommand, JointVector, MAX_WAYPOINTS, Method, ModelError, Phase, RobotModel, Scene,
 };
@@ -101,9 +101,44 @@ impl IkMethod {
         yaw_rad: f32,
         seed: &JointVector,
     ) -> Result<(JointVector, bool), PlanError> {
+        self.reach_target(waypoint, &PoseTarget::tool_down(p, yaw_rad), seed)
+    }
+
+    /// The pre-grasp of `grasp` over a cube of yaw `cube_yaw_rad`, from
+    /// `start`: the cube's own grasp takes the quarter turn of its yaw nearest
+    /// the start's tool yaw (as [`PoseTarget::tool_down`] does); a turned grasp
+    /// takes that yaw plus its quarter turns, exactly (a quarter-turn-symmetric
+    /// target would fall back to the nearest one, and every turn would be the same grasp).
+    fn reach_pre_grasp(
+        &self,
+        p: [f32; 3],
+        cube_yaw_rad: f32,
+        grasp: GraspChoice,
+        start: &JointVector,
+    ) -> Result<(JointVector, bool), PlanError> {
+        if grasp.quarter_turns == 0 {
+            return self.reach("pre-grasp", p, cube_yaw_rad, start);
+        }
+        let (start_yaw, _) = tool_yaw_and_tilt_rad(&self.solver.chain().tcp(start).r);
+        let own = cube_yaw_nearest_rad(cube_yaw_rad, start_yaw);
+        let target = PoseTarget {
+            position_m: p,
+            yaw_rad: wrap_pi(own + f32::from(grasp.quarter_turns) * core::f32::consts::FRAC_PI_2),
+            quarter_turn_symmetric: false,
+        };
+        self.reach_target("pre-grasp", &target, start)
+    }
+
+    fn reach_target(
+        &self,
+        waypoint: &'static str,
+        target: &PoseTarget,
+        seed: &JointVector,
+    ) -> Result<(JointVector, bool), PlanError> {
+        let p = target.position_m;
         let r = self
             .solver
-            .solve_pose(&PoseTarget::tool_down(p, yaw_rad), seed)
+            .solve_pose(target, seed)
             .map_err(|_| PlanError::Unreachable {
                 waypoint,
                 position_m: p,
@@ -173,8 +208,12 @@ impl IkMethod {
         let cube = scene.cube(cube_id).ok_or(PlanError::NoSuchCube(cube_id))?;
         let geometry = self.geometry_of(grasp)?;
         let w = TaskWaypoints::new(&self.cell, geometry, cube);
-        let yaw = w.yaw_rad + f32::from(grasp.quarter_turns) * core::f32::consts::FRAC_PI_2;
-        let (q_pre, _) = self.reach("pre-grasp", w.pre_grasp, yaw, start)?;
+        let (q_pre, _) = self.reach_pre_grasp(w.pre_grasp, w.yaw_rad, grasp, start)?;
+        let yaw = if grasp.quarter_turns == 0 {
+            w.yaw_rad
+        } else {
+            tool_yaw_and_tilt_rad(&self.solver.chain().tcp(&q_pre).r).0
+        };
         Ok(self.reach("grasp", w.grasp, yaw, &q_pre)?.0)
     }
 
@@ -201,12 +240,15 @@ impl IkMethod {
         }
         let geometry = self.geometry_of(grasp)?;
         let mut w = TaskWaypoints::new(&self.cell, geometry, cube);
-        w.yaw_rad += f32::from(grasp.quarter_turns) * core::f32::consts::FRAC_PI_2;
         let open = geometry.approach_opening_m;
         let mut b = Builder::new(cube_id, *start, open, Method::Ik);
         // approach: open, then one joint-space move to above the cube
         b.gripper(GripperCommand::Open, open, None, Phase::Approach)?;
-        let (q_pre, t) = self.reach("pre-grasp", w.pre_grasp, w.yaw_rad, start)?;
+        let (q_pre, t) = self.reach_pre_grasp(w.pre_grasp, w.yaw_rad, grasp, start)?;
+        if grasp.quarter_turns != 0 {
+            // the descent keeps the pre-grasp's yaw (the nearest quarter turn to it)
+            w.yaw_rad = tool_yaw_and_tilt_rad(&self.solver.chain().tcp(&q_pre).r).0;
+        }
         b.tilted |= t;
         b.joints(&[q_pre], Phase::Approach)?;
         // grasp: straight down, close on the cube
@@ -285,6 +327,33 @@ mod tests {
             trajectory_digest(p.trajectory.iter().map(|t| t.joints))
         );
         assert!(p.trajectory.iter().all(|t| chain.within_limits(&t.joints)));
+    }
+
+    #[test]
+    fn each_quarter_turn_of_the_grasp_grips_at_its_own_yaw() {
+        let m = IkMethod::new(&JAKA_ZU3, &PAPER_CELL).unwrap();
+        let chain = m.solver().chain();
+        let mut yaws = Vec::new();
+        for turns in [0_i8, 1, -1, 2] {
+            let grasp = GraspChoice::turned(turns);
+            let p = m.plan_grasp(&scene(), 3, &HOME, grasp).unwrap();
+            let at = p.trajectory.iter().find(|t| t.held_cube == Some(3)).unwrap();
+            let (yaw, tilt) = tool_yaw_and_tilt_rad(&chain.tcp(&at.joints).r);
+            assert!(tilt.abs() < 1e-3);
+            // the cheap look reaches the same grasp
+            let q = m.grasp_joints(&scene(), 3, &HOME, grasp).unwrap();
+            let (look_yaw, _) = tool_yaw_and_tilt_rad(&chain.tcp(&q).r);
+            assert!(
+                wrap_pi(look_yaw - yaw).abs() < 1e-3,
+                "turn {turns}: {look_yaw} vs {yaw}"
+            );
+            yaws.push(yaw);
+        }
+        // turn k grips k quarter turns from the cube's own grasp
+        for (k, turns) in [0.0_f32, 1.0, -1.0, 2.0].into_iter().enumerate() {
+            let d = wrap_pi(yaws[k] - yaws[0] - turns * core::f32::consts::FRAC_PI_2);
+            assert!(d.abs() < 1e-3, "turn {turns}: yaw {} against {}", yaws[k], yaws[0]);
+        }
     }
 
     #[test]
