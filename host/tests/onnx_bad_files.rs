@@ -73,6 +73,47 @@ fn wrong_shapes_are_refused() {
 }
 
 #[test]
+fn an_int8_file_of_format_1_is_refused_and_a_float_one_still_loads() {
+    let w = MlpWeights::random_policy(5);
+    let set_version = |m: &mut tract_onnx::pb::ModelProto| {
+        for p in &mut m.metadata_props {
+            if p.key == "twinarm.format_version" {
+                p.value = "1".to_string();
+            }
+        }
+    };
+    let mut m = onnx::int8_onnx_model(&onnx::quantize(&w, None).unwrap(), &ExportMeta::default()).unwrap();
+    set_version(&mut m);
+    let e = refused(&m.encode_to_vec());
+    assert!(
+        e.starts_with("bad.onnx: an int8 file of format version 1 (one input scale"),
+        "{e}"
+    );
+    let mut m = onnx::float_onnx_model(&w, &ExportMeta::default()).unwrap();
+    set_version(&mut m);
+    assert_eq!(
+        onnx::load_bytes(&m.encode_to_vec(), "old.onnx").unwrap().kind,
+        PolicyKind::Float
+    );
+}
+
+#[test]
+fn an_int8_file_without_its_observation_steps_is_refused() {
+    let mut m = onnx::int8_onnx_model(
+        &onnx::quantize(&MlpWeights::random_policy(5), None).unwrap(),
+        &ExportMeta::default(),
+    )
+    .unwrap();
+    m.graph
+        .as_mut()
+        .unwrap()
+        .initializer
+        .retain(|t| t.name != onnx::OBS_INV_SCALE);
+    let e = refused(&m.encode_to_vec());
+    assert!(e.contains("missing initializer `obs_inv_scale`"), "{e}");
+}
+
+#[test]
 fn inconsistent_weights_are_refused_by_tract() {
     let mut m = onnx::float_onnx_model(&MlpWeights::random_policy(5), &ExportMeta::default()).unwrap();
     // the first weight matrix claims [OBS_DIM + 1, HIDDEN]

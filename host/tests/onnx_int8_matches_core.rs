@@ -80,8 +80,8 @@ fn saturated_and_nan_observations_match_tract_too() {
     obs[0] = 1e6;
     obs[1] = -1e6;
     obs[2] = f32::NAN;
-    obs[3] = 0.5 * q.layers[0].input_scale; // exactly half a step: rounds to even (0)
-    obs[4] = 1.5 * q.layers[0].input_scale; // rounds to 2
+    obs[3] = 0.5 / q.obs_inv_scale[3]; // about half a step of entry 3
+    obs[4] = 1.5 / q.obs_inv_scale[4]; // about one and a half of entry 4
     obs[29] = 10.0; // an absent obstacle far above the cell
     assert_eq!(
         file.run(&obs).unwrap().map(f32::to_bits),

@@ -16,6 +16,8 @@ fn sample_policy() -> Int8Policy {
     p.l2.out_scale = [2e-4; HIDDEN];
     p.l3.out_scale = [3e-4; ACT_DIM];
     p.l3.bias[0] = -0.25;
+    p.obs_inv_scale[2] = 150.0;
+    p.obs_inv_scale[30] = 12.5;
     p
 }
 
@@ -57,6 +59,31 @@ fn bad_magic_and_version_are_refused() {
         Int8Policy::from_blob(&b),
         Err(BlobError::UnsupportedVersion(BLOB_VERSION + 1))
     );
+}
+
+#[test]
+fn a_version_1_blob_of_one_input_scale_is_refused_with_a_clear_error() {
+    let mut b = blob();
+    b[4] = 1;
+    let e = Int8Policy::from_blob(&b).unwrap_err();
+    assert_eq!(e, BlobError::UnsupportedVersion(1));
+    assert_eq!(
+        e.to_string(),
+        format!("policy blob format version 1 is not supported (expected {BLOB_VERSION})")
+    );
+}
+
+#[test]
+fn a_bad_observation_multiplier_is_refused() {
+    for bad in [0.0, -1.0, f32::NAN, f32::INFINITY] {
+        let mut p = sample_policy();
+        p.obs_inv_scale[5] = bad;
+        let mut buf = vec![0_u8; BLOB_MAX_BYTES];
+        let n = p.encode(&mut buf).unwrap();
+        let mut target = Int8Policy::ZERO;
+        assert_eq!(target.decode_into(&buf[..n]), Err(BlobError::BadObsScale(5)), "{bad}");
+        assert_eq!(target, Int8Policy::ZERO);
+    }
 }
 
 #[test]

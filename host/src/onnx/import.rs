@@ -12,7 +12,7 @@ use tract_onnx::prelude::{
 };
 use twinarm_shared::{ACT_DIM, OBS_DIM};
 
-use super::quantize::{QuantizedDense, QuantizedMlp};
+use super::quantize::{OBS_INV_SCALE, QuantizedDense, QuantizedMlp};
 use super::{FORMAT_VERSION, INPUT_NAME, OPSET, OUTPUT_NAME, meta_keys};
 
 /// Why a policy file was refused: the file's name and what is wrong.
@@ -198,7 +198,7 @@ fn check_model(model: &ModelProto) -> Result<PolicyKind, String> {
         meta(model, key).ok_or_else(|| format!("missing metadata `{key}` (truncated, or not a twinarm policy file)"))
     };
     let version = required(meta_keys::FORMAT_VERSION)?;
-    if version != FORMAT_VERSION {
+    if version != FORMAT_VERSION && version != FLOAT_FORMAT_VERSION_1 {
         return Err(format!(
             "format version {version} is not supported (expected {FORMAT_VERSION})"
         ));
@@ -219,6 +219,12 @@ fn check_model(model: &ModelProto) -> Result<PolicyKind, String> {
             ));
         }
     };
+    if kind == PolicyKind::Int8 && version != FORMAT_VERSION {
+        return Err(format!(
+            "an int8 file of format version {version} (one input scale for every observation entry) \
+             is not supported (expected {FORMAT_VERSION}, a step per entry): quantise its float file again"
+        ));
+    }
     let graph = model.graph.as_ref().ok_or_else(|| "no graph".to_string())?;
     let initializers: Vec<&str> = graph.initializer.iter().map(|t| t.name.as_str()).collect();
     let inputs: Vec<&ValueInfoProto> = graph
@@ -342,9 +348,13 @@ fn i8_data(t: &TensorProto, expected: &[usize]) -> Result<Vec<i8>, String> {
     Ok(v)
 }
 
+/// Float files of format version 1 have the same graph as version 2's and load.
+const FLOAT_FORMAT_VERSION_1: &str = "1";
+
 /// The quantised network held by an int8 file's initializers (the names the
-/// quantiser writes: `l{k}.x_scale`, `l{k}.weight_q`, `l{k}.out_scale`, `l{k}.bias`).
+/// quantiser writes: `obs_inv_scale`, `l{k}.x_scale`, `l{k}.weight_q`, `l{k}.out_scale`, `l{k}.bias`).
 pub fn quantized_from_model(model: &ModelProto) -> Result<QuantizedMlp, String> {
+    let obs_inv_scale = f32_data(initializer(model, OBS_INV_SCALE)?, &[1, OBS_DIM])?;
     let mut layers = Vec::new();
     for (k, &(i, o)) in super::MlpWeights::POLICY_SHAPE.iter().enumerate() {
         let n = |s: &str| format!("l{k}.{s}");
@@ -371,7 +381,7 @@ pub fn quantized_from_model(model: &ModelProto) -> Result<QuantizedMlp, String> 
             bias: f32_data(initializer(model, &n("bias"))?, &[o])?,
         });
     }
-    let q = QuantizedMlp { layers };
+    let q = QuantizedMlp { obs_inv_scale, layers };
     q.validate_policy().map_err(|e| e.to_string())?;
     Ok(q)
 }

@@ -35,12 +35,15 @@ pub use export::{ExportError, ExportMeta, float_onnx_bytes, float_onnx_model, wr
 pub use import::{ImportError, LoadedPolicy, PolicyKind, load_bytes, load_file, quantized_from_model};
 pub use mlp::{Dense, MlpError, MlpWeights};
 pub use quantize::{
-    QuantizeError, QuantizedDense, QuantizedMlp, default_calibration, int8_onnx_bytes, int8_onnx_model,
+    OBS_INV_SCALE, QuantizeError, QuantizedDense, QuantizedMlp, default_calibration, int8_onnx_bytes, int8_onnx_model,
     observation_ranges, quantize, to_core, write_int8_onnx,
 };
 
-/// The format version written in every policy file's metadata.
-pub const FORMAT_VERSION: &str = "1";
+/// The format version written in every policy file's metadata. Version 2
+/// gave the int8 file a step per observation entry (`obs_inv_scale`); an
+/// int8 file of version 1 is refused, a float file of version 1 (the same
+/// graph) still loads.
+pub const FORMAT_VERSION: &str = "2";
 /// The opset the files are written with (and the lowest one accepted).
 pub const OPSET: i64 = 17;
 /// The ONNX IR version written (ONNX 1.12, the first with opset 17).

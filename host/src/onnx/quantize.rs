@@ -1,13 +1,19 @@
 //! int8 quantisation of the policy and its int8 ONNX graph.
 //!
 //! Weights: symmetric int8 per output channel, `w_scale_j = max_i |W_ji| / 127`,
-//! zero point 0. Activations: symmetric int8 per tensor, each layer's input
-//! scale `max |x| / 127` over a calibration batch (observations, and the
-//! float network's hidden activations for them). Per layer the graph is
-//! `QuantizeLinear -> MatMulInteger (int8 x int8 -> int32) -> Cast(float) ->
-//! Mul(x_scale * w_scale) -> Add(bias) [-> Relu]`; the last layer's `Add`
-//! gives the float logits. The core's [`Int8Policy::forward`] does the same
-//! arithmetic in the same order.
+//! zero point 0. Observation: symmetric int8 per entry, entry `i` resolved
+//! at its own step `s_i = max |x_i| / 127` over a calibration batch (a
+//! position to about 5 mm / 127, a joint to its own range, a flag to 1):
+//! the graph multiplies the observation by `1 / s_i` per entry (`Mul`,
+//! [`QuantizedMlp::obs_inv_scale`]) and quantises with scale 1, and the
+//! first layer's weights carry the steps (`W_ji * s_i`, then quantised per
+//! output channel). Hidden activations: symmetric int8 per tensor, each
+//! layer's input scale `max |x| / 127` over the float network's hidden
+//! activations for the batch. Per layer the graph is `QuantizeLinear ->
+//! MatMulInteger (int8 x int8 -> int32) -> Cast(float) -> Mul(x_scale *
+//! w_scale) -> Add(bias) [-> Relu]`; the last layer's `Add` gives the float
+//! logits. The core's [`Int8Policy::forward`] does the same arithmetic in
+//! the same order.
 
 use std::path::Path;
 
@@ -42,6 +48,9 @@ pub struct QuantizedDense {
 /// The int8 policy network.
 #[derive(Clone, Debug, PartialEq)]
 pub struct QuantizedMlp {
+    /// Per observation entry, the multiplier applied before the first
+    /// layer's quantisation (`1 / s_i`, `OBS_DIM` values, finite and > 0).
+    pub obs_inv_scale: Vec<f32>,
     /// The layers, input first.
     pub layers: Vec<QuantizedDense>,
 }
@@ -133,26 +142,38 @@ pub fn quantize(w: &MlpWeights, calibration: Option<&[[f32; OBS_DIM]]>) -> Resul
             "observation {i} holds NaN or infinity"
         )));
     }
-    // max |input| of each layer over the batch
+    // max |x_i| of each observation entry, and max |input| of each hidden layer, over the batch
+    let mut max_obs = [0.0_f32; OBS_DIM];
     let mut max_in = vec![0.0_f32; w.layers.len()];
     for o in batch {
-        max_in[0] = o.iter().fold(max_in[0], |m, v| m.max(v.abs()));
+        for (m, v) in max_obs.iter_mut().zip(o) {
+            *m = m.max(v.abs());
+        }
         let acts = w.activations(o);
         for (k, a) in acts.iter().take(w.layers.len() - 1).enumerate() {
             max_in[k + 1] = a.iter().fold(max_in[k + 1], |m, v| m.max(v.abs()));
         }
     }
+    // entry i is quantised as x_i * (1 / s_i) at scale 1; layer 0's weights carry s_i
+    let obs_inv_scale: Vec<f32> = max_obs.iter().map(|&m| 1.0 / symmetric_scale(m)).collect();
+    max_in[0] = 127.0; // layer 0's input scale: 1
     let layers = w
         .layers
         .iter()
         .zip(&max_in)
-        .map(|(l, &m)| {
+        .enumerate()
+        .map(|(k, (l, &m))| {
             let input_scale = symmetric_scale(m);
             let mut weights = Vec::with_capacity(l.w.len());
             let mut out_scale = Vec::with_capacity(l.out_dim);
             for row in l.w.chunks_exact(l.in_dim) {
-                let ws = symmetric_scale(row.iter().fold(0.0_f32, |m, v| m.max(v.abs())));
-                weights.extend(row.iter().map(|&v| quantize_weight(v, ws)));
+                let folded: Vec<f32> = if k == 0 {
+                    row.iter().zip(&obs_inv_scale).map(|(&v, &inv)| v / inv).collect()
+                } else {
+                    row.to_vec()
+                };
+                let ws = symmetric_scale(folded.iter().fold(0.0_f32, |m, v| m.max(v.abs())));
+                weights.extend(folded.iter().map(|&v| quantize_weight(v, ws)));
                 out_scale.push(input_scale * ws);
             }
             QuantizedDense {
@@ -165,15 +186,26 @@ pub fn quantize(w: &MlpWeights, calibration: Option<&[[f32; OBS_DIM]]>) -> Resul
             }
         })
         .collect();
-    let q = QuantizedMlp { layers };
+    let q = QuantizedMlp { obs_inv_scale, layers };
     q.validate_policy()?;
     Ok(q)
 }
 
 impl QuantizedMlp {
-    /// Checks the policy's shape and that every scale is finite and positive
-    /// and every bias finite.
+    /// Checks the policy's shape and that every scale (and observation
+    /// multiplier) is finite and positive and every bias finite.
     pub fn validate_policy(&self) -> Result<(), QuantizeError> {
+        if self.obs_inv_scale.len() != OBS_DIM {
+            return Err(QuantizeError::Shape(format!(
+                "{} observation multipliers, expected {OBS_DIM}",
+                self.obs_inv_scale.len()
+            )));
+        }
+        if let Some(i) = self.obs_inv_scale.iter().position(|v| !(v.is_finite() && *v > 0.0)) {
+            return Err(QuantizeError::Shape(format!(
+                "observation entry {i}'s multiplier is not finite and positive"
+            )));
+        }
         if self.layers.len() != MlpWeights::POLICY_SHAPE.len() {
             return Err(QuantizeError::Shape(format!("{} layers", self.layers.len())));
         }
@@ -212,11 +244,15 @@ fn core_layer<const IN: usize, const OUT: usize>(l: &QuantizedDense, out: &mut I
 pub fn to_core(q: &QuantizedMlp) -> Result<Box<Int8Policy>, QuantizeError> {
     q.validate_policy()?;
     let mut p = Box::new(Int8Policy::ZERO);
+    p.obs_inv_scale.copy_from_slice(&q.obs_inv_scale);
     core_layer(&q.layers[0], &mut p.l1);
     core_layer(&q.layers[1], &mut p.l2);
     core_layer(&q.layers[2], &mut p.l3);
     Ok(p)
 }
+
+/// The initializer of the per-entry observation multipliers, `[1, OBS_DIM]` f32.
+pub const OBS_INV_SCALE: &str = "obs_inv_scale";
 
 /// The int8 ONNX model of `q`.
 pub fn int8_onnx_model(q: &QuantizedMlp, m: &ExportMeta) -> Result<ModelProto, QuantizeError> {
@@ -228,7 +264,12 @@ pub fn int8_onnx_model(q: &QuantizedMlp, m: &ExportMeta) -> Result<ModelProto, Q
         ..GraphProto::default()
     };
     let last = q.layers.len() - 1;
-    let mut x = INPUT_NAME.to_string();
+    // the observation scaled per entry, then layer 0 quantises it at its scale (1)
+    g.initializer
+        .push(f32_tensor(OBS_INV_SCALE, &[1, OBS_DIM], &q.obs_inv_scale));
+    g.node
+        .push(node("Mul", "obs_scale", &[INPUT_NAME, OBS_INV_SCALE], "obs_scaled"));
+    let mut x = "obs_scaled".to_string();
     for (k, l) in q.layers.iter().enumerate() {
         let mut wt = vec![0_i8; l.in_dim * l.out_dim];
         for j in 0..l.out_dim {
@@ -306,6 +347,48 @@ mod tests {
                 assert_eq!(row.iter().map(|w| w.unsigned_abs()).max(), Some(127));
             }
         }
+    }
+
+    #[test]
+    fn each_observation_entry_gets_its_own_step() {
+        let w = MlpWeights::random_policy(5);
+        let mut batch = default_calibration();
+        // entry 6 (TCP x) never beyond 0.25 m, entry 21 (a flag) never set
+        for o in &mut batch {
+            o[6] = o[6].clamp(-0.25, 0.25);
+            o[21] = 0.0;
+        }
+        batch[0][6] = 0.25;
+        let q = quantize(&w, Some(&batch)).unwrap();
+        assert!(
+            (q.obs_inv_scale[6] - 127.0 / 0.25).abs() < 1e-3,
+            "{}",
+            q.obs_inv_scale[6]
+        );
+        assert_eq!(q.obs_inv_scale[21], 127.0);
+        assert_eq!(q.layers[0].input_scale, 1.0);
+        // layer 0 carries the steps: its dequantised weight times the step is the float weight
+        let l = &q.layers[0];
+        for j in 0..4 {
+            let ws = l.out_scale[j];
+            for i in 0..OBS_DIM {
+                let got = f32::from(l.weights[j * OBS_DIM + i]) * ws * q.obs_inv_scale[i];
+                let want = w.layers[0].w[j * OBS_DIM + i];
+                assert!(
+                    (got - want).abs() <= 0.51 * ws * q.obs_inv_scale[i] + 1e-6,
+                    "{j} {i}: {got} vs {want}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn a_bad_observation_multiplier_is_refused() {
+        let mut q = quantize(&MlpWeights::random_policy(3), None).unwrap();
+        q.obs_inv_scale[4] = f32::NAN;
+        assert!(matches!(q.validate_policy(), Err(QuantizeError::Shape(m)) if m.contains("entry 4")));
+        q.obs_inv_scale.pop();
+        assert!(q.validate_policy().is_err());
     }
 
     #[test]

@@ -1,8 +1,11 @@
 //! The int8 policy network: fixed-size arrays, an allocation-free integer
 //! forward pass, and the greedy action.
 //!
-//! Each layer does, in this order and nothing else (the arithmetic of the
-//! int8 ONNX graph that tract runs, so both give the same bits):
+//! The observation is first scaled per entry, `x_i * obs_inv_scale_i` (one
+//! f32 multiply each: the int8 graph's `Mul` before its first
+//! `QuantizeLinear`, whose scale is then 1), so each entry is resolved at
+//! its own step. Then each layer does, in this order and nothing else (the
+//! arithmetic of the int8 ONNX graph that tract runs, so both give the same bits):
 //! 1. quantise the input: `q = clamp(round_half_even(x * (1 / input_scale)) as i32, -128, 127)`
 //!    (a NaN becomes 0, as a saturating float-to-int cast makes it);
 //! 2. `acc_j = sum_i q_i * w_ji` in `i32` (exact, so the order is irrelevant);
@@ -169,6 +172,10 @@ fn quantize_wide(x: f32, inv_scale: f32) -> i16 {
 /// The policy MLP in int8: `OBS_DIM -> HIDDEN -> ReLU -> HIDDEN -> ReLU -> ACT_DIM`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Int8Policy {
+    /// Per observation entry, the multiplier applied before the first
+    /// layer's quantisation (`1 / step` of that entry: its calibrated
+    /// `127 / max |x_i|`); finite and > 0.
+    pub obs_inv_scale: [f32; OBS_DIM],
     /// Observation to the first hidden layer.
     pub l1: Int8Layer<OBS_DIM, HIDDEN>,
     /// First hidden layer to the second.
@@ -180,20 +187,33 @@ pub struct Int8Policy {
 impl Int8Policy {
     /// A network of zeros (all logits 0); a buffer to decode a blob into.
     pub const ZERO: Self = Self {
+        obs_inv_scale: [1.0; OBS_DIM],
         l1: Int8Layer::ZERO,
         l2: Int8Layer::ZERO,
         l3: Int8Layer::ZERO,
     };
 
+    /// `obs` scaled per entry by [`Int8Policy::obs_inv_scale`] (the first
+    /// layer's input before its quantisation).
+    #[inline]
+    pub fn scaled_obs(&self, obs: &[f32; OBS_DIM]) -> [f32; OBS_DIM] {
+        let mut x = [0.0_f32; OBS_DIM];
+        for ((xi, &oi), &s) in x.iter_mut().zip(obs.iter()).zip(self.obs_inv_scale.iter()) {
+            *xi = oi * s;
+        }
+        x
+    }
+
     /// The logits for `obs`. Allocation-free, bounded work, never panics; a
     /// NaN observation component is quantised to 0.
     pub fn forward(&self, obs: &[f32; OBS_DIM]) -> [f32; ACT_DIM] {
+        let x = self.scaled_obs(obs);
         let mut q0 = [0_i16; OBS_DIM];
         let mut acc = [0_i32; HIDDEN];
         let mut qh = [0_i16; HIDDEN];
         let mut acc3 = [0_i32; ACT_DIM];
         let mut logits = [0.0_f32; ACT_DIM];
-        self.l1.quantize_input(obs, &mut q0);
+        self.l1.quantize_input(&x, &mut q0);
         self.l1.accumulate(&q0, &mut acc);
         requantize_relu(&acc, &self.l1.out_scale, &self.l1.bias, self.l2.input_scale, &mut qh);
         self.l2.accumulate(&qh, &mut acc);
@@ -290,7 +310,8 @@ mod tests {
             }
             y
         }
-        let h = layer(&p.l1, obs, true);
+        let x: [f32; OBS_DIM] = core::array::from_fn(|i| obs[i] * p.obs_inv_scale[i]);
+        let h = layer(&p.l1, &x, true);
         let h = layer(&p.l2, &h, true);
         layer(&p.l3, &h, false)
     }
@@ -313,8 +334,20 @@ mod tests {
     }
 
     fn policy_strategy() -> impl Strategy<Value = Box<Int8Policy>> {
-        (layer_strategy(), layer_strategy(), layer_strategy())
-            .prop_map(|(l1, l2, l3)| Box::new(Int8Policy { l1, l2, l3 }))
+        (
+            proptest::array::uniform(1e-1_f32..1e3),
+            layer_strategy(),
+            layer_strategy(),
+            layer_strategy(),
+        )
+            .prop_map(|(obs_inv_scale, l1, l2, l3)| {
+                Box::new(Int8Policy {
+                    obs_inv_scale,
+                    l1,
+                    l2,
+                    l3,
+                })
+            })
     }
 
     fn obs_value() -> impl Strategy<Value = f32> {
