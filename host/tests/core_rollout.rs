@@ -77,6 +77,7 @@ fn rollout_spec(seed: u64, stochastic: bool) -> (IkMethod, CoreRollout) {
         cube: 0,
         opening_m: ik.geometry().approach_opening_m,
         goal_m: snapshot.goal_m,
+        goal_joints_rad: snapshot.goal_joints_rad,
         tolerance_m: env.grab.distance_m,
         max_steps: env.approach.max_steps,
         seed,
@@ -97,6 +98,7 @@ fn core_points(ik: &IkMethod, policy: &Int8Policy, spec: &CoreRollout) -> (Vec<J
         .push(PlanSegment {
             segment: Segment::Policy(PolicySegment {
                 goal_m: spec.goal_m,
+                goal_joints_rad: spec.goal_joints_rad,
                 tolerance_m: spec.tolerance_m,
                 curriculum: PolicyCurriculum::Approach,
                 seed: spec.seed,

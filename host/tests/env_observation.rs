@@ -43,3 +43,28 @@ fn the_env_observation_is_rt_cores_builder_on_the_env_state() {
         }
     }
 }
+
+/// The goal joints the env hands the policy are the IK plan's joints at the
+/// goal point: their TCP is `goal_m` (the grasp; in place the release).
+#[test]
+fn the_goal_joints_tcp_is_the_goal() {
+    let mut worst_m = 0.0_f32;
+    for c in Curriculum::ALL {
+        for start in [StartMode::Adaptive, StartMode::Rl] {
+            let mut e = env(c, start);
+            for ep in 0..5u64 {
+                e.reset(ep).unwrap();
+                let chain = *e.pool().twin(&e.pool().tasks()[e.task_index()]).chain();
+                let s = e.snapshot();
+                let tcp = chain.tcp(&twinarm_shared::JointVector::from_rad(s.goal_joints_rad)).t;
+                let d = (tcp - nalgebra::Vector3::from(s.goal_m)).norm();
+                worst_m = worst_m.max(d);
+                assert!(
+                    d < 0.005,
+                    "{c:?} {start:?} episode {ep}: the goal joints' TCP is {d} m from the goal"
+                );
+            }
+        }
+    }
+    println!("goal joints' TCP from the goal: at most {:.2} mm", worst_m * 1e3);
+}

@@ -29,6 +29,7 @@ fn scene() -> SceneSnapshot {
         place_m: [0.0, -0.5, 0.03],
         obstacles_m: [[-0.1, 0.45, 0.045], [0.1, 0.45, 0.045]],
         goal_m: [0.1, 0.45, 0.1],
+        goal_joints_rad: [0.0; 6],
     }
 }
 
@@ -138,6 +139,7 @@ fn bench_controller(c: &mut Criterion) {
     let policy = plan(
         vec![Segment::Policy(PolicySegment {
             goal_m: [t.x, t.y, t.z],
+            goal_joints_rad: q.rad,
             tolerance_m: 1e-4,
             curriculum: PolicyCurriculum::Approach,
             seed: 5,

@@ -40,6 +40,8 @@ pub const OBS_HOLDING: usize = 23;
 pub const OBS_OBSTACLES_REL: usize = 24;
 /// Segment goal relative to the TCP, metres, 3 values.
 pub const OBS_GOAL_REL: usize = 30;
+/// Segment goal joints relative to the joints, `(q_goal - q) / pi`, 6 values.
+pub const OBS_GOAL_JOINTS: usize = 33;
 
 fn flag(b: bool) -> f32 {
     if b { 1.0 } else { 0.0 }
@@ -102,6 +104,14 @@ pub fn build_observation_at(
     }
     let g = &snapshot.goal_m;
     o[OBS_GOAL_REL..OBS_GOAL_REL + 3].copy_from_slice(&[g[0] - p[0], g[1] - p[1], g[2] - p[2]]);
+    let goal_q = &snapshot.goal_joints_rad;
+    for ((dst, g), q) in o[OBS_GOAL_JOINTS..OBS_GOAL_JOINTS + 6]
+        .iter_mut()
+        .zip(goal_q.iter())
+        .zip(joints.rad.iter())
+    {
+        *dst = (g - q) / PI;
+    }
     o
 }
 
@@ -118,6 +128,7 @@ mod tests {
             place_m: [0.0, -0.5, 0.0315],
             obstacles_m: [[-0.1, 0.45, 0.045], SceneSnapshot::FAR_M],
             goal_m: [0.1, 0.45, 0.035],
+            goal_joints_rad: [1.5, 1.4, -1.5, 1.6, 1.57, 0.1],
         }
     }
 
@@ -174,6 +185,13 @@ mod tests {
         for k in 0..3 {
             assert!((o[OBS_GOAL_REL + k] - rel[k]).abs() < 1e-4);
         }
+        // the goal joints minus the joints, / pi: by hand for joint 1 (1.5 - 1.6) and joint 6 (0.1 - 0.2)
+        assert!((o[OBS_GOAL_JOINTS] - (-0.1 / PI)).abs() < 1e-6);
+        assert!((o[OBS_GOAL_JOINTS + 5] - (-0.1 / PI)).abs() < 1e-6);
+        for (k, (g, q)) in s.goal_joints_rad.iter().zip(q().rad).enumerate() {
+            assert!((o[OBS_GOAL_JOINTS + k] * PI - (g - q)).abs() < 1e-6, "goal joint {k}");
+        }
+        assert_eq!(OBS_GOAL_JOINTS + 6, OBS_DIM);
     }
 
     #[test]

@@ -309,6 +309,7 @@ fn bad_plans_are_refused_with_the_reason() {
     );
     let p = PolicySegment {
         goal_m: [0.0, 0.4, 0.1],
+        goal_joints_rad: [0.0; 6],
         tolerance_m: 0.01,
         curriculum: PolicyCurriculum::Approach,
         seed: 1,
@@ -333,6 +334,7 @@ fn goal_after(c: &Controller<'_>, n: u32) -> [f32; 3] {
 fn approach(goal_m: [f32; 3], max_steps: u32, stochastic: bool) -> Segment {
     Segment::Policy(PolicySegment {
         goal_m,
+        goal_joints_rad: [0.0; 6],
         tolerance_m: 1e-4,
         curriculum: PolicyCurriculum::Approach,
         seed: 7,
@@ -397,6 +399,7 @@ fn a_grab_policy_ends_by_closing_the_gripper() {
     let policies: Policies<'_> = [None, Some(&net), None];
     let seg = Segment::Policy(PolicySegment {
         goal_m: [0.0, 0.45, 0.03],
+        goal_joints_rad: [0.0; 6],
         tolerance_m: 0.0,
         curriculum: PolicyCurriculum::Grab,
         seed: 1,

@@ -46,6 +46,7 @@ fn stepping_a_plan_of_every_segment_kind_allocates_nothing() {
         },
         Segment::Policy(PolicySegment {
             goal_m: [0.0, 0.0, 5.0],
+            goal_joints_rad: [0.0; 6],
             tolerance_m: 1e-3,
             curriculum: PolicyCurriculum::Approach,
             seed: 3,

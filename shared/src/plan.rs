@@ -109,6 +109,9 @@ impl PolicyCurriculum {
 pub struct PolicySegment {
     /// The hand-over point for the TCP (the observation's goal), metres.
     pub goal_m: [f32; 3],
+    /// The joints whose TCP is `goal_m` (the plan's configuration at the
+    /// hand-over point; the observation's goal joints), radians.
+    pub goal_joints_rad: [f32; 6],
     /// An approach segment ends when the TCP is this close to the goal, metres.
     pub tolerance_m: f32,
     /// Whose policy, and when the segment ends.

@@ -23,7 +23,9 @@ pub const OBS_OBSTACLES: usize = 2;
 /// - `23`     cube held, 0 or 1
 /// - `24..30` each obstacle's centre relative to the TCP (x, y, z)
 /// - `30..33` the segment goal (the hand-over point P4) relative to the TCP
-pub const OBS_DIM: usize = 33;
+/// - `33..39` the segment goal's joints relative to the joints, / pi
+///   (`(q_goal - q) / pi`: the configuration the planner hands over at)
+pub const OBS_DIM: usize = 39;
 
 /// Choices per joint: -1 degree, stay, +1 degree (paper eq. 6).
 pub const JOINT_CHOICES: usize = 3;
@@ -53,6 +55,9 @@ pub struct SceneSnapshot {
     pub obstacles_m: [[f32; 3]; OBS_OBSTACLES],
     /// The segment goal (hand-over point) for the TCP, metres.
     pub goal_m: [f32; 3],
+    /// The joints whose TCP is the segment goal (the plan's configuration
+    /// there: the rejoin point, the grasp, the release), radians.
+    pub goal_joints_rad: [f32; 6],
 }
 
 impl SceneSnapshot {

@@ -16,6 +16,7 @@ fn snapshot() -> SceneSnapshot {
         place_m: [0.0, -0.5, 0.03],
         obstacles_m: [SceneSnapshot::FAR_M; 2],
         goal_m: [0.0; 3],
+        goal_joints_rad: [0.0; 6],
     }
 }
 

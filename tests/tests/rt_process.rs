@@ -32,6 +32,7 @@ fn scene() -> SceneSnapshot {
         place_m: [0.0, -0.5, 0.03],
         obstacles_m: [[-0.1, 0.45, 0.045], [0.1, 0.45, 0.045]],
         goal_m: [0.1, 0.45, 0.1],
+        goal_joints_rad: [0.0; 6],
     }
 }
 

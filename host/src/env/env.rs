@@ -236,6 +236,7 @@ impl Env {
             self.snapshot = task.snapshot;
             if c.starts_holding() {
                 self.snapshot.goal_m = task.waypoints.place;
+                self.snapshot.goal_joints_rad = task.q_release().rad;
                 self.held = Some(twin.attach_cube(&task.q_grasp(), task.cube.id)?);
                 self.gripper_closed = true;
             } else {
@@ -303,6 +304,7 @@ impl Env {
         self.snapshot = task.snapshot;
         if c.starts_holding() {
             self.snapshot.goal_m = task.waypoints.place;
+            self.snapshot.goal_joints_rad = task.q_release().rad;
         }
         self.spec.curriculum = c;
         self.max_steps = c.settings(&self.spec.config).max_steps;

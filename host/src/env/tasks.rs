@@ -44,6 +44,15 @@ impl Task {
     pub fn q_grasp(&self) -> JointVector {
         self.descent.last().copied().unwrap_or(self.q_pre)
     }
+
+    /// The release joints (last of the place descent; the pre-place when it is empty).
+    pub fn q_release(&self) -> JointVector {
+        self.place_descent
+            .last()
+            .or(self.transfer.last())
+            .copied()
+            .unwrap_or_else(|| self.q_grasp())
+    }
 }
 
 /// Scenes, their twins and their tasks; immutable and shared by every
@@ -223,6 +232,7 @@ fn task_of_plan(
             place_m: [cell.place_xy_m[0], cell.place_xy_m[1], half + geometry.release_gap_m],
             obstacles_m,
             goal_m: waypoints.grasp,
+            goal_joints_rad: q_grasp.rad,
         },
     })
 }

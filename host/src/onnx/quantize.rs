@@ -86,6 +86,7 @@ pub fn observation_ranges() -> [(f32, f32); OBS_DIM] {
             17 => (-0.8, 0.8),           // yaw error, +-pi/4
             18..21 => workspace[k - 18], // place
             21..24 => (0.0, 1.0),        // flags
+            33.. => (-1.0, 1.0),         // goal joints relative to the joints / pi
             _ => (-1.5, 1.5),            // obstacles and goal relative to the TCP
         };
     }

@@ -468,6 +468,7 @@ impl AdaptiveMethod {
             cube,
             opening_m: self.ik.geometry().approach_opening_m,
             goal_m: snapshot.goal_m,
+            goal_joints_rad: snapshot.goal_joints_rad,
             tolerance_m: self.env.grab.distance_m,
             max_steps: self.env.approach.max_steps,
             seed: self.seed ^ u64::from(k).wrapping_mul(0x9E37_79B9_7F4A_7C15),

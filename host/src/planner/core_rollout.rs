@@ -30,6 +30,8 @@ pub struct CoreRollout {
     pub opening_m: f32,
     /// Where the TCP must get to (the grasp point), metres.
     pub goal_m: [f32; 3],
+    /// The joints whose TCP is `goal_m` (the IK plan's grasp joints), radians.
+    pub goal_joints_rad: [f32; 6],
     /// The segment ends once the TCP is this close to the goal, metres.
     pub tolerance_m: f32,
     /// Most policy decisions.
@@ -90,6 +92,7 @@ pub fn run_core_rollout(
     let _ = plan.segments.push(PlanSegment {
         segment: Segment::Policy(PolicySegment {
             goal_m: rollout.goal_m,
+            goal_joints_rad: rollout.goal_joints_rad,
             tolerance_m: rollout.tolerance_m,
             curriculum: PolicyCurriculum::Approach,
             seed: rollout.seed,

@@ -39,6 +39,8 @@ pub fn snapshot(cell: &CellSpec, scene: &Scene, cube: u8) -> Result<SceneSnapsho
         place_m: [cell.place_xy_m[0], cell.place_xy_m[1], half + geometry.release_gap_m],
         obstacles_m,
         goal_m: waypoints.grasp,
+        // a policy segment's goal joints replace these, as its goal_m does
+        goal_joints_rad: [0.0; 6],
     })
 }
 

@@ -452,6 +452,8 @@ impl App {
             ],
             obstacles_m,
             goal_m: [xy[0], xy[1], self.geometry.grasp_z_m],
+            // a policy segment's goal joints replace these, as its goal_m does
+            goal_joints_rad: [0.0; 6],
         }
     }
 

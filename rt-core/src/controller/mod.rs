@@ -306,6 +306,7 @@ impl<'p> Controller<'p> {
                 place_m: [0.0; 3],
                 obstacles_m: [SceneSnapshot::FAR_M; twinarm_shared::OBS_OBSTACLES],
                 goal_m: [0.0; 3],
+                goal_joints_rad: [0.0; 6],
             },
             state: State::Idle,
             fault: None,
@@ -456,6 +457,7 @@ impl<'p> Controller<'p> {
                 }
                 Segment::Policy(p) => {
                     let ok = p.goal_m.iter().all(|v| v.is_finite())
+                        && p.goal_joints_rad.iter().all(|v| v.is_finite())
                         && p.tolerance_m.is_finite()
                         && p.tolerance_m >= 0.0
                         && p.max_steps > 0;

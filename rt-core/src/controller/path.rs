@@ -243,6 +243,7 @@ impl PathGenerator {
         };
         let mut snap = *snapshot;
         snap.goal_m = p.goal_m;
+        snap.goal_joints_rad = p.goal_joints_rad;
         let obs = build_observation_at(&tcp, &self.q, self.gripper_closed, self.gripper_closed, false, &snap);
         let logits = policy.forward(&obs);
         let action = if p.stochastic {

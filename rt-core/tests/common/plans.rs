@@ -37,6 +37,7 @@ pub fn snapshot() -> SceneSnapshot {
         place_m: [0.0, -0.5, 0.0315],
         obstacles_m: [[-0.1, 0.45, 0.045], [0.1, 0.45, 0.045]],
         goal_m: [0.1, 0.45, 0.1],
+        goal_joints_rad: [0.0; 6],
     }
 }
 
