@@ -319,6 +319,11 @@ fn bad_plans_are_refused_with_the_reason() {
     let mut plan = plan_of(HOME, vec![joint(&[HOME])], &NO_POLICIES);
     plan.segments[0].segment = Segment::Policy(p);
     assert_eq!(c.load(&plan, &snapshot()), Err(LoadError::PolicyMissing(0)));
+    // a goal the observation cannot be built from (NaN goal joints) is refused first
+    let mut bad = p;
+    bad.goal_joints_rad[4] = f32::NAN;
+    plan.segments[0].segment = Segment::Policy(bad);
+    assert_eq!(c.load(&plan, &snapshot()), Err(LoadError::BadPolicySegment(0)));
 }
 
 /// The TCP after `n` degrees of joint 1 from HOME, as the goal of an approach segment.
