@@ -309,6 +309,7 @@ fn bad_plans_are_refused_with_the_reason() {
     );
     let p = PolicySegment {
         goal_m: [0.0, 0.4, 0.1],
+        goal_joints_rad: [0.0; 6],
         tolerance_m: 0.01,
         curriculum: PolicyCurriculum::Approach,
         seed: 1,
@@ -318,6 +319,11 @@ fn bad_plans_are_refused_with_the_reason() {
     let mut plan = plan_of(HOME, vec![joint(&[HOME])], &NO_POLICIES);
     plan.segments[0].segment = Segment::Policy(p);
     assert_eq!(c.load(&plan, &snapshot()), Err(LoadError::PolicyMissing(0)));
+    // a goal the observation cannot be built from (NaN goal joints) is refused first
+    let mut bad = p;
+    bad.goal_joints_rad[4] = f32::NAN;
+    plan.segments[0].segment = Segment::Policy(bad);
+    assert_eq!(c.load(&plan, &snapshot()), Err(LoadError::BadPolicySegment(0)));
 }
 
 /// The TCP after `n` degrees of joint 1 from HOME, as the goal of an approach segment.
@@ -333,6 +339,7 @@ fn goal_after(c: &Controller<'_>, n: u32) -> [f32; 3] {
 fn approach(goal_m: [f32; 3], max_steps: u32, stochastic: bool) -> Segment {
     Segment::Policy(PolicySegment {
         goal_m,
+        goal_joints_rad: [0.0; 6],
         tolerance_m: 1e-4,
         curriculum: PolicyCurriculum::Approach,
         seed: 7,
@@ -397,6 +404,7 @@ fn a_grab_policy_ends_by_closing_the_gripper() {
     let policies: Policies<'_> = [None, Some(&net), None];
     let seg = Segment::Policy(PolicySegment {
         goal_m: [0.0, 0.45, 0.03],
+        goal_joints_rad: [0.0; 6],
         tolerance_m: 0.0,
         curriculum: PolicyCurriculum::Grab,
         seed: 1,

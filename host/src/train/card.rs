@@ -75,7 +75,8 @@ pub fn model_card(spec: &RunSpec, o: &CurriculumOutcome) -> Result<String, Train
     let _ = writeln!(
         t,
         "\nThe float file is `MatMul + Add + Relu` per layer; the int8 file has int8 weights with per-output-channel \
-         scales and `MatMulInteger` (opset 17). The core's blob is made from the int8 file \
+         scales and `MatMulInteger` (opset 17), each observation entry quantised at its own step (calibrated \
+         on the last rollout's observations; format 2). The core's blob is made from the int8 file \
          (`twinarm_host::onnx::blob_from_onnx_file`). Training log: `{}`.\n",
         file_name(&o.files.log)
     );
@@ -86,7 +87,7 @@ pub fn model_card(spec: &RunSpec, o: &CurriculumOutcome) -> Result<String, Train
          Observation (`twinarm_shared::OBS_DIM`): 0..6 joint angles / pi; 6..9 TCP position (m); \
          9..12 gripper sin yaw, cos yaw, tilt; 12..15 target cube centre (m); 15..18 target sin 4 yaw, \
          cos 4 yaw, gripper-to-cube yaw error; 18..21 place position (m); 21 collision flag; 22 gripper closed; \
-         23 cube held; 24..30 obstacle centres relative to the TCP (m); 30..33 segment goal relative to the TCP (m).\n\n\
+         23 cube held; 24..30 obstacle centres relative to the TCP (m); 30..33 segment goal relative to the TCP (m); 33..39 segment goal joints minus the joints / pi.\n\n\
          Action: logits 0..18 are six joints x (-1 degree, stay, +1 degree); 18..20 the gripper (open, close). \
          One categorical per joint and one for the gripper.\n"
     );
