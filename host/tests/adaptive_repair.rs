@@ -92,68 +92,99 @@ fn after_the_first_task(m: &AdaptiveMethod) -> (Scene, JointVector) {
     (s, first.trajectory.last().unwrap().joints)
 }
 
+/// P1 (before the IK collision, or on the home line) and P4 (on the IK
+/// descent) of the repair `fused` of cube `cube` from `start`, both
+/// certified with clearance; from P4 on the fused path is the IK path.
+fn assert_hands_over_around_the_collision(
+    s: &Scene,
+    start: JointVector,
+    m: &AdaptiveMethod,
+    fused: &PlannedTask,
+    r: &RepairReport,
+    cube: u8,
+) {
+    let t = twin(s);
+    let grasp = GraspChoice {
+        quarter_turns: r.grasp_turns,
+        high: r.grasp_high,
+        offset_mm: r.grasp_offset_mm,
+    };
+    let ik = m.ik().plan_grasp(s, cube, &start, grasp).unwrap();
+    let Screening::Collision { collision, phase } = screen(&t, &ik).unwrap() else {
+        panic!("the IK path of this task must collide");
+    };
+    assert_eq!(phase, Phase::Approach);
+    let open = m.ik().geometry().approach_opening_m;
+    let free = |q| TwinState::new(q, open).with_grasp(Grasp::Free);
+    let policy_at = fused.trajectory.iter().position(|p| p.phase == Phase::Grasp).unwrap();
+    let p1 = fused.trajectory[policy_at - 1].joints;
+    // P1: before the collision on the IK approach move, or on the line
+    // from home to the pre-grasp (where the approach policy is trained to start)
+    let u = r.handover_fraction.unwrap();
+    let pre = ik.trajectory.iter().rposition(|p| p.phase == Phase::Approach).unwrap();
+    let from = if r.handover_from_home { HOME } else { start };
+    if !r.handover_from_home {
+        assert!(
+            u < collision.s,
+            "hand-over {u} is not before the collision at {}",
+            collision.s
+        );
+    }
+    for j in 0..6 {
+        let want = from.rad[j] + (ik.trajectory[pre].joints.rad[j] - from.rad[j]) * u;
+        assert!(
+            (p1.rad[j] - want).abs() < 1e-5,
+            "P1 joint {j}: {} against {want}",
+            p1.rad[j]
+        );
+    }
+    // the prefix up to P1 is certified, with clearance
+    let prefix = t.certify_path(&[free(start), free(p1)]).unwrap();
+    assert!(prefix.min_clearance_m > 0.0);
+    // P4: the fused path rejoins the IK trajectory at one of its descent points (or the grasp)
+    let close = ik.trajectory.iter().position(|p| p.held_cube == Some(cube)).unwrap();
+    let rejoined = fused
+        .trajectory
+        .iter()
+        .position(|p| ik.trajectory[pre..close].iter().any(|q| q.joints == p.joints))
+        .expect("the fused path never meets the IK descent");
+    assert!(rejoined > policy_at);
+    // and from P4 on, the fused path is the IK path
+    let fused_close = fused.trajectory.iter().position(|p| p.held_cube == Some(cube)).unwrap();
+    assert_eq!(
+        fused.trajectory[fused_close..]
+            .iter()
+            .map(|p| p.joints)
+            .collect::<Vec<_>>(),
+        ik.trajectory[close..].iter().map(|p| p.joints).collect::<Vec<_>>()
+    );
+    // the plan says which method made each part
+    let methods: Vec<Method> = fused.plan.segments.iter().map(|s| s.made_by).collect();
+    assert!(methods.contains(&Method::Policy) && methods.contains(&Method::Ik));
+}
+
 #[test]
 fn the_policy_takes_over_before_the_ik_collision_and_hands_back_after_it_both_points_clear() {
     on_big_stack(|| {
         let (s, start, m, fused, r) = repaired();
-        let t = twin(&s);
-        let grasp = GraspChoice {
-            quarter_turns: r.grasp_turns,
-            high: r.grasp_high,
-            offset_mm: r.grasp_offset_mm,
-        };
-        let ik = m.ik().plan_grasp(&s, CUBE, &start, grasp).unwrap();
-        let Screening::Collision { collision, phase } = screen(&t, &ik).unwrap() else {
-            panic!("the IK path of this task must collide");
-        };
-        assert_eq!(phase, Phase::Approach);
-        let open = m.ik().geometry().approach_opening_m;
-        let free = |q| TwinState::new(q, open).with_grasp(Grasp::Free);
-        let policy_at = fused.trajectory.iter().position(|p| p.phase == Phase::Grasp).unwrap();
-        let p1 = fused.trajectory[policy_at - 1].joints;
-        // P1: before the collision on the IK approach move, or on the line
-        // from home to the pre-grasp (where the approach policy is trained to start)
-        let u = r.handover_fraction.unwrap();
-        let pre = ik.trajectory.iter().rposition(|p| p.phase == Phase::Approach).unwrap();
-        let from = if r.handover_from_home { HOME } else { start };
-        if !r.handover_from_home {
-            assert!(
-                u < collision.s,
-                "hand-over {u} is not before the collision at {}",
-                collision.s
-            );
-        }
-        for j in 0..6 {
-            let want = from.rad[j] + (ik.trajectory[pre].joints.rad[j] - from.rad[j]) * u;
-            assert!(
-                (p1.rad[j] - want).abs() < 1e-5,
-                "P1 joint {j}: {} against {want}",
-                p1.rad[j]
-            );
-        }
-        // the prefix up to P1 is certified, with clearance
-        let prefix = t.certify_path(&[free(start), free(p1)]).unwrap();
-        assert!(prefix.min_clearance_m > 0.0);
-        // P4: the fused path rejoins the IK trajectory at one of its descent points (or the grasp)
-        let close = ik.trajectory.iter().position(|p| p.held_cube == Some(CUBE)).unwrap();
-        let rejoined = fused
-            .trajectory
-            .iter()
-            .position(|p| ik.trajectory[pre..close].iter().any(|q| q.joints == p.joints))
-            .expect("the fused path never meets the IK descent");
-        assert!(rejoined > policy_at);
-        // and from P4 on, the fused path is the IK path
-        let fused_close = fused.trajectory.iter().position(|p| p.held_cube == Some(CUBE)).unwrap();
-        assert_eq!(
-            fused.trajectory[fused_close..]
-                .iter()
-                .map(|p| p.joints)
-                .collect::<Vec<_>>(),
-            ik.trajectory[close..].iter().map(|p| p.joints).collect::<Vec<_>>()
-        );
-        // the plan says which method made each part
-        let methods: Vec<Method> = fused.plan.segments.iter().map(|s| s.made_by).collect();
-        assert!(methods.contains(&Method::Policy) && methods.contains(&Method::Ik));
+        assert_hands_over_around_the_collision(&s, start, &m, &fused, &r, CUBE);
+    });
+}
+
+#[test]
+fn on_a_hand_built_scene_the_hand_over_points_clear_the_obstacles() {
+    on_big_stack(|| {
+        // the paper's two obstacles and one cube, its centre 6 cm beside and
+        // 7 cm in front of obstacle 0's; the arm stands where placing a cube
+        // from the open side of the picking area ended (over the place target)
+        let m = method(1);
+        let done = scene(&[([0.2, 0.5], 0.0)], &[]);
+        let start = m.ik().plan(&done, 0, &HOME).unwrap().trajectory.last().unwrap().joints;
+        let s = scene(&[([-0.16, 0.38], 0.0)], &PAPER_CELL.paper_obstacles_xy_m);
+        let (fused, screened, r) = m.plan(&s, &twin(&s), 0, &start).unwrap();
+        assert!(matches!(screened, Screening::Clear { .. }));
+        assert!(r.needed && r.policy_steps >= 1, "{r:?}");
+        assert_hands_over_around_the_collision(&s, start, &m, &fused, &r, 0);
     });
 }
 
