@@ -77,16 +77,17 @@ const CUBE: u8 = 1;
 /// Returns the scene, the start, the method, the fused plan and the report.
 fn repaired() -> (Scene, JointVector, AdaptiveMethod, PlannedTask, RepairReport) {
     let m = method(1);
-    let (s, start) = after_the_first_task(&m);
+    let (s, start) = after_the_first_task(&m, 3);
     let (p, screened, r) = m.plan(&s, &twin(&s), CUBE, &start).unwrap();
     assert!(matches!(screened, Screening::Clear { .. }));
     assert!(r.needed && r.tries >= 1 && r.policy_steps >= 1, "{r:?}");
     (s, start, m, p, r)
 }
 
-/// Group 3 after its first task: the scene without cube 0, and where `m`'s plan of it ended.
-fn after_the_first_task(m: &AdaptiveMethod) -> (Scene, JointVector) {
-    let mut s = twinarm_host::scene_gen::generate(&PAPER_CELL, 3, twinarm_host::scene_gen::SceneMode::Paper).unwrap();
+/// The standard group `group` after its first task: the scene without cube 0, and where `m`'s plan of it ended.
+fn after_the_first_task(m: &AdaptiveMethod, group: u64) -> (Scene, JointVector) {
+    let mut s =
+        twinarm_host::scene_gen::generate(&PAPER_CELL, group, twinarm_host::scene_gen::SceneMode::Paper).unwrap();
     let (first, _, _) = m.plan(&s, &twin(&s), 0, &HOME).unwrap();
     s.cubes.retain(|c| c.id != 0);
     (s, first.trajectory.last().unwrap().joints)
@@ -318,12 +319,8 @@ fn an_off_centre_grasp_picks_a_cube_no_centred_grasp_clears_and_places_it_on_the
     on_big_stack(|| {
         // the standard group 10 after its first task: at cube 1 (1 cm from
         // obstacle 0) every centred grasp's fingers hit the obstacle
-        let mut s =
-            twinarm_host::scene_gen::generate(&PAPER_CELL, 10, twinarm_host::scene_gen::SceneMode::Paper).unwrap();
         let m = method(1);
-        let (first, _, _) = m.plan(&s, &twin(&s), 0, &HOME).unwrap();
-        let start = first.trajectory.last().unwrap().joints;
-        s.cubes.retain(|c| c.id != 0);
+        let (s, start) = after_the_first_task(&m, 10);
         let t = twin(&s);
         let (p, screened, r) = m.plan(&s, &t, 1, &start).unwrap();
         assert!(r.needed && r.grasp_offset_mm != 0, "{r:?}");
@@ -365,7 +362,7 @@ fn a_cube_in_the_open_needs_no_repair() {
 fn plans_are_deterministic_for_a_seed() {
     on_big_stack(|| {
         // a task the policy repairs, so the seeded tries are part of the plan
-        let (s, start) = after_the_first_task(&method(7));
+        let (s, start) = after_the_first_task(&method(7), 3);
         let t = twin(&s);
         let a = method(7).plan(&s, &t, CUBE, &start).unwrap();
         let b = method(7).plan(&s, &t, CUBE, &start).unwrap();
