@@ -36,7 +36,8 @@ pub const OBS_COLLIDED: usize = 21;
 pub const OBS_GRIPPER_CLOSED: usize = 22;
 /// Cube held, 0 or 1.
 pub const OBS_HOLDING: usize = 23;
-/// Obstacle centres relative to the TCP, metres, 3 values each.
+/// Obstacle centres relative to the TCP in the tool frame (its x, y, z
+/// axes: the fingers close along one of x and y), metres, 3 values each.
 pub const OBS_OBSTACLES_REL: usize = 24;
 /// Segment goal relative to the TCP, metres, 3 values.
 pub const OBS_GOAL_REL: usize = 30;
@@ -100,7 +101,11 @@ pub fn build_observation_at(
     o[OBS_HOLDING] = flag(holding);
     for (k, ob) in snapshot.obstacles_m.iter().enumerate().take(OBS_OBSTACLES) {
         let at = OBS_OBSTACLES_REL + 3 * k;
-        o[at..at + 3].copy_from_slice(&[ob[0] - p[0], ob[1] - p[1], ob[2] - p[2]]);
+        let d = [ob[0] - p[0], ob[1] - p[1], ob[2] - p[2]];
+        // R^T d: each tool axis (a column of R) dotted with d
+        for (i, dst) in o[at..at + 3].iter_mut().enumerate() {
+            *dst = tcp.r[(0, i)] * d[0] + tcp.r[(1, i)] * d[1] + tcp.r[(2, i)] * d[2];
+        }
     }
     let g = &snapshot.goal_m;
     o[OBS_GOAL_REL..OBS_GOAL_REL + 3].copy_from_slice(&[g[0] - p[0], g[1] - p[1], g[2] - p[2]]);
@@ -176,11 +181,17 @@ mod tests {
             [o[OBS_COLLIDED], o[OBS_GRIPPER_CLOSED], o[OBS_HOLDING]],
             [1.0, 0.0, 0.0]
         );
+        // obstacles in the tool frame: the offset dotted with each tool axis
+        let axes = [f.tcp.x_axis(), z.cross(&f.tcp.x_axis()), z];
         let rel = Vector3::new(-0.1, 0.45, 0.045) - tcp;
+        let far = Vector3::from(SceneSnapshot::FAR_M) - tcp;
         for k in 0..3 {
-            assert!((o[OBS_OBSTACLES_REL + k] - rel[k]).abs() < 1e-4);
-            assert!((o[OBS_OBSTACLES_REL + 3 + k] - (SceneSnapshot::FAR_M[k] - tcp[k])).abs() < 1e-4);
+            assert!((o[OBS_OBSTACLES_REL + k] - axes[k].dot(&rel)).abs() < 1e-4);
+            assert!((o[OBS_OBSTACLES_REL + 3 + k] - axes[k].dot(&far)).abs() < 1e-3);
         }
+        // the same distance as in the world frame
+        let n = Vector3::new(o[OBS_OBSTACLES_REL], o[OBS_OBSTACLES_REL + 1], o[OBS_OBSTACLES_REL + 2]).norm();
+        assert!((n - rel.norm()).abs() < 1e-4);
         let rel = Vector3::new(0.1, 0.45, 0.035) - tcp;
         for k in 0..3 {
             assert!((o[OBS_GOAL_REL + k] - rel[k]).abs() < 1e-4);

@@ -21,7 +21,8 @@ pub const OBS_OBSTACLES: usize = 2;
 /// - `21`     collision flag, 0 or 1 (X_safety)
 /// - `22`     gripper closed, 0 or 1
 /// - `23`     cube held, 0 or 1
-/// - `24..30` each obstacle's centre relative to the TCP (x, y, z)
+/// - `24..30` each obstacle's centre relative to the TCP, in the tool frame
+///   (along the tool's x, y, z axes: the fingers close along one of x and y)
 /// - `30..33` the segment goal (the hand-over point P4) relative to the TCP
 /// - `33..39` the segment goal's joints relative to the joints, / pi
 ///   (`(q_goal - q) / pi`: the configuration the planner hands over at)
