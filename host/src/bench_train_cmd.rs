@@ -81,7 +81,7 @@ pub(crate) fn run(args: &BenchTrainArgs) -> Result<Output, CmdError> {
         config: env,
     };
     let max_steps = (args.updates.max(1) + 1) * cfg.ppo.buffer_size as u64;
-    let state = TrainState::new(None, cfg.envs(), 1);
+    let state = TrainState::new(None, cfg.envs(), 1, crate::train::obs_norm::ObsNorm::identity());
     let mut trainer = Trainer::new(pool, spec, cfg, max_steps, 1, 0, state).map_err(bad)?;
     let (mut upd, mut col, mut learn) = (Vec::new(), Vec::new(), Vec::new());
     for _ in 0..args.updates {

@@ -47,6 +47,10 @@ pub struct ExtraSettings {
     pub max_steps: u64,
     /// Normalise advantages per minibatch.
     pub normalize_advantages: bool,
+    /// Normalise the networks' inputs by the teacher's state statistics per
+    /// curriculum ([`super::obs_norm`]), folded into the first layer at export.
+    #[serde(default)]
+    pub normalize_observations: bool,
 }
 
 /// Behavioural cloning of the scripted teacher ([`crate::env::expert_action`]),
@@ -165,6 +169,7 @@ impl Default for PpoConfig {
                 max_grad_norm: 0.5,
                 max_steps: 600_000,
                 normalize_advantages: true,
+                normalize_observations: false,
             },
             bc: BcSettings {
                 strength: 1.0,

@@ -12,6 +12,7 @@ pub mod eval;
 pub mod gae;
 pub mod heads;
 pub mod net;
+pub mod obs_norm;
 pub mod plot;
 pub mod ppo;
 pub mod run;

@@ -14,6 +14,7 @@ use twinarm_shared::{ACT_DIM, JAKA_ZU3, OBS_DIM, PAPER_CELL};
 
 use super::config::PpoConfig;
 use super::eval::{EvalReport, Pick, evaluate, evaluate_teacher, held_out_pool};
+use super::obs_norm::ObsNorm;
 use super::trainer::{TrainState, Trainer, UpdateStats};
 use crate::atomic_write::write_atomic;
 use crate::env::{Curriculum, EnvConfig, EnvError, EnvSpec, StartMode, TaskPool};
@@ -93,6 +94,9 @@ fn file_err(path: &Path, e: impl core::fmt::Display) -> TrainError {
 
 /// The format version of checkpoints.
 pub const CHECKPOINT_VERSION: u32 = 1;
+
+/// Mixed into the seed of the teacher rollout the observation statistics come from.
+const NORM_SALT: u64 = 0x6E6F_726D_5F6F_6273;
 
 /// A checkpoint file: where a curriculum's training stands.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -312,7 +316,7 @@ fn previous_weights(spec: &RunSpec, c: Curriculum) -> Result<Option<(MlpWeights,
             message: format!("{} is not finished: train it first", curriculum_name(prev)),
         });
     }
-    Ok(Some((ck.state.actor, ck.state.critic)))
+    Ok(Some((ck.state.policy(), ck.state.value())))
 }
 
 fn train_one(
@@ -354,7 +358,24 @@ fn train_one(
         trim_log(&files.log, ck.state.updates)?;
         (ck.state, ck.wall_clock_s)
     } else {
-        (TrainState::new(init, envs, seed), 0.0)
+        let env_spec = EnvSpec {
+            curriculum: c,
+            start: spec.start,
+            config: spec.env,
+        };
+        let norm = if spec.ppo.extra.normalize_observations {
+            ObsNorm::from_teacher(
+                Arc::clone(pool),
+                env_spec,
+                envs,
+                spec.ppo.ppo.time_horizon,
+                spec.threads,
+                seed ^ NORM_SALT,
+            )?
+        } else {
+            ObsNorm::identity()
+        };
+        (TrainState::new(init, envs, seed, norm), 0.0)
     };
     let env_spec = EnvSpec {
         curriculum: c,
@@ -442,7 +463,7 @@ fn train_one(
             spec.seed
         )),
     };
-    let actor = trainer.state.actor.clone();
+    let actor = trainer.state.policy();
     onnx::write_float_onnx(&files.float_onnx, &actor, &meta).map_err(|e| file_err(&files.float_onnx, e))?;
     let calib = if calibration.is_empty() {
         None
@@ -486,5 +507,5 @@ fn train_one(
     };
     let card = super::card::model_card(spec, &outcome)?;
     write_atomic(&files.card, card.as_bytes()).map_err(|e| file_err(&files.card, e))?;
-    Ok((outcome, (trainer.state.actor, trainer.state.critic)))
+    Ok((outcome, (actor, trainer.state.value())))
 }

@@ -15,6 +15,7 @@ use super::config::PpoConfig;
 use super::gae::gae;
 use super::heads;
 use super::net::{self, Activations, Grads, init_mlp};
+use super::obs_norm::ObsNorm;
 use super::ppo::{LossSettings, Minibatch, Workspace, minibatch_grads};
 use crate::env::{ACTION_SLOTS, Env, EnvError, EnvSpec, TaskPool, VecEnv, expert_action};
 use crate::onnx::MlpWeights;
@@ -62,10 +63,14 @@ pub struct UpdateStats {
 /// Everything needed to carry on training later.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TrainState {
-    /// The policy.
+    /// The policy, on normalised observations ([`TrainState::policy`] takes raw ones).
     pub actor: MlpWeights,
-    /// The value network.
+    /// The value network, on normalised observations.
     pub critic: MlpWeights,
+    /// The observation normalisation both networks see (the identity in
+    /// checkpoints from before it).
+    #[serde(default)]
+    pub obs_norm: ObsNorm,
     /// The policy's optimiser.
     pub adam_actor: Adam,
     /// The value network's optimiser.
@@ -80,16 +85,19 @@ pub struct TrainState {
 
 impl TrainState {
     /// Fresh networks (the policy's last layer scaled down, so it starts
-    /// near uniform) or the given ones (a curriculum carrying on from the
-    /// previous one's weights), fresh optimisers, counters at zero.
-    pub fn new(init: Option<(MlpWeights, MlpWeights)>, envs: usize, seed: u64) -> Self {
-        let (actor, critic) = init.unwrap_or_else(|| {
-            (
+    /// near uniform) or the given ones on raw observations (a curriculum
+    /// carrying on from the previous one's weights, re-expressed for
+    /// `obs_norm`), fresh optimisers, counters at zero.
+    pub fn new(init: Option<(MlpWeights, MlpWeights)>, envs: usize, seed: u64, obs_norm: ObsNorm) -> Self {
+        let (actor, critic) = match init {
+            Some((a, c)) => (obs_norm.unfold(&a), obs_norm.unfold(&c)),
+            None => (
                 init_mlp(&[OBS_DIM, HIDDEN, HIDDEN, ACT_DIM], 0.01, seed ^ 0xA),
                 init_mlp(&[OBS_DIM, HIDDEN, HIDDEN, 1], 1.0, seed ^ 0xC),
-            )
-        });
+            ),
+        };
         Self {
+            obs_norm,
             adam_actor: Adam::new(&actor),
             adam_critic: Adam::new(&critic),
             actor,
@@ -102,8 +110,19 @@ impl TrainState {
         }
     }
 
+    /// The policy on raw observations (what is exported and carried on).
+    pub fn policy(&self) -> MlpWeights {
+        self.obs_norm.fold(&self.actor)
+    }
+
+    /// The value network on raw observations.
+    pub fn value(&self) -> MlpWeights {
+        self.obs_norm.fold(&self.critic)
+    }
+
     /// Checks the networks' shapes and the optimisers and samplers against them.
     pub fn validate(&self, envs: usize) -> Result<(), String> {
+        self.obs_norm.validate()?;
         self.actor.validate_policy().map_err(|e| format!("policy: {e}"))?;
         let c = &self.critic;
         let shape: Vec<(usize, usize)> = c.layers.iter().map(|l| (l.in_dim, l.out_dim)).collect();
@@ -267,8 +286,9 @@ impl Trainer {
         let mut values = Vec::new();
         let mut actions = vec![0u8; n * ACTION_SLOTS];
         let (mut episodes, mut reward_sum, mut successes, mut collisions) = (0u32, 0.0f64, 0u32, 0u32);
+        let mut obs = Vec::new();
         for t in 0..horizon {
-            let obs = self.envs.obs().to_vec();
+            self.state.obs_norm.apply_rows(self.envs.obs(), &mut obs);
             forward_rows(&self.state.actor, &obs, n, self.threads, &mut acts, &mut logits);
             forward_rows(&self.state.critic, &obs, n, self.threads, &mut acts, &mut values);
             for e in 0..n {
@@ -291,10 +311,12 @@ impl Trainer {
             let truncated: Vec<usize> = (0..n).filter(|&e| self.envs.infos()[e].truncated).collect();
             if !truncated.is_empty() {
                 // bootstrap a truncated episode from its final observation
-                let fin: Vec<f32> = truncated
+                let raw: Vec<f32> = truncated
                     .iter()
                     .flat_map(|&e| self.envs.final_obs()[e * OBS_DIM..(e + 1) * OBS_DIM].iter().copied())
                     .collect();
+                let mut fin = Vec::new();
+                self.state.obs_norm.apply_rows(&raw, &mut fin);
                 let mut act = Activations::default();
                 net::forward(&self.state.critic, &fin, truncated.len(), &mut act);
                 for (k, &e) in truncated.iter().enumerate() {
@@ -342,7 +364,8 @@ impl Trainer {
         stats.learning_rate = lr;
         let mut acts = vec![Activations::default(); self.threads];
         let mut last_values = Vec::new();
-        let last_obs = self.envs.obs().to_vec();
+        let mut last_obs = Vec::new();
+        self.state.obs_norm.apply_rows(self.envs.obs(), &mut last_obs);
         forward_rows(
             &self.state.critic,
             &last_obs,
@@ -447,13 +470,21 @@ fn clip(g: &mut Grads, max_norm: f32) {
 }
 
 impl Trainer {
-    /// Up to `n` observations of the last rollout, evenly spread (int8 calibration).
+    /// Up to `n` raw observations of the last rollout, evenly spread (int8 calibration).
     pub fn calibration_observations(&self, n: usize) -> Vec<[f32; OBS_DIM]> {
         let rows = self.rollout.obs.len() / OBS_DIM;
         let stride = rows.div_ceil(n.max(1)).max(1);
+        let norm = &self.state.obs_norm;
         (0..rows)
             .step_by(stride)
-            .filter_map(|r| self.rollout.obs[r * OBS_DIM..(r + 1) * OBS_DIM].try_into().ok())
+            .map(|r| {
+                let mut x = [0.0f32; OBS_DIM];
+                let z = &self.rollout.obs[r * OBS_DIM..(r + 1) * OBS_DIM];
+                for (i, v) in x.iter_mut().enumerate() {
+                    *v = z[i] / norm.inv_std[i] + norm.mean[i];
+                }
+                x
+            })
             .collect()
     }
 }
