@@ -78,6 +78,11 @@ pub struct AdaptiveConfig {
     /// Approach starts on the IK approach move (home to pre-grasp in joint
     /// space) at a fraction drawn uniformly in `[approach_from, 1]`.
     pub approach_from: f32,
+    /// An approach start (after its noise) must have at least this much
+    /// clearance, or it is drawn again: the planner hands over to the policy
+    /// where one step (up to about 10 mm at the TCP) cannot touch anything
+    /// ([`crate::planner::AdaptiveMethod`]'s hand-over points). Metres; 0: none.
+    pub approach_min_clearance_m: f32,
 }
 
 /// The scenes the environments draw tasks from.
@@ -148,7 +153,10 @@ impl Default for EnvConfig {
                 success_radius_m: 0.02,
                 success_height_m: 0.02,
             },
-            adaptive: AdaptiveConfig { approach_from: 0.6 },
+            adaptive: AdaptiveConfig {
+                approach_from: 0.6,
+                approach_min_clearance_m: 0.01,
+            },
             scenes: ScenesConfig {
                 count: 16,
                 first_seed: 1000,
@@ -240,6 +248,12 @@ impl EnvConfig {
             self.adaptive.approach_from.is_finite() && (0.0..=1.0).contains(&self.adaptive.approach_from),
             "adaptive.approach_from",
             "a finite number in 0 ..= 1",
+        )?;
+        check(
+            self.adaptive.approach_min_clearance_m.is_finite()
+                && (0.0..=0.1).contains(&self.adaptive.approach_min_clearance_m),
+            "adaptive.approach_min_clearance_m",
+            "a finite number in 0 ..= 0.1 (metres)",
         )?;
         check(
             (1..=10_000).contains(&self.scenes.count),

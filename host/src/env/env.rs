@@ -215,6 +215,25 @@ impl Env {
         !m.pushed_into_table && matches!(self.pool.twin(task).collides(&m.state), Ok(None))
     }
 
+    /// The least clearance at joints `q` with the current gripper and held
+    /// cube, capped at `cutoff_m` ([`crate::twin::Twin::check_within`]);
+    /// `None` when [`Env::clear_at`] would refuse `q` (beyond the limits,
+    /// the held cube pushed into the table, or a collision).
+    pub fn clearance_at(&self, q: &JointVector, cutoff_m: f32) -> Option<f32> {
+        if !self.chain.within_limits(q) {
+            return None;
+        }
+        let m = self.measure(q);
+        if m.pushed_into_table {
+            return None;
+        }
+        let task = &self.pool.tasks()[self.task];
+        match self.pool.twin(task).check_within(&m.state, cutoff_m) {
+            Ok(c) if c.collision.is_none() => Some(c.clearance_m),
+            _ => None,
+        }
+    }
+
     /// Starts an episode drawn from `seed` (the same seed, the same episode).
     pub fn reset(&mut self, seed: u64) -> Result<[f32; OBS_DIM], EnvError> {
         let mut rng = SplitMix64::new(seed ^ RESET_SALT);
@@ -245,6 +264,15 @@ impl Env {
             }
             let m = self.measure(&q);
             if m.pushed_into_table || twin.collides(&m.state)?.is_some() {
+                continue;
+            }
+            // the adaptive approach starts where the planner hands over: with room to move
+            let need = self.spec.config.adaptive.approach_min_clearance_m;
+            if need > 0.0
+                && c == Curriculum::Approach
+                && self.spec.start == StartMode::Adaptive
+                && twin.check_within(&m.state, need)?.clearance_m < need
+            {
                 continue;
             }
             self.joints = q;

@@ -3,8 +3,10 @@
 //! the task's joint-space route (the IK plan's joints, [`super::route`]),
 //! stepping every joint one degree towards the next route point, a move
 //! the environment would accept ([`Env::clear_at`]: within limits,
-//! collision-free, the held cube not pushed into the table); one forward
-//! kinematics and one collision check a call. Only when that move is
+//! collision-free, the held cube not pushed into the table) and that keeps
+//! [`TEACHER_BUFFER_M`] of clearance (or, within it, comes no nearer);
+//! when no route move keeps it, any the environment accepts. Each check is
+//! one forward kinematics and one clearance query. Only when that move is
 //! blocked or there is nothing left to follow does it fall back to the
 //! funnel search: of the 729 joint moves, the one that lowers a funnel
 //! cost most among those the environment accepts (about 150 us); it stays
@@ -44,6 +46,16 @@ const SAFE_Z_PLACE_M: f32 = 0.155;
 pub const PLACE_AIM_ABOVE_M: f32 = 0.008;
 /// Weight of the tool's tilt in the place cost, metres per radian.
 const PLACE_TILT_M_PER_RAD: f32 = 0.15;
+
+/// The clearance the teacher keeps while it follows the route, when a move
+/// that keeps it exists (within it: a move that comes no nearer), metres.
+/// Held-out teacher success (approach / grab / place, 200 episodes each,
+/// approach starts with 10 mm of clearance): 0 mm 100 / 100 / 100 %, 5 mm
+/// and 8 mm 100 / 100 / 100 %; with the funnel search held to it too, 5 mm
+/// gave 97 / 99.5 / 100 % (it stalls). A student trained on it (adaptive
+/// approach, 0.6 M steps, float greedy): 84.5 % at 5 mm against 81 % at 0;
+/// 81.5 % at 8 mm.
+pub const TEACHER_BUFFER_M: f32 = 0.005;
 
 /// Route points the teacher aims beyond the next one ([`super::route::Route::aim`]).
 /// Held-out teacher success (approach / grab / place, 200 episodes each):
@@ -114,11 +126,22 @@ pub fn expert_action(env: &Env) -> [u8; ACTION_SLOTS] {
         Curriculum::Place => &task.place_route,
     };
     let aim = route.aim(&q, ROUTE_LOOKAHEAD).map(|(aim, _)| aim);
-    let moved = aim
-        .map(|aim| sign_step(&q, &aim))
-        .filter(|step| step.iter().any(|&v| v != 1) && env.clear_at(&apply_choices(&q, step)))
-        .or_else(|| aim.and_then(|aim| towards_move(env, &aim)))
-        .or_else(|| funnel_move(env));
+    // first a route move that keeps TEACHER_BUFFER_M of clearance (or,
+    // within it, comes no nearer), then any clear move, the funnel last
+    let here = env.clearance_at(&q, TEACHER_BUFFER_M).unwrap_or(0.0);
+    let keeps = |p: &JointVector| {
+        env.clearance_at(p, TEACHER_BUFFER_M)
+            .is_some_and(|c| c >= here.min(TEACHER_BUFFER_M))
+    };
+    let clear = |p: &JointVector| env.clear_at(p);
+    let follow = |accept: &dyn Fn(&JointVector) -> bool| {
+        aim.map(|aim| sign_step(&q, &aim))
+            .filter(|step| step.iter().any(|&v| v != 1) && accept(&apply_choices(&q, step)))
+            .or_else(|| aim.and_then(|aim| towards_move(env, &aim, accept)))
+    };
+    let moved = follow(&keeps)
+        .or_else(|| follow(&clear))
+        .or_else(|| funnel_move(env, &clear));
     if let Some(step) = moved {
         a[..JOINT_COUNT].copy_from_slice(&step);
         if grabbing && condition_at(&apply_choices(&q, &step)) {
@@ -131,20 +154,20 @@ pub fn expert_action(env: &Env) -> [u8; ACTION_SLOTS] {
 /// When the sign step is blocked: of the 729 joint moves, the one nearest
 /// `aim` in joint space (sum of squared differences) among those nearer
 /// than staying that the environment accepts; `None` when none is.
-fn towards_move(env: &Env, aim: &JointVector) -> Option<[u8; JOINT_COUNT]> {
+fn towards_move(env: &Env, aim: &JointVector, accept: &dyn Fn(&JointVector) -> bool) -> Option<[u8; JOINT_COUNT]> {
     let q = *env.joints();
     let dist = |p: &JointVector| -> f32 { p.rad.iter().zip(aim.rad.iter()).map(|(x, y)| (x - y) * (x - y)).sum() };
-    best_clear_move(env, &q, dist, 1e-9)
+    best_clear_move(&q, dist, 1e-9, accept)
 }
 
 /// Of the 729 joint moves from `q`, the one with the least `cost` among
 /// those that lower it by more than `eps` and that the environment accepts
 /// (ties: the lower move code); `None` when none is.
 fn best_clear_move(
-    env: &Env,
     q: &JointVector,
     cost: impl Fn(&JointVector) -> f32,
     eps: f32,
+    accept: &dyn Fn(&JointVector) -> bool,
 ) -> Option<[u8; JOINT_COUNT]> {
     let here = cost(q);
     let mut cands: Vec<(f32, u32)> = (0..CANDIDATES)
@@ -154,7 +177,7 @@ fn best_clear_move(
     cands.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
     cands
         .into_iter()
-        .find(|&(_, code)| env.clear_at(&apply(q, code)))
+        .find(|&(_, code)| accept(&apply(q, code)))
         .map(|(_, code)| choices(code))
 }
 
@@ -172,7 +195,7 @@ fn choices(code: u32) -> [u8; JOINT_COUNT] {
 /// The funnel search's move: of the 729 joint moves, the one that lowers
 /// the funnel cost most among those the environment accepts; `None` when
 /// none improves.
-fn funnel_move(env: &Env) -> Option<[u8; JOINT_COUNT]> {
+fn funnel_move(env: &Env, accept: &dyn Fn(&JointVector) -> bool) -> Option<[u8; JOINT_COUNT]> {
     let pool = env.pool();
     let task = &pool.tasks()[env.task_index()];
     let twin = pool.twin(task);
@@ -204,5 +227,5 @@ fn funnel_move(env: &Env) -> Option<[u8; JOINT_COUNT]> {
         3.0 * h + (at.z - z_aim).abs() + o
     };
     // every joint move (3^6), best first; the first collision-free one that improves
-    best_clear_move(env, &q, cost, 1e-6)
+    best_clear_move(&q, cost, 1e-6, accept)
 }

@@ -37,7 +37,9 @@ use crate::twin::{CertifyError, Grasp, Twin, TwinState};
 
 /// Where along the IK approach move (fraction from the start) the policy
 /// may take over (P1); the tries cycle over those whose IK prefix is
-/// collision-free, in this order (the policy was trained from 0.6 .. 1).
+/// collision-free, in this order (the policy was trained from 0.6 .. 1),
+/// those with `adaptive.approach_min_clearance_m` of clearance (where the
+/// policy's training starts are) before the others.
 const HANDOVER_FRACTIONS: [f32; 5] = [0.6, 0.45, 0.3, 0.15, 0.0];
 /// Where along the straight joint line from HOME to the pre-grasp P1 may
 /// also lie, when the task does not start at HOME: the approach policy's
@@ -445,6 +447,20 @@ impl AdaptiveMethod {
         if handovers.is_empty() {
             return Err(AdaptiveError::NoHandover(ik_pair.to_string()));
         }
+        // those with room to move first (the policy's training starts have it), in order
+        let need = self.env.adaptive.approach_min_clearance_m;
+        let mut roomy = Vec::with_capacity(handovers.len());
+        let mut tight = Vec::new();
+        for h in handovers {
+            let c = twin.check_within(&free(h.joints), need).map_err(ScreenError::from)?;
+            if c.clearance_m >= need {
+                roomy.push(h)
+            } else {
+                tight.push(h)
+            }
+        }
+        roomy.extend(tight);
+        let handovers = roomy;
         let pool = TaskPool::for_plan(&self.model, &self.cell, scene, cube, &ik)?;
         // P4 candidates: the IK pre-grasp and its descent, up to the grasp
         let q_pre_at = pre_grasp_index(&ik);

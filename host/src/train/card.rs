@@ -87,7 +87,7 @@ pub fn model_card(spec: &RunSpec, o: &CurriculumOutcome) -> Result<String, Train
          Observation (`twinarm_shared::OBS_DIM`): 0..6 joint angles / pi; 6..9 TCP position (m); \
          9..12 gripper sin yaw, cos yaw, tilt; 12..15 target cube centre (m); 15..18 target sin 4 yaw, \
          cos 4 yaw, gripper-to-cube yaw error; 18..21 place position (m); 21 collision flag; 22 gripper closed; \
-         23 cube held; 24..30 obstacle centres relative to the TCP (m); 30..33 segment goal relative to the TCP (m); 33..39 segment goal joints minus the joints / pi.\n\n\
+         23 cube held; 24..30 obstacle centres relative to the TCP in the tool frame (m); 30..33 segment goal relative to the TCP (m); 33..39 segment goal joints minus the joints / pi.\n\n\
          Action: logits 0..18 are six joints x (-1 degree, stay, +1 degree); 18..20 the gripper (open, close). \
          One categorical per joint and one for the gripper.\n"
     );
@@ -99,6 +99,7 @@ pub fn model_card(spec: &RunSpec, o: &CurriculumOutcome) -> Result<String, Train
          | batch_size | {} |\n| buffer_size | {} |\n| learning_rate | {} (linear to 0) |\n| epsilon | {} |\n\
          | lambda | {} |\n| beta | {} |\n| num_epoch | {} |\n| gamma | {} |\n| hidden | 2 x {} |\n\
          | time_horizon | {} ({} environments) |\n| value_coef | {} |\n| max_grad_norm | {} |\n\
+         | observation normalisation | {} |\n\
          | cloning of the teacher (bc) | weight {} decaying linearly to {} over {} of the steps, then {}; \
          every {} step(s) labelled |\n",
         o.steps,
@@ -118,6 +119,11 @@ pub fn model_card(spec: &RunSpec, o: &CurriculumOutcome) -> Result<String, Train
         p.envs(),
         p.extra.value_coef,
         p.extra.max_grad_norm,
+        if p.extra.normalize_observations {
+            "per entry, by the teacher's state statistics (folded into the first layer: the files take the raw observation)"
+        } else {
+            "none"
+        },
         p.bc.strength,
         p.bc.floor,
         p.bc.anneal_fraction,
@@ -131,8 +137,9 @@ pub fn model_card(spec: &RunSpec, o: &CurriculumOutcome) -> Result<String, Train
          lambda6 {}, success bonus {}, joint-limit penalty {}; grab condition D_gt < {} m, O_gt < {} degrees; \
          training scenes: {} paper-mode scenes from seed {}.\n\n\
          Teacher (`twinarm_host::env::expert_action`): follows each task's IK route (sign step per joint \
-         towards the route point {} beyond the next, checked as a step is; a joint-space, then the funnel \
-         search only when blocked); in grab it closes with the move that meets the grab condition.\n",
+         towards the route point {} beyond the next, checked as a step is, keeping {} mm of clearance when a route \
+         move can; a joint-space, then the funnel search only when blocked); in grab it closes with the move \
+         that meets the grab condition. Adaptive approach starts have at least {} mm of clearance.\n",
         spec.env_config
             .as_ref()
             .map_or_else(|| "assets/policy/rewards.toml".to_string(), |p| p.display().to_string()),
@@ -149,6 +156,8 @@ pub fn model_card(spec: &RunSpec, o: &CurriculumOutcome) -> Result<String, Train
         spec.env.scenes.count,
         spec.env.scenes.first_seed,
         crate::env::expert::ROUTE_LOOKAHEAD,
+        crate::env::expert::TEACHER_BUFFER_M * 1e3,
+        spec.env.adaptive.approach_min_clearance_m * 1e3,
     );
     let u = &o.last_update;
     let _ = writeln!(
