@@ -18,6 +18,8 @@ fn sample_policy() -> Int8Policy {
     p.l3.bias[0] = -0.25;
     p.obs_inv_scale[2] = 150.0;
     p.obs_inv_scale[30] = 12.5;
+    p.obs_offset[8] = 0.12;
+    p.obs_offset[33] = -0.375;
     p
 }
 
@@ -30,7 +32,10 @@ fn blob() -> Vec<u8> {
 
 #[test]
 fn blob_round_trips() {
-    assert_eq!(Int8Policy::from_blob(&blob()).unwrap(), sample_policy());
+    let p = Int8Policy::from_blob(&blob()).unwrap();
+    assert_eq!(p, sample_policy());
+    assert_eq!(p.obs_offset[8], 0.12);
+    assert_eq!(p.obs_offset[33], -0.375);
 }
 
 #[test]
@@ -71,6 +76,37 @@ fn a_version_1_blob_of_one_input_scale_is_refused_with_a_clear_error() {
         e.to_string(),
         format!("policy blob format version 1 is not supported (expected {BLOB_VERSION})")
     );
+}
+
+#[test]
+fn a_version_2_blob_without_offsets_is_refused_with_a_clear_error() {
+    assert_eq!(BLOB_VERSION, 3);
+    let mut b = blob();
+    b[4] = 2;
+    let e = Int8Policy::from_blob(&b).unwrap_err();
+    assert_eq!(e, BlobError::UnsupportedVersion(2));
+    assert_eq!(
+        e.to_string(),
+        "policy blob format version 2 is not supported (expected 3)"
+    );
+}
+
+#[test]
+fn a_non_finite_observation_offset_is_refused() {
+    for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
+        let mut p = sample_policy();
+        p.obs_offset[12] = bad;
+        let mut buf = vec![0_u8; BLOB_MAX_BYTES];
+        let n = p.encode(&mut buf).unwrap();
+        let mut target = Int8Policy::ZERO;
+        let e = target.decode_into(&buf[..n]).unwrap_err();
+        assert_eq!(e, BlobError::NonFiniteObsOffset(12), "{bad}");
+        assert_eq!(
+            e.to_string(),
+            "policy blob observation entry 12 has an offset that is not finite"
+        );
+        assert_eq!(target, Int8Policy::ZERO);
+    }
 }
 
 #[test]

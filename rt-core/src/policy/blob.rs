@@ -4,8 +4,11 @@
 //! Layout (postcard): `magic [u8; 4]`, `version u16`, `payload bytes`,
 //! `crc32 u32` (CRC-32/ISO-HDLC of the payload). The payload (postcard):
 //! `obs_dim u16`, `hidden u16`, `act_dim u16`, `obs_inv_scale bytes` (the
-//! per-entry input multipliers, `OBS_DIM` f32 little-endian; since version
-//! 2, which a version-1 blob of one input scale is refused by), then per layer `in_dim u16`,
+//! per-entry input multipliers, `OBS_DIM` f32 little-endian, finite and > 0;
+//! since version 2, which a version-1 blob of one input scale is refused by),
+//! `obs_offset bytes` (the per-entry offsets subtracted before the
+//! multipliers, `OBS_DIM` f32 little-endian, finite; since version 3, which
+//! a version-2 blob without them is refused by), then per layer `in_dim u16`,
 //! `out_dim u16`, `input_scale f32`, `weights bytes` (int8, out x in
 //! row-major), `out_scale bytes` and `bias bytes` (f32 little-endian each).
 
@@ -19,10 +22,10 @@ use super::network::{Int8Layer, Int8Policy};
 /// First four bytes of every blob.
 pub const BLOB_MAGIC: [u8; 4] = *b"TWPB";
 /// The blob format version this core reads and writes.
-pub const BLOB_VERSION: u16 = 2;
+pub const BLOB_VERSION: u16 = 3;
 /// Largest blob of the policy network, bytes (weights, floats, framing).
 pub const BLOB_MAX_BYTES: usize =
-    (OBS_DIM * HIDDEN + HIDDEN * HIDDEN + HIDDEN * ACT_DIM) + 8 * (HIDDEN + HIDDEN + ACT_DIM) + 4 * OBS_DIM + 128;
+    (OBS_DIM * HIDDEN + HIDDEN * HIDDEN + HIDDEN * ACT_DIM) + 8 * (HIDDEN + HIDDEN + ACT_DIM) + 8 * OBS_DIM + 128;
 /// Room left before the payload while encoding (magic, version, length prefix).
 const HEAD_MAX: usize = 4 + 3 + 5;
 
@@ -51,6 +54,8 @@ pub enum BlobError {
     NonFiniteBias(u8),
     /// An observation entry's input multiplier is not finite and positive (the entry's index).
     BadObsScale(u8),
+    /// An observation entry's offset holds NaN or infinity (the entry's index).
+    NonFiniteObsOffset(u8),
     /// The output buffer is smaller than the blob.
     BufferTooSmall,
 }
@@ -80,6 +85,9 @@ impl fmt::Display for BlobError {
                 f,
                 "policy blob observation entry {i} has an input multiplier that is not finite and positive"
             ),
+            Self::NonFiniteObsOffset(i) => {
+                write!(f, "policy blob observation entry {i} has an offset that is not finite")
+            }
             Self::BufferTooSmall => write!(f, "policy blob buffer is too small"),
         }
     }
@@ -149,6 +157,7 @@ struct NetworkIn<'a> {
     hidden: u16,
     act_dim: u16,
     obs_inv_scale: &'a [u8],
+    obs_offset: &'a [u8],
     #[serde(borrow)]
     layers: [LayerIn<'a>; 3],
 }
@@ -256,17 +265,23 @@ impl Int8Policy {
         {
             return Err(BlobError::WrongDims(255));
         }
-        if net.obs_inv_scale.len() != 4 * OBS_DIM {
+        if net.obs_inv_scale.len() != 4 * OBS_DIM || net.obs_offset.len() != 4 * OBS_DIM {
             return Err(BlobError::WrongDims(255));
         }
         if let Some(i) = le_floats(net.obs_inv_scale).position(|v| !(v.is_finite() && v > 0.0)) {
             return Err(BlobError::BadObsScale(u8::try_from(i).unwrap_or(u8::MAX)));
+        }
+        if let Some(i) = le_floats(net.obs_offset).position(|v| !v.is_finite()) {
+            return Err(BlobError::NonFiniteObsOffset(u8::try_from(i).unwrap_or(u8::MAX)));
         }
         let [a, b, c] = &net.layers;
         check_layer::<OBS_DIM, HIDDEN>(a, 0)?;
         check_layer::<HIDDEN, HIDDEN>(b, 1)?;
         check_layer::<HIDDEN, ACT_DIM>(c, 2)?;
         for (s, v) in self.obs_inv_scale.iter_mut().zip(le_floats(net.obs_inv_scale)) {
+            *s = v;
+        }
+        for (s, v) in self.obs_offset.iter_mut().zip(le_floats(net.obs_offset)) {
             *s = v;
         }
         fill_layer(a, &mut self.l1);
@@ -291,6 +306,7 @@ impl Int8Policy {
             HIDDEN as u16,
             ACT_DIM as u16,
             le_bytes(&self.obs_inv_scale),
+            le_bytes(&self.obs_offset),
             LayerOut(&self.l1),
             LayerOut(&self.l2),
             LayerOut(&self.l3),
@@ -329,6 +345,7 @@ mod tests {
         p.l3.out_scale = [2.0; ACT_DIM];
         p.l3.bias[19] = -1.5;
         p.obs_inv_scale[7] = 250.0;
+        p.obs_offset[8] = 0.125;
         let mut buf = [0_u8; BLOB_MAX_BYTES];
         let n = p.encode(&mut buf).unwrap();
         assert_eq!(Int8Policy::from_blob(&buf[..n]).unwrap(), p);

@@ -1,11 +1,14 @@
 //! The int8 policy network: fixed-size arrays, an allocation-free integer
 //! forward pass, and the greedy action.
 //!
-//! The observation is first scaled per entry, `x_i * obs_inv_scale_i` (one
-//! f32 multiply each: the int8 graph's `Mul` before its first
-//! `QuantizeLinear`, whose scale is then 1), so each entry is resolved at
-//! its own step. Then each layer does, in this order and nothing else (the
-//! arithmetic of the int8 ONNX graph that tract runs, so both give the same bits):
+//! The observation is first centred and scaled per entry, in this order:
+//! `u_i = x_i - obs_offset_i` (one f32 subtraction: the int8 graph's `Sub`),
+//! then `u_i * obs_inv_scale_i` (one f32 multiply: its `Mul`, before the
+//! first `QuantizeLinear`, whose scale is then 1), so each entry is resolved
+//! at its own step around the midpoint of its calibration range (the offset
+//! is folded into the first layer's bias). Then each layer does, in this
+//! order and nothing else (the arithmetic of the int8 ONNX graph that tract
+//! runs, so both give the same bits):
 //! 1. quantise the input: `q = clamp(round_half_even(x * (1 / input_scale)) as i32, -128, 127)`
 //!    (a NaN becomes 0, as a saturating float-to-int cast makes it);
 //! 2. `acc_j = sum_i q_i * w_ji` in `i32` (exact, so the order is irrelevant);
@@ -172,10 +175,14 @@ fn quantize_wide(x: f32, inv_scale: f32) -> i16 {
 /// The policy MLP in int8: `OBS_DIM -> HIDDEN -> ReLU -> HIDDEN -> ReLU -> ACT_DIM`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Int8Policy {
-    /// Per observation entry, the multiplier applied before the first
-    /// layer's quantisation (`1 / step` of that entry: its calibrated
-    /// `127 / max |x_i|`); finite and > 0.
+    /// Per observation entry, the multiplier applied (after
+    /// [`Int8Policy::obs_offset`]) before the first layer's quantisation
+    /// (`1 / step` of that entry: its calibrated `127 / max |x_i - offset_i|`);
+    /// finite and > 0.
     pub obs_inv_scale: [f32; OBS_DIM],
+    /// Per observation entry, the offset subtracted first (the midpoint of
+    /// its calibration range, in the entry's own unit; 0 for none); finite.
+    pub obs_offset: [f32; OBS_DIM],
     /// Observation to the first hidden layer.
     pub l1: Int8Layer<OBS_DIM, HIDDEN>,
     /// First hidden layer to the second.
@@ -188,18 +195,26 @@ impl Int8Policy {
     /// A network of zeros (all logits 0); a buffer to decode a blob into.
     pub const ZERO: Self = Self {
         obs_inv_scale: [1.0; OBS_DIM],
+        obs_offset: [0.0; OBS_DIM],
         l1: Int8Layer::ZERO,
         l2: Int8Layer::ZERO,
         l3: Int8Layer::ZERO,
     };
 
-    /// `obs` scaled per entry by [`Int8Policy::obs_inv_scale`] (the first
-    /// layer's input before its quantisation).
+    /// `obs` centred per entry by [`Int8Policy::obs_offset`], then scaled by
+    /// [`Int8Policy::obs_inv_scale`]: `(x_i - offset_i) * inv_scale_i`, two
+    /// f32 roundings (the first layer's input before its quantisation).
     #[inline]
     pub fn scaled_obs(&self, obs: &[f32; OBS_DIM]) -> [f32; OBS_DIM] {
         let mut x = [0.0_f32; OBS_DIM];
-        for ((xi, &oi), &s) in x.iter_mut().zip(obs.iter()).zip(self.obs_inv_scale.iter()) {
-            *xi = oi * s;
+        for (((xi, &oi), &off), &s) in x
+            .iter_mut()
+            .zip(obs.iter())
+            .zip(self.obs_offset.iter())
+            .zip(self.obs_inv_scale.iter())
+        {
+            let u = oi - off;
+            *xi = u * s;
         }
         x
     }
@@ -310,7 +325,7 @@ mod tests {
             }
             y
         }
-        let x: [f32; OBS_DIM] = core::array::from_fn(|i| obs[i] * p.obs_inv_scale[i]);
+        let x: [f32; OBS_DIM] = core::array::from_fn(|i| (obs[i] - p.obs_offset[i]) * p.obs_inv_scale[i]);
         let h = layer(&p.l1, &x, true);
         let h = layer(&p.l2, &h, true);
         layer(&p.l3, &h, false)
@@ -336,13 +351,15 @@ mod tests {
     fn policy_strategy() -> impl Strategy<Value = Box<Int8Policy>> {
         (
             proptest::array::uniform(1e-1_f32..1e3),
+            proptest::array::uniform(prop_oneof![Just(0.0_f32), -2.0_f32..2.0]),
             layer_strategy(),
             layer_strategy(),
             layer_strategy(),
         )
-            .prop_map(|(obs_inv_scale, l1, l2, l3)| {
+            .prop_map(|(obs_inv_scale, obs_offset, l1, l2, l3)| {
                 Box::new(Int8Policy {
                     obs_inv_scale,
+                    obs_offset,
                     l1,
                     l2,
                     l3,
@@ -447,6 +464,23 @@ mod tests {
         assert_eq!(quantize(-1000.0, 1.0), -128);
         assert_eq!(quantize(f32::NAN, 1.0), 0);
         assert_eq!(quantize(f32::INFINITY, 1.0), 127);
+    }
+
+    #[test]
+    fn the_offset_is_subtracted_before_the_multiplier() {
+        let mut p = Int8Policy::ZERO;
+        p.obs_offset[8] = 0.12;
+        p.obs_inv_scale[8] = 127.0 / 0.003;
+        let mut obs = [0.0; OBS_DIM];
+        obs[8] = 0.123;
+        let x = p.scaled_obs(&obs);
+        assert_eq!(x[8].to_bits(), ((0.123_f32 - 0.12_f32) * (127.0 / 0.003_f32)).to_bits());
+        assert_eq!(quantize(x[8], 1.0), 127);
+        obs[8] = 0.12;
+        assert_eq!(p.scaled_obs(&obs)[8], 0.0);
+        // entries without an offset are only scaled
+        obs[0] = 0.5;
+        assert_eq!(p.scaled_obs(&obs)[0], 0.5);
     }
 
     #[test]
