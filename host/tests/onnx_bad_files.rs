@@ -1,6 +1,8 @@
 //! Bad policy files are refused with an error naming the file and the
 //! problem: empty, truncated, not ONNX, wrong opset, wrong shapes, missing
-//! metadata, a float file where a blob is made; and the CLI's `policy run`.
+//! metadata, an int8 file without its observation steps or offsets or whose
+//! graph does not centre the observation as its format says, a float file
+//! where a blob is made; and the CLI's `policy run`.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use std::process::Command;
@@ -111,6 +113,135 @@ fn an_int8_file_without_its_observation_steps_is_refused() {
         .retain(|t| t.name != onnx::OBS_INV_SCALE);
     let e = refused(&m.encode_to_vec());
     assert!(e.contains("missing initializer `obs_inv_scale`"), "{e}");
+}
+
+fn int8_model() -> (onnx::QuantizedMlp, tract_onnx::pb::ModelProto) {
+    let w = MlpWeights::random_policy(5);
+    let calibration: Vec<[f32; OBS_DIM]> = onnx::default_calibration()
+        .iter()
+        .map(|o| core::array::from_fn(|i| 0.2 + 0.5 * o[i]))
+        .collect();
+    let q = onnx::quantize(&w, Some(&calibration)).unwrap();
+    let m = onnx::int8_onnx_model(&q, &ExportMeta::default()).unwrap();
+    (q, m)
+}
+
+fn set_format(m: &mut tract_onnx::pb::ModelProto, version: &str) {
+    for p in &mut m.metadata_props {
+        if p.key == "twinarm.format_version" {
+            p.value = version.to_string();
+        }
+    }
+}
+
+/// `m` as the int8 writer of format 2 made it: no `obs_offset`, no `Sub`,
+/// the `Mul` by `obs_inv_scale` reading `obs`.
+fn as_format_2(m: &mut tract_onnx::pb::ModelProto) {
+    set_format(m, "2");
+    let g = m.graph.as_mut().unwrap();
+    g.initializer.retain(|t| t.name != onnx::OBS_OFFSET);
+    g.node.retain(|n| n.op_type != "Sub");
+    for n in &mut g.node {
+        if n.op_type == "Mul" && n.input[1] == onnx::OBS_INV_SCALE {
+            n.input[0] = "obs".to_string();
+        }
+    }
+}
+
+#[test]
+fn an_int8_file_of_format_3_without_its_observation_offsets_is_refused() {
+    let (_, mut m) = int8_model();
+    m.graph
+        .as_mut()
+        .unwrap()
+        .initializer
+        .retain(|t| t.name != onnx::OBS_OFFSET);
+    let e = refused(&m.encode_to_vec());
+    assert_eq!(e, "bad.onnx: missing initializer `obs_offset`");
+}
+
+#[test]
+fn an_int8_file_of_format_3_without_its_sub_node_is_refused() {
+    // the offsets there, but the graph does not subtract them (the core would)
+    let (_, mut m) = int8_model();
+    let g = m.graph.as_mut().unwrap();
+    g.node.retain(|n| n.op_type != "Sub");
+    for n in &mut g.node {
+        if n.op_type == "Mul" && n.input[1] == onnx::OBS_INV_SCALE {
+            n.input[0] = "obs".to_string();
+        }
+    }
+    let e = refused(&m.encode_to_vec());
+    assert_eq!(
+        e,
+        "bad.onnx: `obs` is read by `Mul(obs, obs_inv_scale)`, expected `Sub(obs, obs_offset)` (format 3)"
+    );
+    // a Sub of the wrong operands, or one the Mul does not read, too
+    let (_, mut m) = int8_model();
+    let g = m.graph.as_mut().unwrap();
+    for n in &mut g.node {
+        if n.op_type == "Sub" {
+            n.input.swap(0, 1);
+        }
+    }
+    let e = refused(&m.encode_to_vec());
+    assert!(e.contains("expected `Sub(obs, obs_offset)`"), "{e}");
+    let (_, mut m) = int8_model();
+    let g = m.graph.as_mut().unwrap();
+    for n in &mut g.node {
+        if n.op_type == "Mul" && n.input[1] == onnx::OBS_INV_SCALE {
+            n.input[0] = "obs".to_string();
+        }
+    }
+    let e = refused(&m.encode_to_vec());
+    assert!(
+        e.contains("`obs` is read by 2 nodes, expected one, `Sub(obs, obs_offset)`"),
+        "{e}"
+    );
+}
+
+#[test]
+fn an_int8_file_of_format_2_loads_with_offsets_0_and_one_with_a_sub_node_is_refused() {
+    let (q, mut m) = int8_model();
+    assert!(q.obs_offset.iter().any(|&o| o != 0.0));
+    as_format_2(&mut m);
+    let file = onnx::load_bytes(&m.encode_to_vec(), "old.int8.onnx").unwrap();
+    let old = file.quantized().unwrap();
+    assert_eq!(old.obs_offset, vec![0.0; OBS_DIM]);
+    assert_eq!((&old.obs_inv_scale, &old.layers), (&q.obs_inv_scale, &q.layers));
+    // the graph it describes is the old one: tract and the core agree on it
+    let core = onnx::to_core(&old).unwrap();
+    let obs: [f32; OBS_DIM] = core::array::from_fn(|i| 0.2 + (i as f32 * 0.37).sin() * 0.4);
+    assert_eq!(
+        file.run(&obs).unwrap().map(f32::to_bits),
+        core.forward(&obs).map(f32::to_bits)
+    );
+    // a format-3 graph labelled format 2: its Sub would go unseen by the core
+    let (_, mut m) = int8_model();
+    set_format(&mut m, "2");
+    let e = refused(&m.encode_to_vec());
+    assert_eq!(
+        e,
+        "bad.onnx: `obs` is read by `Sub(obs, obs_offset)`, expected `Mul(obs, obs_inv_scale)` (format 2)"
+    );
+}
+
+#[test]
+fn float_files_of_formats_1_2_and_3_load() {
+    assert_eq!(onnx::FORMAT_VERSION, "3");
+    for version in ["1", "2", "3"] {
+        let mut m = onnx::float_onnx_model(&MlpWeights::random_policy(5), &ExportMeta::default()).unwrap();
+        set_format(&mut m, version);
+        assert_eq!(
+            onnx::load_bytes(&m.encode_to_vec(), "f.onnx").unwrap().kind,
+            PolicyKind::Float,
+            "{version}"
+        );
+    }
+    let mut m = onnx::float_onnx_model(&MlpWeights::random_policy(5), &ExportMeta::default()).unwrap();
+    set_format(&mut m, "4");
+    let e = refused(&m.encode_to_vec());
+    assert_eq!(e, "bad.onnx: format version 4 is not supported (expected 3)");
 }
 
 #[test]

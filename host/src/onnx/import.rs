@@ -12,7 +12,7 @@ use tract_onnx::prelude::{
 };
 use twinarm_shared::{ACT_DIM, OBS_DIM};
 
-use super::quantize::{OBS_INV_SCALE, QuantizedDense, QuantizedMlp};
+use super::quantize::{OBS_INV_SCALE, OBS_OFFSET, QuantizedDense, QuantizedMlp};
 use super::{FORMAT_VERSION, INPUT_NAME, OPSET, OUTPUT_NAME, meta_keys};
 
 /// Why a policy file was refused: the file's name and what is wrong.
@@ -198,7 +198,7 @@ fn check_model(model: &ModelProto) -> Result<PolicyKind, String> {
         meta(model, key).ok_or_else(|| format!("missing metadata `{key}` (truncated, or not a twinarm policy file)"))
     };
     let version = required(meta_keys::FORMAT_VERSION)?;
-    if version != FORMAT_VERSION && version != FLOAT_FORMAT_VERSION_1 {
+    if !READ_FORMAT_VERSIONS.contains(&version) {
         return Err(format!(
             "format version {version} is not supported (expected {FORMAT_VERSION})"
         ));
@@ -219,10 +219,11 @@ fn check_model(model: &ModelProto) -> Result<PolicyKind, String> {
             ));
         }
     };
-    if kind == PolicyKind::Int8 && version != FORMAT_VERSION {
+    if kind == PolicyKind::Int8 && version == FLOAT_FORMAT_VERSION_1 {
         return Err(format!(
             "an int8 file of format version {version} (one input scale for every observation entry) \
-             is not supported (expected {FORMAT_VERSION}, a step per entry): quantise its float file again"
+             is not supported (expected {INT8_FORMAT_VERSION_2} or {FORMAT_VERSION}, a step per entry): \
+             quantise its float file again"
         ));
     }
     let graph = model.graph.as_ref().ok_or_else(|| "no graph".to_string())?;
@@ -348,13 +349,80 @@ fn i8_data(t: &TensorProto, expected: &[usize]) -> Result<Vec<i8>, String> {
     Ok(v)
 }
 
-/// Float files of format version 1 have the same graph as version 2's and load.
+/// Float files of format version 1 have the same graph as versions 2 and
+/// 3 and load; int8 files of version 1 are refused.
 const FLOAT_FORMAT_VERSION_1: &str = "1";
+/// int8 files of format version 2 (no observation offsets: the `Mul` by
+/// `obs_inv_scale` takes `obs` itself) load with offsets 0, the same graph;
+/// float files of version 2 are those of version 3.
+const INT8_FORMAT_VERSION_2: &str = "2";
+/// Every format version read (float: all; int8: 2 and [`FORMAT_VERSION`]).
+const READ_FORMAT_VERSIONS: [&str; 3] = [FLOAT_FORMAT_VERSION_1, INT8_FORMAT_VERSION_2, FORMAT_VERSION];
+
+/// Checks where an int8 file's graph centres and scales the observation:
+/// format 3, exactly one node reads `obs`, `Sub(obs, obs_offset)`, and
+/// exactly one reads its output, `Mul(obs_centred, obs_inv_scale)`;
+/// format 2, exactly one node reads `obs`, `Mul(obs, obs_inv_scale)`. The
+/// `Mul`'s output is read by layer 0's `QuantizeLinear` and nothing else.
+/// So the graph tract runs does what the core's pass does.
+fn check_int8_input_nodes(model: &ModelProto, centred: bool) -> Result<(), String> {
+    let nodes = model.graph.as_ref().map(|g| g.node.as_slice()).unwrap_or(&[]);
+    let readers =
+        |value: &str| -> Vec<&pb::NodeProto> { nodes.iter().filter(|n| n.input.iter().any(|i| i == value)).collect() };
+    let expect = |value: &str, op: &str, inputs: [&str; 2]| -> Result<String, String> {
+        let found = readers(value);
+        let wanted = format!("`{op}({})`", inputs.join(", "));
+        match found.as_slice() {
+            [n] if n.op_type == op && n.input == inputs && n.output.len() == 1 => Ok(n.output[0].clone()),
+            [n] => Err(format!(
+                "`{value}` is read by `{}({})`, expected {wanted} (format {})",
+                n.op_type,
+                n.input.join(", "),
+                if centred { FORMAT_VERSION } else { INT8_FORMAT_VERSION_2 }
+            )),
+            other => Err(format!(
+                "`{value}` is read by {} nodes, expected one, {wanted} (format {})",
+                other.len(),
+                if centred { FORMAT_VERSION } else { INT8_FORMAT_VERSION_2 }
+            )),
+        }
+    };
+    let scaled = if centred {
+        let centred_out = expect(INPUT_NAME, "Sub", [INPUT_NAME, OBS_OFFSET])?;
+        expect(&centred_out, "Mul", [centred_out.as_str(), OBS_INV_SCALE])?
+    } else {
+        expect(INPUT_NAME, "Mul", [INPUT_NAME, OBS_INV_SCALE])?
+    };
+    match readers(&scaled).as_slice() {
+        [n] if n.op_type == "QuantizeLinear" && n.input.first() == Some(&scaled) => Ok(()),
+        _ => Err(format!(
+            "the scaled observation `{scaled}` is not read by layer 0's `QuantizeLinear` alone"
+        )),
+    }
+}
 
 /// The quantised network held by an int8 file's initializers (the names the
-/// quantiser writes: `obs_inv_scale`, `l{k}.x_scale`, `l{k}.weight_q`, `l{k}.out_scale`, `l{k}.bias`).
+/// quantiser writes: `obs_offset` (format 3; 0 in format 2), `obs_inv_scale`,
+/// `l{k}.x_scale`, `l{k}.weight_q`, `l{k}.out_scale`, `l{k}.bias`), after
+/// checking the nodes that centre and scale the observation.
 pub fn quantized_from_model(model: &ModelProto) -> Result<QuantizedMlp, String> {
+    let centred = match meta(model, meta_keys::FORMAT_VERSION) {
+        Some(FORMAT_VERSION) => true,
+        Some(INT8_FORMAT_VERSION_2) => false,
+        Some(v) => {
+            return Err(format!(
+                "an int8 file of format version {v} is not supported (expected {INT8_FORMAT_VERSION_2} or {FORMAT_VERSION})"
+            ));
+        }
+        None => return Err(format!("missing metadata `{}`", meta_keys::FORMAT_VERSION)),
+    };
     let obs_inv_scale = f32_data(initializer(model, OBS_INV_SCALE)?, &[1, OBS_DIM])?;
+    let obs_offset = if centred {
+        f32_data(initializer(model, OBS_OFFSET)?, &[1, OBS_DIM])?
+    } else {
+        vec![0.0; OBS_DIM]
+    };
+    check_int8_input_nodes(model, centred)?;
     let mut layers = Vec::new();
     for (k, &(i, o)) in super::MlpWeights::POLICY_SHAPE.iter().enumerate() {
         let n = |s: &str| format!("l{k}.{s}");
@@ -381,7 +449,11 @@ pub fn quantized_from_model(model: &ModelProto) -> Result<QuantizedMlp, String> 
             bias: f32_data(initializer(model, &n("bias"))?, &[o])?,
         });
     }
-    let q = QuantizedMlp { obs_inv_scale, layers };
+    let q = QuantizedMlp {
+        obs_inv_scale,
+        obs_offset,
+        layers,
+    };
     q.validate_policy().map_err(|e| e.to_string())?;
     Ok(q)
 }

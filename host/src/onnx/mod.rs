@@ -35,15 +35,19 @@ pub use export::{ExportError, ExportMeta, float_onnx_bytes, float_onnx_model, wr
 pub use import::{ImportError, LoadedPolicy, PolicyKind, load_bytes, load_file, quantized_from_model};
 pub use mlp::{Dense, MlpError, MlpWeights};
 pub use quantize::{
-    OBS_INV_SCALE, QuantizeError, QuantizedDense, QuantizedMlp, default_calibration, int8_onnx_bytes, int8_onnx_model,
-    observation_ranges, quantize, to_core, write_int8_onnx,
+    OBS_INV_SCALE, OBS_OFFSET, QuantizeError, QuantizedDense, QuantizedMlp, default_calibration, int8_onnx_bytes,
+    int8_onnx_model, observation_ranges, quantize, to_core, write_int8_onnx,
 };
 
 /// The format version written in every policy file's metadata. Version 2
 /// gave the int8 file a step per observation entry (`obs_inv_scale`); an
 /// int8 file of version 1 is refused, a float file of version 1 (the same
-/// graph) still loads.
-pub const FORMAT_VERSION: &str = "2";
+/// graph) still loads. Version 3 gave the int8 file an offset per
+/// observation entry (`obs_offset`, the midpoint of its calibration range,
+/// subtracted by a `Sub` before the `Mul` by `obs_inv_scale`, and folded
+/// into the first layer's bias); an int8 file of version 2 (no `Sub`) still
+/// loads, with offsets 0; float files of versions 1, 2 and 3 are the same graph.
+pub const FORMAT_VERSION: &str = "3";
 /// The opset the files are written with (and the lowest one accepted).
 pub const OPSET: i64 = 17;
 /// The ONNX IR version written (ONNX 1.12, the first with opset 17).
