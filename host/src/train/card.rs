@@ -75,8 +75,9 @@ pub fn model_card(spec: &RunSpec, o: &CurriculumOutcome) -> Result<String, Train
     let _ = writeln!(
         t,
         "\nThe float file is `MatMul + Add + Relu` per layer; the int8 file has int8 weights with per-output-channel \
-         scales and `MatMulInteger` (opset 17), each observation entry quantised at its own step (calibrated \
-         on the last rollout's observations; format 2). The core's blob is made from the int8 file \
+         scales and `MatMulInteger` (opset 17), each observation entry centred at the midpoint of its \
+         calibration range and quantised at its own step (calibrated on the last rollout's observations; \
+         format 3). The core's blob is made from the int8 file \
          (`twinarm_host::onnx::blob_from_onnx_file`). Training log: `{}`.\n",
         file_name(&o.files.log)
     );
