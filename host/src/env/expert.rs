@@ -64,6 +64,14 @@ pub const TEACHER_BUFFER_M: f32 = 0.005;
 /// 0.6 M-step approach run: cloning loss 3.1 against 4.2 at 0).
 pub const ROUTE_LOOKAHEAD: usize = 2;
 
+/// As [`ROUTE_LOOKAHEAD`] on the place route (long: about 140 steps). With
+/// 2, a joint that moves slowly along it is labelled "move" one step in
+/// several, a pattern the policy cannot see; aiming further moves it
+/// steadily. Teacher: 100 % at 2, 8 and 16. Adaptive place from the grab
+/// weights (1 M steps, held-out greedy float / int8): 2: 72.5 / 69.0 %
+/// (cloning loss 4.1, 17 timeouts); 8: 80.5 / 81.5 % (2.8, none); 16: 81.0 / 77.5 %.
+pub const PLACE_ROUTE_LOOKAHEAD: usize = 8;
+
 /// Joint moves: every joint -1, 0 or +1 degree.
 const CANDIDATES: u32 = 729;
 
@@ -125,7 +133,11 @@ pub fn expert_action(env: &Env) -> [u8; ACTION_SLOTS] {
         Curriculum::Approach | Curriculum::Grab => &task.grasp_route,
         Curriculum::Place => &task.place_route,
     };
-    let aim = route.aim(&q, ROUTE_LOOKAHEAD).map(|(aim, _)| aim);
+    let lookahead = match c {
+        Curriculum::Place => PLACE_ROUTE_LOOKAHEAD,
+        Curriculum::Approach | Curriculum::Grab => ROUTE_LOOKAHEAD,
+    };
+    let aim = route.aim(&q, lookahead).map(|(aim, _)| aim);
     // first a route move that keeps TEACHER_BUFFER_M of clearance (or,
     // within it, comes no nearer), then any clear move, the funnel last
     let here = env.clearance_at(&q, TEACHER_BUFFER_M).unwrap_or(0.0);

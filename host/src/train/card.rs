@@ -138,7 +138,7 @@ pub fn model_card(spec: &RunSpec, o: &CurriculumOutcome) -> Result<String, Train
          lambda6 {}, success bonus {}, joint-limit penalty {}; grab condition D_gt < {} m, O_gt < {} degrees; \
          training scenes: {} paper-mode scenes from seed {}.\n\n\
          Teacher (`twinarm_host::env::expert_action`): follows each task's IK route (sign step per joint \
-         towards the route point {} beyond the next, checked as a step is, keeping {} mm of clearance when a route \
+         towards the route point {} beyond the next ({} on the place route), checked as a step is, keeping {} mm of clearance when a route \
          move can; a joint-space, then the funnel search only when blocked); in grab it closes with the move \
          that meets the grab condition. Adaptive approach starts have at least {} mm of clearance.\n",
         spec.env_config
@@ -157,6 +157,7 @@ pub fn model_card(spec: &RunSpec, o: &CurriculumOutcome) -> Result<String, Train
         spec.env.scenes.count,
         spec.env.scenes.first_seed,
         crate::env::expert::ROUTE_LOOKAHEAD,
+        crate::env::expert::PLACE_ROUTE_LOOKAHEAD,
         crate::env::expert::TEACHER_BUFFER_M * 1e3,
         spec.env.adaptive.approach_min_clearance_m * 1e3,
     );

@@ -185,8 +185,8 @@ mod tests {
             .map(|k| {
                 let i = k % OBS_DIM;
                 match i {
-                    0 => 0.25,                                      // a constant
-                    1 => 0.3 + 0.004 * r.uniform(-1.0, 1.0) as f32, // a millimetre feature
+                    0 => 0.25,                                     // a constant
+                    1 => 0.3 + 0.04 * r.uniform(-1.0, 1.0) as f32, // a centimetre feature
                     _ => (i as f32 * 0.1) + r.uniform(-1.0, 1.0) as f32,
                 }
             })
@@ -199,9 +199,13 @@ mod tests {
         let mut obs = vec![0.5f32; 2 * OBS_DIM];
         obs[2] = 1.0;
         obs[OBS_DIM + 2] = 3.0;
+        // entry 5: 0 and 0.004, spread 0.002
+        obs[5] = 0.0;
+        obs[OBS_DIM + 5] = 0.004;
         let n = ObsNorm::from_rows(&obs);
         assert_eq!(n.mean[2], 2.0);
         assert_eq!(n.inv_std[2], 1.0);
+        assert!((n.inv_std[5] - 500.0).abs() < 1e-2, "{}", n.inv_std[5]);
         assert_eq!((n.mean[0], n.inv_std[0]), (0.5, 1.0)); // constant: centred, not scaled
         let mut z = Vec::new();
         n.apply_rows(&obs, &mut z);
@@ -214,7 +218,7 @@ mod tests {
     fn the_folded_network_on_raw_inputs_equals_the_network_on_normalised_ones() {
         let obs = rows(256, 7);
         let norm = ObsNorm::from_rows(&obs);
-        assert!(norm.inv_std[1] > 100.0, "the millimetre feature is scaled up");
+        assert!(norm.inv_std[1] > 40.0, "the centimetre feature is scaled up");
         let net = init_mlp(&[OBS_DIM, HIDDEN, HIDDEN, ACT_DIM], 1.0, 3);
         let folded = norm.fold(&net);
         let mut z = Vec::new();

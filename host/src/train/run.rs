@@ -316,7 +316,7 @@ fn previous_weights(spec: &RunSpec, c: Curriculum) -> Result<Option<(MlpWeights,
             message: format!("{} is not finished: train it first", curriculum_name(prev)),
         });
     }
-    Ok(Some((ck.state.policy(), ck.state.value())))
+    Ok(Some((ck.state.actor, ck.state.critic)))
 }
 
 fn train_one(
@@ -507,5 +507,5 @@ fn train_one(
     };
     let card = super::card::model_card(spec, &outcome)?;
     write_atomic(&files.card, card.as_bytes()).map_err(|e| file_err(&files.card, e))?;
-    Ok((outcome, (actor, trainer.state.value())))
+    Ok((outcome, (trainer.state.actor, trainer.state.critic)))
 }

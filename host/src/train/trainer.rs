@@ -90,7 +90,7 @@ impl TrainState {
     /// `obs_norm`), fresh optimisers, counters at zero.
     pub fn new(init: Option<(MlpWeights, MlpWeights)>, envs: usize, seed: u64, obs_norm: ObsNorm) -> Self {
         let (actor, critic) = match init {
-            Some((a, c)) => (obs_norm.unfold(&a), obs_norm.unfold(&c)),
+            Some((a, c)) => (a, c),
             None => (
                 init_mlp(&[OBS_DIM, HIDDEN, HIDDEN, ACT_DIM], 0.01, seed ^ 0xA),
                 init_mlp(&[OBS_DIM, HIDDEN, HIDDEN, 1], 1.0, seed ^ 0xC),
