@@ -5,6 +5,13 @@
 //! the joint angles. Normalisation is affine, so it folds exactly into the
 //! first layer: the exported policy (and the core's int8 pass) takes the raw
 //! observation, and the ONNX layout is unchanged.
+//!
+//! Chained curricula carry the networks in normalised units (the trainer's
+//! own weights, not the folded ones): re-expressing grab's policy for
+//! place's statistics kept its millimetre sensitivities to features place
+//! moves over 30 cm, its hidden activations grew heavy-tailed (p50 2.5, p99
+//! 122) and the int8 place file fell to 35 % held-out against 77.5 % float;
+//! in normalised units it tracks the float file (69 / 72.5 %).
 
 use serde::{Deserialize, Serialize};
 use twinarm_shared::OBS_DIM;
@@ -40,11 +47,6 @@ impl ObsNorm {
             mean: vec![0.0; OBS_DIM],
             inv_std: vec![1.0; OBS_DIM],
         }
-    }
-
-    /// True when it is the identity.
-    pub fn is_identity(&self) -> bool {
-        self.mean.iter().all(|&m| m == 0.0) && self.inv_std.iter().all(|&s| s == 1.0)
     }
 
     /// The statistics of `obs` (`n x OBS_DIM`, row-major), in f64; an entry
@@ -150,24 +152,6 @@ impl ObsNorm {
         }
         out
     }
-
-    /// The inverse of [`ObsNorm::fold`]: the network on normalised
-    /// observations equal to `net` on raw ones.
-    pub fn unfold(&self, net: &MlpWeights) -> MlpWeights {
-        let mut out = net.clone();
-        if let Some(l) = out.layers.first_mut() {
-            let n = l.in_dim;
-            for (row, b) in l.w.chunks_exact_mut(n.max(1)).zip(l.b.iter_mut()) {
-                let mut shift = 0.0f64;
-                for ((w, s), m) in row.iter_mut().zip(&self.inv_std).zip(&self.mean) {
-                    shift += f64::from(*w) * f64::from(*m);
-                    *w /= s;
-                }
-                *b = (f64::from(*b) + shift) as f32;
-            }
-        }
-        out
-    }
 }
 
 #[cfg(test)]
@@ -211,7 +195,6 @@ mod tests {
         n.apply_rows(&obs, &mut z);
         assert_eq!((z[2], z[OBS_DIM + 2], z[0]), (-1.0, 1.0, 0.0));
         n.validate().unwrap();
-        assert!(ObsNorm::identity().is_identity() && !n.is_identity());
     }
 
     #[test]
@@ -227,13 +210,6 @@ mod tests {
             let (a, b) = (folded.forward(x), net.forward(zn));
             for (p, q) in a.iter().zip(&b) {
                 assert!((p - q).abs() <= 1e-3 * (1.0 + q.abs()), "{p} vs {q}");
-            }
-        }
-        // unfold undoes fold
-        let back = norm.unfold(&folded);
-        for (l, m) in back.layers.iter().zip(&net.layers) {
-            for (p, q) in l.w.iter().chain(&l.b).zip(m.w.iter().chain(&m.b)) {
-                assert!((p - q).abs() <= 1e-4 * (1.0 + q.abs()), "{p} vs {q}");
             }
         }
     }

@@ -85,9 +85,11 @@ pub struct TrainState {
 
 impl TrainState {
     /// Fresh networks (the policy's last layer scaled down, so it starts
-    /// near uniform) or the given ones on raw observations (a curriculum
-    /// carrying on from the previous one's weights, re-expressed for
-    /// `obs_norm`), fresh optimisers, counters at zero.
+    /// near uniform) or the given ones, taken as they are on normalised
+    /// observations (a curriculum carrying on from the previous one's
+    /// networks in normalised units: the same function of each
+    /// curriculum's own normalised input, not of the raw one), fresh
+    /// optimisers, counters at zero.
     pub fn new(init: Option<(MlpWeights, MlpWeights)>, envs: usize, seed: u64, obs_norm: ObsNorm) -> Self {
         let (actor, critic) = match init {
             Some((a, c)) => (a, c),
