@@ -49,12 +49,13 @@ const PLACE_TILT_M_PER_RAD: f32 = 0.15;
 
 /// The clearance the teacher keeps while it follows the route, when a move
 /// that keeps it exists (within it: a move that comes no nearer), metres.
-/// Held-out teacher success (approach / grab / place, 200 episodes each,
-/// approach starts with 10 mm of clearance): 0 mm 100 / 100 / 100 %, 5 mm
-/// and 8 mm 100 / 100 / 100 %; with the funnel search held to it too, 5 mm
-/// gave 97 / 99.5 / 100 % (it stalls). A student trained on it (adaptive
-/// approach, 0.6 M steps, float greedy): 84.5 % at 5 mm against 81 % at 0;
-/// 81.5 % at 8 mm.
+/// Held-out teacher success (200 episodes each, approach starts with 10 mm
+/// of clearance): approach / grab 100 / 100 % at 0, 5 and 8 mm, place 100 %;
+/// with the funnel search held to it too, 5 mm gave 98.5 / 99.5 % (it
+/// stalls). Students (adaptive approach, 0.6 M steps, normalised inputs,
+/// float greedy): 81.0 % at 0 mm, 84.5 % at 5 mm with the funnel held to it;
+/// with the 10 mm starts and the tool-frame obstacles, 88.5 % at 5 mm on
+/// the route moves only, 81.5 % at 8 mm.
 pub const TEACHER_BUFFER_M: f32 = 0.005;
 
 /// Route points the teacher aims beyond the next one ([`super::route::Route::aim`]).
