@@ -207,12 +207,18 @@ impl Env {
     /// collision-free and the held cube not pushed into the table. (The
     /// scripted teacher screens its moves with it.)
     pub fn clear_at(&self, q: &JointVector) -> bool {
-        if !self.chain.within_limits(q) {
-            return false;
-        }
-        let m = self.measure(q);
         let task = &self.pool.tasks()[self.task];
-        !m.pushed_into_table && matches!(self.pool.twin(task).collides(&m.state), Ok(None))
+        self.admissible(q)
+            .is_some_and(|m| matches!(self.pool.twin(task).collides(&m.state), Ok(None)))
+    }
+
+    /// The state at `q` when it is within the limits and the held cube is
+    /// not pushed into the table (what [`Env::step`] checks before the twin).
+    fn admissible(&self, q: &JointVector) -> Option<Measured> {
+        if !self.chain.within_limits(q) {
+            return None;
+        }
+        Some(self.measure(q)).filter(|m| !m.pushed_into_table)
     }
 
     /// The least clearance at joints `q` with the current gripper and held
@@ -220,13 +226,7 @@ impl Env {
     /// `None` when [`Env::clear_at`] would refuse `q` (beyond the limits,
     /// the held cube pushed into the table, or a collision).
     pub fn clearance_at(&self, q: &JointVector, cutoff_m: f32) -> Option<f32> {
-        if !self.chain.within_limits(q) {
-            return None;
-        }
-        let m = self.measure(q);
-        if m.pushed_into_table {
-            return None;
-        }
+        let m = self.admissible(q)?;
         let task = &self.pool.tasks()[self.task];
         match self.pool.twin(task).check_within(&m.state, cutoff_m) {
             Ok(c) if c.collision.is_none() => Some(c.clearance_m),

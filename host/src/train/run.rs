@@ -337,6 +337,11 @@ fn train_one(
     };
     let envs = spec.ppo.envs();
     let seed = spec.seed ^ ((c as u64 + 1) << 40) ^ ((spec.start as u64 + 1) << 48);
+    let env_spec = EnvSpec {
+        curriculum: c,
+        start: spec.start,
+        config: spec.env,
+    };
     let (state, mut wall_s) = if files.checkpoint.exists() {
         if !spec.resume {
             return Err(TrainError::WouldOverwrite(files.checkpoint.clone()));
@@ -358,11 +363,6 @@ fn train_one(
         trim_log(&files.log, ck.state.updates)?;
         (ck.state, ck.wall_clock_s)
     } else {
-        let env_spec = EnvSpec {
-            curriculum: c,
-            start: spec.start,
-            config: spec.env,
-        };
         let norm = if spec.ppo.extra.normalize_observations {
             ObsNorm::from_teacher(
                 Arc::clone(pool),
@@ -376,11 +376,6 @@ fn train_one(
             ObsNorm::identity()
         };
         (TrainState::new(init, envs, seed, norm), 0.0)
-    };
-    let env_spec = EnvSpec {
-        curriculum: c,
-        start: spec.start,
-        config: spec.env,
     };
     let mut trainer = Trainer::new(
         Arc::clone(pool),

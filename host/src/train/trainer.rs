@@ -91,13 +91,12 @@ impl TrainState {
     /// curriculum's own normalised input, not of the raw one), fresh
     /// optimisers, counters at zero.
     pub fn new(init: Option<(MlpWeights, MlpWeights)>, envs: usize, seed: u64, obs_norm: ObsNorm) -> Self {
-        let (actor, critic) = match init {
-            Some((a, c)) => (a, c),
-            None => (
+        let (actor, critic) = init.unwrap_or_else(|| {
+            (
                 init_mlp(&[OBS_DIM, HIDDEN, HIDDEN, ACT_DIM], 0.01, seed ^ 0xA),
                 init_mlp(&[OBS_DIM, HIDDEN, HIDDEN, 1], 1.0, seed ^ 0xC),
-            ),
-        };
+            )
+        });
         Self {
             obs_norm,
             adam_actor: Adam::new(&actor),
@@ -112,14 +111,10 @@ impl TrainState {
         }
     }
 
-    /// The policy on raw observations (what is exported and carried on).
+    /// The policy on raw observations (what is exported; the next
+    /// curriculum carries on from [`TrainState::actor`] itself).
     pub fn policy(&self) -> MlpWeights {
         self.obs_norm.fold(&self.actor)
-    }
-
-    /// The value network on raw observations.
-    pub fn value(&self) -> MlpWeights {
-        self.obs_norm.fold(&self.critic)
     }
 
     /// Checks the networks' shapes and the optimisers and samplers against them.
