@@ -23,6 +23,7 @@
 )]
 
 mod ccd;
+mod clearance;
 pub mod controller;
 mod error;
 mod ik;
@@ -31,6 +32,7 @@ mod observation;
 pub mod policy;
 mod yaw;
 
+pub use clearance::{box_signed_distance_m, clearance_points_tcp, clearances_m, observed_opening_m};
 pub use controller::{
     Command, ConfigError, Controller, ControllerConfig, Fault, LoadError, State, Status, StepInput, StepOutput,
 };
@@ -38,7 +40,8 @@ pub use error::IkError;
 pub use ik::{IkConfig, IkResult, IkSolver, IkState, MAX_TARGET_DISTANCE_M, PoseTarget};
 pub use kinematics::{Chain, Frames, Iso};
 pub use observation::{
-    OBS_COLLIDED, OBS_GOAL_JOINTS, OBS_GOAL_REL, OBS_GRIPPER_CLOSED, OBS_GRIPPER_ROT, OBS_HOLDING, OBS_JOINTS,
-    OBS_OBSTACLES_REL, OBS_PLACE, OBS_TARGET, OBS_TARGET_ROT, OBS_TCP, build_observation, build_observation_at,
+    OBS_CLEARANCE, OBS_COLLIDED, OBS_GOAL_JOINTS, OBS_GOAL_REL, OBS_GRIPPER_CLOSED, OBS_GRIPPER_ROT, OBS_HOLDING,
+    OBS_JOINTS, OBS_OBSTACLES_REL, OBS_PLACE, OBS_TARGET, OBS_TARGET_ROT, OBS_TCP, build_observation,
+    build_observation_at,
 };
 pub use yaw::{cube_yaw_nearest_rad, tool_yaw_and_tilt_rad, wrap_pi};

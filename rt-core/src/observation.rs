@@ -13,8 +13,9 @@
 
 use core::f32::consts::PI;
 
-use twinarm_shared::{JointVector, OBS_DIM, OBS_OBSTACLES, SceneSnapshot};
+use twinarm_shared::{JointVector, OBS_CLEARANCES, OBS_DIM, OBS_OBSTACLES, SceneSnapshot};
 
+use crate::clearance::clearances_m;
 use crate::kinematics::{Chain, Iso};
 use crate::yaw::{cube_yaw_nearest_rad, tool_yaw_and_tilt_rad};
 
@@ -43,6 +44,9 @@ pub const OBS_OBSTACLES_REL: usize = 24;
 pub const OBS_GOAL_REL: usize = 30;
 /// Segment goal joints relative to the joints, `(q_goal - q) / pi`, 6 values.
 pub const OBS_GOAL_JOINTS: usize = 33;
+/// Clearances of the gripper's and the held cube's points to the nearest
+/// obstacle (metres, clamped; [`crate::clearances_m`]), 12 values.
+pub const OBS_CLEARANCE: usize = 39;
 
 fn flag(b: bool) -> f32 {
     if b { 1.0 } else { 0.0 }
@@ -59,13 +63,14 @@ pub fn build_observation(
     snapshot: &SceneSnapshot,
 ) -> [f32; OBS_DIM] {
     let tcp = chain.tcp(joints);
-    build_observation_at(&tcp, joints, gripper_closed, holding, collided, snapshot)
+    build_observation_at(chain, &tcp, joints, gripper_closed, holding, collided, snapshot)
 }
 
 /// As [`build_observation`] with the TCP frame at `joints` already computed
 /// (`tcp` must be `chain.tcp(joints)`): a caller that needs the TCP anyway
 /// pays for one forward kinematics per step, not two.
 pub fn build_observation_at(
+    chain: &Chain,
     tcp: &Iso,
     joints: &JointVector,
     gripper_closed: bool,
@@ -117,6 +122,8 @@ pub fn build_observation_at(
     {
         *dst = (g - q) / PI;
     }
+    let c = clearances_m(tcp, chain.tool(), gripper_closed, holding, snapshot);
+    o[OBS_CLEARANCE..OBS_CLEARANCE + OBS_CLEARANCES].copy_from_slice(&c);
     o
 }
 
@@ -202,7 +209,16 @@ mod tests {
         for (k, (g, q)) in s.goal_joints_rad.iter().zip(q().rad).enumerate() {
             assert!((o[OBS_GOAL_JOINTS + k] * PI - (g - q)).abs() < 1e-6, "goal joint {k}");
         }
-        assert_eq!(OBS_GOAL_JOINTS + 6, OBS_DIM);
+        // clearances: each point's distance to the one present obstacle, by the box formula
+        let pts = crate::clearance::clearance_points_tcp(&twinarm_shared::PAPER_CELL, chain.tool(), 0.045);
+        for (k, p) in pts.iter().enumerate() {
+            let w = f.tcp.r * p + f.tcp.t;
+            let d = crate::clearance::box_signed_distance_m(&w, &[-0.1, 0.45, 0.045], &[0.03, 0.03, 0.045]);
+            let want = d.clamp(twinarm_shared::CLEARANCE_FLOOR_M, twinarm_shared::CLEARANCE_CAP_M);
+            assert!((o[OBS_CLEARANCE + k] - want).abs() < 1e-6, "clearance {k}");
+        }
+        assert_eq!(OBS_GOAL_JOINTS + 6, OBS_CLEARANCE);
+        assert_eq!(OBS_CLEARANCE + OBS_CLEARANCES, OBS_DIM);
     }
 
     #[test]
@@ -221,7 +237,7 @@ mod tests {
     fn the_precomputed_tcp_form_gives_the_same_bits() {
         let chain = Chain::new(&JAKA_ZU3).unwrap();
         let a = build_observation(&chain, &q(), false, false, false, &snapshot());
-        let b = build_observation_at(&chain.tcp(&q()), &q(), false, false, false, &snapshot());
+        let b = build_observation_at(&chain, &chain.tcp(&q()), &q(), false, false, false, &snapshot());
         assert_eq!(a.map(f32::to_bits), b.map(f32::to_bits));
     }
 }

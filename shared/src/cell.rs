@@ -51,6 +51,14 @@ impl GripperSpec {
     }
 }
 
+impl CellSpec {
+    /// The finger gap while approaching a cube: the cube's width and 15 mm,
+    /// at most the gripper's full opening, metres.
+    pub fn approach_opening_m(&self) -> f32 {
+        (self.cube_size_m[0] + 0.015).min(self.gripper.max_opening_m)
+    }
+}
+
 /// The fixed facts of the cell.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(

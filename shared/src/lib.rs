@@ -41,7 +41,8 @@ pub use plan::{
     Segment, TrajectoryDigest, trajectory_digest,
 };
 pub use policy_io::{
-    ACT_DIM, GRIPPER_CHOICES, HIDDEN, JOINT_CHOICES, JOINT_STEP_RAD, OBS_DIM, OBS_OBSTACLES, SceneSnapshot,
+    ACT_DIM, CLEARANCE_CAP_M, CLEARANCE_FLOOR_M, GRIPPER_CHOICES, HIDDEN, JOINT_CHOICES, JOINT_STEP_RAD,
+    OBS_CLEARANCES, OBS_DIM, OBS_OBSTACLES, SceneSnapshot,
 };
 pub use pose::Pose;
 pub use robot_model::{

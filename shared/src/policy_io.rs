@@ -26,7 +26,21 @@ pub const OBS_OBSTACLES: usize = 2;
 /// - `30..33` the segment goal (the hand-over point P4) relative to the TCP
 /// - `33..39` the segment goal's joints relative to the joints, / pi
 ///   (`(q_goal - q) / pi`: the configuration the planner hands over at)
-pub const OBS_DIM: usize = 39;
+/// - `39..51` clearances, metres: for each of [`OBS_CLEARANCES`] points of
+///   the gripper and the held cube (left finger tip and root, right finger
+///   tip and root, the palm's four bottom corners, the held cube's four
+///   bottom corners; fingers at the gripper's opening), the signed distance
+///   to the nearest obstacle block (the cell's obstacle size, upright and
+///   unrotated, centred at the snapshot's centres), clamped to
+///   `[CLEARANCE_FLOOR_M, CLEARANCE_CAP_M]`
+pub const OBS_DIM: usize = 51;
+
+/// Gripper and held-cube points whose obstacle clearance the observation carries.
+pub const OBS_CLEARANCES: usize = 12;
+/// Clearances above this are reported as this (far obstacles and absent ones), metres.
+pub const CLEARANCE_CAP_M: f32 = 0.05;
+/// Clearances below this (a point deep inside a block) are reported as this, metres.
+pub const CLEARANCE_FLOOR_M: f32 = -0.02;
 
 /// Choices per joint: -1 degree, stay, +1 degree (paper eq. 6).
 pub const JOINT_CHOICES: usize = 3;

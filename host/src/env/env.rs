@@ -411,6 +411,7 @@ impl Env {
 
     fn observe(&self, tcp: &Iso, collided: bool) -> [f32; OBS_DIM] {
         build_observation_at(
+            &self.chain,
             tcp,
             &self.joints,
             self.gripper_closed,

@@ -37,7 +37,7 @@ impl TaskGeometry {
             pre_height_m: 0.05,
             transfer_z_m: 0.15,
             release_gap_m: 0.0015,
-            approach_opening_m: (cell.cube_size_m[0] + 0.015).min(cell.gripper.max_opening_m),
+            approach_opening_m: cell.approach_opening_m(),
             vertical_step_m: 0.01,
         }
     }

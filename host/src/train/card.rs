@@ -88,7 +88,9 @@ pub fn model_card(spec: &RunSpec, o: &CurriculumOutcome) -> Result<String, Train
          Observation (`twinarm_shared::OBS_DIM`): 0..6 joint angles / pi; 6..9 TCP position (m); \
          9..12 gripper sin yaw, cos yaw, tilt; 12..15 target cube centre (m); 15..18 target sin 4 yaw, \
          cos 4 yaw, gripper-to-cube yaw error; 18..21 place position (m); 21 collision flag; 22 gripper closed; \
-         23 cube held; 24..30 obstacle centres relative to the TCP in the tool frame (m); 30..33 segment goal relative to the TCP (m); 33..39 segment goal joints minus the joints / pi.\n\n\
+         23 cube held; 24..30 obstacle centres relative to the TCP in the tool frame (m); 30..33 segment goal relative to the TCP (m); 33..39 segment goal joints minus the joints / pi; \
+         39..51 clearances (m, clamped to -0.02..0.05) of the left finger tip and root, right finger tip and root, \
+         the palm's four bottom corners and the held cube's four bottom corners to the nearest obstacle block.\n\n\
          Action: logits 0..18 are six joints x (-1 degree, stay, +1 degree); 18..20 the gripper (open, close). \
          One categorical per joint and one for the gripper.\n"
     );

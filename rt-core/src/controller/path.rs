@@ -244,7 +244,15 @@ impl PathGenerator {
         let mut snap = *snapshot;
         snap.goal_m = p.goal_m;
         snap.goal_joints_rad = p.goal_joints_rad;
-        let obs = build_observation_at(&tcp, &self.q, self.gripper_closed, self.gripper_closed, false, &snap);
+        let obs = build_observation_at(
+            chain,
+            &tcp,
+            &self.q,
+            self.gripper_closed,
+            self.gripper_closed,
+            false,
+            &snap,
+        );
         let logits = policy.forward(&obs);
         let action = if p.stochastic {
             sample_action(&logits, &mut self.rng)

@@ -1,0 +1,180 @@
+//! The obstacle clearances the observation carries: for fixed points of the
+//! gripper and the held cube, the signed distance to the nearest obstacle
+//! block, computed from the TCP frame and the scene snapshot alone.
+//!
+//! The geometry is the paper's cell ([`PAPER_CELL`]): the gripper's palm and
+//! finger boxes and the obstacle size the policies are trained for. The
+//! snapshot carries obstacle centres only, so the blocks are taken upright
+//! and unrotated (every generated scene's obstacles are). The points sit on
+//! the gripper's centre planes (finger centre lines, palm and held-cube
+//! bottom corners), so a clearance is that of the point, not of the box
+//! around it: the measure a policy needs to tell "closing in" from "clear",
+//! not a collision check (the twin certifies every path).
+
+use nalgebra::Vector3;
+use twinarm_shared::{
+    CLEARANCE_CAP_M, CLEARANCE_FLOOR_M, CellSpec, OBS_CLEARANCES, OBS_OBSTACLES, PAPER_CELL, SceneSnapshot,
+};
+
+use crate::kinematics::Iso;
+
+/// The finger gap the observation assumes: the cube's width while holding,
+/// shut when closed on nothing, the approach opening when open, metres.
+pub fn observed_opening_m(cell: &CellSpec, gripper_closed: bool, holding: bool) -> f32 {
+    match (holding, gripper_closed) {
+        (true, _) => cell.cube_size_m[0],
+        (false, true) => 0.0,
+        (false, false) => cell.approach_opening_m(),
+    }
+}
+
+/// The clearance points in the TCP frame (`tool`: the TCP in the flange
+/// frame), in the layout's order: left finger tip and root, right finger
+/// tip and root, the palm's four bottom corners, the held cube's four
+/// bottom corners (its centre at the TCP, upright in the tool frame).
+pub fn clearance_points_tcp(cell: &CellSpec, tool: &Iso, opening_m: f32) -> [Vector3<f32>; OBS_CLEARANCES] {
+    let g = &cell.gripper;
+    let finger_x = opening_m / 2.0 + g.finger_size_m[0] / 2.0;
+    let (root_z, tip_z) = (g.palm_size_m[2], g.fingertip_length_m());
+    let (px, py) = (g.palm_size_m[0] / 2.0, g.palm_size_m[1] / 2.0);
+    let flange = [
+        [-finger_x, 0.0, tip_z],
+        [-finger_x, 0.0, root_z],
+        [finger_x, 0.0, tip_z],
+        [finger_x, 0.0, root_z],
+        [-px, -py, root_z],
+        [px, -py, root_z],
+        [-px, py, root_z],
+        [px, py, root_z],
+    ];
+    let [cx, cy, cz] = cell.cube_size_m.map(|v| v / 2.0);
+    let mut out = [Vector3::zeros(); OBS_CLEARANCES];
+    for (dst, f) in out.iter_mut().zip(flange.iter()) {
+        // the flange point in the TCP frame: tool^-1 * f
+        *dst = tool.r.transpose() * (Vector3::from(*f) - tool.t);
+    }
+    let cube = [[-cx, -cy, cz], [cx, -cy, cz], [-cx, cy, cz], [cx, cy, cz]];
+    for (dst, c) in out[flange.len()..].iter_mut().zip(cube.iter()) {
+        *dst = Vector3::from(*c);
+    }
+    out
+}
+
+/// Signed distance from `p` to the axis-aligned box at `centre` with
+/// half-extents `half`: positive outside, negative inside, metres.
+pub fn box_signed_distance_m(p: &Vector3<f32>, centre: &[f32; 3], half: &[f32; 3]) -> f32 {
+    let d = [
+        (p.x - centre[0]).abs() - half[0],
+        (p.y - centre[1]).abs() - half[1],
+        (p.z - centre[2]).abs() - half[2],
+    ];
+    let outside = libm::sqrtf(d.iter().map(|v| v.max(0.0) * v.max(0.0)).sum::<f32>());
+    let inside = d[0].max(d[1]).max(d[2]).min(0.0);
+    outside + inside
+}
+
+/// The observation's clearances at TCP frame `tcp` (`tool`: the TCP in the
+/// flange frame): each point's signed distance to the nearest snapshot
+/// obstacle, clamped to `[CLEARANCE_FLOOR_M, CLEARANCE_CAP_M]`. No
+/// allocation; non-finite inputs give non-finite (or clamped) entries.
+pub fn clearances_m(
+    tcp: &Iso,
+    tool: &Iso,
+    gripper_closed: bool,
+    holding: bool,
+    snapshot: &SceneSnapshot,
+) -> [f32; OBS_CLEARANCES] {
+    let cell = &PAPER_CELL;
+    let half = cell.obstacle_size_m.map(|v| v / 2.0);
+    let points = clearance_points_tcp(cell, tool, observed_opening_m(cell, gripper_closed, holding));
+    let mut out = [CLEARANCE_CAP_M; OBS_CLEARANCES];
+    for (dst, p) in out.iter_mut().zip(points.iter()) {
+        let w = tcp.r * p + tcp.t;
+        let mut near = CLEARANCE_CAP_M;
+        for ob in snapshot.obstacles_m.iter().take(OBS_OBSTACLES) {
+            near = near.min(box_signed_distance_m(&w, ob, &half));
+        }
+        *dst = near.max(CLEARANCE_FLOOR_M);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kinematics::Chain;
+    use twinarm_shared::{JAKA_ZU3, JointVector};
+
+    #[test]
+    fn box_distance_matches_hand_computed_values() {
+        let c = [0.0, 0.0, 0.0];
+        let h = [0.03, 0.03, 0.045];
+        // straight out from a face
+        let d = box_signed_distance_m(&Vector3::new(0.05, 0.0, 0.0), &c, &h);
+        assert!((d - 0.02).abs() < 1e-6, "{d}");
+        // off a corner: sqrt(0.01^2 + 0.02^2 + 0.005^2)
+        let d = box_signed_distance_m(&Vector3::new(0.04, -0.05, 0.05), &c, &h);
+        assert!((d - 0.000_525f32.sqrt()).abs() < 1e-6, "{d}");
+        // inside: the nearest face is 5 mm away
+        let d = box_signed_distance_m(&Vector3::new(0.025, 0.0, 0.0), &c, &h);
+        assert!((d + 0.005).abs() < 1e-6, "{d}");
+    }
+
+    #[test]
+    fn opening_follows_the_gripper_state() {
+        let cell = &PAPER_CELL;
+        assert!((observed_opening_m(cell, true, true) - 0.03).abs() < 1e-6);
+        assert_eq!(observed_opening_m(cell, true, false), 0.0);
+        assert!((observed_opening_m(cell, false, false) - 0.045).abs() < 1e-6);
+    }
+
+    #[test]
+    fn points_sit_where_the_gripper_is() {
+        let chain = Chain::new(&JAKA_ZU3).unwrap();
+        let pts = clearance_points_tcp(&PAPER_CELL, chain.tool(), 0.045);
+        // the TCP is 145 mm out along the flange's z; fingertips at 160 mm
+        let tip = pts[0];
+        assert!((tip - Vector3::new(-0.0275, 0.0, 0.015)).norm() < 1e-6, "{tip}");
+        assert!((pts[3] - Vector3::new(0.0275, 0.0, -0.04)).norm() < 1e-6);
+        assert!((pts[7] - Vector3::new(0.045, 0.025, -0.04)).norm() < 1e-6);
+        assert!((pts[8] - Vector3::new(-0.015, -0.015, 0.03)).norm() < 1e-6);
+    }
+
+    #[test]
+    fn a_fingertip_beside_an_obstacle_reads_its_gap() {
+        let chain = Chain::new(&JAKA_ZU3).unwrap();
+        let q = JointVector::from_rad([1.6, 1.5, -1.6, 1.7, 1.57, 0.2]);
+        let tcp = chain.tcp(&q);
+        let pts = clearance_points_tcp(&PAPER_CELL, chain.tool(), 0.045);
+        let tip = tcp.r * pts[0] + tcp.t;
+        // an obstacle whose +x face is 12 mm from the left fingertip, level with it
+        let ob = [tip.x - 0.012 - 0.03, tip.y, tip.z];
+        let s = SceneSnapshot {
+            target_m: [0.0; 3],
+            target_yaw_rad: 0.0,
+            place_m: [0.0; 3],
+            obstacles_m: [SceneSnapshot::FAR_M, ob],
+            goal_m: [0.0; 3],
+            goal_joints_rad: [0.0; 6],
+        };
+        let c = clearances_m(&tcp, chain.tool(), false, false, &s);
+        assert!((c[0] - 0.012).abs() < 1e-5, "{c:?}");
+        assert!(c.iter().all(|v| (CLEARANCE_FLOOR_M..=CLEARANCE_CAP_M).contains(v)));
+        // every point is at least as far as the brute-force distance says
+        for (k, p) in pts.iter().enumerate() {
+            let w = tcp.r * p + tcp.t;
+            let want = box_signed_distance_m(&w, &ob, &[0.03, 0.03, 0.045]).clamp(CLEARANCE_FLOOR_M, CLEARANCE_CAP_M);
+            assert_eq!(c[k], want);
+        }
+        // nothing near: every entry is the cap
+        let far = SceneSnapshot {
+            obstacles_m: [SceneSnapshot::FAR_M; 2],
+            ..s
+        };
+        assert!(
+            clearances_m(&tcp, chain.tool(), false, false, &far)
+                .iter()
+                .all(|v| *v == CLEARANCE_CAP_M)
+        );
+    }
+}
