@@ -158,7 +158,7 @@ impl Default for EnvConfig {
                 approach_min_clearance_m: 0.01,
             },
             scenes: ScenesConfig {
-                count: 16,
+                count: 64,
                 first_seed: 1000,
             },
         }

@@ -504,7 +504,7 @@ mod tests {
         q.obs_offset[9] = 0.0;
         q.obs_offset.pop();
         assert!(
-            matches!(q.validate_policy(), Err(QuantizeError::Shape(m)) if m.contains("38 observation offsets, expected 39"))
+            matches!(q.validate_policy(), Err(QuantizeError::Shape(m)) if m.contains(&format!("{} observation offsets, expected {OBS_DIM}", OBS_DIM - 1)))
         );
     }
 

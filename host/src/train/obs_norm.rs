@@ -220,6 +220,6 @@ mod tests {
         n.inv_std[3] = 0.0;
         assert!(n.validate().is_err());
         n.inv_std.pop();
-        assert!(n.validate().unwrap_err().contains("38 scales"));
+        assert!(n.validate().unwrap_err().contains(&format!("{} scales", OBS_DIM - 1)));
     }
 }
