@@ -4,7 +4,7 @@
 use std::sync::Arc;
 
 use nalgebra::Vector3;
-use twinarm_rt_core::{Chain, Iso, build_observation_at};
+use twinarm_rt_core::{Chain, Iso, build_observation_at, observed_opening_m};
 use twinarm_shared::{JOINT_COUNT, JOINT_STEP_RAD, JointVector, OBS_DIM, SceneSnapshot};
 
 use super::config::EnvConfig;
@@ -353,25 +353,19 @@ impl Env {
         let task = &self.pool.tasks()[self.task];
         let cell = self.pool.cell();
         let half = cell.cube_size_m[2] / 2.0;
-        let (opening_m, grasp, held_centre, pushed) = match self.held {
+        // the finger gap the observation's clearances assume, so the twin checks the same fingers
+        let opening_m = observed_opening_m(cell, self.gripper_closed, self.held.is_some());
+        let (grasp, held_centre, pushed) = match self.held {
             Some(h) => {
                 let centre = tcp.compose(&h.tcp_to_cube).t;
                 let above = centre.z - half;
                 (
-                    cell.cube_size_m[0],
                     Grasp::Holding(h.with_resting(above < RESTING_BAND_M)),
                     Some(centre),
                     above < -RESTING_BAND_M,
                 )
             }
-            None => {
-                let open = if self.gripper_closed {
-                    0.0
-                } else {
-                    self.pool.geometry().approach_opening_m
-                };
-                (open, Grasp::AtCube(task.cube.id), None, false)
-            }
+            None => (Grasp::AtCube(task.cube.id), None, false),
         };
         Measured {
             tcp,
