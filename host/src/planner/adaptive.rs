@@ -53,6 +53,26 @@ const MAX_SHORTCUT: usize = 32;
 /// point past the collision ends the try.
 const INTERCEPT_EVERY: usize = 4;
 
+/// `items` with those whose clearance (`clearance_of`, metres) is at least
+/// `need_m` first, each group kept in its order.
+fn roomy_first<T, E>(
+    items: Vec<T>,
+    need_m: f32,
+    mut clearance_of: impl FnMut(&T) -> Result<f32, E>,
+) -> Result<Vec<T>, E> {
+    let mut roomy = Vec::with_capacity(items.len());
+    let mut tight = Vec::new();
+    for item in items {
+        if clearance_of(&item)? >= need_m {
+            roomy.push(item);
+        } else {
+            tight.push(item);
+        }
+    }
+    roomy.extend(tight);
+    Ok(roomy)
+}
+
 /// The policy's repair of one grasp's IK plan, between its tries.
 struct GraspRepair {
     /// The grasp.
@@ -449,18 +469,11 @@ impl AdaptiveMethod {
         }
         // those with room to move first (the policy's training starts have it), in order
         let need = self.env.adaptive.approach_min_clearance_m;
-        let mut roomy = Vec::with_capacity(handovers.len());
-        let mut tight = Vec::new();
-        for h in handovers {
-            let c = twin.check_within(&free(h.joints), need).map_err(ScreenError::from)?;
-            if c.clearance_m >= need {
-                roomy.push(h)
-            } else {
-                tight.push(h)
-            }
-        }
-        roomy.extend(tight);
-        let handovers = roomy;
+        let handovers = roomy_first(handovers, need, |h| {
+            twin.check_within(&free(h.joints), need)
+                .map(|c| c.clearance_m)
+                .map_err(ScreenError::from)
+        })?;
         let pool = TaskPool::for_plan(&self.model, &self.cell, scene, cube, &ik)?;
         // P4 candidates: the IK pre-grasp and its descent, up to the grasp
         let q_pre_at = pre_grasp_index(&ik);
@@ -728,4 +741,31 @@ fn shortcut(twin: &Twin, p1: JointVector, path: &[JointVector], open: f32, cube:
         i = next + 1;
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hand_over_points_with_room_come_first_each_group_in_order() {
+        // (name, clearance m): the planner's order is the fractions', then roomy before tight
+        let items = vec![
+            ("0.6", 0.004),
+            ("0.45", 0.02),
+            ("0.3", 0.01),
+            ("0.15", 0.0),
+            ("0.0", 0.05),
+        ];
+        let got = roomy_first(items, 0.01, |h| Ok::<f32, ()>(h.1)).unwrap();
+        let names: Vec<&str> = got.iter().map(|h| h.0).collect();
+        assert_eq!(names, ["0.45", "0.3", "0.0", "0.6", "0.15"]);
+    }
+
+    #[test]
+    fn a_failed_clearance_query_is_passed_on() {
+        let items = vec![1, 2, 3];
+        let got = roomy_first(items, 0.01, |&i| if i == 2 { Err("twin refused") } else { Ok(1.0) });
+        assert_eq!(got, Err("twin refused"));
+    }
 }
