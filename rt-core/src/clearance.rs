@@ -4,8 +4,9 @@
 //!
 //! The geometry is the paper's cell ([`PAPER_CELL`]): the gripper's palm and
 //! finger boxes and the obstacle size the policies are trained for. The
-//! snapshot carries obstacle centres only, so the blocks are taken upright
-//! and unrotated (every generated scene's obstacles are). The points sit on
+//! blocks stand upright at the snapshot's centres, turned by its yaws
+//! (every generated scene's obstacles have yaw 0, where the turn leaves the
+//! distance bit for bit as an axis-aligned box's). The points sit on
 //! the gripper's centre planes (finger centre lines, palm and held-cube
 //! bottom corners), so a clearance is that of the point, not of the box
 //! around it: the measure a policy needs to tell "closing in" from "clear",
@@ -73,6 +74,16 @@ pub fn box_signed_distance_m(p: &Vector3<f32>, centre: &[f32; 3], half: &[f32; 3
     outside + inside
 }
 
+/// Signed distance from `p` to the upright box at `centre` turned by
+/// `yaw_rad` about the vertical, half-extents `half` in its own frame, metres.
+pub fn turned_box_signed_distance_m(p: &Vector3<f32>, centre: &[f32; 3], yaw_rad: f32, half: &[f32; 3]) -> f32 {
+    let (s, c) = libm::sincosf(yaw_rad);
+    let (dx, dy) = (p.x - centre[0], p.y - centre[1]);
+    // the offset in the box's frame: rotated by -yaw
+    let local = Vector3::new(c * dx + s * dy, -s * dx + c * dy, p.z - centre[2]);
+    box_signed_distance_m(&local, &[0.0; 3], half)
+}
+
 /// The observation's clearances at TCP frame `tcp` (`tool`: the TCP in the
 /// flange frame): each point's signed distance to the nearest snapshot
 /// obstacle, clamped to `[CLEARANCE_FLOOR_M, CLEARANCE_CAP_M]`. No
@@ -91,8 +102,9 @@ pub fn clearances_m(
     for (dst, p) in out.iter_mut().zip(points.iter()) {
         let w = tcp.r * p + tcp.t;
         let mut near = CLEARANCE_CAP_M;
-        for ob in snapshot.obstacles_m.iter().take(OBS_OBSTACLES) {
-            near = near.min(box_signed_distance_m(&w, ob, &half));
+        let blocks = snapshot.obstacles_m.iter().zip(snapshot.obstacle_yaw_rad.iter());
+        for (ob, yaw) in blocks.take(OBS_OBSTACLES) {
+            near = near.min(turned_box_signed_distance_m(&w, ob, *yaw, &half));
         }
         *dst = near.max(CLEARANCE_FLOOR_M);
     }
@@ -118,6 +130,30 @@ mod tests {
         // inside: the nearest face is 5 mm away
         let d = box_signed_distance_m(&Vector3::new(0.025, 0.0, 0.0), &c, &h);
         assert!((d + 0.005).abs() < 1e-6, "{d}");
+    }
+
+    #[test]
+    fn a_turned_box_is_the_axis_aligned_one_seen_from_its_frame() {
+        let (c, h) = ([0.1, 0.45, 0.045], [0.03, 0.03, 0.045]);
+        let p = Vector3::new(0.16, 0.47, 0.02);
+        // yaw 0: the same bits as the axis-aligned box
+        assert_eq!(
+            turned_box_signed_distance_m(&p, &c, 0.0, &h),
+            box_signed_distance_m(&p, &c, &h)
+        );
+        // turned 45 degrees, a point on the box's +x diagonal axis 50 mm out from
+        // the centre is 50 - 30 = 20 mm from the face
+        let a = core::f32::consts::FRAC_PI_4;
+        let q = Vector3::new(c[0] + 0.05 * a.cos(), c[1] + 0.05 * a.sin(), c[2]);
+        let d = turned_box_signed_distance_m(&q, &c, a, &h);
+        assert!((d - 0.02).abs() < 1e-6, "{d}");
+        // the unturned box's corner is nearer: sqrt(2) (50 / sqrt(2) - 30) = 7.6 mm
+        let ax = box_signed_distance_m(&q, &c, &h);
+        let want = 2f32.sqrt() * (0.05 / 2f32.sqrt() - 0.03);
+        assert!((ax - want).abs() < 1e-6, "{ax}");
+        // a quarter turn of a square block changes nothing (to rounding)
+        let quarter = turned_box_signed_distance_m(&p, &c, core::f32::consts::FRAC_PI_2, &h);
+        assert!((quarter - box_signed_distance_m(&p, &c, &h)).abs() < 1e-6);
     }
 
     #[test]
@@ -154,6 +190,7 @@ mod tests {
             target_yaw_rad: 0.0,
             place_m: [0.0; 3],
             obstacles_m: [SceneSnapshot::FAR_M, ob],
+            obstacle_yaw_rad: [0.0; twinarm_shared::OBS_OBSTACLES],
             goal_m: [0.0; 3],
             goal_joints_rad: [0.0; 6],
         };
@@ -169,6 +206,7 @@ mod tests {
         // nothing near: every entry is the cap
         let far = SceneSnapshot {
             obstacles_m: [SceneSnapshot::FAR_M; 2],
+            obstacle_yaw_rad: [0.0; twinarm_shared::OBS_OBSTACLES],
             ..s
         };
         assert!(

@@ -32,7 +32,9 @@ mod observation;
 pub mod policy;
 mod yaw;
 
-pub use clearance::{box_signed_distance_m, clearance_points_tcp, clearances_m, observed_opening_m};
+pub use clearance::{
+    box_signed_distance_m, clearance_points_tcp, clearances_m, observed_opening_m, turned_box_signed_distance_m,
+};
 pub use controller::{
     Command, ConfigError, Controller, ControllerConfig, Fault, LoadError, State, Status, StepInput, StepOutput,
 };

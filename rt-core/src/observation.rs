@@ -139,6 +139,7 @@ mod tests {
             target_yaw_rad: 0.3,
             place_m: [0.0, -0.5, 0.0315],
             obstacles_m: [[-0.1, 0.45, 0.045], SceneSnapshot::FAR_M],
+            obstacle_yaw_rad: [0.0; twinarm_shared::OBS_OBSTACLES],
             goal_m: [0.1, 0.45, 0.035],
             goal_joints_rad: [1.5, 1.4, -1.5, 1.6, 1.57, 0.1],
         }

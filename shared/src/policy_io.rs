@@ -4,6 +4,9 @@
 //! environment, the ONNX files and the core's integer inference all follow
 //! these constants.
 
+use crate::cell::CellSpec;
+use crate::scene::Scene;
+
 /// Obstacles the observation carries (the paper's two).
 pub const OBS_OBSTACLES: usize = 2;
 
@@ -30,8 +33,8 @@ pub const OBS_OBSTACLES: usize = 2;
 ///   the gripper and the held cube (left finger tip and root, right finger
 ///   tip and root, the palm's four bottom corners, the held cube's four
 ///   bottom corners; fingers at the gripper's opening), the signed distance
-///   to the nearest obstacle block (the cell's obstacle size, upright and
-///   unrotated, centred at the snapshot's centres), clamped to
+///   to the nearest obstacle block (the cell's obstacle size, upright,
+///   at the snapshot's centres and yaws), clamped to
 ///   `[CLEARANCE_FLOOR_M, CLEARANCE_CAP_M]`
 pub const OBS_DIM: usize = 51;
 
@@ -68,6 +71,8 @@ pub struct SceneSnapshot {
     pub place_m: [f32; 3],
     /// Obstacle centres, metres (unused slots far away, see [`SceneSnapshot::FAR_M`]).
     pub obstacles_m: [[f32; 3]; OBS_OBSTACLES],
+    /// Obstacle rotations about the vertical, radians (0 in unused slots).
+    pub obstacle_yaw_rad: [f32; OBS_OBSTACLES],
     /// The segment goal (hand-over point) for the TCP, metres.
     pub goal_m: [f32; 3],
     /// The joints whose TCP is the segment goal (the plan's configuration
@@ -78,4 +83,40 @@ pub struct SceneSnapshot {
 impl SceneSnapshot {
     /// Where an absent obstacle is put: far above the cell.
     pub const FAR_M: [f32; 3] = [0.0, 0.0, 10.0];
+
+    /// The snapshot's obstacle slots for `scene`: the first
+    /// [`OBS_OBSTACLES`] blocks' centres (standing on the table, `cell`'s
+    /// height) and yaws; unused slots at [`SceneSnapshot::FAR_M`], yaw 0.
+    pub fn obstacle_slots(cell: &CellSpec, scene: &Scene) -> ([[f32; 3]; OBS_OBSTACLES], [f32; OBS_OBSTACLES]) {
+        let mut centres = [Self::FAR_M; OBS_OBSTACLES];
+        let mut yaws = [0.0; OBS_OBSTACLES];
+        for ((c, y), o) in centres.iter_mut().zip(yaws.iter_mut()).zip(scene.obstacles.iter()) {
+            *c = [o.xy_m[0], o.xy_m[1], cell.obstacle_size_m[2] / 2.0];
+            *y = o.yaw_rad;
+        }
+        (centres, yaws)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+    use crate::cell::PAPER_CELL;
+    use crate::scene::Obstacle;
+
+    #[test]
+    fn obstacle_slots_carry_centres_and_yaws_and_pad_far_away() {
+        let mut scene = Scene::default();
+        scene
+            .obstacles
+            .push(Obstacle {
+                xy_m: [0.1, 0.45],
+                yaw_rad: 0.2,
+            })
+            .unwrap();
+        let (centres, yaws) = SceneSnapshot::obstacle_slots(&PAPER_CELL, &scene);
+        assert_eq!(centres, [[0.1, 0.45, 0.045], SceneSnapshot::FAR_M]);
+        assert_eq!(yaws, [0.2, 0.0]);
+    }
 }

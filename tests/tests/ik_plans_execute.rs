@@ -15,6 +15,7 @@ fn snapshot() -> SceneSnapshot {
         target_yaw_rad: 0.0,
         place_m: [0.0, -0.5, 0.03],
         obstacles_m: [SceneSnapshot::FAR_M; 2],
+        obstacle_yaw_rad: [0.0; twinarm_shared::OBS_OBSTACLES],
         goal_m: [0.0; 3],
         goal_joints_rad: [0.0; 6],
     }

@@ -31,6 +31,7 @@ fn scene() -> SceneSnapshot {
         target_yaw_rad: 0.3,
         place_m: [0.0, -0.5, 0.03],
         obstacles_m: [[-0.1, 0.45, 0.045], [0.1, 0.45, 0.045]],
+        obstacle_yaw_rad: [0.0; twinarm_shared::OBS_OBSTACLES],
         goal_m: [0.1, 0.45, 0.1],
         goal_joints_rad: [0.0; 6],
     }

@@ -2,7 +2,7 @@
 //! reachable cube the IK method's path (the paper's baseline), whose points
 //! the adaptive start hands over from.
 
-use twinarm_shared::{CellSpec, Cube, JointVector, OBS_OBSTACLES, Phase, RobotModel, Scene, SceneSnapshot};
+use twinarm_shared::{CellSpec, Cube, JointVector, Phase, RobotModel, Scene, SceneSnapshot};
 
 use crate::planner::{HOME, IkMethod, PlannedTask, TaskGeometry, TaskWaypoints, first_clear_grasp};
 use crate::scene_gen::{self, SceneMode};
@@ -211,10 +211,7 @@ fn task_of_plan(
     via.extend_from_slice(&place_descent);
     let place_route = Route::through(&via);
     let waypoints = TaskWaypoints::new(cell, geometry, cube);
-    let mut obstacles_m = [SceneSnapshot::FAR_M; OBS_OBSTACLES];
-    for (slot, o) in obstacles_m.iter_mut().zip(scene.obstacles.iter()) {
-        *slot = [o.xy_m[0], o.xy_m[1], cell.obstacle_size_m[2] / 2.0];
-    }
+    let (obstacles_m, obstacle_yaw_rad) = SceneSnapshot::obstacle_slots(cell, scene);
     let half = cell.cube_size_m[2] / 2.0;
     Some(Task {
         scene: k,
@@ -231,6 +228,7 @@ fn task_of_plan(
             target_yaw_rad: cube.yaw_rad,
             place_m: [cell.place_xy_m[0], cell.place_xy_m[1], half + geometry.release_gap_m],
             obstacles_m,
+            obstacle_yaw_rad,
             goal_m: waypoints.grasp,
             goal_joints_rad: q_grasp.rad,
         },

@@ -4,7 +4,7 @@
 //! compared with. A plan whose digest is not its trajectory's is refused here,
 //! before anything is sent.
 
-use twinarm_shared::{CellSpec, JointVector, OBS_OBSTACLES, Plan, Scene, SceneSnapshot, trajectory_digest};
+use twinarm_shared::{CellSpec, JointVector, Plan, Scene, SceneSnapshot, trajectory_digest};
 
 use super::error::RunError;
 use crate::planner::{PlannedTask, TaskGeometry, TaskWaypoints};
@@ -28,16 +28,14 @@ pub fn snapshot(cell: &CellSpec, scene: &Scene, cube: u8) -> Result<SceneSnapsho
     })?;
     let geometry = TaskGeometry::for_cell(cell);
     let waypoints = TaskWaypoints::new(cell, &geometry, c);
-    let mut obstacles_m = [SceneSnapshot::FAR_M; OBS_OBSTACLES];
-    for (slot, o) in obstacles_m.iter_mut().zip(scene.obstacles.iter()) {
-        *slot = [o.xy_m[0], o.xy_m[1], cell.obstacle_size_m[2] / 2.0];
-    }
+    let (obstacles_m, obstacle_yaw_rad) = SceneSnapshot::obstacle_slots(cell, scene);
     let half = cell.cube_size_m[2] / 2.0;
     Ok(SceneSnapshot {
         target_m: [c.xy_m[0], c.xy_m[1], half],
         target_yaw_rad: c.yaw_rad,
         place_m: [cell.place_xy_m[0], cell.place_xy_m[1], half + geometry.release_gap_m],
         obstacles_m,
+        obstacle_yaw_rad,
         goal_m: waypoints.grasp,
         // a policy segment's goal joints replace these, as its goal_m does
         goal_joints_rad: [0.0; 6],

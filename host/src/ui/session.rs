@@ -9,7 +9,7 @@ use std::time::Instant;
 
 use serde_json::{Value, json};
 use tokio::sync::broadcast;
-use twinarm_shared::{CellSpec, GripperCommand, JointVector, OBS_OBSTACLES, Plan, RobotModel, Scene, SceneSnapshot};
+use twinarm_shared::{CellSpec, GripperCommand, JointVector, Plan, RobotModel, Scene, SceneSnapshot};
 
 use super::api::{self, Request, SceneSource};
 use super::executor::{self, ExecConfig, LiveState};
@@ -438,10 +438,7 @@ impl App {
     fn snapshot(&self, scene: &Scene, cube: u8) -> SceneSnapshot {
         let half = self.cell.cube_size_m[2] / 2.0;
         let (xy, yaw) = scene.cube(cube).map_or(([0.0; 2], 0.0), |c| (c.xy_m, c.yaw_rad));
-        let mut obstacles_m = [SceneSnapshot::FAR_M; OBS_OBSTACLES];
-        for (slot, o) in obstacles_m.iter_mut().zip(scene.obstacles.iter()) {
-            *slot = [o.xy_m[0], o.xy_m[1], self.cell.obstacle_size_m[2] / 2.0];
-        }
+        let (obstacles_m, obstacle_yaw_rad) = SceneSnapshot::obstacle_slots(&self.cell, scene);
         SceneSnapshot {
             target_m: [xy[0], xy[1], half],
             target_yaw_rad: yaw,
@@ -451,6 +448,7 @@ impl App {
                 half + self.geometry.release_gap_m,
             ],
             obstacles_m,
+            obstacle_yaw_rad,
             goal_m: [xy[0], xy[1], self.geometry.grasp_z_m],
             // a policy segment's goal joints replace these, as its goal_m does
             goal_joints_rad: [0.0; 6],

@@ -305,6 +305,7 @@ impl<'p> Controller<'p> {
                 target_yaw_rad: 0.0,
                 place_m: [0.0; 3],
                 obstacles_m: [SceneSnapshot::FAR_M; twinarm_shared::OBS_OBSTACLES],
+                obstacle_yaw_rad: [0.0; twinarm_shared::OBS_OBSTACLES],
                 goal_m: [0.0; 3],
                 goal_joints_rad: [0.0; 6],
             },

@@ -337,6 +337,7 @@ mod tests {
             target_yaw_rad: 0.3,
             place_m: [0.0, -0.5, 0.03],
             obstacles_m: [[-0.1, 0.45, 0.045], SceneSnapshot::FAR_M],
+            obstacle_yaw_rad: [0.3, 0.0],
             goal_m: [0.0, 0.4, 0.1],
             goal_joints_rad: [0.1, 0.2, 0.3, 0.4, 0.5, 0.6],
         }

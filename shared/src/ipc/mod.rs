@@ -14,7 +14,7 @@
 //! # fn main() -> Result<(), twinarm_shared::ipc::ChunkError> {
 //! let plan = Plan { cube_id: 1, start: JointVector::ZERO, segments: heapless::Vec::new(), trajectory_digest: 7 };
 //! let scene = SceneSnapshot { target_m: [0.0; 3], target_yaw_rad: 0.0, place_m: [0.0; 3],
-//!     obstacles_m: [SceneSnapshot::FAR_M; 2], goal_m: [0.0; 3], goal_joints_rad: [0.0; 6] };
+//!     obstacles_m: [SceneSnapshot::FAR_M; 2], obstacle_yaw_rad: [0.0; 2], goal_m: [0.0; 3], goal_joints_rad: [0.0; 6] };
 //! let mut buf = [0_u8; twinarm_shared::ipc::MAX_PLAN_BYTES];
 //! let chunks = plan_chunks(42, &plan, &scene, &mut buf)?;
 //! let mut asm = PlanAssembler::new();
@@ -42,7 +42,7 @@ pub use host_to_core::{HostCommand, HostToCore, HostToCoreKind, RobotState};
 
 /// The protocol version both sides must speak; bumped on any change of a
 /// payload's layout or meaning.
-pub const PROTOCOL_VERSION: u16 = 2;
+pub const PROTOCOL_VERSION: u16 = 3;
 
 /// iceoryx2 service carrying [`HostToCore`].
 pub const HOST_TO_CORE_SERVICE: &str = "twinarm/host_to_core";
