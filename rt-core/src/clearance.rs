@@ -77,7 +77,11 @@ pub fn box_signed_distance_m(p: &Vector3<f32>, centre: &[f32; 3], half: &[f32; 3
 /// Signed distance from `p` to the upright box at `centre` turned by
 /// `yaw_rad` about the vertical, half-extents `half` in its own frame, metres.
 pub fn turned_box_signed_distance_m(p: &Vector3<f32>, centre: &[f32; 3], yaw_rad: f32, half: &[f32; 3]) -> f32 {
-    let (s, c) = libm::sincosf(yaw_rad);
+    turned_box_distance_sc_m(p, centre, libm::sincosf(yaw_rad), half)
+}
+
+/// As [`turned_box_signed_distance_m`] with the yaw's sine and cosine given.
+fn turned_box_distance_sc_m(p: &Vector3<f32>, centre: &[f32; 3], (s, c): (f32, f32), half: &[f32; 3]) -> f32 {
     let (dx, dy) = (p.x - centre[0], p.y - centre[1]);
     // the offset in the box's frame: rotated by -yaw
     let local = Vector3::new(c * dx + s * dy, -s * dx + c * dy, p.z - centre[2]);
@@ -98,13 +102,14 @@ pub fn clearances_m(
     let cell = &PAPER_CELL;
     let half = cell.obstacle_size_m.map(|v| v / 2.0);
     let points = clearance_points_tcp(cell, tool, observed_opening_m(cell, gripper_closed, holding));
+    // each block's turn once, not once per point
+    let turns = snapshot.obstacle_yaw_rad.map(libm::sincosf);
     let mut out = [CLEARANCE_CAP_M; OBS_CLEARANCES];
     for (dst, p) in out.iter_mut().zip(points.iter()) {
         let w = tcp.r * p + tcp.t;
         let mut near = CLEARANCE_CAP_M;
-        let blocks = snapshot.obstacles_m.iter().zip(snapshot.obstacle_yaw_rad.iter());
-        for (ob, yaw) in blocks.take(OBS_OBSTACLES) {
-            near = near.min(turned_box_signed_distance_m(&w, ob, *yaw, &half));
+        for (ob, sc) in snapshot.obstacles_m.iter().zip(turns.iter()).take(OBS_OBSTACLES) {
+            near = near.min(turned_box_distance_sc_m(&w, ob, *sc, &half));
         }
         *dst = near.max(CLEARANCE_FLOOR_M);
     }
