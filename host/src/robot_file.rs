@@ -150,8 +150,8 @@ mod tests {
         for (i, (a, b)) in m.joints.iter().zip(JAKA_ZU3.joints.iter()).enumerate() {
             assert_eq!(a, b, "joints[{i}]");
         }
-        for (i, (a, b)) in m.capsules.iter().zip(JAKA_ZU3.capsules.iter()).enumerate() {
-            assert_eq!(a, b, "capsules[{i}]");
+        for (i, (a, b)) in m.link_boxes.iter().zip(JAKA_ZU3.link_boxes.iter()).enumerate() {
+            assert_eq!(a, b, "link_boxes[{i}]");
         }
         assert_eq!(m.tool, JAKA_ZU3.tool);
         assert_eq!(m, JAKA_ZU3);
@@ -211,9 +211,12 @@ mod tests {
 
     #[test]
     fn nan_is_refused_naming_the_field() {
-        let e = parse_err(&edited("radius_m = 0.047", "radius_m = nan"));
+        let e = parse_err(&edited(
+            "max_m = [0.2905, 0.0475, -0.0485]",
+            "max_m = [0.2905, nan, -0.0485]",
+        ));
         assert!(
-            e.contains("capsules[2].radius_m") && e.contains("not a finite number"),
+            e.contains("link_boxes[2].min_m/max_m (Link_2)") && e.contains("not a finite number"),
             "{e}"
         );
     }
@@ -230,9 +233,18 @@ mod tests {
     #[test]
     fn wrong_number_of_joints_is_refused() {
         let start = SHIPPED.find("[[joints]] # joint_6").unwrap();
-        let end = SHIPPED.find("# Collision capsules").unwrap();
+        let end = SHIPPED.find("# Link collision boxes").unwrap();
         let text = format!("{}{}", &SHIPPED[..start], &SHIPPED[end..]);
         let e = parse_err(&text);
         assert!(e.contains("invalid length 5"), "{e}");
+    }
+
+    #[test]
+    fn a_missing_link_box_is_refused() {
+        let start = SHIPPED.find("[[link_boxes]] # Link_6").unwrap();
+        let end = SHIPPED.find("# The tool: CTEK").unwrap();
+        let text = format!("{}{}", &SHIPPED[..start], &SHIPPED[end..]);
+        let e = parse_err(&text);
+        assert!(e.contains("invalid length 6"), "{e}");
     }
 }

@@ -50,9 +50,10 @@ fn swing(half_rad: f32) -> (TwinState, TwinState) {
 
 #[test]
 fn a_thin_wall_between_two_of_ten_samples_is_missed_by_them_and_found_by_certification() {
-    // a wall 5 mm thick, radial, where the gripper passes between samples 4 and 5
+    // a wall 5 mm thick and 20 cm tall, radial, where the gripper passes
+    // between samples 4 and 5
     let mut cell = PAPER_CELL;
-    cell.obstacle_size_m = [0.005, 0.20, 0.30];
+    cell.obstacle_size_m = [0.005, 0.20, 0.20];
     let mut s = Scene::default();
     s.obstacles
         .push(twinarm_shared::Obstacle {

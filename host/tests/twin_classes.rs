@@ -59,7 +59,7 @@ fn a_link_below_the_table_top_collides_with_the_table() {
 
 #[test]
 fn the_base_links_bolted_to_the_table_are_not_checked_against_it() {
-    // Link_0's capsule reaches below the table top; it never counts
+    // Link_0's box reaches below the table top; it never counts
     let c = twin(&scene(&[], &[])).check(&TwinState::new(HOME, OPEN)).unwrap();
     assert_eq!(c.collision, None);
     let (moving, _) = c.closest.unwrap();

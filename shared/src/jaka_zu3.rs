@@ -7,7 +7,7 @@
 // model keeps its digits, so these are not the `core::f32::consts` values.
 #![allow(clippy::approx_constant)]
 
-use crate::robot_model::{Capsule, JointSpec, Origin, RobotModel, ToolSpec};
+use crate::robot_model::{JointSpec, LinkBox, Origin, RobotModel, ToolSpec};
 
 const Z: [f32; 3] = [0.0, 0.0, 1.0];
 
@@ -21,20 +21,17 @@ const fn joint(xyz_m: [f32; 3], rpy_rad: [f32; 3], lower_rad: f32, upper_rad: f3
     }
 }
 
-const fn capsule(link: u8, a_m: [f32; 3], b_m: [f32; 3], radius_m: f32) -> Capsule {
-    Capsule {
-        link,
-        a_m,
-        b_m,
-        radius_m,
-    }
+const fn link_box(min_m: [f32; 3], max_m: [f32; 3]) -> LinkBox {
+    LinkBox { min_m, max_m }
 }
 
 /// The JAKA Zu3 with the CTEK CTP2F50 gripper.
 ///
 /// Joint origins, axes, limits and velocities are the URDF's, digit for digit
-/// (including its 1.5708 for pi/2). Capsules cover the segments between joint
-/// origins with the tube radii of the official STL meshes' bounding boxes.
+/// (including its 1.5708 for pi/2). Each link's collision box is the bounding
+/// box, in its link frame, of the convex hull of the link's official STL mesh
+/// (`assets/robot/zu3_link_hulls.json`), rounded outward to 0.5 mm: it holds
+/// every hull point, so it contains the real link.
 /// The tool lengths are chosen, not measured: measure them on the real cell.
 pub const JAKA_ZU3: RobotModel = RobotModel {
     base: Origin {
@@ -49,15 +46,14 @@ pub const JAKA_ZU3: RobotModel = RobotModel {
         joint([0.0, -0.1175, 0.0], [1.5708, 0.0, 0.0], -6.28, 6.28, 3.84),
         joint([0.0, 0.1065, 0.0], [-1.5708, 0.0, 0.0], -6.28, 6.28, 3.84),
     ],
-    capsules: [
-        capsule(0, [0.0, 0.0, 0.0], [0.0, 0.0, 0.086], 0.0645),
-        capsule(1, [0.0, 0.0, -0.0645], [0.0, 0.0, 0.0], 0.0645),
-        capsule(2, [0.0, 0.0, 0.0], [0.248, 0.0, 0.0], 0.047),
-        capsule(3, [0.0, 0.0, 0.0], [0.228, 0.0, 0.0], 0.0405),
-        capsule(4, [0.0, 0.0, 0.115], [0.0, 0.0, 0.0], 0.035),
-        capsule(4, [0.0, 0.0, 0.0], [0.0, -0.1175, 0.0], 0.035),
-        capsule(5, [0.0, 0.0, 0.0], [0.0, 0.1065, 0.0], 0.035),
-        capsule(6, [0.0, 0.0, -0.0305], [0.0, 0.0, 0.0], 0.034),
+    link_boxes: [
+        link_box([-0.065, -0.0645, -0.0005], [0.065, 0.0645, 0.0865]),
+        link_box([-0.0475, -0.0475, -0.065], [0.0475, 0.053, 0.0595]),
+        link_box([-0.0475, -0.0475, -0.1765], [0.2905, 0.0475, -0.0485]),
+        link_box([-0.041, -0.0405, -0.074], [0.2635, 0.041, 0.051]),
+        link_box([-0.0355, -0.0765, -0.0355], [0.0355, 0.0485, 0.042]),
+        link_box([-0.0355, -0.0645, -0.042], [0.0355, 0.0765, 0.0355]),
+        link_box([-0.034, -0.035, -0.031], [0.034, 0.0345, 0.0005]),
     ],
     tool: ToolSpec {
         tcp: Origin {

@@ -1,7 +1,7 @@
 //! Types shared by the twinarm host and its real-time core.
 //!
 //! Everything here is `no_std`, allocation-free and `Copy`: joint vectors,
-//! poses, and the robot model (joint origins, limits, collision capsules and
+//! poses, and the robot model (joint origins, limits, collision boxes and
 //! the tool), with the JAKA Zu3 built in as a `const`.
 //!
 //! ```
@@ -45,7 +45,5 @@ pub use policy_io::{
     OBS_CLEARANCES, OBS_DIM, OBS_OBSTACLES, SceneSnapshot,
 };
 pub use pose::Pose;
-pub use robot_model::{
-    Capsule, JointSpec, LINK_COUNT, MAX_CAPSULES, ModelError, ModelField, Origin, RobotModel, ToolSpec,
-};
+pub use robot_model::{JointSpec, LINK_COUNT, LinkBox, ModelError, ModelField, Origin, RobotModel, ToolSpec};
 pub use scene::{Cube, Footprint, MAX_CUBES, MAX_OBSTACLES, Obstacle, Scene, SceneError, SceneItem};

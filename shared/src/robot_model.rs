@@ -1,12 +1,9 @@
 //! The robot model as data: joint origins, axes and limits, link collision
-//! capsules and the tool, with validation that names the offending field.
+//! boxes and the tool, with validation that names the offending field.
 
 use core::fmt;
 
 use crate::joints::{JOINT_COUNT, JointVector};
-
-/// Number of collision capsules of the arm (some links carry two).
-pub const MAX_CAPSULES: usize = 8;
 
 /// Number of links, `Link_0` (base) to `Link_6` (flange).
 pub const LINK_COUNT: usize = JOINT_COUNT + 1;
@@ -48,8 +45,9 @@ pub struct JointSpec {
     pub velocity_rad_s: f32,
 }
 
-/// A collision capsule in a link frame: the segment `a_m`..`b_m` swept by a
-/// sphere of `radius_m`.
+/// A link's collision shape: a box, axis-aligned in the link's own frame,
+/// from corner `min_m` to corner `max_m`. It covers the real link when it
+/// contains the convex hull of the link's mesh (every hull point).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(
     feature = "serde",
@@ -57,15 +55,46 @@ pub struct JointSpec {
     serde(deny_unknown_fields)
 )]
 #[repr(C)]
-pub struct Capsule {
-    /// The link that carries it: 0 = `Link_0` (base) .. 6 = `Link_6` (flange).
-    pub link: u8,
-    /// First segment end in the link frame, metres.
-    pub a_m: [f32; 3],
-    /// Second segment end in the link frame, metres.
-    pub b_m: [f32; 3],
-    /// Radius, metres.
-    pub radius_m: f32,
+pub struct LinkBox {
+    /// The smallest corner in the link frame, metres.
+    pub min_m: [f32; 3],
+    /// The largest corner in the link frame, metres.
+    pub max_m: [f32; 3],
+}
+
+impl LinkBox {
+    /// The box's centre in the link frame, metres.
+    pub fn center_m(&self) -> [f32; 3] {
+        [
+            0.5 * (self.min_m[0] + self.max_m[0]),
+            0.5 * (self.min_m[1] + self.max_m[1]),
+            0.5 * (self.min_m[2] + self.max_m[2]),
+        ]
+    }
+
+    /// The box's half sizes along the link frame's axes, metres.
+    pub fn half_extents_m(&self) -> [f32; 3] {
+        [
+            0.5 * (self.max_m[0] - self.min_m[0]),
+            0.5 * (self.max_m[1] - self.min_m[1]),
+            0.5 * (self.max_m[2] - self.min_m[2]),
+        ]
+    }
+
+    /// The signed distance from `p` (link frame, metres) to the box's
+    /// surface: negative inside, 0 on a face, positive outside.
+    pub fn signed_distance_m(&self, p: &[f32; 3]) -> f32 {
+        let c = self.center_m();
+        let h = self.half_extents_m();
+        let q = [
+            abs(p[0] - c[0]) - h[0],
+            abs(p[1] - c[1]) - h[1],
+            abs(p[2] - c[2]) - h[2],
+        ];
+        let outside = [q[0].max(0.0), q[1].max(0.0), q[2].max(0.0)];
+        let inside = q[0].max(q[1]).max(q[2]).min(0.0);
+        norm(&outside) + inside
+    }
 }
 
 /// The tool on the flange (the two-finger gripper).
@@ -98,8 +127,9 @@ pub struct RobotModel {
     pub base: Origin,
     /// Joint 1 to joint 6.
     pub joints: [JointSpec; JOINT_COUNT],
-    /// Collision capsules, each in the frame of the link it names.
-    pub capsules: [Capsule; MAX_CAPSULES],
+    /// One collision box per link, `Link_0` (base) to `Link_6` (flange), each
+    /// in its own link frame.
+    pub link_boxes: [LinkBox; LINK_COUNT],
     /// The tool; the flange frame is the `Link_6` frame.
     pub tool: ToolSpec,
 }
@@ -118,12 +148,8 @@ pub enum ModelField {
     JointLimits(u8),
     /// `joints[i].velocity_rad_s`.
     JointVelocity(u8),
-    /// `capsules[i].link`.
-    CapsuleLink(u8),
-    /// `capsules[i]` ends.
-    CapsuleEnds(u8),
-    /// `capsules[i].radius_m`.
-    CapsuleRadius(u8),
+    /// `link_boxes[i]` (the box of `Link_i`).
+    LinkBox(u8),
     /// `tool.tcp`.
     ToolTcp,
     /// `tool.fingertip_length_m`.
@@ -138,9 +164,7 @@ impl fmt::Display for ModelField {
             Self::JointAxis(i) => write!(f, "joints[{i}].axis (joint_{})", i + 1),
             Self::JointLimits(i) => write!(f, "joints[{i}].lower_rad/upper_rad (joint_{})", i + 1),
             Self::JointVelocity(i) => write!(f, "joints[{i}].velocity_rad_s (joint_{})", i + 1),
-            Self::CapsuleLink(i) => write!(f, "capsules[{i}].link"),
-            Self::CapsuleEnds(i) => write!(f, "capsules[{i}].a_m/b_m"),
-            Self::CapsuleRadius(i) => write!(f, "capsules[{i}].radius_m"),
+            Self::LinkBox(i) => write!(f, "link_boxes[{i}].min_m/max_m (Link_{i})"),
             Self::ToolTcp => write!(f, "tool.tcp"),
             Self::ToolFingertipLength => write!(f, "tool.fingertip_length_m"),
         }
@@ -157,10 +181,10 @@ pub enum ModelError {
     AxisNotUnit(ModelField),
     /// A lower limit is not below its upper limit, or a limit is beyond +-2 turns.
     LimitsInvalid(ModelField),
-    /// A velocity limit, radius or length is zero or negative.
+    /// A velocity limit or length is zero or negative, or a box's `max_m` is
+    /// not above its `min_m` on every axis.
     NotPositive(ModelField),
-    /// A length is implausible for a 3 kg-payload arm (beyond 1 m), or a
-    /// capsule names a link the arm does not have.
+    /// A length is implausible for a 3 kg-payload arm (beyond 1 m).
     OutOfRange(ModelField),
 }
 
@@ -188,8 +212,8 @@ impl fmt::Display for ModelError {
                     "{fl}: lower limit must be below upper limit, both within +-12.57 rad"
                 )
             }
-            Self::NotPositive(fl) => write!(f, "{fl}: must be greater than zero"),
-            Self::OutOfRange(fl) => write!(f, "{fl}: out of range (lengths up to 1 m, links 0..=6)"),
+            Self::NotPositive(fl) => write!(f, "{fl}: must be greater than zero (a box: max_m above min_m)"),
+            Self::OutOfRange(fl) => write!(f, "{fl}: out of range (lengths up to 1 m)"),
         }
     }
 }
@@ -203,6 +227,10 @@ const MAX_LIMIT_RAD: f32 = 4.0 * core::f32::consts::PI;
 
 fn all_finite(values: &[f32]) -> bool {
     values.iter().all(|v| v.is_finite())
+}
+
+fn abs(v: f32) -> f32 {
+    if v < 0.0 { -v } else { v }
 }
 
 fn norm(v: &[f32; 3]) -> f32 {
@@ -254,25 +282,16 @@ impl RobotModel {
                 return Err(ModelError::NotPositive(ModelField::JointVelocity(i)));
             }
         }
-        for (i, c) in self.capsules.iter().enumerate() {
-            let i = i as u8;
-            if usize::from(c.link) >= LINK_COUNT {
-                return Err(ModelError::OutOfRange(ModelField::CapsuleLink(i)));
+        for (i, b) in self.link_boxes.iter().enumerate() {
+            let field = ModelField::LinkBox(i as u8);
+            if !all_finite(&b.min_m) || !all_finite(&b.max_m) {
+                return Err(ModelError::NotFinite(field));
             }
-            if !all_finite(&c.a_m) || !all_finite(&c.b_m) {
-                return Err(ModelError::NotFinite(ModelField::CapsuleEnds(i)));
+            if norm(&b.min_m) > MAX_LENGTH_M || norm(&b.max_m) > MAX_LENGTH_M {
+                return Err(ModelError::OutOfRange(field));
             }
-            if norm(&c.a_m) > MAX_LENGTH_M || norm(&c.b_m) > MAX_LENGTH_M {
-                return Err(ModelError::OutOfRange(ModelField::CapsuleEnds(i)));
-            }
-            if !c.radius_m.is_finite() {
-                return Err(ModelError::NotFinite(ModelField::CapsuleRadius(i)));
-            }
-            if c.radius_m <= 0.0 {
-                return Err(ModelError::NotPositive(ModelField::CapsuleRadius(i)));
-            }
-            if c.radius_m > MAX_LENGTH_M {
-                return Err(ModelError::OutOfRange(ModelField::CapsuleRadius(i)));
+            if b.min_m.iter().zip(b.max_m.iter()).any(|(lo, hi)| lo >= hi) {
+                return Err(ModelError::NotPositive(field));
             }
         }
         check_origin(&self.tool.tcp, ModelField::ToolTcp)?;
@@ -332,13 +351,29 @@ mod tests {
     }
 
     #[test]
-    fn nan_origin_and_zero_radius_are_refused() {
+    fn nan_origin_and_an_empty_box_are_refused() {
         let mut m = JAKA_ZU3;
         m.joints[4].origin.xyz_m[1] = f32::NAN;
         assert_eq!(m.validate(), Err(ModelError::NotFinite(ModelField::JointOrigin(4))));
         let mut m = JAKA_ZU3;
-        m.capsules[3].radius_m = 0.0;
-        assert_eq!(m.validate(), Err(ModelError::NotPositive(ModelField::CapsuleRadius(3))));
+        m.link_boxes[3].max_m[1] = m.link_boxes[3].min_m[1];
+        assert_eq!(m.validate(), Err(ModelError::NotPositive(ModelField::LinkBox(3))));
+        let mut m = JAKA_ZU3;
+        m.link_boxes[5].min_m[0] = f32::INFINITY;
+        assert_eq!(m.validate(), Err(ModelError::NotFinite(ModelField::LinkBox(5))));
+    }
+
+    #[test]
+    fn a_box_s_signed_distance_is_negative_inside_and_the_gap_outside() {
+        let b = LinkBox {
+            min_m: [-1.0, -2.0, 0.0],
+            max_m: [1.0, 2.0, 4.0],
+        };
+        assert_eq!(b.center_m(), [0.0, 0.0, 2.0]);
+        assert_eq!(b.half_extents_m(), [1.0, 2.0, 2.0]);
+        assert!((b.signed_distance_m(&[0.0, 0.0, 2.0]) + 1.0).abs() < 1e-6);
+        assert!(b.signed_distance_m(&[1.0, 0.0, 2.0]).abs() < 1e-6);
+        assert!((b.signed_distance_m(&[4.0, 6.0, 2.0]) - 5.0).abs() < 1e-5);
     }
 
     #[test]

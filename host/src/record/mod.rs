@@ -12,7 +12,7 @@
 //!   "format": "twinarm-recording",        // always this string
 //!   "version": 1,                         // RECORDING_VERSION; others are refused
 //!   "source": "experiment",               // what wrote it: plan | experiment | ui | run
-//!   "robot": { ...RobotModel... },        // the arm (joints, capsules, tool), as the robot file
+//!   "robot": { ...RobotModel... },        // the arm (joints, link boxes, tool), as the robot file
 //!   "cell": { ...CellSpec... },           // table, areas, sizes, place target, gripper
 //!   "scenes": [ { "group": 1, "scene": { "cubes": [...], "obstacles": [...] } } ],
 //!   "tasks": [ {

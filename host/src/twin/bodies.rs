@@ -1,15 +1,15 @@
-//! The moving bodies: link capsules, the gripper's palm and fingers, the held
+//! The moving bodies: link boxes, the gripper's palm and fingers, the held
 //! cube; each in the frame of the link that carries it, posed into the world
 //! from the forward kinematics.
 
 use nalgebra::{Matrix3, Vector3};
 use twinarm_rt_core::{Frames, Iso};
-use twinarm_shared::{Capsule, GripperSpec};
+use twinarm_shared::{GripperSpec, LINK_COUNT, LinkBox};
 
 use super::body::Body;
 
-/// Most moving bodies at once: the model's capsules, palm, two fingers, held cube.
-pub(crate) const MAX_BODIES: usize = twinarm_shared::MAX_CAPSULES + 4;
+/// Most moving bodies at once: the model's link boxes, palm, two fingers, held cube.
+pub(crate) const MAX_BODIES: usize = LINK_COUNT + 4;
 
 /// The link that carries the gripper and the held cube (the flange).
 pub(crate) const FLANGE_LINK: u8 = 6;
@@ -108,18 +108,18 @@ impl MovingBody {
         ignores_cube: None,
     };
 
-    /// The body from one of the model's capsules, with `margin_m`.
-    pub(crate) fn link_capsule(c: &Capsule, margin_m: f32) -> Self {
+    /// Link `link`'s body from the model's box, with `margin_m`.
+    pub(crate) fn link_box(link: u8, b: &LinkBox, margin_m: f32) -> Self {
         Self {
-            body: Body::Link(c.link),
-            link: c.link,
-            local: Shape::Capsule {
-                a: Vector3::from(c.a_m),
-                b: Vector3::from(c.b_m),
-                radius: c.radius_m,
+            body: Body::Link(link),
+            link,
+            local: Shape::Cuboid {
+                rot: Matrix3::identity(),
+                center: Vector3::from(b.center_m()),
+                half: Vector3::from(b.half_extents_m()),
             },
             margin_m,
-            table_margin_m: if c.link <= 1 { None } else { Some(margin_m) },
+            table_margin_m: if link <= 1 { None } else { Some(margin_m) },
             ignores_cube: None,
         }
     }

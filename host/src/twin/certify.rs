@@ -28,6 +28,12 @@
 //! clearance along the whole motion) or a measured clearance falls below
 //! `epsilon` (reported as a collision at that `s`, naming the pair). Each
 //! advance is at least `epsilon / (2 V_b)`, so it always ends.
+//!
+//! The robot's pairs with itself keep horizons of their own. For a body on
+//! link `h` against a link `l < h`, only the joints between them move one
+//! relative to the other: in link `l`'s frame no point of the body moves
+//! faster than `V_lh = sum_{l <= j < h} |dq_j| L_jb` (plus a finger's slide),
+//! so a pair with clearance `c` at `s` is clear up to `s + c / V_lh`.
 
 use nalgebra::Vector3;
 use twinarm_rt_core::Frames;
@@ -39,6 +45,7 @@ use super::check::ignores;
 use super::digital_twin::Twin;
 use super::distance::{aabb_gap_sq, exact, lower_bound, table_distance, table_lower_bound, tight_lower_bound};
 use super::error::TwinError;
+use super::self_collision;
 use super::state::{Grasp, TwinState};
 
 /// A motion or path proven clear.
@@ -140,9 +147,23 @@ struct Slot {
     horizon: f32,
 }
 
+/// A counted pair of moving bodies and the motion parameter up to which it
+/// is proven clear.
+#[derive(Clone, Copy, Debug)]
+struct PairSlot {
+    /// Indices into the body set.
+    a: u8,
+    b: u8,
+    /// Proven clear on `[0, horizon]`.
+    horizon: f32,
+}
+
 /// The speed bounds of one body along one motion.
 #[derive(Clone, Copy, Debug, Default)]
 struct BodySpeed {
+    /// The body's farthest point from its link frame origin (a finger at
+    /// the wider of the two openings), metres.
+    reach: f32,
     /// `V_b = sum_j |dq_j| L_jb` plus the finger slide: the
     /// configuration-free bound on any point's speed, metres per unit of `s`.
     total: f32,
@@ -337,6 +358,58 @@ impl Motion<'_> {
     }
 }
 
+impl Motion<'_> {
+    /// A bound on how fast any point of one body of pair `a`, `b` moves
+    /// relative to the other, metres per unit of `s`: only the joints between
+    /// their links count.
+    fn pair_speed(&self, a: usize, b: usize) -> f32 {
+        let bodies = self.set.as_slice();
+        let (ba, bb) = (&bodies[a], &bodies[b]);
+        let (low, high) = self_collision::links_of(ba, bb);
+        let upper = if ba.link == high { a } else { b };
+        let sp = &self.speed[upper];
+        let high = usize::from(high).min(JOINT_COUNT);
+        let mut v = sp.slide;
+        for j in usize::from(low)..high {
+            v += self.dq[j].abs() * (self.twin.offsets_m[j][high] + sp.reach);
+        }
+        v
+    }
+
+    /// Measures pair `slot` at `s` (bodies posed from `frames`) and moves its
+    /// horizon on; a collision when the clearance is below epsilon.
+    fn advance_pair(&mut self, slot: &mut PairSlot, s: f32, frames: &Frames) -> Result<(), MotionCollision> {
+        let (a, b) = (usize::from(slot.a), usize::from(slot.b));
+        let (ba, bb) = (self.set.as_slice()[a], self.set.as_slice()[b]);
+        let (pa, pb) = (self.posed(a, s, frames), self.posed(b, s, frames));
+        let v = self.pair_speed(a, b);
+        let m = self_collision::pair_margin(&ba, &bb);
+        let need = (v * (1.0 - s) + self.half_eps).max(self.eps);
+        self.stats.body_checks += 1;
+        let mut c = self_collision::lower_bound(&pa, &pb) - m;
+        if c < need {
+            self.stats.exact_queries += 1;
+            c = self_collision::distance(&pa, &pb) - m;
+            self.stats.min_clearance_m = self.stats.min_clearance_m.min(c);
+        }
+        if c < self.eps {
+            return Err(MotionCollision {
+                segment: self.segment,
+                s,
+                joints: self.joints_at(s),
+                pair: self_collision::ordered(ba.body, bb.body),
+                clearance_m: c,
+            });
+        }
+        slot.horizon = if c >= need || v <= 0.0 {
+            f32::INFINITY
+        } else {
+            s + (c - self.half_eps) / v
+        };
+        Ok(())
+    }
+}
+
 /// A body posed at one `s`, with its speed bounds there.
 #[derive(Clone, Copy, Debug)]
 struct BodyAt {
@@ -482,6 +555,7 @@ impl Twin {
             // axis j turns at most at sum_{i<j} |dq_i|, p - o_j changes at most
             // at sum_{i<j} |dq_i| L_jb + sum_{i>=j} |dq_i| L_ib + slide, and the
             // slide direction turns with the flange
+            sp.reach = reach;
             sp.slide = slide;
             sp.total = slide;
             let turn: f32 = dq.iter().take(k).map(|d| d.abs()).sum();
@@ -523,12 +597,32 @@ impl Twin {
             }
         }
 
-        // Advance to the nearest horizon and measure there every body whose
-        // horizon is near too: the forward kinematics are paid once for all
-        // of them, and a body measured early keeps its old horizon if the new
-        // one falls short of it.
+        // the robot against itself, every counted pair at s = 0
+        let mut pair_slots = Vec::new();
+        for (a, b) in self_collision::pairs(&set) {
+            let mut slot = PairSlot {
+                a: u8::try_from(a).unwrap_or(u8::MAX),
+                b: u8::try_from(b).unwrap_or(u8::MAX),
+                horizon: 0.0,
+            };
+            m.advance_pair(&mut slot, 0.0, &frames)
+                .map_err(CertifyError::Collision)?;
+            if slot.horizon < 1.0 {
+                pair_slots.push(slot);
+            }
+        }
+
+        // Advance to the nearest horizon and measure there every body and
+        // pair whose horizon is near too: the forward kinematics are paid
+        // once for all of them, and a body measured early keeps its old
+        // horizon if the new one falls short of it.
         let mut last = 0.0_f32;
-        while let Some(s) = slots.iter().map(|sl| sl.horizon).min_by(f32::total_cmp) {
+        while let Some(s) = slots
+            .iter()
+            .map(|sl| sl.horizon)
+            .chain(pair_slots.iter().map(|sl| sl.horizon))
+            .min_by(f32::total_cmp)
+        {
             if s >= 1.0 {
                 break;
             }
@@ -550,6 +644,21 @@ impl Twin {
                         continue;
                     }
                     slots[k] = slot;
+                }
+                k += 1;
+            }
+            let mut k = 0;
+            while k < pair_slots.len() {
+                let mut slot = pair_slots[k];
+                if slot.horizon <= window {
+                    let proven = slot.horizon;
+                    m.advance_pair(&mut slot, s, &frames).map_err(CertifyError::Collision)?;
+                    slot.horizon = slot.horizon.max(proven);
+                    if slot.horizon >= 1.0 {
+                        pair_slots.swap_remove(k);
+                        continue;
+                    }
+                    pair_slots[k] = slot;
                 }
                 k += 1;
             }

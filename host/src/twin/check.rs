@@ -3,23 +3,26 @@
 //!
 //! Clearance of a pair = distance between the bare shapes (0 when they touch
 //! or overlap) minus the pair's margin (the moving body's margin; 0 for the
-//! held cube against the table). A pair collides when its clearance is <= 0:
-//! it touches, overlaps, or comes within its margin.
+//! held cube against the table; the larger of the two margins for a pair of
+//! moving bodies). A pair collides when its clearance is <= 0: it touches,
+//! overlaps, or comes within its margin.
 
 use super::bodies::{BodySet, MAX_BODIES, MovingBody, Posed};
 use super::body::Body;
 use super::digital_twin::Twin;
 use super::distance::{aabb_gap, aabb_gap_sq, exact, lower_bound, table_distance};
 use super::error::TwinError;
+use super::self_collision;
 use super::state::TwinState;
 use super::world::Block;
 
 /// The answer to one configuration query.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct Check {
-    /// The colliding pair (moving body, static body), if any pair's clearance
-    /// is <= 0; the one with the least clearance (from [`Twin::collides`]: the
-    /// first one found).
+    /// The colliding pair (moving body, static body; for self-collision, the
+    /// body farther along the chain first), if any pair's clearance is <= 0;
+    /// the one with the least clearance (from [`Twin::collides`]: the first
+    /// one found).
     pub collision: Option<(Body, Body)>,
     /// The least clearance over all counted pairs, metres; <= 0 in collision.
     /// From [`Twin::check_within`] with a cutoff, the cutoff itself when every
@@ -71,9 +74,10 @@ impl Twin {
     /// and every cube. Left out: `Link_0` and `Link_1` against the table
     /// (bolted to it); the fingers against the cube they are at
     /// ([`crate::twin::Grasp::AtCube`]); anything against the held cube's
-    /// empty place; the held cube against the table while it rests; the
-    /// robot's links against each other and against the gripper (not
-    /// modelled).
+    /// empty place; the held cube against the table while it rests. The
+    /// robot against itself: links that are not neighbours in the chain, and
+    /// the gripper and the held cube against `Link_0` ..= `Link_4` (see
+    /// `twin::self_collision`).
     pub fn check(&self, state: &TwinState) -> Result<Check, TwinError> {
         self.check_within(state, f32::INFINITY)
     }
@@ -140,6 +144,15 @@ impl Twin {
                         return (best, pair);
                     }
                 }
+            }
+        }
+        // the robot against itself: bounding volumes rule out most pairs
+        let (c, self_pair) = self_collision::least_clearance(set, posed, best, first_hit);
+        if c < best {
+            best = c;
+            pair = self_pair;
+            if first_hit && c <= 0.0 {
+                return (best, pair);
             }
         }
         if env.blocks.is_empty() {

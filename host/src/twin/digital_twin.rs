@@ -3,7 +3,7 @@
 
 use nalgebra::Vector3;
 use twinarm_rt_core::{Chain, Frames, Iso};
-use twinarm_shared::{CellSpec, JOINT_COUNT, JointVector, LINK_COUNT, MAX_CAPSULES, RobotModel, Scene};
+use twinarm_shared::{CellSpec, JOINT_COUNT, JointVector, LINK_COUNT, RobotModel, Scene};
 
 use super::bodies::{BodySet, FLANGE_LINK, MovingBody, Posed, Shape, link_frame};
 use super::body::Body;
@@ -14,7 +14,8 @@ use super::world::Environment;
 /// Margins and tolerances of the twin.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TwinConfig {
-    /// Added around every link capsule, metres.
+    /// Added around every link box, metres (against the scene and, once per
+    /// pair, against the other links and the gripper).
     pub link_margin_m: f32,
     /// Added around the palm and the fingers, metres.
     pub gripper_margin_m: f32,
@@ -75,7 +76,7 @@ impl TwinConfig {
     }
 }
 
-/// The digital twin of the cell: the arm's link capsules, the gripper, the
+/// The digital twin of the cell: the arm's link boxes, the gripper, the
 /// table, the scene's cubes and obstacles. Immutable once built; every query
 /// takes `&self`, so one twin serves many threads.
 #[derive(Clone, Debug)]
@@ -91,8 +92,8 @@ pub struct Twin {
     /// origin to link `k`'s frame origin (0 when `k <= j + 1`), metres; an
     /// upper bound on their distance whatever the joint angles.
     pub(crate) offsets_m: [[f32; LINK_COUNT]; JOINT_COUNT],
-    /// The link capsules with their margins, flange first.
-    links: [MovingBody; MAX_CAPSULES],
+    /// The link boxes with their margins, flange first.
+    links: [MovingBody; LINK_COUNT],
     /// The palm with its margin.
     palm: MovingBody,
 }
@@ -115,9 +116,9 @@ impl Twin {
                 *cell_k = sum;
             }
         }
-        let mut links = [MovingBody::link_capsule(&model.capsules[0], config.link_margin_m); MAX_CAPSULES];
-        for (l, c) in links.iter_mut().zip(model.capsules.iter().rev()) {
-            *l = MovingBody::link_capsule(c, config.link_margin_m);
+        let mut links = [MovingBody::link_box(0, &model.link_boxes[0], config.link_margin_m); LINK_COUNT];
+        for (k, (l, b)) in links.iter_mut().rev().zip(model.link_boxes.iter()).enumerate() {
+            *l = MovingBody::link_box(k as u8, b, config.link_margin_m);
         }
         Ok(Self {
             links,
@@ -370,7 +371,7 @@ mod tests {
         let t = twin();
         let q = JointVector::from_rad([1.2, 1.4, -1.5, 1.6, 1.57, 0.2]);
         let free = t.bodies(&TwinState::new(q, 0.04));
-        assert_eq!(free.as_slice().len(), 3 + 8);
+        assert_eq!(free.as_slice().len(), 3 + LINK_COUNT);
         assert!(free.as_slice().iter().all(|b| b.ignores_cube.is_none()));
         let at = t.bodies(&TwinState::new(q, 0.04).with_grasp(Grasp::AtCube(2)));
         for b in at.as_slice() {
@@ -379,7 +380,7 @@ mod tests {
         }
         let h = t.attach_cube(&q, 2).unwrap();
         let held = t.bodies(&TwinState::new(q, 0.03).with_grasp(Grasp::Holding(h)));
-        assert_eq!(held.as_slice().len(), 4 + 8);
+        assert_eq!(held.as_slice().len(), 4 + LINK_COUNT);
         assert!(held.as_slice().iter().all(|b| b.ignores_cube == Some(2)));
         assert!(
             held.as_slice()

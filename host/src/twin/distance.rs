@@ -16,7 +16,7 @@ use parry3d::shape::Cuboid;
 use super::bodies::{Posed, Shape};
 use super::world::Block;
 
-fn glam(v: &Vector3<f32>) -> GVec {
+pub(crate) fn glam(v: &Vector3<f32>) -> GVec {
     GVec::new(v.x, v.y, v.z)
 }
 
@@ -140,37 +140,51 @@ pub(crate) fn exact(p: &Posed, o: &Block) -> f32 {
         Shape::Cuboid { rot, center, half } => {
             // the block's rotation is Rz(yaw); its inverse turns the box into the block frame
             let (r12, t12) = (unyaw(o) * rot, o.local_point(&center));
-            if let Some(d) = box_box_fast(&r12, &t12, &half, &o.half) {
-                return d;
-            }
-            let pos12 = Pose::from_parts(glam(&t12), glam_rot(&r12));
-            let body = Cuboid::new(glam(&half));
-            let ClosestPoints::WithinMargin(p1, p2) = closest_points_cuboid_cuboid(&pos12, &o.cuboid, &body, f32::MAX)
-            else {
-                return 0.0;
-            };
-            // parry's witnesses lie on the boxes, so their distance is an upper
-            // bound; the boxes' separation along their direction is a lower
-            // bound. Mostly the two agree; where they do not (parry's double
-            // projection is not exact in every case: seen 0.3 mm apart), the
-            // distance is measured edge by edge.
-            let p1 = Vector3::new(p1.x, p1.y, p1.z);
-            let p2 = r12 * Vector3::new(p2.x, p2.y, p2.z) + t12;
-            let gap = p2 - p1;
-            let upper = gap.norm();
-            if upper <= 1e-9 {
-                return 0.0;
-            }
-            let n = gap / upper;
-            let body_extent = (r12.transpose() * n).abs().dot(&half);
-            let block_extent = n.abs().dot(&o.half);
-            let lower = n.dot(&t12) - body_extent - block_extent;
-            if upper - lower <= BOX_BOX_TOLERANCE_M {
-                lower.max(0.0)
-            } else {
-                box_box_by_edges(&r12, &t12, &half, &o.half)
-            }
+            box_box_exact(&r12, &t12, &half, &o.half, &o.cuboid)
         }
+    }
+}
+
+/// The exact distance between box B (half sizes `hb`, posed by `r`, `t` in
+/// box A's frame) and box A (half sizes `ha`, parry shape `a`, at the
+/// origin): the separating-axis bracket when it settles it, else parry's
+/// closest points checked against the separation along their direction, else
+/// edge by edge.
+pub(crate) fn box_box_exact(
+    r12: &Matrix3<f32>,
+    t12: &Vector3<f32>,
+    hb: &Vector3<f32>,
+    ha: &Vector3<f32>,
+    a: &Cuboid,
+) -> f32 {
+    if let Some(d) = box_box_fast(r12, t12, hb, ha) {
+        return d;
+    }
+    let pos12 = Pose::from_parts(glam(t12), glam_rot(r12));
+    let body = Cuboid::new(glam(hb));
+    let ClosestPoints::WithinMargin(p1, p2) = closest_points_cuboid_cuboid(&pos12, a, &body, f32::MAX) else {
+        return 0.0;
+    };
+    // parry's witnesses lie on the boxes, so their distance is an upper
+    // bound; the boxes' separation along their direction is a lower
+    // bound. Mostly the two agree; where they do not (parry's double
+    // projection is not exact in every case: seen 0.3 mm apart), the
+    // distance is measured edge by edge.
+    let p1 = Vector3::new(p1.x, p1.y, p1.z);
+    let p2 = r12 * Vector3::new(p2.x, p2.y, p2.z) + t12;
+    let gap = p2 - p1;
+    let upper = gap.norm();
+    if upper <= 1e-9 {
+        return 0.0;
+    }
+    let n = gap / upper;
+    let body_extent = (r12.transpose() * n).abs().dot(hb);
+    let block_extent = n.abs().dot(ha);
+    let lower = n.dot(t12) - body_extent - block_extent;
+    if upper - lower <= BOX_BOX_TOLERANCE_M {
+        lower.max(0.0)
+    } else {
+        box_box_by_edges(r12, t12, hb, ha)
     }
 }
 

@@ -1,12 +1,14 @@
 //! The digital twin of the cell and its collision screening (parry3d).
 //!
-//! Bodies: the arm's link capsules (from the robot model, plus a margin), the
+//! Bodies: the arm's link boxes (from the robot model, plus a margin), the
 //! gripper's palm and two fingers (their gap follows the opening), the held
 //! cube (attached rigidly to the TCP at grasp time); the table (a slab under
 //! z = 0), the scene's cubes and obstacles. Every collision class of the paper
 //! counts: robot-table, robot-obstacle, robot-cube, gripper-table,
 //! gripper-obstacle, gripper-other cube, held cube-obstacle, held cube-other
-//! cube, held cube-table. See [`Twin::check`] for what is left out.
+//! cube, held cube-table; and the robot against itself (links that are not
+//! neighbours, the gripper and the held cube against the arm). See
+//! [`Twin::check`] for what is left out.
 //!
 //! Queries: [`Twin::check`] (least clearance and the colliding pair),
 //! [`Twin::collides`] (yes/no, cheapest), [`Twin::certify_motion`] and
@@ -50,6 +52,7 @@ mod check;
 mod digital_twin;
 mod distance;
 mod error;
+pub mod self_collision;
 mod state;
 mod world;
 

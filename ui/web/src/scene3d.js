@@ -1,5 +1,5 @@
 // The cell in 3D: table, areas, cubes, obstacles, place target, cameras'
-// view cones, the robot (link capsules and gripper, posed from joints),
+// view cones, the robot (link collision boxes and gripper, posed from joints),
 // planned paths and collision marks. World frame: z up, metres.
 import * as THREE from 'three';
 import { OrbitControls } from 'three/examples/jsm/controls/OrbitControls.js';
@@ -149,16 +149,14 @@ export class CellView {
       this.linkGroups.push(g);
     }
     const mat = new THREE.MeshStandardMaterial({ color: 0xe8e8e8, transparent: true, opacity: 0.9 });
-    for (const c of model.capsules) {
-      if (c.radius_m <= 0) continue;
-      const a = new THREE.Vector3(...c.a_m);
-      const b = new THREE.Vector3(...c.b_m);
-      const len = a.distanceTo(b);
-      const mesh = new THREE.Mesh(new THREE.CapsuleGeometry(c.radius_m, Math.max(len, 1e-6), 6, 16), mat);
-      mesh.position.copy(a.clone().add(b).multiplyScalar(0.5));
-      if (len > 1e-9) mesh.quaternion.setFromUnitVectors(new THREE.Vector3(0, 1, 0), b.clone().sub(a).normalize());
-      this.linkGroups[c.link].add(mesh);
-    }
+    // each link's collision box (it contains the link's real mesh), in its link frame
+    model.link_boxes.forEach((b, link) => {
+      const size = [0, 1, 2].map((i) => b.max_m[i] - b.min_m[i]);
+      if (size.some((v) => v <= 0)) return;
+      const mesh = new THREE.Mesh(new THREE.BoxGeometry(...size), mat);
+      mesh.position.set(...[0, 1, 2].map((i) => (b.max_m[i] + b.min_m[i]) / 2));
+      this.linkGroups[link].add(mesh);
+    });
     const gs = cell.gripper;
     const gmat = new THREE.MeshStandardMaterial({ color: 0x404448 });
     const palm = new THREE.Mesh(new THREE.BoxGeometry(...gs.palm_size_m), gmat);
