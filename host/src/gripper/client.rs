@@ -15,6 +15,7 @@ use twinarm_shared::PAPER_CELL;
 
 use super::frame::{self, ExceptionCode, FrameError, Request, Response};
 use super::registers::{CTEK_MAP, GripState, OpeningError, OpeningScale, Register, RegisterMap};
+use super::reply_reader;
 
 /// How the client talks to the gripper.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -191,32 +192,12 @@ impl Gripper {
 
     /// Reads one response frame within the timeout: `Ok(None)` on timeout.
     fn read_frame(&mut self) -> Result<Option<Vec<u8>>, GripperError> {
-        let deadline = Instant::now() + self.config.response_timeout;
-        let mut buf = Vec::with_capacity(frame::MAX_FRAME_LEN);
-        let mut chunk = [0u8; frame::MAX_FRAME_LEN];
-        loop {
-            let need = match frame::response_len(&buf) {
-                Ok(Some(n)) => n,
-                Ok(None) => 3,
-                // an unknown function byte: return what we have, the decoder names it
-                Err(_) => return Ok(Some(buf)),
-            };
-            if buf.len() >= need {
-                buf.truncate(need);
-                return Ok(Some(buf));
-            }
-            let left = deadline.saturating_duration_since(Instant::now());
-            if left.is_zero() {
-                return Ok(if buf.is_empty() { None } else { Some(buf) });
-            }
-            self.port.set_timeout(left).map_err(|e| self.io(e.into()))?;
-            match self.port.read(&mut chunk[..need - buf.len()]) {
-                Ok(n) => buf.extend_from_slice(&chunk[..n]),
-                Err(e) if matches!(e.kind(), io::ErrorKind::TimedOut | io::ErrorKind::WouldBlock) => {}
-                Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
-                Err(e) => return Err(self.io(e)),
-            }
-        }
+        let port = &mut self.port;
+        reply_reader::read_response(self.config.response_timeout, |buf, left| {
+            port.set_timeout(left).map_err(io::Error::from)?;
+            port.read(buf)
+        })
+        .map_err(|e| self.io(e))
     }
 
     /// One request and its response, with retries.

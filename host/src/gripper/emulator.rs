@@ -14,10 +14,10 @@ use std::time::Instant;
 
 use serialport::{SerialPort, TTYPort};
 
-use super::crc::crc16_modbus;
-use super::frame::{self, ExceptionCode, FrameError, Request, Response};
+use super::frame::{self, ExceptionCode, Request, Response};
 use super::model::SimGripperModel;
 use super::registers::{GripState, RegisterMap};
+use super::request_buffer::{Incoming, RequestBuffer};
 
 /// A read this long with no byte ends a frame in progress (Modbus asks for
 /// 3.5 character times; a pty delivers in bursts, so this is generous).
@@ -129,52 +129,34 @@ impl Drop for SimGripper {
 }
 
 fn serve(port: &mut TTYPort, shared: &Shared) {
-    let mut buf: Vec<u8> = Vec::with_capacity(frame::MAX_FRAME_LEN);
+    let mut requests = RequestBuffer::default();
+    let mut incoming = Vec::new();
     let mut chunk = [0u8; 256];
     let mut last_byte = Instant::now();
     while !shared.stop.load(Ordering::SeqCst) {
         match port.read(&mut chunk) {
             Ok(0) => {}
             Ok(n) => {
-                buf.extend_from_slice(&chunk[..n]);
+                requests.push(&chunk[..n], &mut incoming);
                 last_byte = Instant::now();
             }
             Err(e) if matches!(e.kind(), io::ErrorKind::TimedOut | io::ErrorKind::WouldBlock) => {}
             Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
             Err(_) => thread::sleep(Duration::from_millis(5)),
         }
-        // take every complete frame in the buffer
-        loop {
-            match frame::request_len(&buf) {
-                Ok(Some(len)) if buf.len() >= len => {
-                    let f: Vec<u8> = buf.drain(..len).collect();
-                    respond(port, shared, &f);
-                }
-                Ok(_) => break,
-                Err(FrameError::UnsupportedFunction { function }) => {
-                    // length unknown: wait for the silence, then answer if the CRC holds
-                    if last_byte.elapsed() >= SILENCE {
-                        let ok = buf.len() >= 4 && crc16_modbus(&buf) == 0;
-                        if ok && buf[0] == shared.slave {
-                            send(
-                                port,
-                                shared,
-                                frame::encode_exception(shared.slave, function, ExceptionCode::IllegalFunction),
-                            );
-                        }
-                        buf.clear();
-                    }
-                    break;
-                }
-                Err(_) => {
-                    buf.clear();
-                    break;
-                }
-            }
+        if !requests.is_idle() && last_byte.elapsed() >= SILENCE {
+            requests.silence(&mut incoming);
         }
-        if !buf.is_empty() && last_byte.elapsed() >= SILENCE {
-            // a frame cut short: dropped
-            buf.clear();
+        for item in incoming.drain(..) {
+            match item {
+                Incoming::Request(f) => respond(port, shared, &f),
+                Incoming::Unsupported { slave, function } if slave == shared.slave => send(
+                    port,
+                    shared,
+                    frame::encode_exception(shared.slave, function, ExceptionCode::IllegalFunction),
+                ),
+                Incoming::Unsupported { .. } => {}
+            }
         }
     }
 }

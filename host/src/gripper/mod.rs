@@ -25,6 +25,8 @@ pub mod emulator;
 pub mod frame;
 pub mod model;
 pub mod registers;
+pub mod reply_reader;
+pub mod request_buffer;
 
 pub use client::{Gripper, GripperConfig, GripperError, GripperStatus};
 pub use emulator::SimGripper;
