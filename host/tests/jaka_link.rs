@@ -370,3 +370,41 @@ fn servo_j_round_trip_latency() {
     );
     assert_eq!(us.len(), n);
 }
+
+/// A peer that accepts and then sends one space every `gap`, for `for_s` seconds.
+fn trickler(gap: Duration, for_s: u64) -> std::net::SocketAddr {
+    let l = TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = l.local_addr().unwrap();
+    thread::spawn(move || {
+        let (mut s, _) = l.accept().unwrap();
+        let end = Instant::now() + Duration::from_secs(for_s);
+        while Instant::now() < end && s.write_all(b" ").is_ok() {
+            thread::sleep(gap);
+        }
+    });
+    addr
+}
+
+#[test]
+fn a_trickling_command_port_times_out_within_the_reply_timeout() {
+    let addr = trickler(Duration::from_millis(50), 5);
+    let t = Timeouts {
+        reply: Duration::from_millis(300),
+        ..Timeouts::default()
+    };
+    let c = JakaClient::connect(addr, t, JAKA_ZU3).unwrap();
+    let start = Instant::now();
+    let e = c.joints().unwrap_err();
+    assert!(matches!(e, JakaError::Timeout { .. }), "{e}");
+    assert!(start.elapsed() < Duration::from_millis(1500), "{:?}", start.elapsed());
+}
+
+#[test]
+fn a_trickling_status_port_times_out_within_the_timeout() {
+    let addr = trickler(Duration::from_millis(50), 5);
+    let mut r = StatusReader::connect(addr, Duration::from_millis(300)).unwrap();
+    let start = Instant::now();
+    let e = r.next_status().unwrap_err();
+    assert!(matches!(e, JakaError::Timeout { .. }), "{e}");
+    assert!(start.elapsed() < Duration::from_millis(1500), "{:?}", start.elapsed());
+}

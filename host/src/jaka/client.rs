@@ -85,9 +85,9 @@ impl Conn {
             });
         }
         let deadline = Instant::now() + self.reply_timeout;
-        let raw = loop {
-            let left = deadline.saturating_duration_since(Instant::now());
-            if left.is_zero() {
+        let raw = match self.reader.next_object(&mut self.stream, deadline) {
+            Ok(raw) => raw,
+            Err(super::splitter::ReadError::TimedOut) => {
                 self.broken = true;
                 return Err(JakaError::Timeout {
                     addr: self.addr,
@@ -95,20 +95,9 @@ impl Conn {
                     timeout: self.reply_timeout,
                 });
             }
-            if let Err(source) = self.stream.set_read_timeout(Some(left)) {
+            Err(e) => {
                 self.broken = true;
-                return Err(JakaError::Io {
-                    addr: self.addr,
-                    source,
-                });
-            }
-            match self.reader.next_object(&mut self.stream) {
-                Ok(raw) => break raw,
-                Err(super::splitter::ReadError::TimedOut) => continue,
-                Err(e) => {
-                    self.broken = true;
-                    return Err(JakaError::from_read(self.addr, "reply", self.reply_timeout, e));
-                }
+                return Err(JakaError::from_read(self.addr, "reply", self.reply_timeout, e));
             }
         };
         let reply = Reply::from_json(&raw).map_err(|e| {

@@ -264,7 +264,7 @@ fn serve_client(mut stream: TcpStream, generation: u64, shared: &Shared) {
         if shared.stop.load(Ordering::SeqCst) {
             break "emulator stopping";
         }
-        let reply = match reader.next_object(&mut stream) {
+        let reply = match reader.next_object(&mut stream, Instant::now() + READ_SLICE) {
             Ok(bytes) => answer(&bytes, shared),
             Err(ReadError::TimedOut) => continue,
             Err(ReadError::Split(e)) => {

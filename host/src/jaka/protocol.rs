@@ -111,7 +111,8 @@ fn number(o: &Map<String, Value>, cmd: &'static str, name: &'static str) -> Resu
     Ok(v)
 }
 
-/// Six finite numbers from an array field.
+/// Six joint angles in degrees from an array field, each finite also as the
+/// `f32` radians it becomes (1e300 degrees is a finite `f64`, not a joint).
 pub(crate) fn six(v: &Value) -> Option<[f64; JOINT_COUNT]> {
     let a = v.as_array()?;
     if a.len() != JOINT_COUNT {
@@ -119,7 +120,9 @@ pub(crate) fn six(v: &Value) -> Option<[f64; JOINT_COUNT]> {
     }
     let mut out = [0.0; JOINT_COUNT];
     for (o, x) in out.iter_mut().zip(a) {
-        *o = x.as_f64().filter(|f| f.is_finite())?;
+        *o = x
+            .as_f64()
+            .filter(|f| f.is_finite() && (f.to_radians() as f32).is_finite())?;
     }
     Some(out)
 }
@@ -464,6 +467,16 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("jointPosition") && e.contains("6 finite numbers"), "{e}");
+    }
+
+    #[test]
+    fn joints_infinite_as_f32_radians_are_refused() {
+        let v: Value = serde_json::from_str("[0, 0, 1e300, 0, 0, 0]").unwrap();
+        assert_eq!(six(&v), None);
+        let cmd = br#"{"cmdName":"joint_move","relFlag":0,"jointPosition":[1e300,0,0,0,0,0],"speed":1,"accel":1}"#;
+        assert!(Command::from_json(cmd).is_err());
+        let v: Value = serde_json::from_str("[0, 0, 90, 0, 0, 0]").unwrap();
+        assert!(six(&v).is_some());
     }
 
     #[test]

@@ -3,11 +3,14 @@
 //! The JAKA controller sends JSON objects back to back with no delimiter, and
 //! TCP may cut them anywhere. [`JsonSplitter`] finds each object's end by
 //! brace depth, ignoring braces inside strings (escapes respected), with a
-//! bound on an object's size; [`ObjectReader`] reads objects off a socket with
-//! its read timeout.
+//! bound on an object's size; [`ObjectReader`] reads objects off a socket
+//! within a total deadline (a peer that trickles bytes cannot hold it past it).
 
+use core::time::Duration;
 use std::collections::VecDeque;
 use std::io::{self, Read};
+use std::net::TcpStream;
+use std::time::Instant;
 
 /// Largest JSON object accepted from a socket, bytes (a status message is about 2 KiB).
 pub const MAX_OBJECT_LEN: usize = 64 * 1024;
@@ -137,6 +140,25 @@ pub enum ReadError {
     Io(#[from] io::Error),
 }
 
+/// A byte stream whose reads wait at most a set time.
+pub trait TimedRead: Read {
+    /// Makes the following reads wait at most `timeout` (never zero).
+    fn set_wait(&mut self, timeout: Duration) -> io::Result<()>;
+}
+
+impl TimedRead for TcpStream {
+    fn set_wait(&mut self, timeout: Duration) -> io::Result<()> {
+        self.set_read_timeout(Some(timeout))
+    }
+}
+
+/// A byte slice never waits: its end reads as a closed connection.
+impl TimedRead for &[u8] {
+    fn set_wait(&mut self, _timeout: Duration) -> io::Result<()> {
+        Ok(())
+    }
+}
+
 /// Reads JSON objects off a stream, keeping what is left of a chunk for the next call.
 #[derive(Debug)]
 pub struct ObjectReader {
@@ -161,13 +183,18 @@ impl ObjectReader {
         }
     }
 
-    /// The next object; blocks on `stream` within its own read timeout (a
-    /// timeout gives [`ReadError::TimedOut`], after which reading may go on).
-    pub fn next_object(&mut self, stream: &mut impl Read) -> Result<Vec<u8>, ReadError> {
+    /// The next object, read by `deadline` however the bytes come (past it:
+    /// [`ReadError::TimedOut`], after which reading may go on where it stopped).
+    pub fn next_object(&mut self, stream: &mut impl TimedRead, deadline: Instant) -> Result<Vec<u8>, ReadError> {
         loop {
             if let Some(r) = self.ready.pop_front() {
                 return r.map_err(ReadError::Split);
             }
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return Err(ReadError::TimedOut);
+            }
+            stream.set_wait(left)?;
             let n = match stream.read(&mut self.chunk[..]) {
                 Ok(0) => {
                     return Err(ReadError::Closed {
@@ -175,9 +202,7 @@ impl ObjectReader {
                     });
                 }
                 Ok(n) => n,
-                Err(e) if matches!(e.kind(), io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut) => {
-                    return Err(ReadError::TimedOut);
-                }
+                Err(e) if matches!(e.kind(), io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut) => continue,
                 Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
                 Err(e) => return Err(ReadError::Io(e)),
             };
@@ -248,8 +273,41 @@ mod tests {
     fn reader_reports_a_close_in_the_middle_of_an_object() {
         let mut r = ObjectReader::new(1024);
         let mut src: &[u8] = b"{\"a\":1}{\"b\":";
-        assert_eq!(r.next_object(&mut src).unwrap(), b"{\"a\":1}");
-        assert!(matches!(r.next_object(&mut src), Err(ReadError::Closed { pending: 5 })));
+        let deadline = Instant::now() + Duration::from_secs(1);
+        assert_eq!(r.next_object(&mut src, deadline).unwrap(), b"{\"a\":1}");
+        assert!(matches!(
+            r.next_object(&mut src, deadline),
+            Err(ReadError::Closed { pending: 5 })
+        ));
+    }
+
+    /// A peer sending one byte per read, each after a pause.
+    struct Trickle(Duration);
+
+    impl Read for Trickle {
+        fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
+            std::thread::sleep(self.0);
+            buf[0] = b' ';
+            Ok(1)
+        }
+    }
+
+    impl TimedRead for Trickle {
+        fn set_wait(&mut self, _timeout: Duration) -> io::Result<()> {
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn a_trickling_peer_cannot_hold_a_read_past_its_deadline() {
+        let mut r = ObjectReader::new(1024);
+        let start = Instant::now();
+        let got = r.next_object(
+            &mut Trickle(Duration::from_millis(20)),
+            start + Duration::from_millis(150),
+        );
+        assert!(matches!(got, Err(ReadError::TimedOut)), "{got:?}");
+        assert!(start.elapsed() < Duration::from_millis(600), "{:?}", start.elapsed());
     }
 
     fn json_value() -> impl Strategy<Value = Value> {

@@ -5,6 +5,7 @@
 use core::net::SocketAddr;
 use core::time::Duration;
 use std::net::TcpStream;
+use std::time::Instant;
 
 use serde_json::{Value, json};
 use twinarm_shared::JointVector;
@@ -133,9 +134,9 @@ impl StatusReader {
         })
     }
 
-    /// The next status message.
+    /// The next status message, within the timeout however its bytes come.
     pub fn next_status(&mut self) -> Result<RobotStatus, JakaError> {
-        match self.reader.next_object(&mut self.stream) {
+        match self.reader.next_object(&mut self.stream, Instant::now() + self.timeout) {
             Ok(bytes) => RobotStatus::from_json(&bytes),
             Err(e) => Err(JakaError::from_read(self.addr, "status message", self.timeout, e)),
         }
@@ -167,6 +168,16 @@ mod tests {
         let back = RobotStatus::from_json(&serde_json::to_vec(&v).unwrap()).unwrap();
         assert!(back.joint_actual.max_abs_diff_rad(&s.joint_actual) < 1e-6);
         assert_eq!((back.powered_on, back.enabled, back.inpos), (true, true, false));
+    }
+
+    #[test]
+    fn a_status_with_joints_infinite_as_f32_is_refused_by_name() {
+        let e = RobotStatus::from_json(
+            br#"{"errcode":0,"joint_actual_position":[0,0,0,0,0,0],"joint_position":[0,1e300,0,0,0,0]}"#,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("joint_position") && e.contains("finite"), "{e}");
     }
 
     #[test]
