@@ -49,7 +49,7 @@ pub enum CellFileError {
 
 /// Reads, parses and validates the cell file at `path`.
 pub fn load(path: &Path) -> Result<CellSpec, CellFileError> {
-    let text = std::fs::read_to_string(path).map_err(|source| CellFileError::Read {
+    let text = crate::bounded_read::read_text_file(path).map_err(|source| CellFileError::Read {
         path: path.into(),
         source,
     })?;

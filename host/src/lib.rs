@@ -20,6 +20,7 @@ mod bench_ipc_cmd;
 mod bench_perception_cmd;
 mod bench_policy_cmd;
 mod bench_train_cmd;
+pub mod bounded_read;
 pub mod cell_file;
 mod cli;
 mod diag_cmd;

@@ -78,7 +78,7 @@ enum Runner {
 
 fn load_runner(policy: &Path) -> Result<Runner, InputError> {
     let refused = |e: onnx::ImportError| InputError::new("--policy", e.to_string());
-    let bytes = std::fs::read(policy)
+    let bytes = crate::bounded_read::read_max(policy, onnx::MAX_POLICY_FILE_BYTES)
         .map_err(|e| InputError::new("--policy", format!("{}: cannot read: {e}", policy.display())))?;
     if bytes.starts_with(&BLOB_MAGIC) {
         let core = Int8Policy::from_blob(&bytes)

@@ -89,7 +89,7 @@ impl fmt::Display for Location {
 
 /// Reads, parses and validates the robot file at `path`.
 pub fn load(path: &Path) -> Result<RobotModel, RobotFileError> {
-    let text = std::fs::read_to_string(path).map_err(|source| RobotFileError::Read {
+    let text = crate::bounded_read::read_text_file(path).map_err(|source| RobotFileError::Read {
         path: path.into(),
         source,
     })?;

@@ -17,7 +17,6 @@
 //! (NaN or infinite values, an item off the table, overlapping footprints,
 //! duplicate cube ids), naming the item, e.g. `cubes[2] and obstacles[0] overlap`.
 
-use std::fs;
 use std::io;
 use std::path::{Path, PathBuf};
 
@@ -44,11 +43,11 @@ pub enum SceneFileError {
         source: io::Error,
     },
     /// The file is larger than [`MAX_FILE_BYTES`].
-    #[error("scene file {}: {bytes} bytes is more than the {MAX_FILE_BYTES} a scene file may have", .path.display())]
+    #[error("scene file {}: more than the {MAX_FILE_BYTES} bytes a scene file may have", .path.display())]
     TooLarge {
         /// The file.
         path: PathBuf,
-        /// Its size, bytes.
+        /// Bytes read before it was refused (one past the limit).
         bytes: u64,
     },
     /// The file is not JSON, or not a scene: a field is missing, unknown or
@@ -97,14 +96,16 @@ pub fn load(path: &Path, cell: &CellSpec) -> Result<Scene, SceneFileError> {
         path: path.into(),
         source,
     };
-    let bytes = fs::metadata(path).map_err(read)?.len();
-    if bytes > MAX_FILE_BYTES {
-        return Err(SceneFileError::TooLarge {
-            path: path.into(),
-            bytes,
-        });
-    }
-    let text = fs::read_to_string(path).map_err(read)?;
+    let text = crate::bounded_read::read_text_max(path, MAX_FILE_BYTES).map_err(|source| {
+        if source.kind() == io::ErrorKind::FileTooLarge {
+            SceneFileError::TooLarge {
+                path: path.into(),
+                bytes: MAX_FILE_BYTES + 1,
+            }
+        } else {
+            read(source)
+        }
+    })?;
     parse(&text, path, cell)
 }
 
@@ -339,6 +340,7 @@ mod tests {
     #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
     use super::*;
+    use std::fs;
     use twinarm_shared::{Cube, Obstacle, PAPER_CELL, SceneItem};
 
     fn sample() -> Scene {
@@ -566,6 +568,8 @@ mod tests {
         fs::write(&path, vec![b' '; MAX_FILE_BYTES as usize + 1]).unwrap();
         let e = load(&path, &PAPER_CELL).unwrap_err().to_string();
         assert!(e.contains("huge.json") && e.contains("more than the 1048576"), "{e}");
+        let e = load(Path::new("/dev/zero"), &PAPER_CELL).unwrap_err().to_string();
+        assert!(e.contains("/dev/zero") && e.contains("more than the 1048576"), "{e}");
         let _ = fs::remove_dir_all(&dir);
     }
 

@@ -275,7 +275,7 @@ impl EnvConfig {
 
     /// Reads, parses and validates `path`.
     pub fn load(path: &Path) -> Result<Self, EnvConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| EnvConfigError::Read {
+        let text = crate::bounded_read::read_text_file(path).map_err(|source| EnvConfigError::Read {
             path: path.to_path_buf(),
             source,
         })?;

@@ -41,7 +41,8 @@ pub fn read_blob_file(path: &Path) -> Result<Box<Int8Policy>, ImportError> {
         file: path.display().to_string(),
         problem,
     };
-    let bytes = std::fs::read(path).map_err(|e| err(format!("cannot read: {e}")))?;
+    let bytes =
+        crate::bounded_read::read_max(path, BLOB_MAX_BYTES as u64).map_err(|e| err(format!("cannot read: {e}")))?;
     let mut p = Box::new(Int8Policy::ZERO);
     p.decode_into(&bytes).map_err(|e| err(e.to_string()))?;
     Ok(p)

@@ -122,10 +122,13 @@ impl LoadedPolicy {
     }
 }
 
+/// Largest policy file read, bytes (a shipped float policy is about 100 KiB).
+pub const MAX_POLICY_FILE_BYTES: u64 = 64 << 20;
+
 /// Loads and checks a policy file.
 pub fn load_file(path: &Path) -> Result<LoadedPolicy, ImportError> {
     let file = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(|e| ImportError {
+    let bytes = crate::bounded_read::read_max(path, MAX_POLICY_FILE_BYTES).map_err(|e| ImportError {
         file: file.clone(),
         problem: format!("cannot read: {e}"),
     })?;

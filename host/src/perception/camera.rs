@@ -131,7 +131,7 @@ pub enum CameraFileError {
 
 /// Reads and validates the camera file at `path`.
 pub fn load(path: &Path) -> Result<CameraModel, CameraFileError> {
-    let text = std::fs::read_to_string(path).map_err(|source| CameraFileError::Read {
+    let text = crate::bounded_read::read_text_file(path).map_err(|source| CameraFileError::Read {
         path: path.into(),
         source,
     })?;

@@ -29,11 +29,11 @@ pub enum ImageInputError {
         path: PathBuf,
     },
     /// The file is too large.
-    #[error("image {}: {bytes} bytes is more than the {MAX_IMAGE_BYTES} an image file may have", .path.display())]
+    #[error("image {}: more than the {MAX_IMAGE_BYTES} bytes an image file may have", .path.display())]
     TooLarge {
         /// The file.
         path: PathBuf,
-        /// Its size.
+        /// Bytes read before it was refused (one past the limit).
         bytes: u64,
     },
     /// Not an image this program decodes.
@@ -64,21 +64,70 @@ pub enum ImageInputError {
 
 /// Decodes image `bytes` (named `path` in errors) to grey (Rec. 709 luma for colour).
 pub fn decode_gray(bytes: &[u8], path: &Path) -> Result<GrayImage, ImageInputError> {
+    decode_within(bytes, path, (MAX_DECODED_SIDE_PX, MAX_DECODED_SIDE_PX))
+}
+
+/// Largest width or height [`decode_gray`] decodes, pixels.
+pub const MAX_DECODED_SIDE_PX: u32 = 8192;
+/// Most memory the decoder may allocate for one image, bytes.
+const MAX_DECODE_ALLOC_BYTES: u64 = 256 << 20;
+
+fn reader<'a>(bytes: &'a [u8], path: &Path) -> Result<ImageReader<Cursor<&'a [u8]>>, ImageInputError> {
     if bytes.is_empty() {
         return Err(ImageInputError::Empty { path: path.into() });
     }
-    let not_image = |message: String| ImageInputError::NotAnImage {
-        path: path.into(),
-        message: crate::robot_file::one_line(&message),
-    };
     let reader = ImageReader::new(Cursor::new(bytes))
         .with_guessed_format()
-        .map_err(|e| not_image(e.to_string()))?;
+        .map_err(|e| not_image(path, &e.to_string()))?;
     if reader.format().is_none() {
-        return Err(not_image("the bytes are not of a known image format".into()));
+        return Err(not_image(path, "the bytes are not of a known image format"));
     }
-    let img = reader.decode().map_err(|e| not_image(e.to_string()))?;
+    Ok(reader)
+}
+
+fn not_image(path: &Path, message: &str) -> ImageInputError {
+    ImageInputError::NotAnImage {
+        path: path.into(),
+        message: crate::robot_file::one_line(message),
+    }
+}
+
+/// Decodes with the decoder's limits at `max` pixels and a memory bound.
+fn decode_within(bytes: &[u8], path: &Path, max: (u32, u32)) -> Result<GrayImage, ImageInputError> {
+    let mut reader = reader(bytes, path)?;
+    let mut limits = image::Limits::default();
+    limits.max_image_width = Some(max.0);
+    limits.max_image_height = Some(max.1);
+    limits.max_alloc = Some(MAX_DECODE_ALLOC_BYTES);
+    reader.limits(limits);
+    let img = reader.decode().map_err(|e| not_image(path, &e.to_string()))?;
     Ok(img.to_luma8())
+}
+
+/// Decodes `bytes` as grey only if the header says it is `size` pixels (the
+/// camera named `camera`): a huge image is refused before a pixel is decoded.
+pub fn decode_gray_sized(
+    bytes: &[u8],
+    path: &Path,
+    size: (u32, u32),
+    camera: &str,
+) -> Result<GrayImage, ImageInputError> {
+    let (width, height) = reader(bytes, path)?
+        .into_dimensions()
+        .map_err(|e| not_image(path, &e.to_string()))?;
+    if (width, height) != size {
+        return Err(ImageInputError::WrongSize {
+            path: path.into(),
+            width,
+            height,
+            camera: camera.into(),
+            want_width: size.0,
+            want_height: size.1,
+        });
+    }
+    let gray = decode_within(bytes, path, size)?;
+    check_size(&gray, path, size, camera)?;
+    Ok(gray)
 }
 
 /// Reads the image at `path` as grey and checks it is `size` pixels (the
@@ -88,17 +137,17 @@ pub fn load_gray(path: &Path, size: (u32, u32), camera: &str) -> Result<GrayImag
         path: path.into(),
         source,
     };
-    let bytes = std::fs::metadata(path).map_err(read)?.len();
-    if bytes > MAX_IMAGE_BYTES {
-        return Err(ImageInputError::TooLarge {
-            path: path.into(),
-            bytes,
-        });
-    }
-    let data = std::fs::read(path).map_err(read)?;
-    let gray = decode_gray(&data, path)?;
-    check_size(&gray, path, size, camera)?;
-    Ok(gray)
+    let data = crate::bounded_read::read_max(path, MAX_IMAGE_BYTES).map_err(|source| {
+        if source.kind() == std::io::ErrorKind::FileTooLarge {
+            ImageInputError::TooLarge {
+                path: path.into(),
+                bytes: MAX_IMAGE_BYTES + 1,
+            }
+        } else {
+            read(source)
+        }
+    })?;
+    decode_gray_sized(&data, path, size, camera)
 }
 
 /// Checks that `gray` is `size` pixels.
@@ -163,5 +212,52 @@ mod tests {
         let e = load_gray(&d.join("none.png"), (1, 1), "front").unwrap_err().to_string();
         assert!(e.contains("none.png: cannot read it"), "{e}");
         let _ = std::fs::remove_dir_all(&d);
+    }
+
+    fn crc32(bytes: &[u8]) -> u32 {
+        let mut c = 0xFFFF_FFFFu32;
+        for &b in bytes {
+            c ^= u32::from(b);
+            for _ in 0..8 {
+                c = if c & 1 != 0 { 0xEDB8_8320 ^ (c >> 1) } else { c >> 1 };
+            }
+        }
+        !c
+    }
+
+    /// A PNG whose header says `w` x `h` grey pixels, with almost no pixel data.
+    pub(super) fn png_header_only(w: u32, h: u32) -> Vec<u8> {
+        let mut out = b"\x89PNG\r\n\x1a\n".to_vec();
+        let mut chunk = b"IHDR".to_vec();
+        chunk.extend_from_slice(&w.to_be_bytes());
+        chunk.extend_from_slice(&h.to_be_bytes());
+        chunk.extend_from_slice(&[8, 0, 0, 0, 0]);
+        out.extend_from_slice(&13u32.to_be_bytes());
+        out.extend_from_slice(&chunk);
+        out.extend_from_slice(&crc32(&chunk).to_be_bytes());
+        let idat = b"IDAT\x78\x9c";
+        out.extend_from_slice(&2u32.to_be_bytes());
+        out.extend_from_slice(idat);
+        out.extend_from_slice(&crc32(idat).to_be_bytes());
+        out.extend_from_slice(&0u32.to_be_bytes());
+        out.extend_from_slice(b"IEND");
+        out.extend_from_slice(&crc32(b"IEND").to_be_bytes());
+        out
+    }
+
+    #[test]
+    fn a_huge_png_is_refused_from_its_header_before_decoding() {
+        let png = png_header_only(20_000, 20_000);
+        let path = Path::new("huge.png");
+        let e = decode_gray_sized(&png, path, (1280, 720), "front")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("huge.png: 20000x20000 pixels, but camera front is 1280x720"),
+            "{e}"
+        );
+        // without a camera size the decoder's own limits refuse it
+        let e = decode_gray(&png, path).unwrap_err().to_string();
+        assert!(e.contains("huge.png: not a PNG image"), "{e}");
     }
 }

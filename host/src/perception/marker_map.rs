@@ -179,7 +179,7 @@ pub enum MarkerMapError {
 
 /// Reads and validates the marker map at `path` for `cell`.
 pub fn load(path: &Path, cell: &CellSpec) -> Result<MarkerMap, MarkerMapError> {
-    let text = std::fs::read_to_string(path).map_err(|source| MarkerMapError::Read {
+    let text = crate::bounded_read::read_text_file(path).map_err(|source| MarkerMapError::Read {
         path: path.into(),
         source,
     })?;

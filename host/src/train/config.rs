@@ -294,7 +294,7 @@ impl PpoConfig {
 
     /// Reads, parses and validates `path`.
     pub fn load(path: &Path) -> Result<Self, PpoConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| PpoConfigError::Read {
+        let text = crate::bounded_read::read_text_file(path).map_err(|source| PpoConfigError::Read {
             path: path.to_path_buf(),
             source,
         })?;

@@ -210,8 +210,12 @@ fn csv_row(u: &UpdateStats, wall_s: f64) -> String {
     )
 }
 
+/// Largest checkpoint read, bytes (one of the shipped networks is well under 10 MiB).
+const MAX_CHECKPOINT_BYTES: u64 = 256 << 20;
+
 fn read_checkpoint(path: &Path) -> Result<Checkpoint, TrainError> {
-    let text = std::fs::read_to_string(path).map_err(|e| file_err(path, format!("cannot read: {e}")))?;
+    let text = crate::bounded_read::read_text_max(path, MAX_CHECKPOINT_BYTES)
+        .map_err(|e| file_err(path, format!("cannot read: {e}")))?;
     let c: Checkpoint = serde_json::from_str(&text).map_err(|e| TrainError::BadCheckpoint {
         path: path.to_path_buf(),
         message: format!("not a twinarm checkpoint: {e}"),
