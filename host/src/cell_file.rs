@@ -63,6 +63,11 @@ pub fn parse(text: &str, path: &Path) -> Result<CellSpec, CellFileError> {
         location: e.span().map(|s| Location::at(text, s.start)).unwrap_or_default(),
         message: one_line(e.message()),
     })?;
+    crate::toml_strict::exact_lengths::<CellSpec>(text).map_err(|message| CellFileError::Parse {
+        path: path.into(),
+        location: Location::default(),
+        message,
+    })?;
     cell.validate().map_err(|source| CellFileError::Invalid {
         path: path.into(),
         source,
@@ -209,5 +214,23 @@ mod tests {
         // an offset inside a multi-byte character does not panic
         let l = Location::at("é", 1);
         assert_eq!((l.line, l.column), (1, 1));
+    }
+
+    #[test]
+    fn arrays_longer_than_their_field_are_refused_not_cut() {
+        let e = parse_err(&edited(
+            "paper_obstacles_xy_m = [[-0.10, 0.45], [0.10, 0.45]]",
+            "paper_obstacles_xy_m = [[-0.10, 0.45], [0.10, 0.45], [0.0, 0.5]]",
+        ));
+        assert!(
+            e.starts_with("cell file bad.toml")
+                && e.contains("`paper_obstacles_xy_m` has 3 elements, the field holds 2"),
+            "{e}"
+        );
+        let e = parse_err(&edited(
+            "cube_size_m = [0.03, 0.03, 0.06]",
+            "cube_size_m = [0.03, 0.03, 0.06, 0.01]",
+        ));
+        assert!(e.contains("`cube_size_m` has 4 elements, the field holds 3"), "{e}");
     }
 }

@@ -53,6 +53,7 @@ pub mod scene_file;
 pub mod scene_gen;
 mod sim_cmd;
 pub mod stats;
+mod toml_strict;
 pub mod train;
 mod train_cmd;
 pub mod twin;

@@ -103,6 +103,11 @@ pub fn parse(text: &str, path: &Path) -> Result<RobotModel, RobotFileError> {
         location: e.span().map(|s| Location::at(text, s.start)).unwrap_or_default(),
         message: one_line(e.message()),
     })?;
+    crate::toml_strict::exact_lengths::<RobotModel>(text).map_err(|message| RobotFileError::Parse {
+        path: path.into(),
+        location: Location::default(),
+        message,
+    })?;
     model.validate().map_err(|source| RobotFileError::Invalid {
         path: path.into(),
         source,
@@ -234,5 +239,36 @@ mod tests {
         let text = format!("{}{}", &SHIPPED[..start], &SHIPPED[end..]);
         let e = parse_err(&text);
         assert!(e.contains("invalid length 5"), "{e}");
+    }
+
+    /// The first `[[header]]` block of the shipped file, to its blank line.
+    fn first_block(header: &str) -> String {
+        let start = SHIPPED.find(header).unwrap();
+        let len = SHIPPED[start..].find("\n\n").unwrap();
+        SHIPPED[start..start + len].to_string()
+    }
+
+    #[test]
+    fn arrays_longer_than_their_field_are_refused_not_cut() {
+        let parse_err = |text: &str| parse(text, Path::new("long.toml")).unwrap_err().to_string();
+        // one more joint, one more capsule than the model holds (array of tables appended at the end)
+        for (header, count) in [
+            ("[[joints]]", twinarm_shared::JOINT_COUNT),
+            ("[[capsules]]", twinarm_shared::MAX_CAPSULES),
+        ] {
+            let text = format!("{SHIPPED}\n{}\n", first_block(header));
+            let name = header.trim_matches(['[', ']']);
+            let e = parse_err(&text);
+            assert!(
+                e.starts_with("robot file long.toml")
+                    && e.contains(&format!("`{name}` has {} elements, the field holds {count}", count + 1)),
+                "{e}"
+            );
+        }
+        let e = parse_err(&edited(
+            "xyz_m = [-0.002, 0.0, -0.00001]",
+            "xyz_m = [-0.002, 0.0, -0.00001, 0.0]",
+        ));
+        assert!(e.contains("`base.xyz_m` has 4 elements, the field holds 3"), "{e}");
     }
 }

@@ -269,6 +269,10 @@ impl EnvConfig {
             path: path.to_path_buf(),
             message: e.to_string(),
         })?;
+        crate::toml_strict::exact_lengths::<Self>(text).map_err(|message| EnvConfigError::Parse {
+            path: path.to_path_buf(),
+            message,
+        })?;
         c.validate()?;
         Ok(c)
     }

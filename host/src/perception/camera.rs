@@ -155,6 +155,11 @@ pub fn parse(text: &str, path: &Path) -> Result<CameraModel, CameraFileError> {
         location: e.span().map(|s| Location::at(text, s.start)).unwrap_or_default(),
         message: one_line(e.message()),
     })?;
+    crate::toml_strict::exact_lengths::<CameraFile>(text).map_err(|message| CameraFileError::Parse {
+        path: path.into(),
+        location: Location::default(),
+        message,
+    })?;
     let invalid = |field: &'static str, message: String| CameraFileError::Invalid {
         path: path.into(),
         field,

@@ -207,6 +207,11 @@ pub fn parse(text: &str, path: &Path, cell: &CellSpec) -> Result<MarkerMap, Mark
         location: e.span().map(|s| Location::at(text, s.start)).unwrap_or_default(),
         message: one_line(e.message()),
     })?;
+    crate::toml_strict::exact_lengths::<MapFile>(text).map_err(|message| MarkerMapError::Parse {
+        path: path.into(),
+        location: Location::default(),
+        message,
+    })?;
     let dictionary = Dictionary::predefined(file.dictionary);
     if file.marker.len() > MAX_MARKERS {
         return Err(MarkerMapError::Parse {

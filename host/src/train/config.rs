@@ -288,6 +288,10 @@ impl PpoConfig {
             path: path.to_path_buf(),
             message: e.to_string(),
         })?;
+        crate::toml_strict::exact_lengths::<Self>(text).map_err(|message| PpoConfigError::Parse {
+            path: path.to_path_buf(),
+            message,
+        })?;
         c.validate()?;
         Ok(c)
     }
