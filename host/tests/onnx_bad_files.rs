@@ -245,12 +245,12 @@ fn float_files_of_formats_1_2_and_3_load() {
 }
 
 #[test]
-fn inconsistent_weights_are_refused_by_tract() {
+fn inconsistent_weights_are_refused_before_tract() {
     let mut m = onnx::float_onnx_model(&MlpWeights::random_policy(5), &ExportMeta::default()).unwrap();
     // the first weight matrix claims [OBS_DIM + 1, HIDDEN]
     m.graph.as_mut().unwrap().initializer[0].dims[0] += 1;
     let e = refused(&m.encode_to_vec());
-    assert!(e.starts_with("bad.onnx: tract refused it"), "{e}");
+    assert!(e.starts_with("bad.onnx: initializer `") && e.contains("its dims"), "{e}");
 }
 
 #[test]
@@ -328,4 +328,72 @@ fn policy_run_prints_outputs_for_float_int8_and_blob_files() {
             .contains("float policy")
     );
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+fn float_model() -> tract_onnx::pb::ModelProto {
+    onnx::float_onnx_model(&MlpWeights::random_policy(5), &ExportMeta::default()).unwrap()
+}
+
+#[test]
+fn a_string_initializer_with_raw_data_is_refused_before_tract_sees_it() {
+    use tract_onnx::pb::{TensorProto, tensor_proto::DataType};
+    let mut m = float_model();
+    m.graph.as_mut().unwrap().initializer.push(TensorProto {
+        name: "extra".to_string(),
+        data_type: DataType::String as i32,
+        dims: vec![3],
+        raw_data: vec![1, 2, 3],
+        ..TensorProto::default()
+    });
+    let e = refused(&m.encode_to_vec());
+    assert!(
+        e.starts_with("bad.onnx: ") && e.contains("initializer `extra` has element type"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_graph_with_no_nodes_is_refused() {
+    let mut m = float_model();
+    m.graph.as_mut().unwrap().node.clear();
+    let e = refused(&m.encode_to_vec());
+    assert_eq!(e, "bad.onnx: the graph has no nodes");
+}
+
+#[test]
+fn nan_or_infinite_weights_are_refused() {
+    for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
+        let mut m = float_model();
+        let t = m
+            .graph
+            .as_mut()
+            .unwrap()
+            .initializer
+            .iter_mut()
+            .find(|t| t.name == "l1.weight")
+            .unwrap();
+        if t.raw_data.is_empty() {
+            t.float_data[3] = bad;
+        } else {
+            t.raw_data[12..16].copy_from_slice(&bad.to_le_bytes());
+        }
+        let e = refused(&m.encode_to_vec());
+        assert_eq!(
+            e, "bad.onnx: initializer `l1.weight` holds a NaN or infinite value",
+            "{bad}"
+        );
+    }
+}
+
+#[test]
+fn raw_data_shorter_than_its_dims_is_refused() {
+    let mut m = float_model();
+    let t = &mut m.graph.as_mut().unwrap().initializer[0];
+    if t.raw_data.is_empty() {
+        t.float_data.pop();
+    } else {
+        t.raw_data.truncate(t.raw_data.len() - 4);
+    }
+    let e = refused(&m.encode_to_vec());
+    assert!(e.contains("values in") && e.contains("say"), "{e}");
 }

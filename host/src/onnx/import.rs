@@ -56,7 +56,12 @@ impl LoadedPolicy {
             problem: format!("tract could not run it: {e:#}"),
         };
         let input = Tensor::from_shape(&[1, OBS_DIM], obs).map_err(fail)?;
-        let out = self.plan.run(tvec![input.into_tvalue()]).map_err(fail)?;
+        let out = super::precheck::guarded(|| self.plan.run(tvec![input.into_tvalue()]))
+            .map_err(|problem| ImportError {
+                file: self.file.clone(),
+                problem,
+            })?
+            .map_err(fail)?;
         let view = out[0].to_plain_array_view::<f32>().map_err(fail)?;
         let mut logits = [0.0; ACT_DIM];
         if view.len() != ACT_DIM {
@@ -147,15 +152,14 @@ pub fn load_bytes(bytes: &[u8], file: &str) -> Result<LoadedPolicy, ImportError>
     let model =
         ModelProto::decode(bytes).map_err(|e| err(format!("not an ONNX model, or truncated (protobuf: {e})")))?;
     let kind = check_model(&model).map_err(err)?;
+    super::precheck::check(&model).map_err(err)?;
     let curriculum = meta(&model, meta_keys::CURRICULUM).map(str::to_string);
     if kind == PolicyKind::Int8 {
         quantized_from_model(&model).map_err(err)?;
     }
     let tract_err = |e: TractError| err(format!("tract refused it: {e:#}"));
-    let typed = tract_onnx::onnx()
-        .model_for_proto_model(&model)
-        .map_err(tract_err)?
-        .into_optimized()
+    let typed = super::precheck::guarded(|| tract_onnx::onnx().model_for_proto_model(&model)?.into_optimized())
+        .map_err(err)?
         .map_err(tract_err)?;
     for (what, fact, dim) in [
         ("input", typed.input_fact(0).map_err(tract_err)?, OBS_DIM),
@@ -168,7 +172,9 @@ pub fn load_bytes(bytes: &[u8], file: &str) -> Result<LoadedPolicy, ImportError>
             )));
         }
     }
-    let plan = typed.into_runnable().map_err(tract_err)?;
+    let plan = super::precheck::guarded(|| typed.into_runnable())
+        .map_err(err)?
+        .map_err(tract_err)?;
     Ok(LoadedPolicy {
         file: file.to_string(),
         kind,

@@ -28,6 +28,7 @@ mod blob;
 mod export;
 mod import;
 mod mlp;
+mod precheck;
 mod quantize;
 
 pub use blob::{blob_bytes, blob_from_onnx_file, read_blob_file};
