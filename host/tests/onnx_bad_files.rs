@@ -250,7 +250,10 @@ fn inconsistent_weights_are_refused_before_tract() {
     // the first weight matrix claims [OBS_DIM + 1, HIDDEN]
     m.graph.as_mut().unwrap().initializer[0].dims[0] += 1;
     let e = refused(&m.encode_to_vec());
-    assert!(e.starts_with("bad.onnx: initializer `") && e.contains("its dims"), "{e}");
+    assert!(
+        e.starts_with("bad.onnx: initializer `") && e.contains("its dims"),
+        "{e}"
+    );
 }
 
 #[test]

@@ -47,6 +47,7 @@
 //! reported once its fingers stopped, `fault` why the command failed.
 
 pub mod default_path;
+mod header;
 pub mod recorder;
 pub mod recording;
 

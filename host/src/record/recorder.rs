@@ -417,4 +417,58 @@ mod tests {
         );
         assert!(err(&bad_index).contains("tasks[0].scene is 3"), "{}", err(&bad_index));
     }
+
+    #[test]
+    fn recordings_whose_cell_does_not_hold_together_are_refused_like_scenes() {
+        let rec = Recorder::new("plan", &JAKA_ZU3, &PAPER_CELL).unwrap();
+        let good = serde_json::to_value(rec.recording()).unwrap();
+        let edit = |f: &dyn Fn(&mut serde_json::Value)| {
+            let mut v = good.clone();
+            f(&mut v);
+            err(&v.to_string())
+        };
+        let e = edit(&|v| v["cell"]["cube_size_m"][0] = serde_json::json!(-0.03));
+        assert!(e.starts_with("recording x.json: cell: "), "{e}");
+        // 1e300 is a finite f64 and an infinite f32
+        let e = edit(&|v| v["cell"]["table"]["max_xy_m"][0] = serde_json::json!(1e300));
+        assert!(e.starts_with("recording x.json: cell: "), "{e}");
+        let e = edit(&|v| {
+            let min = v["cell"]["picking_area"]["min_xy_m"].clone();
+            v["cell"]["picking_area"]["min_xy_m"] = v["cell"]["picking_area"]["max_xy_m"].clone();
+            v["cell"]["picking_area"]["max_xy_m"] = min;
+        });
+        assert!(e.starts_with("recording x.json: cell: "), "{e}");
+        let e = edit(&|v| v["cell"]["gripper"]["max_opening_m"] = serde_json::json!(-1.0));
+        assert!(e.starts_with("recording x.json: cell: "), "{e}");
+    }
+
+    #[test]
+    fn a_finger_gap_outside_the_stroke_is_refused() {
+        big_stack(finger_gap_outside_the_stroke);
+    }
+
+    fn finger_gap_outside_the_stroke() {
+        let (scene, planned, screening) = planned();
+        let mut rec = Recorder::new("plan", &JAKA_ZU3, &PAPER_CELL).unwrap();
+        let s = rec.add_scene(None, &scene);
+        let screened = rec.screening(&screening);
+        rec.add_task(
+            s,
+            None,
+            MethodName::Ik,
+            0,
+            Some(&planned),
+            screened,
+            TaskMetrics::default(),
+        );
+        let mut v = serde_json::to_value(rec.recording()).unwrap();
+        Recording::from_json(v.to_string().as_bytes(), Path::new("x.json")).unwrap();
+        v["tasks"][0]["trajectory"][1]["opening_m"] = serde_json::json!(-1.0);
+        let e = err(&v.to_string());
+        assert!(e.contains("tasks[0]: trajectory point 1 opens the fingers -1 m"), "{e}");
+        v["tasks"][0]["trajectory"][1]["opening_m"] = serde_json::json!(0.0);
+        v["tasks"][0]["metrics"]["path_length_rad"] = serde_json::json!(1e300);
+        let e = err(&v.to_string());
+        assert!(e.contains("tasks[0].metrics.path_length_rad is not finite"), "{e}");
+    }
 }

@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 use twinarm_shared::{CellSpec, Cube, GripperCommand, Method, Phase, Plan, RobotModel, Scene};
 
+use super::header::{Header, Scalar};
 use crate::atomic_write::write_atomic;
 use crate::experiment::MethodName;
 
@@ -211,6 +212,61 @@ pub struct Recording {
     pub faults: Vec<RecordedFault>,
 }
 
+/// The error of the first, loose pass: cut short or not JSON.
+fn json_error(e: &serde_json::Error, path: &Path) -> RecordError {
+    if e.is_eof() {
+        RecordError::Truncated {
+            path: path.to_path_buf(),
+            line: e.line(),
+            column: e.column(),
+        }
+    } else if e.is_data() {
+        RecordError::NotARecording {
+            path: path.to_path_buf(),
+            problem: "not a JSON object".into(),
+        }
+    } else {
+        RecordError::Malformed {
+            path: path.to_path_buf(),
+            problem: format!("malformed JSON: {e}"),
+        }
+    }
+}
+
+fn typed_error(e: &serde_json::Error, path: &Path) -> RecordError {
+    RecordError::Malformed {
+        path: path.to_path_buf(),
+        problem: e.to_string(),
+    }
+}
+
+fn check_header(h: &Header, path: &Path) -> Result<(), RecordError> {
+    let p = || path.to_path_buf();
+    match &h.format {
+        Scalar::Str(f) if f == FORMAT => {}
+        Scalar::Str(other) => {
+            return Err(RecordError::NotARecording {
+                path: p(),
+                problem: format!("format is {other:?}, not {FORMAT:?}"),
+            });
+        }
+        _ => {
+            return Err(RecordError::NotARecording {
+                path: p(),
+                problem: format!("no \"format\": {FORMAT:?} field"),
+            });
+        }
+    }
+    match h.version {
+        Scalar::U64(v) if v == u64::from(RECORDING_VERSION) => Ok(()),
+        Scalar::U64(found) => Err(RecordError::WrongVersion { path: p(), found }),
+        _ => Err(RecordError::Malformed {
+            path: p(),
+            problem: "\"version\" is missing or not a whole number".into(),
+        }),
+    }
+}
+
 /// Why a recording could not be read or written. Every variant names the file.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
@@ -285,78 +341,55 @@ pub enum RecordError {
 }
 
 impl Recording {
-    /// Reads and checks the recording at `path`.
+    /// Reads and checks the recording at `path`, at most [`MAX_FILE_BYTES`],
+    /// streamed into its types (never held whole as bytes or a JSON tree).
     pub fn load(path: &Path) -> Result<Self, RecordError> {
         let read = |source| RecordError::Read {
             path: path.to_path_buf(),
             source,
         };
-        let file = fs::File::open(path).map_err(read)?;
-        let mut bytes = Vec::new();
-        file.take(MAX_FILE_BYTES + 1).read_to_end(&mut bytes).map_err(read)?;
-        if bytes.len() as u64 > MAX_FILE_BYTES {
+        let open = || fs::File::open(path).map(|f| io::BufReader::new(f.take(MAX_FILE_BYTES + 1)));
+        let size = io::copy(&mut open().map_err(read)?, &mut io::sink()).map_err(read)?;
+        if size > MAX_FILE_BYTES {
             return Err(RecordError::TooLarge {
                 path: path.to_path_buf(),
             });
         }
-        Self::from_json(&bytes, path)
+        let header = serde_json::from_reader(open().map_err(read)?).map_err(|e| json_error(&e, path))?;
+        check_header(&header, path)?;
+        let rec: Recording = serde_json::from_reader(open().map_err(read)?).map_err(|e| typed_error(&e, path))?;
+        rec.checked(path)
     }
 
     /// Parses and checks a recording's bytes; `path` names it in errors.
     pub fn from_json(bytes: &[u8], path: &Path) -> Result<Self, RecordError> {
-        let p = || path.to_path_buf();
-        // first as loose JSON: tells truncation, another format and another version apart
-        let value: serde_json::Value = serde_json::from_slice(bytes).map_err(|e| {
-            if e.is_eof() {
-                RecordError::Truncated {
-                    path: p(),
-                    line: e.line(),
-                    column: e.column(),
-                }
-            } else {
-                RecordError::Malformed {
-                    path: p(),
-                    problem: format!("malformed JSON: {e}"),
-                }
-            }
-        })?;
-        match value.get("format").and_then(serde_json::Value::as_str) {
-            Some(FORMAT) => {}
-            Some(other) => {
-                return Err(RecordError::NotARecording {
-                    path: p(),
-                    problem: format!("format is {other:?}, not {FORMAT:?}"),
-                });
-            }
-            None => {
-                return Err(RecordError::NotARecording {
-                    path: p(),
-                    problem: format!("no \"format\": {FORMAT:?} field"),
-                });
-            }
-        }
-        match value.get("version").and_then(serde_json::Value::as_u64) {
-            Some(v) if v == u64::from(RECORDING_VERSION) => {}
-            Some(found) => return Err(RecordError::WrongVersion { path: p(), found }),
-            None => {
-                return Err(RecordError::Malformed {
-                    path: p(),
-                    problem: "\"version\" is missing or not a whole number".into(),
-                });
-            }
-        }
-        let rec: Recording = serde_json::from_value(value).map_err(|e| RecordError::Malformed {
-            path: p(),
-            problem: e.to_string(),
-        })?;
-        rec.check()
-            .map_err(|problem| RecordError::Inconsistent { path: p(), problem })?;
-        Ok(rec)
+        let header = serde_json::from_slice(bytes).map_err(|e| json_error(&e, path))?;
+        check_header(&header, path)?;
+        let rec: Recording = serde_json::from_slice(bytes).map_err(|e| typed_error(&e, path))?;
+        rec.checked(path)
     }
 
-    /// Checks what serde cannot: indices in range, finite numbers, scenes valid in the cell.
+    fn checked(self, path: &Path) -> Result<Self, RecordError> {
+        self.check().map_err(|problem| RecordError::Inconsistent {
+            path: path.to_path_buf(),
+            problem,
+        })?;
+        Ok(self)
+    }
+
+    /// Checks what serde cannot, as a scene file is checked: the robot and
+    /// the cell valid, scenes valid in the cell, indices in range, every
+    /// number finite, finger gaps within the gripper's stroke.
     pub fn check(&self) -> Result<(), String> {
         self.robot.validate().map_err(|e| format!("robot: {e}"))?;
+        self.cell.validate().map_err(|e| format!("cell: {e}"))?;
+        let max_opening_m = self.cell.gripper.max_opening_m;
+        let in_stroke = |o: f32| (0.0..=max_opening_m).contains(&o);
+        for (k, f) in self.faults.iter().enumerate() {
+            if !f.t_s.is_finite() {
+                return Err(format!("faults[{k}].t_s is not finite"));
+            }
+        }
         for (i, s) in self.scenes.iter().enumerate() {
             s.scene.validate(&self.cell).map_err(|e| format!("scenes[{i}]: {e}"))?;
         }
@@ -373,6 +406,12 @@ impl Recording {
                 if !finite(&p.joints) || !finite(&p.tcp_m) || !p.opening_m.is_finite() {
                     return Err(format!("tasks[{i}]: trajectory point {k} is not finite"));
                 }
+                if !in_stroke(p.opening_m) {
+                    return Err(format!(
+                        "tasks[{i}]: trajectory point {k} opens the fingers {} m, outside the gripper's 0..={max_opening_m} m",
+                        p.opening_m
+                    ));
+                }
             }
             let mut last_t = f64::NEG_INFINITY;
             for (k, e) in t.executed.iter().enumerate() {
@@ -383,11 +422,21 @@ impl Recording {
             }
             for (k, g) in t.gripper_events.iter().enumerate() {
                 let done_ok = g.done_t_s.is_none_or(|d| d.is_finite() && d >= g.t_s);
-                if !g.t_s.is_finite() || !done_ok || g.opening_m.is_some_and(|o| !o.is_finite()) {
+                if !g.t_s.is_finite() || !done_ok || g.opening_m.is_some_and(|o| !in_stroke(o)) {
                     return Err(format!(
-                        "tasks[{i}].gripper_events[{k}] is not finite or is done before it was commanded"
+                        "tasks[{i}].gripper_events[{k}] is not finite, opens outside the stroke or is done before it was commanded"
                     ));
                 }
+            }
+            for (k, f) in t.faults.iter().enumerate() {
+                if !f.t_s.is_finite() {
+                    return Err(format!("tasks[{i}].faults[{k}].t_s is not finite"));
+                }
+            }
+            check_metrics(&t.metrics).map_err(|field| format!("tasks[{i}].metrics.{field} is not finite"))?;
+            check_screening(&t.screening).map_err(|field| format!("tasks[{i}].screening.{field} is not finite"))?;
+            if let Some(c) = &t.ik_collision {
+                check_collision(c).map_err(|field| format!("tasks[{i}].ik_collision.{field} is not finite"))?;
             }
             if let Some(plan) = &t.plan
                 && plan.cube_id != t.cube
@@ -410,5 +459,58 @@ impl Recording {
         let mut text = serde_json::to_string(self).map_err(|e| w(e.to_string()))?;
         text.push('\n');
         write_atomic(path, text.as_bytes()).map_err(|e| w(e.to_string()))
+    }
+}
+
+/// The first field of `m` that is not finite.
+fn check_metrics(m: &TaskMetrics) -> Result<(), &'static str> {
+    let opt = |v: Option<f32>| v.is_none_or(f32::is_finite);
+    for (ok, field) in [
+        (m.plan_time_us.is_finite(), "plan_time_us"),
+        (m.path_length_rad.is_finite(), "path_length_rad"),
+        (opt(m.placing_error_mm), "placing_error_mm"),
+        (opt(m.max_following_error_rad), "max_following_error_rad"),
+        (opt(m.end_error_rad), "end_error_rad"),
+    ] {
+        if !ok {
+            return Err(field);
+        }
+    }
+    Ok(())
+}
+
+fn check_collision(c: &RecordedCollision) -> Result<(), &'static str> {
+    if !c.s.is_finite() {
+        return Err("s");
+    }
+    if !c.clearance_m.is_finite() {
+        return Err("clearance_m");
+    }
+    if !c.joints.iter().chain(&c.tcp_m).all(|v| v.is_finite()) {
+        return Err("joints");
+    }
+    Ok(())
+}
+
+fn check_screening(s: &RecordedScreening) -> Result<(), &'static str> {
+    match s {
+        RecordedScreening::Certified {
+            min_clearance_m,
+            placed,
+            placing_error_mm,
+        } => {
+            if !min_clearance_m.is_finite() {
+                return Err("min_clearance_m");
+            }
+            if !placing_error_mm.is_finite() {
+                return Err("placing_error_mm");
+            }
+            if !placed.xy_m.iter().all(|v| v.is_finite()) || !placed.yaw_rad.is_finite() {
+                return Err("placed");
+            }
+            Ok(())
+        }
+        RecordedScreening::Collision(c) => check_collision(c),
+        RecordedScreening::NotPlanned { .. } => Ok(()),
     }
 }
