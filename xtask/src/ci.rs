@@ -6,9 +6,9 @@ use std::process::Command;
 use anyhow::Result;
 
 use crate::step::Timings;
-use crate::{TestProfile, cargo, nostd};
+use crate::{TestProfile, cargo, fuzz, nostd};
 
-/// Runs fmt, clippy, the tests, the page's build and browser tests, and the no_std proof in `root`.
+/// Runs fmt, clippy, the tests, the page's build and browser tests, the fuzz smoke and the no_std proof in `root`.
 pub(crate) fn run(root: &Path, test_profile: TestProfile) -> Result<()> {
     let mut t = Timings::default();
     let result = steps(root, test_profile, &mut t);
@@ -33,6 +33,13 @@ fn steps(root: &Path, test_profile: TestProfile, t: &mut Timings) -> Result<nost
         .current_dir(root)
         .args(["--edition", "2024", "--check", "xtask/nostd-check/src/main.rs"]);
     t.run("fmt (xtask/nostd-check)", &mut fmt_check_crate)?;
+    // nor the fuzz crate (its own workspace)
+    let mut fmt_fuzz = Command::new("rustfmt");
+    fmt_fuzz
+        .current_dir(root)
+        .args(["--edition", "2024", "--check"])
+        .args(fuzz::TARGETS.map(|t| format!("fuzz/fuzz_targets/{t}.rs")));
+    t.run("fmt (fuzz)", &mut fmt_fuzz)?;
     t.run(
         "clippy",
         &mut cargo_in(&["clippy", "--workspace", "--all-targets", "--", "-D", "warnings"]),
@@ -51,6 +58,8 @@ fn steps(root: &Path, test_profile: TestProfile, t: &mut Timings) -> Result<nost
     test.env("TWINARM_RT_BIN", target_dir.join(profile_dir).join("twinarm-rt"));
     t.run("test", &mut test)?;
     ui(root, &target_dir.join(profile_dir).join("twinarm"), t)?;
+    // every decoder's fuzz target for a short smoke (`cargo xtask fuzz` runs them longer)
+    fuzz::steps(root, fuzz::SMOKE_SECONDS, t)?;
     nostd::prove(root, t)
 }
 

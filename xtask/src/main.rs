@@ -3,6 +3,8 @@
 //!
 //! - `cargo xtask ci`: rustfmt check, clippy with `-D warnings`, the whole test
 //!   suite, and the no_std proof, in that order, stopping at the first failure.
+//! - `cargo xtask fuzz [--seconds N]`: every fuzz target of `fuzz/` (nightly,
+//!   cargo-fuzz) for N seconds each; `ci` runs it as a short smoke.
 //! - `cargo xtask bench`: the criterion benches of rt-core and `twinarm bench ik`.
 //! - `cargo xtask train`: trains the shipped policies into `policies/`.
 //! - `cargo xtask hil`: the emulators, the host and the core as separate
@@ -13,6 +15,7 @@
 
 mod bench;
 mod ci;
+mod fuzz;
 mod hil;
 mod nostd;
 mod step;
@@ -41,6 +44,12 @@ enum Task {
     },
     /// Only the no_std proof (the last step of `ci`).
     Nostd,
+    /// Every fuzz target (fuzz/, cargo-fuzz on nightly) for N seconds each, with executions per target.
+    Fuzz {
+        /// Seconds per target.
+        #[arg(long, default_value_t = 60)]
+        seconds: u64,
+    },
     /// criterion benches of rt-core, then `twinarm bench ik`.
     Bench {
         /// Samples for `twinarm bench ik`.
@@ -88,6 +97,7 @@ fn main() -> ExitCode {
     let result = match cli.task {
         Task::Ci { test_profile } => ci::run(&root, test_profile),
         Task::Nostd => nostd::run(&root),
+        Task::Fuzz { seconds } => fuzz::run(&root, seconds),
         Task::Bench {
             samples,
             criterion_args,

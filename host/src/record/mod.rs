@@ -46,6 +46,7 @@
 //! (read as null): `opening_m` and `object_held` are what the gripper
 //! reported once its fingers stopped, `fault` why the command failed.
 
+mod bounded_value;
 pub mod default_path;
 mod header;
 pub mod recorder;

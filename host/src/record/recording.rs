@@ -206,7 +206,9 @@ pub struct Recording {
     pub scenes: Vec<RecordedScene>,
     /// The tasks, in the order they ran.
     pub tasks: Vec<RecordedTask>,
-    /// The experiment's summary, when the recording is of one.
+    /// The experiment's summary, when the recording is of one (read with a
+    /// bound on its size).
+    #[serde(default, deserialize_with = "super::bounded_value::option")]
     pub summary: Option<serde_json::Value>,
     /// Faults of the whole run.
     pub faults: Vec<RecordedFault>,
