@@ -39,7 +39,12 @@ fuzz_target!(|data: &[u8]| {
         // a valid framing of an arbitrary payload: the decoder sees arbitrary bytes
         let payload = &rest[..rest.len().min(MAX_PLAN_BYTES)];
         let count = payload.len().div_ceil(CHUNK_BYTES).max(1);
-        for (i, piece) in payload.chunks(CHUNK_BYTES).chain(core::iter::once(&[][..])).take(count).enumerate() {
+        for (i, piece) in payload
+            .chunks(CHUNK_BYTES)
+            .chain(core::iter::once(&[][..]))
+            .take(count)
+            .enumerate()
+        {
             let mut c = PlanChunk::EMPTY;
             c.plan_id = 7;
             c.index = i as u16;

@@ -29,9 +29,18 @@ fuzz_target!(|data: &[u8]| {
     if let Ok(Some(frame)) = got {
         assert!(frame.len() <= MAX_FRAME_LEN);
         for request in [
-            Request::ReadHolding { address: 0x100, count: 2 },
-            Request::WriteSingle { address: 0x103, value: 1 },
-            Request::WriteMultiple { address: 0x102, values: vec![0, 9000] },
+            Request::ReadHolding {
+                address: 0x100,
+                count: 2,
+            },
+            Request::WriteSingle {
+                address: 0x103,
+                value: 1,
+            },
+            Request::WriteMultiple {
+                address: 0x102,
+                values: vec![0, 9000],
+            },
         ] {
             let _ = frame::decode_response(&frame, bytes.first().copied().unwrap_or(9), &request);
         }

@@ -76,7 +76,10 @@ pub(crate) fn steps(root: &Path, seconds: u64, t: &mut Timings) -> Result<()> {
             .stdout(Stdio::null())
             .stderr(fs::File::create(&log).with_context(|| format!("cannot create {}", log.display()))?);
         let shown = show(&cmd);
-        println!("xtask: ==> fuzz {target} for {seconds} s: {shown} (log: {})", log.display());
+        println!(
+            "xtask: ==> fuzz {target} for {seconds} s: {shown} (log: {})",
+            log.display()
+        );
         let start = Instant::now();
         let status = cmd.status().with_context(|| format!("cannot start `{shown}`"))?;
         let took = start.elapsed();
@@ -103,7 +106,10 @@ pub(crate) fn steps(root: &Path, seconds: u64, t: &mut Timings) -> Result<()> {
         );
         println!("xtask: <== fuzz {target}: {execs} executions, no crash");
     }
-    println!("xtask: fuzz results ({seconds} s per target):\n{table}  {:<16} {total:>12} executions", "total");
+    println!(
+        "xtask: fuzz results ({seconds} s per target):\n{table}  {:<16} {total:>12} executions",
+        "total"
+    );
     Ok(())
 }
 
@@ -145,7 +151,9 @@ fn seed(root: &Path, target: &str, corpus: &Path) -> Result<()> {
         _ => Vec::new(),
     };
     for (prefix, path) in files {
-        let name = path.file_name().map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+        let name = path
+            .file_name()
+            .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
         let to = corpus.join(format!("seed-{name}"));
         if to.exists() {
             continue;

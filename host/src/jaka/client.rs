@@ -74,6 +74,7 @@ impl Conn {
             return Err(JakaError::Broken { addr: self.addr });
         }
         let bytes = serde_json::to_vec(&cmd.to_json()).map_err(|e| JakaError::Malformed {
+            addr: None,
             what: "command",
             problem: e.to_string(),
         })?;
@@ -103,6 +104,7 @@ impl Conn {
         let reply = Reply::from_json(&raw).map_err(|e| {
             self.broken = true;
             JakaError::Malformed {
+                addr: Some(self.addr),
                 what: "reply",
                 problem: e.to_string(),
             }
@@ -110,6 +112,7 @@ impl Conn {
         if reply.cmd_name != cmd.name() && !reply.cmd_name.is_empty() {
             self.broken = true;
             return Err(JakaError::Malformed {
+                addr: Some(self.addr),
                 what: "reply",
                 problem: format!("answers `{}`, the command was `{}`", reply.cmd_name, cmd.name()),
             });
@@ -227,16 +230,21 @@ impl JakaClient {
 
     /// Measured joints (`get_joint_pos`).
     pub fn joints(&self) -> Result<JointVector, JakaError> {
-        let reply = lock(&self.conn).request(&Command::GetJointPos)?;
+        let addr = self.addr();
+        let reply = lock(&self.conn)
+            .request(&Command::GetJointPos)
+            .map_err(|e| e.at(addr))?;
         reply
             .fields
             .get("joint_pos")
             .and_then(six)
             .map(|d| deg_to_rad(&d))
             .ok_or_else(|| JakaError::Malformed {
+                addr: None,
                 what: "reply to get_joint_pos",
                 problem: "`joint_pos` is missing or not 6 finite numbers".into(),
             })
+            .map_err(|e| e.at(addr))
     }
 
     /// Power and enable state (`get_robot_state`).
@@ -246,13 +254,15 @@ impl JakaClient {
             Some(v) if v == on => Ok(true),
             Some(v) if v == off => Ok(false),
             _ => Err(JakaError::Malformed {
+                addr: None,
                 what: "reply to get_robot_state",
                 problem: format!("`{name}` is not \"{on}\" or \"{off}\""),
             }),
         };
+        let addr = self.addr();
         Ok(RobotState {
-            powered_on: field("power", "powered_on", "powered_off")?,
-            enabled: field("enable", "robot_enabled", "robot_disabled")?,
+            powered_on: field("power", "powered_on", "powered_off").map_err(|e| e.at(addr))?,
+            enabled: field("enable", "robot_enabled", "robot_disabled").map_err(|e| e.at(addr))?,
         })
     }
 

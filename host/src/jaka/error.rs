@@ -52,8 +52,10 @@ pub enum JakaError {
         addr: SocketAddr,
     },
     /// A message that is not what the protocol says.
-    #[error("malformed {what} from the JAKA controller: {problem}")]
+    #[error("malformed {what} from the JAKA controller{}: {problem}", at_addr(.addr))]
     Malformed {
+        /// The controller's address, when known where the message was read.
+        addr: Option<SocketAddr>,
         /// What message, e.g. `reply to get_joint_pos`.
         what: &'static str,
         /// What is wrong.
@@ -76,7 +78,27 @@ pub enum JakaError {
     BeyondLimits(String),
 }
 
+fn at_addr(addr: &Option<SocketAddr>) -> String {
+    addr.map_or_else(String::new, |a| format!(" at {a}"))
+}
+
 impl JakaError {
+    /// `self` with the controller's address, if it is a malformed message without one.
+    pub(crate) fn at(self, at: SocketAddr) -> Self {
+        match self {
+            Self::Malformed {
+                addr: None,
+                what,
+                problem,
+            } => Self::Malformed {
+                addr: Some(at),
+                what,
+                problem,
+            },
+            other => other,
+        }
+    }
+
     /// True when the controller said the robot is not in servo mode (errorCode -8).
     pub fn is_not_in_servo_mode(&self) -> bool {
         matches!(
@@ -98,6 +120,7 @@ impl JakaError {
             },
             ReadError::Closed { pending } => Self::Disconnected { addr, pending },
             ReadError::Split(s) => Self::Malformed {
+                addr: Some(addr),
                 what,
                 problem: s.to_string(),
             },

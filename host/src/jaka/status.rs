@@ -46,6 +46,7 @@ fn flag(o: &serde_json::Map<String, Value>, name: &'static str) -> Result<bool, 
         Some(Value::Number(n)) => Ok(n.as_f64().is_some_and(|f| f != 0.0)),
         None => Ok(false),
         Some(_) => Err(JakaError::Malformed {
+            addr: None,
             what: "status message",
             problem: format!("`{name}` is not a flag"),
         }),
@@ -57,6 +58,7 @@ fn joints(o: &serde_json::Map<String, Value>, name: &'static str) -> Result<Join
         .and_then(six)
         .map(|d| deg_to_rad(&d))
         .ok_or_else(|| JakaError::Malformed {
+            addr: None,
             what: "status message",
             problem: format!("`{name}` is missing or not 6 finite numbers"),
         })
@@ -84,11 +86,13 @@ impl RobotStatus {
     /// Reads a status message.
     pub fn from_json(bytes: &[u8]) -> Result<Self, JakaError> {
         let v: Value = serde_json::from_slice(bytes).map_err(|e| JakaError::Malformed {
+            addr: None,
             what: "status message",
             problem: e.to_string(),
         })?;
         let Value::Object(o) = v else {
             return Err(JakaError::Malformed {
+                addr: None,
                 what: "status message",
                 problem: "not a JSON object".into(),
             });
@@ -137,7 +141,7 @@ impl StatusReader {
     /// The next status message, within the timeout however its bytes come.
     pub fn next_status(&mut self) -> Result<RobotStatus, JakaError> {
         match self.reader.next_object(&mut self.stream, Instant::now() + self.timeout) {
-            Ok(bytes) => RobotStatus::from_json(&bytes),
+            Ok(bytes) => RobotStatus::from_json(&bytes).map_err(|e| e.at(self.addr)),
             Err(e) => Err(JakaError::from_read(self.addr, "status message", self.timeout, e)),
         }
     }

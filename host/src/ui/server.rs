@@ -44,8 +44,14 @@ pub async fn serve(
     axum::serve(listener, router).await
 }
 
+/// Largest WebSocket message taken from the page, bytes (a request is under
+/// 1 KiB; the library's default is 64 MiB, parsed whole into JSON).
+pub const MAX_REQUEST_BYTES: usize = 64 * 1024;
+
 async fn upgrade(ws: WebSocketUpgrade, State(app): State<Arc<App>>) -> Response {
-    ws.on_upgrade(move |socket| client(socket, app))
+    ws.max_message_size(MAX_REQUEST_BYTES)
+        .max_frame_size(MAX_REQUEST_BYTES)
+        .on_upgrade(move |socket| client(socket, app))
 }
 
 async fn send(socket: &mut WebSocket, text: String) -> bool {
