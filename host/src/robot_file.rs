@@ -89,7 +89,7 @@ impl fmt::Display for Location {
 
 /// Reads, parses and validates the robot file at `path`.
 pub fn load(path: &Path) -> Result<RobotModel, RobotFileError> {
-    let text = std::fs::read_to_string(path).map_err(|source| RobotFileError::Read {
+    let text = crate::bounded_read::read_text_file(path).map_err(|source| RobotFileError::Read {
         path: path.into(),
         source,
     })?;
@@ -102,6 +102,11 @@ pub fn parse(text: &str, path: &Path) -> Result<RobotModel, RobotFileError> {
         path: path.into(),
         location: e.span().map(|s| Location::at(text, s.start)).unwrap_or_default(),
         message: one_line(e.message()),
+    })?;
+    crate::toml_strict::exact_lengths::<RobotModel>(text).map_err(|message| RobotFileError::Parse {
+        path: path.into(),
+        location: Location::default(),
+        message,
     })?;
     model.validate().map_err(|source| RobotFileError::Invalid {
         path: path.into(),
@@ -246,5 +251,36 @@ mod tests {
         let text = format!("{}{}", &SHIPPED[..start], &SHIPPED[end..]);
         let e = parse_err(&text);
         assert!(e.contains("invalid length 6"), "{e}");
+    }
+
+    /// The first `[[header]]` block of the shipped file, to its blank line.
+    fn first_block(header: &str) -> String {
+        let start = SHIPPED.find(header).unwrap();
+        let len = SHIPPED[start..].find("\n\n").unwrap();
+        SHIPPED[start..start + len].to_string()
+    }
+
+    #[test]
+    fn arrays_longer_than_their_field_are_refused_not_cut() {
+        let parse_err = |text: &str| parse(text, Path::new("long.toml")).unwrap_err().to_string();
+        // one more joint, one more link box than the model holds (array of tables appended at the end)
+        for (header, count) in [
+            ("[[joints]]", twinarm_shared::JOINT_COUNT),
+            ("[[link_boxes]]", twinarm_shared::LINK_COUNT),
+        ] {
+            let text = format!("{SHIPPED}\n{}\n", first_block(header));
+            let name = header.trim_matches(['[', ']']);
+            let e = parse_err(&text);
+            assert!(
+                e.starts_with("robot file long.toml")
+                    && e.contains(&format!("`{name}` has {} elements, the field holds {count}", count + 1)),
+                "{e}"
+            );
+        }
+        let e = parse_err(&edited(
+            "xyz_m = [-0.002, 0.0, -0.00001]",
+            "xyz_m = [-0.002, 0.0, -0.00001, 0.0]",
+        ));
+        assert!(e.contains("`base.xyz_m` has 4 elements, the field holds 3"), "{e}");
     }
 }

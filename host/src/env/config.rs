@@ -269,13 +269,17 @@ impl EnvConfig {
             path: path.to_path_buf(),
             message: e.to_string(),
         })?;
+        crate::toml_strict::exact_lengths::<Self>(text).map_err(|message| EnvConfigError::Parse {
+            path: path.to_path_buf(),
+            message,
+        })?;
         c.validate()?;
         Ok(c)
     }
 
     /// Reads, parses and validates `path`.
     pub fn load(path: &Path) -> Result<Self, EnvConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| EnvConfigError::Read {
+        let text = crate::bounded_read::read_text_file(path).map_err(|source| EnvConfigError::Read {
             path: path.to_path_buf(),
             source,
         })?;

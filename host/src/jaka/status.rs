@@ -5,6 +5,7 @@
 use core::net::SocketAddr;
 use core::time::Duration;
 use std::net::TcpStream;
+use std::time::Instant;
 
 use serde_json::{Value, json};
 use twinarm_shared::JointVector;
@@ -45,6 +46,7 @@ fn flag(o: &serde_json::Map<String, Value>, name: &'static str) -> Result<bool, 
         Some(Value::Number(n)) => Ok(n.as_f64().is_some_and(|f| f != 0.0)),
         None => Ok(false),
         Some(_) => Err(JakaError::Malformed {
+            addr: None,
             what: "status message",
             problem: format!("`{name}` is not a flag"),
         }),
@@ -56,6 +58,7 @@ fn joints(o: &serde_json::Map<String, Value>, name: &'static str) -> Result<Join
         .and_then(six)
         .map(|d| deg_to_rad(&d))
         .ok_or_else(|| JakaError::Malformed {
+            addr: None,
             what: "status message",
             problem: format!("`{name}` is missing or not 6 finite numbers"),
         })
@@ -83,11 +86,13 @@ impl RobotStatus {
     /// Reads a status message.
     pub fn from_json(bytes: &[u8]) -> Result<Self, JakaError> {
         let v: Value = serde_json::from_slice(bytes).map_err(|e| JakaError::Malformed {
+            addr: None,
             what: "status message",
             problem: e.to_string(),
         })?;
         let Value::Object(o) = v else {
             return Err(JakaError::Malformed {
+                addr: None,
                 what: "status message",
                 problem: "not a JSON object".into(),
             });
@@ -133,10 +138,10 @@ impl StatusReader {
         })
     }
 
-    /// The next status message.
+    /// The next status message, within the timeout however its bytes come.
     pub fn next_status(&mut self) -> Result<RobotStatus, JakaError> {
-        match self.reader.next_object(&mut self.stream) {
-            Ok(bytes) => RobotStatus::from_json(&bytes),
+        match self.reader.next_object(&mut self.stream, Instant::now() + self.timeout) {
+            Ok(bytes) => RobotStatus::from_json(&bytes).map_err(|e| e.at(self.addr)),
             Err(e) => Err(JakaError::from_read(self.addr, "status message", self.timeout, e)),
         }
     }
@@ -167,6 +172,16 @@ mod tests {
         let back = RobotStatus::from_json(&serde_json::to_vec(&v).unwrap()).unwrap();
         assert!(back.joint_actual.max_abs_diff_rad(&s.joint_actual) < 1e-6);
         assert_eq!((back.powered_on, back.enabled, back.inpos), (true, true, false));
+    }
+
+    #[test]
+    fn a_status_with_joints_infinite_as_f32_is_refused_by_name() {
+        let e = RobotStatus::from_json(
+            br#"{"errcode":0,"joint_actual_position":[0,0,0,0,0,0],"joint_position":[0,1e300,0,0,0,0]}"#,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("joint_position") && e.contains("finite"), "{e}");
     }
 
     #[test]

@@ -56,7 +56,12 @@ impl LoadedPolicy {
             problem: format!("tract could not run it: {e:#}"),
         };
         let input = Tensor::from_shape(&[1, OBS_DIM], obs).map_err(fail)?;
-        let out = self.plan.run(tvec![input.into_tvalue()]).map_err(fail)?;
+        let out = super::precheck::guarded(|| self.plan.run(tvec![input.into_tvalue()]))
+            .map_err(|problem| ImportError {
+                file: self.file.clone(),
+                problem,
+            })?
+            .map_err(fail)?;
         let view = out[0].to_plain_array_view::<f32>().map_err(fail)?;
         let mut logits = [0.0; ACT_DIM];
         if view.len() != ACT_DIM {
@@ -122,10 +127,13 @@ impl LoadedPolicy {
     }
 }
 
+/// Largest policy file read, bytes (a shipped float policy is about 100 KiB).
+pub const MAX_POLICY_FILE_BYTES: u64 = 64 << 20;
+
 /// Loads and checks a policy file.
 pub fn load_file(path: &Path) -> Result<LoadedPolicy, ImportError> {
     let file = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(|e| ImportError {
+    let bytes = crate::bounded_read::read_max(path, MAX_POLICY_FILE_BYTES).map_err(|e| ImportError {
         file: file.clone(),
         problem: format!("cannot read: {e}"),
     })?;
@@ -144,15 +152,14 @@ pub fn load_bytes(bytes: &[u8], file: &str) -> Result<LoadedPolicy, ImportError>
     let model =
         ModelProto::decode(bytes).map_err(|e| err(format!("not an ONNX model, or truncated (protobuf: {e})")))?;
     let kind = check_model(&model).map_err(err)?;
+    super::precheck::check(&model).map_err(err)?;
     let curriculum = meta(&model, meta_keys::CURRICULUM).map(str::to_string);
     if kind == PolicyKind::Int8 {
         quantized_from_model(&model).map_err(err)?;
     }
     let tract_err = |e: TractError| err(format!("tract refused it: {e:#}"));
-    let typed = tract_onnx::onnx()
-        .model_for_proto_model(&model)
-        .map_err(tract_err)?
-        .into_optimized()
+    let typed = super::precheck::guarded(|| tract_onnx::onnx().model_for_proto_model(&model)?.into_optimized())
+        .map_err(err)?
         .map_err(tract_err)?;
     for (what, fact, dim) in [
         ("input", typed.input_fact(0).map_err(tract_err)?, OBS_DIM),
@@ -165,7 +172,9 @@ pub fn load_bytes(bytes: &[u8], file: &str) -> Result<LoadedPolicy, ImportError>
             )));
         }
     }
-    let plan = typed.into_runnable().map_err(tract_err)?;
+    let plan = super::precheck::guarded(|| typed.into_runnable())
+        .map_err(err)?
+        .map_err(tract_err)?;
     Ok(LoadedPolicy {
         file: file.to_string(),
         kind,

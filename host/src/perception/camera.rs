@@ -131,7 +131,7 @@ pub enum CameraFileError {
 
 /// Reads and validates the camera file at `path`.
 pub fn load(path: &Path) -> Result<CameraModel, CameraFileError> {
-    let text = std::fs::read_to_string(path).map_err(|source| CameraFileError::Read {
+    let text = crate::bounded_read::read_text_file(path).map_err(|source| CameraFileError::Read {
         path: path.into(),
         source,
     })?;
@@ -154,6 +154,11 @@ pub fn parse(text: &str, path: &Path) -> Result<CameraModel, CameraFileError> {
         path: path.into(),
         location: e.span().map(|s| Location::at(text, s.start)).unwrap_or_default(),
         message: one_line(e.message()),
+    })?;
+    crate::toml_strict::exact_lengths::<CameraFile>(text).map_err(|message| CameraFileError::Parse {
+        path: path.into(),
+        location: Location::default(),
+        message,
     })?;
     let invalid = |field: &'static str, message: String| CameraFileError::Invalid {
         path: path.into(),

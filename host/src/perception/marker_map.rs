@@ -179,7 +179,7 @@ pub enum MarkerMapError {
 
 /// Reads and validates the marker map at `path` for `cell`.
 pub fn load(path: &Path, cell: &CellSpec) -> Result<MarkerMap, MarkerMapError> {
-    let text = std::fs::read_to_string(path).map_err(|source| MarkerMapError::Read {
+    let text = crate::bounded_read::read_text_file(path).map_err(|source| MarkerMapError::Read {
         path: path.into(),
         source,
     })?;
@@ -206,6 +206,11 @@ pub fn parse(text: &str, path: &Path, cell: &CellSpec) -> Result<MarkerMap, Mark
         path: path.into(),
         location: e.span().map(|s| Location::at(text, s.start)).unwrap_or_default(),
         message: one_line(e.message()),
+    })?;
+    crate::toml_strict::exact_lengths::<MapFile>(text).map_err(|message| MarkerMapError::Parse {
+        path: path.into(),
+        location: Location::default(),
+        message,
     })?;
     let dictionary = Dictionary::predefined(file.dictionary);
     if file.marker.len() > MAX_MARKERS {

@@ -288,13 +288,17 @@ impl PpoConfig {
             path: path.to_path_buf(),
             message: e.to_string(),
         })?;
+        crate::toml_strict::exact_lengths::<Self>(text).map_err(|message| PpoConfigError::Parse {
+            path: path.to_path_buf(),
+            message,
+        })?;
         c.validate()?;
         Ok(c)
     }
 
     /// Reads, parses and validates `path`.
     pub fn load(path: &Path) -> Result<Self, PpoConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| PpoConfigError::Read {
+        let text = crate::bounded_read::read_text_file(path).map_err(|source| PpoConfigError::Read {
             path: path.to_path_buf(),
             source,
         })?;
