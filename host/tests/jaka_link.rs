@@ -10,7 +10,7 @@ use std::thread;
 use std::time::Instant;
 
 use twinarm_host::jaka::protocol::{Command, ErrorKind, SERVO_TICK_S};
-use twinarm_host::jaka::sim_robot::SERVO_TIME_CONSTANT_S;
+use twinarm_host::jaka::sim_robot::{SERVO_TIME_CONSTANT_S, STREAM_GAP_ERRCODE};
 use twinarm_host::jaka::{
     JakaClient, JakaError, SimController, SimControllerConfig, StatusMonitor, StatusReader, Timeouts,
 };
@@ -112,11 +112,15 @@ fn servo_stream_is_tracked_within_the_first_order_model() {
         assert!(target - q <= max_lag, "lag {} > {max_lag}", target - q);
         thread::sleep(Duration::from_millis(8));
     }
-    // after the stream stops the joint settles on the last target (and the
-    // watchdog then leaves servo mode)
+    // the stream moves the model, not the clock: with no servo_j it stays
+    // where the last one left it (until the watchdog leaves servo mode)
+    let at = s.joints();
+    thread::sleep(Duration::from_millis(50));
+    assert!(s.in_servo_mode());
+    assert_eq!(s.joints(), at, "the robot moved with no servo_j");
     eventually("servo mode left by the watchdog", || !s.in_servo_mode());
     assert!(
-        (s.joints().rad[0] - target).abs() < 2e-3,
+        (s.joints().rad[0] - target).abs() <= max_lag,
         "{} vs {target}",
         s.joints().rad[0]
     );
@@ -307,6 +311,48 @@ fn malformed_and_partial_json_get_error_replies() {
     raw.write_all(b"hello").unwrap();
     let r = read_reply(&mut raw);
     assert!(r["errorMsg"].as_str().unwrap().contains("outside a JSON object"), "{r}");
+}
+
+#[test]
+fn a_stream_that_stops_in_servo_mode_is_a_reported_error_and_the_robot_holds() {
+    let s = SimController::spawn(SimControllerConfig {
+        stream_gap: Duration::from_millis(100),
+        ..SimControllerConfig::loopback(0, 0)
+    })
+    .unwrap();
+    // the client's own watchdog is later than the emulator's stream-gap limit
+    let c = ready(&s);
+    c.servo_j(&q1(0.01)).unwrap();
+    eventually("the emulator leaves servo mode", || !s.in_servo_mode());
+    let st = s.status();
+    assert_eq!(st.errcode, STREAM_GAP_ERRCODE, "{st:?}");
+    assert!(st.errmsg.contains("no servo_j for"), "{}", st.errmsg);
+    let e = c.servo_j(&q1(0.01)).unwrap_err();
+    assert!(e.is_not_in_servo_mode(), "{e}");
+    c.clear_error().unwrap();
+    assert_eq!(s.status().errcode, 0);
+}
+
+#[test]
+fn every_accepted_servo_j_sends_a_status_with_its_state_at_once() {
+    let s = SimController::spawn(SimControllerConfig {
+        // the periodic stream is too slow to be the one read here
+        status_period: Duration::from_millis(1000),
+        ..SimControllerConfig::loopback(0, 0)
+    })
+    .unwrap();
+    let mut st = StatusReader::connect(s.status_addr(), Duration::from_secs(5)).unwrap();
+    let first = st.next_status().unwrap();
+    assert_eq!(first.joint_actual, JointVector::ZERO);
+    let c = ready(&s);
+    let mut target = 0.0;
+    for _ in 0..5 {
+        target += 0.01;
+        c.servo_j(&q1(target)).unwrap();
+        let msg = st.next_status().unwrap();
+        assert!((msg.joint_command.rad[0] - target).abs() < 1e-5, "{msg:?}");
+        assert_eq!(msg.joint_actual, s.joints());
+    }
 }
 
 #[test]

@@ -278,6 +278,12 @@ impl JakaClient {
         Ok(())
     }
 
+    /// True while the client holds the controller in servo mode (false once
+    /// the servo watchdog or a stop left it).
+    pub fn in_servo_mode(&self) -> bool {
+        lock(&self.conn).servo
+    }
+
     /// Leaves servo mode.
     pub fn leave_servo(&self) -> Result<(), JakaError> {
         let mut c = lock(&self.conn);

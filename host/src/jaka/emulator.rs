@@ -1,5 +1,20 @@
 //! The JAKA controller emulator: the command protocol on one TCP port and the
-//! status stream on another, backed by [`SimRobot`]. One command client at a
+//! status stream on another, backed by [`SimRobot`].
+//!
+//! Time: out of servo mode the robot advances by the wall clock (a
+//! `joint_move`, a hold). In servo mode only the stream moves it: each
+//! accepted `servo_j` runs one servo period of the model (as the real
+//! controller interpolates the streamed targets), and a status message goes
+//! out at once with that state, besides the periodic ones. So a busy host
+//! whose commands come late or in bursts sees the robot exactly where its
+//! commands put it, not a following error made by the scheduler. A stream
+//! that stops is still a fault: no `servo_j` for
+//! [`SimControllerConfig::stream_gap`] in servo mode makes the robot hold and
+//! leave servo mode, and the status reports the error
+//! ([`STREAM_GAP_ERRCODE`](super::sim_robot::STREAM_GAP_ERRCODE)) until
+//! `clear_error`.
+//!
+//! One command client at a
 //! time: a new connection replaces the old one (closing it); a command client
 //! that goes away while the robot is in servo mode makes the robot hold
 //! ([`SimRobot::hold`]). Usable in-process: [`SimController::spawn`] on port 0
@@ -40,11 +55,16 @@ pub struct SimControllerConfig {
     pub start: JointVector,
     /// Status message period.
     pub status_period: Duration,
+    /// In servo mode, no `servo_j` for this long is a stopped stream (a fault).
+    pub stream_gap: Duration,
 }
+
+/// The default [`SimControllerConfig::stream_gap`]: 25 servo periods.
+pub const DEFAULT_STREAM_GAP: Duration = Duration::from_millis(200);
 
 impl SimControllerConfig {
     /// Loopback on `command_port` and `status_port` with the built-in JAKA Zu3,
-    /// at zero joints, status every 8 ms.
+    /// at zero joints, status every 8 ms, a stream gap of [`DEFAULT_STREAM_GAP`].
     pub fn loopback(command_port: u16, status_port: u16) -> Self {
         Self {
             command_addr: SocketAddr::from(([127, 0, 0, 1], command_port)),
@@ -52,30 +72,64 @@ impl SimControllerConfig {
             model: JAKA_ZU3,
             start: JointVector::ZERO,
             status_period: Duration::from_millis(8),
+            stream_gap: DEFAULT_STREAM_GAP,
         }
     }
 }
 
-/// The robot and the time it was last advanced to.
+/// The robot, the time it was last looked at, and when the servo stream last
+/// moved it.
 #[derive(Debug)]
 struct Timed {
     robot: SimRobot,
     at: Instant,
+    /// The last `servo_j` accepted, or servo mode entered.
+    last_servo: Instant,
+    stream_gap: Duration,
 }
 
 impl Timed {
-    /// The robot advanced to now.
-    fn now(&mut self) -> &mut SimRobot {
-        let now = Instant::now();
-        self.robot.advance(now.duration_since(self.at).as_secs_f32());
+    /// The robot at `now`: out of servo mode advanced by the wall clock; in
+    /// servo mode as the stream left it, unless the stream stopped.
+    fn at(&mut self, now: Instant) -> &mut SimRobot {
+        if self.robot.in_servo_mode() {
+            let silent = now.saturating_duration_since(self.last_servo);
+            if silent > self.stream_gap {
+                self.robot.stream_gap(silent.as_millis() as u64);
+                eprintln!(
+                    "sim-controller: no servo_j for {} ms in servo mode (stream gap limit {} ms): robot holds",
+                    silent.as_millis(),
+                    self.stream_gap.as_millis()
+                );
+            }
+        } else {
+            self.robot.advance(now.saturating_duration_since(self.at).as_secs_f32());
+        }
         self.at = now;
         &mut self.robot
+    }
+
+    /// The robot now.
+    fn now(&mut self) -> &mut SimRobot {
+        self.at(Instant::now())
+    }
+
+    /// Carries out `cmd` now; an accepted `servo_j` or servo-mode entry restarts the stream-gap clock.
+    fn apply(&mut self, cmd: &Command) -> Result<serde_json::Map<String, Value>, Refusal> {
+        let now = Instant::now();
+        let result = self.at(now).apply(cmd);
+        if result.is_ok() && matches!(cmd, Command::ServoJ { .. } | Command::ServoMove(true)) {
+            self.last_servo = now;
+        }
+        result
     }
 }
 
 #[derive(Debug)]
 struct Shared {
     robot: Mutex<Timed>,
+    /// The status stream's clients (the status thread and the command handler write to them).
+    status_clients: Mutex<Vec<TcpStream>>,
     stop: AtomicBool,
     /// Number of the current command client (0: none yet).
     generation: AtomicU64,
@@ -114,7 +168,10 @@ impl SimController {
             robot: Mutex::new(Timed {
                 robot: SimRobot::new(config.model, config.start),
                 at: Instant::now(),
+                last_servo: Instant::now(),
+                stream_gap: config.stream_gap,
             }),
+            status_clients: Mutex::new(Vec::new()),
             stop: AtomicBool::new(false),
             generation: AtomicU64::new(0),
             current: Mutex::new(None),
@@ -300,7 +357,16 @@ fn answer(bytes: &[u8], shared: &Shared) -> Value {
                     return reply;
                 }
             }
-            let result = lock(&shared.robot).now().apply(&cmd);
+            let (result, status) = {
+                let mut robot = lock(&shared.robot);
+                let result = robot.apply(&cmd);
+                // the servo cycle the command ran is reported at once
+                let status = (result.is_ok() && matches!(cmd, Command::ServoJ { .. })).then(|| robot.now().status());
+                (result, status)
+            };
+            if let Some(status) = status {
+                send_status(shared, &status);
+            }
             match result {
                 Ok(fields) => reply_json(cmd.name(), Ok(fields)),
                 Err(r) => reply_json(cmd.name(), Err(&r)),
@@ -319,8 +385,14 @@ fn answer(bytes: &[u8], shared: &Shared) -> Value {
     }
 }
 
+/// Writes `status` to every status client (a client whose write fails is dropped).
+fn send_status(shared: &Shared, status: &RobotStatus) {
+    if let Ok(bytes) = serde_json::to_vec(&status.to_json()) {
+        lock(&shared.status_clients).retain_mut(|c| c.write_all(&bytes).is_ok());
+    }
+}
+
 fn serve_status(listener: &TcpListener, shared: &Shared, period: Duration) {
-    let mut clients: Vec<TcpStream> = Vec::new();
     let mut next = Instant::now();
     while !shared.stop.load(Ordering::SeqCst) {
         while let Ok((s, _)) = listener.accept() {
@@ -328,14 +400,12 @@ fn serve_status(listener: &TcpListener, shared: &Shared, period: Duration) {
                 && s.set_nodelay(true).is_ok()
                 && s.set_write_timeout(Some(Duration::from_millis(100))).is_ok();
             if ok {
-                clients.push(s);
+                lock(&shared.status_clients).push(s);
             }
         }
-        if !clients.is_empty() {
-            let msg = lock(&shared.robot).now().status().to_json();
-            if let Ok(bytes) = serde_json::to_vec(&msg) {
-                clients.retain_mut(|c| c.write_all(&bytes).is_ok());
-            }
+        if !lock(&shared.status_clients).is_empty() {
+            let status = lock(&shared.robot).now().status();
+            send_status(shared, &status);
         }
         next += period;
         let now = Instant::now();

@@ -33,4 +33,4 @@ pub use client::{JakaClient, RobotState, Timeouts};
 pub use emulator::{SimController, SimControllerConfig};
 pub use error::JakaError;
 pub use status::{RobotStatus, StatusReader};
-pub use status_monitor::StatusMonitor;
+pub use status_monitor::{StatusMonitor, StatusPoller};

@@ -1,11 +1,18 @@
 //! The emulated robot behind `twinarm sim-controller`: the controller's state
 //! rules (power, enable, servo mode), joint and speed limits from the robot
 //! model, and first-order joint servo dynamics. Pure: time advances only by
-//! [`SimRobot::advance`], so tests drive it step by step.
+//! [`SimRobot::advance`] and by accepted `servo_j` commands, so tests drive it
+//! step by step.
 //!
 //! Dynamics: the controller turns each accepted `servo_j` into a setpoint
 //! ramp from the previous target to the new one over the servo period
-//! (`stepNum` x 8 ms); each joint follows its setpoint as a first-order lag
+//! (`stepNum` x 8 ms) and interpolates it: the command itself advances the
+//! model by that period, as the real controller's servo cycle runs one period
+//! per streamed target. In servo mode the wall clock does not move the
+//! model, so a host that streams late or in bursts sees no following error
+//! it did not command; a stream that stops is the caller's to detect (the
+//! emulator's stream-gap limit, [`SimRobot::stream_gap`]). Each joint
+//! follows its setpoint as a first-order lag
 //! with time constant [`SERVO_TIME_CONSTANT_S`] (exact discretisation,
 //! 1 ms substeps), its speed clamped to the joint's velocity limit. A ramp at
 //! speed v is then followed with a steady lag of v x tau. `joint_move` ramps
@@ -26,6 +33,9 @@ const SUBSTEP_S: f32 = 0.001;
 const SPEED_SLACK: f32 = 1e-4;
 /// Setpoint-to-joint distance below which the robot is in position, radians.
 const INPOS_RAD: f32 = 1e-4;
+/// The status `errcode` of a servo stream that stopped in servo mode (the
+/// emulator's own code; the real controller's code is not documented here).
+pub const STREAM_GAP_ERRCODE: i64 = -101;
 
 /// A straight joint-space ramp of the setpoint.
 #[derive(Clone, Copy, Debug)]
@@ -65,6 +75,10 @@ pub struct SimRobot {
     ramp: Option<Ramp>,
     /// The ramp is a joint_move (not servo).
     joint_move: bool,
+    /// A latched error: the status `errcode` and `errmsg` until `clear_error`.
+    error: Option<(i64, String)>,
+    /// Servo periods run since servo mode was entered.
+    servo_steps: u64,
 }
 
 fn ok() -> Result<Map<String, Value>, Refusal> {
@@ -84,7 +98,29 @@ impl SimRobot {
             servo_target: q0.rad,
             ramp: None,
             joint_move: false,
+            error: None,
+            servo_steps: 0,
         }
+    }
+
+    /// Servo periods the accepted `servo_j` commands have run since servo
+    /// mode was last entered.
+    pub fn servo_steps(&self) -> u64 {
+        self.servo_steps
+    }
+
+    /// The servo stream stopped for `silent_ms` milliseconds in servo mode
+    /// (the caller's wall-clock limit passed): the robot holds, leaves servo
+    /// mode, and its status reports [`STREAM_GAP_ERRCODE`] until `clear_error`.
+    pub fn stream_gap(&mut self, silent_ms: u64) {
+        if !self.servo {
+            return;
+        }
+        self.hold();
+        self.error = Some((
+            STREAM_GAP_ERRCODE,
+            format!("servo stream stopped: no servo_j for {silent_ms} ms in servo mode; the robot holds"),
+        ));
     }
 
     /// The measured joints.
@@ -106,9 +142,10 @@ impl SimRobot {
     pub fn status(&self) -> RobotStatus {
         let settled =
             self.ramp.is_none() && JointVector::from_rad(self.q).max_abs_diff_rad(&self.setpoint()) < INPOS_RAD;
+        let (errcode, errmsg) = self.error.clone().unwrap_or((0, String::new()));
         RobotStatus {
-            errcode: 0,
-            errmsg: String::new(),
+            errcode,
+            errmsg,
             joint_actual: self.joints(),
             joint_command: self.setpoint(),
             powered_on: self.powered,
@@ -184,7 +221,10 @@ impl SimRobot {
                 self.enabled = false;
                 ok()
             }
-            Command::ClearError => ok(),
+            Command::ClearError => {
+                self.error = None;
+                ok()
+            }
             Command::GetRobotState => {
                 let mut m = Map::new();
                 m.insert(
@@ -219,6 +259,7 @@ impl SimRobot {
                 }
                 self.hold();
                 self.servo = true;
+                self.servo_steps = 0;
                 ok()
             }
             Command::ServoMove(false) => {
@@ -254,6 +295,9 @@ impl SimRobot {
                     duration_s: period_s,
                 });
                 self.servo_target = joints.rad;
+                // the controller interpolates the target over its period
+                self.advance(period_s);
+                self.servo_steps += u64::from(*step_num);
                 ok()
             }
             Command::JointMove {
@@ -422,6 +466,49 @@ mod tests {
         r.advance(1.0);
         assert!(r.joints().max_abs_diff_rad(&goal) < 1e-3);
         assert!(r.status().inpos);
+    }
+
+    #[test]
+    fn each_servo_j_runs_one_servo_period_whenever_it_comes() {
+        // a stream with no wall time between its commands (a burst after a
+        // stall) ends where the same stream at its period would
+        let mut burst = ready();
+        let mut paced = ready();
+        let mut q = [0.0; 6];
+        for _ in 0..40 {
+            q[0] += 0.015;
+            burst.apply(&servo(q)).unwrap();
+            paced.apply(&servo(q)).unwrap();
+        }
+        assert_eq!(burst.servo_steps(), 40);
+        assert!(burst.joints().max_abs_diff_rad(&paced.joints()) < 1e-7);
+        // following 1.875 rad/s: behind by about the lag v x tau, not by the 40 commands
+        let lag = q[0] - burst.joints().rad[0];
+        let v = 0.015 / SERVO_TICK_S;
+        assert!(
+            lag > 0.5 * v * SERVO_TIME_CONSTANT_S && lag < v * (SERVO_TIME_CONSTANT_S + SERVO_TICK_S),
+            "{lag}"
+        );
+    }
+
+    #[test]
+    fn a_stream_gap_holds_leaves_servo_mode_and_reports_until_cleared() {
+        let mut r = ready();
+        r.apply(&servo([0.02, 0.0, 0.0, 0.0, 0.0, 0.0])).unwrap();
+        r.stream_gap(250);
+        assert!(!r.in_servo_mode());
+        let s = r.status();
+        assert_eq!(s.errcode, STREAM_GAP_ERRCODE);
+        assert!(s.errmsg.contains("250 ms"), "{}", s.errmsg);
+        assert_eq!(
+            r.apply(&servo([0.02, 0.0, 0.0, 0.0, 0.0, 0.0])).unwrap_err().kind,
+            ErrorKind::NotInServoMode
+        );
+        r.apply(&Command::ClearError).unwrap();
+        assert_eq!(r.status().errcode, 0);
+        // out of servo mode a gap is nothing
+        r.stream_gap(1000);
+        assert_eq!(r.status().errcode, 0);
     }
 
     proptest::proptest! {

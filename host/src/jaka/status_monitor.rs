@@ -1,15 +1,19 @@
 //! The status stream read in the background: the latest message and when it
 //! came, for a caller that streams `servo_j` and must not block on the
-//! status port. A stream that fails or goes silent is reported, never hidden.
+//! status port ([`StatusMonitor`], a thread), or read by the caller at each
+//! step ([`StatusPoller`], no thread). A stream that fails or goes silent is
+//! reported, never hidden.
 
 use core::net::SocketAddr;
 use core::sync::atomic::{AtomicBool, Ordering};
 use core::time::Duration;
+use std::net::TcpStream;
 use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 use std::thread::{self, JoinHandle};
 use std::time::Instant;
 
 use super::error::JakaError;
+use super::splitter::{ObjectReader, ReadError};
 use super::status::{RobotStatus, StatusReader};
 
 #[derive(Debug, Default)]
@@ -88,5 +92,74 @@ impl Drop for StatusMonitor {
         if let Some(t) = self.thread.take() {
             let _ = t.join();
         }
+    }
+}
+
+/// The status stream read by its caller, without a thread: each
+/// [`poll`](Self::poll) takes every message already received (the socket is
+/// non-blocking) and keeps the latest. For a loop that answers each servo step
+/// itself: the status the controller sent before its reply to a `servo_j` is
+/// read in the same step, whatever the machine's load does to other threads.
+#[derive(Debug)]
+pub struct StatusPoller {
+    addr: SocketAddr,
+    stream: TcpStream,
+    reader: ObjectReader,
+    latest: Option<(RobotStatus, Instant)>,
+    ended: Option<String>,
+    messages: u64,
+}
+
+impl StatusPoller {
+    /// Connects to the status port at `addr` (within `connect_timeout`).
+    pub fn connect(addr: SocketAddr, connect_timeout: Duration) -> Result<Self, JakaError> {
+        let stream =
+            TcpStream::connect_timeout(&addr, connect_timeout).map_err(|source| JakaError::Connect { addr, source })?;
+        stream
+            .set_nonblocking(true)
+            .map_err(|source| JakaError::Io { addr, source })?;
+        Ok(Self {
+            addr,
+            stream,
+            reader: ObjectReader::default(),
+            latest: None,
+            ended: None,
+            messages: 0,
+        })
+    }
+
+    /// Takes every message received so far; the first error ends the stream
+    /// (see [`ended`](Self::ended)).
+    pub fn poll(&mut self) {
+        while self.ended.is_none() {
+            match self.reader.next_object(&mut self.stream) {
+                Ok(bytes) => match RobotStatus::from_json(&bytes) {
+                    Ok(s) => {
+                        self.latest = Some((s, Instant::now()));
+                        self.messages += 1;
+                    }
+                    Err(e) => self.ended = Some(e.to_string()),
+                },
+                Err(ReadError::TimedOut) => break,
+                Err(e) => {
+                    self.ended = Some(JakaError::from_read(self.addr, "status message", Duration::ZERO, e).to_string());
+                }
+            }
+        }
+    }
+
+    /// The latest status and when it was read (`None` before the first).
+    pub fn latest(&self) -> Option<&(RobotStatus, Instant)> {
+        self.latest.as_ref()
+    }
+
+    /// Messages read so far.
+    pub fn messages(&self) -> u64 {
+        self.messages
+    }
+
+    /// Why the stream ended (`None` while it runs).
+    pub fn ended(&self) -> Option<&str> {
+        self.ended.as_deref()
     }
 }

@@ -96,6 +96,16 @@ pub enum RunError {
         /// The link error.
         source: JakaError,
     },
+    /// The host sent no `servo_j` for longer than the link's servo watchdog,
+    /// which then stopped the robot and left servo mode.
+    #[error(
+        "the servo stream stopped: no servo_j for more than {watchdog_ms} ms (the host stalled), \
+         so the link's watchdog stopped the robot and left servo mode"
+    )]
+    ServoStreamStopped {
+        /// The watchdog's limit, milliseconds.
+        watchdog_ms: u64,
+    },
     /// The controller's status stream failed or went silent.
     #[error("robot status stream: {0}")]
     StatusStream(String),

@@ -134,7 +134,7 @@ impl Executor {
                     )
                 );
                 let setup = || -> Result<Relay, RunError> {
-                    let robot = RobotLink::connect(c.robot, &c.model)?;
+                    let mut robot = RobotLink::connect(c.robot, &c.model)?;
                     let q = robot.first_measurement(Duration::from_secs(2))?;
                     if let Some(e) = not_at_home(&q, &c.home) {
                         return Err(e);

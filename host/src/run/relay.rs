@@ -360,7 +360,10 @@ impl Relay {
         let core_alive = !matches!(error, RunError::CoreLost { .. } | RunError::Ipc { .. });
         let robot_alive = !matches!(
             error,
-            RunError::Robot { .. } | RunError::StatusStream(_) | RunError::RobotStopped(_)
+            RunError::Robot { .. }
+                | RunError::StatusStream(_)
+                | RunError::RobotStopped(_)
+                | RunError::ServoStreamStopped { .. }
         );
         if core_alive {
             // the core decelerates along its path; the robot follows its setpoints until it stands

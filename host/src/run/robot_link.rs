@@ -1,6 +1,9 @@
 //! The robot side of a run: the JAKA command client (power, enable, servo
-//! mode, `servo_j`, controlled stop) and the status stream read in the
-//! background (measured joints, errors and stops), behind one type.
+//! mode, `servo_j`, controlled stop) and the status stream (measured joints,
+//! errors and stops), behind one type. The status stream is read by the
+//! caller's own thread at each measurement ([`StatusPoller`]): the status the
+//! controller sent before it answered the last `servo_j` is the one used, so
+//! a busy machine delaying some other thread cannot make the measurement old.
 
 use core::net::SocketAddr;
 use core::time::Duration;
@@ -8,7 +11,7 @@ use core::time::Duration;
 use twinarm_shared::{JointVector, RobotModel};
 
 use super::error::RunError;
-use crate::jaka::{JakaClient, StatusMonitor, Timeouts};
+use crate::jaka::{JakaClient, StatusPoller, Timeouts};
 
 /// A status message older than this is a silent stream.
 pub const STATUS_STALE: Duration = Duration::from_millis(200);
@@ -26,7 +29,7 @@ pub struct RobotAddrs {
 #[derive(Debug)]
 pub struct RobotLink {
     client: JakaClient,
-    monitor: StatusMonitor,
+    monitor: StatusPoller,
     in_servo: bool,
 }
 
@@ -38,7 +41,7 @@ impl RobotLink {
     /// Connects to both ports, powers on and enables the robot (no motion).
     pub fn connect(addrs: RobotAddrs, model: &RobotModel) -> Result<Self, RunError> {
         let client = JakaClient::connect(addrs.command, Timeouts::default(), *model).map_err(robot("connecting"))?;
-        let monitor = StatusMonitor::start(addrs.status, Duration::from_secs(1)).map_err(robot("status stream"))?;
+        let monitor = StatusPoller::connect(addrs.status, Duration::from_secs(1)).map_err(robot("status stream"))?;
         client.power_on().map_err(robot("power_on"))?;
         client.enable().map_err(robot("enable_robot"))?;
         Ok(Self {
@@ -50,9 +53,10 @@ impl RobotLink {
 
     /// The measured joints from the latest status message; an error when the
     /// stream ended, went silent, or reports an error or a stop.
-    pub fn measured(&self) -> Result<JointVector, RunError> {
+    pub fn measured(&mut self) -> Result<JointVector, RunError> {
+        self.monitor.poll();
         if let Some(why) = self.monitor.ended() {
-            return Err(RunError::StatusStream(why));
+            return Err(RunError::StatusStream(why.to_string()));
         }
         let (s, at) = self
             .monitor
@@ -81,16 +85,28 @@ impl RobotLink {
     }
 
     /// Waits (at most `within`) for the first status message, then [`measured`](Self::measured).
-    pub fn first_measurement(&self, within: Duration) -> Result<JointVector, RunError> {
+    pub fn first_measurement(&mut self, within: Duration) -> Result<JointVector, RunError> {
         let t0 = std::time::Instant::now();
-        while self.monitor.latest().is_none() && self.monitor.ended().is_none() && t0.elapsed() < within {
+        loop {
+            self.monitor.poll();
+            if self.monitor.latest().is_some() || self.monitor.ended().is_some() || t0.elapsed() >= within {
+                break;
+            }
             std::thread::sleep(Duration::from_millis(2));
         }
         self.measured()
     }
 
-    /// One `servo_j` to `q` (entering servo mode first if needed).
+    /// One `servo_j` to `q` (entering servo mode first if needed). An error,
+    /// and no command, when the link's servo watchdog has left servo mode
+    /// since the last one (the stream stopped: the host stalled).
     pub fn servo(&mut self, q: &JointVector) -> Result<(), RunError> {
+        if self.in_servo && !self.client.in_servo_mode() {
+            self.in_servo = false;
+            return Err(RunError::ServoStreamStopped {
+                watchdog_ms: Timeouts::default().servo_watchdog.as_millis() as u64,
+            });
+        }
         if !self.in_servo {
             self.client.enter_servo().map_err(robot("servo_move"))?;
             self.in_servo = true;

@@ -25,6 +25,9 @@ pub(crate) struct Inbox {
     pub(crate) command: HostCommand,
     /// Messages taken this step.
     pub(crate) messages: u32,
+    /// A message of this step carried a measurement (`measured` is new, not
+    /// the one an earlier step already checked).
+    pub(crate) fresh: bool,
 }
 
 /// The node and its ports.
@@ -137,6 +140,7 @@ impl Link {
     pub(crate) fn receive(&mut self, mut controller: Option<&mut Controller<'_>>) -> Inbox {
         let mut command = HostCommand::None;
         let mut messages = 0;
+        let mut fresh = false;
         loop {
             let sample = match self.inbox.receive() {
                 Ok(Some(s)) => s,
@@ -155,6 +159,7 @@ impl Link {
             self.host_seq = m.seq;
             self.heartbeat = m.heartbeat;
             if m.robot.valid == 1 {
+                fresh = true;
                 self.measured = Some(JointVector::from_rad(m.robot.joints_rad));
                 self.gripper_done_seq = m.robot.gripper_done_seq;
             }
@@ -188,6 +193,7 @@ impl Link {
             gripper_done_seq: self.gripper_done_seq,
             command,
             messages,
+            fresh,
         }
     }
 

@@ -121,7 +121,15 @@ fn run() -> anyhow::Result<()> {
         }
         if let Some(c) = controller.as_mut() {
             let input = StepInput {
-                measured: inbox.measured.unwrap_or(*c.setpoint()),
+                // each measurement is checked once, against the setpoint of the
+                // step it arrives in: a step whose host answer is late (a busy
+                // machine) has none, and re-checking the last one against a
+                // newer setpoint would be a following error the robot never
+                // had; a host that stops answering is the heartbeat watchdog's
+                measured: match inbox.measured {
+                    Some(q) if inbox.fresh => q,
+                    _ => *c.setpoint(),
+                },
                 heartbeat: inbox.heartbeat,
                 period_s,
                 gripper_done_seq: inbox.gripper_done_seq,

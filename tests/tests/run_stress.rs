@@ -1,0 +1,86 @@
+//! `twinarm run --method ik --groups 2` on a busy machine: two CPU hogs (one
+//! per core of a 2-core machine; as many as `available_parallelism` says)
+//! spin beside it for the whole run. Host load must not become a fault: the
+//! emulated controller's servo model advances per streamed `servo_j`, so a
+//! late or bunched stream is followed where it was commanded. Every
+//! certified task must run, with no fault and the certified digests.
+//! A test file of its own, so no other test of this crate runs beside it.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, missing_docs)]
+
+use core::sync::atomic::{AtomicBool, Ordering};
+use std::process::Command;
+use std::sync::Arc;
+
+use twinarm_tests::{twinarm_binary, twinarm_rt_binary};
+
+/// Threads that keep every core busy until dropped.
+struct Hogs {
+    stop: Arc<AtomicBool>,
+    threads: Vec<std::thread::JoinHandle<u64>>,
+}
+
+impl Hogs {
+    fn start(n: usize) -> Self {
+        let stop = Arc::new(AtomicBool::new(false));
+        let threads = (0..n)
+            .map(|_| {
+                let s = Arc::clone(&stop);
+                std::thread::spawn(move || {
+                    let mut x: u64 = 1;
+                    while !s.load(Ordering::Relaxed) {
+                        for _ in 0..10_000 {
+                            x = core::hint::black_box(x.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1));
+                        }
+                    }
+                    x
+                })
+            })
+            .collect();
+        Self { stop, threads }
+    }
+}
+
+impl Drop for Hogs {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        for t in self.threads.drain(..) {
+            let _ = t.join();
+        }
+    }
+}
+
+#[test]
+fn two_groups_beside_two_cpu_hogs_run_every_certified_task_with_no_fault() {
+    let bin = twinarm_binary().unwrap();
+    let rt = twinarm_rt_binary().unwrap();
+    let dir = std::env::temp_dir().join(format!("twinarm_run_stress_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let json = dir.join("run.json");
+    let cores = std::thread::available_parallelism().map_or(2, |n| n.get()).max(2);
+    let hogs = Hogs::start(cores);
+    let out = Command::new(bin)
+        .args(["run", "--method", "ik", "--groups", "2", "--json"])
+        .arg(&json)
+        .env("TWINARM_RT_BIN", rt)
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    drop(hogs);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{stdout}\n{stderr}");
+    assert!(stdout.contains("faults: 0"), "{stdout}");
+    let report: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let f = &report["figures"];
+    let certified = f["certified"].as_u64().unwrap();
+    assert!(certified >= 2, "{f}");
+    assert_eq!(
+        f["executed"].as_u64().unwrap(),
+        certified,
+        "every certified task ran: {f}"
+    );
+    assert_eq!(f["faults"].as_u64().unwrap(), 0, "{f}");
+    assert_eq!(f["digests_equal"], serde_json::Value::Bool(true), "{f}");
+    assert_eq!(report["tasks"].as_array().unwrap().len(), 14, "two groups of 7");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
