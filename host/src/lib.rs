@@ -1,5 +1,9 @@
-//! The twinarm host: robot model files and the `twinarm` command line (forward
-//! and inverse kinematics, IK benchmark); later the twin, planner and links.
+//! The twinarm host, behind the `twinarm` command line: robot, cell and scene
+//! files, the digital twin (collision screening and certification), the IK,
+//! RL and adaptive planners and the paper's experiment, the RL environment and
+//! PPO trainer, ONNX export and import, perception, the JAKA controller and
+//! gripper links with their emulators, the executor that runs certified plans
+//! through `twinarm-rt`, recordings, and the operator page server.
 //!
 //! ```
 //! use std::path::Path;

@@ -144,6 +144,38 @@ struct Figures {
     period_ms: u32,
     robot: String,
     gripper: String,
+    /// Every task that did not run on the robot, and why.
+    not_executed_tasks: Vec<NotExecuted>,
+}
+
+/// A planned task that was not executed.
+#[derive(Clone, Debug, Serialize)]
+struct NotExecuted {
+    group: u64,
+    cube: u8,
+    /// `not certified`, `faulted` or `after the fault`.
+    reason: &'static str,
+    /// The planner's failure, or the fault.
+    detail: Option<String>,
+}
+
+/// Every record that is not in `executed` (group, cube) nor in `stopped`
+/// (the faulted task and those after it), as not certified; then `stopped`.
+fn not_executed(records: &[TaskRecord], executed: &[(u64, u8)], stopped: &[NotExecuted]) -> Vec<NotExecuted> {
+    let mut out: Vec<NotExecuted> = records
+        .iter()
+        .filter(|r| {
+            !executed.contains(&(r.group, r.cube)) && !stopped.iter().any(|s| (s.group, s.cube) == (r.group, r.cube))
+        })
+        .map(|r| NotExecuted {
+            group: r.group,
+            cube: r.cube,
+            reason: "not certified",
+            detail: r.failure.clone(),
+        })
+        .collect();
+    out.extend(stopped.iter().cloned());
+    out
 }
 
 #[derive(Serialize)]
@@ -244,6 +276,10 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
     };
     let run_started = std::time::Instant::now();
     let mut fault: Option<RunError> = None;
+    // the faulted task and the certified ones after it, which are planned (the
+    // report covers every task) but not executed
+    let mut stopped: Vec<NotExecuted> = Vec::new();
+    let mut executed_tasks: Vec<(u64, u8)> = Vec::new();
     let mut certified = 0;
     let mut arm = HOME;
     let mut moves = 0;
@@ -254,8 +290,17 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
         &planner,
         None,
         |_, _| {},
-        &mut |_, scene, planned| {
+        &mut |group, scene, planned| {
             certified += 1;
+            if fault.is_some() {
+                stopped.push(NotExecuted {
+                    group,
+                    cube: planned.plan.cube_id,
+                    reason: "after the fault",
+                    detail: None,
+                });
+                return ControlFlow::Continue(());
+            }
             let start = planned.plan.start;
             let away = arm.rad.iter().zip(start.rad.iter()).any(|(a, b)| (a - b).abs() > 1e-4);
             // a new group starts at home: first a certified move there from where the arm stands
@@ -280,6 +325,7 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
                 .and_then(|t| executor.execute(t));
             match r {
                 Ok(done) => {
+                    executed_tasks.push((group, planned.plan.cube_id));
                     let mut e = executions.borrow_mut();
                     e.push(done);
                     just_executed.set(Some(e.len() - 1));
@@ -290,8 +336,15 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
                 }
                 Err(e) => {
                     failed_gripper.replace(executor.take_failed_gripper_events());
+                    stopped.push(NotExecuted {
+                        group,
+                        cube: planned.plan.cube_id,
+                        reason: "faulted",
+                        detail: Some(e.to_string()),
+                    });
                     fault = Some(e);
-                    ControlFlow::Break(())
+                    // the rest is planned for the report, not executed
+                    ControlFlow::Continue(())
                 }
             }
         },
@@ -334,8 +387,8 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
             }
         }
     } else {
-        drop(executor);
-        None
+        // the figures measured up to the fault
+        Some(executor.finish_after_fault())
     };
     let summary = Summary::of(args.method, &records);
     if let (Some(path), Some(r)) = (&args.record, recorder.as_mut()) {
@@ -362,6 +415,7 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
         args.period_ms,
         robot_name,
         gripper_port,
+        not_executed(&records, &executed_tasks, &stopped),
     );
     if let Some(path) = &args.json {
         let report = Report {
@@ -398,6 +452,7 @@ fn figures(
     period_ms: u32,
     robot: String,
     gripper: String,
+    not_executed_tasks: Vec<NotExecuted>,
 ) -> Figures {
     let core = stats.and_then(|s| s.core);
     let ticks = sorted(stats.map(|s| s.relay.tick_to_step_us.clone()).unwrap_or_default());
@@ -432,7 +487,19 @@ fn figures(
         period_ms,
         robot,
         gripper,
+        not_executed_tasks,
     }
+}
+
+/// `g1/c3, g1/c5` for the tasks of `reason`.
+fn task_list(f: &Figures, reason: &str) -> (usize, String) {
+    let tasks: Vec<String> = f
+        .not_executed_tasks
+        .iter()
+        .filter(|t| t.reason == reason)
+        .map(|t| format!("group {} cube {}", t.group, t.cube))
+        .collect();
+    (tasks.len(), tasks.join(", "))
 }
 
 fn opt(v: Option<f64>) -> String {
@@ -445,9 +512,24 @@ fn describe(f: &Figures) -> String {
         f.period_ms, f.robot, f.gripper
     );
     s.push_str(&format!(
-        "  tasks done: {} of {} certified ({} tasks; {} not executed: not certified or after a fault)\n",
+        "  tasks done: {} of {} certified ({} tasks planned; {} not executed)\n",
         f.executed, f.certified, f.tasks, f.not_executed
     ));
+    if f.not_executed > 0 {
+        let (uncertified, _) = task_list(f, "not certified");
+        let (faulted, which) = task_list(f, "faulted");
+        let (after, later) = task_list(f, "after the fault");
+        s.push_str(&format!(
+            "  not executed: {uncertified} not certified (the table's failures; --json lists each with its reason)"
+        ));
+        if faulted > 0 {
+            s.push_str(&format!("; {faulted} faulted ({which})"));
+        }
+        if after > 0 {
+            s.push_str(&format!("; {after} certified but not run after the fault ({later})"));
+        }
+        s.push('\n');
+    }
     s.push_str(&format!(
         "  faults: {}{}\n",
         f.faults,

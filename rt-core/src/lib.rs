@@ -1,5 +1,7 @@
-//! The real-time core of twinarm: forward kinematics and CCD inverse
-//! kinematics of the arm, `no_std`, allocation-free and panic-free.
+//! The real-time core of twinarm, `no_std`, allocation-free and panic-free:
+//! forward kinematics and CCD inverse kinematics of the arm, the policy's
+//! observation and int8 forward pass, and the fixed-step controller that runs
+//! plans at the servo period (binary `twinarm-rt`, feature `runtime`).
 //!
 //! ```
 //! use twinarm_rt_core::{Chain, IkConfig, IkSolver, PoseTarget};

@@ -76,6 +76,8 @@ pub struct Executor {
     failed_gripper_events: Vec<GripperEvent>,
     /// When the last task was sent.
     task_sent: Option<Instant>,
+    /// The relay's measurements when it ended on an error.
+    stats_after_fault: std::sync::Arc<std::sync::Mutex<Option<RelayStats>>>,
 }
 
 /// `entries` as a recording's events, their times counted from `zero`.
@@ -123,6 +125,8 @@ impl Executor {
         let c = config.clone();
         let gripper_log = GripperLog::default();
         let log = gripper_log.clone();
+        let stats_after_fault = std::sync::Arc::new(std::sync::Mutex::new(None));
+        let stats_slot = std::sync::Arc::clone(&stats_after_fault);
         let thread = std::thread::Builder::new()
             .name("relay".into())
             .spawn(move || -> Result<RelayStats, RunError> {
@@ -153,6 +157,7 @@ impl Executor {
                         gripper,
                         core_timeout: c.core_timeout,
                         start_timeout: Duration::from_secs(10),
+                        stats_after_fault: stats_slot,
                     })
                 };
                 match setup() {
@@ -176,6 +181,7 @@ impl Executor {
             gripper_log,
             failed_gripper_events: Vec::new(),
             task_sent: None,
+            stats_after_fault,
         };
         match ready_rx.recv() {
             Ok(Ok(())) => Ok(ex),
@@ -280,6 +286,34 @@ impl Executor {
             core,
             core_report_error,
         })
+    }
+}
+
+impl Executor {
+    /// After a task failed: ends what is left (the relay has stopped the
+    /// robot) and returns the measurements made up to the fault: the relay's
+    /// and, when the core ended and printed them, the core's loop figures.
+    pub fn finish_after_fault(mut self) -> RunStats {
+        let _ = self.requests.send(Request::Finish);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+        let relay = self
+            .stats_after_fault
+            .lock()
+            .ok()
+            .and_then(|mut s| s.take())
+            .unwrap_or_default();
+        let (core, core_report_error) = match self.core.take().map(|c| c.finish(Duration::from_secs(5))) {
+            Some(Ok(r)) => (Some(r), None),
+            Some(Err(e)) => (None, Some(e)),
+            None => (None, Some("no core process".into())),
+        };
+        RunStats {
+            relay,
+            core,
+            core_report_error,
+        }
     }
 }
 

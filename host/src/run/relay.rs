@@ -105,6 +105,8 @@ pub(crate) struct Relay {
     pub(crate) core_timeout: Duration,
     /// The first step may take this long (process start).
     pub(crate) start_timeout: Duration,
+    /// Where the relay leaves its measurements when it ends on an error.
+    pub(crate) stats_after_fault: std::sync::Arc<std::sync::Mutex<Option<RelayStats>>>,
 }
 
 struct Running {
@@ -422,6 +424,10 @@ impl Relay {
             Err(e) if robot_alive => RunError::RobotStopped(format!("{error}; and the controlled stop failed: {e}")),
             _ => error,
         };
+        // the loop figures measured up to the fault stay for the report
+        if let Ok(mut slot) = self.stats_after_fault.lock() {
+            *slot = Some(core::mem::take(&mut l.stats));
+        }
         // the executor takes the error itself from the thread's result
         let _ = results.send(Err(RunError::RelayGone(error.to_string())));
         Err(error)
