@@ -3,7 +3,7 @@
 use std::path::Path;
 use std::process::Command;
 
-use anyhow::Result;
+use anyhow::{Context, Result, bail};
 
 use crate::step::Timings;
 use crate::{TestProfile, cargo, nostd};
@@ -55,8 +55,9 @@ fn steps(root: &Path, test_profile: TestProfile, t: &mut Timings) -> Result<nost
 }
 
 /// The page (`ui/web`): npm packages from the committed lock, the Vite build
-/// that `twinarm ui` serves, and the browser tests in headless Chromium
-/// against the `twinarm` binary the tests built.
+/// (which must equal the committed `ui/web/dist` that `twinarm` embeds), and
+/// the browser tests in headless Chromium against the `twinarm` binary the
+/// tests built.
 fn ui(root: &Path, twinarm: &Path, t: &mut Timings) -> Result<()> {
     let web = root.join("ui/web");
     let npm = |args: &[&str]| {
@@ -66,7 +67,34 @@ fn ui(root: &Path, twinarm: &Path, t: &mut Timings) -> Result<()> {
     };
     t.run("ui: npm ci", &mut npm(&["ci", "--no-audit", "--no-fund"]))?;
     t.run("ui: build the page", &mut npm(&["run", "build"]))?;
+    embedded_page_is_fresh(root)?;
     let mut browser = Command::new("node");
     browser.current_dir(root).arg("ui/tests/browser.mjs").arg(twinarm);
     t.run("ui: browser tests", &mut browser)
+}
+
+/// The fresh build in `ui/web/dist` equals the committed one (what `twinarm`
+/// embeds): `git status` shows no change and no new file there.
+fn embedded_page_is_fresh(root: &Path) -> Result<()> {
+    let out = Command::new("git")
+        .current_dir(root)
+        .args(["status", "--porcelain", "--untracked-files=all", "--", "ui/web/dist"])
+        .output()
+        .context("ui: running `git status -- ui/web/dist`")?;
+    if !out.status.success() {
+        bail!(
+            "ui: `git status -- ui/web/dist` failed: {}",
+            String::from_utf8_lossy(&out.stderr).trim()
+        );
+    }
+    let changes = String::from_utf8_lossy(&out.stdout);
+    if !changes.trim().is_empty() {
+        bail!(
+            "ui: the embedded page (ui/web/dist, committed) differs from a fresh `npm run build`:\n{}\n\
+             commit the fresh build: `git add -A ui/web/dist` (twinarm embeds it at build time)",
+            changes.trim_end()
+        );
+    }
+    println!("ui: the embedded page equals the fresh build");
+    Ok(())
 }

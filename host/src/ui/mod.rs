@@ -8,6 +8,7 @@
 
 pub mod api;
 pub mod executor;
+pub mod page;
 pub mod robot_link;
 pub mod server;
 pub mod session;
@@ -45,7 +46,7 @@ pub(crate) struct UiArgs {
     /// The first scene (a scene file; default: standard group 1)
     #[arg(long, value_name = "FILE")]
     scene: Option<PathBuf>,
-    /// The built page (default: ui/web/dist of the source tree)
+    /// Serve the built page from this directory (default: the page embedded in the binary)
     #[arg(long, value_name = "DIR")]
     web_dir: Option<PathBuf>,
     /// Write the session's recording (every plan and execution) to this file
@@ -61,7 +62,7 @@ pub(crate) struct UiArgs {
     cell: CellArg,
 }
 
-/// The shipped page's build output.
+/// The page's build output in the source tree (what the binary embeds).
 pub fn default_web_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../ui/web/dist")
 }
@@ -152,12 +153,16 @@ pub(crate) fn run(args: &UiArgs, robot_link: Option<&str>, model: &RobotModel) -
             "group 1 (Paper)".to_string(),
         ),
     };
-    let web_dir = args.web_dir.clone().unwrap_or_else(default_web_dir);
-    if !web_dir.join("index.html").is_file() {
-        eprintln!(
-            "ui: {} has no index.html: build the page with `npm ci && npm run build` in ui/web (the API still serves on /ws)",
-            web_dir.display()
-        );
+    let web_dir = args.web_dir.clone();
+    match &web_dir {
+        Some(dir) if !dir.join("index.html").is_file() => eprintln!(
+            "ui: --web-dir {} has no index.html: build the page with `npm ci && npm run build` in ui/web (the API still serves on /ws)",
+            dir.display()
+        ),
+        None if !page::is_embedded() => eprintln!(
+            "ui: this binary was built without the page (ui/web/dist was missing): build it with `npm ci && npm run build` in ui/web and rebuild twinarm (the API still serves on /ws)"
+        ),
+        _ => {}
     }
     let policy_path = args.policy.clone().unwrap_or_else(shipped_policy);
     let adaptive = load_adaptive(model, &cell, &policy_path);

@@ -1,5 +1,5 @@
-//! The HTTP side of `twinarm ui`: the built page as static files and the
-//! WebSocket API on `/ws` (axum on tokio).
+//! The HTTP side of `twinarm ui`: the page (embedded in the binary, or the
+//! files of a directory) and the WebSocket API on `/ws` (axum on tokio).
 
 use core::net::SocketAddr;
 use core::time::Duration;
@@ -18,17 +18,20 @@ use tower_http::services::ServeDir;
 use super::api;
 use super::session::App;
 
-/// Serves until the process ends; `ready` gets the bound address.
+/// Serves until the process ends: the page from `web_dir`, or the embedded
+/// one when `None`; `ready` gets the bound address.
 pub async fn serve(
     app: Arc<App>,
     addr: SocketAddr,
-    web_dir: PathBuf,
+    web_dir: Option<PathBuf>,
     ready: impl FnOnce(SocketAddr),
 ) -> std::io::Result<()> {
-    let router = Router::new()
-        .route("/ws", get(upgrade))
-        .fallback_service(ServeDir::new(web_dir).append_index_html_on_directories(true))
-        .with_state(Arc::clone(&app));
+    let router = Router::new().route("/ws", get(upgrade));
+    let router = match web_dir {
+        Some(dir) => router.fallback_service(ServeDir::new(dir).append_index_html_on_directories(true)),
+        None => router.fallback(super::page::serve),
+    };
+    let router = router.with_state(Arc::clone(&app));
     let listener = tokio::net::TcpListener::bind(addr).await?;
     ready(listener.local_addr()?);
     // idle states for the pages, five a second
