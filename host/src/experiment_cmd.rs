@@ -235,13 +235,11 @@ pub(crate) fn run(args: &ExperimentArgs, model: &RobotModel) -> Result<Output, C
             noise: args.noise.model(),
         };
         let total = args.groups * u64::from(cell.cubes_per_group);
-        // draws only on a terminal
-        let bar = indicatif::ProgressBar::new(total);
-        bar.set_style(
-            indicatif::ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} tasks {elapsed}")
-                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        let mut bar = crate::progress::Progress::tasks(
+            &format!("experiment {}", format!("{method:?}").to_lowercase()),
+            total,
+            u64::from(cell.cubes_per_group),
         );
-        bar.set_prefix(format!("{method:?}"));
         let ik = match planner {
             Planner::Adaptive(a) => Some(a.ik()),
             Planner::Ik(_) | Planner::Rl(_) => None,
@@ -253,7 +251,7 @@ pub(crate) fn run(args: &ExperimentArgs, model: &RobotModel) -> Result<Output, C
             &config,
             planner,
             perception.as_ref(),
-            |done, _| bar.set_position(done),
+            |done, _| bar.set(done),
             |obs| {
                 if let Some(r) = recorder.as_mut() {
                     r.add_observed(method, &obs, ik);
@@ -266,7 +264,7 @@ pub(crate) fn run(args: &ExperimentArgs, model: &RobotModel) -> Result<Output, C
             },
         )
         .map_err(|e| InputError::new("--method", e.to_string()))?;
-        bar.finish_and_clear();
+        bar.finish();
         let summary = Summary::of(method, &records);
         runs.push(MethodRun {
             config,

@@ -42,6 +42,7 @@ mod plan_cmd;
 pub mod planner;
 pub mod plot_font;
 mod policy_cmd;
+pub mod progress;
 pub mod reach;
 mod reach_cmd;
 pub mod record;

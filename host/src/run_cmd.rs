@@ -275,6 +275,11 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
         Planner::Ik(_) | Planner::Rl(_) => None,
     };
     let run_started = std::time::Instant::now();
+    let mut progress = crate::progress::Progress::tasks(
+        &format!("run {}", format!("{:?}", args.method).to_lowercase()),
+        config.groups * u64::from(cell.cubes_per_group),
+        u64::from(cell.cubes_per_group),
+    );
     let mut fault: Option<RunError> = None;
     // the faulted task and the certified ones after it, which are planned (the
     // report covers every task) but not executed
@@ -289,7 +294,7 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
         &config,
         &planner,
         None,
-        |_, _| {},
+        |done, _| progress.set(done),
         &mut |group, scene, planned| {
             certified += 1;
             if fault.is_some() {
@@ -377,6 +382,7 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
         },
     )
     .map_err(|e| InputError::new("--method", e.to_string()))?;
+    progress.finish();
     let executions = executions.into_inner();
     let stats = if fault.is_none() {
         match executor.finish() {

@@ -408,6 +408,9 @@ fn train_one(
     );
     bar.set_prefix(name.clone());
     bar.set_position(trainer.state.steps.min(max_steps));
+    let terminal = std::io::IsTerminal::is_terminal(&std::io::stderr());
+    let start_steps = trainer.state.steps;
+    let mut last_tenth = (start_steps.min(max_steps) * 10) / max_steps.max(1);
     let mut last = UpdateStats::default();
     let t0 = Instant::now();
     let base_wall = wall_s;
@@ -419,6 +422,22 @@ fn train_one(
         }
         writeln!(log, "{}", csv_row(&u, wall_s)).map_err(|e| file_err(&files.log, e))?;
         bar.set_position(u.steps.min(max_steps));
+        // without a terminal: a line at each tenth of the curriculum's steps
+        let tenth = (u.steps.min(max_steps) * 10) / max_steps.max(1);
+        if spec.progress && !terminal && tenth > last_tenth {
+            last_tenth = tenth;
+            let elapsed_s = t0.elapsed().as_secs_f64();
+            let done = u.steps.saturating_sub(start_steps).max(1) as f64;
+            let left = max_steps.saturating_sub(u.steps) as f64;
+            eprintln!(
+                "train {name}: {}/{max_steps} steps, {:.0} s elapsed, about {:.0} s left, reward {:.1}, success {:.0} %",
+                u.steps.min(max_steps),
+                elapsed_s,
+                elapsed_s / done * left,
+                u.mean_episode_reward,
+                u.success_rate * 100.0
+            );
+        }
         bar.set_message(format!(
             "reward {:.1} success {:.0}% {:.0} steps/s",
             u.mean_episode_reward,
