@@ -7,12 +7,15 @@
 //! - `cargo xtask train`: trains the shipped policies into `policies/`.
 //! - `cargo xtask hil`: the emulators, the host and the core as separate
 //!   processes, the standard groups end to end.
+//! - `cargo xtask figures`: runs the commands of `docs/figures.md`'s rows and
+//!   prints each output beside the stored values.
 
 // A std-only tool: the core-over-std lints are for the no_std crates.
 #![allow(clippy::std_instead_of_core, clippy::alloc_instead_of_core)]
 
 mod bench;
 mod ci;
+mod figures;
 mod hil;
 mod nostd;
 mod step;
@@ -59,6 +62,15 @@ enum Task {
         #[arg(long, default_value = "adaptive")]
         method: String,
     },
+    /// Re-measure docs/figures.md: run its rows' commands, print the outputs beside the stored values.
+    Figures {
+        /// Only list the rows and what each runs.
+        #[arg(long)]
+        list: bool,
+        /// Only these rows (1-based; repeat or comma-separate).
+        #[arg(long, value_delimiter = ',')]
+        row: Vec<usize>,
+    },
     /// Train the shipped policies into policies/ (all curricula; adaptive, then rl).
     Train {
         /// Start modes to train.
@@ -94,6 +106,7 @@ fn main() -> ExitCode {
         } => bench::run(&root, samples, &criterion_args),
         Task::Train { start, steps, seed } => train::run(&root, &start, steps, seed),
         Task::Hil { groups, method } => hil::run(&root, groups, &method),
+        Task::Figures { list, row } => figures::run(&root, list, &row),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
