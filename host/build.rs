@@ -3,7 +3,7 @@
 //! (`include_bytes!`), which `ui::page` serves. A missing `dist` gives an
 //! empty table (`twinarm ui` then says how to build the page).
 
-use std::fmt::Write as _;
+use core::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 fn files(dir: &Path, out: &mut Vec<PathBuf>) -> std::io::Result<()> {

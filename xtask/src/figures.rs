@@ -138,7 +138,8 @@ pub(crate) fn run(root: &Path, list: bool, only: &[usize]) -> Result<()> {
         }
         if !out.status.success() {
             let err = String::from_utf8_lossy(&out.stderr);
-            for line in err.lines().rev().take(10).collect::<Vec<_>>().into_iter().rev() {
+            let lines: Vec<&str> = err.lines().collect();
+            for line in &lines[lines.len().saturating_sub(10)..] {
                 println!("    stderr: {line}");
             }
             failed.push(c.clone());

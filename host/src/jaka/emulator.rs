@@ -357,15 +357,10 @@ fn answer(bytes: &[u8], shared: &Shared) -> Value {
                     return reply;
                 }
             }
-            let (result, status) = {
-                let mut robot = lock(&shared.robot);
-                let result = robot.apply(&cmd);
+            let result = lock(&shared.robot).apply(&cmd);
+            if result.is_ok() && matches!(cmd, Command::ServoJ { .. }) {
                 // the servo cycle the command ran is reported at once
-                let status = (result.is_ok() && matches!(cmd, Command::ServoJ { .. })).then(|| robot.now().status());
-                (result, status)
-            };
-            if let Some(status) = status {
-                send_status(shared, &status);
+                send_status(shared);
             }
             match result {
                 Ok(fields) => reply_json(cmd.name(), Ok(fields)),
@@ -385,10 +380,18 @@ fn answer(bytes: &[u8], shared: &Shared) -> Value {
     }
 }
 
-/// Writes `status` to every status client (a client whose write fails is dropped).
-fn send_status(shared: &Shared, status: &RobotStatus) {
+/// Writes the status of this moment to every status client (a client whose
+/// write fails is dropped). The clients' lock is held from reading the robot
+/// to the last write, so messages leave in the order of the states they
+/// report (lock order: clients, then robot).
+fn send_status(shared: &Shared) {
+    let mut clients = lock(&shared.status_clients);
+    if clients.is_empty() {
+        return;
+    }
+    let status = lock(&shared.robot).now().status();
     if let Ok(bytes) = serde_json::to_vec(&status.to_json()) {
-        lock(&shared.status_clients).retain_mut(|c| c.write_all(&bytes).is_ok());
+        clients.retain_mut(|c| c.write_all(&bytes).is_ok());
     }
 }
 
@@ -403,10 +406,7 @@ fn serve_status(listener: &TcpListener, shared: &Shared, period: Duration) {
                 lock(&shared.status_clients).push(s);
             }
         }
-        if !lock(&shared.status_clients).is_empty() {
-            let status = lock(&shared.robot).now().status();
-            send_status(shared, &status);
-        }
+        send_status(shared);
         next += period;
         let now = Instant::now();
         if next > now {

@@ -120,3 +120,34 @@ impl RobotLink {
         self.client.stop().map_err(robot("controlled stop"))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+
+    use super::*;
+    use crate::jaka::{SimController, SimControllerConfig};
+    use twinarm_shared::JAKA_ZU3;
+
+    #[test]
+    fn a_stream_the_watchdog_stopped_is_its_own_error_not_a_refused_servo_j() {
+        let sim = SimController::spawn(SimControllerConfig::loopback(0, 0)).unwrap();
+        let addrs = RobotAddrs {
+            command: sim.command_addr(),
+            status: sim.status_addr(),
+        };
+        let mut link = RobotLink::connect(addrs, &JAKA_ZU3).unwrap();
+        let q = JointVector::from_rad([0.001, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        link.servo(&q).unwrap();
+        assert!(link.measured().is_ok());
+        // the host stalls: no servo_j until the link's watchdog has left servo mode
+        let t0 = std::time::Instant::now();
+        while sim.in_servo_mode() && t0.elapsed() < Duration::from_secs(5) {
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        assert!(!sim.in_servo_mode());
+        let e = link.servo(&q).unwrap_err();
+        assert!(matches!(e, RunError::ServoStreamStopped { .. }), "{e}");
+        assert!(e.to_string().contains("no servo_j for more than 100 ms"), "{e}");
+    }
+}
