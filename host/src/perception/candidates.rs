@@ -128,6 +128,7 @@ pub fn quads_in(binary: &GrayImage, params: &CandidateParams) -> Vec<Candidate> 
             continue;
         }
         let poly = approximate_closed(&contour.points, perimeter * params.polygonal_approx_accuracy_rate);
+        let poly = uncut_corners(poly, perimeter);
         if poly.len() != 4 || !convex(&poly) {
             continue;
         }
@@ -199,6 +200,59 @@ fn approximate_closed(points: &[Point<i32>], epsilon: f64) -> Vec<Point<i32>> {
             None => return poly,
         }
     }
+}
+
+/// Sides shorter than this share of the mean side of a quad are taken for
+/// a corner cut off by blur (see [`uncut_corners`]).
+const CUT_SIDE_SHARE: f64 = 0.35;
+
+/// The quad of a polygon whose extra vertices come from cut corners: blur
+/// rounds a dark square's corners, and the threshold then cuts each across,
+/// so the polygon approximation may keep both ends of the cut (a pentagon or
+/// a hexagon with one or two short sides). Each such short side is replaced
+/// by the point where its neighbouring sides' lines meet, when that point
+/// lies beyond the cut, away from the polygon's centre, by no more than the
+/// cut's length. Polygons of 4 vertices, of more than 6, or without such a
+/// side come back unchanged (and are refused as quads by the caller).
+fn uncut_corners(mut poly: Vec<Point<i32>>, perimeter: f64) -> Vec<Point<i32>> {
+    let v = |p: Point<i32>| Vector2::new(f64::from(p.x), f64::from(p.y));
+    while (5..=6).contains(&poly.len()) {
+        let k = poly.len();
+        let side = |i: usize| (v(poly[(i + 1) % k]) - v(poly[i])).norm();
+        let Some(short) = (0..k).min_by(|&a, &b| side(a).total_cmp(&side(b))) else {
+            return poly;
+        };
+        let cut = side(short);
+        if cut >= CUT_SIDE_SHARE * perimeter / 4.0 {
+            return poly;
+        }
+        // side `short` runs from a = poly[short] to b = poly[short + 1]; the
+        // sides before a and after b are extended to meet
+        let (ia, ib) = (short, (short + 1) % k);
+        let a = v(poly[ia]);
+        let b = v(poly[ib]);
+        let before = v(poly[(ia + k - 1) % k]);
+        let after = v(poly[(ib + 1) % k]);
+        let (da, db) = (a - before, after - b);
+        let det = da.x * db.y - da.y * db.x;
+        if det.abs() < 1e-9 {
+            return poly;
+        }
+        // a + s da = b + t db
+        let w = b - a;
+        let s = (w.x * db.y - w.y * db.x) / det;
+        let corner = a + da * s;
+        let centre = poly.iter().map(|p| v(*p)).sum::<Vector2<f64>>() / k as f64;
+        let mid = (a + b) * 0.5;
+        let beyond = (corner - centre).norm() > (mid - centre).norm();
+        if !(s > 0.0 && beyond && (corner - mid).norm() <= cut) {
+            return poly;
+        }
+        let p = Point::new(corner.x.round() as i32, corner.y.round() as i32);
+        poly[ia] = p;
+        poly.remove(ib);
+    }
+    poly
 }
 
 fn convex(p: &[Point<i32>]) -> bool {
@@ -290,6 +344,42 @@ mod tests {
                 "{q:?}"
             );
         }
+    }
+
+    #[test]
+    fn a_corner_cut_by_blur_is_put_back_and_a_true_pentagon_is_kept() {
+        let pts = |v: &[(i32, i32)]| v.iter().map(|&(x, y)| Point::new(x, y)).collect::<Vec<_>>();
+        let cut = pts(&[(10, 10), (40, 10), (40, 40), (14, 40), (10, 36)]);
+        let per = 30.0 * 4.0;
+        assert_eq!(uncut_corners(cut, per), pts(&[(10, 10), (40, 10), (40, 40), (10, 40)]));
+        // two corners cut
+        let cut2 = pts(&[(13, 10), (40, 10), (40, 40), (14, 40), (10, 36), (10, 13)]);
+        let mut got = uncut_corners(cut2, per);
+        let first = got.iter().position(|p| *p == Point::new(10, 10)).unwrap();
+        got.rotate_left(first);
+        assert_eq!(got, pts(&[(10, 10), (40, 10), (40, 40), (10, 40)]));
+        // a pentagon whose sides are all long is no quad
+        let penta = pts(&[(30, 5), (55, 23), (45, 52), (15, 52), (5, 23)]);
+        assert_eq!(uncut_corners(penta.clone(), 150.0), penta);
+        // a short side whose neighbours meet inside the polygon (a notch) is no cut corner
+        let notch = pts(&[(10, 10), (40, 10), (40, 40), (14, 40), (16, 36), (10, 34)]);
+        assert_eq!(uncut_corners(notch.clone(), per).len(), notch.len());
+    }
+
+    #[test]
+    fn a_blurred_square_whose_threshold_cuts_a_corner_is_still_a_candidate() {
+        // a dark square with its corner (39, 33) cut off the threshold image
+        let mut img = GrayImage::from_pixel(64, 48, Luma([0]));
+        for y in 14..34 {
+            for x in 20..40 {
+                if x + y < 69 {
+                    img.put_pixel(x, y, Luma([255]));
+                }
+            }
+        }
+        let c = quads_in(&img, &CandidateParams::default());
+        assert_eq!(c.len(), 1, "{c:?}");
+        assert!(c[0].corners.iter().any(|p| (p - Vector2::new(39.0, 33.0)).norm() < 1.5), "{c:?}");
     }
 
     #[test]
