@@ -1,5 +1,6 @@
 //! `twinarm bench ik`: times full-pose IK over random targets in the cell's
-//! reachable workspace and prints the figures.
+//! reachable workspace and prints the figures, over all targets and apart
+//! for those within and beyond reach with the tool straight down.
 
 use core::f64::consts::{PI, TAU};
 use std::io::{self, Write};
@@ -60,6 +61,50 @@ struct BenchIkJson {
     tilted_rate: f64,
     /// Median CCD sweeps per solve.
     median_iterations: u32,
+    /// Largest wall-clock time of one `solve_pose`, microseconds.
+    max_us: f64,
+    /// The targets within reach with the tool straight down (the closed-form
+    /// tool-down geometry: `IkSolver::tool_down_excess_m` <= 0).
+    reachable: SplitJson,
+    /// The targets beyond that reach (a tilt is needed, or nothing reaches them).
+    unreachable: SplitJson,
+}
+
+/// The figures of one share of the targets.
+#[derive(Debug, Serialize)]
+struct SplitJson {
+    samples: u64,
+    /// Of those, how many converged.
+    converged: u64,
+    /// Of those, how many converged with the tool tilted.
+    tilted: u64,
+    /// Median wall-clock time of one `solve_pose`, microseconds.
+    median_us: f64,
+    /// 99th percentile (nearest rank) of the same, microseconds.
+    p99_us: f64,
+    /// Largest of the same, microseconds.
+    max_us: f64,
+    /// Largest tilt of a converged solve, degrees.
+    max_tilt_deg: f64,
+}
+
+/// The figures of the solves `(time us, converged, tilted, tilt rad)`.
+fn split(mut solves: Vec<(f64, bool, bool, f32)>) -> SplitJson {
+    solves.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let times: Vec<f64> = solves.iter().map(|s| s.0).collect();
+    SplitJson {
+        samples: solves.len() as u64,
+        converged: solves.iter().filter(|s| s.1).count() as u64,
+        tilted: solves.iter().filter(|s| s.1 && s.2).count() as u64,
+        median_us: two_decimals(quantile(&times, 0.5).unwrap_or(0.0)),
+        p99_us: two_decimals(quantile(&times, 0.99).unwrap_or(0.0)),
+        max_us: two_decimals(times.last().copied().unwrap_or(0.0)),
+        max_tilt_deg: solves
+            .iter()
+            .filter(|s| s.1)
+            .map(|s| f64::from(s.3).to_degrees())
+            .fold(0.0, f64::max),
+    }
 }
 
 /// One benchmark target: TCP position (m) and cube yaw (rad).
@@ -106,6 +151,7 @@ pub(crate) fn run(args: &BenchIkArgs, model: &RobotModel) -> Result<Output, CmdE
     let mut times_us = Vec::with_capacity(n);
     let mut iterations = Vec::with_capacity(n);
     let (mut converged, mut tilted, mut max_err) = (0_u64, 0_u64, 0.0_f32);
+    let (mut within, mut beyond) = (Vec::new(), Vec::new());
     for i in 0..args.samples {
         let t = draw(&mut rng, i);
         let target = PoseTarget::tool_down(t.position_m, t.yaw_rad);
@@ -113,7 +159,12 @@ pub(crate) fn run(args: &BenchIkArgs, model: &RobotModel) -> Result<Output, CmdE
         let r = solver.solve_pose(&target, &HOME);
         let elapsed = start.elapsed();
         let r = r.map_err(|e| ik_cmd::refused(e, SeedSource::Home))?;
-        times_us.push(elapsed.as_secs_f64() * 1e6);
+        let us = elapsed.as_secs_f64() * 1e6;
+        times_us.push(us);
+        // a chain outside the closed form's family: every target counts as reachable
+        let excess_m = solver.tool_down_excess_m(&t.position_m).unwrap_or(0.0);
+        let share = if excess_m <= 0.0 { &mut within } else { &mut beyond };
+        share.push((us, r.converged, r.tilted, r.tilt_rad));
         iterations.push(r.iterations);
         converged += u64::from(r.converged);
         tilted += u64::from(r.tilted);
@@ -136,6 +187,9 @@ pub(crate) fn run(args: &BenchIkArgs, model: &RobotModel) -> Result<Output, CmdE
         max_position_error_m: max_err,
         tilted_rate: tilted as f64 / samples,
         median_iterations: quantile(&iterations, 0.5).unwrap_or(0),
+        max_us: two_decimals(times_us.last().copied().unwrap_or(0.0)),
+        reachable: split(within),
+        unreachable: split(beyond),
     };
     Output::json(&json, 0)
 }
@@ -166,6 +220,20 @@ mod tests {
             }
         }
         assert_eq!(pick, 3000);
+    }
+
+    #[test]
+    fn a_split_counts_its_solves_and_orders_their_times() {
+        let s = split(vec![
+            (3.0, true, false, 0.0),
+            (1.0, true, true, 0.1),
+            (2.0, false, true, 0.3),
+        ]);
+        assert_eq!((s.samples, s.converged, s.tilted), (3, 2, 1));
+        assert_eq!((s.median_us, s.p99_us, s.max_us), (2.0, 3.0, 3.0));
+        assert!((s.max_tilt_deg - 0.1_f64.to_degrees()).abs() < 1e-4, "{s:?}");
+        let empty = split(Vec::new());
+        assert_eq!((empty.samples, empty.max_us), (0, 0.0));
     }
 
     #[test]

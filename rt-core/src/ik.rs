@@ -2,7 +2,7 @@
 //! controller calls) and solve-to-tolerance built on it, which tries the arm's
 //! configuration branches and, for the full-pose variant, a bounded tool tilt.
 
-use core::f32::consts::{FRAC_PI_2, PI};
+use core::f32::consts::{FRAC_PI_2, PI, TAU};
 
 use nalgebra::{Matrix3, Vector3};
 use twinarm_shared::{JOINT_COUNT, JointVector};
@@ -109,6 +109,7 @@ impl IkState {
 pub struct IkSolver {
     chain: Chain,
     config: IkConfig,
+    tool_down: Option<ToolDown>,
 }
 
 /// How a goal is met: which sweep runs and how errors are measured.
@@ -154,10 +155,162 @@ const BRANCHES: [(f32, f32, f32, f32); 8] = [
     (PI, 1.4, -0.9, -FRAC_PI_2),
 ];
 
+/// Closed-form tool-down seeds: two shoulder sides, two wrist sides, two elbows.
+const CLOSED_FORM_SEEDS: usize = 8;
+
+/// Joints 1 to 5 place and point the tool; joint 6 only turns it about its axis.
+const WRIST_YAW_JOINT: usize = JOINT_COUNT - 1;
+
+/// The closed-form geometry of the arm with the tool straight down (joints
+/// 2 to 4 parallel, joint 4 offset sideways from the arm's plane, the wrist
+/// two perpendicular offsets, as the Zu3 and the UR family are built). With
+/// the tool vertical, joint 5's origin is a fixed drop above the TCP, and
+/// joint 4's a fixed radial step beside it, so the arm's plane and its two
+/// links follow in closed form.
+#[derive(Clone, Copy, Debug)]
+struct ToolDown {
+    /// Joint 2's origin, world, metres (on joint 1's axis).
+    shoulder: Vector3<f32>,
+    /// Joint 2 to joint 3, metres.
+    upper_m: f32,
+    /// Joint 3 to joint 4 within the arm's plane, metres.
+    forearm_m: f32,
+    /// Joint 4's origin beside the arm's plane, along the plane's normal
+    /// turned by joint 1 (the world's -y at q1 = 0), metres.
+    lateral_m: f32,
+    /// Joint 4 to joint 5, metres (radial when the tool is vertical).
+    wrist_m: f32,
+    /// Joint 5's origin above the TCP when the tool is vertical, metres.
+    drop_m: f32,
+}
+
+impl ToolDown {
+    /// The geometry of `chain`, checked against its forward kinematics: the
+    /// seeds of a known tool-down configuration's TCP must contain it.
+    fn of(chain: &Chain) -> Option<Self> {
+        let o = chain.origins();
+        let shoulder = chain.base().compose(&o[0]).compose(&o[1]).t;
+        let g = Self {
+            shoulder,
+            upper_m: o[2].t.norm(),
+            forearm_m: libm::hypotf(o[3].t.x, o[3].t.y),
+            lateral_m: -o[3].t.z,
+            wrist_m: o[4].t.norm(),
+            drop_m: o[5].t.norm() + chain.tool().t.norm(),
+        };
+        let (q2, q3) = (1.0_f32, -1.2_f32);
+        let known = JointVector::from_rad([0.3, q2, q3, FRAC_PI_2 - q2 - q3, FRAC_PI_2, 0.0]);
+        let tcp = chain.tcp(&known).t;
+        let (seeds, n) = g.seeds(chain, &tcp);
+        let matches = seeds[..n]
+            .iter()
+            .any(|s| (0..WRIST_YAW_JOINT).all(|i| wrap_pi(s.rad[i] - known.rad[i]).abs() < 1e-3));
+        (matches && g.excess_m(&tcp) < 0.0).then_some(g)
+    }
+
+    /// Joint 5's origin with the tool vertical over `p`, relative to the
+    /// shoulder: (horizontal distance from joint 1's axis squared, height).
+    fn wrist_centre(&self, p: &Vector3<f32>) -> (f32, f32, f32) {
+        let wx = p.x - self.shoulder.x;
+        let wy = p.y - self.shoulder.y;
+        (wx, wy, p.z + self.drop_m - self.shoulder.z)
+    }
+
+    /// See [`IkSolver::tool_down_excess_m`].
+    fn excess_m(&self, p: &Vector3<f32>) -> f32 {
+        let (wx, wy, height) = self.wrist_centre(p);
+        let d_sq = wx * wx + wy * wy;
+        let lat_sq = self.lateral_m * self.lateral_m;
+        if d_sq < lat_sq {
+            return self.lateral_m.abs() - libm::sqrtf(d_sq);
+        }
+        let reach = self.upper_m + self.forearm_m;
+        let fold = (self.upper_m - self.forearm_m).abs();
+        let mut best = f32::INFINITY;
+        for side in [1.0, -1.0] {
+            let u = side * libm::sqrtf(d_sq - lat_sq);
+            for wrist in [1.0, -1.0] {
+                let l = libm::hypotf(u - wrist * self.wrist_m, height);
+                best = best.min((l - reach).max(fold - l));
+            }
+        }
+        best
+    }
+
+    /// The tool-down configurations of `p` (joint 6 at 0: the wrist
+    /// regulation turns it to the yaw), within the joint limits (clamped);
+    /// where `p` is beyond the links' reach, the arm stretched towards it.
+    fn seeds(&self, chain: &Chain, p: &Vector3<f32>) -> ([JointVector; CLOSED_FORM_SEEDS], usize) {
+        let mut out = [JointVector::ZERO; CLOSED_FORM_SEEDS];
+        let mut n = 0;
+        let (wx, wy, height) = self.wrist_centre(p);
+        let d_sq = wx * wx + wy * wy;
+        let lat_sq = self.lateral_m * self.lateral_m;
+        if d_sq < lat_sq {
+            return (out, 0);
+        }
+        let azimuth = libm::atan2f(wy, wx);
+        let (a, b) = (self.upper_m, self.forearm_m);
+        for side in [1.0, -1.0] {
+            let u = side * libm::sqrtf(d_sq - lat_sq);
+            // the wrist centre is u along the arm's plane and lateral_m beside it
+            let q1 = wrap_pi(azimuth - libm::atan2f(self.lateral_m, u));
+            for wrist in [1.0_f32, -1.0] {
+                let x = u - wrist * self.wrist_m;
+                let c3 = ((x * x + height * height - a * a - b * b) / (2.0 * a * b)).clamp(-1.0, 1.0);
+                let elbow = libm::acosf(c3);
+                for q3 in [elbow, -elbow] {
+                    let (s3, c3) = libm::sincosf(q3);
+                    let q2 = libm::atan2f(height, x) - libm::atan2f(b * s3, a + b * c3);
+                    let q4 = wrist * FRAC_PI_2 - q2 - q3;
+                    let q = JointVector::from_rad([q1, q2, q3, q4, wrist * FRAC_PI_2, 0.0]);
+                    if n < CLOSED_FORM_SEEDS {
+                        out[n] = into_limits(chain, &q);
+                        n += 1;
+                    }
+                }
+            }
+        }
+        (out, n)
+    }
+}
+
+/// `q` with each joint moved by whole turns into its limits where that
+/// fits, then clamped.
+fn into_limits(chain: &Chain, q: &JointVector) -> JointVector {
+    let mut out = *q;
+    for i in 0..JOINT_COUNT {
+        let (lo, hi) = (chain.lower_rad()[i], chain.upper_rad()[i]);
+        let mut v = out.rad[i];
+        for turn in [0.0, TAU, -TAU] {
+            if (lo..=hi).contains(&(out.rad[i] + turn)) {
+                v = out.rad[i] + turn;
+                break;
+            }
+        }
+        out.rad[i] = v.clamp(lo, hi);
+    }
+    out
+}
+
 impl IkSolver {
     /// A solver for `chain` with `config`.
     pub fn new(chain: Chain, config: IkConfig) -> Self {
-        Self { chain, config }
+        Self {
+            tool_down: ToolDown::of(&chain),
+            chain,
+            config,
+        }
+    }
+
+    /// By how much the target `position_m` is out of reach with the tool
+    /// straight down, metres (negative: within reach by that much), from the
+    /// arm's closed-form geometry over its four shoulder and wrist choices,
+    /// joint limits aside; `None` when the chain is not of the Zu3's family
+    /// (three parallel axes, a lateral offset, a wrist of two offsets), which
+    /// the solver checks on construction.
+    pub fn tool_down_excess_m(&self, position_m: &[f32; 3]) -> Option<f32> {
+        self.tool_down.map(|g| g.excess_m(&Vector3::from(*position_m)))
     }
 
     /// The chain.
@@ -574,5 +727,50 @@ mod tests {
             s.solve_pose_warm(&PoseTarget::tool_down([f32::NAN, 0.4, 0.1], 0.0), &home, false),
             Err(IkError::TargetNotFinite)
         );
+    }
+
+    #[test]
+    fn the_closed_form_tool_down_geometry_agrees_with_the_forward_kinematics() {
+        let s = solver();
+        let chain = *s.chain();
+        let g = s.tool_down.expect("the Zu3 is of the closed form's family");
+        let mut rng = 0x2545_f491_4f6c_dd1d_u64;
+        let mut next = || {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            (rng >> 40) as f32 / (1u64 << 24) as f32
+        };
+        let mut checked = 0;
+        for _ in 0..2000 {
+            let wrist = if next() < 0.5 { 1.0 } else { -1.0 };
+            let (q1, q2, q3) = (-3.0 + 6.0 * next(), -1.4 + 6.0 * next(), -3.0 + 6.0 * next());
+            let q = JointVector::from_rad([q1, q2, q3, wrist * FRAC_PI_2 - q2 - q3, wrist * FRAC_PI_2, 0.0]);
+            let q = into_limits(&chain, &q);
+            let tcp = chain.tcp(&q);
+            let (_, tilt) = tool_yaw_and_tilt_rad(&tcp.r);
+            if !chain.within_limits(&q) || tilt > 1e-4 || tcp.t.z < -0.5 {
+                continue;
+            }
+            checked += 1;
+            // a tool-down configuration's TCP is within tool-down reach ...
+            let e = g.excess_m(&tcp.t);
+            assert!(e <= 1e-5, "{q:?}: excess {e}");
+            // ... and the closed form finds that configuration among its seeds
+            // (away from a stretched or folded elbow, where f32's acos is coarse)
+            if libm::sinf(q.rad[2]).abs() < 0.05 {
+                continue;
+            }
+            let (seeds, n) = g.seeds(&chain, &tcp.t);
+            let found = seeds[..n]
+                .iter()
+                .any(|sd| (0..WRIST_YAW_JOINT).all(|i| wrap_pi(sd.rad[i] - q.rad[i]).abs() < 2e-3));
+            assert!(found, "{q:?} not among {:?}", &seeds[..n]);
+        }
+        assert!(checked > 500, "{checked}");
+        // the far corner of the picking area is beyond it (cell-facts.md, about 2 cm)
+        let far = s.tool_down_excess_m(&[0.25, 0.55, 0.04]).unwrap();
+        assert!(far > 0.005 && far < 0.04, "{far}");
+        assert!(s.tool_down_excess_m(&[0.0, 0.45, 0.05]).unwrap() < -0.01);
     }
 }

@@ -131,6 +131,17 @@ impl Chain {
         &self.upper_rad
     }
 
+    /// The fixed transform of each joint in its parent's frame (joint 1's in
+    /// the base frame), before the joint's own turn.
+    pub fn origins(&self) -> &[Iso; JOINT_COUNT] {
+        &self.origins
+    }
+
+    /// The base in the world frame.
+    pub fn base(&self) -> &Iso {
+        &self.base
+    }
+
     /// The TCP in the flange frame.
     pub fn tool(&self) -> &Iso {
         &self.tool
