@@ -379,7 +379,10 @@ mod tests {
         }
         let c = quads_in(&img, &CandidateParams::default());
         assert_eq!(c.len(), 1, "{c:?}");
-        assert!(c[0].corners.iter().any(|p| (p - Vector2::new(39.0, 33.0)).norm() < 1.5), "{c:?}");
+        assert!(
+            c[0].corners.iter().any(|p| (p - Vector2::new(39.0, 33.0)).norm() < 1.5),
+            "{c:?}"
+        );
     }
 
     #[test]
