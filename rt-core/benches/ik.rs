@@ -1,5 +1,7 @@
 //! CCD IK: full-pose solves to tolerance for fixed targets in the picking and
-//! place areas (cell-facts.md), and one warm-started fixed-budget step.
+//! place areas (cell-facts.md); the same over drawn targets within and
+//! beyond tool-down reach (the split of `twinarm bench ik`); and one
+//! warm-started fixed-budget step.
 #![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
 
 use core::f32::consts::FRAC_PI_2;
@@ -48,6 +50,74 @@ fn solve_pose(c: &mut Criterion) {
     group.finish();
 }
 
+/// SplitMix64, as `twinarm bench ik` draws its targets.
+struct SplitMix64(u64);
+
+impl SplitMix64 {
+    fn next_f64(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        ((z ^ (z >> 31)) >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+    }
+
+    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * self.next_f64()
+    }
+}
+
+/// Targets drawn as `twinarm bench ik` draws them (3 in 4 in the picking
+/// area, the 4th in the place disc, TCP 2-30 cm up, yaw uniform), split into
+/// those within and beyond reach with the tool straight down.
+fn drawn_targets(solver: &IkSolver, count: u64) -> (Vec<PoseTarget>, Vec<PoseTarget>) {
+    use core::f64::consts::{PI, TAU};
+    let mut rng = SplitMix64(1);
+    let (mut within, mut beyond) = (Vec::new(), Vec::new());
+    for i in 0..count {
+        let (x, y) = if i % 4 == 3 {
+            let r = 0.05 * rng.next_f64().sqrt();
+            let a = rng.uniform(0.0, TAU);
+            (r * a.cos(), -0.5 + r * a.sin())
+        } else {
+            (rng.uniform(-0.25, 0.25), rng.uniform(0.35, 0.55))
+        };
+        let z = rng.uniform(0.02, 0.30);
+        let yaw = rng.uniform(-PI, PI);
+        let t = PoseTarget::tool_down([x as f32, y as f32, z as f32], yaw as f32);
+        if solver.tool_down_excess_m(&t.position_m).unwrap_or(0.0) <= 0.0 {
+            within.push(t);
+        } else {
+            beyond.push(t);
+        }
+    }
+    (within, beyond)
+}
+
+fn solve_pose_split(c: &mut Criterion) {
+    let solver = solver();
+    let (within, beyond) = drawn_targets(&solver, 1000);
+    let mut group = c.benchmark_group("ik/solve_pose_drawn");
+    for (name, targets) in [("reachable", within), ("unreachable", beyond)] {
+        let converged = targets
+            .iter()
+            .filter(|t| solver.solve_pose(t, &HOME).is_ok_and(|r| r.converged))
+            .count();
+        eprintln!(
+            "ik/solve_pose_drawn/{name}: {} targets, {converged} converge; one iteration solves them all",
+            targets.len()
+        );
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                for t in &targets {
+                    let _ = black_box(solver.solve_pose(black_box(t), black_box(&HOME)));
+                }
+            })
+        });
+    }
+    group.finish();
+}
+
 fn step_pose(c: &mut Criterion) {
     let solver = solver();
     // Warm start: the solution for a target 5 mm away, as when the controller
@@ -70,5 +140,5 @@ fn step_pose(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, solve_pose, step_pose);
+criterion_group!(benches, solve_pose, solve_pose_split, step_pose);
 criterion_main!(benches);

@@ -158,8 +158,20 @@ const BRANCHES: [(f32, f32, f32, f32); 8] = [
 /// Closed-form tool-down seeds: two shoulder sides, two wrist sides, two elbows.
 const CLOSED_FORM_SEEDS: usize = 8;
 
+/// Starts of one solve, at most: the caller's seed, the closed-form seeds, the branches.
+const STARTS: usize = 1 + CLOSED_FORM_SEEDS + BRANCHES.len();
+
 /// Joints 1 to 5 place and point the tool; joint 6 only turns it about its axis.
 const WRIST_YAW_JOINT: usize = JOINT_COUNT - 1;
+
+/// A target beyond tool-down reach by more than this goes straight to the
+/// tilted solve, metres: the position tolerance plus what the orientation
+/// tolerance lets the wrist-to-TCP drop (0.25 m) move, with room to spare.
+const TOOL_DOWN_REACH_MARGIN_M: f32 = 2e-4;
+
+/// Halvings of the tilt cone after a tilted solve converged (the tilt is
+/// then within 1/256 of the first tilt found above the least one).
+const TILT_BISECTIONS: u32 = 8;
 
 /// The closed-form geometry of the arm with the tool straight down (joints
 /// 2 to 4 parallel, joint 4 offset sideways from the arm's plane, the wrist
@@ -442,16 +454,40 @@ impl IkSolver {
         Ok(self.run(state, &goal, u32::from(self.config.sweeps_per_step)))
     }
 
-    /// Seeds to try: the caller's, then the branch seeds aimed at `target`.
-    fn starts(&self, seed: &JointVector, target: &Vector3<f32>) -> [JointVector; BRANCHES.len() + 1] {
+    /// Seeds to try: the caller's; then, for a full-pose solve, the
+    /// closed-form tool-down configurations of `target` (arm stretched
+    /// towards it where it is beyond reach), nearest the caller's seed
+    /// first; then the fixed branch seeds aimed at `target`. Returns the
+    /// seeds and how many of them are set.
+    fn starts(&self, seed: &JointVector, target: &Vector3<f32>, closed_form: bool) -> ([JointVector; STARTS], usize) {
+        let mut out = [*seed; STARTS];
+        let mut n = 1;
+        if closed_form && let Some(g) = self.tool_down {
+            let (seeds, count) = g.seeds(&self.chain, target);
+            let mut order = [0usize; CLOSED_FORM_SEEDS];
+            for (k, o) in order.iter_mut().enumerate() {
+                *o = k;
+            }
+            let order = &mut order[..count];
+            let distance = |q: &JointVector| {
+                (0..WRIST_YAW_JOINT)
+                    .map(|i| (q.rad[i] - seed.rad[i]).abs())
+                    .fold(0.0_f32, f32::max)
+            };
+            order.sort_unstable_by(|&a, &b| distance(&seeds[a]).total_cmp(&distance(&seeds[b])));
+            for &k in order.iter() {
+                out[n] = seeds[k];
+                n += 1;
+            }
+        }
         let azimuth = libm::atan2f(target.y, target.x);
-        let mut out = [*seed; BRANCHES.len() + 1];
-        for (k, (d1, q2, q3, q5)) in BRANCHES.iter().enumerate() {
+        for (d1, q2, q3, q5) in BRANCHES.iter() {
             let q4 = FRAC_PI_2 - q2 - q3;
             let q = JointVector::from_rad([wrap_pi(azimuth + d1), *q2, *q3, q4, *q5, 0.0]);
-            out[k + 1] = clamp(&self.chain, &q);
+            out[n] = clamp(&self.chain, &q);
+            n += 1;
         }
-        out
+        (out, n)
     }
 
     fn solve(&self, seed: &JointVector, goal_for: impl Fn(&JointVector) -> Goal, target: &Vector3<f32>) -> IkResult {
@@ -461,7 +497,9 @@ impl IkSolver {
         let per_start = u32::from(self.config.max_sweeps_per_start);
         let mut best: Option<IkResult> = None;
         let mut used = 0;
-        for start in self.starts(seed, target) {
+        let closed_form = matches!(goal_for(seed), Goal::Pose(_));
+        let (starts, count) = self.starts(seed, target, closed_form);
+        for start in starts.into_iter().take(count) {
             let goal = goal_for(&start);
             let mut state = IkState {
                 joints: start,
@@ -496,19 +534,37 @@ impl IkSolver {
     }
 
     /// Full-pose CCD to tolerance: TCP at the target, tool straight down, tool
-    /// yaw as asked; tries `seed` first, then the branches. If no start
-    /// converges with the tool vertical, solves again allowing a tilt of up to
-    /// [`IkConfig::max_tilt_rad`] and reports it in `tilt_rad` / `tilted`.
+    /// yaw as asked; tries `seed` first, then the closed-form tool-down
+    /// configurations (nearest `seed` first), then the fixed branches. If no
+    /// start converges with the tool vertical (or the closed form puts the
+    /// target beyond tool-down reach, when the vertical solve is skipped),
+    /// solves again allowing a tilt of up to [`IkConfig::max_tilt_rad`],
+    /// brings the tilt down to the least that converges (a bounded
+    /// bisection) and reports it in `tilt_rad` / `tilted`.
     pub fn solve_pose(&self, target: &PoseTarget, seed: &JointVector) -> Result<IkResult, IkError> {
         check_target(&target.position_m, target.yaw_rad)?;
         self.check_seed(seed)?;
         let p = Vector3::from(target.position_m);
-        let straight = self.solve(seed, |s| Goal::Pose(self.pose_goal(target, s, 0.0)), &p);
-        if straight.converged || self.config.max_tilt_rad <= 0.0 || self.chain.beyond_reach(&p) {
+        let goal = |cone: f32| move |s: &JointVector| Goal::Pose(self.pose_goal(target, s, cone));
+        let cone = self.config.max_tilt_rad;
+        // beyond tool-down reach by more than the tolerances can make up: no
+        // vertical solve is tried
+        let vertical_hopeless = self
+            .tool_down
+            .is_some_and(|g| g.excess_m(&p) > TOOL_DOWN_REACH_MARGIN_M)
+            && cone > 0.0;
+        let straight = if vertical_hopeless {
+            self.result(&IkState::new(*seed), &goal(0.0)(seed))
+        } else {
+            self.solve(seed, goal(0.0), &p)
+        };
+        if straight.converged || cone <= 0.0 || self.chain.beyond_reach(&p) {
             return Ok(straight);
         }
-        let cone = self.config.max_tilt_rad;
-        let mut tilted = self.solve(seed, |s| Goal::Pose(self.pose_goal(target, s, cone)), &p);
+        let mut tilted = self.solve(seed, goal(cone), &p);
+        if tilted.converged {
+            tilted = self.least_tilt(target, tilted);
+        }
         tilted.iterations += straight.iterations;
         if tilted.converged || score(&tilted) < score(&straight) {
             Ok(tilted)
@@ -518,6 +574,39 @@ impl IkSolver {
                 ..straight
             })
         }
+    }
+
+    /// The converged tilted solve `found` brought down to the smallest tilt
+    /// that still converges, within a 2^-[`TILT_BISECTIONS`] share of its
+    /// tilt: a bisection of the cone, each solve warm-started from the last
+    /// converged one (so on its branch). Bounded: [`TILT_BISECTIONS`] runs of
+    /// at most [`IkConfig::max_sweeps_per_start`] sweeps.
+    fn least_tilt(&self, target: &PoseTarget, found: IkResult) -> IkResult {
+        let per_start = u32::from(self.config.max_sweeps_per_start);
+        let mut best = found;
+        let mut lo = 0.0_f32;
+        let mut used = found.iterations;
+        for _ in 0..TILT_BISECTIONS {
+            let hi = best.tilt_rad;
+            if hi - lo <= self.config.orientation_tolerance_rad {
+                break;
+            }
+            let cone = 0.5 * (lo + hi);
+            let goal = Goal::Pose(self.pose_goal(target, &best.joints, cone));
+            let mut state = IkState {
+                joints: best.joints,
+                iterations: used,
+            };
+            let r = self.run(&mut state, &goal, per_start);
+            used = state.iterations;
+            if r.converged && r.tilt_rad < best.tilt_rad {
+                best = r;
+            } else {
+                lo = cone;
+            }
+        }
+        best.iterations = used;
+        best
     }
 
     /// Full-pose CCD from `seed` alone, without restarts from the branch
@@ -772,5 +861,28 @@ mod tests {
         let far = s.tool_down_excess_m(&[0.25, 0.55, 0.04]).unwrap();
         assert!(far > 0.005 && far < 0.04, "{far}");
         assert!(s.tool_down_excess_m(&[0.0, 0.45, 0.05]).unwrap() < -0.01);
+    }
+
+    #[test]
+    fn at_the_edge_of_tool_down_reach_the_tool_stays_down_or_tilts_by_the_least() {
+        // along the far edge of the picking area, the last point within
+        // tool-down reach and the first beyond it (each within 1 mm of the edge)
+        let s = solver();
+        let home = JointVector::from_rad([FRAC_PI_2, FRAC_PI_2, -FRAC_PI_2, FRAC_PI_2, FRAC_PI_2, 0.0]);
+        let at = |x: f32| [x, 0.55, 0.04];
+        let mut x = 0.10;
+        while s.tool_down_excess_m(&at(x + 0.0005)).unwrap() < -0.0002 {
+            x += 0.0005;
+        }
+        let inside = s.solve_pose(&PoseTarget::tool_down(at(x), 0.3), &home).unwrap();
+        assert!(inside.converged && !inside.tilted, "x {x}: {inside:?}");
+        let mut x_out = x;
+        while s.tool_down_excess_m(&at(x_out)).unwrap() < 0.0005 {
+            x_out += 0.0005;
+        }
+        let out = s.solve_pose(&PoseTarget::tool_down(at(x_out), 0.3), &home).unwrap();
+        assert!(out.converged && out.tilted, "x {x_out}: {out:?}");
+        // wrist 0.25 m above the TCP: a millimetre of reach is about 0.25 degrees of tilt
+        assert!(out.tilt_rad < 1.0_f32.to_radians(), "x {x_out}: {out:?}");
     }
 }
