@@ -32,6 +32,7 @@ fn app() -> Arc<App> {
                 ..ExecConfig::default()
             },
             cameras: json!([]),
+            data_dir: twinarm_host::ui::access::DataDir::new(std::path::Path::new("/")).unwrap(),
         },
         link,
     )
@@ -70,7 +71,7 @@ fn bad_requests_are_refused_with_the_reason_and_change_nothing() {
     ));
     assert!(e.contains("/no/such.json"), "{e}");
     let e = error_of(&ask(&app, json!({"id": 6, "type": "replay", "path": "/no/such.json"})));
-    assert!(e.contains("cannot read"), "{e}");
+    assert!(e.contains("cannot open"), "{e}");
     let e = error_of(&ask(
         &app,
         json!({"id": 7, "type": "experiment", "method": "ik", "groups": 0}),
@@ -224,6 +225,7 @@ fn a_controller_at_a_tcp_address_is_driven_the_same_way() {
                 ..ExecConfig::default()
             },
             cameras: json!([]),
+            data_dir: twinarm_host::ui::access::DataDir::new(std::path::Path::new("/")).unwrap(),
         },
         link,
     )
@@ -263,6 +265,7 @@ fn an_rl_plan_is_answered_with_its_path_or_its_own_error_and_only_a_certified_on
             policy_path: "none".into(),
             exec: ExecConfig::default(),
             cameras: json!([]),
+            data_dir: twinarm_host::ui::access::DataDir::new(std::path::Path::new("/")).unwrap(),
         },
         link,
     )

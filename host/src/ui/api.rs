@@ -19,6 +19,15 @@
 //! | `state` | | the robot state; in `sim` also the emulator's own joints |
 //! | `replay` | `path` (a recording file), or none for this session's recording | the recording |
 //! | `experiment` | `method`, `groups` (1..=10) | the Fig. 9 table and summary; `recording`: the new file in `recordings/` it left (or `recording_error`) |
+//! | `reconnect` | | a new connection to the robot; the state |
+//! | `clear_errors` | | `cleared`: the kept link errors are forgotten |
+//! | `sim_drop_link` | | `dropped`: the in-process emulator drops the client's connection (fault injection, `sim` only) |
+//!
+//! `stop` is answered in the connection loop the moment it arrives (the
+//! other requests run off the loop, so state pushes and a stop never wait
+//! behind a plan or an experiment); it stops the motion and cancels a
+//! running experiment. File paths are read only under the server's data
+//! directory (`--data-dir`).
 
 use serde::Deserialize;
 use serde_json::{Value, json};
@@ -85,6 +94,12 @@ pub enum Request {
         #[serde(default)]
         path: Option<String>,
     },
+    /// Reconnect to the robot.
+    Reconnect,
+    /// Forget the kept link errors.
+    ClearErrors,
+    /// Fault injection (`sim` only): the emulator drops the client's connection.
+    SimDropLink,
     /// Run the experiment on the standard groups.
     Experiment {
         /// The method.
@@ -105,6 +120,9 @@ impl Request {
             Self::State => "state",
             Self::Replay { .. } => "replay",
             Self::Experiment { .. } => "experiment",
+            Self::Reconnect => "reconnect",
+            Self::ClearErrors => "clear_errors",
+            Self::SimDropLink => "sim_drop_link",
         }
     }
 }
@@ -143,7 +161,7 @@ pub fn parse(text: &str) -> Parsed {
     };
     map.remove("id");
     let request = serde_json::from_value::<Request>(Value::Object(map)).map_err(|e| match &kind {
-        None => "a request needs a \"type\" (get_scene, plan, execute, stop, state, replay, experiment)".into(),
+        None => "a request needs a \"type\" (get_scene, plan, execute, stop, state, replay, experiment, reconnect, clear_errors, sim_drop_link)".into(),
         Some(k) => format!("bad {k:?} request: {e}"),
     });
     Parsed { id, kind, request }

@@ -5,7 +5,6 @@
 //! The UI has no gripper link: gripper commands are simulated (the fingers
 //! take [`ExecConfig::gripper_time_s`] to move) and reported as such.
 
-use core::sync::atomic::{AtomicBool, Ordering};
 use core::time::Duration;
 use std::time::Instant;
 
@@ -13,6 +12,7 @@ use twinarm_rt_core::{Command, Controller, ControllerConfig, State, StepInput};
 use twinarm_shared::{GripperCommand, JointVector, Plan, RobotModel, SceneSnapshot};
 
 use super::robot_link::RobotLink;
+use super::stop::StopHandle;
 use crate::record::{ExecutedSample, GripperEvent, RecordedFault};
 
 /// Settings of an execution.
@@ -118,7 +118,7 @@ pub fn execute(
     model: &RobotModel,
     job: &Job<'_>,
     cfg: &ExecConfig,
-    stop: &AtomicBool,
+    stop: &StopHandle,
     mut on_state: impl FnMut(&LiveState),
 ) -> ExecOutcome {
     let Job {
@@ -196,7 +196,7 @@ pub fn execute(
             }
         }
         heartbeat = heartbeat.wrapping_add(1);
-        let command = if stop.load(Ordering::SeqCst) && !stop_sent {
+        let command = if stop.requested() && !stop_sent {
             stop_sent = true;
             Command::Stop
         } else {

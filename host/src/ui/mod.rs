@@ -6,11 +6,13 @@
 //! controller stepped at the servo period in a host thread, [`executor`]),
 //! replay recordings, run the experiment, read the state.
 
+pub mod access;
 pub mod api;
 pub mod executor;
 pub mod robot_link;
 pub mod server;
 pub mod session;
+pub mod stop;
 
 use core::net::SocketAddr;
 use std::io::Write;
@@ -35,9 +37,15 @@ pub const STACK_BYTES: usize = 64 << 20;
 /// Arguments of `twinarm ui`.
 #[derive(Debug, clap::Args)]
 pub(crate) struct UiArgs {
-    /// Address to serve the page and the WebSocket API on (port 0: any free one)
+    /// Address to serve the page and the WebSocket API on (port 0: any free one); loopback unless --allow-remote
     #[arg(long, default_value = "127.0.0.1:8080")]
     addr: SocketAddr,
+    /// Allow a non-loopback --addr: anyone who can reach it and has the page's token drives the arm
+    #[arg(long)]
+    allow_remote: bool,
+    /// The only directory scene and recording files are read from (and experiment recordings written to)
+    #[arg(long, value_name = "DIR", default_value = ".")]
+    data_dir: PathBuf,
     /// The arm when `--robot` names a model file: `sim` (the JAKA emulator, started in this process) or
     /// `tcp://HOST:PORT` (`--robot sim|tcp://HOST:PORT` says the same with the built-in model)
     #[arg(long, value_name = "sim|tcp://HOST:PORT")]
@@ -138,6 +146,24 @@ pub(crate) fn run(args: &UiArgs, robot_link: Option<&str>, model: &RobotModel) -
         (None, None) => ("--robot", "sim".to_string()),
     };
     let arm = RobotArg::parse(&text).map_err(|e| InputError::new(flag, e))?;
+    if !args.addr.ip().is_loopback() {
+        if !args.allow_remote {
+            return Err(InputError::new(
+                "--addr",
+                format!(
+                    "{} is not a loopback address: pass --allow-remote to serve the arm to other hosts",
+                    args.addr
+                ),
+            )
+            .into());
+        }
+        eprintln!(
+            "ui: WARNING: serving on {} (not loopback): anyone who can reach it and load the page can drive the arm",
+            args.addr
+        );
+    }
+    let data_dir = access::DataDir::new(&args.data_dir).map_err(|e| InputError::new("--data-dir", e))?;
+    let token = access::new_token().map_err(CmdError::Output)?;
     if !(args.velocity_scale > 0.0 && args.velocity_scale <= 1.0) {
         return Err(InputError::new("--velocity-scale", "must be in (0, 1]").into());
     }
@@ -184,6 +210,7 @@ pub(crate) fn run(args: &UiArgs, robot_link: Option<&str>, model: &RobotModel) -
             policy_path,
             exec,
             cameras: camera_cones(),
+            data_dir,
         },
         link,
     )
@@ -197,7 +224,7 @@ pub(crate) fn run(args: &UiArgs, robot_link: Option<&str>, model: &RobotModel) -
         .map_err(|e| CmdError::Output(format!("cannot start the async runtime: {e}")))?;
     let link_name = text.clone();
     runtime
-        .block_on(server::serve(app, args.addr, web_dir, |bound| {
+        .block_on(server::serve(app, args.addr, web_dir, token, |bound| {
             let line = json!({"url": format!("http://{bound}/"), "ws": format!("ws://{bound}/ws"), "robot": link_name});
             let mut out = std::io::stdout();
             let _ = writeln!(out, "{line}");

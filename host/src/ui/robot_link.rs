@@ -1,9 +1,14 @@
 //! The robot `twinarm ui` drives: the JAKA emulator started in-process on
 //! loopback (`sim`), or a controller at `tcp://HOST:PORT`; both through the
-//! real JAKA client.
+//! real JAKA client. A link error is kept with its time (the first one and
+//! the last one); [`RobotLink::reconnect`] opens a new client connection,
+//! and [`RobotLink::retry_due`] paces automatic retries with backoff.
 
 use core::net::SocketAddr;
+use core::time::Duration;
 use std::net::ToSocketAddrs;
+use std::sync::{Arc, Mutex, PoisonError};
+use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
 use twinarm_shared::{JointVector, RobotModel};
 
@@ -37,13 +42,45 @@ impl RobotArg {
     }
 }
 
+/// A link error and when it happened.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LinkError {
+    /// Milliseconds since the Unix epoch.
+    pub unix_ms: u64,
+    /// What went wrong.
+    pub error: String,
+}
+
+/// The link's health: errors since the last good reply, and the retry pacing.
+#[derive(Debug, Default)]
+struct Health {
+    first: Option<LinkError>,
+    last: Option<LinkError>,
+    retry_delay: Duration,
+    next_retry: Option<Instant>,
+}
+
+/// First automatic retry after this long; doubled after every failed retry.
+const RETRY_FIRST: Duration = Duration::from_millis(500);
+/// Longest wait between automatic retries.
+const RETRY_MAX: Duration = Duration::from_secs(8);
+
+fn unix_ms() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| u64::try_from(d.as_millis()).unwrap_or(u64::MAX))
+}
+
 /// A connected robot.
 #[derive(Debug)]
 pub struct RobotLink {
-    client: JakaClient,
+    client: Mutex<Arc<JakaClient>>,
     // dropped after the client: the client's controlled stop still reaches it
     sim: Option<SimController>,
     name: String,
+    addr: SocketAddr,
+    model: RobotModel,
+    health: Mutex<Health>,
 }
 
 impl RobotLink {
@@ -59,24 +96,92 @@ impl RobotLink {
                     JakaClient::connect(sim.command_addr(), Timeouts::default(), *model).map_err(|e| e.to_string())?;
                 Ok(Self {
                     name: format!("sim (JAKA emulator at {})", sim.command_addr()),
-                    client,
+                    addr: sim.command_addr(),
+                    client: Mutex::new(Arc::new(client)),
                     sim: Some(sim),
+                    model: *model,
+                    health: Mutex::new(Health::default()),
                 })
             }
             RobotArg::Tcp(addr) => {
                 let client = JakaClient::connect(*addr, Timeouts::default(), *model).map_err(|e| e.to_string())?;
                 Ok(Self {
                     name: format!("tcp://{addr}"),
-                    client,
+                    addr: *addr,
+                    client: Mutex::new(Arc::new(client)),
                     sim: None,
+                    model: *model,
+                    health: Mutex::new(Health::default()),
                 })
             }
         }
     }
 
-    /// The JAKA client.
-    pub fn client(&self) -> &JakaClient {
-        &self.client
+    /// The JAKA client in use (a reconnect replaces it; a motion keeps the one it started with).
+    pub fn client(&self) -> Arc<JakaClient> {
+        Arc::clone(&self.client.lock().unwrap_or_else(PoisonError::into_inner))
+    }
+
+    /// Opens a new connection to the controller and uses it; errors are kept as link errors.
+    pub fn reconnect(&self) -> Result<(), String> {
+        match JakaClient::connect(self.addr, Timeouts::default(), self.model) {
+            Ok(c) => {
+                *self.client.lock().unwrap_or_else(PoisonError::into_inner) = Arc::new(c);
+                let mut h = self.health.lock().unwrap_or_else(PoisonError::into_inner);
+                h.retry_delay = Duration::ZERO;
+                h.next_retry = None;
+                Ok(())
+            }
+            Err(e) => {
+                let e = format!("reconnect to {}: {e}", self.addr);
+                self.note_error(&e);
+                let mut h = self.health.lock().unwrap_or_else(PoisonError::into_inner);
+                h.retry_delay = (h.retry_delay * 2).clamp(RETRY_FIRST, RETRY_MAX);
+                h.next_retry = Some(Instant::now() + h.retry_delay);
+                Err(e)
+            }
+        }
+    }
+
+    fn note_error(&self, error: &str) {
+        let e = LinkError {
+            unix_ms: unix_ms(),
+            error: error.to_string(),
+        };
+        let mut h = self.health.lock().unwrap_or_else(PoisonError::into_inner);
+        if h.first.is_none() {
+            h.first = Some(e.clone());
+            h.retry_delay = RETRY_FIRST;
+            h.next_retry = Some(Instant::now() + RETRY_FIRST);
+        }
+        h.last = Some(e);
+    }
+
+    /// Whether an automatic retry is due now (after an error, with backoff).
+    pub fn retry_due(&self) -> bool {
+        let h = self.health.lock().unwrap_or_else(PoisonError::into_inner);
+        h.first.is_some() && h.next_retry.is_some_and(|t| Instant::now() >= t)
+    }
+
+    /// The first and the last link error since they were cleared.
+    pub fn errors(&self) -> (Option<LinkError>, Option<LinkError>) {
+        let h = self.health.lock().unwrap_or_else(PoisonError::into_inner);
+        (h.first.clone(), h.last.clone())
+    }
+
+    /// Forgets the link errors (the link may still be down: the next read tells).
+    pub fn clear_errors(&self) {
+        *self.health.lock().unwrap_or_else(PoisonError::into_inner) = Health::default();
+    }
+
+    /// Fault injection for the tests, in `sim` only: the emulator drops the client's connection.
+    pub fn drop_emulator_connection(&self) -> Result<(), String> {
+        let sim = self
+            .sim
+            .as_ref()
+            .ok_or_else(|| "only the in-process emulator (`sim`) can drop its connection".to_string())?;
+        sim.drop_command_client();
+        Ok(())
     }
 
     /// What the link is, for the page.
@@ -91,7 +196,11 @@ impl RobotLink {
 
     /// The measured joints, through the client.
     pub fn measured(&self) -> Result<JointVector, JakaError> {
-        self.client.joints()
+        let r = self.client().joints();
+        if let Err(e) = &r {
+            self.note_error(&e.to_string());
+        }
+        r
     }
 
     /// The emulator's own joints (not through the client), in `sim`.
@@ -125,5 +234,18 @@ mod tests {
         for j in 0..6 {
             assert!((q.rad[j] - HOME.rad[j]).abs() < 1e-4);
         }
+    }
+
+    #[test]
+    fn a_dropped_connection_is_kept_as_an_error_and_a_reconnect_restores_the_link() {
+        let link = RobotLink::connect(&RobotArg::Sim, &twinarm_shared::JAKA_ZU3).unwrap();
+        link.drop_emulator_connection().unwrap();
+        assert!(link.measured().is_err());
+        let (first, _) = link.errors();
+        assert!(first.unwrap().unix_ms > 0);
+        link.reconnect().unwrap();
+        assert!(link.measured().is_ok());
+        link.clear_errors();
+        assert_eq!(link.errors(), (None, None));
     }
 }

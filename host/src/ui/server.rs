@@ -1,36 +1,62 @@
-//! The HTTP side of `twinarm ui`: the built page as static files and the
-//! WebSocket API on `/ws` (axum on tokio).
+//! The HTTP side of `twinarm ui`: the built page as static files, the
+//! page's token on `/token` and the WebSocket API on `/ws` (axum on tokio).
+//!
+//! Each connection's loop only reads, answers `stop` at once and writes:
+//! every other request runs on the blocking pool and its answer comes back
+//! through a channel, so state pushes and a stop never wait behind a plan
+//! or an experiment. Access rules: [`super::access`].
 
 use core::net::SocketAddr;
 use core::time::Duration;
 use std::path::PathBuf;
 use std::sync::Arc;
+use std::time::Instant;
 
 use axum::Router;
-use axum::extract::State;
 use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
-use axum::response::Response;
+use axum::extract::{Query, State};
+use axum::http::{HeaderMap, StatusCode, header};
+use axum::response::{IntoResponse, Response};
 use axum::routing::get;
+use serde::Deserialize;
 use serde_json::json;
 use tokio::sync::broadcast::error::RecvError;
 use tower_http::services::ServeDir;
 
+use super::access;
 use super::api;
 use super::session::App;
 
-/// Serves until the process ends; `ready` gets the bound address.
+/// What the routes share.
+#[derive(Clone, Debug)]
+struct Shared {
+    app: Arc<App>,
+    token: Arc<str>,
+    bound: SocketAddr,
+}
+
+/// Serves until the process ends; `ready` gets the bound address. `token`
+/// is the per-process token `/ws` requires.
 pub async fn serve(
     app: Arc<App>,
     addr: SocketAddr,
     web_dir: PathBuf,
+    token: String,
     ready: impl FnOnce(SocketAddr),
 ) -> std::io::Result<()> {
+    let listener = tokio::net::TcpListener::bind(addr).await?;
+    let bound = listener.local_addr()?;
+    let shared = Shared {
+        app: Arc::clone(&app),
+        token: token.into(),
+        bound,
+    };
     let router = Router::new()
         .route("/ws", get(upgrade))
+        .route("/token", get(token_route))
         .fallback_service(ServeDir::new(web_dir).append_index_html_on_directories(true))
-        .with_state(Arc::clone(&app));
-    let listener = tokio::net::TcpListener::bind(addr).await?;
-    ready(listener.local_addr()?);
+        .with_state(shared);
+    ready(bound);
     // idle states for the pages, five a second
     let a = Arc::clone(&app);
     tokio::spawn(async move {
@@ -44,7 +70,57 @@ pub async fn serve(
     axum::serve(listener, router).await
 }
 
-async fn upgrade(ws: WebSocketUpgrade, State(app): State<Arc<App>>) -> Response {
+fn refuse(status: StatusCode, why: &str) -> Response {
+    (status, format!("twinarm ui: {why}\n")).into_response()
+}
+
+fn header_str<'a>(headers: &'a HeaderMap, name: header::HeaderName) -> Option<&'a str> {
+    headers.get(name).and_then(|v| v.to_str().ok())
+}
+
+/// The page's token, for pages served from this server's own host name.
+async fn token_route(State(s): State<Shared>, headers: HeaderMap) -> Response {
+    let host = header_str(&headers, header::HOST).unwrap_or("");
+    if !access::host_allowed(host, &s.bound) {
+        return refuse(StatusCode::FORBIDDEN, &format!("Host {host:?} is not this server's"));
+    }
+    (
+        [(header::CACHE_CONTROL, "no-store"), (header::CONTENT_TYPE, "application/json")],
+        json!({"token": &*s.token}).to_string(),
+    )
+        .into_response()
+}
+
+#[derive(Debug, Deserialize)]
+struct WsQuery {
+    token: Option<String>,
+}
+
+async fn upgrade(
+    ws: WebSocketUpgrade,
+    State(s): State<Shared>,
+    headers: HeaderMap,
+    Query(q): Query<WsQuery>,
+) -> Response {
+    let host = header_str(&headers, header::HOST).unwrap_or("");
+    if !access::host_allowed(host, &s.bound) {
+        return refuse(StatusCode::FORBIDDEN, &format!("Host {host:?} is not this server's"));
+    }
+    let origin = header_str(&headers, header::ORIGIN);
+    if !access::origin_allowed(origin, host) {
+        return refuse(
+            StatusCode::FORBIDDEN,
+            &format!("a WebSocket from Origin {origin:?} is refused: only the page of http://{host}/ may connect"),
+        );
+    }
+    match q.token.as_deref() {
+        None => return refuse(StatusCode::UNAUTHORIZED, "/ws needs ?token= (the page gets it from /token)"),
+        Some(t) if !access::token_matches(t, &s.token) => {
+            return refuse(StatusCode::UNAUTHORIZED, "the token on /ws is not this process's");
+        }
+        Some(_) => {}
+    }
+    let app = s.app;
     ws.on_upgrade(move |socket| client(socket, app))
 }
 
@@ -54,6 +130,7 @@ async fn send(socket: &mut WebSocket, text: String) -> bool {
 
 async fn client(mut socket: WebSocket, app: Arc<App>) {
     let mut events = app.subscribe();
+    let (answer_tx, mut answers) = tokio::sync::mpsc::unbounded_channel::<String>();
     let mut hello = vec![app.info().to_string(), app.scene_message().to_string()];
     if let Some(e) = app.last_experiment() {
         hello.push(json!({"type": "experiment", "experiment": e}).to_string());
@@ -68,11 +145,24 @@ async fn client(mut socket: WebSocket, app: Arc<App>) {
             msg = socket.recv() => {
                 let answer = match msg {
                     Some(Ok(Message::Text(t))) => {
+                        let arrived = Instant::now();
                         let text = t.to_string();
-                        let a = Arc::clone(&app);
-                        match tokio::task::spawn_blocking(move || a.handle(&text)).await {
-                            Ok(v) => v,
-                            Err(e) => api::error(None, None, &format!("the request failed inside the server: {e}")),
+                        match app.handle_now(&text, arrived) {
+                            Some(v) => v,
+                            None => {
+                                // off the loop: the answer comes back through the channel
+                                let a = Arc::clone(&app);
+                                let tx = answer_tx.clone();
+                                tokio::spawn(async move {
+                                    let v = match tokio::task::spawn_blocking(move || a.handle(&text)).await {
+                                        Ok(v) => v,
+                                        Err(e) => api::error(None, None, &format!("the request failed inside the server: {e}")),
+                                    };
+                                    // the connection may have closed meanwhile
+                                    let _ = tx.send(v.to_string());
+                                });
+                                continue;
+                            }
                         }
                     }
                     Some(Ok(Message::Binary(_))) => {
@@ -82,6 +172,11 @@ async fn client(mut socket: WebSocket, app: Arc<App>) {
                     Some(Ok(_)) => continue,
                 };
                 if !send(&mut socket, answer.to_string()).await {
+                    return;
+                }
+            }
+            Some(text) = answers.recv() => {
+                if !send(&mut socket, text).await {
                     return;
                 }
             }

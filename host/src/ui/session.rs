@@ -6,12 +6,15 @@ use core::sync::atomic::{AtomicBool, Ordering};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 use std::time::Instant;
+use core::ops::ControlFlow;
 
 use serde_json::{Value, json};
 use tokio::sync::broadcast;
 use twinarm_shared::{CellSpec, GripperCommand, JointVector, Plan, RobotModel, Scene, SceneSnapshot};
 
+use super::access::{DataDir, without_contents};
 use super::api::{self, Request, SceneSource};
+use super::stop::StopHandle;
 use super::executor::{self, ExecConfig, LiveState};
 use super::robot_link::RobotLink;
 use crate::experiment::perceived::CameraPerception;
@@ -48,6 +51,8 @@ struct Inner {
     last_plan: Option<LastPlan>,
     recorder: Recorder,
     last_experiment: Option<Value>,
+    /// Cubes this session placed on the target (they stand on the ring).
+    placed: Vec<u8>,
 }
 
 /// Everything the server shares between connections.
@@ -62,7 +67,11 @@ pub struct App {
     link: Arc<RobotLink>,
     inner: Mutex<Inner>,
     executing: AtomicBool,
-    stop: AtomicBool,
+    experimenting: AtomicBool,
+    stop: StopHandle,
+    // plans, scene loads and replays one at a time (a plan is for the scene it was asked in)
+    work: Mutex<()>,
+    data_dir: DataDir,
     events: broadcast::Sender<String>,
     record_path: Option<PathBuf>,
     policy_path: PathBuf,
@@ -95,6 +104,8 @@ pub struct SessionConfig {
     pub exec: ExecConfig,
     /// The cameras' view cones (for the page).
     pub cameras: Value,
+    /// The only directory scene and recording files are read from.
+    pub data_dir: DataDir,
 }
 
 impl App {
@@ -110,6 +121,7 @@ impl App {
             policy_path,
             mut exec,
             cameras,
+            data_dir,
         } = config;
         let ik = IkMethod::new(&model, &cell).map_err(|e| format!("robot model: {e}"))?;
         let geometry = *ik.geometry();
@@ -132,6 +144,7 @@ impl App {
             },
             "approach_opening_m": geometry.approach_opening_m,
             "period_s": exec.period_s,
+            "data_dir": data_dir.root(),
         });
         Ok(Arc::new(Self {
             model,
@@ -147,9 +160,13 @@ impl App {
                 last_plan: None,
                 recorder,
                 last_experiment: None,
+                placed: Vec::new(),
             }),
             executing: AtomicBool::new(false),
-            stop: AtomicBool::new(false),
+            experimenting: AtomicBool::new(false),
+            stop: StopHandle::new(),
+            work: Mutex::new(()),
+            data_dir,
             events,
             record_path,
             policy_path,
@@ -181,7 +198,12 @@ impl App {
     /// The current scene message.
     pub fn scene_message(&self) -> Value {
         let inner = lock(&self.inner);
-        json!({"type": "scene", "scene": inner.scene, "label": inner.scene_label})
+        self.scene_json(&inner)
+    }
+
+    fn scene_json(&self, inner: &Inner) -> Value {
+        json!({"type": "scene", "scene": inner.scene, "label": inner.scene_label,
+            "placed": inner.placed, "place_xy_m": self.cell.place_xy_m})
     }
 
     /// The last experiment's table, if one ran.
@@ -200,13 +222,26 @@ impl App {
     }
 
     fn idle_state(&self, q: &JointVector) -> Value {
-        json!({
+        let mut v = json!({
             "type": "state",
             "executing": self.executing(),
+            "experimenting": self.experimenting.load(Ordering::SeqCst),
             "joints": q.rad,
             "tcp_m": self.tcp_m(q),
             "emulator_joints": self.link.emulator_joints().map(|e| e.rad),
-        })
+        });
+        self.add_link_errors(&mut v);
+        v
+    }
+
+    fn add_link_errors(&self, v: &mut Value) {
+        let (first, last) = self.link.errors();
+        if let (Some(f), Value::Object(o)) = (first, v) {
+            o.insert("link_first_error".into(), json!({"unix_ms": f.unix_ms, "error": f.error}));
+            if let Some(l) = last {
+                o.insert("link_last_error".into(), json!({"unix_ms": l.unix_ms, "error": l.error}));
+            }
+        }
     }
 
     fn live_state(&self, s: &LiveState, tcp_m: [f32; 3]) -> Value {
@@ -231,10 +266,45 @@ impl App {
         if self.executing() {
             return;
         }
+        if self.link.retry_due() {
+            // automatic retry with backoff; a failure is kept as a link error
+            let _ = self.link.reconnect();
+        }
         match self.link.measured() {
             Ok(q) => self.push(&self.idle_state(&q)),
-            Err(e) => self.push(&json!({"type": "state", "executing": false, "link_error": e.to_string()})),
+            Err(e) => {
+                let mut v = json!({"type": "state", "executing": false, "link_error": e.to_string()});
+                self.add_link_errors(&mut v);
+                self.push(&v);
+            }
         }
+    }
+
+    /// Answers the messages that must not wait behind other requests (`stop`)
+    /// at once, in the connection loop; `None` for every other message.
+    pub fn handle_now(&self, text: &str, arrived: Instant) -> Option<Value> {
+        let parsed = api::parse(text);
+        match parsed.request {
+            Ok(Request::Stop) => Some(match self.stop_now(arrived) {
+                Ok(body) => api::reply(parsed.id, "stop", body),
+                Err(e) => api::error(parsed.id, Some("stop"), &e),
+            }),
+            _ => None,
+        }
+    }
+
+    fn stop_now(&self, arrived: Instant) -> Result<Value, String> {
+        let moving = self.executing();
+        let experimenting = self.experimenting.load(Ordering::SeqCst);
+        if !moving && !experimenting {
+            return Err("no motion or experiment is running".into());
+        }
+        if moving {
+            self.stop.request(arrived);
+        } else {
+            self.stop.cancel();
+        }
+        Ok(json!({"stopping": moving, "cancelling_experiment": experimenting}))
     }
 
     /// Answers one text message.
@@ -253,15 +323,30 @@ impl App {
 
     fn answer(self: &Arc<Self>, request: Request) -> Result<Value, String> {
         match request {
-            Request::GetScene { source } => self.get_scene(&source),
-            Request::Plan { cube, method } => self.plan(cube, method),
+            Request::GetScene { source } => {
+                let _work = self.work.lock().unwrap_or_else(PoisonError::into_inner);
+                self.get_scene(&source)
+            }
+            Request::Plan { cube, method } => {
+                let _work = self.work.lock().unwrap_or_else(PoisonError::into_inner);
+                self.plan(cube, method)
+            }
             Request::Execute => self.execute(),
-            Request::Stop => {
-                if !self.executing() {
-                    return Err("no motion is running".into());
+            Request::Stop => self.stop_now(Instant::now()),
+            Request::Reconnect => {
+                if self.executing() {
+                    return Err("a motion is running: reconnect once it has ended".into());
                 }
-                self.stop.store(true, Ordering::SeqCst);
-                Ok(json!({"stopping": true}))
+                self.link.reconnect()?;
+                self.state()
+            }
+            Request::ClearErrors => {
+                self.link.clear_errors();
+                Ok(json!({"cleared": true}))
+            }
+            Request::SimDropLink => {
+                self.link.drop_emulator_connection()?;
+                Ok(json!({"dropped": true}))
             }
             Request::State => {
                 if self.executing() {
@@ -270,7 +355,10 @@ impl App {
                 }
                 self.state()
             }
-            Request::Replay { path } => self.replay(path.as_deref()),
+            Request::Replay { path } => {
+                let _work = self.work.lock().unwrap_or_else(PoisonError::into_inner);
+                self.replay(path.as_deref())
+            }
             Request::Experiment { method, groups } => self.experiment(method, groups),
         }
     }
@@ -284,10 +372,13 @@ impl App {
                 let inner = lock(&self.inner);
                 (inner.scene.clone(), inner.scene_label.clone())
             }
-            SceneSource::File { path } => (
-                crate::scene_file::load(Path::new(path), &self.cell).map_err(|e| e.to_string())?,
-                format!("file {path}"),
-            ),
+            SceneSource::File { path } => {
+                let real = self.data_dir.resolve(path)?;
+                (
+                    crate::scene_file::load(&real, &self.cell).map_err(|e| without_contents(&e.to_string()))?,
+                    format!("file {path}"),
+                )
+            }
             SceneSource::Group { group, mode } => {
                 check_group(*group)?;
                 (
@@ -315,9 +406,9 @@ impl App {
             inner.scene = scene.clone();
             inner.scene_label = label.clone();
             inner.last_plan = None;
+            inner.placed.clear();
+            self.push(&self.scene_json(&inner));
         }
-        let msg = json!({"type": "scene", "scene": scene, "label": label});
-        self.push(&msg);
         Ok(json!({"scene": scene, "label": label}))
     }
 
@@ -474,7 +565,7 @@ impl App {
         {
             return Err("a motion is running: wait for it to end (or stop it)".into());
         }
-        self.stop.store(false, Ordering::SeqCst);
+        self.stop.arm();
         let app = Arc::clone(self);
         let spawned = std::thread::Builder::new()
             .name("ui-execute".into())
@@ -521,13 +612,14 @@ impl App {
             t.metrics.end_error_rad = outcome.end_error_rad;
         }
         if outcome.completed {
-            // placed and measured: the cube leaves the table, as in the experiment
+            // placed and measured: the cube leaves the table (as in the
+            // experiment) and stands on the target
             inner.scene.cubes.retain(|c| c.id != last.cube);
+            inner.placed.push(last.cube);
         }
         inner.last_plan = None;
         self.save(&inner);
-        let scene = inner.scene.clone();
-        let label = inner.scene_label.clone();
+        let scene_msg = self.scene_json(&inner);
         drop(inner);
         self.executing.store(false, Ordering::SeqCst);
         let faults: Vec<&str> = outcome.faults.iter().map(|f| f.fault.as_str()).collect();
@@ -542,14 +634,18 @@ impl App {
             "overruns": outcome.overruns,
             "gripper_events": outcome.gripper.len(),
             "faults": faults,
+            "stop_latency_us": self.stop.latency_us(),
         }));
-        self.push(&json!({"type": "scene", "scene": scene, "label": label}));
+        self.push(&scene_msg);
         self.push_idle_state();
     }
 
     fn replay(&self, path: Option<&str>) -> Result<Value, String> {
         let rec: Recording = match path {
-            Some(p) => Recording::load(Path::new(p)).map_err(|e| e.to_string())?,
+            Some(p) => {
+                let real = self.data_dir.resolve(p)?;
+                Recording::load(&real).map_err(|e| without_contents(&e.to_string()))?
+            }
             None => lock(&self.inner).recorder.recording().clone(),
         };
         if rec.tasks.iter().all(|t| t.trajectory.is_empty()) {
@@ -565,6 +661,23 @@ impl App {
         if !(1..=10).contains(&groups) {
             return Err(format!("groups must be 1 to 10, not {groups}"));
         }
+        if self.executing() {
+            return Err("a motion is running: run the experiment once it has ended".into());
+        }
+        if self
+            .experimenting
+            .compare_exchange(false, true, Ordering::SeqCst, Ordering::SeqCst)
+            .is_err()
+        {
+            return Err("an experiment is running: wait for it (or stop it)".into());
+        }
+        let generation = self.stop.generation();
+        let out = self.run_experiment(method, groups, generation);
+        self.experimenting.store(false, Ordering::SeqCst);
+        out
+    }
+
+    fn run_experiment(&self, method: MethodName, groups: u64, generation: u64) -> Result<Value, String> {
         let planner = match method {
             MethodName::Ik => Planner::Ik(Box::new(self.ik)),
             MethodName::Adaptive => {
@@ -597,18 +710,33 @@ impl App {
             Planner::Adaptive(a) => Some(a.ik()),
             Planner::Ik(_) | Planner::Rl(_) => None,
         };
-        let records = experiment::run_observed(
+        let mut done = 0_u64;
+        let records = experiment::run_executing(
             &self.model,
             &self.cell,
             &config,
             &planner,
             None,
             |_, _| {},
+            // a stop cancels the experiment at its next certified task
+            &mut |_, _, _| {
+                if self.stop.cancelled(generation) {
+                    ControlFlow::Break(())
+                } else {
+                    ControlFlow::Continue(())
+                }
+            },
             |obs| {
+                done += 1;
                 recorder.add_observed(method, &obs, ik);
             },
         )
         .map_err(|e| e.to_string())?;
+        if self.stop.cancelled(generation) {
+            return Err(format!(
+                "cancelled by a stop after {done} tasks of {groups} groups (no table, no recording)"
+            ));
+        }
         let summary = Summary::of(method, &records);
         recorder.set_summary(&summary);
         let (recording, recording_error) = match self.save_experiment(&recorder, method, groups) {
@@ -634,11 +762,12 @@ impl App {
             .map_or(0, |d| d.as_secs());
         let method = format!("{method:?}").to_lowercase();
         let stem = default_path::experiment_stem(1, groups, 1, &method, unix_s);
-        let dir = Path::new(default_path::DEFAULT_DIR);
-        let path = default_path::reserve(dir, &stem)
+        let dir = self.data_dir.root().join(default_path::DEFAULT_DIR);
+        let path = default_path::reserve(&dir, &stem)
             .map_err(|e| format!("the experiment's recording in {}/: {e}", dir.display()))?;
         recorder.save(&path).map_err(|e| e.to_string())?;
-        Ok(path)
+        // relative to the data directory, as the page asks for files
+        Ok(path.strip_prefix(self.data_dir.root()).map_or_else(|_| path.clone(), Path::to_path_buf))
     }
 }
 
