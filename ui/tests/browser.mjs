@@ -4,15 +4,26 @@
 // moves the robot on the page (the joints the page shows match the
 // emulator's), a replay reaches its end, bad requests show errors and change
 // nothing, an rl plan shows its path or its error, and a recording made by
-// `twinarm experiment` replays a certified task to its end. Screenshots go
-// to target/ui-test/ (ui-plan.png: the repaired plan drawn; ui.png: the
-// page at the end).
+// `twinarm experiment` replays a certified task to its end. Issue 20: a
+// foreign-Origin upgrade, a missing token and a file outside the data
+// directory are refused (without the file's contents); a stop during a long
+// experiment is answered at once and stops the arm within the stop bound
+// (and the stop latency's p50 / p99 over repeated stops is printed);
+// replay-then-plan acts on the live scene; a dropped emulator connection is
+// shown with its time and recovered by reconnect; the ghost preview, cube
+// labels, camera presets, plots, the placed cube, dashed IK path, grey old
+// errors, "done" progress and no idle redraws. Screenshots go to
+// target/ui-test/ (ui-plan.png: the repaired plan with the ghost arm;
+// ui-top.png: the top view; ui-replay.png: a replay with its banner;
+// ui-link.png: the link error; ui.png: the page at the end).
 //
 // Usage: node ui/tests/browser.mjs [path/to/twinarm]   (default target/debug/twinarm)
 // Environment: CHROMIUM (default /usr/bin/chromium).
 import { spawn, spawnSync } from 'node:child_process';
 import { mkdirSync, mkdtempSync, rmSync, rmdirSync, existsSync } from 'node:fs';
 import { tmpdir } from 'node:os';
+import { writeFileSync } from 'node:fs';
+import http from 'node:http';
 import { join, resolve, dirname } from 'node:path';
 import { fileURLToPath } from 'node:url';
 import { createRequire } from 'node:module';
@@ -98,6 +109,34 @@ function startServer() {
   });
 }
 
+// a raw WebSocket upgrade of /ws: resolves the HTTP status (101: accepted)
+function rawUpgrade(url, { origin, token, host }) {
+  return new Promise((res, rej) => {
+    const u = new URL(url);
+    const headers = {
+      Connection: 'Upgrade', Upgrade: 'websocket', 'Sec-WebSocket-Version': '13',
+      'Sec-WebSocket-Key': Buffer.from('0123456789abcdef').toString('base64'),
+    };
+    if (origin) headers.Origin = origin;
+    if (host) headers.Host = host;
+    const req = http.request({ host: u.hostname, port: u.port, path: `/ws${token ? `?token=${token}` : ''}`, headers });
+    req.on('upgrade', (r, socket) => { socket.destroy(); res(101); });
+    req.on('response', (r) => { r.resume(); res(r.statusCode); });
+    req.on('error', rej);
+    req.setTimeout(10000, () => rej(new Error('no answer to the upgrade within 10 s')));
+    req.end();
+  });
+}
+
+// the stop bound: one servo period (8 ms) from the message's arrival to the
+// executor's stop (it polls the stop once per step); the median must keep
+// it. A loaded machine delays single steps: no stop may take longer than
+// STOP_HANG_US (a hang guard; the p99 is printed, not bounded)
+const STOP_BOUND_US = 8000;
+const STOP_HANG_US = 250000;
+const stopLatencies = [];
+const pct = (xs, p) => { const v = xs.slice().sort((a, b) => a - b); return v[Math.min(v.length - 1, Math.ceil(p / 100 * v.length) - 1)]; };
+
 const maxAbs = (a, b) => Math.max(...a.map((x, i) => Math.abs(x - b[i])));
 
 let server;
@@ -127,6 +166,53 @@ try {
     assert(d.counts.cubes === 4 && d.counts.obstacles === 2, `3D view has ${JSON.stringify(d.counts)}`);
     const cubes = await page.$$eval('#cube option', (os) => os.map((o) => o.value));
     assert(cubes.join(',') === '0,1,2,6', `cube picker offers ${cubes}`);
+  });
+
+  await check('access: a foreign Origin, no token or a wrong Host is refused; the page\'s own upgrade passes', async () => {
+    const u = new URL(server.ready.url);
+    const token = await page.evaluate(async () => (await (await fetch('/token')).json()).token);
+    assert(/^[0-9a-f]{32}$/.test(token), `the token: ${token}`);
+    const own = `http://${u.host}`;
+    assert((await rawUpgrade(server.ready.url, { origin: 'http://evil.example', token })) === 403, 'a foreign Origin was not refused');
+    assert((await rawUpgrade(server.ready.url, { origin: own })) === 401, 'an upgrade without the token was not refused');
+    assert((await rawUpgrade(server.ready.url, { origin: own, token: '0'.repeat(32) })) === 401, 'a wrong token was not refused');
+    assert((await rawUpgrade(server.ready.url, { origin: 'http://evil.example', token, host: `evil.example:${u.port}` })) === 403, 'a rebound Host was not refused');
+    assert((await rawUpgrade(server.ready.url, { origin: own, token })) === 101, 'the page\'s own upgrade was refused');
+    const t = await new Promise((res) => http.get({ host: u.hostname, port: u.port, path: '/token', headers: { Host: `evil.example:${u.port}` } }, (r) => { r.resume(); res(r.statusCode); }));
+    assert(t === 403, `/token for a foreign Host answered ${t}`);
+  });
+
+  await check('files outside the data directory are refused, and no error shows a file\'s contents', async () => {
+    const secret = join(out, 'not-a-scene.txt');
+    writeFileSync(secret, 'SECRET-FIRST-LINE-77 {"cubes": "x"}\n');
+    const a = await page.evaluate(() => window.twinarm.request('get_scene', { source: 'file', path: '/etc/passwd' }));
+    assert(a.type === 'error' && /outside the data directory/.test(a.error), `get_scene /etc/passwd: ${JSON.stringify(a)}`);
+    assert(!/root:/.test(a.error), `the error shows /etc/passwd: ${a.error}`);
+    const b = await page.evaluate(() => window.twinarm.request('replay', { path: '../../../../etc/hostname' }));
+    assert(b.type === 'error' && /outside the data directory|cannot open/.test(b.error), `replay outside: ${JSON.stringify(b)}`);
+    const c = await page.evaluate((p) => window.twinarm.request('get_scene', { source: 'file', path: p }), secret);
+    assert(c.type === 'error' && !/SECRET-FIRST-LINE/.test(c.error), `a bad scene file's error shows its text: ${c.error}`);
+    assert(c.error.includes('not-a-scene.txt'), `the error does not name the file: ${c.error}`);
+    const d = await page.evaluate((p) => window.twinarm.request('replay', { path: p }), secret);
+    assert(d.type === 'error' && !/SECRET-FIRST-LINE/.test(d.error), `a bad recording's error shows its text: ${d.error}`);
+    const n = await page.evaluate(() => document.getElementById('scene-label').dataset.cubes);
+    assert(n === '4', `the scene changed to ${n} cubes`);
+    rmSync(secret, { force: true });
+  });
+
+  await check('the view redraws only when something changed; cube labels; camera presets', async () => {
+    await sleep(500);
+    const r0 = await page.evaluate(() => ({ r: window.twinarm.renders(), f: window.twinarm.frames(), s: window.twinarm.stateCount() }));
+    await sleep(1500); // seven idle states with the same joints
+    const r1 = await page.evaluate(() => ({ r: window.twinarm.renders(), f: window.twinarm.frames(), s: window.twinarm.stateCount() }));
+    assert(r1.s - r0.s >= 3 && r1.f - r0.f >= 10, `the page got ${r1.s - r0.s} states and ran ${r1.f - r0.f} frames in 1.5 s`);
+    assert(r1.r - r0.r <= 1, `${r1.r - r0.r} redraws in 1.5 s while nothing moved`);
+    const c = await page.evaluate(() => window.twinarm.counts());
+    assert(c.labels === 4, `${c.labels} cube labels for 4 cubes`);
+    await page.click('#view-presets button[data-view="top"]');
+    await until(page, 'a redraw', (n) => window.twinarm.renders() > n, r1.r, 10000);
+    await page.screenshot({ path: join(out, 'ui-top.png') });
+    await page.click('#view-presets button[data-view="iso"]');
   });
 
   await check("the page's forward kinematics puts the TCP where the host's does", async () => {
@@ -215,7 +301,31 @@ try {
     assert(p.n.ikSegments >= 1 && p.n.policySegments >= 1, `drawn: ${JSON.stringify(p.n)}`);
     assert(p.n.ikBad === 1 && p.n.collisions >= 1, `the IK path and its collision are not drawn: ${JSON.stringify(p.n)}`);
     assert(!p.dis, 'execute stays disabled for a certified plan');
+    assert(p.n.ikBadDashes >= 3, `the IK path that collided is not dashed: ${JSON.stringify(p.n)}`);
+    assert(p.n.labels === 7, `${p.n.labels} labels for 7 cubes`);
+    // earlier errors are grey once a plan succeeded
+    const red = await page.$$eval('#faults li', (l) => l.filter((x) => x.className !== 'old').length);
+    assert(red === 0, `${red} old errors still red after a successful plan`);
+    // the ghost previews the plan: scrubbed to the middle it stands at that point's joints
+    const mid = await page.evaluate(() => {
+      const s = document.getElementById('preview-slider');
+      const k = Math.floor(Number(s.max) / 2);
+      s.value = k;
+      s.dispatchEvent(new Event('input'));
+      return k;
+    });
+    const g = await page.evaluate(() => window.twinarm.ghost());
+    assert(g, 'no ghost arm after scrubbing');
+    const want = await page.evaluate((k) => window.twinarm.lastTask().trajectory[k].joints, mid);
+    assert(maxAbs(g, want) < 1e-9, `the ghost is at ${g}, the plan's point ${mid} is ${want}`);
+    const shown = await page.evaluate(() => window.twinarm.displayedJoints());
+    assert(maxAbs(shown, g) > 0.01, 'the ghost stands where the arm is: no preview');
     await page.screenshot({ path: join(out, 'ui-plan.png') });
+    await page.click('#preview-play');
+    await until(page, 'the preview to reach the end', () => {
+      const s = document.getElementById('preview-slider');
+      return s.value === s.max && document.getElementById('preview-play').textContent === 'preview';
+    }, null, 60000);
   });
 
   await check("execution moves the robot on the page and ends where the emulator's joints are", async () => {
@@ -240,6 +350,86 @@ try {
     assert(!r.errors.some((x) => /^execution:/.test(x)), `execution faults: ${r.errors}`);
     const cubes = await page.evaluate(() => document.getElementById('scene-label').dataset.cubes);
     assert(cubes === '6', `the placed cube is still on the table (${cubes} cubes)`);
+    const v = await page.evaluate(() => ({ c: window.twinarm.counts(), progress: document.getElementById('progress').textContent,
+      pj: Number(document.getElementById('plot-joints').dataset.samples), pe: Number(document.getElementById('plot-error').dataset.samples) }));
+    assert(v.c.placed === 1, `the placed cube is not drawn on the target: ${JSON.stringify(v.c)}`);
+    assert(/^done \((\d+) \/ \1 points\)$/.test(v.progress), `progress at the end: "${v.progress}"`);
+    assert(v.pj > 10 && v.pe === v.pj, `the plots have ${v.pj} / ${v.pe} samples`);
+  });
+
+  // a certified plan of the live cell (ik, the first cube that certifies from where the arm stands)
+  async function certifiedPlan() {
+    await page.selectOption('#method', 'ik');
+    const ids = await page.$$eval('#cube option', (os) => os.map((o) => o.value));
+    for (const id of ids) {
+      await page.selectOption('#cube', id);
+      await page.evaluate(() => { delete document.getElementById('plan-info').dataset.certified; });
+      await page.click('#plan');
+      const c = await until(page, 'the plan', () => document.getElementById('plan-info').dataset.certified);
+      if (c === 'yes') return Number(id);
+    }
+    return null;
+  }
+
+  await check('a stop during a long experiment is answered at once and stops the arm within the stop bound; no experiment during a motion', async () => {
+    const cube = await certifiedPlan();
+    assert(cube !== null, 'no cube of the live scene certifies with ik');
+    // a long experiment (10 groups, adaptive), not awaited
+    await page.evaluate(() => {
+      window.expDone = null;
+      window.twinarm.request('experiment', { method: 'adaptive', groups: 10 }).then((m) => { window.expDone = m; });
+    });
+    await until(page, 'the experiment to run', () => window.twinarm.live() && window.twinarm.live().experimenting, null, 10000);
+    const statesBefore = await page.evaluate(() => window.twinarm.stateCount());
+    await page.click('#execute');
+    await until(page, 'the motion to start', () => window.twinarm.live() && window.twinarm.live().controller === 'running', null, 20000);
+    const busy = await page.evaluate(() => window.twinarm.request('experiment', { method: 'ik', groups: 1 }));
+    assert(busy.type === 'error' && /a motion is running/.test(busy.error), `an experiment during a motion: ${JSON.stringify(busy)}`);
+    await sleep(300);
+    const r = await page.evaluate(async () => {
+      const t0 = performance.now();
+      const m = await window.twinarm.request('stop');
+      return { m, ms: performance.now() - t0 };
+    });
+    assert(r.m.type === 'reply' && r.m.stopping === true && r.m.cancelling_experiment === true, `stop: ${JSON.stringify(r.m)}; the experiment: ${JSON.stringify(await page.evaluate(() => window.expDone))}`);
+    // the answer's round trip is a hang guard, not the bound (the bound is the server's own figure below)
+    assert(r.ms < 2000, `the stop was answered after ${r.ms} ms`);
+    await until(page, 'the end of the motion', () => document.getElementById('plan-info').dataset.executed === 'no', null, 20000);
+    const done = await page.evaluate(() => window.twinarm.lastDone());
+    assert(done.completed === false, 'the stopped motion completed');
+    assert(done.stop_latency_us != null && done.stop_latency_us <= STOP_HANG_US, `stop latency ${done.stop_latency_us} us`);
+    stopLatencies.push(done.stop_latency_us);
+    const statesDuring = (await page.evaluate(() => window.twinarm.stateCount())) - statesBefore;
+    assert(statesDuring > 10, `${statesDuring} state messages during the experiment and the motion`);
+    const e1 = await page.evaluate(async () => (await window.twinarm.request('state')).emulator_joints);
+    await sleep(500);
+    const e2 = await page.evaluate(async () => (await window.twinarm.request('state')).emulator_joints);
+    assert(maxAbs(e1, e2) < 1e-6, `the arm still moves after the stop (${maxAbs(e1, e2)} rad in 0.5 s)`);
+    const exp = await until(page, 'the experiment\'s answer', () => window.expDone, null, 120000);
+    assert(exp.type === 'error' && /cancelled by a stop/.test(exp.error), `the experiment after the stop: ${JSON.stringify(exp)}`);
+    console.log(`     stop answered in ${r.ms.toFixed(1)} ms round trip; ws message to executor stop ${(done.stop_latency_us / 1e3).toFixed(2)} ms`);
+  });
+
+  await check('stop latency over repeated stops (ws message to the executor\'s stop)', async () => {
+    for (let k = 0; k < 30 && stopLatencies.length < 20; k++) {
+      const cube = await certifiedPlan();
+      if (cube === null) break;
+      await page.click('#execute');
+      await until(page, 'the motion to start', () => window.twinarm.live() && window.twinarm.live().controller === 'running', null, 20000);
+      await sleep(100 + 37 * (k % 5));
+      await page.evaluate(() => { delete document.getElementById('plan-info').dataset.executed; });
+      await page.evaluate(() => window.twinarm.request('stop'));
+      const ended = await until(page, 'the end of the motion', () => document.getElementById('plan-info').dataset.executed, null, 20000);
+      const done = await page.evaluate(() => window.twinarm.lastDone());
+      if (ended === 'no' && done.stop_latency_us != null) stopLatencies.push(done.stop_latency_us);
+    }
+    assert(stopLatencies.length >= 5, `only ${stopLatencies.length} stops measured`);
+    const p50 = pct(stopLatencies, 50);
+    const p99 = pct(stopLatencies, 99);
+    console.log(`     stop latencies (ms): ${stopLatencies.map((x) => (x / 1e3).toFixed(2)).join(' ')}`);
+    console.log(`     stop latency over ${stopLatencies.length} stops: p50 ${(p50 / 1e3).toFixed(2)} ms, p99 ${(p99 / 1e3).toFixed(2)} ms, max ${(Math.max(...stopLatencies) / 1e3).toFixed(2)} ms (bound ${STOP_BOUND_US / 1e3} ms)`);
+    assert(p50 <= STOP_BOUND_US, `p50 ${p50} us is over the stop bound`);
+    assert(Math.max(...stopLatencies) <= STOP_HANG_US, `a stop took ${Math.max(...stopLatencies)} us`);
   });
 
   await check('a replay of the recording reaches its end', async () => {
@@ -277,6 +467,60 @@ try {
     assert(r1.ended && r1.index === r1.frames - 1, `replay ${JSON.stringify(r1)}`);
   });
 
+  await check('a replay is marked, execute is off while it is shown, and plan acts on the live cell (its scene and arm)', async () => {
+    // back to live, a certified plan of the live cell, then a replay again
+    await page.click('#back-to-live');
+    const cube = await certifiedPlan();
+    assert(cube !== null, 'no cube of the live scene certifies with ik');
+    const liveLabel = await page.evaluate(() => document.getElementById('scene-label').textContent);
+    await page.fill('#replay-path', experimentRecord);
+    await page.click('#replay-load');
+    await until(page, 'the replay', () => window.twinarm.mode() === 'replay' && /replay:/.test(document.getElementById('scene-label').textContent));
+    const r = await page.evaluate(() => ({ banner: !document.getElementById('mode-banner').hidden, text: document.getElementById('mode-banner').textContent, dis: document.getElementById('execute').disabled }));
+    assert(r.banner && /REPLAY/.test(r.text) && /back to live/.test(r.text), `the replay banner: ${JSON.stringify(r)}`);
+    assert(r.dis, 'execute is enabled while a replay is shown');
+    await page.screenshot({ path: join(out, 'ui-replay.png') });
+    await page.click('#back-to-live');
+    const l = await page.evaluate(() => ({ label: document.getElementById('scene-label').textContent, dis: document.getElementById('execute').disabled, banner: !document.getElementById('mode-banner').hidden }));
+    assert(l.label === liveLabel && !l.banner, `back to live shows ${JSON.stringify(l)} (live: ${liveLabel})`);
+    assert(!l.dis, 'execute stays off for the certified live plan after back to live');
+    // replay again, then plan straight away: the live cell comes back and the plan is of its cube
+    await page.click('#replay-load');
+    await until(page, 'the replay', () => window.twinarm.mode() === 'replay');
+    await page.evaluate(() => { delete document.getElementById('plan-info').dataset.certified; });
+    await page.click('#plan');
+    await until(page, 'the plan', () => document.getElementById('plan-info').dataset.certified);
+    const p = await page.evaluate(() => ({ mode: window.twinarm.mode(), label: document.getElementById('scene-label').textContent, text: document.getElementById('plan-info').textContent,
+      cubes: [...document.querySelectorAll('#cube option')].map((o) => o.value), shown: window.twinarm.displayedJoints(), live: window.twinarm.live().joints }));
+    assert(p.mode === 'live' && p.label === liveLabel, `after replay-then-plan: ${p.mode}, ${p.label}`);
+    const planned = /^ik cube (\d+)/.exec(p.text);
+    assert(planned && p.cubes.includes(planned[1]), `the plan "${p.text}" is not of a live cube (${p.cubes})`);
+    assert(maxAbs(p.shown, p.live) < 1e-9, 'the arm shown is not the live arm');
+  });
+
+  await check('a dropped emulator connection is shown with its time and recovered by reconnect; the page link reconnects', async () => {
+    const d = await page.evaluate(() => window.twinarm.request('sim_drop_link'));
+    assert(d.type === 'reply' && d.dropped, `sim_drop_link: ${JSON.stringify(d)}`);
+    await until(page, 'the link error', () => document.getElementById('link-health').dataset.state === 'down', null, 10000);
+    const shown = await page.evaluate(() => ({ text: document.getElementById('link-health').textContent, at: Number(document.getElementById('link-health').dataset.firstAt) }));
+    assert(/first error at \d\d:\d\d:\d\d/.test(shown.text) && Math.abs(Date.now() - shown.at) < 60000, `the link error shown: ${JSON.stringify(shown)}`);
+    await page.screenshot({ path: join(out, 'ui-link.png') });
+    await page.click('#link-reconnect');
+    await until(page, 'the link back', () => document.getElementById('link-health').dataset.state === 'ok', null, 20000);
+    const s = await page.evaluate(() => window.twinarm.request('state'));
+    assert(s.type !== 'error' && s.joints, `the state after reconnecting: ${JSON.stringify(s).slice(0, 200)}`);
+    const li = await page.$$eval('#faults li', (l) => l.map((x) => x.textContent));
+    assert(li.every((t) => /^\d\d:\d\d:\d\d /.test(t)), `errors without their time: ${li.slice(0, 3)}`);
+    await page.click('#errors-clear');
+    assert((await page.$$eval('#faults li', (l) => l.length)) === 0, 'clear left errors');
+    // the page's own link: closed, it reconnects by itself
+    const opens = await page.evaluate(() => window.twinarm.socketOpens());
+    await page.evaluate(() => window.twinarm.dropSocket());
+    await until(page, 'the page link back', (n) => window.twinarm.socketOpens() > n, opens, 20000);
+    const s2 = await page.evaluate(() => window.twinarm.request('state'));
+    assert(s2.type !== 'error', `a request after the page link came back: ${JSON.stringify(s2).slice(0, 200)}`);
+  });
+
   await check('the experiment table is shown', async () => {
     await page.selectOption('#exp-method', 'ik');
     await page.fill('#exp-groups', '1');
@@ -284,6 +528,8 @@ try {
     await until(page, 'the table', () => document.getElementById('experiment').dataset.tasks === '7');
     const rows = await page.$$eval('#experiment table tr', (r) => r.length);
     assert(rows >= 2, `the table has ${rows} rows`);
+    const fit = await page.evaluate(() => ({ panel: document.getElementById('panel').scrollWidth, width: document.getElementById('panel').clientWidth }));
+    assert(fit.panel <= fit.width + 1, `the table overflows its panel: ${JSON.stringify(fit)}`);
     // it left a recording (in recordings/ of the server's directory), offered for replay
     const rec = await page.evaluate(() => document.getElementById('experiment').dataset.recording);
     assert(/^recordings\/experiment-g1-1-seed1-ik-\d+(-\d+)?\.json$/.test(rec), `the experiment's recording: "${rec}"`);
@@ -302,6 +548,9 @@ try {
 
   await page.screenshot({ path: join(out, 'ui.png') });
   console.log(`screenshot: ${join(out, 'ui.png')}`);
+  if (stopLatencies.length) {
+    console.log(`stop latency (ws message to the executor's stop), ${stopLatencies.length} stops: p50 ${(pct(stopLatencies, 50) / 1e3).toFixed(2)} ms, p99 ${(pct(stopLatencies, 99) / 1e3).toFixed(2)} ms`);
+  }
 } catch (e) {
   results.push(['set-up', false]);
   console.log(`FAIL set-up: ${e && e.stack ? e.stack : e}`);

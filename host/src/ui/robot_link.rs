@@ -239,6 +239,8 @@ mod tests {
     #[test]
     fn a_dropped_connection_is_kept_as_an_error_and_a_reconnect_restores_the_link() {
         let link = RobotLink::connect(&RobotArg::Sim, &twinarm_shared::JAKA_ZU3).unwrap();
+        // a reply first: the emulator has taken the connection as its client
+        link.measured().unwrap();
         link.drop_emulator_connection().unwrap();
         assert!(link.measured().is_err());
         let (first, _) = link.errors();

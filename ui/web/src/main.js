@@ -1,6 +1,7 @@
 // The page: one WebSocket to `twinarm ui`, the cell in 3D, the panels.
 import { CellView } from './scene3d.js';
 import { forward, tcpPosition } from './kinematics.js';
+import { ExecutionPlots } from './plots.js';
 
 const $ = (id) => document.getElementById(id);
 const view = new CellView($('view'));
@@ -19,27 +20,80 @@ const state = {
   errors: [],
   nextId: 1,
   pending: new Map(),
+  liveScene: null, // the live cell's last scene message (a replay does not replace it)
+  progress: '-',
+  preview: null, // { frames, index, playing }
+  socket: { ws: null, retryMs: 500, timer: null, opens: 0, firstError: null },
 };
+const plots = new ExecutionPlots($('plot-joints'), $('plot-error'));
+plots.draw();
+const clock = (ms = Date.now()) => new Date(ms).toLocaleTimeString([], { hour12: false });
 
-// ---- WebSocket -------------------------------------------------------------
-const ws = new WebSocket(`${location.protocol === 'https:' ? 'wss' : 'ws'}://${location.host}/ws`);
-ws.onopen = () => { $('link').textContent = 'connected'; };
-ws.onclose = () => { $('link').textContent = 'disconnected'; $('link').className = 'error'; };
-ws.onmessage = (ev) => {
-  let m;
-  try { m = JSON.parse(ev.data); } catch (e) { showError(`bad message from the server: ${e}`); return; }
-  if (m.id != null && state.pending.has(m.id)) {
-    const { resolve } = state.pending.get(m.id);
-    state.pending.delete(m.id);
-    resolve(m);
-  } else if (m.type === 'error') {
-    showError(m.error);
+// ---- WebSocket: the page's token from /token, then /ws; retried with backoff ----
+async function connect() {
+  const sk = state.socket;
+  clearTimeout(sk.timer);
+  sk.timer = null;
+  $('ws-state').textContent = 'connecting…';
+  let token;
+  try {
+    const r = await fetch('/token', { cache: 'no-store' });
+    if (!r.ok) throw new Error(`/token answered ${r.status}`);
+    token = (await r.json()).token;
+  } catch (e) {
+    socketLost(`cannot get the page's token: ${e.message || e}`);
+    return;
   }
-  onPush(m);
-};
+  const ws = new WebSocket(`${location.protocol === 'https:' ? 'wss' : 'ws'}://${location.host}/ws?token=${encodeURIComponent(token)}`);
+  sk.ws = ws;
+  ws.onopen = () => {
+    sk.opens++;
+    sk.retryMs = 500;
+    $('ws-state').textContent = `page link: connected at ${clock()}`;
+    $('ws-state').className = 'ok';
+    $('ws-state').dataset.state = 'open';
+  };
+  ws.onclose = () => {
+    if (sk.ws !== ws) return;
+    // requests in flight get no answer on this socket: answer them here
+    for (const [id, { resolve }] of state.pending) resolve({ id, type: 'error', error: 'the page link closed before the answer' });
+    state.pending.clear();
+    socketLost('the page link closed');
+  };
+  ws.onmessage = (ev) => {
+    let m;
+    try { m = JSON.parse(ev.data); } catch (e) { showError(`bad message from the server: ${e}`); return; }
+    if (m.id != null && state.pending.has(m.id)) {
+      const { resolve } = state.pending.get(m.id);
+      state.pending.delete(m.id);
+      resolve(m);
+    } else if (m.type === 'error') {
+      showError(m.error);
+    }
+    onPush(m);
+  };
+}
+
+function socketLost(why) {
+  const sk = state.socket;
+  if (!sk.firstError) sk.firstError = { t: Date.now(), why };
+  const wait = sk.retryMs;
+  sk.retryMs = Math.min(sk.retryMs * 2, 8000);
+  $('ws-state').textContent = `page link: ${why} (first error ${clock(sk.firstError.t)}: ${sk.firstError.why}); retrying in ${(wait / 1000).toFixed(1)} s`;
+  $('ws-state').className = 'error';
+  $('ws-state').dataset.state = 'down';
+  clearTimeout(sk.timer);
+  sk.timer = setTimeout(connect, wait);
+}
 
 function request(type, fields = {}) {
   const id = state.nextId++;
+  const ws = state.socket.ws;
+  if (!ws || ws.readyState !== WebSocket.OPEN) {
+    const m = { id, type: 'error', error: 'the page link is down (reconnecting)' };
+    showError(`${type}: ${m.error}`);
+    return Promise.resolve(m);
+  }
   return new Promise((resolve) => {
     state.pending.set(id, { resolve });
     ws.send(JSON.stringify({ id, type, ...fields }));
@@ -50,15 +104,41 @@ function request(type, fields = {}) {
 }
 
 function sendRaw(text) { // for the tests: exactly these bytes
-  ws.send(text);
+  state.socket.ws.send(text);
 }
 
 function showError(text) {
   state.errors.push(text);
   const li = document.createElement('li');
-  li.textContent = text;
+  li.textContent = `${clock()} ${text}`;
+  li.dataset.text = text;
   $('faults').prepend(li);
 }
+
+// a success: the errors shown so far are old (grey, kept until cleared)
+function markErrorsOld() {
+  for (const li of $('faults').children) li.className = 'old';
+}
+
+$('errors-clear').onclick = () => {
+  $('faults').innerHTML = '';
+  request('clear_errors');
+};
+$('link-reconnect').onclick = async () => {
+  const sk = state.socket;
+  if (!sk.ws || sk.ws.readyState !== WebSocket.OPEN) {
+    sk.retryMs = 500;
+    connect();
+for (const b of document.querySelectorAll('#view-presets button')) b.onclick = () => view.preset(b.dataset.view);
+    return;
+  }
+  const r = await request('reconnect');
+  if (r.type === 'reply') {
+    markErrorsOld();
+    onState({ ...r, type: 'state' });
+  }
+};
+connect();
 
 // ---- pushes ----------------------------------------------------------------
 function onPush(m) {
@@ -69,13 +149,15 @@ function onPush(m) {
       $('link').className = '';
       view.setCell(m.cell, m.cameras);
       view.setRobot(m.robot, m.cell);
+      view.buildGhost();
       for (const [k, why] of Object.entries(m.methods)) {
         const o = [...$('method').options].find((x) => x.value === k);
         if (o && why) o.textContent = `${k} (not available)`;
       }
       break;
     case 'scene':
-      setScene(m.scene, m.label);
+      state.liveScene = m;
+      if (state.mode === 'live') setScene(m.scene, m.label, m.placed);
       break;
     case 'state':
       onState(m);
@@ -88,6 +170,12 @@ function onPush(m) {
         ? `executed: ${m.steps} servo steps, ${m.duration_s.toFixed(2)} s; max following error ${(m.max_following_error_rad * 1e3).toFixed(2)} mrad; end error ${m.end_error_rad == null ? '-' : (m.end_error_rad * 1e3).toFixed(3) + ' mrad'}`
         : 'execution ended without completing';
       $('plan-info').dataset.executed = m.completed ? 'yes' : 'no';
+      state.progress = m.completed ? `done (${state.live && state.live.points_total ? `${state.live.points_total} / ${state.live.points_total} points` : 'all points'})` : 'stopped';
+      $('progress').textContent = state.progress;
+      $('progress').dataset.done = m.completed ? 'yes' : 'no';
+      state.lastDone = m;
+      if (m.stop_latency_us != null) $('plan-info').textContent += `; stopped ${(m.stop_latency_us / 1e3).toFixed(2)} ms after the stop arrived`;
+      if (m.completed) markErrorsOld();
       for (const f of m.faults) showError(`execution: ${f}`);
       break;
     case 'fault':
@@ -101,7 +189,7 @@ function onPush(m) {
   }
 }
 
-function setScene(scene, label) {
+function setScene(scene, label, placed = []) {
   state.scene = scene;
   $('scene-label').textContent = `${label}: ${scene.cubes.length} cubes, ${scene.obstacles.length} obstacles`;
   $('scene-label').dataset.cubes = scene.cubes.length;
@@ -117,8 +205,34 @@ function setScene(scene, label) {
   }
   if (scene.cubes.some((c) => c.id === keep)) sel.value = keep;
   state.selectedCube = scene.cubes.length ? Number(sel.value) : null;
-  view.setScene(scene, state.selectedCube);
+  view.setScene(scene, state.selectedCube, placed || []);
+  state.placed = placed || [];
 }
+
+// ---- live and replay ----------------------------------------------------------
+function enterReplay(what) {
+  state.mode = 'replay';
+  stopPreview();
+  $('mode-banner').hidden = false;
+  $('mode-text').textContent = `REPLAY: ${what}. The live cell is not shown; plan, load and execute act on the live cell.`;
+  $('mode-banner').dataset.mode = 'replay';
+  $('execute').disabled = true;
+}
+
+// shows the live cell again: its scene, the arm where it is, the last plan
+function backToLive() {
+  if (state.replay) state.replay.playing = false;
+  $('replay-play').textContent = 'play';
+  state.mode = 'live';
+  $('mode-banner').hidden = true;
+  $('mode-banner').dataset.mode = 'live';
+  if (state.liveScene) setScene(state.liveScene.scene, state.liveScene.label, state.liveScene.placed);
+  if (state.live && state.live.joints) { view.joints = null; view.pose(state.live.joints); }
+  view.drawTask(state.task);
+  $('execute').disabled = !state.executable || state.executing;
+}
+$('back-to-live').onclick = backToLive;
+const live = () => { if (state.mode !== 'live') backToLive(); };
 
 // Follows a cube through a motion: it rides with the TCP while held and
 // stays where it was let go. `step(q, heldId)` returns its world matrix.
@@ -146,7 +260,15 @@ const fmt = (v, d = 4) => (v == null ? '-' : Number(v).toFixed(d));
 
 function onState(m) {
   state.live = m;
+  state.stateCount = (state.stateCount || 0) + 1;
   if (m.executing !== undefined) state.executing = m.executing;
+  if (m.executing && m.t_s != null) plots.add(m);
+  if (m.points_total) {
+    state.progress = `${m.points_done} / ${m.points_total} points, segment ${m.segment}`;
+    $('progress').textContent = state.progress;
+    $('progress').dataset.done = 'no';
+  }
+  showLinkHealth(m);
   if (m.joints && state.mode === 'live') {
     view.pose(m.joints);
     if (m.opening_m != null) view.setOpening(m.opening_m);
@@ -162,23 +284,40 @@ function onState(m) {
     ['controller', m.controller || 'idle'],
     ['joints (deg)', m.joints ? m.joints.map((q) => (q * 180 / Math.PI).toFixed(2)).join(' ') : '-'],
     ['TCP (m)', m.tcp_m ? m.tcp_m.map((v) => fmt(v, 3)).join(' ') : '-'],
-    ['progress', m.points_total ? `${m.points_done} / ${m.points_total} points, segment ${m.segment}` : '-'],
     ['gripper', m.gripper ? `${m.gripper} (${fmt((m.opening_m || 0) * 1e3, 1)} mm)` : '-'],
   ];
-  $('robot-state').innerHTML = rows.map(([k, v]) => `<tr><td>${k}</td><td>${v}</td></tr>`).join('');
+  const html = rows.map(([k, v]) => `<tr><td>${k}</td><td>${v}</td></tr>`).join('');
+  if (html !== state.stateHtml) { $('robot-state').innerHTML = html; state.stateHtml = html; }
+}
+
+// the robot link: ok, or down since its first error (with the time); kept until cleared
+function showLinkHealth(m) {
+  const el = $('link-health');
+  const first = m.link_first_error;
+  if (m.link_error) {
+    el.textContent = `robot link down: ${m.link_error}; first error at ${first ? clock(first.unix_ms) : clock()}: ${first ? first.error : m.link_error} (retrying with backoff; or reconnect)`;
+    el.className = 'error';
+    el.dataset.state = 'down';
+    el.dataset.firstAt = first ? first.unix_ms : '';
+  } else if (m.joints) {
+    el.textContent = first ? `robot link ok (restored; first error at ${clock(first.unix_ms)}: ${first.error})` : 'robot link ok';
+    el.className = first ? 'muted' : 'ok';
+    el.dataset.state = 'ok';
+  }
 }
 
 // ---- scene, plan, execute --------------------------------------------------
 $('scene-load').onclick = async () => {
+  live();
   const src = $('scene-source').value;
   const arg = $('scene-arg').value.trim();
   const f = src === 'file' ? { source: 'file', path: arg } : { source: src, group: Number(arg) };
   const r = await request('get_scene', f);
-  if (r.type === 'reply') { setScene(r.scene, r.label); clearPlan(); }
+  if (r.type === 'reply') { setScene(r.scene, r.label, []); clearPlan(); markErrorsOld(); }
 };
 $('cube').onchange = () => {
   state.selectedCube = Number($('cube').value);
-  if (state.scene) view.setScene(state.scene, state.selectedCube);
+  if (state.scene) view.setScene(state.scene, state.selectedCube, state.placed || []);
 };
 
 function clearPlan() {
@@ -188,12 +327,15 @@ function clearPlan() {
   $('execute').disabled = true;
   $('plan-info').textContent = 'no plan';
   view.drawTask(null);
+  setPreview(null);
 }
 
 $('plan').onclick = async () => {
-  state.mode = 'live';
+  live();
   const r = await request('plan', { cube: Number($('cube').value), method: $('method').value });
   if (r.type !== 'reply') return;
+  if (state.mode !== 'live') backToLive();
+  markErrorsOld();
   state.task = r.task;
   state.tracker = null;
   state.executable = r.executable;
@@ -202,6 +344,55 @@ $('plan').onclick = async () => {
   $('plan-info').innerHTML = describeTask(r.task);
   $('plan-info').dataset.result = r.task.screening.result;
   $('plan-info').dataset.certified = r.certified ? 'yes' : 'no';
+  setPreview(r.task);
+};
+
+// ---- the ghost arm: the planned motion before it is executed -------------------
+function stopPreview() {
+  if (state.preview) state.preview.playing = false;
+  $('preview-play').textContent = 'preview';
+}
+
+function setPreview(task) {
+  stopPreview();
+  const pts = task && task.trajectory ? task.trajectory : [];
+  state.preview = pts.length ? { frames: pts.map((p) => p.joints), index: 0, playing: false } : null;
+  $('preview-slider').max = Math.max(0, pts.length - 1);
+  $('preview-slider').value = 0;
+  $('preview-slider').disabled = !pts.length;
+  $('preview-play').disabled = !pts.length;
+  view.ghostPose(null);
+  $('preview-info').textContent = pts.length ? `ghost: ${pts.length} points (scrub or preview)` : '';
+}
+
+function showPreview(k) {
+  const pv = state.preview;
+  if (!pv) return;
+  pv.index = Math.max(0, Math.min(k, pv.frames.length - 1));
+  view.ghostPose(pv.frames[pv.index]);
+  $('preview-slider').value = pv.index;
+  $('preview-info').textContent = `ghost: point ${pv.index + 1} / ${pv.frames.length}`;
+  $('preview-info').dataset.index = pv.index;
+}
+$('preview-slider').oninput = () => showPreview(Number($('preview-slider').value));
+$('preview-play').onclick = () => {
+  const pv = state.preview;
+  if (!pv) return;
+  if (pv.playing) { stopPreview(); return; }
+  pv.playing = true;
+  $('preview-play').textContent = 'pause';
+  if (pv.index >= pv.frames.length - 1) pv.index = 0;
+  let last = performance.now();
+  const tick = (now) => {
+    if (!pv.playing || state.preview !== pv) return;
+    // 60 points a second
+    const k = pv.index + Math.max(1, Math.round((now - last) / 16.7));
+    last = now;
+    showPreview(k);
+    if (pv.index >= pv.frames.length - 1) { stopPreview(); return; }
+    requestAnimationFrame(tick);
+  };
+  requestAnimationFrame(tick);
 };
 
 function describeTask(t) {
@@ -217,10 +408,16 @@ function describeTask(t) {
 }
 
 $('execute').onclick = async () => {
-  state.mode = 'live';
+  if (state.mode !== 'live') return; // disabled while a replay is shown
+  stopPreview();
+  view.ghostPose(null);
+  plots.reset();
   const r = await request('execute');
   if (r.type === 'reply') {
     state.executing = true;
+    state.progress = 'starting';
+    $('progress').textContent = state.progress;
+    $('progress').dataset.done = 'no';
     $('execute').disabled = true;
     $('plan-info').dataset.executed = 'running';
   }
@@ -285,8 +482,8 @@ function selectReplayTask(i) {
     source = 'planned';
   }
   Object.assign(rp, { task: i, frames, index: 0, playing: false, ended: false, source });
-  state.mode = 'replay';
   const group = t.group != null ? `, group ${t.group}` : '';
+  enterReplay(`${rp.recording.source} recording, task ${i}${group}`);
   setScene(scene.scene, `replay: ${rp.recording.source} recording, scene ${t.scene}${group}`);
   view.drawTask(t);
   // the cube's pose in every frame, computed once (the slider can jump anywhere)
@@ -314,11 +511,14 @@ function showFrame(k) {
   $('replay-info').dataset.ended = rp.ended ? 'yes' : 'no';
 }
 
-$('replay-slider').oninput = () => { state.mode = 'replay'; showFrame(Number($('replay-slider').value)); };
+$('replay-slider').oninput = () => {
+  if (state.mode !== 'replay') selectReplayTask(state.replay.task);
+  showFrame(Number($('replay-slider').value));
+};
 $('replay-play').onclick = () => {
   const rp = state.replay;
   if (!rp) return;
-  state.mode = 'replay';
+  if (state.mode !== 'replay') selectReplayTask(rp.task);
   if (rp.ended) showFrame(0);
   rp.playing = !rp.playing;
   $('replay-play').textContent = rp.playing ? 'pause' : 'play';
@@ -347,8 +547,7 @@ $('exp-run').onclick = async () => {
   $('experiment').textContent = 'running…';
   $('experiment').dataset.tasks = ''; // the table shown is this run's, not an earlier one's
   const r = await request('experiment', { method: $('exp-method').value, groups: Number($('exp-groups').value) });
-  if (r.type === 'reply') showExperiment(r);
-  else $('experiment').textContent = 'failed';
+  if (r.type === 'reply') { showExperiment(r); markErrorsOld(); } else $('experiment').textContent = `not run: ${r.error}`;
 };
 
 function showExperiment(e) {
@@ -382,6 +581,16 @@ window.twinarm = {
   errors: () => state.errors.slice(),
   replay: () => (state.replay ? { index: state.replay.index, frames: state.replay.frames.length, ended: state.replay.ended, source: state.replay.source } : null),
   executing: () => state.executing,
+  mode: () => state.mode,
+  lastTask: () => state.task,
+  lastDone: () => state.lastDone,
+  stateCount: () => state.stateCount || 0,
+  renders: () => view.renders,
+  frames: () => view.frames,
+  ghost: () => (view.ghost && view.ghost.visible && view.ghostJoints ? view.ghostJoints.slice() : null),
+  socketOpens: () => state.socket.opens,
+  dropSocket: () => state.socket.ws && state.socket.ws.close(),
+  view: (name) => view.preset(name),
   webgl: view.webgl,
   sendRaw,
   request,

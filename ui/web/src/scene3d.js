@@ -45,12 +45,16 @@ export class CellView {
     this.scene.add(this.cellGroup, this.objects, this.robot, this.paths);
     this.linkGroups = [];
     this.fingers = [];
-    this.counts = { cubes: 0, obstacles: 0, ikSegments: 0, policySegments: 0, ikBad: 0, collisions: 0 };
+    this.counts = { cubes: 0, obstacles: 0, ikSegments: 0, policySegments: 0, ikBad: 0, ikBadDashes: 0, collisions: 0, labels: 0, placed: 0 };
+    this.renders = 0;
+    this.ghost = null;
     window.addEventListener('resize', () => this.resize());
     this.resize();
     // draws only when something changed (software WebGL is costly on a shared CPU)
     this.dirty = true;
+    this.frames = 0;
     const loop = () => {
+      this.frames++;
       if (this.dirty) {
         this.dirty = false;
         this.render();
@@ -70,7 +74,56 @@ export class CellView {
   }
 
   render() {
+    this.renders++;
     if (this.renderer) this.renderer.render(this.scene, this.camera);
+  }
+
+  // camera presets: 'top', 'front', 'side' (the default view: 'iso')
+  preset(name) {
+    const t = new THREE.Vector3(0, 0.1, 0.1);
+    const p = { top: [0, 0.1, 1.6], front: [1.5, 0.1, 0.25], side: [0, -1.3, 0.25], iso: [0.95, -0.75, 0.75] }[name];
+    if (!p) return;
+    this.camera.position.set(...p);
+    if (name === 'top') this.camera.position.x += 1e-4; // not straight down the up axis
+    if (this.controls) {
+      this.controls.target.copy(t);
+      this.controls.update();
+    } else {
+      this.camera.lookAt(t);
+    }
+    this.view = name;
+    this.dirty = true;
+  }
+
+  // a translucent copy of the robot that previews a planned motion
+  buildGhost() {
+    if (this.ghost) this.scene.remove(this.ghost);
+    this.ghost = this.robot.clone(true);
+    const mat = new THREE.MeshStandardMaterial({ color: 0x33aaff, transparent: true, opacity: 0.35, depthWrite: false });
+    this.ghost.traverse((o) => { if (o.isMesh) o.material = mat; });
+    this.ghost.visible = false;
+    this.scene.add(this.ghost);
+    this.dirty = true;
+  }
+
+  // shows the ghost at joints `q` (null: hides it)
+  ghostPose(q) {
+    if (!this.ghost || !this.model) return;
+    this.dirty = true;
+    if (!q) {
+      this.ghost.visible = false;
+      this.ghostJoints = null;
+      return;
+    }
+    const fk = forward(this.model, q);
+    fk.links.forEach((m, i) => {
+      const g = this.ghost.children[i];
+      if (!g) return;
+      g.matrix.copy(m);
+      g.matrixWorldNeedsUpdate = true;
+    });
+    this.ghost.visible = true;
+    this.ghostJoints = q.slice();
   }
 
   setCell(cell, cameras) {
@@ -106,7 +159,8 @@ export class CellView {
     }
   }
 
-  setScene(sceneData, selectedCube) {
+  // placed: ids of the cubes placed on the target (drawn stacked on it)
+  setScene(sceneData, selectedCube, placed = []) {
     this.dirty = true;
     this.objects.clear();
     this.cubeMeshes = new Map();
@@ -114,6 +168,15 @@ export class CellView {
     if (!cell) return;
     this.counts.cubes = sceneData.cubes.length;
     this.counts.obstacles = sceneData.obstacles.length;
+    this.counts.labels = 0;
+    this.counts.placed = placed.length;
+    placed.forEach((id, k) => {
+      const [sx, sy, sz] = cell.cube_size_m;
+      const m = new THREE.Mesh(new THREE.BoxGeometry(sx, sy, sz), new THREE.MeshStandardMaterial({ color: 0x2e9e4e }));
+      m.position.set(cell.place_xy_m[0], cell.place_xy_m[1], sz / 2 + k * sz);
+      this.objects.add(m);
+      this.addLabel(`${id} placed`, m.position, sz);
+    });
     for (const c of sceneData.cubes) {
       const [sx, sy, sz] = cell.cube_size_m;
       const sel = c.id === selectedCube;
@@ -127,6 +190,7 @@ export class CellView {
       m.updateMatrix();
       this.cubeMeshes.set(c.id, { mesh: m, home: m.matrix.clone() });
       this.objects.add(m);
+      this.addLabel(String(c.id), m.position, sz);
     }
     for (const o of sceneData.obstacles) {
       const [sx, sy, sz] = cell.obstacle_size_m;
@@ -135,6 +199,28 @@ export class CellView {
       m.rotation.z = o.yaw_rad;
       this.objects.add(m);
     }
+  }
+
+  // a text label floating above `at`
+  addLabel(text, at, above) {
+    const c = document.createElement('canvas');
+    c.width = 128;
+    c.height = 48;
+    const g = c.getContext('2d');
+    if (!g) return;
+    g.fillStyle = 'rgba(255,255,255,0.85)';
+    g.fillRect(0, 0, c.width, c.height);
+    g.fillStyle = '#111';
+    g.font = 'bold 30px sans-serif';
+    g.textAlign = 'center';
+    g.textBaseline = 'middle';
+    g.fillText(text, c.width / 2, c.height / 2);
+    const sprite = new THREE.Sprite(new THREE.SpriteMaterial({ map: new THREE.CanvasTexture(c), depthTest: false }));
+    sprite.scale.set(0.04 * (c.width / c.height) * (text.length > 3 ? 1 : 0.6), 0.024, 1);
+    sprite.position.set(at.x, at.y, at.z + above * 1.6);
+    sprite.userData.label = text;
+    this.objects.add(sprite);
+    this.counts.labels++;
   }
 
   setRobot(model, cell) {
@@ -199,8 +285,10 @@ export class CellView {
   }
 
   pose(q) {
-    this.dirty = true;
     if (!this.model) return;
+    // an idle state with the same joints changes nothing: no redraw
+    if (this.joints && this.joints.length === q.length && this.joints.every((a, i) => a === q[i])) return;
+    this.dirty = true;
     const fk = forward(this.model, q);
     fk.links.forEach((m, i) => {
       this.linkGroups[i].matrix.copy(m);
@@ -216,6 +304,7 @@ export class CellView {
     this.counts.ikSegments = 0;
     this.counts.policySegments = 0;
     this.counts.ikBad = 0;
+    this.counts.ikBadDashes = 0;
     this.counts.collisions = 0;
     if (!task) return;
     // a tube along the TCP positions (WebGL draws lines one pixel wide)
@@ -230,8 +319,44 @@ export class CellView {
       const m = new THREE.MeshBasicMaterial({ color, transparent: dashed, opacity: dashed ? 0.6 : 1 });
       this.paths.add(new THREE.Mesh(g, m));
     };
+    // dashes: 12 mm drawn, 8 mm left out, along the path's length
+    const dashed = (pts, color) => {
+      const vs = pts.map((p) => new THREE.Vector3(...p));
+      const [on, off] = [0.012, 0.008];
+      let dash = [];
+      let pos = 0; // arc length within the current on+off period
+      const emit = () => {
+        if (dash.length > 1) {
+          line(dash.map((v) => [v.x, v.y, v.z]), color, false);
+          this.counts.ikBadDashes++;
+        }
+        dash = [];
+      };
+      for (let i = 0; i + 1 < vs.length; i++) {
+        const a = vs[i];
+        const b = vs[i + 1];
+        const len = a.distanceTo(b);
+        let u = 0;
+        while (u < len) {
+          const drawing = pos < on;
+          const left = (drawing ? on : on + off) - pos;
+          const step = Math.min(left, len - u);
+          const p0 = a.clone().lerp(b, u / len);
+          const p1 = a.clone().lerp(b, (u + step) / len);
+          if (drawing) {
+            if (!dash.length) dash.push(p0);
+            dash.push(p1);
+          }
+          u += step;
+          pos += step;
+          if (drawing && pos >= on) emit();
+          if (pos >= on + off) pos = 0;
+        }
+      }
+      emit();
+    };
     if (task.ik_trajectory && task.ik_trajectory.length) {
-      line(task.ik_trajectory.map((p) => p.tcp_m), COLORS.ikbad, true);
+      dashed(task.ik_trajectory.map((p) => p.tcp_m), COLORS.ikbad);
       this.counts.ikBad = 1;
     }
     // one polyline per run of points made by the same method (joined at the seams)
