@@ -43,7 +43,12 @@ pub fn origin_allowed(origin: Option<&str>, host: &str) -> bool {
 
 /// Compares two tokens in time independent of where they differ.
 pub fn token_matches(given: &str, expected: &str) -> bool {
-    given.len() == expected.len() && given.bytes().zip(expected.bytes()).fold(0_u8, |acc, (a, b)| acc | (a ^ b)) == 0
+    given.len() == expected.len()
+        && given
+            .bytes()
+            .zip(expected.bytes())
+            .fold(0_u8, |acc, (a, b)| acc | (a ^ b))
+            == 0
 }
 
 /// The directory scene and recording files are read from.
@@ -74,10 +79,17 @@ impl DataDir {
     /// naming `path` and never the file's contents.
     pub fn resolve(&self, path: &str) -> Result<PathBuf, String> {
         let p = Path::new(path);
-        let joined = if p.is_absolute() { p.to_path_buf() } else { self.root.join(p) };
-        let real = joined
-            .canonicalize()
-            .map_err(|e| format!("{path}: cannot open it under the data directory {}: {e}", self.root.display()))?;
+        let joined = if p.is_absolute() {
+            p.to_path_buf()
+        } else {
+            self.root.join(p)
+        };
+        let real = joined.canonicalize().map_err(|e| {
+            format!(
+                "{path}: cannot open it under the data directory {}: {e}",
+                self.root.display()
+            )
+        })?;
         if !real.starts_with(&self.root) {
             return Err(format!(
                 "{path}: outside the data directory {}: only files under it are read",

@@ -85,7 +85,10 @@ async fn token_route(State(s): State<Shared>, headers: HeaderMap) -> Response {
         return refuse(StatusCode::FORBIDDEN, &format!("Host {host:?} is not this server's"));
     }
     (
-        [(header::CACHE_CONTROL, "no-store"), (header::CONTENT_TYPE, "application/json")],
+        [
+            (header::CACHE_CONTROL, "no-store"),
+            (header::CONTENT_TYPE, "application/json"),
+        ],
         json!({"token": &*s.token}).to_string(),
     )
         .into_response()
@@ -114,7 +117,12 @@ async fn upgrade(
         );
     }
     match q.token.as_deref() {
-        None => return refuse(StatusCode::UNAUTHORIZED, "/ws needs ?token= (the page gets it from /token)"),
+        None => {
+            return refuse(
+                StatusCode::UNAUTHORIZED,
+                "/ws needs ?token= (the page gets it from /token)",
+            );
+        }
         Some(t) if !access::token_matches(t, &s.token) => {
             return refuse(StatusCode::UNAUTHORIZED, "the token on /ws is not this process's");
         }

@@ -2,11 +2,11 @@
 //! link, the execution thread, this session's recording; and the answer to
 //! every request. A refused request changes nothing.
 
+use core::ops::ControlFlow;
 use core::sync::atomic::{AtomicBool, Ordering};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 use std::time::Instant;
-use core::ops::ControlFlow;
 
 use serde_json::{Value, json};
 use tokio::sync::broadcast;
@@ -14,9 +14,9 @@ use twinarm_shared::{CellSpec, GripperCommand, JointVector, Plan, RobotModel, Sc
 
 use super::access::{DataDir, without_contents};
 use super::api::{self, Request, SceneSource};
-use super::stop::StopHandle;
 use super::executor::{self, ExecConfig, LiveState};
 use super::robot_link::RobotLink;
+use super::stop::StopHandle;
 use crate::experiment::perceived::CameraPerception;
 use crate::experiment::{self, ExperimentConfig, MethodName, Planner, Screening, Summary, screen};
 use crate::planner::{AdaptiveMethod, IkMethod, RlMethod, TaskGeometry};
@@ -237,9 +237,15 @@ impl App {
     fn add_link_errors(&self, v: &mut Value) {
         let (first, last) = self.link.errors();
         if let (Some(f), Value::Object(o)) = (first, v) {
-            o.insert("link_first_error".into(), json!({"unix_ms": f.unix_ms, "error": f.error}));
+            o.insert(
+                "link_first_error".into(),
+                json!({"unix_ms": f.unix_ms, "error": f.error}),
+            );
             if let Some(l) = last {
-                o.insert("link_last_error".into(), json!({"unix_ms": l.unix_ms, "error": l.error}));
+                o.insert(
+                    "link_last_error".into(),
+                    json!({"unix_ms": l.unix_ms, "error": l.error}),
+                );
             }
         }
     }
@@ -767,7 +773,9 @@ impl App {
             .map_err(|e| format!("the experiment's recording in {}/: {e}", dir.display()))?;
         recorder.save(&path).map_err(|e| e.to_string())?;
         // relative to the data directory, as the page asks for files
-        Ok(path.strip_prefix(self.data_dir.root()).map_or_else(|_| path.clone(), Path::to_path_buf))
+        Ok(path
+            .strip_prefix(self.data_dir.root())
+            .map_or_else(|_| path.clone(), Path::to_path_buf))
     }
 }
 
