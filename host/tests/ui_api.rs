@@ -162,7 +162,7 @@ fn a_stop_request_ends_the_motion_with_a_recorded_fault_and_the_arm_standing() {
     let r = ask(&app, json!({"id": 1, "type": "plan", "cube": 0, "method": "ik"}));
     assert_eq!(r["certified"], true, "{r}");
     let e = error_of(&ask(&app, json!({"id": 2, "type": "stop"})));
-    assert!(e.contains("no motion is running"), "{e}");
+    assert!(e.contains("no motion or experiment is running"), "{e}");
     assert_eq!(ask(&app, json!({"id": 3, "type": "execute"}))["started"], true);
     std::thread::sleep(Duration::from_millis(600));
     assert_eq!(ask(&app, json!({"id": 4, "type": "stop"}))["stopping"], true);

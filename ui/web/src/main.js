@@ -129,7 +129,6 @@ $('link-reconnect').onclick = async () => {
   if (!sk.ws || sk.ws.readyState !== WebSocket.OPEN) {
     sk.retryMs = 500;
     connect();
-for (const b of document.querySelectorAll('#view-presets button')) b.onclick = () => view.preset(b.dataset.view);
     return;
   }
   const r = await request('reconnect');
@@ -139,6 +138,7 @@ for (const b of document.querySelectorAll('#view-presets button')) b.onclick = (
   }
 };
 connect();
+for (const b of document.querySelectorAll('#view-presets button')) b.onclick = () => view.preset(b.dataset.view);
 
 // ---- pushes ----------------------------------------------------------------
 function onPush(m) {

@@ -19,7 +19,11 @@ export class ExecutionPlots {
     if (s.t_s == null || !s.joints || !s.setpoint) return;
     const err = Math.max(...s.joints.map((q, i) => Math.abs(q - s.setpoint[i])));
     this.samples.push({ t: s.t_s, q: s.joints.slice(), err });
-    this.draw();
+    // drawn once per animation frame, however many states came
+    if (!this.pending) {
+      this.pending = true;
+      requestAnimationFrame(() => { this.pending = false; this.draw(); });
+    }
   }
 
   draw() {
