@@ -1,10 +1,10 @@
 //! The HTTP side of `twinarm ui`: the built page as static files, the
 //! page's token on `/token` and the WebSocket API on `/ws` (axum on tokio).
 //!
-//! Each connection's loop only reads, answers `stop` at once and writes:
-//! every other request runs on the blocking pool and its answer comes back
-//! through a channel, so state pushes and a stop never wait behind a plan
-//! or an experiment. Access rules: [`super::access`].
+//! Each connection has a reader and a writer task. The reader answers
+//! `stop` at once; every other request runs on the blocking pool and its
+//! answer comes back through a channel to the writer, so state pushes and a
+//! stop never wait behind a plan, an experiment or a page that reads slowly. Access rules: [`super::access`].
 
 use core::net::SocketAddr;
 use core::time::Duration;
@@ -18,6 +18,7 @@ use axum::extract::{Query, State};
 use axum::http::{HeaderMap, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
+use futures_util::{SinkExt, StreamExt};
 use serde::Deserialize;
 use serde_json::json;
 use tokio::sync::broadcast::error::RecvError;
@@ -132,71 +133,70 @@ async fn upgrade(
     ws.on_upgrade(move |socket| client(socket, app))
 }
 
-async fn send(socket: &mut WebSocket, text: String) -> bool {
-    socket.send(Message::Text(text.into())).await.is_ok()
-}
-
-async fn client(mut socket: WebSocket, app: Arc<App>) {
+async fn client(socket: WebSocket, app: Arc<App>) {
+    let (mut sink, mut stream) = socket.split();
     let mut events = app.subscribe();
     let (answer_tx, mut answers) = tokio::sync::mpsc::unbounded_channel::<String>();
     let mut hello = vec![app.info().to_string(), app.scene_message().to_string()];
     if let Some(e) = app.last_experiment() {
         hello.push(json!({"type": "experiment", "experiment": e}).to_string());
     }
-    for h in hello {
-        if !send(&mut socket, h).await {
-            return;
-        }
-    }
-    loop {
-        tokio::select! {
-            msg = socket.recv() => {
-                let answer = match msg {
-                    Some(Ok(Message::Text(t))) => {
-                        let arrived = Instant::now();
-                        let text = t.to_string();
-                        match app.handle_now(&text, arrived) {
-                            Some(v) => v,
-                            None => {
-                                // off the loop: the answer comes back through the channel
-                                let a = Arc::clone(&app);
-                                let tx = answer_tx.clone();
-                                tokio::spawn(async move {
-                                    let v = match tokio::task::spawn_blocking(move || a.handle(&text)).await {
-                                        Ok(v) => v,
-                                        Err(e) => api::error(None, None, &format!("the request failed inside the server: {e}")),
-                                    };
-                                    // the connection may have closed meanwhile
-                                    let _ = tx.send(v.to_string());
-                                });
-                                continue;
-                            }
-                        }
-                    }
-                    Some(Ok(Message::Binary(_))) => {
-                        api::error(None, None, "binary messages are not understood: send JSON text")
-                    }
-                    Some(Ok(Message::Close(_))) | None | Some(Err(_)) => return,
-                    Some(Ok(_)) => continue,
-                };
-                if !send(&mut socket, answer.to_string()).await {
-                    return;
-                }
-            }
-            Some(text) = answers.recv() => {
-                if !send(&mut socket, text).await {
-                    return;
-                }
-            }
-            ev = events.recv() => match ev {
-                Ok(text) => {
-                    if !send(&mut socket, text).await {
-                        return;
-                    }
-                }
-                Err(RecvError::Lagged(_)) => continue,
-                Err(RecvError::Closed) => return,
+    // the writer: answers first, then the pushes; a page that reads slowly
+    // makes the pushes lag (skipped states), never the reader below
+    let writer = tokio::spawn(async move {
+        for h in hello {
+            if sink.send(Message::Text(h.into())).await.is_err() {
+                return;
             }
         }
+        loop {
+            let text = tokio::select! {
+                biased;
+                a = answers.recv() => match a {
+                    Some(a) => a,
+                    None => return,
+                },
+                ev = events.recv() => match ev {
+                    Ok(t) => t,
+                    Err(RecvError::Lagged(_)) => continue,
+                    Err(RecvError::Closed) => return,
+                },
+            };
+            if sink.send(Message::Text(text.into())).await.is_err() {
+                return;
+            }
+        }
+    });
+    // the reader: `stop` is answered here at once, everything else off the loop
+    while let Some(msg) = stream.next().await {
+        let answer = match msg {
+            Ok(Message::Text(t)) => {
+                let arrived = Instant::now();
+                let text = t.to_string();
+                match app.handle_now(&text, arrived) {
+                    Some(v) => v,
+                    None => {
+                        let a = Arc::clone(&app);
+                        let tx = answer_tx.clone();
+                        tokio::spawn(async move {
+                            let v = match tokio::task::spawn_blocking(move || a.handle(&text)).await {
+                                Ok(v) => v,
+                                Err(e) => api::error(None, None, &format!("the request failed inside the server: {e}")),
+                            };
+                            // the connection may have closed meanwhile
+                            let _ = tx.send(v.to_string());
+                        });
+                        continue;
+                    }
+                }
+            }
+            Ok(Message::Binary(_)) => api::error(None, None, "binary messages are not understood: send JSON text"),
+            Ok(Message::Close(_)) | Err(_) => break,
+            Ok(_) => continue,
+        };
+        if answer_tx.send(answer.to_string()).is_err() {
+            break;
+        }
     }
+    writer.abort();
 }

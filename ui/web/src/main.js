@@ -213,6 +213,7 @@ function setScene(scene, label, placed = []) {
 function enterReplay(what) {
   state.mode = 'replay';
   stopPreview();
+  view.ghostPose(null); // the ghost previews the live plan: not over a replay
   $('mode-banner').hidden = false;
   $('mode-text').textContent = `REPLAY: ${what}. The live cell is not shown; plan, load and execute act on the live cell.`;
   $('mode-banner').dataset.mode = 'replay';
