@@ -1,39 +1,67 @@
-//! The HTTP side of `twinarm ui`: the page (embedded in the binary, or the
-//! files of a directory) and the WebSocket API on `/ws` (axum on tokio).
+//! The HTTP side of `twinarm ui`: the page (embedded in the
+//! binary, or the files of a directory), the page's token on `/token` and the WebSocket API on `/ws` (axum on tokio).
+//!
+//! Each connection has a reader and a writer task. The reader answers
+//! `stop` at once; every other request runs on the blocking pool and its
+//! answer comes back through a channel to the writer, so state pushes and a
+//! stop never wait behind a plan, an experiment or a page that reads slowly. Access rules: [`super::access`].
 
 use core::net::SocketAddr;
 use core::time::Duration;
 use std::path::PathBuf;
 use std::sync::Arc;
+use std::time::Instant;
 
 use axum::Router;
-use axum::extract::State;
 use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
-use axum::response::Response;
+use axum::extract::{Query, State};
+use axum::http::{HeaderMap, StatusCode, header};
+use axum::response::{IntoResponse, Response};
 use axum::routing::get;
+use futures_util::{SinkExt, StreamExt};
+use serde::Deserialize;
 use serde_json::json;
 use tokio::sync::broadcast::error::RecvError;
 use tower_http::services::ServeDir;
 
+use super::access;
 use super::api;
 use super::session::App;
 
+/// What the routes share.
+#[derive(Clone, Debug)]
+struct Shared {
+    app: Arc<App>,
+    token: Arc<str>,
+    bound: SocketAddr,
+}
+
 /// Serves until the process ends: the page from `web_dir`, or the embedded
-/// one when `None`; `ready` gets the bound address.
+/// one when `None`; `ready` gets the bound address. `token` is the
+/// per-process token `/ws` requires.
 pub async fn serve(
     app: Arc<App>,
     addr: SocketAddr,
     web_dir: Option<PathBuf>,
+    token: String,
     ready: impl FnOnce(SocketAddr),
 ) -> std::io::Result<()> {
-    let router = Router::new().route("/ws", get(upgrade));
+    let listener = tokio::net::TcpListener::bind(addr).await?;
+    let bound = listener.local_addr()?;
+    let shared = Shared {
+        app: Arc::clone(&app),
+        token: token.into(),
+        bound,
+    };
+    let router = Router::new()
+        .route("/ws", get(upgrade))
+        .route("/token", get(token_route));
     let router = match web_dir {
         Some(dir) => router.fallback_service(ServeDir::new(dir).append_index_html_on_directories(true)),
         None => router.fallback(super::page::serve),
     };
-    let router = router.with_state(Arc::clone(&app));
-    let listener = tokio::net::TcpListener::bind(addr).await?;
-    ready(listener.local_addr()?);
+    let router = router.with_state(shared);
+    ready(bound);
     // idle states for the pages, five a second
     let a = Arc::clone(&app);
     tokio::spawn(async move {
@@ -51,58 +79,134 @@ pub async fn serve(
 /// 1 KiB; the library's default is 64 MiB, parsed whole into JSON).
 pub const MAX_REQUEST_BYTES: usize = 64 * 1024;
 
-async fn upgrade(ws: WebSocketUpgrade, State(app): State<Arc<App>>) -> Response {
+fn refuse(status: StatusCode, why: &str) -> Response {
+    (status, format!("twinarm ui: {why}\n")).into_response()
+}
+
+fn header_str(headers: &HeaderMap, name: header::HeaderName) -> Option<&str> {
+    headers.get(name).and_then(|v| v.to_str().ok())
+}
+
+/// The page's token, for pages served from this server's own host name.
+async fn token_route(State(s): State<Shared>, headers: HeaderMap) -> Response {
+    let host = header_str(&headers, header::HOST).unwrap_or("");
+    if !access::host_allowed(host, &s.bound) {
+        return refuse(StatusCode::FORBIDDEN, &format!("Host {host:?} is not this server's"));
+    }
+    (
+        [
+            (header::CACHE_CONTROL, "no-store"),
+            (header::CONTENT_TYPE, "application/json"),
+        ],
+        json!({"token": &*s.token}).to_string(),
+    )
+        .into_response()
+}
+
+#[derive(Debug, Deserialize)]
+struct WsQuery {
+    token: Option<String>,
+}
+
+async fn upgrade(
+    ws: WebSocketUpgrade,
+    State(s): State<Shared>,
+    headers: HeaderMap,
+    Query(q): Query<WsQuery>,
+) -> Response {
+    let host = header_str(&headers, header::HOST).unwrap_or("");
+    if !access::host_allowed(host, &s.bound) {
+        return refuse(StatusCode::FORBIDDEN, &format!("Host {host:?} is not this server's"));
+    }
+    let origin = header_str(&headers, header::ORIGIN);
+    if !access::origin_allowed(origin, host) {
+        return refuse(
+            StatusCode::FORBIDDEN,
+            &format!("a WebSocket from Origin {origin:?} is refused: only the page of http://{host}/ may connect"),
+        );
+    }
+    match q.token.as_deref() {
+        None => {
+            return refuse(
+                StatusCode::UNAUTHORIZED,
+                "/ws needs ?token= (the page gets it from /token)",
+            );
+        }
+        Some(t) if !access::token_matches(t, &s.token) => {
+            return refuse(StatusCode::UNAUTHORIZED, "the token on /ws is not this process's");
+        }
+        Some(_) => {}
+    }
+    let app = s.app;
     ws.max_message_size(MAX_REQUEST_BYTES)
         .max_frame_size(MAX_REQUEST_BYTES)
         .on_upgrade(move |socket| client(socket, app))
 }
 
-async fn send(socket: &mut WebSocket, text: String) -> bool {
-    socket.send(Message::Text(text.into())).await.is_ok()
-}
-
-async fn client(mut socket: WebSocket, app: Arc<App>) {
+async fn client(socket: WebSocket, app: Arc<App>) {
+    let (mut sink, mut stream) = socket.split();
     let mut events = app.subscribe();
+    let (answer_tx, mut answers) = tokio::sync::mpsc::unbounded_channel::<String>();
     let mut hello = vec![app.info().to_string(), app.scene_message().to_string()];
     if let Some(e) = app.last_experiment() {
         hello.push(json!({"type": "experiment", "experiment": e}).to_string());
     }
-    for h in hello {
-        if !send(&mut socket, h).await {
-            return;
+    // the writer: answers first, then the pushes; a page that reads slowly
+    // makes the pushes lag (skipped states), never the reader below
+    let writer = tokio::spawn(async move {
+        for h in hello {
+            if sink.send(Message::Text(h.into())).await.is_err() {
+                return;
+            }
         }
-    }
-    loop {
-        tokio::select! {
-            msg = socket.recv() => {
-                let answer = match msg {
-                    Some(Ok(Message::Text(t))) => {
-                        let text = t.to_string();
+        loop {
+            let text = tokio::select! {
+                biased;
+                a = answers.recv() => match a {
+                    Some(a) => a,
+                    None => return,
+                },
+                ev = events.recv() => match ev {
+                    Ok(t) => t,
+                    Err(RecvError::Lagged(_)) => continue,
+                    Err(RecvError::Closed) => return,
+                },
+            };
+            if sink.send(Message::Text(text.into())).await.is_err() {
+                return;
+            }
+        }
+    });
+    // the reader: `stop` is answered here at once, everything else off the loop
+    while let Some(msg) = stream.next().await {
+        let answer = match msg {
+            Ok(Message::Text(t)) => {
+                let arrived = Instant::now();
+                let text = t.to_string();
+                match app.handle_now(&text, arrived) {
+                    Some(v) => v,
+                    None => {
                         let a = Arc::clone(&app);
-                        match tokio::task::spawn_blocking(move || a.handle(&text)).await {
-                            Ok(v) => v,
-                            Err(e) => api::error(None, None, &format!("the request failed inside the server: {e}")),
-                        }
-                    }
-                    Some(Ok(Message::Binary(_))) => {
-                        api::error(None, None, "binary messages are not understood: send JSON text")
-                    }
-                    Some(Ok(Message::Close(_))) | None | Some(Err(_)) => return,
-                    Some(Ok(_)) => continue,
-                };
-                if !send(&mut socket, answer.to_string()).await {
-                    return;
-                }
-            }
-            ev = events.recv() => match ev {
-                Ok(text) => {
-                    if !send(&mut socket, text).await {
-                        return;
+                        let tx = answer_tx.clone();
+                        tokio::spawn(async move {
+                            let v = match tokio::task::spawn_blocking(move || a.handle(&text)).await {
+                                Ok(v) => v,
+                                Err(e) => api::error(None, None, &format!("the request failed inside the server: {e}")),
+                            };
+                            // the connection may have closed meanwhile
+                            let _ = tx.send(v.to_string());
+                        });
+                        continue;
                     }
                 }
-                Err(RecvError::Lagged(_)) => continue,
-                Err(RecvError::Closed) => return,
             }
+            Ok(Message::Binary(_)) => api::error(None, None, "binary messages are not understood: send JSON text"),
+            Ok(Message::Close(_)) | Err(_) => break,
+            Ok(_) => continue,
+        };
+        if answer_tx.send(answer.to_string()).is_err() {
+            break;
         }
     }
+    writer.abort();
 }
