@@ -418,7 +418,7 @@ fn servo_j_round_trip_latency() {
 }
 
 /// A peer that accepts and then sends one space every `gap`, for `for_s` seconds.
-fn trickler(gap: Duration, for_s: u64) -> std::net::SocketAddr {
+fn trickler(gap: Duration, for_s: u64) -> core::net::SocketAddr {
     let l = TcpListener::bind("127.0.0.1:0").unwrap();
     let addr = l.local_addr().unwrap();
     thread::spawn(move || {

@@ -42,7 +42,17 @@ fn a_folded_arm_is_refused_by_check_and_collides() {
 #[test]
 fn home_and_the_stretched_arm_are_clear_of_themselves() {
     let t = twin(&scene(&[], &[]));
-    for q in [HOME, JointVector::from_rad([0.0, 1.5708, 0.0, 1.5708, 0.0, 0.0])] {
+    for q in [
+        HOME,
+        JointVector::from_rad([
+            0.0,
+            core::f32::consts::FRAC_PI_2,
+            0.0,
+            core::f32::consts::FRAC_PI_2,
+            0.0,
+            0.0,
+        ]),
+    ] {
         let c = t.check(&TwinState::new(q, OPEN)).unwrap();
         assert_eq!(c.collision, None, "{q:?}: {c:?}");
     }

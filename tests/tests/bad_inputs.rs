@@ -543,14 +543,14 @@ fn noisy_gripper() -> String {
     };
     assert_eq!(rc, 0, "openpty failed");
     // SAFETY: openpty wrote a NUL-terminated path.
-    let path = unsafe { std::ffi::CStr::from_ptr(name.as_ptr()) }
+    let path = unsafe { core::ffi::CStr::from_ptr(name.as_ptr()) }
         .to_string_lossy()
         .into_owned();
     thread::spawn(move || {
         let _keep_slave_open = slave;
         let mut buf = [0u8; 256];
         let mut noise = vec![0x09, 0x03, 0xFF];
-        noise.extend(std::iter::repeat_n(0xAA, 300));
+        noise.extend(core::iter::repeat_n(0xAA, 300));
         loop {
             // SAFETY: master is an open fd, buf a valid buffer.
             let n = unsafe { libc::read(master, buf.as_mut_ptr().cast(), buf.len()) };

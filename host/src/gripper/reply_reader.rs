@@ -69,7 +69,7 @@ mod tests {
     #[test]
     fn a_byte_count_of_0xff_is_refused_not_sliced_past_the_buffer() {
         let mut noise = vec![0x09, 0x03, 0xFF];
-        noise.extend(std::iter::repeat_n(0xAA, 300));
+        noise.extend(core::iter::repeat_n(0xAA, 300));
         let got = read_response(Duration::from_millis(50), from_bytes(&noise))
             .unwrap()
             .unwrap();

@@ -183,6 +183,33 @@ impl ObjectReader {
         }
     }
 
+    /// The next object among the bytes a non-blocking `stream` has now:
+    /// [`ReadError::TimedOut`] as soon as it would block (reading may go on
+    /// where it stopped).
+    pub fn next_available(&mut self, stream: &mut impl io::Read) -> Result<Vec<u8>, ReadError> {
+        loop {
+            if let Some(r) = self.ready.pop_front() {
+                return r.map_err(ReadError::Split);
+            }
+            let n = match stream.read(&mut self.chunk[..]) {
+                Ok(0) => {
+                    return Err(ReadError::Closed {
+                        pending: self.splitter.pending_len(),
+                    });
+                }
+                Ok(n) => n,
+                Err(e) if matches!(e.kind(), io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut) => {
+                    return Err(ReadError::TimedOut);
+                }
+                Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
+                Err(e) => return Err(ReadError::Io(e)),
+            };
+            let ready = &mut self.ready;
+            self.splitter
+                .push(&self.chunk[..n], |r| ready.push_back(r.map(<[u8]>::to_vec)));
+        }
+    }
+
     /// The next object, read by `deadline` however the bytes come (past it:
     /// [`ReadError::TimedOut`], after which reading may go on where it stopped).
     pub fn next_object(&mut self, stream: &mut impl TimedRead, deadline: Instant) -> Result<Vec<u8>, ReadError> {

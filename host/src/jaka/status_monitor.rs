@@ -95,6 +95,10 @@ impl Drop for StatusMonitor {
     }
 }
 
+/// Most status messages one [`StatusPoller::poll`] takes (the controller
+/// sends one per 8 ms servo cycle and one per `servo_j`).
+pub const MAX_PER_POLL: usize = 64;
+
 /// The status stream read by its caller, without a thread: each
 /// [`poll`](Self::poll) takes every message already received (the socket is
 /// non-blocking) and keeps the latest. For a loop that answers each servo step
@@ -128,11 +132,15 @@ impl StatusPoller {
         })
     }
 
-    /// Takes every message received so far; the first error ends the stream
+    /// Takes the messages received so far (at most [`MAX_PER_POLL`], so a
+    /// flooding peer cannot hold the caller); the first error ends the stream
     /// (see [`ended`](Self::ended)).
     pub fn poll(&mut self) {
-        while self.ended.is_none() {
-            match self.reader.next_object(&mut self.stream) {
+        for _ in 0..MAX_PER_POLL {
+            if self.ended.is_some() {
+                break;
+            }
+            match self.reader.next_available(&mut self.stream) {
                 Ok(bytes) => match RobotStatus::from_json(&bytes) {
                     Ok(s) => {
                         self.latest = Some((s, Instant::now()));

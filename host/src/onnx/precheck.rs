@@ -4,8 +4,9 @@
 //! files outside this (a STRING initializer with raw data, a graph with no
 //! nodes), so they never reach it; [`guarded`] catches what still would.
 
-use std::cell::Cell;
-use std::panic::{self, AssertUnwindSafe};
+use core::cell::Cell;
+use core::panic::AssertUnwindSafe;
+use std::panic;
 use std::sync::Once;
 
 use tract_onnx::pb::{ModelProto, TensorProto, tensor_proto::DataType};
@@ -52,7 +53,7 @@ fn initializer(t: &TensorProto) -> Result<(), String> {
     } else {
         t.raw_data.len() / size
     };
-    if held != n || (!t.raw_data.is_empty() && (stored != 0 || t.raw_data.len() % size != 0)) {
+    if held != n || (!t.raw_data.is_empty() && (stored != 0 || !t.raw_data.len().is_multiple_of(size))) {
         return Err(format!(
             "initializer `{name}` holds {held} values in {} raw bytes, its dims {:?} say {n}",
             t.raw_data.len(),
