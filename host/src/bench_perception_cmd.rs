@@ -1,7 +1,7 @@
 //! `twinarm bench perception`: perception measured on rendered images of the
 //! standard groups (1280x720): detection rate, false detections, position and
 //! yaw errors against the ground truth, detection time per image; with
-//! `--curves`, the same against sensor noise and blur.
+//! `--curves`, the same against sensor noise, blur and JPEG compression.
 
 use serde::Serialize;
 use twinarm_shared::PAPER_CELL;
@@ -26,7 +26,7 @@ pub(crate) struct BenchPerceptionArgs {
     /// Detections timed per image (the median is kept)
     #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u64).range(1..=100))]
     repeats: u64,
-    /// Also measure against noise and blur (slower)
+    /// Also measure against noise, blur and JPEG quality (slower)
     #[arg(long)]
     curves: bool,
     /// Adaptive-threshold window sides, pixels, comma-separated
@@ -44,6 +44,8 @@ pub(crate) struct BenchPerceptionArgs {
 struct CurvePoint {
     noise_sigma: f64,
     blur_sigma_px: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    jpeg_quality: Option<u8>,
     detection_rate: f64,
     false_detections: usize,
     position_error_median_mm: Option<f64>,
@@ -63,6 +65,8 @@ struct Json {
     noise_curve: Vec<CurvePoint>,
     #[serde(skip_serializing_if = "Vec::is_empty")]
     blur_curve: Vec<CurvePoint>,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    jpeg_curve: Vec<CurvePoint>,
     #[serde(skip_serializing_if = "Vec::is_empty")]
     images: Vec<ImageResult>,
 }
@@ -91,26 +95,29 @@ pub(crate) fn run(args: &BenchPerceptionArgs) -> Result<Output, CmdError> {
     }
     detector.candidates.max_foreground_ratio = args.foreground_ratio;
     let options = RenderOptions::default();
-    let run = |o: &RenderOptions, repeats: usize| {
-        evaluate_groups(&PAPER_CELL, &cam, &map, args.groups, o, &detector, repeats)
+    let run = |o: &RenderOptions, jpeg_quality: Option<u8>, repeats: usize| {
+        evaluate_groups(&PAPER_CELL, &cam, &map, args.groups, o, jpeg_quality, &detector, repeats)
             .map_err(|e| CmdError::from(InputError::new("--groups", e.to_string())))
     };
-    let (figures, per_image) = run(&options, args.repeats as usize)?;
+    let (figures, per_image) = run(&options, None, args.repeats as usize)?;
     let per_image = if args.per_image { per_image } else { Vec::new() };
     let mut noise_curve = Vec::new();
     let mut blur_curve = Vec::new();
+    let mut jpeg_curve = Vec::new();
     if args.curves {
-        let point = |o: RenderOptions| -> Result<CurvePoint, CmdError> {
-            let (f, _) = run(&o, 1)?;
+        let point_jpeg = |o: RenderOptions, jpeg_quality: Option<u8>| -> Result<CurvePoint, CmdError> {
+            let (f, _) = run(&o, jpeg_quality, 1)?;
             Ok(CurvePoint {
                 noise_sigma: o.noise_sigma,
                 blur_sigma_px: o.blur_sigma_px,
+                jpeg_quality,
                 detection_rate: f.detection_rate,
                 false_detections: f.false_detections,
                 position_error_median_mm: f.position_error_median_mm,
                 yaw_error_median_deg: f.yaw_error_median_deg,
             })
         };
+        let point = |o: RenderOptions| point_jpeg(o, None);
         for noise_sigma in [0.0, 2.0, 5.0, 10.0, 20.0, 30.0] {
             noise_curve.push(point(RenderOptions { noise_sigma, ..options })?);
         }
@@ -119,6 +126,9 @@ pub(crate) fn run(args: &BenchPerceptionArgs) -> Result<Output, CmdError> {
                 blur_sigma_px,
                 ..options
             })?);
+        }
+        for quality in [95, 90, 80, 70, 60, 50] {
+            jpeg_curve.push(point_jpeg(options, Some(quality))?);
         }
     }
     let (w, h) = cam.size_px();
@@ -133,6 +143,7 @@ pub(crate) fn run(args: &BenchPerceptionArgs) -> Result<Output, CmdError> {
             figures,
             noise_curve,
             blur_curve,
+            jpeg_curve,
             images: per_image,
         },
         0,

@@ -6,6 +6,7 @@ use crate::cli::CmdError;
 use crate::input::InputError;
 use crate::perceive_cmd::OpticsArgs;
 use crate::perception::image_input::encode_png;
+use crate::perception::jpeg;
 use crate::perception::render::{RenderOptions, render};
 use crate::scene_cmd::{CellArg, SceneCmdError};
 use crate::scene_file;
@@ -38,6 +39,9 @@ pub(crate) struct RenderArgs {
     /// Write a grey image instead of colour
     #[arg(long)]
     gray: bool,
+    /// Compress the image as a JPEG at this quality (1..=100) and write what decodes, as a streaming camera's frame
+    #[arg(long, value_name = "Q", value_parser = clap::value_parser!(u8).range(1..=100))]
+    jpeg_quality: Option<u8>,
 }
 
 /// The PNG bytes of the rendered image.
@@ -58,7 +62,12 @@ pub(crate) fn run(args: &RenderArgs) -> Result<Vec<u8>, CmdError> {
         occlusion: args.occlude,
         ..RenderOptions::default()
     };
-    let rgb = image::DynamicImage::ImageRgb8(render(&scene, &cell, &cam, &map, &options));
+    let rgb = render(&scene, &cell, &cam, &map, &options);
+    let rgb = match args.jpeg_quality {
+        Some(q) => jpeg::round_trip(&rgb, q).map_err(|e| CmdError::Output(e.to_string()))?,
+        None => rgb,
+    };
+    let rgb = image::DynamicImage::ImageRgb8(rgb);
     let img = if args.gray {
         image::DynamicImage::ImageLuma8(rgb.to_luma8())
     } else {

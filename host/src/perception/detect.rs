@@ -244,6 +244,51 @@ mod tests {
     }
 
     #[test]
+    fn a_rear_camera_cube_is_read_after_jpeg_compression_at_quality_70() {
+        // issue 23: a camera that streams MJPEG smears the marker's cells;
+        // the same cropped rear view as above, compressed and decoded again
+        use crate::perception::camera;
+        use crate::perception::jpeg;
+        use crate::perception::marker_map;
+        use crate::perception::render::{RenderOptions, render};
+        use twinarm_shared::{Cube, PAPER_CELL, Scene};
+        let mut cam = camera::named_or_file("rear").unwrap();
+        cam.intrinsics.width_px = 160;
+        cam.intrinsics.height_px = 120;
+        cam.intrinsics.cx_px -= 603.0;
+        cam.intrinsics.cy_px -= 232.0;
+        let map = marker_map::builtin(&PAPER_CELL).unwrap();
+        let mut missed = Vec::new();
+        for id in 0..7u8 {
+            let mut scene = Scene::default();
+            scene
+                .cubes
+                .push(Cube {
+                    id,
+                    xy_m: [-0.0120, -0.5028],
+                    yaw_rad: 0.656,
+                })
+                .unwrap();
+            for blur_sigma_px in [0.6, 1.0] {
+                let o = RenderOptions {
+                    noise_sigma: 2.0,
+                    blur_sigma_px,
+                    lighting_variation: 0.0,
+                    ..RenderOptions::default()
+                };
+                let rgb = jpeg::round_trip(&render(&scene, &PAPER_CELL, &cam, &map, &o), 70).unwrap();
+                let img = image::DynamicImage::ImageRgb8(rgb).to_luma8();
+                let found = detect(&img, &map.dictionary, &DetectorParams::default(), Some(&cam));
+                if !found.iter().any(|d| d.id == u16::from(id)) {
+                    missed.push((id, blur_sigma_px));
+                }
+                assert!(found.iter().all(|d| d.id == u16::from(id)), "{found:?}");
+            }
+        }
+        assert!(missed.is_empty(), "cube (id, blur px) not read at JPEG quality 70: {missed:?}");
+    }
+
+    #[test]
     fn a_page_without_markers_gives_nothing() {
         let d = Dictionary::predefined(DictionaryName::Dict4x4_50);
         let mut img = GrayImage::from_pixel(120, 120, Luma([255]));

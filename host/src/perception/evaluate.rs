@@ -9,6 +9,7 @@ use twinarm_shared::{CellSpec, Scene};
 
 use crate::perception::camera::CameraModel;
 use crate::perception::detect::{DetectorParams, detect};
+use crate::perception::jpeg::{self, JpegError};
 use crate::perception::marker_map::{MarkerMap, ObjectKind, object_size_m};
 use crate::perception::render::{RenderOptions, render, visible_markers};
 use crate::perception::scene_from_markers::{AcceptParams, Perceived, perceive, yaw_difference};
@@ -145,22 +146,50 @@ pub fn score(
     r
 }
 
+/// Why the standard groups could not be evaluated.
+#[derive(Debug)]
+pub enum EvaluateError {
+    /// A group's scene could not be generated.
+    Scene(GenerateError),
+    /// A rendered image could not be compressed.
+    Jpeg(JpegError),
+}
+
+impl std::fmt::Display for EvaluateError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Scene(e) => write!(f, "{e}"),
+            Self::Jpeg(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+impl std::error::Error for EvaluateError {}
+
 /// Renders, detects and scores the standard groups `1..=groups` seen by
-/// `camera` (group g rendered with seed g and `options`' other settings).
+/// `camera` (group g rendered with seed g and `options`' other settings),
+/// each image compressed as a JPEG at `jpeg_quality` first when it is given.
+#[allow(clippy::too_many_arguments)]
 pub fn evaluate_groups(
     cell: &CellSpec,
     camera: &CameraModel,
     map: &MarkerMap,
     groups: u64,
     options: &RenderOptions,
+    jpeg_quality: Option<u8>,
     detector: &DetectorParams,
     repeats: usize,
-) -> Result<(Figures, Vec<ImageResult>), GenerateError> {
+) -> Result<(Figures, Vec<ImageResult>), EvaluateError> {
     let mut results = Vec::new();
     for g in 1..=groups {
-        let scene = standard_group(cell, g)?;
+        let scene = standard_group(cell, g).map_err(EvaluateError::Scene)?;
         let o = RenderOptions { seed: g, ..*options };
-        let img = image::DynamicImage::ImageRgb8(render(&scene, cell, camera, map, &o)).to_luma8();
+        let rgb = render(&scene, cell, camera, map, &o);
+        let rgb = match jpeg_quality {
+            Some(q) => jpeg::round_trip(&rgb, q).map_err(EvaluateError::Jpeg)?,
+            None => rgb,
+        };
+        let img = image::DynamicImage::ImageRgb8(rgb).to_luma8();
         let visible = visible_markers(&scene, cell, camera, map, &o);
         let mut times = Vec::new();
         let mut last = None;

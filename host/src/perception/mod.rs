@@ -7,6 +7,7 @@
 //! threshold, contours, quads, bits, identification, sub-pixel corners),
 //! [`pose`] (planar PnP: IPPE then Levenberg-Marquardt), [`scene_from_markers`]
 //! (object poses, outliers refused with a reason, missing objects reported).
+//! [`jpeg`] compresses an image as a streaming camera would.
 //! [`render`] makes synthetic camera images of a scene; the detector never
 //! uses it.
 
@@ -18,6 +19,7 @@ pub mod dictionary;
 pub mod evaluate;
 pub mod homography;
 pub mod image_input;
+pub mod jpeg;
 pub mod lm;
 pub mod marker_image;
 pub mod marker_map;
