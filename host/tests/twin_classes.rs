@@ -53,7 +53,9 @@ fn a_link_below_the_table_top_collides_with_the_table() {
     let c = twin(&scene(&[], &[]))
         .check(&TwinState::new(FOREARM_IN_TABLE, OPEN))
         .unwrap();
-    assert_eq!(c.collision, Some((Body::Link(3), Body::Table)), "{c:?}");
+    // the forearm and the wrist's Link_4 are both in the table here; either
+    // may be the pair reported (both at minus the link margin)
+    assert!(matches!(c.collision, Some((Body::Link(3 | 4), Body::Table))), "{c:?}");
     assert!(c.clearance_m < -0.004);
 }
 
@@ -62,9 +64,14 @@ fn the_base_links_bolted_to_the_table_are_not_checked_against_it() {
     // Link_0's box reaches below the table top; it never counts
     let c = twin(&scene(&[], &[])).check(&TwinState::new(HOME, OPEN)).unwrap();
     assert_eq!(c.collision, None);
-    let (moving, _) = c.closest.unwrap();
-    assert!(!matches!(moving, Body::Link(0) | Body::Link(1)), "{c:?}");
-    assert!(c.clearance_m > 0.05);
+    let closest = c.closest.unwrap();
+    assert!(
+        !matches!(closest, (Body::Link(0) | Body::Link(1), Body::Table)),
+        "{c:?}"
+    );
+    // the closest pair at home is the wrist against the forearm (self-collision),
+    // 35 mm clear; the base's box counted against the table would be -5 mm
+    assert!(c.clearance_m > 0.03, "{c:?}");
 }
 
 #[test]
