@@ -169,9 +169,40 @@ const WRIST_YAW_JOINT: usize = JOINT_COUNT - 1;
 /// tolerance lets the wrist-to-TCP drop (0.25 m) move, with room to spare.
 const TOOL_DOWN_REACH_MARGIN_M: f32 = 2e-4;
 
+/// A target within this much of the edge of tool-down reach (closed form,
+/// metres) tries the closed-form tool-down configurations before the
+/// caller's seed: from a far seed, CCD creeps there along a stretched arm
+/// (hundreds of sweeps), while the closed form is exact.
+const CLOSED_FORM_FIRST_BAND_M: f32 = 5e-3;
+
 /// Halvings of the tilt cone after a tilted solve converged (the tilt is
-/// then within 1/256 of the first tilt found above the least one).
+/// then within 1/256 of the first tilt found above the least one); only for
+/// the CCD fallback when the closed-form tilt finds nothing (joint limits).
 const TILT_BISECTIONS: u32 = 8;
+
+/// The closed-form tilt keeps joint 4 this far inside the links' reach,
+/// metres: a fully stretched (or folded) elbow is singular, and f32 needs
+/// room for the polish. About 0.025 degrees of tilt.
+const TILT_REACH_MARGIN_M: f32 = 1e-4;
+
+/// Steps of the coarse scan of the tilt cone for each shoulder side, wrist
+/// side and tilt sign, before the bisection of the first step that reaches.
+const TILT_SCAN_STEPS: u32 = 16;
+
+/// Bisections of the scan step that first reaches (a 2^-12 share of a step:
+/// below 1e-5 rad in a 0.5 rad cone).
+const TILT_SCAN_BISECTIONS: u32 = 12;
+
+/// Tilted closed-form configurations tried, at most: two shoulder sides, two
+/// wrist sides, two tilt signs, two elbows.
+const TILTED_SEEDS: usize = 16;
+
+/// Sweeps of the CCD polish of a tilted closed-form configuration (it starts
+/// on the solution up to f32 rounding, with joint 6 still to turn to the yaw).
+const TILT_POLISH_SWEEPS: u32 = 8;
+
+/// The polish may tilt the tool this much past the closed-form tilt, radians.
+const TILT_POLISH_SLACK_RAD: f32 = 1e-4;
 
 /// The closed-form geometry of the arm with the tool straight down (joints
 /// 2 to 4 parallel, joint 4 offset sideways from the arm's plane, the wrist
@@ -284,6 +315,141 @@ impl ToolDown {
             }
         }
         (out, n)
+    }
+}
+
+/// A tilted closed-form candidate: the signed tilt in the arm's plane and
+/// the shoulder and wrist sides (each +-1).
+#[derive(Clone, Copy, Debug)]
+struct TiltBranch {
+    theta: f32,
+    side: f32,
+    wrist: f32,
+}
+
+impl ToolDown {
+    /// The TCP over `p` in the arm's plane: (u, h) with u along the plane
+    /// from joint 1's axis (sign `side`: in front of or behind the base), h
+    /// the height above the shoulder, and joint 1's angle; `None` when `p`
+    /// is closer to joint 1's axis than the lateral offset.
+    fn in_plane(&self, p: &Vector3<f32>, side: f32) -> Option<(f32, f32, f32)> {
+        let wx = p.x - self.shoulder.x;
+        let wy = p.y - self.shoulder.y;
+        let d_sq = wx * wx + wy * wy;
+        let lat_sq = self.lateral_m * self.lateral_m;
+        if d_sq < lat_sq {
+            return None;
+        }
+        let u = side * libm::sqrtf(d_sq - lat_sq);
+        let q1 = wrap_pi(libm::atan2f(wy, wx) - libm::atan2f(self.lateral_m, u));
+        Some((u, p.z - self.shoulder.z, q1))
+    }
+
+    /// Joint 4's origin in the arm's plane for the TCP at (u, h) with the
+    /// tool tilted by `theta` in the plane (sine `s`, cosine `c`; positive
+    /// turns like joints 2 to 4), wrist side `wrist`: the wrist (joint 4 to
+    /// the TCP) is a rigid body in the plane, `theta` from its tool-down place.
+    fn joint4_in_plane(&self, u: f32, h: f32, wrist: f32, s: f32, c: f32) -> (f32, f32) {
+        let x5 = u - self.drop_m * s;
+        let h5 = h + self.drop_m * c;
+        (x5 - wrist * self.wrist_m * c, h5 - wrist * self.wrist_m * s)
+    }
+
+    /// How far joint 4's origin at (x, h) is outside the two links' annulus
+    /// of reach, metres (negative: inside by that much).
+    fn link_excess_m(&self, x: f32, h: f32) -> f32 {
+        let l = libm::hypotf(x, h);
+        let reach = self.upper_m + self.forearm_m;
+        let fold = (self.upper_m - self.forearm_m).abs();
+        (l - reach).max(fold - l)
+    }
+
+    /// For each shoulder side, wrist side and tilt sign, the least tilt in
+    /// the arm's plane (within `cone`) that brings joint 4 at least
+    /// [`TILT_REACH_MARGIN_M`] inside the links' reach, closed form: a scan
+    /// of [`TILT_SCAN_STEPS`] steps, then [`TILT_SCAN_BISECTIONS`] halvings
+    /// of the first step that reaches. Bounded work, no solve. Sorted by
+    /// tilt, least first; returns them and how many are set.
+    fn least_tilts(&self, p: &Vector3<f32>, cone: f32) -> ([TiltBranch; 8], usize) {
+        let mut out = [TiltBranch {
+            theta: 0.0,
+            side: 1.0,
+            wrist: 1.0,
+        }; 8];
+        let mut n = 0;
+        if cone.partial_cmp(&0.0) != Some(core::cmp::Ordering::Greater) {
+            return (out, 0);
+        }
+        for side in [1.0_f32, -1.0] {
+            let Some((u, h, _)) = self.in_plane(p, side) else {
+                continue;
+            };
+            for wrist in [1.0_f32, -1.0] {
+                for sign in [1.0_f32, -1.0] {
+                    let reaches = |theta: f32| {
+                        let (s, c) = libm::sincosf(sign * theta);
+                        let (x, hh) = self.joint4_in_plane(u, h, wrist, s, c);
+                        self.link_excess_m(x, hh) <= -TILT_REACH_MARGIN_M
+                    };
+                    let step = cone / TILT_SCAN_STEPS as f32;
+                    let mut found = None;
+                    for k in 0..=TILT_SCAN_STEPS {
+                        let theta = step * k as f32;
+                        if reaches(theta) {
+                            found = Some(theta);
+                            break;
+                        }
+                    }
+                    let Some(mut hi) = found else { continue };
+                    if hi > 0.0 {
+                        let mut lo = hi - step;
+                        for _ in 0..TILT_SCAN_BISECTIONS {
+                            let mid = 0.5 * (lo + hi);
+                            if reaches(mid) {
+                                hi = mid;
+                            } else {
+                                lo = mid;
+                            }
+                        }
+                    }
+                    if n < out.len() {
+                        out[n] = TiltBranch {
+                            theta: sign * hi,
+                            side,
+                            wrist,
+                        };
+                        n += 1;
+                    }
+                }
+            }
+        }
+        out[..n].sort_unstable_by(|a, b| a.theta.abs().total_cmp(&b.theta.abs()));
+        (out, n)
+    }
+
+    /// The two configurations (elbow up and down) of `branch` for the TCP
+    /// at `p`: joints 1 to 5 in closed form (joint 5 at `wrist * pi/2`, so
+    /// the tool axis stays in the arm's plane), joint 6 at 0, moved into the
+    /// limits by whole turns where that fits (else clamped: the caller
+    /// checks the forward kinematics).
+    fn tilted_seeds(&self, chain: &Chain, p: &Vector3<f32>, branch: &TiltBranch) -> ([JointVector; 2], usize) {
+        let mut out = [JointVector::ZERO; 2];
+        let Some((u, h, q1)) = self.in_plane(p, branch.side) else {
+            return (out, 0);
+        };
+        let (s, c) = libm::sincosf(branch.theta);
+        let (x, hh) = self.joint4_in_plane(u, h, branch.wrist, s, c);
+        let (a, b) = (self.upper_m, self.forearm_m);
+        let c3 = ((x * x + hh * hh - a * a - b * b) / (2.0 * a * b)).clamp(-1.0, 1.0);
+        let elbow = libm::acosf(c3);
+        for (k, q3) in [elbow, -elbow].into_iter().enumerate() {
+            let (s3, c3) = libm::sincosf(q3);
+            let q2 = libm::atan2f(hh, x) - libm::atan2f(b * s3, a + b * c3);
+            let q4 = branch.wrist * FRAC_PI_2 - q2 - q3 + branch.theta;
+            let q = JointVector::from_rad([q1, q2, q3, q4, branch.wrist * FRAC_PI_2, 0.0]);
+            out[k] = into_limits(chain, &q);
+        }
+        (out, 2)
     }
 }
 
@@ -479,6 +645,11 @@ impl IkSolver {
                 out[n] = seeds[k];
                 n += 1;
             }
+            // near the edge of tool-down reach, CCD from a far seed creeps
+            // along the stretched arm: the (exact) closed form goes first
+            if g.excess_m(target) > -CLOSED_FORM_FIRST_BAND_M {
+                out[..n].rotate_left(1);
+            }
         }
         let azimuth = libm::atan2f(target.y, target.x);
         for (d1, q2, q3, q5) in BRANCHES.iter() {
@@ -535,18 +706,32 @@ impl IkSolver {
 
     /// Full-pose CCD to tolerance: TCP at the target, tool straight down, tool
     /// yaw as asked; tries `seed` first, then the closed-form tool-down
-    /// configurations (nearest `seed` first), then the fixed branches. If no
-    /// start converges with the tool vertical (or the closed form puts the
-    /// target beyond tool-down reach, when the vertical solve is skipped),
-    /// solves again allowing a tilt of up to [`IkConfig::max_tilt_rad`],
-    /// brings the tilt down to the least that converges (a bounded
-    /// bisection) and reports it in `tilt_rad` / `tilted`.
+    /// configurations (nearest `seed` first; within
+    /// [`CLOSED_FORM_FIRST_BAND_M`] of the edge of tool-down reach these go
+    /// before `seed`), then the fixed branches. Beyond tool-down reach (closed
+    /// form), or if no start converges with the tool vertical, it takes the
+    /// least tilt in the arm's plane that reaches, in closed form, polished
+    /// by a few CCD sweeps (see [`ToolDown::least_tilts`]); only if that
+    /// fails (joint limits), solves again allowing a tilt of up to
+    /// [`IkConfig::max_tilt_rad`] and brings the tilt down to the least that
+    /// converges (a bounded bisection). The tilt is reported in `tilt_rad` /
+    /// `tilted`.
     pub fn solve_pose(&self, target: &PoseTarget, seed: &JointVector) -> Result<IkResult, IkError> {
         check_target(&target.position_m, target.yaw_rad)?;
         self.check_seed(seed)?;
         let p = Vector3::from(target.position_m);
         let goal = |cone: f32| move |s: &JointVector| Goal::Pose(self.pose_goal(target, s, cone));
         let cone = self.config.max_tilt_rad;
+        // beyond tool-down reach at all: the least tilt in closed form first
+        let beyond = self.tool_down.is_some_and(|g| g.excess_m(&p) > 0.0) && cone > 0.0;
+        let (early, early_sweeps) = if beyond && !self.chain.beyond_reach(&p) {
+            self.closed_form_tilt(target, seed, &p, cone)
+        } else {
+            (None, 0)
+        };
+        if let Some(r) = early {
+            return Ok(r);
+        }
         // beyond tool-down reach by more than the tolerances can make up: no
         // vertical solve is tried
         let vertical_hopeless = self
@@ -561,9 +746,20 @@ impl IkSolver {
         if straight.converged || cone <= 0.0 || self.chain.beyond_reach(&p) {
             return Ok(straight);
         }
-        let mut tilted = self.solve(seed, goal(cone), &p);
-        if tilted.converged {
-            tilted = self.least_tilt(target, tilted);
+        let (closed, polish_sweeps) = if beyond {
+            (None, early_sweeps)
+        } else {
+            self.closed_form_tilt(target, seed, &p, cone)
+        };
+        let mut tilted = match closed {
+            Some(r) => r,
+            None => {
+                let r = self.solve(seed, goal(cone), &p);
+                if r.converged { self.least_tilt(target, r) } else { r }
+            }
+        };
+        if closed.is_none() {
+            tilted.iterations += polish_sweeps;
         }
         tilted.iterations += straight.iterations;
         if tilted.converged || score(&tilted) < score(&straight) {
@@ -574,6 +770,57 @@ impl IkSolver {
                 ..straight
             })
         }
+    }
+
+    /// The least tilt in closed form (see [`ToolDown::least_tilts`]): the
+    /// tilted configurations of the least tilts, least first (elbow nearer
+    /// `seed` first), each whose forward kinematics puts the TCP within a
+    /// millimetre of the target polished by at most [`TILT_POLISH_SWEEPS`]
+    /// CCD sweeps in a cone just above its tilt; the first that converges.
+    /// `None` when none does (joint limits, or a chain outside the closed
+    /// form's family); the sweeps spent either way.
+    fn closed_form_tilt(
+        &self,
+        target: &PoseTarget,
+        seed: &JointVector,
+        p: &Vector3<f32>,
+        cone: f32,
+    ) -> (Option<IkResult>, u32) {
+        let Some(g) = self.tool_down else {
+            return (None, 0);
+        };
+        let (branches, n) = g.least_tilts(p, cone);
+        let mut used = 0;
+        let distance = |q: &JointVector| {
+            (0..WRIST_YAW_JOINT)
+                .map(|i| (q.rad[i] - seed.rad[i]).abs())
+                .fold(0.0_f32, f32::max)
+        };
+        let mut tried = 0;
+        for b in &branches[..n] {
+            let (mut qs, k) = g.tilted_seeds(&self.chain, p, b);
+            if k == 2 && distance(&qs[1]) < distance(&qs[0]) {
+                qs.swap(0, 1);
+            }
+            for q in &qs[..k] {
+                tried += 1;
+                if tried > TILTED_SEEDS || (self.chain.tcp(q).t - p).norm() > 1e-3 {
+                    continue;
+                }
+                let cone_here = (b.theta.abs() + TILT_POLISH_SLACK_RAD).min(cone);
+                let goal = Goal::Pose(self.pose_goal(target, q, cone_here));
+                let mut state = IkState {
+                    joints: *q,
+                    iterations: used,
+                };
+                let r = self.run(&mut state, &goal, TILT_POLISH_SWEEPS);
+                used = state.iterations;
+                if r.converged {
+                    return (Some(r), used);
+                }
+            }
+        }
+        (None, used)
     }
 
     /// The converged tilted solve `found` brought down to the smallest tilt
@@ -796,10 +1043,14 @@ mod tests {
             let t = target(0.03 + 0.01 * k as f32);
             let warm = s.solve_pose_warm(&t, &q, tilted).unwrap();
             assert!(warm.converged, "z {}: {warm:?}", t.position_m[2]);
-            // the same answer as the full solve wherever that converges from the seed
+            // the same answer as the full solve wherever that converges from
+            // the seed (to within the tolerances: within a few mm of the edge
+            // of tool-down reach, the full solve starts from the closed form)
             let full = s.solve_pose(&t, &q).unwrap();
             if !warm.tilted {
-                assert_eq!(warm.joints, full.joints);
+                for (a, b) in warm.joints.rad.iter().zip(full.joints.rad.iter()) {
+                    assert!((a - b).abs() < 2e-3, "z {}: {warm:?} vs {full:?}", t.position_m[2]);
+                }
             }
             // continuous: no branch jump between neighbouring points
             for (a, b) in warm.joints.rad.iter().zip(q.rad.iter()) {
@@ -884,5 +1135,57 @@ mod tests {
         assert!(out.converged && out.tilted, "x {x_out}: {out:?}");
         // wrist 0.25 m above the TCP: a millimetre of reach is about 0.25 degrees of tilt
         assert!(out.tilt_rad < 1.0_f32.to_radians(), "x {x_out}: {out:?}");
+    }
+
+    #[test]
+    fn the_closed_form_least_tilt_is_the_least_ccd_reaches_and_costs_a_few_sweeps() {
+        // beyond tool-down reach: the picking area's far corners and edge up
+        // high, and the place disc up high (a stretched arm behind the base)
+        let s = solver();
+        let chain = *s.chain();
+        let g = s.tool_down.expect("the Zu3 is of the closed form's family");
+        let home = JointVector::from_rad([FRAC_PI_2, FRAC_PI_2, -FRAC_PI_2, FRAC_PI_2, FRAC_PI_2, 0.0]);
+        let cone = s.config().max_tilt_rad;
+        for p in [
+            [0.25, 0.55, 0.04],
+            [-0.25, 0.55, 0.04],
+            [0.0, 0.55, 0.25],
+            [0.2, 0.5, 0.28],
+            [0.04, -0.5, 0.27],
+        ] {
+            let pv = Vector3::from(p);
+            assert!(g.excess_m(&pv) > 0.0, "{p:?}");
+            // the tilted configurations land on the target, tilted as the closed form says
+            let (branches, n) = g.least_tilts(&pv, cone);
+            assert!(n > 0, "{p:?}");
+            let mut landed = 0;
+            for b in &branches[..n] {
+                let (qs, k) = g.tilted_seeds(&chain, &pv, b);
+                for q in &qs[..k] {
+                    let tcp = chain.tcp(q);
+                    let (_, tilt) = tool_yaw_and_tilt_rad(&tcp.r);
+                    if chain.within_limits(q) && (tcp.t - pv).norm() < 1e-4 {
+                        assert!((tilt - b.theta.abs()).abs() < 1e-3, "{p:?}: tilt {tilt} for {b:?}");
+                        landed += 1;
+                    }
+                }
+            }
+            assert!(landed > 0, "{p:?}");
+            let target = PoseTarget::tool_down(p, 0.4);
+            let r = s.solve_pose(&target, &home).unwrap();
+            assert!(r.converged && r.tilted, "{p:?}: {r:?}");
+            // a few polish sweeps, not whole CCD solves (the bisection of
+            // the cone took a thousand arm sweeps and more)
+            assert!(r.iterations <= 64, "{p:?}: {r:?}");
+            // the CCD with its bisection of the cone (the fallback) ends no lower
+            let ccd = s.solve(&home, |q| Goal::Pose(s.pose_goal(&target, q, cone)), &pv);
+            assert!(ccd.converged, "{p:?}: {ccd:?}");
+            let ccd = s.least_tilt(&target, ccd);
+            assert!(r.tilt_rad <= ccd.tilt_rad + 1e-3, "{p:?}: {r:?} vs CCD {ccd:?}");
+            // and a cone a little below the closed form's tilt does not reach
+            let below = (r.tilt_rad - 2e-3).max(0.0);
+            let tight = s.solve(&home, |q| Goal::Pose(s.pose_goal(&target, q, below)), &pv);
+            assert!(!tight.converged, "{p:?}: {tight:?} below {r:?}");
+        }
     }
 }
