@@ -91,6 +91,9 @@ pub(crate) struct MovingBody {
     /// A cube this body is not checked against: the cube between the fingers
     /// (fingers only), or the held cube's empty place in the scene (all bodies).
     pub ignores_cube: Option<u8>,
+    /// True when `local` is a box whose axes are the link frame's (rotation
+    /// the identity): posing it takes the frame's rotation as it is.
+    pub axis_aligned: bool,
 }
 
 impl MovingBody {
@@ -106,6 +109,7 @@ impl MovingBody {
         margin_m: 0.0,
         table_margin_m: None,
         ignores_cube: None,
+        axis_aligned: false,
     };
 
     /// Link `link`'s body from the model's box, with `margin_m`.
@@ -121,6 +125,7 @@ impl MovingBody {
             margin_m,
             table_margin_m: if link <= 1 { None } else { Some(margin_m) },
             ignores_cube: None,
+            axis_aligned: true,
         }
     }
 
@@ -139,6 +144,7 @@ impl MovingBody {
             margin_m,
             table_margin_m: Some(margin_m),
             ignores_cube: None,
+            axis_aligned: true,
         }
     }
 
@@ -152,6 +158,7 @@ impl MovingBody {
             margin_m,
             table_margin_m: Some(margin_m),
             ignores_cube: None,
+            axis_aligned: true,
         }
     }
 }
@@ -215,6 +222,12 @@ pub(crate) struct Posed {
     pub aabb_min: Vector3<f32>,
     /// Largest corner of its axis-aligned bounding box.
     pub aabb_max: Vector3<f32>,
+    /// Centre of its bounding sphere: a box's centre, a capsule's bounding
+    /// box's centre.
+    pub sphere_center: Vector3<f32>,
+    /// Radius of that sphere: the norm of the box's (or the capsule's
+    /// bounding box's) half sizes, computed once per pose.
+    pub sphere_radius: f32,
 }
 
 impl Posed {
@@ -223,24 +236,34 @@ impl Posed {
         shape: MovingBody::NONE.local,
         aabb_min: Vector3::new(0.0, 0.0, 0.0),
         aabb_max: Vector3::new(0.0, 0.0, 0.0),
+        sphere_center: Vector3::new(0.0, 0.0, 0.0),
+        sphere_radius: 0.0,
     };
 
-    /// `shape` (in world coordinates) with its bounding box.
+    /// `shape` (in world coordinates) with its bounding box and sphere.
     pub(crate) fn new(shape: Shape) -> Self {
-        let (aabb_min, aabb_max) = match shape {
+        match shape {
             Shape::Capsule { a, b, radius } => {
                 let r = Vector3::repeat(radius);
-                (a.inf(&b) - r, a.sup(&b) + r)
+                let (aabb_min, aabb_max) = (a.inf(&b) - r, a.sup(&b) + r);
+                Self {
+                    shape,
+                    aabb_min,
+                    aabb_max,
+                    sphere_center: (aabb_min + aabb_max) * 0.5,
+                    sphere_radius: ((aabb_max - aabb_min) * 0.5).norm(),
+                }
             }
             Shape::Cuboid { rot, center, half } => {
                 let ext = rot.abs() * half;
-                (center - ext, center + ext)
+                Self {
+                    shape,
+                    aabb_min: center - ext,
+                    aabb_max: center + ext,
+                    sphere_center: center,
+                    sphere_radius: half.norm(),
+                }
             }
-        };
-        Self {
-            shape,
-            aabb_min,
-            aabb_max,
         }
     }
 }

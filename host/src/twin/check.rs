@@ -122,7 +122,11 @@ impl Twin {
     }
 
     /// The least clearance below `cutoff` and its pair; with `first_hit`,
-    /// returns at the first pair at or below 0.
+    /// returns at the first pair at or below 0. Stops as soon as the best
+    /// clearance is at the least any pair can have (minus the largest
+    /// margin: distances are never below 0), which no pair left can beat;
+    /// of pairs with the same clearance the first one measured is kept, so
+    /// the answer does not depend on the stop.
     pub(crate) fn least_clearance(
         &self,
         set: &BodySet,
@@ -133,6 +137,10 @@ impl Twin {
         let env = &self.env;
         let mut best = cutoff;
         let mut pair = None;
+        let floor = self_collision::clearance_floor(set);
+        if best <= floor {
+            return (best, pair);
+        }
         // the table first: exact in closed form, and often the closest
         for (b, p) in set.as_slice().iter().zip(posed) {
             if let Some(m) = b.table_margin_m {
@@ -140,18 +148,19 @@ impl Twin {
                 if c < best {
                     best = c;
                     pair = Some((b.body, Body::Table));
-                    if first_hit && c <= 0.0 {
+                    if (first_hit && c <= 0.0) || best <= floor {
                         return (best, pair);
                     }
                 }
             }
         }
         // the robot against itself: bounding volumes rule out most pairs
-        let (c, self_pair) = self_collision::least_clearance(set, posed, best, first_hit);
+        let pairs = self.self_pairs(set);
+        let (c, self_pair) = self_collision::least_clearance(set, &pairs, posed, best, floor, first_hit);
         if c < best {
             best = c;
             pair = self_pair;
-            if first_hit && c <= 0.0 {
+            if (first_hit && c <= 0.0) || best <= floor {
                 return (best, pair);
             }
         }
@@ -202,7 +211,7 @@ impl Twin {
         }
         let cands = &mut cands[..n];
         let mut left = cands.len();
-        while left > 0 {
+        while left > 0 && best > floor {
             // the candidate with the least bound; drop those that cannot win
             let mut k_min = 0;
             for k in 1..left {
@@ -228,5 +237,147 @@ impl Twin {
             }
         }
         (best, pair)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used)]
+
+    use proptest::prelude::*;
+    use twinarm_shared::{JAKA_ZU3, JOINT_COUNT, JointVector, PAPER_CELL};
+
+    use super::*;
+    use crate::sampling::SplitMix64;
+    use crate::twin::distance::exact_reference;
+    use crate::twin::state::Grasp;
+    use crate::twin::{TwinConfig, self_collision};
+
+    /// Every counted pair of `state` with its clearance, the straightforward
+    /// way: the table, the self-collision pairs, then every body against
+    /// every block, each measured without bounds, overlap shortcut or stop.
+    fn every_pair(t: &Twin, state: &TwinState) -> Vec<(f32, (Body, Body))> {
+        let set = t.bodies(state);
+        let frames = t.chain.forward(&state.joints);
+        let posed: Vec<Posed> = set.as_slice().iter().map(|b| t.pose(b, &frames)).collect();
+        let table = &t.env.table;
+        let mut out = Vec::new();
+        for (b, p) in set.as_slice().iter().zip(&posed) {
+            if let Some(m) = b.table_margin_m {
+                let over = p.aabb_min.x >= table.aabb_min.x
+                    && p.aabb_max.x <= table.aabb_max.x
+                    && p.aabb_min.y >= table.aabb_min.y
+                    && p.aabb_max.y <= table.aabb_max.y;
+                let d = if over {
+                    (p.aabb_min.z - table.aabb_max.z).max(0.0)
+                } else {
+                    exact_reference(p, table)
+                };
+                out.push((d - m, (b.body, Body::Table)));
+            }
+        }
+        let bodies = set.as_slice();
+        for (i, j) in self_collision::pairs(&set) {
+            let d = self_collision::distance_reference(&posed[i], &posed[j]);
+            let c = d - self_collision::pair_margin(&bodies[i], &bodies[j]);
+            out.push((c, self_collision::ordered(bodies[i].body, bodies[j].body)));
+        }
+        for (b, p) in bodies.iter().zip(&posed) {
+            for o in &t.env.blocks {
+                if !ignores(b, o) {
+                    out.push((exact_reference(p, o) - b.margin_m, (b.body, o.body)));
+                }
+            }
+        }
+        // the self pairs alone, by their own reference, agree with the above
+        let (c, _) = self_collision::least_clearance_reference(&set, &posed, f32::INFINITY);
+        let least_self = out
+            .iter()
+            .filter(|(_, (a, b))| a.is_moving() && b.is_moving())
+            .map(|(c, _)| *c)
+            .fold(f32::INFINITY, f32::min);
+        assert_eq!(c, least_self);
+        out
+    }
+
+    /// The clearance the reference gives `pair`.
+    fn clearance_of(all: &[(f32, (Body, Body))], pair: (Body, Body)) -> f32 {
+        all.iter().find(|(_, p)| *p == pair).map(|(c, _)| *c).expect("a counted pair")
+    }
+
+    /// A random state: joints uniform within the limits (most collide), a
+    /// random opening, free, at a cube or holding one grasped elsewhere.
+    fn random_state(t: &Twin, r: &mut SplitMix64) -> TwinState {
+        let mut joint = || {
+            let mut q = [0.0_f32; JOINT_COUNT];
+            for (v, j) in q.iter_mut().zip(JAKA_ZU3.joints.iter()) {
+                *v = r.uniform(f64::from(j.lower_rad), f64::from(j.upper_rad)) as f32;
+            }
+            JointVector::from_rad(q)
+        };
+        let (q, q_grasp) = (joint(), joint());
+        let opening = r.uniform(0.0, f64::from(PAPER_CELL.gripper.max_opening_m)) as f32;
+        let state = TwinState::new(q, opening);
+        let cubes = &t.scene().cubes;
+        if cubes.is_empty() {
+            return state;
+        }
+        let id = cubes[(r.next_u64() % cubes.len() as u64) as usize].id;
+        match r.next_u64() % 3 {
+            0 => state,
+            1 => state.with_grasp(Grasp::AtCube(id)),
+            _ => {
+                let held = t.attach_cube(&q_grasp, id).unwrap().with_resting(r.next_u64() % 4 == 0);
+                state.with_grasp(Grasp::Holding(held))
+            }
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+
+        /// `check`, `check_within` and `collides`, with their bounds, overlap
+        /// shortcut and early stops, give what measuring every pair gives: the
+        /// same least clearance, a pair that has it (the same pair when no
+        /// other comes within 1e-6 of it), the same verdict.
+        #[test]
+        fn the_fast_queries_agree_with_measuring_every_pair(group in 1u64..=10, seed in any::<u64>()) {
+            let scene = crate::scene_gen::standard_group(&PAPER_CELL, group).unwrap();
+            let t = Twin::new(&JAKA_ZU3, &PAPER_CELL, &scene, TwinConfig::default()).unwrap();
+            let mut r = SplitMix64::new(seed);
+            for _ in 0..16 {
+                let state = random_state(&t, &mut r);
+                let all = every_pair(&t, &state);
+                let (least, first) = all.iter().fold((f32::INFINITY, None), |(c0, p0), &(c, p)| {
+                    if c < c0 { (c, Some(p)) } else { (c0, p0) }
+                });
+                let near = all.iter().filter(|(c, _)| (c - least).abs() <= 1e-6).count();
+                let check = t.check(&state).unwrap();
+                prop_assert!((check.clearance_m - least).abs() <= 1e-6, "{} vs {}", check.clearance_m, least);
+                let closest = check.closest.expect("a closest pair");
+                prop_assert!((clearance_of(&all, closest) - least).abs() <= 1e-6, "{:?} vs {:?}", closest, first);
+                if near == 1 {
+                    prop_assert_eq!(Some(closest), first);
+                }
+                let hit = t.collides(&state).unwrap();
+                if least.abs() > 1e-6 {
+                    prop_assert_eq!(check.collision.is_some(), least <= 0.0);
+                    prop_assert_eq!(hit.is_some(), least <= 0.0);
+                }
+                if let Some(p) = hit {
+                    prop_assert!(clearance_of(&all, p) <= 1e-6);
+                }
+                let cutoff = r.uniform(-0.01, 0.1) as f32;
+                let within = t.check_within(&state, cutoff).unwrap();
+                if least < cutoff - 1e-6 {
+                    prop_assert!((within.clearance_m - least).abs() <= 1e-6);
+                    let p = within.closest.expect("a pair below the cutoff");
+                    prop_assert!((clearance_of(&all, p) - least).abs() <= 1e-6);
+                } else if least > cutoff + 1e-6 {
+                    prop_assert_eq!(within.clearance_m, cutoff);
+                    prop_assert_eq!(within.closest, None);
+                }
+            }
+        }
     }
 }

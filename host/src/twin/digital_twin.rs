@@ -8,6 +8,7 @@ use twinarm_shared::{CellSpec, JOINT_COUNT, JointVector, LINK_COUNT, RobotModel,
 use super::bodies::{BodySet, FLANGE_LINK, MovingBody, Posed, Shape, link_frame};
 use super::body::Body;
 use super::error::TwinError;
+use super::self_collision::PairList;
 use super::state::{Grasp, HeldCube, TwinState};
 use super::world::Environment;
 
@@ -96,6 +97,9 @@ pub struct Twin {
     links: [MovingBody; LINK_COUNT],
     /// The palm with its margin.
     palm: MovingBody,
+    /// The self-collision pairs of the body sets without and with a held
+    /// cube, listed once.
+    self_pairs: [PairList; 2],
 }
 
 impl Twin {
@@ -120,7 +124,7 @@ impl Twin {
         for (k, (l, b)) in links.iter_mut().rev().zip(model.link_boxes.iter()).enumerate() {
             *l = MovingBody::link_box(k as u8, b, config.link_margin_m);
         }
-        Ok(Self {
+        let mut twin = Self {
             links,
             palm: MovingBody::palm(&cell.gripper, config.gripper_margin_m),
             model: *model,
@@ -131,7 +135,20 @@ impl Twin {
             config,
             env: Environment::new(cell, scene, config.table_thickness_m),
             offsets_m,
-        })
+            self_pairs: [PairList::of(&BodySet::new()); 2],
+        };
+        // which bodies a set holds depends only on whether a cube is held
+        let free = TwinState::new(JointVector::ZERO, 0.0);
+        let held = free.with_grasp(Grasp::Holding(HeldCube {
+            id: 0,
+            tcp_to_cube: Iso::identity(),
+            resting: false,
+        }));
+        twin.self_pairs = [
+            PairList::of(&twin.bodies(&free)),
+            PairList::of(&twin.bodies(&held)),
+        ];
+        Ok(twin)
     }
 
     /// The same robot, cell and config with another scene (e.g. after a cube
@@ -269,6 +286,7 @@ impl Twin {
                 margin_m: c.held_cube_margin_m,
                 table_margin_m: if h.resting { None } else { Some(0.0) },
                 ignores_cube: None,
+                axis_aligned: false,
             });
         }
         for l in &self.links {
@@ -289,9 +307,27 @@ impl Twin {
         set
     }
 
+    /// The counted self-collision pairs of `set` (a set from [`Twin::bodies`]).
+    pub(crate) fn self_pairs(&self, set: &BodySet) -> PairList {
+        self.self_pairs
+            .iter()
+            .find(|l| l.fits(set))
+            .copied()
+            .unwrap_or_else(|| PairList::of(set))
+    }
+
     /// `body` posed at `frames`.
     pub(crate) fn pose(&self, body: &MovingBody, frames: &Frames) -> Posed {
-        Posed::new(body.local.transformed(link_frame(frames, &self.base, body.link)))
+        let frame = link_frame(frames, &self.base, body.link);
+        match body.local {
+            // the frame's rotation times the identity is the frame's rotation
+            Shape::Cuboid { center, half, .. } if body.axis_aligned => Posed::new(Shape::Cuboid {
+                rot: frame.r,
+                center: frame.r * center + frame.t,
+                half,
+            }),
+            local => Posed::new(local.transformed(frame)),
+        }
     }
 }
 

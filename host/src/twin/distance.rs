@@ -1,7 +1,8 @@
 //! Distances between a posed moving body and a static block: a cheap lower
 //! bound (bounding volumes) and the exact value (a capsule against a box in
-//! closed form; two boxes by parry's separating-axis closest points, taken as
-//! the separation along their direction; the table's top face in closed form).
+//! closed form; two boxes: 0 when the separating-axis test finds them
+//! overlapping, else by parry's separating-axis closest points, taken as the
+//! separation along their direction; the table's top face in closed form).
 //! Where a value is not exact it errs low, never high.
 //!
 //! All distances are between the bare shapes (no margins), 0 when they touch
@@ -62,7 +63,7 @@ pub(crate) fn lower_bound(p: &Posed, o: &Block) -> f32 {
         Shape::Capsule { a, b, radius } => {
             (closest_on_segment(&a, &b, &o.center) - o.center).norm() - radius - o.radius
         }
-        Shape::Cuboid { center, half, .. } => (center - o.center).norm() - half.norm() - o.radius,
+        Shape::Cuboid { center, .. } => (center - o.center).norm() - p.sphere_radius - o.radius,
     };
     boxes.max(spheres)
 }
@@ -145,12 +146,79 @@ pub(crate) fn exact(p: &Posed, o: &Block) -> f32 {
     }
 }
 
+/// [`exact`] the straightforward way, for tests: two boxes by
+/// [`box_box_measured`] (no overlap shortcut).
+#[cfg(test)]
+pub(crate) fn exact_reference(p: &Posed, o: &Block) -> f32 {
+    match p.shape {
+        Shape::Capsule { .. } => exact(p, o),
+        Shape::Cuboid { rot, center, half } => {
+            let (r12, t12) = (unyaw(o) * rot, o.local_point(&center));
+            box_box_measured(&r12, &t12, &half, &o.half, &o.cuboid)
+        }
+    }
+}
+
 /// The exact distance between box B (half sizes `hb`, posed by `r`, `t` in
 /// box A's frame) and box A (half sizes `ha`, parry shape `a`, at the
-/// origin): the separating-axis bracket when it settles it, else parry's
-/// closest points checked against the separation along their direction, else
-/// edge by edge.
+/// origin): 0 when the separating-axis test finds them overlapping
+/// ([`boxes_overlap`]), else [`box_box_measured`].
 pub(crate) fn box_box_exact(
+    r12: &Matrix3<f32>,
+    t12: &Vector3<f32>,
+    hb: &Vector3<f32>,
+    ha: &Vector3<f32>,
+    a: &Cuboid,
+) -> f32 {
+    if boxes_overlap(r12, t12, hb, ha) {
+        return 0.0;
+    }
+    box_box_measured(r12, t12, hb, ha, a)
+}
+
+/// True when box B (half sizes `hb`, posed by `r`, `t` in box A's frame) and
+/// box A (half sizes `ha`, at the origin) overlap or touch: no axis of the
+/// separating-axis test (the six face normals, the nine edge cross
+/// products) separates them. Two boxes are disjoint exactly when one of
+/// these axes separates them, so this is the test parry's closest points
+/// make before they answer "intersecting" (distance 0), without its
+/// normalisations: only the sign of each axis's separation matters. An axis
+/// of two parallel edges has length 0 and proves nothing; its separation
+/// computes as 0 and does not count.
+pub(crate) fn boxes_overlap(r: &Matrix3<f32>, t: &Vector3<f32>, hb: &Vector3<f32>, ha: &Vector3<f32>) -> bool {
+    let ar = r.abs();
+    // along A's axes: |t_i| > ha_i + sum_j |r_ij| hb_j separates
+    if (t.abs() - ha - ar * hb).max() > 0.0 {
+        return false;
+    }
+    // along B's axes: |(r^T t)_j| > hb_j + sum_i |r_ij| ha_i separates
+    if ((r.transpose() * t).abs() - hb - ar.transpose() * ha).max() > 0.0 {
+        return false;
+    }
+    // along A_i x B_j, unnormalised
+    for i in 0..3 {
+        let (i1, i2) = ((i + 1) % 3, (i + 2) % 3);
+        for j in 0..3 {
+            let (j1, j2) = ((j + 1) % 3, (j + 2) % 3);
+            let dist = (t[i2] * r[(i1, j)] - t[i1] * r[(i2, j)]).abs();
+            let ra = ha[i1] * ar[(i2, j)] + ha[i2] * ar[(i1, j)];
+            let rb = hb[j1] * ar[(i, j2)] + hb[j2] * ar[(i, j1)];
+            if dist > ra + rb {
+                return false;
+            }
+        }
+    }
+    true
+}
+
+/// The exact distance between box B (half sizes `hb`, posed by `r`, `t` in
+/// box A's frame) and box A (half sizes `ha`, parry shape `a`, at the
+/// origin), for any two boxes: the separating-axis bracket when it settles
+/// it, else parry's closest points checked against the separation along
+/// their direction, else edge by edge. (Slower than [`box_box_exact`] on
+/// overlapping boxes, where parry finds the overlap after its own
+/// separating-axis test; the tests' reference.)
+pub(crate) fn box_box_measured(
     r12: &Matrix3<f32>,
     t12: &Vector3<f32>,
     hb: &Vector3<f32>,

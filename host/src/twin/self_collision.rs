@@ -18,9 +18,9 @@
 use nalgebra::{Matrix3, Vector3};
 use parry3d::shape::Cuboid;
 
-use super::bodies::{BodySet, FLANGE_LINK, MovingBody, Posed, Shape};
+use super::bodies::{BodySet, FLANGE_LINK, MAX_BODIES, MovingBody, Posed, Shape};
 use super::body::Body;
-use super::distance::{aabb_gap, box_box_exact, glam};
+use super::distance::{aabb_gap, aabb_gap_sq, box_box_exact, glam};
 
 /// The highest link the gripper and the held cube are checked against.
 const GRIPPER_CHECKED_UP_TO_LINK: u8 = 4;
@@ -61,6 +61,62 @@ pub(crate) fn pairs(set: &BodySet) -> impl Iterator<Item = (usize, usize)> + '_ 
     })
 }
 
+/// Most counted pairs of one body set.
+const MAX_PAIRS: usize = MAX_BODIES * (MAX_BODIES - 1) / 2;
+
+/// The counted pairs of a body set, in the order of [`pairs`], listed once
+/// per twin: which pairs count depends only on which bodies the set has,
+/// and a set holds the same bodies in the same order for every state with
+/// (or every state without) a held cube.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct PairList {
+    /// The length of the body sets the list is for.
+    bodies: usize,
+    items: [(u8, u8); MAX_PAIRS],
+    len: usize,
+}
+
+impl PairList {
+    /// The counted pairs of `set`.
+    pub(crate) fn of(set: &BodySet) -> Self {
+        let mut list = Self {
+            bodies: set.as_slice().len(),
+            items: [(0, 0); MAX_PAIRS],
+            len: 0,
+        };
+        for (i, j) in pairs(set) {
+            if let Some(slot) = list.items.get_mut(list.len) {
+                // indices below MAX_BODIES fit in a u8
+                *slot = (i as u8, j as u8);
+                list.len += 1;
+            }
+        }
+        list
+    }
+
+    /// True when the list is for sets with the bodies of `set`.
+    pub(crate) fn fits(&self, set: &BodySet) -> bool {
+        self.bodies == set.as_slice().len()
+    }
+
+    /// The pairs.
+    pub(crate) fn as_slice(&self) -> &[(u8, u8)] {
+        &self.items[..self.len]
+    }
+}
+
+/// The least clearance any pair of `set` can have: minus the largest margin
+/// of any body (distances are never below 0, and a pair's margin is one of
+/// its bodies' margins). Once a query's best clearance is at or below this,
+/// no pair left can beat it.
+pub(crate) fn clearance_floor(set: &BodySet) -> f32 {
+    let mut m = 0.0_f32;
+    for b in set.as_slice() {
+        m = m.max(b.margin_m).max(b.table_margin_m.unwrap_or(0.0));
+    }
+    -m
+}
+
 /// A box standing for `shape`: the box itself, or a capsule's axis-aligned
 /// bounding box (it contains the capsule, so distances to it err low).
 fn as_box(p: &Posed) -> (Matrix3<f32>, Vector3<f32>, Vector3<f32>) {
@@ -75,13 +131,26 @@ fn as_box(p: &Posed) -> (Matrix3<f32>, Vector3<f32>, Vector3<f32>) {
 }
 
 /// A cheap lower bound on the distance between two posed bodies: the larger
-/// of their bounding boxes' gap and their bounding spheres' gap.
+/// of their bounding boxes' gap and their bounding spheres' gap (a box's
+/// sphere about its centre, a capsule's about its bounding box's centre).
 pub(crate) fn lower_bound(a: &Posed, b: &Posed) -> f32 {
     let boxes = aabb_gap(&a.aabb_min, &a.aabb_max, &b.aabb_min, &b.aabb_max);
-    let (_, ca, ha) = as_box(a);
-    let (_, cb, hb) = as_box(b);
-    let spheres = (ca - cb).norm() - ha.norm() - hb.norm();
+    let spheres = (a.sphere_center - b.sphere_center).norm() - a.sphere_radius - b.sphere_radius;
     boxes.max(spheres)
+}
+
+/// True when [`lower_bound`]`(a, b) >= limit`, without its square roots:
+/// the spheres first (the cheaper test, and the one that rules out most
+/// pairs of the arm), then the bounding boxes.
+fn bound_reaches(a: &Posed, b: &Posed, limit: f32) -> bool {
+    if limit <= 0.0 {
+        return true;
+    }
+    let reach = limit + a.sphere_radius + b.sphere_radius;
+    if (a.sphere_center - b.sphere_center).norm_squared() >= reach * reach {
+        return true;
+    }
+    aabb_gap_sq(&a.aabb_min, &a.aabb_max, &b.aabb_min, &b.aabb_max) >= limit * limit
 }
 
 /// The distance between two posed bodies (0 when they touch or overlap).
@@ -93,35 +162,77 @@ pub(crate) fn distance(a: &Posed, b: &Posed) -> f32 {
     box_box_exact(&r12, &t12, &hb, &ha, &Cuboid::new(glam(&ha)))
 }
 
-/// The least clearance over the counted pairs of `set` (posed as `posed`)
-/// that may be below `cutoff`, and its pair; with `first_hit`, returns at the
-/// first pair at or below 0. `cutoff` when every pair has more.
+/// The least clearance over the counted pairs of `set` (posed as `posed`;
+/// `pairs`, the list for sets like `set`) that may be below `cutoff`, and
+/// its pair; with `first_hit`, returns at the first pair at or below 0.
+/// `cutoff` when every pair has more. Pairs are measured in list order and a
+/// pair replaces the best only when strictly below it, so of pairs with the
+/// same clearance the first one is reported; the loop stops once the best
+/// is at `floor` (see [`clearance_floor`]), which no later pair can beat.
 pub(crate) fn least_clearance(
     set: &BodySet,
+    pairs: &PairList,
     posed: &[Posed],
     cutoff: f32,
+    floor: f32,
     first_hit: bool,
 ) -> (f32, Option<(Body, Body)>) {
     let bodies = set.as_slice();
     let mut best = cutoff;
     let mut pair = None;
-    for (i, j) in pairs(set) {
+    if best <= floor {
+        return (best, pair);
+    }
+    debug_assert!(pairs.fits(set), "pair list for another body set");
+    for &(i, j) in pairs.as_slice() {
+        let (i, j) = (usize::from(i), usize::from(j));
         let (a, b) = (&bodies[i], &bodies[j]);
         let m = pair_margin(a, b);
         let (pa, pb) = (&posed[i], &posed[j]);
-        if lower_bound(pa, pb) - m >= best {
+        // lower_bound - m >= best: the pair cannot beat the best
+        if bound_reaches(pa, pb, best + m) {
             continue;
         }
         let c = distance(pa, pb) - m;
         if c < best {
             best = c;
             pair = Some(ordered(a.body, b.body));
-            if first_hit && c <= 0.0 {
+            if (first_hit && c <= 0.0) || best <= floor {
                 return (best, pair);
             }
         }
     }
     (best, pair)
+}
+
+/// [`least_clearance`] the straightforward way, for tests: every counted
+/// pair in [`pairs`] order, its distance measured without the overlap
+/// shortcut, no bounds, no early stop.
+#[cfg(test)]
+pub(crate) fn least_clearance_reference(set: &BodySet, posed: &[Posed], cutoff: f32) -> (f32, Option<(Body, Body)>) {
+    let bodies = set.as_slice();
+    let mut best = cutoff;
+    let mut pair = None;
+    for (i, j) in pairs(set) {
+        let (a, b) = (&bodies[i], &bodies[j]);
+        let c = distance_reference(&posed[i], &posed[j]) - pair_margin(a, b);
+        if c < best {
+            best = c;
+            pair = Some(ordered(a.body, b.body));
+        }
+    }
+    (best, pair)
+}
+
+/// [`distance`] by [`super::distance::box_box_measured`] (no overlap
+/// shortcut), for tests.
+#[cfg(test)]
+pub(crate) fn distance_reference(a: &Posed, b: &Posed) -> f32 {
+    let (ra, ca, ha) = as_box(a);
+    let (rb, cb, hb) = as_box(b);
+    let rt = ra.transpose();
+    let (r12, t12) = (rt * rb, rt * (cb - ca));
+    super::distance::box_box_measured(&r12, &t12, &hb, &ha, &Cuboid::new(glam(&ha)))
 }
 
 /// A pair as reports print it: the body farther along the chain first.
