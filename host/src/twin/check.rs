@@ -302,7 +302,10 @@ mod tests {
 
     /// The clearance the reference gives `pair`.
     fn clearance_of(all: &[(f32, (Body, Body))], pair: (Body, Body)) -> f32 {
-        all.iter().find(|(_, p)| *p == pair).map(|(c, _)| *c).expect("a counted pair")
+        all.iter()
+            .find(|(_, p)| *p == pair)
+            .map(|(c, _)| *c)
+            .expect("a counted pair")
     }
 
     /// A random state: joints uniform within the limits (most collide), a

@@ -144,10 +144,7 @@ impl Twin {
             tcp_to_cube: Iso::identity(),
             resting: false,
         }));
-        twin.self_pairs = [
-            PairList::of(&twin.bodies(&free)),
-            PairList::of(&twin.bodies(&held)),
-        ];
+        twin.self_pairs = [PairList::of(&twin.bodies(&free)), PairList::of(&twin.bodies(&held))];
         Ok(twin)
     }
 
