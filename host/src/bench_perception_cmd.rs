@@ -96,8 +96,17 @@ pub(crate) fn run(args: &BenchPerceptionArgs) -> Result<Output, CmdError> {
     detector.candidates.max_foreground_ratio = args.foreground_ratio;
     let options = RenderOptions::default();
     let run = |o: &RenderOptions, jpeg_quality: Option<u8>, repeats: usize| {
-        evaluate_groups(&PAPER_CELL, &cam, &map, args.groups, o, jpeg_quality, &detector, repeats)
-            .map_err(|e| CmdError::from(InputError::new("--groups", e.to_string())))
+        evaluate_groups(
+            &PAPER_CELL,
+            &cam,
+            &map,
+            args.groups,
+            o,
+            jpeg_quality,
+            &detector,
+            repeats,
+        )
+        .map_err(|e| CmdError::from(InputError::new("--groups", e.to_string())))
     };
     let (figures, per_image) = run(&options, None, args.repeats as usize)?;
     let per_image = if args.per_image { per_image } else { Vec::new() };

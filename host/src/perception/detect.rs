@@ -285,7 +285,10 @@ mod tests {
                 assert!(found.iter().all(|d| d.id == u16::from(id)), "{found:?}");
             }
         }
-        assert!(missed.is_empty(), "cube (id, blur px) not read at JPEG quality 70: {missed:?}");
+        assert!(
+            missed.is_empty(),
+            "cube (id, blur px) not read at JPEG quality 70: {missed:?}"
+        );
     }
 
     #[test]

@@ -50,7 +50,11 @@ mod tests {
 
     fn checkerboard() -> RgbImage {
         RgbImage::from_fn(64, 48, |x, y| {
-            if (x / 8 + y / 8) % 2 == 0 { Rgb([230, 230, 230]) } else { Rgb([20, 20, 20]) }
+            if (x / 8 + y / 8) % 2 == 0 {
+                Rgb([230, 230, 230])
+            } else {
+                Rgb([20, 20, 20])
+            }
         })
     }
 
