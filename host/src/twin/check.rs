@@ -309,18 +309,15 @@ mod tests {
     }
 
     /// A random state: joints uniform within the limits (most collide), a
-    /// random opening, free, at a cube or holding one grasped elsewhere.
+    /// random opening, free, at a cube or holding one (its centre at the TCP,
+    /// turned about the TCP's z axis).
     fn random_state(t: &Twin, r: &mut SplitMix64) -> TwinState {
-        let mut joint = || {
-            let mut q = [0.0_f32; JOINT_COUNT];
-            for (v, j) in q.iter_mut().zip(JAKA_ZU3.joints.iter()) {
-                *v = r.uniform(f64::from(j.lower_rad), f64::from(j.upper_rad)) as f32;
-            }
-            JointVector::from_rad(q)
-        };
-        let (q, q_grasp) = (joint(), joint());
+        let mut q = [0.0_f32; JOINT_COUNT];
+        for (v, j) in q.iter_mut().zip(JAKA_ZU3.joints.iter()) {
+            *v = r.uniform(f64::from(j.lower_rad), f64::from(j.upper_rad)) as f32;
+        }
         let opening = r.uniform(0.0, f64::from(PAPER_CELL.gripper.max_opening_m)) as f32;
-        let state = TwinState::new(q, opening);
+        let state = TwinState::new(JointVector::from_rad(q), opening);
         let cubes = &t.scene().cubes;
         if cubes.is_empty() {
             return state;
@@ -330,7 +327,15 @@ mod tests {
             0 => state,
             1 => state.with_grasp(Grasp::AtCube(id)),
             _ => {
-                let held = t.attach_cube(&q_grasp, id).unwrap().with_resting(r.next_u64() % 4 == 0);
+                let yaw = r.uniform(-3.2, 3.2) as f32;
+                let held = crate::twin::HeldCube {
+                    id,
+                    tcp_to_cube: twinarm_rt_core::Iso {
+                        r: *nalgebra::Rotation3::from_axis_angle(&nalgebra::Vector3::z_axis(), yaw).matrix(),
+                        t: nalgebra::Vector3::zeros(),
+                    },
+                    resting: r.next_u64() % 4 == 0,
+                };
                 state.with_grasp(Grasp::Holding(held))
             }
         }
