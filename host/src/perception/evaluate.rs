@@ -155,8 +155,8 @@ pub enum EvaluateError {
     Jpeg(JpegError),
 }
 
-impl std::fmt::Display for EvaluateError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+impl core::fmt::Display for EvaluateError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
             Self::Scene(e) => write!(f, "{e}"),
             Self::Jpeg(e) => write!(f, "{e}"),
@@ -164,7 +164,7 @@ impl std::fmt::Display for EvaluateError {
     }
 }
 
-impl std::error::Error for EvaluateError {}
+impl core::error::Error for EvaluateError {}
 
 /// Renders, detects and scores the standard groups `1..=groups` seen by
 /// `camera` (group g rendered with seed g and `options`' other settings),

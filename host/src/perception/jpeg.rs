@@ -1,13 +1,13 @@
 //! JPEG compression of a camera's image: what a camera that streams MJPEG
 //! does to the markers before the detector sees them.
 
-use std::fmt;
+use core::fmt;
 
 use image::codecs::jpeg::JpegEncoder;
 use image::{ImageFormat, RgbImage};
 
 /// The qualities a JPEG encoder takes.
-pub const QUALITY_RANGE: std::ops::RangeInclusive<u8> = 1..=100;
+pub const QUALITY_RANGE: core::ops::RangeInclusive<u8> = 1..=100;
 
 /// Why an image could not be compressed and read back.
 #[derive(Debug)]
@@ -27,7 +27,7 @@ impl fmt::Display for JpegError {
     }
 }
 
-impl std::error::Error for JpegError {}
+impl core::error::Error for JpegError {}
 
 /// `img` compressed as a baseline JPEG at `quality` (1..=100) and decoded
 /// again: the pixels a detector reading that camera's stream gets.
