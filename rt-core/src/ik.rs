@@ -170,18 +170,10 @@ const WRIST_YAW_JOINT: usize = JOINT_COUNT - 1;
 const TOOL_DOWN_REACH_MARGIN_M: f32 = 2e-4;
 
 /// A target within this much of the edge of tool-down reach (closed form,
-/// metres) tries the exact closed-form tool-down configurations before the
-/// caller's seed: CCD creeps there along a nearly stretched arm (40 to 100
-/// sweeps and more from the home pose within 15 mm of the edge, hundreds
-/// from a far seed), while the closed form is exact.
-const CLOSED_FORM_FIRST_BAND_M: f32 = 15e-3;
-
-/// The exact closed-form tool-down configurations are tried before the
-/// caller's seed when the nearest of them is farther than this from it in
-/// some joint of 1 to 5, radians: CCD from there turns the arm round the base
-/// or flips its wrist (from the home pose over the picking area to the place
-/// disc behind the base, 50 to 70 sweeps), which the closed form saves.
-const CLOSED_FORM_FIRST_FAR_RAD: f32 = 2.0;
+/// metres) tries the closed-form tool-down configurations before the
+/// caller's seed: from a far seed, CCD creeps there along a stretched arm
+/// (hundreds of sweeps), while the closed form is exact.
+const CLOSED_FORM_FIRST_BAND_M: f32 = 5e-3;
 
 /// Halvings of the tilt cone after a tilted solve converged (the tilt is
 /// then within 1/256 of the first tilt found above the least one); only for
@@ -292,25 +284,13 @@ impl ToolDown {
     /// regulation turns it to the yaw), within the joint limits (clamped);
     /// where `p` is beyond the links' reach, the arm stretched towards it.
     fn seeds(&self, chain: &Chain, p: &Vector3<f32>) -> ([JointVector; CLOSED_FORM_SEEDS], usize) {
-        let (out, _, n) = self.marked_seeds(chain, p);
-        (out, n)
-    }
-
-    /// [`Self::seeds`], each marked whether it is exact: within the links'
-    /// reach and the joint limits (not stretched, not clamped).
-    fn marked_seeds(
-        &self,
-        chain: &Chain,
-        p: &Vector3<f32>,
-    ) -> ([JointVector; CLOSED_FORM_SEEDS], [bool; CLOSED_FORM_SEEDS], usize) {
         let mut out = [JointVector::ZERO; CLOSED_FORM_SEEDS];
-        let mut exact = [false; CLOSED_FORM_SEEDS];
         let mut n = 0;
         let (wx, wy, height) = self.wrist_centre(p);
         let d_sq = wx * wx + wy * wy;
         let lat_sq = self.lateral_m * self.lateral_m;
         if d_sq < lat_sq {
-            return (out, exact, 0);
+            return (out, 0);
         }
         let azimuth = libm::atan2f(wy, wx);
         let (a, b) = (self.upper_m, self.forearm_m);
@@ -320,9 +300,8 @@ impl ToolDown {
             let q1 = wrap_pi(azimuth - libm::atan2f(self.lateral_m, u));
             for wrist in [1.0_f32, -1.0] {
                 let x = u - wrist * self.wrist_m;
-                let c3 = (x * x + height * height - a * a - b * b) / (2.0 * a * b);
-                let within_reach = (-1.0..=1.0).contains(&c3);
-                let elbow = libm::acosf(c3.clamp(-1.0, 1.0));
+                let c3 = ((x * x + height * height - a * a - b * b) / (2.0 * a * b)).clamp(-1.0, 1.0);
+                let elbow = libm::acosf(c3);
                 for q3 in [elbow, -elbow] {
                     let (s3, c3) = libm::sincosf(q3);
                     let q2 = libm::atan2f(height, x) - libm::atan2f(b * s3, a + b * c3);
@@ -330,13 +309,12 @@ impl ToolDown {
                     let q = JointVector::from_rad([q1, q2, q3, q4, wrist * FRAC_PI_2, 0.0]);
                     if n < CLOSED_FORM_SEEDS {
                         out[n] = into_limits(chain, &q);
-                        exact[n] = within_reach && fits_limits(chain, &q);
                         n += 1;
                     }
                 }
             }
         }
-        (out, exact, n)
+        (out, n)
     }
 }
 
@@ -473,22 +451,6 @@ impl ToolDown {
         }
         (out, 2)
     }
-}
-
-/// Whether `q` is more than [`CLOSED_FORM_FIRST_FAR_RAD`] from `seed` in some joint of 1 to 5.
-fn far_apart(q: &JointVector, seed: &JointVector) -> bool {
-    (0..WRIST_YAW_JOINT).any(|i| (q.rad[i] - seed.rad[i]).abs() > CLOSED_FORM_FIRST_FAR_RAD)
-}
-
-/// Whether each joint of `q`, moved by a whole turn or none, fits its limits
-/// (so that [`into_limits`] clamps nothing).
-fn fits_limits(chain: &Chain, q: &JointVector) -> bool {
-    (0..JOINT_COUNT).all(|i| {
-        let (lo, hi) = (chain.lower_rad()[i], chain.upper_rad()[i]);
-        [0.0, TAU, -TAU]
-            .iter()
-            .any(|turn| (lo..=hi).contains(&(q.rad[i] + turn)))
-    })
 }
 
 /// `q` with each joint moved by whole turns into its limits where that
@@ -660,18 +622,14 @@ impl IkSolver {
 
     /// Seeds to try: the caller's; then, for a full-pose solve, the
     /// closed-form tool-down configurations of `target` (arm stretched
-    /// towards it where it is beyond reach), the exact ones first, nearest
-    /// the caller's seed first; then the fixed branch seeds aimed at
-    /// `target`. The exact closed-form configurations go before the
-    /// caller's seed when the target is within [`CLOSED_FORM_FIRST_BAND_M`]
-    /// of the edge of tool-down reach, or when the nearest of them is more
-    /// than [`CLOSED_FORM_FIRST_FAR_RAD`] from the caller's seed in some
-    /// joint of 1 to 5. Returns the seeds and how many of them are set.
+    /// towards it where it is beyond reach), nearest the caller's seed
+    /// first; then the fixed branch seeds aimed at `target`. Returns the
+    /// seeds and how many of them are set.
     fn starts(&self, seed: &JointVector, target: &Vector3<f32>, closed_form: bool) -> ([JointVector; STARTS], usize) {
         let mut out = [*seed; STARTS];
         let mut n = 1;
         if closed_form && let Some(g) = self.tool_down {
-            let (seeds, exact, count) = g.marked_seeds(&self.chain, target);
+            let (seeds, count) = g.seeds(&self.chain, target);
             let mut order = [0usize; CLOSED_FORM_SEEDS];
             for (k, o) in order.iter_mut().enumerate() {
                 *o = k;
@@ -682,25 +640,15 @@ impl IkSolver {
                     .map(|i| (q.rad[i] - seed.rad[i]).abs())
                     .fold(0.0_f32, f32::max)
             };
-            // exact first (false sorts before true), then nearest first
-            order.sort_unstable_by(|&a, &b| {
-                (!exact[a])
-                    .cmp(&!exact[b])
-                    .then(distance(&seeds[a]).total_cmp(&distance(&seeds[b])))
-            });
+            order.sort_unstable_by(|&a, &b| distance(&seeds[a]).total_cmp(&distance(&seeds[b])));
             for &k in order.iter() {
                 out[n] = seeds[k];
                 n += 1;
             }
-            let exact_count = order.iter().filter(|&&k| exact[k]).count();
             // near the edge of tool-down reach, CCD from a far seed creeps
-            // along the stretched arm; from a seed far from every exact
-            // configuration, it travels far before it converges or stalls:
-            // the (exact) closed form goes first
-            let near_edge = g.excess_m(target) > -CLOSED_FORM_FIRST_BAND_M;
-            let far = exact_count > 0 && far_apart(&seeds[order[0]], seed);
-            if exact_count > 0 && (near_edge || far) {
-                out[..=exact_count].rotate_left(1);
+            // along the stretched arm: the (exact) closed form goes first
+            if g.excess_m(target) > -CLOSED_FORM_FIRST_BAND_M {
+                out[..n].rotate_left(1);
             }
         }
         let azimuth = libm::atan2f(target.y, target.x);
@@ -758,11 +706,9 @@ impl IkSolver {
 
     /// Full-pose CCD to tolerance: TCP at the target, tool straight down, tool
     /// yaw as asked; tries `seed` first, then the closed-form tool-down
-    /// configurations (the exact ones first, nearest `seed` first; within
-    /// [`CLOSED_FORM_FIRST_BAND_M`] of the edge of tool-down reach, or when
-    /// the nearest exact one is more than [`CLOSED_FORM_FIRST_FAR_RAD`] from
-    /// `seed` in some joint, the exact ones go before `seed`), then the fixed
-    /// branches. Beyond tool-down reach (closed
+    /// configurations (nearest `seed` first; within
+    /// [`CLOSED_FORM_FIRST_BAND_M`] of the edge of tool-down reach these go
+    /// before `seed`), then the fixed branches. Beyond tool-down reach (closed
     /// form), or if no start converges with the tool vertical, it takes the
     /// least tilt in the arm's plane that reaches, in closed form, polished
     /// by a few CCD sweeps (see [`ToolDown::least_tilts`]); only if that
@@ -1241,35 +1187,5 @@ mod tests {
             let tight = s.solve(&home, |q| Goal::Pose(s.pose_goal(&target, q, below)), &pv);
             assert!(!tight.converged, "{p:?}: {tight:?} below {r:?}");
         }
-    }
-
-    #[test]
-    fn a_seed_facing_away_or_a_target_near_the_edge_starts_from_the_closed_form() {
-        let s = solver();
-        let home = JointVector::from_rad([FRAC_PI_2, FRAC_PI_2, -FRAC_PI_2, FRAC_PI_2, FRAC_PI_2, 0.0]);
-        // the place disc behind the base, deep within tool-down reach, from
-        // the home pose over the picking area: joint 1 turns half round, or
-        // the wrist flips;
-        // and the picking area within 15 mm of the edge of tool-down reach
-        // (CCD from home took 50 to 110 sweeps for these)
-        for p in [
-            [0.0, -0.5, 0.1],
-            [0.03, -0.47, 0.15],
-            [-0.21, 0.495, 0.136],
-            [-0.19, 0.4867, 0.161],
-        ] {
-            let pv = Vector3::from(p);
-            let (starts, n) = s.starts(&home, &pv, true);
-            assert!(n > 1 && starts[0] != home, "{p:?}: the caller's seed first");
-            let r = s.solve_pose(&PoseTarget::tool_down(p, 0.7), &home).unwrap();
-            assert!(r.converged && !r.tilted, "{p:?}: {r:?}");
-            assert!(r.iterations <= 24, "{p:?}: {r:?}");
-        }
-        // the middle of the picking area: the caller's seed first, as before
-        let (starts, _) = s.starts(&home, &Vector3::new(0.0, 0.45, 0.05), true);
-        assert_eq!(starts[0], home);
-        // a position-only solve keeps its seed first
-        let (starts, _) = s.starts(&home, &Vector3::new(0.0, -0.5, 0.1), false);
-        assert_eq!(starts[0], home);
     }
 }
