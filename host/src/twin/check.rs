@@ -334,7 +334,7 @@ mod tests {
                         r: *nalgebra::Rotation3::from_axis_angle(&nalgebra::Vector3::z_axis(), yaw).matrix(),
                         t: nalgebra::Vector3::zeros(),
                     },
-                    resting: r.next_u64() % 4 == 0,
+                    resting: r.next_u64().is_multiple_of(4),
                 };
                 state.with_grasp(Grasp::Holding(held))
             }
