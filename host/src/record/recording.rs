@@ -214,9 +214,44 @@ pub struct Recording {
     pub faults: Vec<RecordedFault>,
 }
 
-/// The error of the first, loose pass: cut short or not JSON.
-fn json_error(e: &serde_json::Error, path: &Path) -> RecordError {
-    if e.is_eof() {
+/// Where a text ends, as serde_json counts positions: 1-based line, and
+/// the bytes of the last line.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+struct EndPos {
+    newlines: usize,
+    column: usize,
+}
+
+impl EndPos {
+    fn of(bytes: &[u8]) -> Self {
+        let mut end = Self::default();
+        end.feed(bytes);
+        end
+    }
+
+    fn feed(&mut self, chunk: &[u8]) {
+        match chunk.iter().rposition(|b| *b == b'\n') {
+            Some(i) => {
+                self.newlines += chunk.iter().filter(|b| **b == b'\n').count();
+                self.column = chunk.len() - i - 1;
+            }
+            None => self.column += chunk.len(),
+        }
+    }
+
+    /// Whether serde_json's error position `e` is at this end (its last byte).
+    fn reached_by(self, e: &serde_json::Error) -> bool {
+        e.line() > self.newlines + 1 || (e.line() == self.newlines + 1 && e.column() >= self.column)
+    }
+}
+
+/// The error of the first, loose pass: cut short or not JSON. `end`: where
+/// the text ends. serde_json reports most texts cut short as an early end,
+/// but a number cut short (`12.`, `1e`, `-`) as an invalid number at the
+/// last byte: that is a truncation too.
+fn json_error(e: &serde_json::Error, end: EndPos, path: &Path) -> RecordError {
+    let number_cut_short = e.is_syntax() && end.reached_by(e) && e.to_string().starts_with("invalid number");
+    if e.is_eof() || number_cut_short {
         RecordError::Truncated {
             path: path.to_path_buf(),
             line: e.line(),
@@ -351,13 +386,22 @@ impl Recording {
             source,
         };
         let open = || fs::File::open(path).map(|f| io::BufReader::new(f.take(MAX_FILE_BYTES + 1)));
-        let size = io::copy(&mut open().map_err(read)?, &mut io::sink()).map_err(read)?;
+        let (mut size, mut end, mut buf) = (0_u64, EndPos::default(), vec![0_u8; 64 * 1024]);
+        let mut reader = open().map_err(read)?;
+        loop {
+            let n = reader.read(&mut buf).map_err(read)?;
+            if n == 0 {
+                break;
+            }
+            size += n as u64;
+            end.feed(&buf[..n]);
+        }
         if size > MAX_FILE_BYTES {
             return Err(RecordError::TooLarge {
                 path: path.to_path_buf(),
             });
         }
-        let header = serde_json::from_reader(open().map_err(read)?).map_err(|e| json_error(&e, path))?;
+        let header = serde_json::from_reader(open().map_err(read)?).map_err(|e| json_error(&e, end, path))?;
         check_header(&header, path)?;
         let rec: Recording = serde_json::from_reader(open().map_err(read)?).map_err(|e| typed_error(&e, path))?;
         rec.checked(path)
@@ -365,7 +409,7 @@ impl Recording {
 
     /// Parses and checks a recording's bytes; `path` names it in errors.
     pub fn from_json(bytes: &[u8], path: &Path) -> Result<Self, RecordError> {
-        let header = serde_json::from_slice(bytes).map_err(|e| json_error(&e, path))?;
+        let header = serde_json::from_slice(bytes).map_err(|e| json_error(&e, EndPos::of(bytes), path))?;
         check_header(&header, path)?;
         let rec: Recording = serde_json::from_slice(bytes).map_err(|e| typed_error(&e, path))?;
         rec.checked(path)
@@ -514,5 +558,39 @@ fn check_screening(s: &RecordedScreening) -> Result<(), &'static str> {
         }
         RecordedScreening::Collision(c) => check_collision(c),
         RecordedScreening::NotPlanned { .. } => Ok(()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+
+    use super::*;
+
+    fn kind(text: &str) -> RecordError {
+        Recording::from_json(text.as_bytes(), Path::new("x.json")).unwrap_err()
+    }
+
+    #[test]
+    fn a_text_cut_inside_a_number_or_a_literal_is_truncated() {
+        for cut in ["{\"a\": 12.", "{\"a\": 1e", "{\"a\": tr", "{\"a\": -", "{\"a\":\n  [1, 2", "{\"a\": \"x"] {
+            assert!(matches!(kind(cut), RecordError::Truncated { .. }), "{cut:?}: {}", kind(cut));
+        }
+    }
+
+    #[test]
+    fn a_bad_byte_before_the_end_is_malformed_not_truncated() {
+        for bad in ["{\"a\": 1}x", "{\"a\": 1.x}", "{\"a\": 1,,}", "{\"a\": 1}\n}"] {
+            assert!(matches!(kind(bad), RecordError::Malformed { .. }), "{bad:?}: {}", kind(bad));
+        }
+    }
+
+    #[test]
+    fn the_end_position_counts_lines_and_the_last_line() {
+        let mut end = EndPos::default();
+        end.feed(b"ab\ncd");
+        end.feed(b"e");
+        assert_eq!(end, EndPos { newlines: 1, column: 3 });
+        assert_eq!(EndPos::of(b"abc\n"), EndPos { newlines: 1, column: 0 });
     }
 }

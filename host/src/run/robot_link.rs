@@ -139,7 +139,12 @@ mod tests {
         let mut link = RobotLink::connect(addrs, &JAKA_ZU3).unwrap();
         let q = JointVector::from_rad([0.001, 0.0, 0.0, 0.0, 0.0, 0.0]);
         link.servo(&q).unwrap();
-        assert!(link.measured().is_ok());
+        // the first status message may be a status period away
+        let t0 = std::time::Instant::now();
+        while link.measured().is_err() && t0.elapsed() < Duration::from_secs(5) {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        assert!(link.measured().is_ok(), "{:?}", link.measured());
         // the host stalls: no servo_j until the link's watchdog has left servo mode
         let t0 = std::time::Instant::now();
         while sim.in_servo_mode() && t0.elapsed() < Duration::from_secs(5) {
