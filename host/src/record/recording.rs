@@ -573,15 +573,30 @@ mod tests {
 
     #[test]
     fn a_text_cut_inside_a_number_or_a_literal_is_truncated() {
-        for cut in ["{\"a\": 12.", "{\"a\": 1e", "{\"a\": tr", "{\"a\": -", "{\"a\":\n  [1, 2", "{\"a\": \"x"] {
-            assert!(matches!(kind(cut), RecordError::Truncated { .. }), "{cut:?}: {}", kind(cut));
+        for cut in [
+            "{\"a\": 12.",
+            "{\"a\": 1e",
+            "{\"a\": tr",
+            "{\"a\": -",
+            "{\"a\":\n  [1, 2",
+            "{\"a\": \"x",
+        ] {
+            assert!(
+                matches!(kind(cut), RecordError::Truncated { .. }),
+                "{cut:?}: {}",
+                kind(cut)
+            );
         }
     }
 
     #[test]
     fn a_bad_byte_before_the_end_is_malformed_not_truncated() {
         for bad in ["{\"a\": 1}x", "{\"a\": 1.x}", "{\"a\": 1,,}", "{\"a\": 1}\n}"] {
-            assert!(matches!(kind(bad), RecordError::Malformed { .. }), "{bad:?}: {}", kind(bad));
+            assert!(
+                matches!(kind(bad), RecordError::Malformed { .. }),
+                "{bad:?}: {}",
+                kind(bad)
+            );
         }
     }
 
