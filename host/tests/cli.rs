@@ -144,9 +144,9 @@ fn shipped_robot_file_gives_the_same_fk_as_the_built_in_model() {
 
 #[test]
 fn malformed_robot_file_is_refused_naming_the_field() {
-    let path = broken_robot_file("wrong_type.toml", "radius_m = 0.047", "radius_m = \"thick\"");
+    let path = broken_robot_file("wrong_type.toml", "lower_rad = -6.28", "lower_rad = \"thick\"");
     let r = twinarm(&["--robot", path.to_str().unwrap(), "fk", "--joints", "0,0,0,0,0,0"]);
-    r.assert_bad_input(&["wrong_type.toml", "line ", "radius_m = \"thick\"", "invalid type"]);
+    r.assert_bad_input(&["wrong_type.toml", "line ", "lower_rad = \"thick\"", "invalid type"]);
 
     let path = broken_robot_file(
         "inverted.toml",
