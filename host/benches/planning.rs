@@ -10,7 +10,8 @@ use std::path::Path;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use twinarm_host::env::EnvConfig;
-use twinarm_host::planner::{AdaptiveMethod, HOME, IkMethod};
+use twinarm_host::methods::AdaptiveMethod;
+use twinarm_host::planner::{HOME, IkMethod};
 use twinarm_host::scene_gen::standard_group;
 use twinarm_host::twin::{Twin, TwinConfig};
 use twinarm_rt_core::policy::Int8Policy;

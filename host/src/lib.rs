@@ -5,6 +5,33 @@
 //! gripper links with their emulators, the executor that runs certified plans
 //! through `twinarm-rt`, recordings, and the operator page server.
 //!
+//! # Layers
+//!
+//! Imports point down. From the top:
+//!
+//! 1. `cli` (`host/src/cli/`): the command line, one file per
+//!    command, benches in `cli/bench/`, `CmdError` / `Output` / exit codes in
+//!    `cli/output.rs`. No other module imports it; library pieces the
+//!    commands share (planner construction, policy loading) live in their
+//!    modules.
+//! 2. [`ui`] and [`run`]: the page server and the executor that runs
+//!    certified plans through `twinarm-rt`; `run` does not import `ui`.
+//! 3. [`experiment`] (the paper's protocol and table, the planner factory)
+//!    and [`record`] (recordings).
+//! 4. [`methods`]: the learned methods (adaptive, rl) and their policy
+//!    rollouts, above the environment and the trainer.
+//! 5. [`train`] (PPO) above [`env`] (the RL environment).
+//! 6. [`planner`] and [`reach`]: the pipeline's steps (task geometry,
+//!    grasps, the IK method, trajectories, screening in the twin). They
+//!    import neither the environment, the trainer, the learned methods nor
+//!    the experiment.
+//! 7. The leaves: files ([`robot_file`], [`cell_file`], [`scene_file`],
+//!    [`scene_gen`]), the twin ([`twin`]), the links ([`jaka`], [`gripper`]),
+//!    [`perception`], [`onnx`] and small helpers. They import only each other.
+//!
+//! `host/tests/layers.rs` reads every file's `crate::` paths and fails on an
+//! import that runs back up.
+//!
 //! ```
 //! use std::path::Path;
 //!
@@ -17,50 +44,30 @@
 //! ```
 
 pub mod atomic_write;
-mod bench_cmd;
-mod bench_collision_cmd;
-mod bench_env_cmd;
-mod bench_ipc_cmd;
-mod bench_perception_cmd;
-mod bench_policy_cmd;
-mod bench_train_cmd;
 pub mod bounded_read;
 pub mod cell_file;
 mod cli;
-mod diag_cmd;
 pub mod env;
 pub mod experiment;
-mod experiment_cmd;
-mod fk_cmd;
 pub mod gripper;
-mod ik_cmd;
 mod input;
 pub mod jaka;
+pub mod methods;
 pub mod onnx;
-mod perceive_cmd;
 pub mod perception;
-mod plan_cmd;
 pub mod planner;
 pub mod plot_font;
-mod policy_cmd;
 pub mod progress;
 pub mod reach;
-mod reach_cmd;
 pub mod record;
-mod render_cmd;
-mod replay_cmd;
 pub mod robot_file;
 pub mod run;
-mod run_cmd;
 pub mod sampling;
-mod scene_cmd;
 pub mod scene_file;
 pub mod scene_gen;
-mod sim_cmd;
 pub mod stats;
 mod toml_strict;
 pub mod train;
-mod train_cmd;
 pub mod twin;
 pub mod ui;
 

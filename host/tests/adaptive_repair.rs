@@ -9,10 +9,9 @@
 use std::path::Path;
 
 use twinarm_host::env::{EnvConfig, TaskPool};
-use twinarm_host::experiment::{Screening, screen};
-use twinarm_host::planner::{
-    AdaptiveError, AdaptiveMethod, GraspChoice, HOME, PlannedTask, RepairReport, first_clear_grasp,
-};
+use twinarm_host::methods::{AdaptiveError, AdaptiveMethod, RepairReport};
+use twinarm_host::planner::{GraspChoice, HOME, PlannedTask, first_clear_grasp};
+use twinarm_host::planner::{Screening, screen};
 use twinarm_host::twin::{Grasp, Twin, TwinConfig, TwinState};
 use twinarm_rt_core::policy::Int8Policy;
 use twinarm_shared::{

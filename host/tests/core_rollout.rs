@@ -8,7 +8,7 @@
 use std::path::Path;
 
 use twinarm_host::env::{EnvConfig, TaskPool};
-use twinarm_host::planner::core_rollout::{CoreRollout, RolloutEnd, RolloutOutcome, run_core_rollout};
+use twinarm_host::methods::core_rollout::{CoreRollout, RolloutEnd, RolloutOutcome, run_core_rollout};
 use twinarm_host::planner::{HOME, IkMethod};
 use twinarm_host::twin::{Twin, TwinConfig};
 use twinarm_rt_core::controller::{PathItem, certify};

@@ -42,7 +42,7 @@ pub use plan::{
 };
 pub use policy_io::{
     ACT_DIM, CLEARANCE_CAP_M, CLEARANCE_FLOOR_M, GRIPPER_CHOICES, HIDDEN, JOINT_CHOICES, JOINT_STEP_RAD,
-    OBS_CLEARANCES, OBS_DIM, OBS_OBSTACLES, SceneSnapshot,
+    OBS_CLEARANCES, OBS_DIM, OBS_OBSTACLES, RELEASE_GAP_M, SceneSnapshot,
 };
 pub use pose::Pose;
 pub use robot_model::{JointSpec, LINK_COUNT, LinkBox, ModelError, ModelField, Origin, RobotModel, ToolSpec};

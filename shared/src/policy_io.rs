@@ -5,7 +5,7 @@
 //! these constants.
 
 use crate::cell::CellSpec;
-use crate::scene::Scene;
+use crate::scene::{Cube, Scene};
 
 /// Obstacles the observation carries (the paper's two).
 pub const OBS_OBSTACLES: usize = 2;
@@ -56,6 +56,9 @@ pub const ACT_DIM: usize = 6 * JOINT_CHOICES + GRIPPER_CHOICES;
 pub const JOINT_STEP_RAD: f32 = core::f32::consts::PI / 180.0;
 /// Hidden layer width of the policy MLP (paper Table 2: 2 x 128).
 pub const HIDDEN: usize = 128;
+/// How far above the table a held cube is released, metres: the place
+/// point is the cube's centre this much higher than a cube on the table.
+pub const RELEASE_GAP_M: f32 = 0.0015;
 
 /// What a policy segment needs of the scene, fixed-size: the target cube,
 /// the place, the obstacles and the goal it must hand over at.
@@ -96,6 +99,26 @@ impl SceneSnapshot {
         }
         (centres, yaws)
     }
+
+    /// The snapshot the planner, the training environment and the executor
+    /// use for `cube` of `scene`: the cube's centre on the table, the place
+    /// point [`RELEASE_GAP_M`] above the table's cube height, the obstacle
+    /// slots, and the grasp (TCP at `grasp_z_m` above the cube's footprint
+    /// centre) as the segment goal, with zero goal joints (a policy
+    /// segment's goal replaces both).
+    pub fn for_cube(cell: &CellSpec, scene: &Scene, cube: &Cube, grasp_z_m: f32) -> Self {
+        let half = cell.cube_size_m[2] / 2.0;
+        let (obstacles_m, obstacle_yaw_rad) = Self::obstacle_slots(cell, scene);
+        Self {
+            target_m: [cube.xy_m[0], cube.xy_m[1], half],
+            target_yaw_rad: cube.yaw_rad,
+            place_m: [cell.place_xy_m[0], cell.place_xy_m[1], half + RELEASE_GAP_M],
+            obstacles_m,
+            obstacle_yaw_rad,
+            goal_m: [cube.xy_m[0], cube.xy_m[1], grasp_z_m],
+            goal_joints_rad: [0.0; 6],
+        }
+    }
 }
 
 #[cfg(test)]
@@ -118,5 +141,23 @@ mod tests {
         let (centres, yaws) = SceneSnapshot::obstacle_slots(&PAPER_CELL, &scene);
         assert_eq!(centres, [[0.1, 0.45, 0.045], SceneSnapshot::FAR_M]);
         assert_eq!(yaws, [0.2, 0.0]);
+    }
+
+    #[test]
+    fn a_cube_snapshot_puts_target_place_and_goal_where_the_cell_says() {
+        let mut scene = Scene::default();
+        let cube = Cube {
+            id: 3,
+            xy_m: [0.05, 0.4],
+            yaw_rad: 0.3,
+        };
+        scene.cubes.push(cube).unwrap();
+        let s = SceneSnapshot::for_cube(&PAPER_CELL, &scene, &cube, 0.035);
+        let half = PAPER_CELL.cube_size_m[2] / 2.0;
+        assert_eq!(s.target_m, [0.05, 0.4, half]);
+        assert_eq!(s.target_yaw_rad, 0.3);
+        assert_eq!(s.place_m[2], half + RELEASE_GAP_M);
+        assert_eq!(s.goal_m, [0.05, 0.4, 0.035]);
+        assert_eq!(s.obstacles_m, [SceneSnapshot::FAR_M; OBS_OBSTACLES]);
     }
 }

@@ -11,11 +11,11 @@ use std::process::{Command, Stdio};
 use std::time::Instant;
 
 use iceoryx2::prelude::*;
-use twinarm_host::experiment::{Screening, screen};
 use twinarm_host::gripper::{CTEK_MAP, SimGripper};
 use twinarm_host::jaka::protocol::ErrorKind;
 use twinarm_host::jaka::{SimController, SimControllerConfig};
 use twinarm_host::planner::{HOME, IkMethod, TaskGeometry};
+use twinarm_host::planner::{Screening, screen};
 use twinarm_host::run::bounds::following_error_bound_rad;
 use twinarm_host::run::thread_priority::{EMULATOR_PRIORITY, spawn_realtime};
 use twinarm_host::run::{Executor, ExecutorConfig, RobotAddrs, RunError, TaskInput};

@@ -81,7 +81,7 @@ pub struct AdaptiveConfig {
     /// An approach start (after its noise) must have at least this much
     /// clearance, or it is drawn again: the planner hands over to the policy
     /// where one step (up to about 10 mm at the TCP) cannot touch anything
-    /// ([`crate::planner::AdaptiveMethod`]'s hand-over points). Metres; 0: none.
+    /// ([`crate::methods::AdaptiveMethod`]'s hand-over points). Metres; 0: none.
     pub approach_min_clearance_m: f32,
 }
 

@@ -211,8 +211,10 @@ fn task_of_plan(
     via.extend_from_slice(&place_descent);
     let place_route = Route::through(&via);
     let waypoints = TaskWaypoints::new(cell, geometry, cube);
-    let (obstacles_m, obstacle_yaw_rad) = SceneSnapshot::obstacle_slots(cell, scene);
-    let half = cell.cube_size_m[2] / 2.0;
+    let snapshot = SceneSnapshot {
+        goal_joints_rad: q_grasp.rad,
+        ..SceneSnapshot::for_cube(cell, scene, cube, geometry.grasp_z_m)
+    };
     Some(Task {
         scene: k,
         cube: *cube,
@@ -223,14 +225,6 @@ fn task_of_plan(
         place_descent,
         grasp_route,
         place_route,
-        snapshot: SceneSnapshot {
-            target_m: [cube.xy_m[0], cube.xy_m[1], half],
-            target_yaw_rad: cube.yaw_rad,
-            place_m: [cell.place_xy_m[0], cell.place_xy_m[1], half + geometry.release_gap_m],
-            obstacles_m,
-            obstacle_yaw_rad,
-            goal_m: waypoints.grasp,
-            goal_joints_rad: q_grasp.rad,
-        },
+        snapshot,
     })
 }

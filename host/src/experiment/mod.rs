@@ -4,14 +4,14 @@
 
 pub mod noise;
 pub mod perceived;
+pub mod planners;
 pub mod protocol;
 pub mod report;
-pub mod screen;
 pub mod summary;
 
+pub use planners::PlannerSetupError;
 pub use protocol::{
     Executor, ExperimentConfig, ExperimentError, FailureKind, MethodName, Planner, TaskObservation, TaskRecord, run,
     run_executing, run_observed, run_with,
 };
-pub use screen::{ScreenError, Screening, screen};
 pub use summary::{Summary, paper_figures, table};

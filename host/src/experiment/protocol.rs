@@ -13,8 +13,9 @@ use twinarm_shared::{CellSpec, Cube, JointVector, Phase, RobotModel, Scene};
 
 use super::noise::NoiseModel;
 use super::perceived::{CameraPerception, true_placement};
-use super::screen::{ScreenError, Screening, screen};
-use crate::planner::{AdaptiveError, AdaptiveMethod, HOME, IkMethod, PlannedTask, RepairReport, RlError, RlMethod};
+use crate::methods::{AdaptiveError, AdaptiveMethod, RepairReport, RlError, RlMethod};
+use crate::planner::screen::{ScreenError, Screening, screen};
+use crate::planner::{HOME, IkMethod, PlannedTask};
 use crate::scene_gen::{self, GenerateError, SceneMode};
 use crate::twin::{Twin, TwinConfig, TwinError};
 

@@ -13,15 +13,26 @@ use serde::Serialize;
 use twinarm_rt_core::Chain;
 use twinarm_shared::{CellSpec, Method, RobotModel};
 
-use super::protocol::{MethodName, TaskObservation};
-use super::screen::{Screening, screen};
+use super::protocol::{ExperimentConfig, MethodName, TaskObservation, TaskRecord};
 use super::summary::{Summary, name, paper_figures};
 use crate::atomic_write::write_atomic;
-use crate::experiment_cmd::MethodRun;
 use crate::planner::IkMethod;
+use crate::planner::screen::{Screening, screen};
 use crate::plot_font;
 use crate::record::point_segments;
 use crate::twin::{Twin, TwinConfig};
+
+/// One method's run of the experiment.
+pub struct MethodRun {
+    /// What ran.
+    pub config: ExperimentConfig,
+    /// Its figures.
+    pub summary: Summary,
+    /// Its tasks.
+    pub records: Vec<TaskRecord>,
+    /// The paths of the tasks the policy planned or repaired (with `--report`).
+    pub paths: Vec<TaskPaths>,
+}
 
 /// The TCP paths of one task the policy planned or repaired, metres.
 #[derive(Clone, Debug, PartialEq, Serialize)]

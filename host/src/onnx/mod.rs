@@ -28,6 +28,7 @@ mod blob;
 mod export;
 mod import;
 mod mlp;
+mod policy_file;
 mod precheck;
 mod quantize;
 
@@ -37,6 +38,7 @@ pub use import::{
     ImportError, LoadedPolicy, MAX_POLICY_FILE_BYTES, PolicyKind, load_bytes, load_file, quantized_from_model,
 };
 pub use mlp::{Dense, MlpError, MlpWeights};
+pub use policy_file::{PolicyFileError, PolicyRunner, load_int8, load_runner};
 pub use quantize::{
     OBS_INV_SCALE, OBS_OFFSET, QuantizeError, QuantizedDense, QuantizedMlp, default_calibration, int8_onnx_bytes,
     int8_onnx_model, observation_ranges, quantize, to_core, write_int8_onnx,

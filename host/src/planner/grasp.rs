@@ -10,7 +10,7 @@ use twinarm_shared::{JointVector, Phase, Scene};
 
 use super::ik_method::IkMethod;
 use super::trajectory::PlannedTask;
-use crate::experiment::screen::{ScreenError, Screening, screen};
+use crate::planner::screen::{ScreenError, Screening, screen};
 use crate::twin::{Grasp, Twin, TwinState};
 
 /// The grasps tried, in quarter turns of yaw from the cube's own (the IK

@@ -36,7 +36,7 @@ impl TaskGeometry {
             grasp_z_m: cube_h / 2.0 + 0.005,
             pre_height_m: 0.05,
             transfer_z_m: 0.15,
-            release_gap_m: 0.0015,
+            release_gap_m: twinarm_shared::RELEASE_GAP_M,
             approach_opening_m: cell.approach_opening_m(),
             vertical_step_m: 0.01,
         }

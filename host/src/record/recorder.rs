@@ -10,8 +10,9 @@ use super::recording::{
     ExecutedSample, FORMAT, GripperEvent, RECORDING_VERSION, RecordError, RecordedCollision, RecordedFault,
     RecordedPoint, RecordedScene, RecordedScreening, RecordedTask, Recording, TaskMetrics,
 };
-use crate::experiment::{MethodName, Screening, Summary, TaskObservation, screen};
+use crate::experiment::{MethodName, Summary, TaskObservation};
 use crate::planner::{IkMethod, PlannedTask};
+use crate::planner::{Screening, screen};
 use crate::twin::{MotionCollision, Twin, TwinConfig};
 
 /// Builds a [`Recording`]. `twinarm plan`, `twinarm experiment` and the UI

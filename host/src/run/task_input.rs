@@ -7,7 +7,7 @@
 use twinarm_shared::{CellSpec, JointVector, Plan, Scene, SceneSnapshot, trajectory_digest};
 
 use super::error::RunError;
-use crate::planner::{PlannedTask, TaskGeometry, TaskWaypoints};
+use crate::planner::{PlannedTask, TaskGeometry};
 
 /// What the executor sends and checks for one task.
 #[derive(Clone, Debug, PartialEq)]
@@ -26,20 +26,12 @@ pub fn snapshot(cell: &CellSpec, scene: &Scene, cube: u8) -> Result<SceneSnapsho
         cube,
         problem: "the cube is not in the scene".into(),
     })?;
-    let geometry = TaskGeometry::for_cell(cell);
-    let waypoints = TaskWaypoints::new(cell, &geometry, c);
-    let (obstacles_m, obstacle_yaw_rad) = SceneSnapshot::obstacle_slots(cell, scene);
-    let half = cell.cube_size_m[2] / 2.0;
-    Ok(SceneSnapshot {
-        target_m: [c.xy_m[0], c.xy_m[1], half],
-        target_yaw_rad: c.yaw_rad,
-        place_m: [cell.place_xy_m[0], cell.place_xy_m[1], half + geometry.release_gap_m],
-        obstacles_m,
-        obstacle_yaw_rad,
-        goal_m: waypoints.grasp,
-        // a policy segment's goal joints replace these, as its goal_m does
-        goal_joints_rad: [0.0; 6],
-    })
+    Ok(SceneSnapshot::for_cube(
+        cell,
+        scene,
+        c,
+        TaskGeometry::for_cell(cell).grasp_z_m,
+    ))
 }
 
 impl TaskInput {

@@ -18,8 +18,10 @@ use super::executor::{self, ExecConfig, LiveState};
 use super::robot_link::RobotLink;
 use super::stop::StopHandle;
 use crate::experiment::perceived::CameraPerception;
-use crate::experiment::{self, ExperimentConfig, MethodName, Planner, Screening, Summary, screen};
-use crate::planner::{AdaptiveMethod, IkMethod, RlMethod, TaskGeometry};
+use crate::experiment::{self, ExperimentConfig, MethodName, Planner, Summary};
+use crate::methods::{AdaptiveMethod, RlMethod};
+use crate::planner::{IkMethod, TaskGeometry};
+use crate::planner::{Screening, screen};
 use crate::record::{ExecutedSample, RecordedScreening, Recorder, Recording, TaskMetrics, default_path};
 use crate::scene_gen::{self, SceneMode};
 use crate::twin::{Twin, TwinConfig};
@@ -533,23 +535,13 @@ impl App {
     }
 
     fn snapshot(&self, scene: &Scene, cube: u8) -> SceneSnapshot {
-        let half = self.cell.cube_size_m[2] / 2.0;
-        let (xy, yaw) = scene.cube(cube).map_or(([0.0; 2], 0.0), |c| (c.xy_m, c.yaw_rad));
-        let (obstacles_m, obstacle_yaw_rad) = SceneSnapshot::obstacle_slots(&self.cell, scene);
-        SceneSnapshot {
-            target_m: [xy[0], xy[1], half],
-            target_yaw_rad: yaw,
-            place_m: [
-                self.cell.place_xy_m[0],
-                self.cell.place_xy_m[1],
-                half + self.geometry.release_gap_m,
-            ],
-            obstacles_m,
-            obstacle_yaw_rad,
-            goal_m: [xy[0], xy[1], self.geometry.grasp_z_m],
-            // a policy segment's goal joints replace these, as its goal_m does
-            goal_joints_rad: [0.0; 6],
-        }
+        let missing = twinarm_shared::Cube {
+            id: cube,
+            xy_m: [0.0; 2],
+            yaw_rad: 0.0,
+        };
+        let c = scene.cube(cube).copied().unwrap_or(missing);
+        SceneSnapshot::for_cube(&self.cell, scene, &c, self.geometry.grasp_z_m)
     }
 
     fn execute(self: &Arc<Self>) -> Result<Value, String> {

@@ -9,12 +9,12 @@ use twinarm_shared::RobotModel;
 use crate::atomic_write::write_atomic;
 use crate::cli::{CmdError, Output};
 use crate::experiment::protocol::Planner;
-use crate::experiment::report;
+use crate::experiment::report::{self, MethodRun};
 use crate::experiment::{self, ExperimentConfig, FailureKind, MethodName, Summary, TaskRecord};
 use crate::input::InputError;
-use crate::planner::{AdaptiveMethod, RlMethod};
+
+use crate::cli::cell_arg::CellArg;
 use crate::record::{Recorder, default_path};
-use crate::scene_cmd::CellArg;
 use crate::scene_gen::SceneMode;
 
 /// Arguments of `twinarm experiment`.
@@ -106,55 +106,20 @@ impl NoiseChoice {
     }
 }
 
-/// A shipped policy file.
-fn shipped(name: &str) -> PathBuf {
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../policies")
-        .join(name)
-}
-
 fn planner(
     args: &ExperimentArgs,
     method: MethodName,
     model: &RobotModel,
     cell: &twinarm_shared::CellSpec,
 ) -> Result<Planner, CmdError> {
-    build_planner(method, args.policy.as_deref(), args.tries, args.seed, model, cell)
-}
-
-/// The planner of `method` with the shipped policies (`policy`, when
-/// given, in place of the adaptive method's approach policy), up to
-/// `tries` policy rollouts a task, seeded by `seed`.
-pub(crate) fn build_planner(
-    method: MethodName,
-    policy: Option<&std::path::Path>,
-    tries: u32,
-    seed: u64,
-    model: &RobotModel,
-    cell: &twinarm_shared::CellSpec,
-) -> Result<Planner, CmdError> {
-    let ik = || crate::planner::IkMethod::new(model, cell).map_err(|e| InputError::new("--robot", e.to_string()));
-    let env = || {
-        crate::env::EnvConfig::load(&crate::env::EnvConfig::shipped_path())
-            .map_err(|e| InputError::new("--method", e.to_string()))
-    };
-    match method {
-        MethodName::Ik => Ok(Planner::Ik(Box::new(ik()?))),
-        MethodName::Rl => {
-            let load = |c: &str| crate::policy_cmd::load_int8(&shipped(&format!("rl_{c}.int8.onnx")));
-            let policies = [load("approach")?, load("grab")?, load("place")?];
-            let m = RlMethod::new(model, cell, policies, env()?, tries, seed)
-                .map_err(|e| InputError::new("--robot", e.to_string()))?;
-            Ok(Planner::Rl(Box::new(m)))
-        }
-        MethodName::Adaptive => {
-            let path = policy.map_or_else(|| shipped("adaptive_approach.int8.onnx"), |p| p.to_path_buf());
-            let policy = crate::policy_cmd::load_int8(&path)?;
-            let a = AdaptiveMethod::new(model, cell, policy, env()?, tries, seed)
-                .map_err(|e| InputError::new("--robot", e.to_string()))?;
-            Ok(Planner::Adaptive(Box::new(a)))
-        }
-    }
+    Ok(experiment::planners::build(
+        method,
+        args.policy.as_deref(),
+        args.tries,
+        args.seed,
+        model,
+        cell,
+    )?)
 }
 
 /// Where the recording goes.
@@ -206,7 +171,7 @@ struct Report<'a> {
 }
 
 pub(crate) fn run(args: &ExperimentArgs, model: &RobotModel) -> Result<Output, CmdError> {
-    let cell = args.cell.load().map_err(crate::scene_cmd::SceneCmdError::from)?;
+    let cell = args.cell.load().map_err(crate::cli::cell_arg::SceneCmdError::from)?;
     let methods = args.method.methods();
     // every planner is loaded first: a bad policy file fails before any work
     let planners = methods
@@ -324,18 +289,6 @@ pub(crate) fn run(args: &ExperimentArgs, model: &RobotModel) -> Result<Output, C
         json: out.trim_end().to_string(),
         exit_code: 0,
     })
-}
-
-/// One method's run of the experiment.
-pub(crate) struct MethodRun {
-    /// What ran.
-    pub(crate) config: ExperimentConfig,
-    /// Its figures.
-    pub(crate) summary: Summary,
-    /// Its tasks.
-    pub(crate) records: Vec<TaskRecord>,
-    /// The paths of the tasks the policy planned or repaired (with `--report`).
-    pub(crate) paths: Vec<report::TaskPaths>,
 }
 
 /// The JSON of `--json`: one method's config, summary and tasks, or a list of them.

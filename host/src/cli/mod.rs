@@ -10,37 +10,49 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use twinarm_shared::{JAKA_ZU3, RobotModel};
 
-use crate::bench_cmd::{self, BenchIkArgs};
-use crate::bench_collision_cmd::{self, BenchCollisionArgs};
-use crate::bench_env_cmd::{self, BenchEnvArgs};
-use crate::bench_ipc_cmd::{self, BenchIpcArgs};
-use crate::bench_perception_cmd::{self, BenchPerceptionArgs};
-use crate::bench_policy_cmd::{self, BenchPolicyArgs};
-use crate::bench_train_cmd::{self, BenchTrainArgs};
-use crate::diag_cmd::{self, DiagCommand};
-use crate::experiment_cmd::{self, ExperimentArgs};
-use crate::fk_cmd::{self, FkArgs};
-use crate::ik_cmd::{self, IkArgs};
-use crate::input::InputError;
-use crate::perceive_cmd::{self, PerceiveArgs};
-use crate::plan_cmd::{self, CheckArgs, PlanArgs};
-use crate::policy_cmd::{self, PolicyCommand};
-use crate::reach_cmd::{self, ReachArgs};
-use crate::render_cmd::{self, RenderArgs};
-use crate::replay_cmd::{self, ReplayArgs};
-use crate::robot_file::{self, RobotFileError};
-use crate::run_cmd::{self, RunArgs};
-use crate::scene_cmd::{self, SceneCmdError, SceneCommand};
-use crate::sim_cmd::{self, SimControllerArgs, SimGripperArgs};
-use crate::train_cmd::{self, TrainArgs};
-use crate::ui::{self, UiArgs};
+pub(crate) mod bench;
+pub(crate) mod cell_arg;
+mod diag;
+mod experiment;
+mod fk;
+mod ik;
+mod output;
+mod perceive;
+mod plan;
+mod policy;
+mod reach;
+mod render;
+mod replay;
+mod run;
+mod scene;
+mod sim;
+mod train;
+mod ui;
 
-/// Exit code for bad input (clap uses it for usage errors too).
-pub(crate) const EXIT_BAD_INPUT: u8 = 2;
-/// Exit code when IK did not converge (the JSON result is still printed).
-pub(crate) const EXIT_NOT_CONVERGED: u8 = 3;
-/// Exit code when the output cannot be written.
-const EXIT_OUTPUT: u8 = 1;
+use crate::robot_file::{self, RobotFileError};
+use bench::collision::BenchCollisionArgs;
+use bench::env::BenchEnvArgs;
+use bench::ik::BenchIkArgs;
+use bench::ipc::BenchIpcArgs;
+use bench::perception::BenchPerceptionArgs;
+use bench::policy::BenchPolicyArgs;
+use bench::train::BenchTrainArgs;
+use diag::DiagCommand;
+use experiment::ExperimentArgs;
+use fk::FkArgs;
+use ik::IkArgs;
+pub(crate) use output::{CmdError, EXIT_BAD_INPUT, EXIT_LINK, EXIT_NOT_CONVERGED, Output};
+use perceive::PerceiveArgs;
+use plan::{CheckArgs, PlanArgs};
+use policy::PolicyCommand;
+use reach::ReachArgs;
+use render::RenderArgs;
+use replay::ReplayArgs;
+use run::RunArgs;
+use scene::SceneCommand;
+use sim::{SimControllerArgs, SimGripperArgs};
+use train::TrainArgs;
+use ui::UiArgs;
 
 /// twinarm: pick-and-place planner for a JAKA Zu3 arm.
 ///
@@ -123,51 +135,6 @@ enum BenchCommand {
     Ipc(BenchIpcArgs),
 }
 
-/// Why a command failed.
-#[derive(Debug, thiserror::Error)]
-pub(crate) enum CmdError {
-    /// A command-line value is refused.
-    #[error(transparent)]
-    Input(#[from] InputError),
-    /// The robot file is refused.
-    #[error(transparent)]
-    RobotFile(#[from] RobotFileError),
-    /// A scene command's cell or scene is refused.
-    #[error(transparent)]
-    Scene(#[from] SceneCmdError),
-    /// The output could not be made or written.
-    #[error("cannot write the output: {0}")]
-    Output(String),
-    /// The controller or gripper link failed.
-    #[error("{0}")]
-    Link(String),
-}
-
-impl CmdError {
-    fn exit_code(&self) -> u8 {
-        match self {
-            Self::Input(_) | Self::RobotFile(_) | Self::Scene(_) => EXIT_BAD_INPUT,
-            Self::Output(_) => EXIT_OUTPUT,
-            Self::Link(_) => diag_cmd::EXIT_LINK,
-        }
-    }
-}
-
-/// What a command prints on stdout, and its exit code.
-#[derive(Debug)]
-pub(crate) struct Output {
-    pub(crate) json: String,
-    pub(crate) exit_code: u8,
-}
-
-impl Output {
-    /// `value` as one line of JSON with exit code `exit_code`.
-    pub(crate) fn json(value: &impl serde::Serialize, exit_code: u8) -> Result<Self, CmdError> {
-        let json = serde_json::to_string(value).map_err(|e| CmdError::Output(e.to_string()))?;
-        Ok(Self { json, exit_code })
-    }
-}
-
 /// Runs `twinarm` with the process's arguments: prints the result on stdout
 /// or one error line on stderr, and returns the exit code. Never panics on
 /// bad input.
@@ -186,7 +153,7 @@ fn run_with(args: impl IntoIterator<Item = OsString>) -> u8 {
     };
     if let Command::Render(args) = &cli.command {
         // the one command whose output is bytes, not a line of text
-        let result = render_cmd::run(args).and_then(|png| {
+        let result = render::run(args).and_then(|png| {
             let mut stdout = io::stdout().lock();
             stdout
                 .write_all(&png)
@@ -233,34 +200,34 @@ fn execute(cli: &Cli) -> Result<Output, CmdError> {
     }
     if let Command::Run(args) = &cli.command {
         // for `run`, --robot names the robot to run on, not a model file
-        return run_cmd::run(args, cli.robot.as_deref(), &JAKA_ZU3);
+        return run::run(args, cli.robot.as_deref(), &JAKA_ZU3);
     }
     let model = load_model(cli.robot.as_ref())?;
     match &cli.command {
-        Command::Fk(args) => fk_cmd::run(args, &model),
-        Command::Ik(args) => ik_cmd::run(args, &model),
-        Command::Bench(BenchCommand::Ik(args)) => bench_cmd::run(args, &model),
-        Command::Bench(BenchCommand::Collision(args)) => bench_collision_cmd::run(args, &model),
-        Command::Bench(BenchCommand::Policy(args)) => bench_policy_cmd::run(args),
-        Command::Policy(cmd) => policy_cmd::run(cmd),
-        Command::Bench(BenchCommand::Env(args)) => bench_env_cmd::run(args, &model),
-        Command::Bench(BenchCommand::Train(args)) => bench_train_cmd::run(args),
-        Command::Bench(BenchCommand::Perception(args)) => bench_perception_cmd::run(args),
-        Command::Bench(BenchCommand::Ipc(args)) => bench_ipc_cmd::run(args, &model),
-        Command::Scene(cmd) => scene_cmd::run(cmd),
-        Command::Experiment(args) => experiment_cmd::run(args, &model),
-        Command::Plan(args) => plan_cmd::plan(args, &model),
-        Command::Check(args) => plan_cmd::check(args, &model),
-        Command::Reach(args) => reach_cmd::run(args, &model),
-        Command::Train(args) => train_cmd::run(args),
-        Command::SimController(args) => sim_cmd::controller(args, &model),
-        Command::SimGripper(args) => sim_cmd::gripper(args),
-        Command::Diag(cmd) => diag_cmd::run(cmd, &model),
-        Command::Perceive(args) => perceive_cmd::run(args),
+        Command::Fk(args) => fk::run(args, &model),
+        Command::Ik(args) => ik::run(args, &model),
+        Command::Bench(BenchCommand::Ik(args)) => bench::ik::run(args, &model),
+        Command::Bench(BenchCommand::Collision(args)) => bench::collision::run(args, &model),
+        Command::Bench(BenchCommand::Policy(args)) => bench::policy::run(args),
+        Command::Policy(cmd) => policy::run(cmd),
+        Command::Bench(BenchCommand::Env(args)) => bench::env::run(args, &model),
+        Command::Bench(BenchCommand::Train(args)) => bench::train::run(args),
+        Command::Bench(BenchCommand::Perception(args)) => bench::perception::run(args),
+        Command::Bench(BenchCommand::Ipc(args)) => bench::ipc::run(args, &model),
+        Command::Scene(cmd) => scene::run(cmd),
+        Command::Experiment(args) => experiment::run(args, &model),
+        Command::Plan(args) => plan::plan(args, &model),
+        Command::Check(args) => plan::check(args, &model),
+        Command::Reach(args) => reach::run(args, &model),
+        Command::Train(args) => train::run(args),
+        Command::SimController(args) => sim::controller(args, &model),
+        Command::SimGripper(args) => sim::gripper(args),
+        Command::Diag(cmd) => diag::run(cmd, &model),
+        Command::Perceive(args) => perceive::run(args),
         // run_with writes its PNG bytes before it gets here
         Command::Run(_) => Err(CmdError::Output("run is dispatched before the model is loaded".into())),
         Command::Render(_) => Err(CmdError::Output("render writes PNG bytes, not a line of text".into())),
-        Command::Replay(args) => replay_cmd::run(args),
+        Command::Replay(args) => replay::run(args),
         Command::Ui(_) => Err(CmdError::Output("ui is dispatched above".into())),
     }
 }

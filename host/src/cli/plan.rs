@@ -6,13 +6,14 @@ use std::path::PathBuf;
 use serde::Serialize;
 use twinarm_shared::{Cube, RobotModel};
 
+use crate::cli::cell_arg::{CellArg, SceneCmdError};
 use crate::cli::{CmdError, Output};
-use crate::experiment::{MethodName, Planner, Screening, screen};
-use crate::experiment_cmd::build_planner;
+use crate::experiment::{MethodName, Planner};
 use crate::input::{self, InputError};
-use crate::planner::{HOME, PlannedTask, RepairReport};
+use crate::methods::RepairReport;
+use crate::planner::{HOME, PlannedTask};
+use crate::planner::{Screening, screen};
 use crate::record::{Recorder, TaskMetrics};
-use crate::scene_cmd::{CellArg, SceneCmdError};
 use crate::scene_file;
 use crate::twin::{Grasp, Twin, TwinConfig, TwinState};
 
@@ -96,7 +97,7 @@ pub(crate) fn plan(args: &PlanArgs, model: &RobotModel) -> Result<Output, CmdErr
         Some(t) => input::joints("--start", t, model)?,
         None => HOME,
     };
-    let planner = build_planner(args.method, None, args.tries, args.seed, model, &cell)?;
+    let planner = crate::experiment::planners::build(args.method, None, args.tries, args.seed, model, &cell)?;
     let twin = Twin::new(model, &cell, &scene, TwinConfig::default())
         .map_err(|e| InputError::new("--scene", e.to_string()))?;
     let cube_err = |e: String| CmdError::from(InputError::new("--cube", e));

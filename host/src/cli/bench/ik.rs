@@ -10,8 +10,9 @@ use serde::Serialize;
 use twinarm_rt_core::PoseTarget;
 use twinarm_shared::RobotModel;
 
+use super::two_decimals;
+use crate::cli::ik::{self, HOME, SeedSource};
 use crate::cli::{CmdError, Output};
-use crate::ik_cmd::{self, HOME, SeedSource};
 use crate::input::InputError;
 use crate::sampling::SplitMix64;
 use crate::stats::quantile;
@@ -133,13 +134,8 @@ fn draw(rng: &mut SplitMix64, index: u64) -> Target {
     }
 }
 
-/// `v` rounded to two decimals (for microseconds: 10 ns, below timer noise).
-pub(crate) fn two_decimals(v: f64) -> f64 {
-    (v * 100.0).round() / 100.0
-}
-
 pub(crate) fn run(args: &BenchIkArgs, model: &RobotModel) -> Result<Output, CmdError> {
-    let solver = ik_cmd::solver(model)?;
+    let solver = ik::solver(model)?;
     if cfg!(debug_assertions) {
         let _ = writeln!(
             io::stderr(),
@@ -158,7 +154,7 @@ pub(crate) fn run(args: &BenchIkArgs, model: &RobotModel) -> Result<Output, CmdE
         let start = Instant::now();
         let r = solver.solve_pose(&target, &HOME);
         let elapsed = start.elapsed();
-        let r = r.map_err(|e| ik_cmd::refused(e, SeedSource::Home))?;
+        let r = r.map_err(|e| ik::refused(e, SeedSource::Home))?;
         let us = elapsed.as_secs_f64() * 1e6;
         times_us.push(us);
         // a chain outside the closed form's family: every target counts as reachable

@@ -10,7 +10,7 @@ use serde::Serialize;
 use tract_onnx::prelude::{IntoTValue, Tensor, TractError, tvec};
 use twinarm_shared::OBS_DIM;
 
-use crate::bench_cmd::two_decimals;
+use crate::cli::bench::two_decimals;
 use crate::cli::{CmdError, Output};
 use crate::input::InputError;
 use crate::onnx::{self, ExportMeta, LoadedPolicy, MlpWeights};

@@ -7,11 +7,11 @@ use std::time::Instant;
 use serde::Serialize;
 use twinarm_shared::{JOINT_COUNT, JointVector, PAPER_CELL, RobotModel};
 
-use crate::bench_cmd::two_decimals;
+use crate::cli::bench::two_decimals;
 use crate::cli::{CmdError, Output};
-use crate::experiment::{Screening, screen};
 use crate::input::InputError;
 use crate::planner::{HOME, IkMethod};
+use crate::planner::{Screening, screen};
 use crate::sampling::SplitMix64;
 use crate::scene_gen;
 use crate::stats::quantile;

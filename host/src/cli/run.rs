@@ -21,7 +21,7 @@ use crate::experiment::{self, ExperimentConfig, MethodName, Summary, TaskRecord}
 use crate::gripper::{CTEK_MAP, SimGripper};
 use crate::input::InputError;
 use crate::jaka::{SimController, SimControllerConfig};
-use crate::planner::{AdaptiveMethod, HOME, IkMethod, TaskGeometry};
+use crate::planner::{HOME, TaskGeometry};
 use crate::record::{ExecutedSample, GripperEvent, RecordedFault, Recorder};
 use crate::run::bounds::{following_error_bound_rad, tracking_bound_rad};
 use crate::run::return_move::return_move;
@@ -94,26 +94,18 @@ fn robot_target(value: Option<&std::path::Path>) -> Result<RobotTarget, InputErr
     }
 }
 
-fn shipped_policy() -> PathBuf {
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../policies/adaptive_approach.int8.onnx")
-}
-
 fn planner(args: &RunArgs, model: &RobotModel, cell: &CellSpec) -> Result<Planner, CmdError> {
-    match args.method {
-        MethodName::Ik => Ok(Planner::Ik(Box::new(
-            IkMethod::new(model, cell).map_err(|e| InputError::new("--robot", e.to_string()))?,
-        ))),
-        MethodName::Rl => Err(InputError::new("--method", "rl is not available yet; use ik or adaptive").into()),
-        MethodName::Adaptive => {
-            let path = args.policy.clone().unwrap_or_else(shipped_policy);
-            let policy = crate::policy_cmd::load_int8(&path)?;
-            let env = crate::env::EnvConfig::load(&crate::env::EnvConfig::shipped_path())
-                .map_err(|e| InputError::new("--method", e.to_string()))?;
-            let a = AdaptiveMethod::new(model, cell, policy, env, args.tries, 1)
-                .map_err(|e| InputError::new("--robot", e.to_string()))?;
-            Ok(Planner::Adaptive(Box::new(a)))
-        }
+    if args.method == MethodName::Rl {
+        return Err(InputError::new("--method", "rl is not available yet; use ik or adaptive").into());
     }
+    Ok(crate::experiment::planners::build(
+        args.method,
+        args.policy.as_deref(),
+        args.tries,
+        1,
+        model,
+        cell,
+    )?)
 }
 
 /// Where the figures come from.
@@ -442,7 +434,7 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
     }
     Ok(Output {
         json: out.trim_end().to_string(),
-        exit_code: if fault.is_some() { crate::diag_cmd::EXIT_LINK } else { 0 },
+        exit_code: if fault.is_some() { crate::cli::EXIT_LINK } else { 0 },
     })
 }
 

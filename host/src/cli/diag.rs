@@ -115,9 +115,6 @@ struct DiagGripperJson<'a> {
     registers: Vec<RegisterJson>,
 }
 
-/// Exit code when the controller or gripper link fails.
-pub(crate) const EXIT_LINK: u8 = 4;
-
 /// Runs `twinarm diag ...`.
 pub(crate) fn run(cmd: &DiagCommand, model: &RobotModel) -> Result<Output, CmdError> {
     match cmd {

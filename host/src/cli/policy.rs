@@ -6,13 +6,12 @@
 use std::path::{Path, PathBuf};
 
 use serde::Serialize;
-use twinarm_rt_core::policy::{BLOB_MAGIC, Int8Policy};
 use twinarm_shared::{ACT_DIM, OBS_DIM};
 
 use crate::cli::{CmdError, Output};
 use crate::env::{Curriculum, EnvConfig, StartMode};
 use crate::input::{self, InputError};
-use crate::onnx::{self, PolicyKind};
+use crate::onnx::{self, PolicyRunner as Runner};
 use crate::train::eval::{EvalReport, Pick, evaluate, evaluate_teacher, held_out_pool};
 use std::sync::Arc;
 
@@ -70,44 +69,8 @@ struct EvalJson {
     report: EvalReport,
 }
 
-/// A policy file ready to run: tract for a float file, the core for int8.
-enum Runner {
-    Float(Box<onnx::LoadedPolicy>),
-    Int8(Box<Int8Policy>),
-}
-
 fn load_runner(policy: &Path) -> Result<Runner, InputError> {
-    let refused = |e: onnx::ImportError| InputError::new("--policy", e.to_string());
-    let bytes = crate::bounded_read::read_max(policy, onnx::MAX_POLICY_FILE_BYTES)
-        .map_err(|e| InputError::new("--policy", format!("{}: cannot read: {e}", policy.display())))?;
-    if bytes.starts_with(&BLOB_MAGIC) {
-        let core = Int8Policy::from_blob(&bytes)
-            .map_err(|e| InputError::new("--policy", format!("{}: {e}", policy.display())))?;
-        return Ok(Runner::Int8(Box::new(core)));
-    }
-    let file = onnx::load_bytes(&bytes, &policy.display().to_string()).map_err(refused)?;
-    match file.kind {
-        PolicyKind::Float => Ok(Runner::Float(Box::new(file))),
-        PolicyKind::Int8 => {
-            let q = file.quantized().map_err(refused)?;
-            let core = onnx::to_core(&q).map_err(|e| InputError::new("--policy", e.to_string()))?;
-            Ok(Runner::Int8(core))
-        }
-    }
-}
-
-/// An int8 policy from a file (int8 ONNX or core blob) for the core's pass; a float file is refused.
-pub(crate) fn load_int8(path: &Path) -> Result<Box<Int8Policy>, InputError> {
-    match load_runner(path)? {
-        Runner::Int8(p) => Ok(p),
-        Runner::Float(_) => Err(InputError::new(
-            "--policy",
-            format!(
-                "{}: a float file; the planner runs the int8 policy (the .int8.onnx file)",
-                path.display()
-            ),
-        )),
-    }
+    onnx::load_runner(policy).map_err(|e| InputError::new("--policy", e.to_string()))
 }
 
 fn eval(args: &PolicyEvalArgs) -> Result<Output, CmdError> {

@@ -15,14 +15,14 @@ use twinarm_rt_core::policy::Int8Policy;
 use twinarm_shared::{CellSpec, GripperCommand, JointVector, Method, Phase, RobotModel, Scene};
 
 use super::adaptive::RepairReport;
-use super::builder::Builder;
-use super::grasp::first_clear_grasp;
-use super::ik_method::{IkMethod, PlanError};
 use super::rollout::{GRIPPER_OPEN, shielded_step};
-use super::task::{HOME, TaskGeometry};
-use super::trajectory::PlannedTask;
 use crate::env::{Curriculum, Env, EnvConfig, EnvError, EnvSpec, StartMode, TaskPool};
-use crate::experiment::screen::{ScreenError, Screening, screen};
+use crate::planner::builder::Builder;
+use crate::planner::grasp::first_clear_grasp;
+use crate::planner::ik_method::{IkMethod, PlanError};
+use crate::planner::screen::{ScreenError, Screening, screen};
+use crate::planner::task::{HOME, TaskGeometry};
+use crate::planner::trajectory::PlannedTask;
 use crate::sampling::SplitMix64;
 use crate::twin::Twin;
 

@@ -5,6 +5,7 @@
 use std::io::Write;
 use std::path::PathBuf;
 
+use crate::cli::cell_arg::{CellArg, SceneCmdError};
 use crate::cli::{CmdError, Output};
 use crate::input::InputError;
 use crate::perception::camera::{self, CameraModel};
@@ -12,7 +13,6 @@ use crate::perception::detect::{DetectorParams, detect};
 use crate::perception::image_input;
 use crate::perception::marker_map::{self, MarkerMap};
 use crate::perception::scene_from_markers::{AcceptParams, perceive};
-use crate::scene_cmd::{CellArg, SceneCmdError};
 use crate::scene_file;
 
 /// Arguments of `twinarm perceive`.

@@ -8,7 +8,7 @@ use std::time::Instant;
 use serde::Serialize;
 use twinarm_shared::{PAPER_CELL, RobotModel};
 
-use crate::bench_cmd::two_decimals;
+use crate::cli::bench::two_decimals;
 use crate::cli::{CmdError, Output};
 use crate::env::{ACTION_SLOTS, Curriculum, EnvConfig, EnvError, EnvSpec, StartMode, TaskPool, VecEnv};
 use crate::input::InputError;

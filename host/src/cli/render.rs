@@ -3,12 +3,12 @@
 use std::path::PathBuf;
 
 use crate::cli::CmdError;
+use crate::cli::cell_arg::{CellArg, SceneCmdError};
+use crate::cli::perceive::OpticsArgs;
 use crate::input::InputError;
-use crate::perceive_cmd::OpticsArgs;
 use crate::perception::image_input::encode_png;
 use crate::perception::jpeg;
 use crate::perception::render::{RenderOptions, render};
-use crate::scene_cmd::{CellArg, SceneCmdError};
 use crate::scene_file;
 
 /// Arguments of `twinarm render`.

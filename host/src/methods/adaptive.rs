@@ -26,13 +26,15 @@ use twinarm_shared::{
 };
 
 use super::core_rollout::{CoreRollout, RolloutEnd, RolloutOutcome, run_core_rollout};
-use super::grasp::{GRASPS, GraspChoice, OFF_CENTRE_GRASPS, grasp_looks_clear, pre_grasp_index, screen_from_pre_grasp};
-use super::ik_method::{IkMethod, PlanError};
-use super::probe::move_looks_clear;
-use super::task::HOME;
-use super::trajectory::{PlannedTask, TrajectoryPoint};
 use crate::env::{EnvConfig, EnvError, TaskPool};
-use crate::experiment::screen::{ScreenError, Screening, screen};
+use crate::planner::grasp::{
+    GRASPS, GraspChoice, OFF_CENTRE_GRASPS, grasp_looks_clear, pre_grasp_index, screen_from_pre_grasp,
+};
+use crate::planner::ik_method::{IkMethod, PlanError};
+use crate::planner::probe::move_looks_clear;
+use crate::planner::screen::{ScreenError, Screening, screen};
+use crate::planner::task::HOME;
+use crate::planner::trajectory::{PlannedTask, TrajectoryPoint};
 use crate::twin::{CertifyError, Grasp, Twin, TwinState};
 
 /// Where along the IK approach move (fraction from the start) the policy
@@ -137,7 +139,7 @@ pub struct RepairReport {
     /// above the obstacles).
     pub grasp_high: bool,
     /// The pads' offset along the cube's faces, mm (0: centred; see
-    /// [`super::grasp::OFF_CENTRE_MM`]).
+    /// [`crate::planner::grasp::OFF_CENTRE_MM`]).
     pub grasp_offset_mm: i8,
 }
 

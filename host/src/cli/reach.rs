@@ -6,11 +6,11 @@ use serde::Serialize;
 use twinarm_rt_core::{Chain, IkConfig, IkSolver};
 use twinarm_shared::RobotModel;
 
+use crate::cli::cell_arg::{CellArg, SceneCmdError};
 use crate::cli::{CmdError, Output};
 use crate::input::InputError;
 use crate::planner::{HOME, TaskGeometry};
 use crate::reach::{GraspReach, ReachMap, grasp_reach, reach_map};
-use crate::scene_cmd::{CellArg, SceneCmdError};
 use crate::scene_gen;
 
 /// Arguments of `twinarm reach`.

@@ -4,12 +4,11 @@
 use std::path::PathBuf;
 
 use serde::Serialize;
-use twinarm_shared::{CellSpec, PAPER_CELL};
 
-use crate::cell_file::{self, CellFileError};
+use crate::cli::cell_arg::{CellArg, SceneCmdError};
 use crate::cli::{CmdError, Output};
-use crate::scene_file::{self, SceneFileError};
-use crate::scene_gen::{self, GenerateError, SceneMode};
+use crate::scene_file;
+use crate::scene_gen::{self, SceneMode};
 
 /// The `scene` subcommands.
 #[derive(Debug, clap::Subcommand)]
@@ -19,24 +18,6 @@ pub(crate) enum SceneCommand {
     Generate(GenerateArgs),
     /// Validate a scene file against the cell; prints a JSON summary
     Check(CheckArgs),
-}
-
-/// The cell option shared by the scene commands.
-#[derive(Debug, clap::Args)]
-pub(crate) struct CellArg {
-    /// Cell file (TOML, the format of assets/cell/paper.toml). Default: the
-    /// built-in paper cell (twinarm_shared::PAPER_CELL, equal to that file)
-    #[arg(long, value_name = "FILE")]
-    cell: Option<PathBuf>,
-}
-
-impl CellArg {
-    pub(crate) fn load(&self) -> Result<CellSpec, CellFileError> {
-        match &self.cell {
-            Some(path) => cell_file::load(path),
-            None => Ok(PAPER_CELL),
-        }
-    }
 }
 
 /// Arguments of `twinarm scene generate`.
@@ -61,25 +42,6 @@ pub(crate) struct CheckArgs {
     file: PathBuf,
     #[command(flatten)]
     cell: CellArg,
-}
-
-/// Why a scene command failed; all of it is bad input (exit 2).
-#[derive(Debug, thiserror::Error)]
-pub(crate) enum SceneCmdError {
-    /// The `--cell` file is refused.
-    #[error(transparent)]
-    Cell(#[from] CellFileError),
-    /// The scene file is refused.
-    #[error(transparent)]
-    SceneFile(#[from] SceneFileError),
-    /// No scene can be generated for this cell.
-    #[error("scene generate --seed {seed}: {source}")]
-    Generate {
-        /// The `--seed`.
-        seed: u64,
-        /// Why.
-        source: GenerateError,
-    },
 }
 
 /// What `twinarm scene check` prints.
