@@ -1,7 +1,8 @@
 //! The UI's request handling without a browser: a session on the in-process
 //! JAKA emulator answers scene, plan, execute, state and replay requests;
 //! bad requests are refused with the reason and change nothing; a plan is
-//! executed through the JAKA client and the emulator ends where the plan does.
+//! executed through `twinarm-rt` and the gripper link, and the emulator ends
+//! where the plan does.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use core::time::Duration;
@@ -9,15 +10,35 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use serde_json::{Value, json};
+use twinarm_host::gripper::{CTEK_MAP, SimGripper};
+use twinarm_host::run::arm::{Arm, JAKA_STATUS_PORT, RobotArg};
 use twinarm_host::scene_gen::{self, SceneMode};
-use twinarm_host::ui::executor::ExecConfig;
-use twinarm_host::ui::robot_link::{RobotArg, RobotLink};
-use twinarm_host::ui::session::{App, SessionConfig};
+use twinarm_host::ui::session::{App, ExecSettings, SessionConfig};
 use twinarm_shared::{JAKA_ZU3, PAPER_CELL};
+
+/// Executions through `twinarm-rt` (`TWINARM_RT_BIN`, else beside the test
+/// binary) and the gripper emulator (it lives as long as the test process).
+fn exec(velocity_scale: f32) -> ExecSettings {
+    let gripper = SimGripper::spawn(CTEK_MAP, PAPER_CELL.gripper.max_opening_m).unwrap();
+    gripper.set_cube_width_m(Some(PAPER_CELL.cube_size_m[0]));
+    let gripper_port = gripper.client_path().to_string();
+    Box::leak(Box::new(gripper));
+    let core_bin = twinarm_host::run::locate(None).map_err(|e| e.to_string());
+    assert!(
+        core_bin.is_ok(),
+        "twinarm-rt: {core_bin:?} (build it: cargo build -p twinarm-rt-core --features runtime)"
+    );
+    ExecSettings {
+        core_bin,
+        gripper_port,
+        period_ms: 8,
+        velocity_scale,
+    }
+}
 
 fn app() -> Arc<App> {
     let scene = scene_gen::generate(&PAPER_CELL, 1, SceneMode::Paper).unwrap();
-    let link = RobotLink::connect(&RobotArg::Sim, &JAKA_ZU3).unwrap();
+    let link = Arm::connect(&RobotArg::Sim, &JAKA_ZU3, JAKA_STATUS_PORT).unwrap();
     App::new(
         SessionConfig {
             model: JAKA_ZU3,
@@ -27,10 +48,7 @@ fn app() -> Arc<App> {
             rl: Err("not loaded in this test".into()),
             record_path: None,
             policy_path: "none".into(),
-            exec: ExecConfig {
-                velocity_scale: 0.5,
-                ..ExecConfig::default()
-            },
+            exec: exec(0.5),
             cameras: json!([]),
             data_dir: twinarm_host::ui::access::DataDir::new(std::path::Path::new("/")).unwrap(),
         },
@@ -174,7 +192,7 @@ fn a_stop_request_ends_the_motion_with_a_recorded_fault_and_the_arm_standing() {
     let r = ask(&app, json!({"id": 5, "type": "replay"}));
     let task = &r["recording"]["tasks"][0];
     let faults = task["faults"].to_string();
-    assert!(faults.contains("stop requested"), "{faults}");
+    assert!(faults.contains("stopped by the operator"), "{faults}");
     // not placed: the cube is still on the table, and the plan is gone
     assert!(
         app.scene_message()["scene"]["cubes"]
@@ -208,7 +226,7 @@ fn a_controller_at_a_tcp_address_is_driven_the_same_way() {
     let mut config = SimControllerConfig::loopback(0, 0);
     config.start = twinarm_host::planner::HOME;
     let sim = SimController::spawn(config).unwrap();
-    let link = RobotLink::connect(&RobotArg::Tcp(sim.command_addr()), &JAKA_ZU3).unwrap();
+    let link = Arm::connect(&RobotArg::Tcp(sim.command_addr()), &JAKA_ZU3, sim.status_addr().port()).unwrap();
     assert!(!link.is_sim());
     let scene = scene_gen::generate(&PAPER_CELL, 1, SceneMode::Paper).unwrap();
     let app = App::new(
@@ -220,10 +238,7 @@ fn a_controller_at_a_tcp_address_is_driven_the_same_way() {
             rl: Err("not loaded in this test".into()),
             record_path: None,
             policy_path: "none".into(),
-            exec: ExecConfig {
-                velocity_scale: 0.5,
-                ..ExecConfig::default()
-            },
+            exec: exec(0.5),
             cameras: json!([]),
             data_dir: twinarm_host::ui::access::DataDir::new(std::path::Path::new("/")).unwrap(),
         },
@@ -250,8 +265,18 @@ fn a_controller_at_a_tcp_address_is_driven_the_same_way() {
 
 #[test]
 fn an_rl_plan_is_answered_with_its_path_or_its_own_error_and_only_a_certified_one_executes() {
+    // as the server's threads: an rl plan's values need a deep stack in a debug build
+    std::thread::Builder::new()
+        .stack_size(twinarm_host::ui::STACK_BYTES)
+        .spawn(rl_plan_case)
+        .unwrap()
+        .join()
+        .unwrap();
+}
+
+fn rl_plan_case() {
     let scene = scene_gen::generate(&PAPER_CELL, 1, SceneMode::Paper).unwrap();
-    let link = RobotLink::connect(&RobotArg::Sim, &JAKA_ZU3).unwrap();
+    let link = Arm::connect(&RobotArg::Sim, &JAKA_ZU3, JAKA_STATUS_PORT).unwrap();
     let rl = twinarm_host::ui::load_rl(&JAKA_ZU3, &PAPER_CELL);
     assert!(rl.is_ok(), "the shipped rl policies load: {:?}", rl.as_ref().err());
     let app = App::new(
@@ -263,7 +288,7 @@ fn an_rl_plan_is_answered_with_its_path_or_its_own_error_and_only_a_certified_on
             rl,
             record_path: None,
             policy_path: "none".into(),
-            exec: ExecConfig::default(),
+            exec: exec(0.3),
             cameras: json!([]),
             data_dir: twinarm_host::ui::access::DataDir::new(std::path::Path::new("/")).unwrap(),
         },

@@ -8,6 +8,8 @@
 
 use core::time::Duration;
 use std::process::{Command, Stdio};
+use std::sync::Arc;
+use std::sync::mpsc::{SyncSender, sync_channel};
 use std::time::Instant;
 
 use iceoryx2::prelude::*;
@@ -18,7 +20,7 @@ use twinarm_host::planner::{HOME, IkMethod, TaskGeometry};
 use twinarm_host::planner::{Screening, screen};
 use twinarm_host::run::bounds::following_error_bound_rad;
 use twinarm_host::run::thread_priority::{EMULATOR_PRIORITY, spawn_realtime};
-use twinarm_host::run::{Executor, ExecutorConfig, RobotAddrs, RunError, TaskInput};
+use twinarm_host::run::{Executor, ExecutorConfig, LiveStep, RobotAddrs, RunError, StopHandle, TaskInput};
 use twinarm_host::scene_gen::{self, SceneMode};
 use twinarm_host::twin::{Twin, TwinConfig};
 use twinarm_rt_core::{Controller, ControllerConfig};
@@ -58,6 +60,11 @@ struct Rig {
 }
 
 fn rig(name: &str) -> Rig {
+    rig_with(name, None, None)
+}
+
+/// A rig whose executor takes the operator's `stop` and sends its steps to `live`.
+fn rig_with(name: &str, stop: Option<Arc<StopHandle>>, live: Option<SyncSender<LiveStep>>) -> Rig {
     let mut config = SimControllerConfig::loopback(0, 0);
     config.start = HOME;
     // as `twinarm run` starts them: the emulators' threads real-time where permitted
@@ -84,6 +91,9 @@ fn rig(name: &str) -> Rig {
         core_timeout: Duration::from_millis(200),
         following_error_rad: Some(following_error_bound_rad(&JAKA_ZU3, 8)),
         open_to_m: TaskGeometry::for_cell(&PAPER_CELL).approach_opening_m,
+        velocity_scale: None,
+        stop,
+        live,
     })
     .unwrap();
     Rig {
@@ -146,6 +156,46 @@ fn assert_no_shared_memory_left() {
     let node = NodeBuilder::new().create::<ipc::Service>().unwrap();
     assert_eq!(dead_nodes(), 0, "shared memory of a dead node is left behind");
     drop(node);
+}
+
+#[test]
+fn an_operator_stop_mid_motion_reaches_the_core_which_stops_the_arm_and_live_steps_flow() {
+    let _serial = serial();
+    let stop = Arc::new(StopHandle::new());
+    let (tx, rx) = sync_channel(1 << 16);
+    let mut rig = rig_with("operator_stop", Some(Arc::clone(&stop)), Some(tx));
+    stop.arm();
+    let asked = Arc::clone(&stop);
+    let e = fault_mid_motion(&mut rig, move |_, _| asked.request(Instant::now()));
+    assert!(matches!(e, RunError::OperatorStop { .. }), "{e}");
+    assert!(e.to_string().contains("stopped by the operator"), "{e}");
+    assert!(stop.latency_us().is_some(), "the relay never saw the stop");
+    assert_stopped(&rig.controller);
+    assert!(
+        moved(&rig.controller.joints()),
+        "the arm went back home instead of standing where it stopped"
+    );
+    let steps: Vec<LiveStep> = rx.try_iter().collect();
+    assert!(steps.len() > 10, "{} live steps", steps.len());
+    assert!(steps.iter().any(|s| s.state == CoreState::Running));
+    assert!(
+        steps
+            .iter()
+            .any(|s| s.state == CoreState::Stopping || s.state == CoreState::Faulted),
+        "no live step shows the core stopping"
+    );
+    assert!(
+        steps
+            .windows(2)
+            .all(|w| w[0].t_s <= w[1].t_s && w[0].plan_id == w[1].plan_id)
+    );
+    let last = steps.last().unwrap();
+    assert!(
+        last.points_total > 0 && last.points_done < last.points_total,
+        "{last:?}"
+    );
+    drop(rig);
+    assert_no_shared_memory_left();
 }
 
 #[test]

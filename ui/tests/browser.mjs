@@ -355,6 +355,19 @@ try {
     assert(v.c.placed === 1, `the placed cube is not drawn on the target: ${JSON.stringify(v.c)}`);
     assert(/^done \((\d+) \/ \1 points\)$/.test(v.progress), `progress at the end: "${v.progress}"`);
     assert(v.pj > 10 && v.pe === v.pj, `the plots have ${v.pj} / ${v.pe} samples`);
+
+    // the one executor: twinarm-rt ran the certified trajectory (its digest), the gripper link the fingers
+    const done = await page.evaluate(() => window.twinarm.lastDone());
+    assert(done.executed_by === 'twinarm-rt' && done.digest && done.digest === done.certified_digest,
+      `executed by ${done.executed_by}, digest ${done.digest}, certified ${done.certified_digest}`);
+    const rec = await page.evaluate(async () => (await window.twinarm.request('replay')).recording);
+    const task = rec.tasks.find((t) => t.executed && t.executed.length > 0);
+    assert(task, 'the recording has no executed task');
+    const closes = task.gripper_events.filter((g) => g.command === 'close');
+    // the gripper emulator reports the fingers stopped on the 30 mm cube, holding it (a timer knows neither)
+    assert(closes.length === 1 && closes[0].object_held === true && Math.abs(closes[0].opening_m - 0.03) < 2e-3 && closes[0].done_t_s > closes[0].t_s,
+      `gripper events ${JSON.stringify(task.gripper_events)}`);
+    console.log(`     executed by twinarm-rt: digest ${done.digest} = certified; gripper link ${done.gripper_link}: close held the cube at ${(closes[0].opening_m * 1e3).toFixed(1)} mm after ${(closes[0].done_t_s - closes[0].t_s).toFixed(2)} s`);
   });
 
   // a certified plan of the live cell (ik, the first cube that certifies from where the arm stands)

@@ -251,6 +251,9 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
         core_timeout: Duration::from_millis(200),
         following_error_rad: Some(following_error_bound_rad(model, args.period_ms)),
         open_to_m: TaskGeometry::for_cell(&cell).approach_opening_m,
+        velocity_scale: None,
+        stop: None,
+        live: None,
     };
     let mut executor = Executor::start(&exec_config).map_err(|e| CmdError::Link(e.to_string()))?;
     let executions: RefCell<Vec<TaskExecution>> = RefCell::new(Vec::new());

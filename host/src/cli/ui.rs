@@ -10,11 +10,11 @@ use twinarm_shared::RobotModel;
 
 use crate::cli::cell_arg::{CellArg, SceneCmdError};
 use crate::cli::{CmdError, Output};
+use crate::gripper::{CTEK_MAP, SimGripper};
 use crate::input::InputError;
+use crate::run::arm::{Arm, JAKA_STATUS_PORT, RobotArg};
 use crate::scene_gen::{self, SceneMode};
-use crate::ui::executor::ExecConfig;
-use crate::ui::robot_link::{RobotArg, RobotLink};
-use crate::ui::session::{App, SessionConfig};
+use crate::ui::session::{App, ExecSettings, SessionConfig};
 use crate::ui::{STACK_BYTES, access, camera_cones, load_adaptive, load_rl, page, server};
 
 /// Arguments of `twinarm ui`.
@@ -48,6 +48,15 @@ pub(crate) struct UiArgs {
     /// Fraction of the joint velocity limits executions move with, (0, 1]
     #[arg(long, default_value_t = 0.3)]
     velocity_scale: f32,
+    /// The gripper: `sim` (its Modbus RTU emulator on a pseudo-terminal, started in this process) or a serial device
+    #[arg(long, value_name = "sim|DEVICE", default_value = "sim")]
+    gripper: String,
+    /// The `twinarm-rt` binary executions run through (default: TWINARM_RT_BIN, else beside this binary)
+    #[arg(long, value_name = "FILE")]
+    rt_bin: Option<PathBuf>,
+    /// The controller's status port, for `tcp://` (the JAKA status stream)
+    #[arg(long, value_name = "PORT", default_value_t = JAKA_STATUS_PORT)]
+    status_port: u16,
     #[command(flatten)]
     cell: CellArg,
 }
@@ -122,10 +131,34 @@ pub(crate) fn run(args: &UiArgs, robot_link: Option<&str>, model: &RobotModel) -
     if let Err(e) = &rl {
         eprintln!("ui: the rl method is not available: {e}");
     }
-    let link = RobotLink::connect(&arm, model).map_err(|e| CmdError::Link(format!("{flag} {text}: {e}")))?;
-    let exec = ExecConfig {
+    // iceoryx2's own warnings (e.g. "no config file") only on request: IOX2_LOG_LEVEL=warn
+    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
+    let core_bin = crate::run::locate(args.rt_bin.as_deref()).map_err(|e| e.to_string());
+    match (&core_bin, &args.rt_bin) {
+        (Err(e), Some(_)) => return Err(InputError::new("--rt-bin", e.clone()).into()),
+        (Err(e), None) => eprintln!("ui: executions are not available: {e}"),
+        _ => {}
+    }
+    let link =
+        Arm::connect(&arm, model, args.status_port).map_err(|e| CmdError::Link(format!("{flag} {text}: {e}")))?;
+    // the gripper emulator lives as long as the server
+    let mut _sim_gripper = None;
+    let gripper_port = if args.gripper == "sim" {
+        let sim = SimGripper::spawn(CTEK_MAP, cell.gripper.max_opening_m)
+            .map_err(|e| CmdError::Link(format!("gripper emulator: {e}")))?;
+        // the cube between the fingers whenever they close
+        sim.set_cube_width_m(Some(cell.cube_size_m[0]));
+        let p = sim.client_path().to_string();
+        _sim_gripper = Some(sim);
+        p
+    } else {
+        args.gripper.clone()
+    };
+    let exec = ExecSettings {
+        core_bin,
+        gripper_port,
+        period_ms: 8,
         velocity_scale: args.velocity_scale,
-        ..ExecConfig::default()
     };
     let app = App::new(
         SessionConfig {

@@ -141,6 +141,13 @@ pub enum RunError {
         /// The grip state.
         state: String,
     },
+    /// The operator stopped the motion: the core decelerated along its path
+    /// and the robot stands.
+    #[error("plan {plan_id}: stopped by the operator")]
+    OperatorStop {
+        /// The plan that was running.
+        plan_id: u32,
+    },
     /// The relay thread ended unexpectedly.
     #[error("the relay thread ended: {0}")]
     RelayGone(String),

@@ -5,7 +5,8 @@
 
 use core::time::Duration;
 use std::path::PathBuf;
-use std::sync::mpsc::{self, Receiver, Sender};
+use std::sync::Arc;
+use std::sync::mpsc::{self, Receiver, Sender, SyncSender};
 use std::thread::JoinHandle;
 use std::time::Instant;
 
@@ -16,8 +17,9 @@ use super::core_process::{CoreProcess, CoreReport};
 use super::deviation::max_deviation_rad;
 use super::error::RunError;
 use super::gripper_worker::{GripperLog, GripperLogEntry, GripperWorker, take_log};
-use super::relay::{Executed, Relay, RelayStats, Request, TaskExecution};
+use super::relay::{Executed, LiveStep, Relay, RelayStats, Request, TaskExecution};
 use super::robot_link::{RobotAddrs, RobotLink};
+use super::stop::StopHandle;
 use super::task_input::TaskInput;
 use crate::gripper::{Gripper, GripperConfig};
 use crate::record::GripperEvent;
@@ -50,6 +52,14 @@ pub struct ExecutorConfig {
     /// certified the plans with (the planner's `TaskGeometry::approach_opening_m`),
     /// not the gripper's full stroke.
     pub open_to_m: f32,
+    /// The fraction of the joint velocity limits the core runs plans at
+    /// (`None`: the controller's default).
+    pub velocity_scale: Option<f32>,
+    /// The operator's stop (`None`: none but the faults').
+    pub stop: Option<Arc<StopHandle>>,
+    /// Where every core step of a running task goes, for a live view
+    /// (`None`: nowhere). A full channel drops steps; the relay never waits.
+    pub live: Option<SyncSender<LiveStep>>,
 }
 
 /// The whole run's measurements.
@@ -114,10 +124,14 @@ impl Executor {
     /// pose) and the gripper (initialised, opened), and starts the relay.
     pub fn start(config: &ExecutorConfig) -> Result<Self, RunError> {
         let bound = config.following_error_rad.map(|r| r.to_string());
-        let extra: Vec<&str> = bound
-            .as_deref()
-            .map(|b| vec!["--following-error-rad", b])
-            .unwrap_or_default();
+        let scale = config.velocity_scale.map(|s| s.to_string());
+        let mut extra: Vec<&str> = Vec::new();
+        if let Some(b) = bound.as_deref() {
+            extra.extend(["--following-error-rad", b]);
+        }
+        if let Some(s) = scale.as_deref() {
+            extra.extend(["--velocity-scale", s]);
+        }
         let core = CoreProcess::spawn(&config.core_bin, &config.service_prefix, config.period_ms, &extra)?;
         let (req_tx, req_rx) = mpsc::channel::<Request>();
         let (res_tx, res_rx) = mpsc::channel::<Result<Executed, RunError>>();
@@ -158,6 +172,8 @@ impl Executor {
                         core_timeout: c.core_timeout,
                         start_timeout: Duration::from_secs(10),
                         stats_after_fault: stats_slot,
+                        stop: c.stop.clone(),
+                        live: c.live.clone(),
                     })
                 };
                 match setup() {

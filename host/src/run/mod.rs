@@ -15,6 +15,7 @@
 //! Any fault (the core's, a link's, a lost core, a refused plan) ends in a
 //! controlled stop and a [`RunError`] that names what failed.
 
+pub mod arm;
 pub mod bounds;
 pub mod core_link;
 pub mod core_process;
@@ -25,12 +26,14 @@ pub mod gripper_worker;
 pub mod relay;
 pub mod return_move;
 pub mod robot_link;
+pub mod stop;
 pub mod task_input;
 pub mod thread_priority;
 
 pub use core_process::{CoreProcess, CoreReport, locate};
 pub use error::RunError;
 pub use executor::{Executor, ExecutorConfig, RunStats};
-pub use relay::{RelayStats, TaskExecution};
+pub use relay::{LiveStep, RelayStats, TaskExecution};
 pub use robot_link::RobotAddrs;
+pub use stop::StopHandle;
 pub use task_input::TaskInput;

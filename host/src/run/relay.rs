@@ -8,7 +8,8 @@
 
 use core::time::Duration;
 use std::collections::VecDeque;
-use std::sync::mpsc::{Receiver, Sender, TryRecvError};
+use std::sync::Arc;
+use std::sync::mpsc::{Receiver, Sender, SyncSender, TryRecvError};
 use std::time::Instant;
 
 use twinarm_shared::ipc::{
@@ -20,7 +21,33 @@ use super::core_link::CoreLink;
 use super::error::RunError;
 use super::gripper_worker::GripperWorker;
 use super::robot_link::RobotLink;
+use super::stop::StopHandle;
 use crate::record::GripperEvent;
+
+/// One core step of a running task as the relay answered it, for a live view.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LiveStep {
+    /// The plan.
+    pub plan_id: u32,
+    /// Seconds since the plan was sent.
+    pub t_s: f64,
+    /// The core's setpoint, sent with `servo_j`.
+    pub setpoint: JointVector,
+    /// The last measured joints.
+    pub measured: JointVector,
+    /// The core's state.
+    pub state: CoreState,
+    /// Trajectory points done.
+    pub points_done: u32,
+    /// Trajectory points of the plan.
+    pub points_total: u32,
+    /// The segment being executed.
+    pub segment: u16,
+    /// The gripper command in force.
+    pub gripper: GripperCommand,
+    /// The finger gap the gripper last reported, metres (none before its first command ends).
+    pub opening_m: Option<f32>,
+}
 
 /// What the executor asks of the relay.
 #[derive(Debug)]
@@ -107,6 +134,11 @@ pub(crate) struct Relay {
     pub(crate) start_timeout: Duration,
     /// Where the relay leaves its measurements when it ends on an error.
     pub(crate) stats_after_fault: std::sync::Arc<std::sync::Mutex<Option<RelayStats>>>,
+    /// The operator's stop, polled on every core step of a running task.
+    pub(crate) stop: Option<Arc<StopHandle>>,
+    /// Every core step of a running task, for a live view; never waited on
+    /// (a full channel drops the step).
+    pub(crate) live: Option<SyncSender<LiveStep>>,
 }
 
 struct Running {
@@ -130,6 +162,10 @@ struct Loop {
     stats: RelayStats,
     /// The core has taken a robot state and runs its controller.
     core_ready: bool,
+    /// The operator's stop was seen and sent to the core, for this plan.
+    stop_sent_for: Option<u32>,
+    /// The finger gap the gripper last reported, metres.
+    opening_m: Option<f32>,
 }
 
 fn is_waiting(m: &CoreToHost) -> bool {
@@ -156,6 +192,8 @@ impl Relay {
             sent: VecDeque::new(),
             stats: RelayStats::default(),
             core_ready: false,
+            stop_sent_for: None,
+            opening_m: None,
         };
         let mut running: Option<Running> = None;
         loop {
@@ -277,7 +315,28 @@ impl Relay {
                             setpoint,
                             JointVector::from_rad(l.robot_state.joints_rad),
                         ));
+                        if let Some(live) = &self.live {
+                            let _ = live.try_send(LiveStep {
+                                plan_id: r.id,
+                                t_s: r.sent.elapsed().as_secs_f64(),
+                                setpoint,
+                                measured: JointVector::from_rad(l.robot_state.joints_rad),
+                                state,
+                                points_done: m.points_done,
+                                points_total: m.points_total,
+                                segment: m.segment,
+                                gripper: if m.gripper == 1 {
+                                    GripperCommand::Close
+                                } else {
+                                    GripperCommand::Open
+                                },
+                                opening_m: l.opening_m,
+                            });
+                        }
                         match state {
+                            CoreState::Faulted | CoreState::Stopping if l.stop_sent_for == Some(r.id) => {
+                                return Err(RunError::OperatorStop { plan_id: r.id });
+                            }
                             CoreState::Faulted | CoreState::Stopping => {
                                 return Err(RunError::CoreFault {
                                     plan_id: m.plan_id,
@@ -320,14 +379,25 @@ impl Relay {
             }
         }
         if let Some(r) = self.gripper.poll() {
-            l.robot_state.gripper_done_seq = r?.seq;
+            let done = r?;
+            l.robot_state.gripper_done_seq = done.seq;
+            l.opening_m = Some(done.status.opening_m);
         }
         if stepped {
             let t = Instant::now();
             let q = self.robot.measured()?;
             l.robot_state.joints_rad = q.rad;
             l.robot_state.valid = 1;
-            let seq = self.link.tick(l.robot_state, HostCommand::None)?;
+            // the operator's stop, once per plan, on the first step after it arrived
+            let mut command = HostCommand::None;
+            if let (Some(r), Some(stop)) = (running.as_ref(), &self.stop)
+                && l.stop_sent_for != Some(r.id)
+                && stop.requested()
+            {
+                l.stop_sent_for = Some(r.id);
+                command = HostCommand::Stop;
+            }
+            let seq = self.link.tick(l.robot_state, command)?;
             l.sent.push_back((seq, Instant::now()));
             if l.sent.len() > 64 {
                 l.sent.pop_front();

@@ -2,18 +2,16 @@
 //! page (`ui/web/`, three.js, built with Vite) and a WebSocket JSON API
 //! ([`api`]) on one address: get a scene (file, generated group, perception),
 //! plan a cube with a method, execute the certified plan on the robot (the
-//! JAKA emulator in-process by default, through the real JAKA client, the
-//! controller stepped at the servo period in a host thread, [`executor`]),
-//! replay recordings, run the experiment, read the state.
+//! JAKA emulator in-process by default) through the one executor,
+//! [`crate::run::Executor`]: `twinarm-rt` at the servo period and the
+//! gripper link (its emulator by default); replay recordings, run the
+//! experiment, read the state.
 
 pub mod access;
 pub mod api;
-pub mod executor;
 pub mod page;
-pub mod robot_link;
 pub mod server;
 pub mod session;
-pub mod stop;
 
 use std::path::{Path, PathBuf};
 

@@ -3,26 +3,30 @@
 //! every request. A refused request changes nothing.
 
 use core::ops::ControlFlow;
-use core::sync::atomic::{AtomicBool, Ordering};
+use core::sync::atomic::{AtomicBool, AtomicU32, Ordering};
+use core::time::Duration;
 use std::path::{Path, PathBuf};
+use std::sync::mpsc::sync_channel;
 use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 use std::time::Instant;
 
 use serde_json::{Value, json};
 use tokio::sync::broadcast;
-use twinarm_shared::{CellSpec, GripperCommand, JointVector, Plan, RobotModel, Scene, SceneSnapshot};
+use twinarm_shared::{CellSpec, GripperCommand, JointVector, Plan, RobotModel, Scene};
 
 use super::access::{DataDir, without_contents};
 use super::api::{self, Request, SceneSource};
-use super::executor::{self, ExecConfig, LiveState};
-use super::robot_link::RobotLink;
-use super::stop::StopHandle;
 use crate::experiment::perceived::CameraPerception;
 use crate::experiment::{self, ExperimentConfig, MethodName, Planner, Summary};
 use crate::methods::{AdaptiveMethod, RlMethod};
 use crate::planner::{IkMethod, TaskGeometry};
 use crate::planner::{Screening, screen};
-use crate::record::{ExecutedSample, RecordedScreening, Recorder, Recording, TaskMetrics, default_path};
+use crate::record::{
+    ExecutedSample, GripperEvent, RecordedFault, RecordedScreening, Recorder, Recording, TaskMetrics, default_path,
+};
+use crate::run::arm::Arm;
+use crate::run::bounds::following_error_bound_rad;
+use crate::run::{Executor, ExecutorConfig, LiveStep, RunError, StopHandle, TaskExecution, TaskInput};
 use crate::scene_gen::{self, SceneMode};
 use crate::twin::{Twin, TwinConfig};
 
@@ -34,6 +38,24 @@ struct LastPlan {
     certified: bool,
     cube: u8,
     task: usize,
+    /// What the executor runs (certified plans only), or why it cannot.
+    input: Result<Box<TaskInput>, String>,
+}
+
+/// Executions this process started (each names its own iceoryx2 services).
+static EXECUTIONS: AtomicU32 = AtomicU32::new(0);
+
+/// How the page's executions run (through `twinarm-rt`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ExecSettings {
+    /// The `twinarm-rt` binary, or why it was not found.
+    pub core_bin: Result<PathBuf, String>,
+    /// The gripper's serial device (the emulator's, by default).
+    pub gripper_port: String,
+    /// The core's servo period, milliseconds (the JAKA servo tick is 8).
+    pub period_ms: u32,
+    /// Fraction of the joint velocity limits executions move with, (0, 1].
+    pub velocity_scale: f32,
 }
 
 /// The policy planner a plan request names.
@@ -66,18 +88,20 @@ pub struct App {
     ik: IkMethod,
     adaptive: Result<AdaptiveMethod, String>,
     rl: Result<RlMethod, String>,
-    link: Arc<RobotLink>,
+    link: Arc<Arm>,
     inner: Mutex<Inner>,
     executing: AtomicBool,
     experimenting: AtomicBool,
-    stop: StopHandle,
+    stop: Arc<StopHandle>,
+    /// The last core step of the motion running (the page's state meanwhile).
+    live: Mutex<Option<LiveStep>>,
     // plans, scene loads and replays one at a time (a plan is for the scene it was asked in)
     work: Mutex<()>,
     data_dir: DataDir,
     events: broadcast::Sender<String>,
     record_path: Option<PathBuf>,
     policy_path: PathBuf,
-    exec: ExecConfig,
+    exec: ExecSettings,
     info: Value,
 }
 
@@ -103,7 +127,7 @@ pub struct SessionConfig {
     /// The adaptive method's approach policy.
     pub policy_path: PathBuf,
     /// Execution settings.
-    pub exec: ExecConfig,
+    pub exec: ExecSettings,
     /// The cameras' view cones (for the page).
     pub cameras: Value,
     /// The only directory scene and recording files are read from.
@@ -112,7 +136,7 @@ pub struct SessionConfig {
 
 impl App {
     /// A session driving `link`.
-    pub fn new(config: SessionConfig, link: RobotLink) -> Result<Arc<Self>, String> {
+    pub fn new(config: SessionConfig, link: Arm) -> Result<Arc<Self>, String> {
         let SessionConfig {
             model,
             cell,
@@ -121,14 +145,12 @@ impl App {
             rl,
             record_path,
             policy_path,
-            mut exec,
+            exec,
             cameras,
             data_dir,
         } = config;
         let ik = IkMethod::new(&model, &cell).map_err(|e| format!("robot model: {e}"))?;
         let geometry = *ik.geometry();
-        exec.open_m = geometry.approach_opening_m;
-        exec.closed_m = cell.cube_size_m[0];
         let recorder = Recorder::new("ui", &model, &cell).map_err(|e| format!("robot model: {e}"))?;
         let (events, _) = broadcast::channel(1024);
         let info = json!({
@@ -138,14 +160,15 @@ impl App {
             "cameras": cameras,
             "link": link.name(),
             "sim": link.is_sim(),
-            "gripper": "simulated (no gripper link in the UI)",
+            "gripper": exec.gripper_port,
+            "core": exec.core_bin.as_ref().map_or_else(|e| format!("not available: {e}"), |p| p.display().to_string()),
             "methods": {
                 "ik": null,
                 "adaptive": adaptive.as_ref().err(),
                 "rl": rl.as_ref().err(),
             },
             "approach_opening_m": geometry.approach_opening_m,
-            "period_s": exec.period_s,
+            "period_s": f64::from(exec.period_ms) * 1e-3,
             "data_dir": data_dir.root(),
         });
         Ok(Arc::new(Self {
@@ -166,7 +189,8 @@ impl App {
             }),
             executing: AtomicBool::new(false),
             experimenting: AtomicBool::new(false),
-            stop: StopHandle::new(),
+            stop: Arc::new(StopHandle::new()),
+            live: Mutex::new(None),
             work: Mutex::new(()),
             data_dir,
             events,
@@ -252,7 +276,7 @@ impl App {
         }
     }
 
-    fn live_state(&self, s: &LiveState, tcp_m: [f32; 3]) -> Value {
+    fn live_state(&self, s: &LiveStep, tcp_m: [f32; 3]) -> Value {
         json!({
             "type": "state",
             "executing": true,
@@ -265,7 +289,7 @@ impl App {
             "points_total": s.points_total,
             "segment": s.segment,
             "gripper": match s.gripper { GripperCommand::Open => "open", GripperCommand::Close => "close" },
-            "opening_m": s.opening_m,
+            "opening_m": s.opening_m.unwrap_or(self.geometry.approach_opening_m),
         })
     }
 
@@ -358,8 +382,11 @@ impl App {
             }
             Request::State => {
                 if self.executing() {
-                    let q = self.link.measured().map_err(|e| format!("robot link: {e}"))?;
-                    return Ok(self.idle_state(&q));
+                    // the executor holds the link: the joints of its last step
+                    let live = *self.live.lock().unwrap_or_else(PoisonError::into_inner);
+                    return live
+                        .map(|s| self.idle_state(&s.measured))
+                        .ok_or_else(|| "a motion is starting: no joints yet".to_string());
                 }
                 self.state()
             }
@@ -488,6 +515,13 @@ impl App {
                     inner.recorder.add_ik_collision(task, &self.ik, &scene, cube, &start);
                 }
                 let last_point = planned.trajectory.last().map_or(start, |p| p.joints);
+                let input = if certified {
+                    TaskInput::new(&self.cell, &scene, &planned)
+                        .map(Box::new)
+                        .map_err(|e| e.to_string())
+                } else {
+                    Err("the plan is not certified collision-free: it is never executed".into())
+                };
                 (
                     task,
                     Some(LastPlan {
@@ -496,6 +530,7 @@ impl App {
                         certified,
                         cube,
                         task,
+                        input,
                     }),
                 )
             }
@@ -534,18 +569,8 @@ impl App {
         }
     }
 
-    fn snapshot(&self, scene: &Scene, cube: u8) -> SceneSnapshot {
-        let missing = twinarm_shared::Cube {
-            id: cube,
-            xy_m: [0.0; 2],
-            yaw_rad: 0.0,
-        };
-        let c = scene.cube(cube).copied().unwrap_or(missing);
-        SceneSnapshot::for_cube(&self.cell, scene, &c, self.geometry.grasp_z_m)
-    }
-
     fn execute(self: &Arc<Self>) -> Result<Value, String> {
-        let (last, snapshot) = {
+        let last = {
             let inner = lock(&self.inner);
             let Some(last) = inner.last_plan.clone() else {
                 return Err("nothing to execute: plan a cube first".into());
@@ -553,9 +578,14 @@ impl App {
             if !last.certified {
                 return Err("the last plan is not certified collision-free: it is never executed".into());
             }
-            let snapshot = self.snapshot(&inner.scene, last.cube);
-            (last, snapshot)
+            if let Err(e) = &last.input {
+                return Err(format!("the last plan cannot be executed: {e}"));
+            }
+            last
         };
+        if let Err(e) = &self.exec.core_bin {
+            return Err(format!("no executor: {e}"));
+        }
         if self
             .executing
             .compare_exchange(false, true, Ordering::SeqCst, Ordering::SeqCst)
@@ -564,11 +594,12 @@ impl App {
             return Err("a motion is running: wait for it to end (or stop it)".into());
         }
         self.stop.arm();
+        *self.live.lock().unwrap_or_else(PoisonError::into_inner) = None;
         let app = Arc::clone(self);
         let spawned = std::thread::Builder::new()
             .name("ui-execute".into())
             .stack_size(super::STACK_BYTES)
-            .spawn(move || app.run_execution(&last, &snapshot));
+            .spawn(move || app.run_execution(&last));
         if let Err(e) = spawned {
             self.executing.store(false, Ordering::SeqCst);
             return Err(format!("cannot start the execution thread: {e}"));
@@ -576,40 +607,125 @@ impl App {
         Ok(json!({"started": true}))
     }
 
-    fn run_execution(&self, last: &LastPlan, snapshot: &SceneSnapshot) {
+    /// The executor of one motion: `twinarm-rt` started for it, the arm's
+    /// connection handed over, the gripper link opened.
+    fn executor_config(
+        &self,
+        start: JointVector,
+        live: std::sync::mpsc::SyncSender<LiveStep>,
+    ) -> Result<ExecutorConfig, String> {
+        let core_bin = self.exec.core_bin.clone().map_err(|e| format!("no executor: {e}"))?;
+        let n = EXECUTIONS.fetch_add(1, Ordering::SeqCst);
+        Ok(ExecutorConfig {
+            model: self.model,
+            robot: self.link.addrs(),
+            gripper_port: self.exec.gripper_port.clone(),
+            core_bin,
+            period_ms: self.exec.period_ms,
+            service_prefix: format!("twinarm_ui_{}_{n}", std::process::id()),
+            home: start,
+            core_timeout: Duration::from_millis(200),
+            following_error_rad: Some(following_error_bound_rad(&self.model, self.exec.period_ms)),
+            open_to_m: self.geometry.approach_opening_m,
+            velocity_scale: Some(self.exec.velocity_scale),
+            stop: Some(Arc::clone(&self.stop)),
+            live: Some(live),
+        })
+    }
+
+    /// Runs `input` through a new executor; the steps go to the page as they come.
+    fn execute_through_core(&self, input: TaskInput) -> Motion {
         let chain = twinarm_rt_core::Chain::new(&self.model);
-        let mut n = 0_u32;
-        let outcome = executor::execute(
-            &self.link,
-            &self.model,
-            &executor::Job {
-                plan: &last.plan,
-                last_point: &last.last_point,
-                snapshot,
-            },
-            &self.exec,
-            &self.stop,
-            |s| {
-                n += 1;
-                if n % 4 == 1 || s.state != twinarm_rt_core::State::Running {
-                    let tcp = chain.as_ref().map_or([0.0; 3], |c| {
-                        let t = c.tcp(&s.measured).t;
-                        [t.x, t.y, t.z]
+        let (tx, rx) = sync_channel::<LiveStep>(1 << 14);
+        let config = match self.executor_config(input.plan.start, tx) {
+            Ok(c) => c,
+            Err(e) => {
+                return Motion {
+                    result: Err((e, Vec::new())),
+                    gripper_events: Vec::new(),
+                };
+            }
+        };
+        std::thread::scope(move |s| {
+            let view = s.spawn(move || {
+                let mut n = 0_u32;
+                let mut previous = None;
+                // every step, for the record of a motion that ends early
+                let mut seen = Vec::new();
+                for step in rx {
+                    n += 1;
+                    seen.push(ExecutedSample {
+                        t_s: step.t_s,
+                        setpoint: step.setpoint.rad,
+                        measured: step.measured.rad,
                     });
-                    self.push(&self.live_state(s, tcp));
+                    *self.live.lock().unwrap_or_else(PoisonError::into_inner) = Some(step);
+                    if n % 4 == 1 || previous != Some(step.state) {
+                        let tcp = chain.as_ref().map_or([0.0; 3], |c| {
+                            let t = c.tcp(&step.measured).t;
+                            [t.x, t.y, t.z]
+                        });
+                        self.push(&self.live_state(&step, tcp));
+                    }
+                    previous = Some(step.state);
                 }
-            },
-        );
+                seen
+            });
+            // the executor takes the controller's one command connection
+            self.link.release();
+            let (result, gripper_events) = run_motion(&config, input);
+            // the last sender: the live view ends once the relay's copy is gone too
+            drop(config);
+            let seen = view.join().unwrap_or_default();
+            Motion {
+                result: result.map_err(|e| (e, seen)),
+                gripper_events,
+            }
+        })
+    }
+
+    fn run_execution(&self, last: &LastPlan) {
+        let input = match &last.input {
+            Ok(i) => TaskInput::clone(i),
+            Err(e) => {
+                self.executing.store(false, Ordering::SeqCst);
+                self.push(&json!({"type": "error", "error": e}));
+                return;
+            }
+        };
+        let motion = self.execute_through_core(input);
+        // the session takes the connection back (a failure is kept as a link error)
+        let _ = self.link.reconnect();
+        let (samples, completed, digest, fault) = match &motion.result {
+            Ok(done) => (executed_samples(&done.samples), true, Some(done.digest), None),
+            Err((e, samples)) => (samples.clone(), false, None, Some(e.clone())),
+        };
+        let t_end = samples.last().map_or(0.0, |s| s.t_s);
+        let max_following_error_rad = following_error_rad(&samples);
+        let end_error_rad = samples
+            .last()
+            .filter(|_| completed)
+            .map(|s| max_diff(&JointVector::from_rad(s.measured), &last.last_point));
+        let gripper_events = match &motion.result {
+            Ok(done) => done.gripper_events.clone(),
+            Err(_) => motion.gripper_events.clone(),
+        };
+        let faults: Vec<RecordedFault> = fault
+            .iter()
+            .map(|f| RecordedFault {
+                t_s: t_end,
+                fault: f.clone(),
+            })
+            .collect();
         let mut inner = lock(&self.inner);
-        let samples: Vec<ExecutedSample> = outcome.samples.clone();
         if let Some(t) = inner.recorder.task_mut(last.task) {
-            t.executed = samples;
-            t.gripper_events.clone_from(&outcome.gripper);
-            t.faults.clone_from(&outcome.faults);
-            t.metrics.max_following_error_rad = Some(outcome.max_following_error_rad);
-            t.metrics.end_error_rad = outcome.end_error_rad;
+            t.executed.clone_from(&samples);
+            t.gripper_events.clone_from(&gripper_events);
+            t.faults.clone_from(&faults);
+            t.metrics.max_following_error_rad = Some(max_following_error_rad);
+            t.metrics.end_error_rad = end_error_rad;
         }
-        if outcome.completed {
+        if completed {
             // placed and measured: the cube leaves the table (as in the
             // experiment) and stands on the target
             inner.scene.cubes.retain(|c| c.id != last.cube);
@@ -619,18 +735,22 @@ impl App {
         self.save(&inner);
         let scene_msg = self.scene_json(&inner);
         drop(inner);
+        *self.live.lock().unwrap_or_else(PoisonError::into_inner) = None;
         self.executing.store(false, Ordering::SeqCst);
-        let faults: Vec<&str> = outcome.faults.iter().map(|f| f.fault.as_str()).collect();
+        let faults: Vec<&str> = faults.iter().map(|f| f.fault.as_str()).collect();
         self.push(&json!({
             "type": "execution_done",
-            "completed": outcome.completed,
+            "completed": completed,
             "cube": last.cube,
-            "steps": outcome.samples.len(),
-            "duration_s": outcome.samples.last().map_or(0.0, |s| s.t_s),
-            "max_following_error_rad": outcome.max_following_error_rad,
-            "end_error_rad": outcome.end_error_rad,
-            "overruns": outcome.overruns,
-            "gripper_events": outcome.gripper.len(),
+            "steps": samples.len(),
+            "duration_s": t_end,
+            "max_following_error_rad": max_following_error_rad,
+            "end_error_rad": end_error_rad,
+            "gripper_events": gripper_events.len(),
+            "gripper_link": self.exec.gripper_port,
+            "digest": digest.map(|d| format!("{d:#018x}")),
+            "certified_digest": format!("{:#018x}", last.plan.trajectory_digest),
+            "executed_by": "twinarm-rt",
             "faults": faults,
             "stop_latency_us": self.stop.latency_us(),
         }));
@@ -776,5 +896,102 @@ fn check_group(group: u64) -> Result<(), String> {
         Ok(())
     } else {
         Err(format!("group must be 1 to 100000, not {group}"))
+    }
+}
+
+/// One motion through the executor: what it did, or why it ended early
+/// with the steps it made; the gripper events of a failed motion.
+struct Motion {
+    result: Result<TaskExecution, (String, Vec<ExecutedSample>)>,
+    gripper_events: Vec<GripperEvent>,
+}
+
+/// Starts an executor with `config`, runs `input`, and shuts it down; the
+/// gripper events of a motion that failed.
+fn run_motion(config: &ExecutorConfig, input: TaskInput) -> (Result<TaskExecution, String>, Vec<GripperEvent>) {
+    let mut ex = match Executor::start(config) {
+        Ok(ex) => ex,
+        Err(e) => return (Err(format!("execution: {e}")), Vec::new()),
+    };
+    match ex.execute(input) {
+        Ok(done) => match ex.finish() {
+            Ok(_) => (Ok(done), Vec::new()),
+            Err(e) => (Err(format!("execution: after the motion: {e}")), done.gripper_events),
+        },
+        Err(e) => {
+            let events = ex.take_failed_gripper_events();
+            drop(ex.finish_after_fault());
+            let text = match e {
+                RunError::OperatorStop { .. } => e.to_string(),
+                _ => format!("execution: {e}"),
+            };
+            (Err(text), events)
+        }
+    }
+}
+
+fn executed_samples(samples: &[(f64, JointVector, JointVector)]) -> Vec<ExecutedSample> {
+    samples
+        .iter()
+        .map(|(t_s, setpoint, measured)| ExecutedSample {
+            t_s: *t_s,
+            setpoint: setpoint.rad,
+            measured: measured.rad,
+        })
+        .collect()
+}
+
+/// The largest distance of a measured joint from its setpoint. A step's
+/// measurement is the status stream's latest before it (the stream runs at
+/// the servo period on its own clock), so it shows the robot after one of the
+/// two setpoints before: the nearer of the two is its setpoint.
+fn following_error_rad(samples: &[ExecutedSample]) -> f32 {
+    samples
+        .windows(3)
+        .map(|w| {
+            let q = JointVector::from_rad(w[2].measured);
+            let a = max_diff(&q, &JointVector::from_rad(w[1].setpoint));
+            let b = max_diff(&q, &JointVector::from_rad(w[0].setpoint));
+            a.min(b)
+        })
+        .fold(0.0, f32::max)
+}
+
+fn max_diff(a: &JointVector, b: &JointVector) -> f32 {
+    a.rad
+        .iter()
+        .zip(b.rad.iter())
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f32::max)
+}
+
+#[cfg(test)]
+mod following_tests {
+    use super::*;
+
+    fn sample(setpoint: f32, measured: f32) -> ExecutedSample {
+        ExecutedSample {
+            t_s: 0.0,
+            setpoint: [setpoint; 6],
+            measured: [measured; 6],
+        }
+    }
+
+    #[test]
+    fn a_measurement_one_or_two_steps_behind_its_setpoint_is_no_error_and_a_real_lag_is() {
+        // the robot is where the setpoint two steps before sent it
+        let behind: Vec<ExecutedSample> = (0..10)
+            .map(|k| sample(k as f32 * 0.01, (k as f32 - 2.0).max(0.0) * 0.01))
+            .collect();
+        assert!(following_error_rad(&behind) < 1e-6);
+        // five steps behind: 0.03 rad from the nearer of the two
+        let late: Vec<ExecutedSample> = (0..10)
+            .map(|k| sample(k as f32 * 0.01, (k as f32 - 5.0).max(0.0) * 0.01))
+            .collect();
+        assert!(
+            (following_error_rad(&late) - 0.03).abs() < 1e-5,
+            "{}",
+            following_error_rad(&late)
+        );
     }
 }

@@ -14,13 +14,16 @@ pub(crate) struct Args {
     pub(crate) max_steps: Option<u64>,
     /// The controller's following-error bound, radians (default: the controller's own).
     pub(crate) following_error_rad: Option<f32>,
+    /// The fraction of the joint velocity limits plans run at (default: the controller's own).
+    pub(crate) velocity_scale: Option<f32>,
     /// Step once per host message instead of on the clock (IPC round-trip benchmark).
     pub(crate) step_on_message: bool,
 }
 
 const USAGE: &str = "usage: twinarm-rt [--period-ms MS (1..=100, default 8)] [--service-prefix NAME] \
                      [--policy approach|grab|place=FILE]... [--priority 1..=99] [--max-steps N] \
-                     [--following-error-rad R (0 < R <= 0.5)] [--step-on-message]";
+                     [--following-error-rad R (0 < R <= 0.5)] [--velocity-scale S (0 < S <= 1)] \
+                     [--step-on-message]";
 
 impl Args {
     pub(crate) fn parse(mut it: impl Iterator<Item = String>) -> anyhow::Result<Self> {
@@ -31,6 +34,7 @@ impl Args {
             priority: 80,
             max_steps: None,
             following_error_rad: None,
+            velocity_scale: None,
             step_on_message: false,
         };
         while let Some(flag) = it.next() {
@@ -87,6 +91,16 @@ impl Args {
                         bail!("--following-error-rad {v}: must be within (0, 0.5] rad");
                     }
                     a.following_error_rad = Some(r);
+                }
+                "--velocity-scale" => {
+                    let v = value("--velocity-scale")?;
+                    let s: f32 = v
+                        .parse()
+                        .map_err(|_| anyhow!("--velocity-scale {v}: not a number\n{USAGE}"))?;
+                    if !(s > 0.0 && s <= 1.0) {
+                        bail!("--velocity-scale {v}: must be within (0, 1]");
+                    }
+                    a.velocity_scale = Some(s);
                 }
                 "--step-on-message" => a.step_on_message = true,
                 "--help" | "-h" => bail!("{USAGE}"),

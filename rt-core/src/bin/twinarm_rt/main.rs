@@ -75,6 +75,7 @@ fn run() -> anyhow::Result<()> {
     let config = ControllerConfig {
         period_s,
         following_error_rad: args.following_error_rad.unwrap_or(defaults.following_error_rad),
+        velocity_scale: args.velocity_scale.unwrap_or(defaults.velocity_scale),
         ..defaults
     };
     let mut controller: Option<Controller<'_>> = None;

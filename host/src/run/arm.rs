@@ -1,8 +1,11 @@
-//! The robot `twinarm ui` drives: the JAKA emulator started in-process on
-//! loopback (`sim`), or a controller at `tcp://HOST:PORT`; both through the
-//! real JAKA client. A link error is kept with its time (the first one and
-//! the last one); [`RobotLink::reconnect`] opens a new client connection,
-//! and [`RobotLink::retry_due`] paces automatic retries with backoff.
+//! The arm a session drives (the page's): the JAKA emulator started
+//! in-process on loopback (`sim`), or a controller at `tcp://HOST:PORT`;
+//! both through the real JAKA client. Between motions the session reads the
+//! joints through its own client; for a motion it hands the controller's one
+//! command connection to the executor ([`Arm::release`], [`Arm::addrs`]) and
+//! takes it back after ([`Arm::reconnect`]). A link error is kept with its
+//! time (the first one and the last one); [`Arm::retry_due`] paces
+//! automatic retries with backoff.
 
 use core::net::SocketAddr;
 use core::time::Duration;
@@ -12,7 +15,8 @@ use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
 use twinarm_shared::{JointVector, RobotModel};
 
-use crate::jaka::{JakaClient, JakaError, SimController, SimControllerConfig, Timeouts};
+use super::robot_link::RobotAddrs;
+use crate::jaka::{JakaClient, SimController, SimControllerConfig, Timeouts};
 use crate::planner::HOME;
 
 /// Which robot to drive.
@@ -73,19 +77,25 @@ fn unix_ms() -> u64 {
 
 /// A connected robot.
 #[derive(Debug)]
-pub struct RobotLink {
-    client: Mutex<Arc<JakaClient>>,
+pub struct Arm {
+    /// The session's client; none while an executor holds the connection.
+    client: Mutex<Option<Arc<JakaClient>>>,
     // dropped after the client: the client's controlled stop still reaches it
     sim: Option<SimController>,
     name: String,
     addr: SocketAddr,
+    status_addr: SocketAddr,
     model: RobotModel,
     health: Mutex<Health>,
 }
 
-impl RobotLink {
-    /// Connects (starting the emulator at the home pose for `sim`).
-    pub fn connect(arg: &RobotArg, model: &RobotModel) -> Result<Self, String> {
+/// The JAKA controller's status port (the stream of joint states).
+pub const JAKA_STATUS_PORT: u16 = 10000;
+
+impl Arm {
+    /// Connects (starting the emulator at the home pose for `sim`); a
+    /// controller's status stream is at `status_port` of its host.
+    pub fn connect(arg: &RobotArg, model: &RobotModel, status_port: u16) -> Result<Self, String> {
         match arg {
             RobotArg::Sim => {
                 let mut config = SimControllerConfig::loopback(0, 0);
@@ -97,7 +107,8 @@ impl RobotLink {
                 Ok(Self {
                     name: format!("sim (JAKA emulator at {})", sim.command_addr()),
                     addr: sim.command_addr(),
-                    client: Mutex::new(Arc::new(client)),
+                    status_addr: sim.status_addr(),
+                    client: Mutex::new(Some(Arc::new(client))),
                     sim: Some(sim),
                     model: *model,
                     health: Mutex::new(Health::default()),
@@ -105,10 +116,13 @@ impl RobotLink {
             }
             RobotArg::Tcp(addr) => {
                 let client = JakaClient::connect(*addr, Timeouts::default(), *model).map_err(|e| e.to_string())?;
+                let mut status_addr = *addr;
+                status_addr.set_port(status_port);
                 Ok(Self {
                     name: format!("tcp://{addr}"),
                     addr: *addr,
-                    client: Mutex::new(Arc::new(client)),
+                    status_addr,
+                    client: Mutex::new(Some(Arc::new(client))),
                     sim: None,
                     model: *model,
                     health: Mutex::new(Health::default()),
@@ -117,16 +131,30 @@ impl RobotLink {
         }
     }
 
-    /// The JAKA client in use (a reconnect replaces it; a motion keeps the one it started with).
-    pub fn client(&self) -> Arc<JakaClient> {
-        Arc::clone(&self.client.lock().unwrap_or_else(PoisonError::into_inner))
+    /// The session's client, none while an executor holds the connection.
+    fn client(&self) -> Option<Arc<JakaClient>> {
+        self.client.lock().unwrap_or_else(PoisonError::into_inner).clone()
+    }
+
+    /// Where an executor connects: the command port and the status stream.
+    pub fn addrs(&self) -> RobotAddrs {
+        RobotAddrs {
+            command: self.addr,
+            status: self.status_addr,
+        }
+    }
+
+    /// Closes the session's client, so that an executor can take the
+    /// controller's one command connection (until [`Self::reconnect`]).
+    pub fn release(&self) {
+        *self.client.lock().unwrap_or_else(PoisonError::into_inner) = None;
     }
 
     /// Opens a new connection to the controller and uses it; errors are kept as link errors.
     pub fn reconnect(&self) -> Result<(), String> {
         match JakaClient::connect(self.addr, Timeouts::default(), self.model) {
             Ok(c) => {
-                *self.client.lock().unwrap_or_else(PoisonError::into_inner) = Arc::new(c);
+                *self.client.lock().unwrap_or_else(PoisonError::into_inner) = Some(Arc::new(c));
                 let mut h = self.health.lock().unwrap_or_else(PoisonError::into_inner);
                 h.retry_delay = Duration::ZERO;
                 h.next_retry = None;
@@ -194,11 +222,15 @@ impl RobotLink {
         self.sim.is_some()
     }
 
-    /// The measured joints, through the client.
-    pub fn measured(&self) -> Result<JointVector, JakaError> {
-        let r = self.client().joints();
+    /// The measured joints, through the session's client (an error while
+    /// an executor holds the connection).
+    pub fn measured(&self) -> Result<JointVector, String> {
+        let client = self
+            .client()
+            .ok_or_else(|| "the executor holds the controller's command connection".to_string())?;
+        let r = client.joints().map_err(|e| e.to_string());
         if let Err(e) = &r {
-            self.note_error(&e.to_string());
+            self.note_error(e);
         }
         r
     }
@@ -228,7 +260,7 @@ mod tests {
 
     #[test]
     fn the_emulator_link_starts_at_home() {
-        let link = RobotLink::connect(&RobotArg::Sim, &twinarm_shared::JAKA_ZU3).unwrap();
+        let link = Arm::connect(&RobotArg::Sim, &twinarm_shared::JAKA_ZU3, JAKA_STATUS_PORT).unwrap();
         assert!(link.is_sim());
         let q = link.measured().unwrap();
         for j in 0..6 {
@@ -238,7 +270,7 @@ mod tests {
 
     #[test]
     fn a_dropped_connection_is_kept_as_an_error_and_a_reconnect_restores_the_link() {
-        let link = RobotLink::connect(&RobotArg::Sim, &twinarm_shared::JAKA_ZU3).unwrap();
+        let link = Arm::connect(&RobotArg::Sim, &twinarm_shared::JAKA_ZU3, JAKA_STATUS_PORT).unwrap();
         // a reply first: the emulator has taken the connection as its client
         link.measured().unwrap();
         link.drop_emulator_connection().unwrap();
@@ -249,5 +281,17 @@ mod tests {
         assert!(link.measured().is_ok());
         link.clear_errors();
         assert_eq!(link.errors(), (None, None));
+    }
+
+    #[test]
+    fn a_released_link_reads_nothing_and_notes_no_error_until_it_reconnects() {
+        let link = Arm::connect(&RobotArg::Sim, &twinarm_shared::JAKA_ZU3, JAKA_STATUS_PORT).unwrap();
+        let addrs = link.addrs();
+        assert_ne!(addrs.command, addrs.status);
+        link.release();
+        assert!(link.measured().unwrap_err().contains("executor holds"));
+        assert_eq!(link.errors(), (None, None));
+        link.reconnect().unwrap();
+        assert!(link.measured().is_ok());
     }
 }

@@ -1,10 +1,9 @@
-//! The stop path of `twinarm ui`, out of band: the connection loop calls
-//! [`StopHandle::request`] the moment a `stop` message arrives (no request
-//! queue in between); the executor polls [`StopHandle::requested`] once per
-//! servo step and the first poll that sees the stop records the latency
-//! from the message's arrival. Long requests (experiments) poll
-//! [`StopHandle::cancelled`] between tasks. The executor sees only this
-//! handle, so another executor can take its place.
+//! The operator's stop, out of band: whoever takes the stop (the page's
+//! connection loop) calls [`StopHandle::request`] the moment it arrives (no
+//! request queue in between); the relay polls [`StopHandle::requested`] on
+//! every core step and the first poll that sees it sends the core its Stop
+//! and records the latency from the arrival. Long requests (experiments)
+//! poll [`StopHandle::cancelled`] between tasks.
 
 use core::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Mutex, PoisonError};
@@ -55,7 +54,7 @@ impl StopHandle {
         self.cancel.fetch_add(1, Ordering::SeqCst);
     }
 
-    /// The executor's poll: true once a stop was asked; the first true records the latency.
+    /// The relay's poll: true once a stop was asked; the first true records the latency.
     pub fn requested(&self) -> bool {
         if !self.stop.load(Ordering::SeqCst) {
             return false;
@@ -68,7 +67,7 @@ impl StopHandle {
         true
     }
 
-    /// Microseconds from the stop message's arrival to the executor's stop, once it saw it.
+    /// Microseconds from the stop's arrival to the relay's Stop to the core, once it saw it.
     pub fn latency_us(&self) -> Option<f64> {
         *self.latency_us.lock().unwrap_or_else(PoisonError::into_inner)
     }
