@@ -17,9 +17,18 @@ fuzz_target!(|data: &[u8]| {
         return;
     };
     let mut at = 0;
+    let mut timed_out = false;
     let got = read_response(Duration::from_millis(20), |buf, _| {
-        if at == bytes.len() {
+        // a read that times out once in a while (cut's bit 6), then the
+        // bytes; an exhausted source is a closed port (a timeout there would
+        // spin until the deadline: the unit tests cover that path)
+        if cut & 0x40 != 0 && !timed_out {
+            timed_out = true;
             return Err(io::ErrorKind::TimedOut.into());
+        }
+        timed_out = false;
+        if at == bytes.len() {
+            return Err(io::ErrorKind::BrokenPipe.into());
         }
         let n = buf.len().min(bytes.len() - at).min(usize::from(cut % 8) + 1);
         buf[..n].copy_from_slice(&bytes[at..at + n]);
