@@ -8,10 +8,10 @@ use twinarm_shared::RobotModel;
 
 use crate::atomic_write::write_atomic;
 use crate::cli::{CmdError, Output};
-use crate::experiment::protocol::Planner;
 use crate::experiment::report::{self, MethodRun};
 use crate::experiment::{self, ExperimentConfig, FailureKind, MethodName, Summary, TaskRecord};
 use crate::input::InputError;
+use crate::planner::PlanMethod;
 
 use crate::cli::cell_arg::CellArg;
 use crate::record::{Recorder, default_path};
@@ -111,7 +111,7 @@ fn planner(
     method: MethodName,
     model: &RobotModel,
     cell: &twinarm_shared::CellSpec,
-) -> Result<Planner, CmdError> {
+) -> Result<Box<dyn PlanMethod>, CmdError> {
     Ok(experiment::planners::build(
         method,
         args.policy.as_deref(),
@@ -205,16 +205,13 @@ pub(crate) fn run(args: &ExperimentArgs, model: &RobotModel) -> Result<Output, C
             total,
             u64::from(cell.cubes_per_group),
         );
-        let ik = match planner {
-            Planner::Adaptive(a) => Some(a.ik()),
-            Planner::Ik(_) | Planner::Rl(_) => None,
-        };
+        let ik = planner.repairs_ik_path().then(|| planner.ik());
         let mut paths: Vec<report::TaskPaths> = Vec::new();
         let records = experiment::run_observed(
             model,
             &cell,
             &config,
-            planner,
+            planner.as_ref(),
             perception.as_ref(),
             |done, _| bar.set(done),
             |obs| {

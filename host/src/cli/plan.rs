@@ -8,11 +8,12 @@ use twinarm_shared::{Cube, RobotModel};
 
 use crate::cli::cell_arg::{CellArg, SceneCmdError};
 use crate::cli::{CmdError, Output};
-use crate::experiment::{MethodName, Planner};
+use crate::experiment::MethodName;
 use crate::input::{self, InputError};
 use crate::methods::RepairReport;
+use crate::planner::Screening;
+use crate::planner::TaskContext;
 use crate::planner::{HOME, PlannedTask};
-use crate::planner::{Screening, screen};
 use crate::record::{Recorder, TaskMetrics};
 use crate::scene_file;
 use crate::twin::{Grasp, Twin, TwinConfig, TwinState};
@@ -101,27 +102,15 @@ pub(crate) fn plan(args: &PlanArgs, model: &RobotModel) -> Result<Output, CmdErr
     let twin = Twin::new(model, &cell, &scene, TwinConfig::default())
         .map_err(|e| InputError::new("--scene", e.to_string()))?;
     let cube_err = |e: String| CmdError::from(InputError::new("--cube", e));
-    let (planned, screened, repair) = match &planner {
-        Planner::Ik(ik) => {
-            let planned = ik
-                .plan(&scene, args.cube, &start)
-                .map_err(|e| cube_err(e.to_string()))?;
-            let screened = screen(&twin, &planned).map_err(|e| cube_err(e.to_string()))?;
-            (planned, screened, None)
-        }
-        Planner::Adaptive(a) => {
-            let (p, s, r) = a
-                .plan(&scene, &twin, args.cube, &start)
-                .map_err(|e| cube_err(e.to_string()))?;
-            (p, s, Some(r))
-        }
-        Planner::Rl(m) => {
-            let (p, s, r) = m
-                .plan(&scene, &twin, args.cube, &start)
-                .map_err(|e| cube_err(e.to_string()))?;
-            (p, s, Some(r))
-        }
-    };
+    let plan = planner
+        .plan_task(&TaskContext {
+            scene: &scene,
+            twin: &twin,
+            cube: args.cube,
+            start: &start,
+        })
+        .map_err(|e| cube_err(e.to_string()))?;
+    let (planned, screened, repair) = (plan.planned, plan.screening, plan.repair);
     if let Some(path) = &args.record {
         let mut rec = Recorder::new("plan", model, &cell).map_err(|e| InputError::new("--robot", e.to_string()))?;
         let scene_index = rec.add_scene(None, &scene);

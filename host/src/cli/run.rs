@@ -16,11 +16,11 @@ use twinarm_shared::{CellSpec, PAPER_CELL, RobotModel};
 
 use crate::atomic_write::write_atomic;
 use crate::cli::{CmdError, Output};
-use crate::experiment::protocol::Planner;
 use crate::experiment::{self, ExperimentConfig, MethodName, Summary, TaskRecord};
 use crate::gripper::{CTEK_MAP, SimGripper};
 use crate::input::InputError;
 use crate::jaka::{SimController, SimControllerConfig};
+use crate::planner::PlanMethod;
 use crate::planner::{HOME, TaskGeometry};
 use crate::record::{ExecutedSample, GripperEvent, RecordedFault, Recorder};
 use crate::run::bounds::{following_error_bound_rad, tracking_bound_rad};
@@ -94,7 +94,7 @@ fn robot_target(value: Option<&std::path::Path>) -> Result<RobotTarget, InputErr
     }
 }
 
-fn planner(args: &RunArgs, model: &RobotModel, cell: &CellSpec) -> Result<Planner, CmdError> {
+fn planner(args: &RunArgs, model: &RobotModel, cell: &CellSpec) -> Result<Box<dyn PlanMethod>, CmdError> {
     if args.method == MethodName::Rl {
         return Err(InputError::new("--method", "rl is not available yet; use ik or adaptive").into());
     }
@@ -265,10 +265,7 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
         Some(_) => Some(Recorder::new("run", model, &cell).map_err(|e| InputError::new("--robot", e.to_string()))?),
         None => None,
     };
-    let ik = match &planner {
-        Planner::Adaptive(a) => Some(a.ik()),
-        Planner::Ik(_) | Planner::Rl(_) => None,
-    };
+    let ik = planner.repairs_ik_path().then(|| planner.ik());
     let run_started = std::time::Instant::now();
     let mut progress = crate::progress::Progress::tasks(
         &format!("run {}", format!("{:?}", args.method).to_lowercase()),
@@ -287,7 +284,7 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
         model,
         &cell,
         &config,
-        &planner,
+        planner.as_ref(),
         None,
         |done, _| progress.set(done),
         &mut |group, scene, planned| {

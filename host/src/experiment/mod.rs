@@ -11,7 +11,7 @@ pub mod summary;
 
 pub use planners::PlannerSetupError;
 pub use protocol::{
-    Executor, ExperimentConfig, ExperimentError, FailureKind, MethodName, Planner, TaskObservation, TaskRecord, run,
+    Executor, ExperimentConfig, ExperimentError, FailureKind, MethodName, TaskObservation, TaskRecord, run,
     run_executing, run_observed, run_with,
 };
 pub use summary::{Summary, paper_figures, table};

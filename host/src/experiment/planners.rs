@@ -6,11 +6,12 @@ use std::path::{Path, PathBuf};
 
 use twinarm_shared::{CellSpec, RobotModel};
 
-use super::protocol::{MethodName, Planner};
+use super::protocol::MethodName;
 use crate::env::EnvConfig;
 use crate::methods::{AdaptiveMethod, RlMethod};
 use crate::onnx::{self, PolicyFileError};
 use crate::planner::IkMethod;
+use crate::planner::PlanMethod;
 
 /// The shipped policy file `name` (in `policies/`).
 pub fn shipped_policy(name: &str) -> PathBuf {
@@ -78,15 +79,15 @@ pub fn build(
     seed: u64,
     model: &RobotModel,
     cell: &CellSpec,
-) -> Result<Planner, PlannerSetupError> {
+) -> Result<Box<dyn PlanMethod>, PlannerSetupError> {
     match method {
-        MethodName::Ik => Ok(Planner::Ik(Box::new(
+        MethodName::Ik => Ok(Box::new(
             IkMethod::new(model, cell).map_err(|e| PlannerSetupError::Model(e.to_string()))?,
-        ))),
-        MethodName::Rl => Ok(Planner::Rl(Box::new(rl(model, cell, tries, seed)?))),
+        )),
+        MethodName::Rl => Ok(Box::new(rl(model, cell, tries, seed)?)),
         MethodName::Adaptive => {
             let path = policy.map_or_else(shipped_adaptive_policy, Path::to_path_buf);
-            Ok(Planner::Adaptive(Box::new(adaptive(model, cell, &path, tries, seed)?)))
+            Ok(Box::new(adaptive(model, cell, &path, tries, seed)?))
         }
     }
 }
@@ -102,6 +103,7 @@ mod tests {
         for method in [MethodName::Ik, MethodName::Rl, MethodName::Adaptive] {
             let planner = build(method, None, 4, 1, &JAKA_ZU3, &PAPER_CELL);
             assert!(planner.is_ok(), "{method:?}: {:?}", planner.err());
+            assert_eq!(planner.map(|p| p.name()).ok(), Some(method));
         }
     }
 

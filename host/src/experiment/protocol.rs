@@ -13,23 +13,12 @@ use twinarm_shared::{CellSpec, Cube, JointVector, Phase, RobotModel, Scene};
 
 use super::noise::NoiseModel;
 use super::perceived::{CameraPerception, true_placement};
-use crate::methods::{AdaptiveError, AdaptiveMethod, RepairReport, RlError, RlMethod};
-use crate::planner::screen::{ScreenError, Screening, screen};
+pub use crate::planner::method::{FailureKind, MethodName};
+use crate::planner::method::{MethodError, PlanMethod, RepairReport, TaskContext};
+use crate::planner::screen::{ScreenError, Screening};
 use crate::planner::{HOME, IkMethod, PlannedTask};
 use crate::scene_gen::{self, GenerateError, SceneMode};
 use crate::twin::{Twin, TwinConfig, TwinError};
-
-/// The planning methods of the paper.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "snake_case")]
-pub enum MethodName {
-    /// CCD inverse kinematics through the task's waypoints (the paper's baseline).
-    Ik,
-    /// The PPO policy from the home pose (the paper's pure-RL method).
-    Rl,
-    /// IK first, the colliding span re-planned by the policy (the paper's method).
-    Adaptive,
-}
 
 /// What to run.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
@@ -89,33 +78,6 @@ pub struct TaskRecord {
     pub repair: Option<RepairReport>,
 }
 
-/// The planner an experiment runs.
-#[derive(Debug)]
-pub enum Planner {
-    /// The IK method.
-    Ik(Box<IkMethod>),
-    /// The adaptive method.
-    Adaptive(Box<AdaptiveMethod>),
-    /// The pure-RL method.
-    Rl(Box<RlMethod>),
-}
-
-/// Why a task was not planned, by kind (the text is in [`TaskRecord::failure`]).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum FailureKind {
-    /// A waypoint is out of the IK's reach (or the plan does not fit).
-    Unreachable,
-    /// No grasp of the cube is clear of the obstacles: no method can pick it from above.
-    NoClearGrasp,
-    /// The adaptive method found no collision-free repair.
-    RepairFailed,
-    /// The RL method's policies did not finish the task.
-    PolicyFailed,
-    /// A camera did not see the cube.
-    NotSeen,
-}
-
 /// Why the experiment could not run.
 #[derive(Debug, thiserror::Error)]
 pub enum ExperimentError {
@@ -158,14 +120,7 @@ pub fn run(
     if config.method != MethodName::Ik {
         return Err(ExperimentError::MethodNotAvailable(config.method));
     }
-    run_with(
-        model,
-        cell,
-        config,
-        &Planner::Ik(Box::new(IkMethod::new(model, cell)?)),
-        None,
-        progress,
-    )
+    run_with(model, cell, config, &IkMethod::new(model, cell)?, None, progress)
 }
 
 /// Runs the experiment with `planner` (which must be the one `config.method`
@@ -175,7 +130,7 @@ pub fn run_with(
     model: &RobotModel,
     cell: &CellSpec,
     config: &ExperimentConfig,
-    planner: &Planner,
+    planner: &dyn PlanMethod,
     perception: Option<&CameraPerception>,
     progress: impl FnMut(u64, u64),
 ) -> Result<Vec<TaskRecord>, ExperimentError> {
@@ -203,7 +158,7 @@ pub fn run_observed(
     model: &RobotModel,
     cell: &CellSpec,
     config: &ExperimentConfig,
-    planner: &Planner,
+    planner: &dyn PlanMethod,
     perception: Option<&CameraPerception>,
     progress: impl FnMut(u64, u64),
     observe: impl FnMut(TaskObservation<'_>),
@@ -234,19 +189,13 @@ pub fn run_executing(
     model: &RobotModel,
     cell: &CellSpec,
     config: &ExperimentConfig,
-    planner: &Planner,
+    planner: &dyn PlanMethod,
     perception: Option<&CameraPerception>,
     mut progress: impl FnMut(u64, u64),
     execute: &mut Executor<'_>,
     mut observe: impl FnMut(TaskObservation<'_>),
 ) -> Result<Vec<TaskRecord>, ExperimentError> {
-    let matches = matches!(
-        (config.method, planner),
-        (MethodName::Ik, Planner::Ik(_))
-            | (MethodName::Adaptive, Planner::Adaptive(_))
-            | (MethodName::Rl, Planner::Rl(_))
-    );
-    if !matches {
+    if planner.name() != config.method {
         return Err(ExperimentError::MethodNotAvailable(config.method));
     }
     let total = config.groups * u64::from(cell.cubes_per_group);
@@ -330,34 +279,11 @@ fn not_perceived(group: u64, cube: u8) -> TaskRecord {
     }
 }
 
-/// What a task's plan came to: the plan and its screening, or why there is none.
-type Outcome = Result<(PlannedTask, Result<Screening, ScreenError>), (FailureKind, String)>;
-
-/// A policy planner's (adaptive, rl) result as the record takes it: the
-/// repair report goes into `record`; `classify` gives a failure's kind, or
-/// the screening fault that is the experiment's error.
-fn policy_outcome<E: core::fmt::Display>(
-    result: Result<(PlannedTask, Screening, RepairReport), E>,
-    record: &mut TaskRecord,
-    classify: impl FnOnce(E) -> Result<FailureKind, ScreenError>,
-) -> Result<Outcome, ScreenError> {
-    match result {
-        Ok((p, s, repair)) => {
-            record.repair = Some(repair);
-            Ok(Ok((p, Ok(s))))
-        }
-        Err(e) => {
-            let text = e.to_string();
-            Ok(Err((classify(e)?, text)))
-        }
-    }
-}
-
 #[allow(clippy::too_many_arguments)]
 fn run_task(
     model: &RobotModel,
     cell: &CellSpec,
-    planner: &Planner,
+    planner: &dyn PlanMethod,
     scene: &Scene,
     twin_config: TwinConfig,
     group: u64,
@@ -385,34 +311,18 @@ fn run_task(
     };
     let twin = Twin::new(model, cell, scene, twin_config)?;
     let t0 = Instant::now();
-    let outcome: Outcome = match planner {
-        Planner::Ik(ik) => ik
-            .plan(scene, cube, joints)
-            .map(|p| {
-                let s = screen(&twin, &p);
-                (p, s)
-            })
-            .map_err(|e| (FailureKind::Unreachable, e.to_string())),
-        Planner::Adaptive(a) => policy_outcome(a.plan(scene, &twin, cube, joints), &mut record, |e| match e {
-            AdaptiveError::Screen(e) => Err(e),
-            AdaptiveError::Ik(_) => Ok(FailureKind::Unreachable),
-            AdaptiveError::NoClearGrasp { .. } => Ok(FailureKind::NoClearGrasp),
-            _ => Ok(FailureKind::RepairFailed),
-        })
-        .map_err(|source| ExperimentError::Screen { group, cube, source })?,
-        Planner::Rl(m) => policy_outcome(m.plan(scene, &twin, cube, joints), &mut record, |e| match e {
-            RlError::Screen(e) => Err(e),
-            RlError::NoClearGrasp(_) => Ok(FailureKind::NoClearGrasp),
-            RlError::Plan(_) => Ok(FailureKind::Unreachable),
-            _ => Ok(FailureKind::PolicyFailed),
-        })
-        .map_err(|source| ExperimentError::Screen { group, cube, source })?,
-    };
+    let outcome = planner.plan_task(&TaskContext {
+        scene,
+        twin: &twin,
+        cube,
+        start: joints,
+    });
     record.plan_time_us = t0.elapsed().as_secs_f64() * 1e6;
-    let (planned, screened) = match outcome {
-        Ok((p, s)) => (p, Some(s)),
-        Err((kind, e)) => {
-            record.failure = Some(e);
+    let plan = match outcome {
+        Ok(plan) => plan,
+        Err(MethodError::Screen(source)) => return Err(ExperimentError::Screen { group, cube, source }),
+        Err(MethodError::Failed { kind, message }) => {
+            record.failure = Some(message);
             record.failure_kind = Some(kind);
             observe(TaskObservation {
                 scene,
@@ -424,12 +334,12 @@ fn run_task(
             return Ok((record, ControlFlow::Continue(())));
         }
     };
+    record.repair = plan.repair;
+    let planned = plan.planned;
+    let screened = Some(plan.screening);
     let mut flow = ControlFlow::Continue(());
     record.tilted = planned.tilted;
     record.path_length_rad = planned.path_length_rad();
-    let screened = screened
-        .transpose()
-        .map_err(|source| ExperimentError::Screen { group, cube, source })?;
     match &screened {
         Some(Screening::Clear { certified, placed }) => {
             let [tx, ty] = cell.place_xy_m;

@@ -31,6 +31,7 @@ use crate::planner::grasp::{
     GRASPS, GraspChoice, OFF_CENTRE_GRASPS, grasp_looks_clear, pre_grasp_index, screen_from_pre_grasp,
 };
 use crate::planner::ik_method::{IkMethod, PlanError};
+use crate::planner::method::{FailureKind, MethodError, MethodName, MethodPlan, PlanMethod, RepairReport, TaskContext};
 use crate::planner::probe::move_looks_clear;
 use crate::planner::screen::{ScreenError, Screening, screen};
 use crate::planner::task::HOME;
@@ -114,46 +115,6 @@ struct Rollout {
     path: Vec<JointVector>,
     /// The IK trajectory index the policy rejoins (P4).
     rejoin: usize,
-}
-
-/// How the adaptive method did on one task.
-#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
-pub struct RepairReport {
-    /// The IK path collided and was repaired (or tried).
-    pub needed: bool,
-    /// Tries used (0 when no repair was needed).
-    pub tries: u32,
-    /// The fraction of the IK approach move where the policy took over
-    /// (with `handover_from_home`: of the joint line from HOME to the pre-grasp).
-    pub handover_fraction: Option<f32>,
-    /// The policy took over on the joint line from HOME to the pre-grasp
-    /// (where it was trained to), reached from the start by a joint move.
-    pub handover_from_home: bool,
-    /// Policy steps in the accepted try, before shortcutting.
-    pub policy_steps: u32,
-    /// Joint waypoints of the policy part after shortcutting.
-    pub policy_waypoints: u32,
-    /// The grasp used, in quarter turns of yaw from the IK method's (0: the same).
-    pub grasp_turns: i8,
-    /// The grasp used is the high one (the pads on the cube's top, the palm
-    /// above the obstacles).
-    pub grasp_high: bool,
-    /// The pads' offset along the cube's faces, mm (0: centred; see
-    /// [`crate::planner::grasp::OFF_CENTRE_MM`]).
-    pub grasp_offset_mm: i8,
-}
-
-impl RepairReport {
-    /// Another grasp's IK path, certified as planned.
-    fn by_ik(grasp: GraspChoice) -> Self {
-        Self {
-            needed: true,
-            grasp_turns: grasp.quarter_turns,
-            grasp_high: grasp.high,
-            grasp_offset_mm: grasp.offset_mm,
-            ..Self::default()
-        }
-    }
 }
 
 /// Why the adaptive method gave no plan.
@@ -743,6 +704,34 @@ fn shortcut(twin: &Twin, p1: JointVector, path: &[JointVector], open: f32, cube:
         i = next + 1;
     }
     out
+}
+
+impl PlanMethod for AdaptiveMethod {
+    fn name(&self) -> MethodName {
+        MethodName::Adaptive
+    }
+
+    fn plan_task(&self, task: &TaskContext<'_>) -> Result<MethodPlan, MethodError> {
+        match self.plan(task.scene, task.twin, task.cube, task.start) {
+            Ok((planned, screening, repair)) => Ok(MethodPlan {
+                planned,
+                screening,
+                repair: Some(repair),
+            }),
+            Err(AdaptiveError::Screen(e)) => Err(MethodError::Screen(e)),
+            Err(e @ AdaptiveError::Ik(_)) => Err(MethodError::failed(FailureKind::Unreachable, &e)),
+            Err(e @ AdaptiveError::NoClearGrasp { .. }) => Err(MethodError::failed(FailureKind::NoClearGrasp, &e)),
+            Err(e) => Err(MethodError::failed(FailureKind::RepairFailed, &e)),
+        }
+    }
+
+    fn ik(&self) -> &IkMethod {
+        &self.ik
+    }
+
+    fn repairs_ik_path(&self) -> bool {
+        true
+    }
 }
 
 #[cfg(test)]

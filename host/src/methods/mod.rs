@@ -8,5 +8,6 @@ pub mod core_rollout;
 pub mod rl_method;
 pub mod rollout;
 
-pub use adaptive::{AdaptiveError, AdaptiveMethod, RepairReport};
+pub use crate::planner::method::RepairReport;
+pub use adaptive::{AdaptiveError, AdaptiveMethod};
 pub use rl_method::{RlError, RlMethod};

@@ -14,12 +14,12 @@ use std::sync::Arc;
 use twinarm_rt_core::policy::Int8Policy;
 use twinarm_shared::{CellSpec, GripperCommand, JointVector, Method, Phase, RobotModel, Scene};
 
-use super::adaptive::RepairReport;
 use super::rollout::{GRIPPER_OPEN, shielded_step};
 use crate::env::{Curriculum, Env, EnvConfig, EnvError, EnvSpec, StartMode, TaskPool};
 use crate::planner::builder::Builder;
 use crate::planner::grasp::first_clear_grasp;
 use crate::planner::ik_method::{IkMethod, PlanError};
+use crate::planner::method::{FailureKind, MethodError, MethodName, MethodPlan, PlanMethod, RepairReport, TaskContext};
 use crate::planner::screen::{ScreenError, Screening, screen};
 use crate::planner::task::{HOME, TaskGeometry};
 use crate::planner::trajectory::PlannedTask;
@@ -210,4 +210,28 @@ pub(crate) fn count(endings: Vec<String>) -> String {
         .map(|(e, n)| format!("{n} x {e}"))
         .collect::<Vec<_>>()
         .join(", ")
+}
+
+impl PlanMethod for RlMethod {
+    fn name(&self) -> MethodName {
+        MethodName::Rl
+    }
+
+    fn plan_task(&self, task: &TaskContext<'_>) -> Result<MethodPlan, MethodError> {
+        match self.plan(task.scene, task.twin, task.cube, task.start) {
+            Ok((planned, screening, repair)) => Ok(MethodPlan {
+                planned,
+                screening,
+                repair: Some(repair),
+            }),
+            Err(RlError::Screen(e)) => Err(MethodError::Screen(e)),
+            Err(e @ RlError::NoClearGrasp(_)) => Err(MethodError::failed(FailureKind::NoClearGrasp, &e)),
+            Err(e @ RlError::Plan(_)) => Err(MethodError::failed(FailureKind::Unreachable, &e)),
+            Err(e) => Err(MethodError::failed(FailureKind::PolicyFailed, &e)),
+        }
+    }
+
+    fn ik(&self) -> &IkMethod {
+        &self.ik
+    }
 }

@@ -17,10 +17,10 @@ use twinarm_shared::{CellSpec, GripperCommand, JointVector, Plan, RobotModel, Sc
 use super::access::{DataDir, without_contents};
 use super::api::{self, Request, SceneSource};
 use crate::experiment::perceived::CameraPerception;
-use crate::experiment::{self, ExperimentConfig, MethodName, Planner, Summary};
+use crate::experiment::{self, ExperimentConfig, MethodName, Summary};
 use crate::methods::{AdaptiveMethod, RlMethod};
-use crate::planner::{IkMethod, TaskGeometry};
-use crate::planner::{Screening, screen};
+use crate::planner::{IkMethod, PlanMethod, TaskContext, TaskGeometry};
+use crate::planner::Screening;
 use crate::record::{
     ExecutedSample, GripperEvent, RecordedFault, RecordedScreening, Recorder, Recording, TaskMetrics, default_path,
 };
@@ -56,15 +56,6 @@ pub struct ExecSettings {
     pub period_ms: u32,
     /// Fraction of the joint velocity limits executions move with, (0, 1].
     pub velocity_scale: f32,
-}
-
-/// The policy planner a plan request names.
-#[derive(Clone, Copy, Debug)]
-enum PolicyPlanner<'a> {
-    /// IK, the colliding span repaired by the approach policy.
-    Adaptive(&'a AdaptiveMethod),
-    /// The rl start's policies alone.
-    Rl(&'a RlMethod),
 }
 
 /// Mutable session state (behind one lock; never held while the arm moves).
@@ -456,38 +447,29 @@ impl App {
             let ids: Vec<u8> = scene.cubes.iter().map(|c| c.id).collect();
             return Err(format!("unknown cube {cube}: the scene has cubes {ids:?}"));
         }
-        let policy = match method {
-            MethodName::Ik => None,
-            MethodName::Adaptive => Some(PolicyPlanner::Adaptive(
-                self.adaptive
-                    .as_ref()
-                    .map_err(|e| format!("adaptive is not available: {e}"))?,
-            )),
-            MethodName::Rl => Some(PolicyPlanner::Rl(
-                self.rl.as_ref().map_err(|e| format!("rl is not available: {e}"))?,
-            )),
+        let planner: &dyn PlanMethod = match method {
+            MethodName::Ik => &self.ik,
+            MethodName::Adaptive => self
+                .adaptive
+                .as_ref()
+                .map_err(|e| format!("adaptive is not available: {e}"))?,
+            MethodName::Rl => self.rl.as_ref().map_err(|e| format!("rl is not available: {e}"))?,
         };
         let start = self.link.measured().map_err(|e| format!("robot link: {e}"))?;
         let twin = Twin::new(&self.model, &self.cell, &scene, TwinConfig::default()).map_err(|e| e.to_string())?;
         let t0 = Instant::now();
-        let outcome = match policy {
-            None => self
-                .ik
-                .plan(&scene, cube, &start)
-                .map_err(|e| e.to_string())
-                .and_then(|p| {
-                    let s = screen(&twin, &p).map_err(|e| e.to_string())?;
-                    Ok((p, s, None))
-                }),
-            Some(PolicyPlanner::Adaptive(a)) => a
-                .plan(&scene, &twin, cube, &start)
-                .map(|(p, s, r)| (p, s, Some(r)))
-                .map_err(|e| e.to_string()),
-            Some(PolicyPlanner::Rl(m)) => m
-                .plan(&scene, &twin, cube, &start)
-                .map(|(p, s, r)| (p, s, Some(r)))
-                .map_err(|e| format!("rl: {e}")),
-        };
+        let outcome = planner
+            .plan_task(&TaskContext {
+                scene: &scene,
+                twin: &twin,
+                cube,
+                start: &start,
+            })
+            .map(|p| (p.planned, p.screening, p.repair))
+            .map_err(|e| match method {
+                MethodName::Rl => format!("rl: {e}"),
+                _ => e.to_string(),
+            });
         let plan_time_us = t0.elapsed().as_secs_f64() * 1e6;
         let mut inner = lock(&self.inner);
         let scene_index = inner.recorder.add_scene(None, &scene);
@@ -796,23 +778,20 @@ impl App {
     }
 
     fn run_experiment(&self, method: MethodName, groups: u64, generation: u64) -> Result<Value, String> {
-        let planner = match method {
-            MethodName::Ik => Planner::Ik(Box::new(self.ik)),
+        // a fresh planner, as `twinarm experiment` runs it
+        let planner: Box<dyn PlanMethod> = match method {
+            MethodName::Ik => Box::new(self.ik),
             MethodName::Adaptive => {
                 if let Err(e) = &self.adaptive {
                     return Err(format!("adaptive is not available: {e}"));
                 }
-                Planner::Adaptive(Box::new(super::load_adaptive(
-                    &self.model,
-                    &self.cell,
-                    &self.policy_path,
-                )?))
+                Box::new(super::load_adaptive(&self.model, &self.cell, &self.policy_path)?)
             }
             MethodName::Rl => {
                 if let Err(e) = &self.rl {
                     return Err(format!("rl is not available: {e}"));
                 }
-                Planner::Rl(Box::new(super::load_rl(&self.model, &self.cell)?))
+                Box::new(super::load_rl(&self.model, &self.cell)?)
             }
         };
         let config = ExperimentConfig {
@@ -824,16 +803,13 @@ impl App {
         };
         // every experiment leaves a recording, as `twinarm experiment` does
         let mut recorder = Recorder::new("experiment", &self.model, &self.cell).map_err(|e| e.to_string())?;
-        let ik = match &planner {
-            Planner::Adaptive(a) => Some(a.ik()),
-            Planner::Ik(_) | Planner::Rl(_) => None,
-        };
+        let ik = planner.repairs_ik_path().then(|| planner.ik());
         let mut done = 0_u64;
         let records = experiment::run_executing(
             &self.model,
             &self.cell,
             &config,
-            &planner,
+            planner.as_ref(),
             None,
             |_, _| {},
             // a stop cancels the experiment at its next certified task
