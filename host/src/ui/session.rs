@@ -19,8 +19,8 @@ use super::api::{self, Request, SceneSource};
 use crate::experiment::perceived::CameraPerception;
 use crate::experiment::{self, ExperimentConfig, MethodName, Summary};
 use crate::methods::{AdaptiveMethod, RlMethod};
-use crate::planner::{IkMethod, PlanMethod, TaskContext, TaskGeometry};
 use crate::planner::Screening;
+use crate::planner::{IkMethod, PlanMethod, TaskContext, TaskGeometry};
 use crate::record::{
     ExecutedSample, GripperEvent, RecordedFault, RecordedScreening, Recorder, Recording, TaskMetrics, default_path,
 };
