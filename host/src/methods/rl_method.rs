@@ -219,11 +219,7 @@ impl PlanMethod for RlMethod {
 
     fn plan_task(&self, task: &TaskContext<'_>) -> Result<MethodPlan, MethodError> {
         match self.plan(task.scene, task.twin, task.cube, task.start) {
-            Ok((planned, screening, repair)) => Ok(MethodPlan {
-                planned,
-                screening,
-                repair: Some(repair),
-            }),
+            Ok(repaired) => Ok(MethodPlan::repaired(repaired)),
             Err(RlError::Screen(e)) => Err(MethodError::Screen(e)),
             Err(e @ RlError::NoClearGrasp(_)) => Err(MethodError::failed(FailureKind::NoClearGrasp, &e)),
             Err(e @ RlError::Plan(_)) => Err(MethodError::failed(FailureKind::Unreachable, &e)),

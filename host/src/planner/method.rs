@@ -124,6 +124,17 @@ pub enum MethodError {
     },
 }
 
+impl MethodPlan {
+    /// The plan of a method that went beyond the IK path, with its report.
+    pub fn repaired((planned, screening, repair): (PlannedTask, Screening, RepairReport)) -> Self {
+        Self {
+            planned,
+            screening,
+            repair: Some(repair),
+        }
+    }
+}
+
 impl MethodError {
     /// A failure of `kind` with `e`'s text.
     pub fn failed(kind: FailureKind, e: &impl core::fmt::Display) -> Self {

@@ -276,11 +276,7 @@ impl PlanMethod for AdaptiveMethod {
 
     fn plan_task(&self, task: &TaskContext<'_>) -> Result<MethodPlan, MethodError> {
         match self.plan(task.scene, task.twin, task.cube, task.start) {
-            Ok((planned, screening, repair)) => Ok(MethodPlan {
-                planned,
-                screening,
-                repair: Some(repair),
-            }),
+            Ok(repaired) => Ok(MethodPlan::repaired(repaired)),
             Err(AdaptiveError::Screen(e)) => Err(MethodError::Screen(e)),
             Err(e @ AdaptiveError::Ik(_)) => Err(MethodError::failed(FailureKind::Unreachable, &e)),
             Err(e @ AdaptiveError::NoClearGrasp { .. }) => Err(MethodError::failed(FailureKind::NoClearGrasp, &e)),
