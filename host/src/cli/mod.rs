@@ -15,6 +15,7 @@ pub(crate) mod cell_arg;
 mod diag;
 mod experiment;
 mod fk;
+mod gripper_arg;
 mod ik;
 mod output;
 mod perceive;

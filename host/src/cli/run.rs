@@ -17,7 +17,6 @@ use twinarm_shared::{CellSpec, PAPER_CELL, RobotModel};
 use crate::atomic_write::write_atomic;
 use crate::cli::{CmdError, Output};
 use crate::experiment::{self, ExperimentConfig, MethodName, Summary, TaskRecord};
-use crate::gripper::{CTEK_MAP, SimGripper};
 use crate::input::InputError;
 use crate::jaka::{SimController, SimControllerConfig};
 use crate::planner::PlanMethod;
@@ -194,7 +193,6 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
     let planner = planner(args, model, &cell)?;
     // the emulators live as long as the run
     let mut _sim_controller = None;
-    let mut _sim_gripper = None;
     let (addrs, robot_name) = match &target {
         RobotTarget::Sim => {
             let mut config = SimControllerConfig::loopback(0, 0);
@@ -219,20 +217,8 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
             (RobotAddrs { command, status }, format!("tcp://{command}"))
         }
     };
-    let gripper_port = if args.gripper == "sim" {
-        let (sim, note) = spawn_realtime("gripper emulator", EMULATOR_PRIORITY, || {
-            SimGripper::spawn(CTEK_MAP, cell.gripper.max_opening_m)
-        });
-        eprintln!("twinarm: {note}");
-        let sim = sim.map_err(|e| CmdError::Link(format!("gripper emulator: {e}")))?;
-        // the cube between the fingers whenever they close
-        sim.set_cube_width_m(Some(cell.cube_size_m[0]));
-        let p = sim.client_path().to_string();
-        _sim_gripper = Some(sim);
-        p
-    } else {
-        args.gripper.clone()
-    };
+    // the gripper emulator (for `sim`) lives as long as the command
+    let (gripper_port, _sim_gripper) = super::gripper_arg::gripper_port(&args.gripper, &cell)?;
     let config = ExperimentConfig {
         method: args.method,
         groups: args.groups,

@@ -10,7 +10,6 @@ use twinarm_shared::RobotModel;
 
 use crate::cli::cell_arg::{CellArg, SceneCmdError};
 use crate::cli::{CmdError, Output};
-use crate::gripper::{CTEK_MAP, SimGripper};
 use crate::input::InputError;
 use crate::run::arm::{Arm, JAKA_STATUS_PORT, RobotArg};
 use crate::scene_gen::{self, SceneMode};
@@ -141,19 +140,8 @@ pub(crate) fn run(args: &UiArgs, robot_link: Option<&str>, model: &RobotModel) -
     }
     let link =
         Arm::connect(&arm, model, args.status_port).map_err(|e| CmdError::Link(format!("{flag} {text}: {e}")))?;
-    // the gripper emulator lives as long as the server
-    let mut _sim_gripper = None;
-    let gripper_port = if args.gripper == "sim" {
-        let sim = SimGripper::spawn(CTEK_MAP, cell.gripper.max_opening_m)
-            .map_err(|e| CmdError::Link(format!("gripper emulator: {e}")))?;
-        // the cube between the fingers whenever they close
-        sim.set_cube_width_m(Some(cell.cube_size_m[0]));
-        let p = sim.client_path().to_string();
-        _sim_gripper = Some(sim);
-        p
-    } else {
-        args.gripper.clone()
-    };
+    // the gripper emulator (for `sim`) lives as long as the command
+    let (gripper_port, _sim_gripper) = super::gripper_arg::gripper_port(&args.gripper, &cell)?;
     let exec = ExecSettings {
         core_bin,
         gripper_port,
