@@ -11,6 +11,7 @@ use std::time::Instant;
 
 use serde_json::{Value, json};
 use twinarm_host::gripper::{CTEK_MAP, SimGripper};
+use twinarm_host::run::GripperLink;
 use twinarm_host::run::arm::{Arm, JAKA_STATUS_PORT, RobotArg};
 use twinarm_host::scene_gen::{self, SceneMode};
 use twinarm_host::ui::session::{App, ExecSettings, SessionConfig};
@@ -21,7 +22,7 @@ use twinarm_shared::{JAKA_ZU3, PAPER_CELL};
 fn exec(velocity_scale: f32) -> ExecSettings {
     let gripper = SimGripper::spawn(CTEK_MAP, PAPER_CELL.gripper.max_opening_m).unwrap();
     gripper.set_cube_width_m(Some(PAPER_CELL.cube_size_m[0]));
-    let gripper_port = gripper.client_path().to_string();
+    let gripper_link = GripperLink::Modbus(gripper.client_path().to_string());
     Box::leak(Box::new(gripper));
     let core_bin = twinarm_host::run::locate(None).map_err(|e| e.to_string());
     assert!(
@@ -30,7 +31,7 @@ fn exec(velocity_scale: f32) -> ExecSettings {
     );
     ExecSettings {
         core_bin,
-        gripper_port,
+        gripper: gripper_link,
         period_ms: 8,
         velocity_scale,
     }

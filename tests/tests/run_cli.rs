@@ -92,6 +92,41 @@ fn one_group_runs_end_to_end_with_every_certified_task_done_and_no_fault() {
 }
 
 #[test]
+fn one_group_runs_on_the_emulated_arm_and_gripper_in_process() {
+    let dir = std::env::temp_dir().join(format!("twinarm_run_cli_emulated_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let json = dir.join("run.json");
+    let out = Command::new(twinarm_binary().unwrap())
+        .args(["run", "--robot", "emulated", "--gripper", "emulated"])
+        .args(["--method", "ik", "--groups", "1", "--json"])
+        .arg(&json)
+        .env("TWINARM_RT_BIN", twinarm_rt_binary().unwrap())
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{stdout}\n{stderr}");
+    assert!(
+        stdout.contains("robot the emulated arm (in process), gripper the emulated gripper (in process)"),
+        "{stdout}"
+    );
+    let report: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let f = &report["figures"];
+    let certified = f["certified"].as_u64().unwrap();
+    assert!(certified >= 1, "{f}");
+    assert_eq!(f["executed"].as_u64().unwrap(), certified, "every certified task ran");
+    assert_eq!(f["faults"].as_u64().unwrap(), 0);
+    assert_eq!(f["digests_equal"], serde_json::Value::Bool(true));
+    for e in report["executions"].as_array().unwrap() {
+        let events = e["gripper_events"].as_array().unwrap();
+        let close = events.iter().find(|e| e["command"] == "close").unwrap();
+        assert_eq!(close["object_held"], serde_json::Value::Bool(true), "{close}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
 fn a_robot_that_is_not_sim_or_tcp_and_a_missing_core_binary_are_bad_input() {
     let r = run_twinarm(&["run", "--robot", "assets/robot/jaka_zu3.toml"]).unwrap();
     assert_eq!(r.code, Some(2), "{r:?}");

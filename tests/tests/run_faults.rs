@@ -20,7 +20,9 @@ use twinarm_host::planner::{HOME, IkMethod, TaskGeometry};
 use twinarm_host::planner::{Screening, screen};
 use twinarm_host::run::bounds::following_error_bound_rad;
 use twinarm_host::run::thread_priority::{EMULATOR_PRIORITY, spawn_realtime};
-use twinarm_host::run::{Executor, ExecutorConfig, LiveStep, RobotAddrs, RunError, StopHandle, TaskInput};
+use twinarm_host::run::{
+    ArmLink, Executor, ExecutorConfig, GripperLink, LiveStep, RobotAddrs, RunError, StopHandle, TaskInput,
+};
 use twinarm_host::scene_gen::{self, SceneMode};
 use twinarm_host::twin::{Twin, TwinConfig};
 use twinarm_rt_core::{Controller, ControllerConfig};
@@ -79,11 +81,11 @@ fn rig_with(name: &str, stop: Option<Arc<StopHandle>>, live: Option<SyncSender<L
     gripper.set_cube_width_m(Some(PAPER_CELL.cube_size_m[0]));
     let executor = Executor::start(&ExecutorConfig {
         model: JAKA_ZU3,
-        robot: RobotAddrs {
+        arm: ArmLink::Jaka(RobotAddrs {
             command: controller.command_addr(),
             status: controller.status_addr(),
-        },
-        gripper_port: gripper.client_path().to_string(),
+        }),
+        gripper: GripperLink::Modbus(gripper.client_path().to_string()),
         core_bin: twinarm_rt_binary().unwrap().to_path_buf(),
         period_ms: 8,
         service_prefix: format!("twinarm_faults_{}_{name}", std::process::id()),

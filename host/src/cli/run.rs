@@ -25,7 +25,9 @@ use crate::record::{ExecutedSample, GripperEvent, RecordedFault, Recorder};
 use crate::run::bounds::{following_error_bound_rad, tracking_bound_rad};
 use crate::run::return_move::return_move;
 use crate::run::thread_priority::{EMULATOR_PRIORITY, spawn_realtime};
-use crate::run::{Executor, ExecutorConfig, RobotAddrs, RunError, RunStats, TaskExecution, TaskInput, locate};
+use crate::run::{
+    ArmLink, EmulatedArm, Executor, ExecutorConfig, RobotAddrs, RunError, RunStats, TaskExecution, TaskInput, locate,
+};
 use crate::scene_gen::SceneMode;
 use crate::stats::quantile;
 use crate::twin::{Twin, TwinConfig};
@@ -33,8 +35,8 @@ use crate::twin::{Twin, TwinConfig};
 /// Arguments of `twinarm run` (its `--robot` is the global one, read as the robot to run on).
 #[derive(Debug, clap::Args)]
 pub(crate) struct RunArgs {
-    /// The gripper: sim (an emulator on a pseudo-terminal pair in this process) or a serial device
-    #[arg(long, default_value = "sim", value_name = "sim|/dev/ttyX")]
+    /// The gripper: sim (its Modbus RTU emulator on a pseudo-terminal pair in this process), emulated (the emulated gripper in this process, no port) or a serial device
+    #[arg(long, default_value = "sim", value_name = super::gripper_arg::GRIPPER_VALUES)]
     gripper: String,
     /// Planning method
     #[arg(long, value_enum, default_value_t = MethodName::Adaptive)]
@@ -68,7 +70,11 @@ pub(crate) struct RunArgs {
 /// The robot to run on, from `--robot`.
 #[derive(Clone, Debug, PartialEq, Eq)]
 enum RobotTarget {
+    /// The JAKA controller's emulator on loopback ports, through the JAKA client.
     Sim,
+    /// The emulated arm in this process, no socket.
+    Emulated,
+    /// A JAKA controller's command port.
     Tcp(core::net::SocketAddr),
 }
 
@@ -79,6 +85,8 @@ fn robot_target(value: Option<&std::path::Path>) -> Result<RobotTarget, InputErr
     let text = v.to_string_lossy();
     if text == "sim" {
         Ok(RobotTarget::Sim)
+    } else if text == "emulated" {
+        Ok(RobotTarget::Emulated)
     } else if let Some(addr) = text.strip_prefix("tcp://") {
         addr.to_socket_addrs()
             .ok()
@@ -88,7 +96,7 @@ fn robot_target(value: Option<&std::path::Path>) -> Result<RobotTarget, InputErr
     } else {
         Err(InputError::new(
             "--robot",
-            format!("{text:?}: `twinarm run` takes sim or tcp://HOST:PORT (the controller to run on)"),
+            format!("{text:?}: `twinarm run` takes sim, emulated or tcp://HOST:PORT (the controller to run on)"),
         ))
     }
 }
@@ -193,7 +201,7 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
     let planner = planner(args, model, &cell)?;
     // the emulators live as long as the run
     let mut _sim_controller = None;
-    let (addrs, robot_name) = match &target {
+    let arm = match &target {
         RobotTarget::Sim => {
             let mut config = SimControllerConfig::loopback(0, 0);
             config.model = *model;
@@ -208,17 +216,20 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
                 status: sim.status_addr(),
             };
             _sim_controller = Some(sim);
-            (a, format!("sim (emulator on {})", a.command))
+            ArmLink::Jaka(a)
         }
+        RobotTarget::Emulated => ArmLink::Emulated(EmulatedArm::new(*model, HOME)),
         RobotTarget::Tcp(command) => {
             let command = *command;
             let mut status = command;
             status.set_port(args.status_port);
-            (RobotAddrs { command, status }, format!("tcp://{command}"))
+            ArmLink::Jaka(RobotAddrs { command, status })
         }
     };
+    let robot_name = arm.name();
     // the gripper emulator (for `sim`) lives as long as the command
-    let (gripper_port, _sim_gripper) = super::gripper_arg::gripper_port(&args.gripper, &cell)?;
+    let (gripper, _sim_gripper) = super::gripper_arg::gripper_link(&args.gripper, &cell)?;
+    let gripper_name = gripper.name();
     let config = ExperimentConfig {
         method: args.method,
         groups: args.groups,
@@ -228,8 +239,8 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
     };
     let exec_config = ExecutorConfig {
         model: *model,
-        robot: addrs,
-        gripper_port: gripper_port.clone(),
+        arm,
+        gripper,
         core_bin,
         period_ms: args.period_ms,
         service_prefix: format!("twinarm_run_{}", std::process::id()),
@@ -398,7 +409,7 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
         moves,
         args.period_ms,
         robot_name,
-        gripper_port,
+        gripper_name,
         not_executed(&records, &executed_tasks, &stopped),
     );
     if let Some(path) = &args.json {
@@ -556,9 +567,13 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_robot_target_is_sim_or_a_tcp_address() {
+    fn the_robot_target_is_sim_emulated_or_a_tcp_address() {
         assert_eq!(robot_target(None).unwrap(), RobotTarget::Sim);
         assert_eq!(robot_target(Some(Path::new("sim"))).unwrap(), RobotTarget::Sim);
+        assert_eq!(
+            robot_target(Some(Path::new("emulated"))).unwrap(),
+            RobotTarget::Emulated
+        );
         assert_eq!(
             robot_target(Some(Path::new("tcp://127.0.0.1:10001"))).unwrap(),
             RobotTarget::Tcp("127.0.0.1:10001".parse().unwrap())

@@ -47,8 +47,8 @@ pub(crate) struct UiArgs {
     /// Fraction of the joint velocity limits executions move with, (0, 1]
     #[arg(long, default_value_t = 0.3)]
     velocity_scale: f32,
-    /// The gripper: `sim` (its Modbus RTU emulator on a pseudo-terminal, started in this process) or a serial device
-    #[arg(long, value_name = "sim|DEVICE", default_value = "sim")]
+    /// The gripper: `sim` (its Modbus RTU emulator on a pseudo-terminal, started in this process), `emulated` (the emulated gripper in this process, no port) or a serial device
+    #[arg(long, value_name = super::gripper_arg::GRIPPER_VALUES, default_value = "sim")]
     gripper: String,
     /// The `twinarm-rt` binary executions run through (default: TWINARM_RT_BIN, else beside this binary)
     #[arg(long, value_name = "FILE")]
@@ -141,10 +141,10 @@ pub(crate) fn run(args: &UiArgs, robot_link: Option<&str>, model: &RobotModel) -
     let link =
         Arm::connect(&arm, model, args.status_port).map_err(|e| CmdError::Link(format!("{flag} {text}: {e}")))?;
     // the gripper emulator (for `sim`) lives as long as the command
-    let (gripper_port, _sim_gripper) = super::gripper_arg::gripper_port(&args.gripper, &cell)?;
+    let (gripper, _sim_gripper) = super::gripper_arg::gripper_link(&args.gripper, &cell)?;
     let exec = ExecSettings {
         core_bin,
-        gripper_port,
+        gripper,
         period_ms: 8,
         velocity_scale: args.velocity_scale,
     };

@@ -32,6 +32,7 @@ use std::time::Instant;
 use serde_json::Value;
 use twinarm_shared::{JAKA_ZU3, JointVector, RobotModel};
 
+use super::clocked_robot::ClockedRobot;
 use super::protocol::{Command, ErrorKind, Refusal, reply_json};
 use super::sim_robot::SimRobot;
 use super::splitter::{ObjectReader, ReadError};
@@ -77,57 +78,9 @@ impl SimControllerConfig {
     }
 }
 
-/// The robot, the time it was last looked at, and when the servo stream last
-/// moved it.
-#[derive(Debug)]
-struct Timed {
-    robot: SimRobot,
-    at: Instant,
-    /// The last `servo_j` accepted, or servo mode entered.
-    last_servo: Instant,
-    stream_gap: Duration,
-}
-
-impl Timed {
-    /// The robot at `now`: out of servo mode advanced by the wall clock; in
-    /// servo mode as the stream left it, unless the stream stopped.
-    fn at(&mut self, now: Instant) -> &mut SimRobot {
-        if self.robot.in_servo_mode() {
-            let silent = now.saturating_duration_since(self.last_servo);
-            if silent > self.stream_gap {
-                self.robot.stream_gap(silent.as_millis() as u64);
-                eprintln!(
-                    "sim-controller: no servo_j for {} ms in servo mode (stream gap limit {} ms): robot holds",
-                    silent.as_millis(),
-                    self.stream_gap.as_millis()
-                );
-            }
-        } else {
-            self.robot.advance(now.saturating_duration_since(self.at).as_secs_f32());
-        }
-        self.at = now;
-        &mut self.robot
-    }
-
-    /// The robot now.
-    fn now(&mut self) -> &mut SimRobot {
-        self.at(Instant::now())
-    }
-
-    /// Carries out `cmd` now; an accepted `servo_j` or servo-mode entry restarts the stream-gap clock.
-    fn apply(&mut self, cmd: &Command) -> Result<serde_json::Map<String, Value>, Refusal> {
-        let now = Instant::now();
-        let result = self.at(now).apply(cmd);
-        if result.is_ok() && matches!(cmd, Command::ServoJ { .. } | Command::ServoMove(true)) {
-            self.last_servo = now;
-        }
-        result
-    }
-}
-
 #[derive(Debug)]
 struct Shared {
-    robot: Mutex<Timed>,
+    robot: Mutex<ClockedRobot>,
     /// The status stream's clients (the status thread and the command handler write to them).
     status_clients: Mutex<Vec<TcpStream>>,
     stop: AtomicBool,
@@ -165,12 +118,10 @@ impl SimController {
         let command_addr = commands.local_addr()?;
         let status_addr = status.local_addr()?;
         let shared = Arc::new(Shared {
-            robot: Mutex::new(Timed {
-                robot: SimRobot::new(config.model, config.start),
-                at: Instant::now(),
-                last_servo: Instant::now(),
-                stream_gap: config.stream_gap,
-            }),
+            robot: Mutex::new(ClockedRobot::new(
+                SimRobot::new(config.model, config.start),
+                config.stream_gap,
+            )),
             status_clients: Mutex::new(Vec::new()),
             stop: AtomicBool::new(false),
             generation: AtomicU64::new(0),

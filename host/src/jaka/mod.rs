@@ -21,6 +21,7 @@
 //! ```
 
 pub mod client;
+pub mod clocked_robot;
 pub mod emulator;
 pub mod error;
 pub mod protocol;
@@ -30,6 +31,7 @@ pub mod status;
 pub mod status_monitor;
 
 pub use client::{JakaClient, RobotState, Timeouts};
+pub use clocked_robot::ClockedRobot;
 pub use emulator::{SimController, SimControllerConfig};
 pub use error::JakaError;
 pub use status::{RobotStatus, StatusReader};

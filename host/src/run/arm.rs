@@ -15,7 +15,7 @@ use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
 use twinarm_shared::{JointVector, RobotModel};
 
-use super::robot_link::RobotAddrs;
+use super::jaka_arm::RobotAddrs;
 use crate::jaka::{JakaClient, SimController, SimControllerConfig, Timeouts};
 use crate::planner::HOME;
 

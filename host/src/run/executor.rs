@@ -12,16 +12,16 @@ use std::time::Instant;
 
 use twinarm_shared::{JointVector, RobotModel};
 
+use super::arm_driver::ArmLink;
 use super::core_link::CoreLink;
 use super::core_process::{CoreProcess, CoreReport};
 use super::deviation::max_deviation_rad;
 use super::error::RunError;
+use super::gripper_driver::GripperLink;
 use super::gripper_worker::{GripperLog, GripperLogEntry, GripperWorker, take_log};
 use super::relay::{Executed, LiveStep, Relay, RelayStats, Request, TaskExecution};
-use super::robot_link::{RobotAddrs, RobotLink};
 use super::stop::StopHandle;
 use super::task_input::TaskInput;
-use crate::gripper::{Gripper, GripperConfig};
 use crate::record::GripperEvent;
 
 /// Joints within this of the home pose count as standing there, radians.
@@ -32,10 +32,10 @@ pub const HOME_TOLERANCE_RAD: f32 = 1e-3;
 pub struct ExecutorConfig {
     /// The robot model (the client's limit checks).
     pub model: RobotModel,
-    /// The JAKA controller.
-    pub robot: RobotAddrs,
-    /// The gripper's serial device.
-    pub gripper_port: String,
+    /// The arm (a JAKA controller, or the emulated arm).
+    pub arm: ArmLink,
+    /// The gripper (on a serial device, or the emulated gripper).
+    pub gripper: GripperLink,
     /// The `twinarm-rt` binary.
     pub core_bin: PathBuf,
     /// The core's servo period, milliseconds.
@@ -152,18 +152,12 @@ impl Executor {
                     )
                 );
                 let setup = || -> Result<Relay, RunError> {
-                    let mut robot = RobotLink::connect(c.robot, &c.model)?;
+                    let mut robot = c.arm.connect(&c.model)?;
                     let q = robot.first_measurement(Duration::from_secs(2))?;
                     if let Some(e) = not_at_home(&q, &c.home) {
                         return Err(e);
                     }
-                    let gripper = Gripper::open(&c.gripper_port, GripperConfig::default()).map_err(|source| {
-                        RunError::Gripper {
-                            what: "opening the port",
-                            source,
-                        }
-                    })?;
-                    let gripper = GripperWorker::start(gripper, log, c.open_to_m)?;
+                    let gripper = GripperWorker::start(c.gripper.connect()?, log, c.open_to_m)?;
                     let link = CoreLink::open(&c.service_prefix)?;
                     Ok(Relay {
                         link,

@@ -14,7 +14,8 @@ use std::time::Instant;
 use twinarm_shared::GripperCommand;
 
 use super::error::RunError;
-use crate::gripper::{GripState, Gripper, GripperStatus};
+use super::gripper_driver::GripperDriver;
+use crate::gripper::{GripState, GripperStatus};
 
 /// Longest a finger motion may take before it is a fault.
 pub const MOTION_TIMEOUT: Duration = Duration::from_secs(2);
@@ -87,7 +88,11 @@ pub struct GripperWorker {
     thread: Option<JoinHandle<()>>,
 }
 
-fn run_one(gripper: &mut Gripper, command: GripperCommand, open_to_m: f32) -> Result<GripperStatus, RunError> {
+fn run_one(
+    gripper: &mut dyn GripperDriver,
+    command: GripperCommand,
+    open_to_m: f32,
+) -> Result<GripperStatus, RunError> {
     let what = match command {
         GripperCommand::Open => "opening",
         GripperCommand::Close => "closing",
@@ -120,7 +125,7 @@ impl GripperWorker {
     /// starts), then serves commands on a thread. An open command opens the
     /// fingers to `open_to_m` (the gap the plans were certified with).
     /// Every command it runs is logged in `log`.
-    pub fn start(mut gripper: Gripper, log: GripperLog, open_to_m: f32) -> Result<Self, RunError> {
+    pub fn start(mut gripper: Box<dyn GripperDriver>, log: GripperLog, open_to_m: f32) -> Result<Self, RunError> {
         gripper.init().map_err(|source| RunError::Gripper {
             what: "initialising",
             source,
@@ -129,7 +134,7 @@ impl GripperWorker {
             what: "initialising",
             source,
         })?;
-        run_one(&mut gripper, GripperCommand::Open, open_to_m)?;
+        run_one(gripper.as_mut(), GripperCommand::Open, open_to_m)?;
         let (ctx, crx) = mpsc::channel::<(u16, GripperCommand, Instant)>();
         let (rtx, rrx) = mpsc::channel();
         let thread = std::thread::Builder::new()
@@ -147,7 +152,7 @@ impl GripperWorker {
                             object_held: None,
                             fault: None,
                         });
-                    let r = run_one(&mut gripper, command, open_to_m);
+                    let r = run_one(gripper.as_mut(), command, open_to_m);
                     // logged before the relay hears of it: a finished task's log is complete
                     log_outcome(&log, seq, &r);
                     let r = r.map(|status| GripperDone { seq, status });
@@ -198,7 +203,8 @@ mod tests {
     #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
     use super::*;
-    use crate::gripper::{CTEK_MAP, GripperConfig, SimGripper};
+    use crate::gripper::{CTEK_MAP, Gripper, GripperConfig, SimGripper};
+    use crate::run::EmulatedGripper;
     use twinarm_shared::PAPER_CELL;
 
     fn wait_result(w: &GripperWorker) -> Result<GripperDone, RunError> {
@@ -217,10 +223,19 @@ mod tests {
 
     #[test]
     fn every_command_is_logged_with_its_outcome_and_a_missed_grip_with_its_fault() {
+        // over Modbus RTU, to the emulator on a pseudo-terminal
         let sim = SimGripper::spawn(CTEK_MAP, PAPER_CELL.gripper.max_opening_m).unwrap();
-        let cube_m = PAPER_CELL.cube_size_m[0];
-        sim.set_cube_width_m(Some(cube_m));
         let gripper = Gripper::open(sim.client_path(), GripperConfig::default()).unwrap();
+        logs_every_command(Box::new(gripper), &|w| sim.set_cube_width_m(w));
+        // the emulated gripper in this process
+        let emulated = EmulatedGripper::new(CTEK_MAP, PAPER_CELL.gripper.max_opening_m);
+        let handle = emulated.clone();
+        logs_every_command(Box::new(emulated), &|w| handle.set_cube_width_m(w));
+    }
+
+    fn logs_every_command(gripper: Box<dyn GripperDriver>, set_cube_width_m: &dyn Fn(Option<f32>)) {
+        let cube_m = PAPER_CELL.cube_size_m[0];
+        set_cube_width_m(Some(cube_m));
         let log = GripperLog::default();
         // open to the planner's approach gap, short of the full stroke
         let open_to_m = 0.045;
@@ -248,7 +263,7 @@ mod tests {
         let opened = entries[1].opening_m.unwrap();
         assert!((opened - open_to_m).abs() < 1e-3, "opened to {opened} m");
         // no cube between the fingers: the close fails, logged with its fault before it is reported
-        sim.set_cube_width_m(None);
+        set_cube_width_m(None);
         w.command(3, GripperCommand::Close).unwrap();
         assert!(wait_result(&w).is_err());
         let entries = take_log(&log);

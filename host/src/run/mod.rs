@@ -16,24 +16,32 @@
 //! controlled stop and a [`RunError`] that names what failed.
 
 pub mod arm;
+pub mod arm_driver;
 pub mod bounds;
 pub mod core_link;
 pub mod core_process;
 pub mod deviation;
+pub mod emulated_arm;
+pub mod emulated_gripper;
 pub mod error;
 pub mod executor;
+pub mod gripper_driver;
 pub mod gripper_worker;
+pub mod jaka_arm;
 pub mod relay;
 pub mod return_move;
-pub mod robot_link;
 pub mod stop;
 pub mod task_input;
 pub mod thread_priority;
 
+pub use arm_driver::{ArmDriver, ArmLink};
 pub use core_process::{CoreProcess, CoreReport, locate};
+pub use emulated_arm::EmulatedArm;
+pub use emulated_gripper::EmulatedGripper;
 pub use error::RunError;
 pub use executor::{Executor, ExecutorConfig, RunStats};
+pub use gripper_driver::{GripperDriver, GripperLink};
+pub use jaka_arm::{JakaArm, RobotAddrs};
 pub use relay::{LiveStep, RelayStats, TaskExecution};
-pub use robot_link::RobotAddrs;
 pub use stop::StopHandle;
 pub use task_input::TaskInput;

@@ -17,10 +17,10 @@ use twinarm_shared::ipc::{
 };
 use twinarm_shared::{GripperCommand, JointVector, Plan, SceneSnapshot};
 
+use super::arm_driver::ArmDriver;
 use super::core_link::CoreLink;
 use super::error::RunError;
 use super::gripper_worker::GripperWorker;
-use super::robot_link::RobotLink;
 use super::stop::StopHandle;
 use crate::record::GripperEvent;
 
@@ -126,7 +126,7 @@ pub struct RelayStats {
 /// The relay's parts.
 pub(crate) struct Relay {
     pub(crate) link: CoreLink,
-    pub(crate) robot: RobotLink,
+    pub(crate) robot: Box<dyn ArmDriver>,
     pub(crate) gripper: GripperWorker,
     /// No step from the core for this long: the core is lost.
     pub(crate) core_timeout: Duration,

@@ -26,7 +26,9 @@ use crate::record::{
 };
 use crate::run::arm::Arm;
 use crate::run::bounds::following_error_bound_rad;
-use crate::run::{Executor, ExecutorConfig, LiveStep, RunError, StopHandle, TaskExecution, TaskInput};
+use crate::run::{
+    ArmLink, Executor, ExecutorConfig, GripperLink, LiveStep, RunError, StopHandle, TaskExecution, TaskInput,
+};
 use crate::scene_gen::{self, SceneMode};
 use crate::twin::{Twin, TwinConfig};
 
@@ -46,12 +48,12 @@ struct LastPlan {
 static EXECUTIONS: AtomicU32 = AtomicU32::new(0);
 
 /// How the page's executions run (through `twinarm-rt`).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug)]
 pub struct ExecSettings {
     /// The `twinarm-rt` binary, or why it was not found.
     pub core_bin: Result<PathBuf, String>,
-    /// The gripper's serial device (the emulator's, by default).
-    pub gripper_port: String,
+    /// The gripper (its protocol emulator's serial device, by default).
+    pub gripper: GripperLink,
     /// The core's servo period, milliseconds (the JAKA servo tick is 8).
     pub period_ms: u32,
     /// Fraction of the joint velocity limits executions move with, (0, 1].
@@ -151,7 +153,7 @@ impl App {
             "cameras": cameras,
             "link": link.name(),
             "sim": link.is_sim(),
-            "gripper": exec.gripper_port,
+            "gripper": exec.gripper.name(),
             "core": exec.core_bin.as_ref().map_or_else(|e| format!("not available: {e}"), |p| p.display().to_string()),
             "methods": {
                 "ik": null,
@@ -600,8 +602,8 @@ impl App {
         let n = EXECUTIONS.fetch_add(1, Ordering::SeqCst);
         Ok(ExecutorConfig {
             model: self.model,
-            robot: self.link.addrs(),
-            gripper_port: self.exec.gripper_port.clone(),
+            arm: ArmLink::Jaka(self.link.addrs()),
+            gripper: self.exec.gripper.clone(),
             core_bin,
             period_ms: self.exec.period_ms,
             service_prefix: format!("twinarm_ui_{}_{n}", std::process::id()),
@@ -729,7 +731,7 @@ impl App {
             "max_following_error_rad": max_following_error_rad,
             "end_error_rad": end_error_rad,
             "gripper_events": gripper_events.len(),
-            "gripper_link": self.exec.gripper_port,
+            "gripper_link": self.exec.gripper.name(),
             "digest": digest.map(|d| format!("{d:#018x}")),
             "certified_digest": format!("{:#018x}", last.plan.trajectory_digest),
             "executed_by": "twinarm-rt",

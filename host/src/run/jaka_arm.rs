@@ -1,6 +1,6 @@
-//! The robot side of a run: the JAKA command client (power, enable, servo
-//! mode, `servo_j`, controlled stop) and the status stream (measured joints,
-//! errors and stops), behind one type. The status stream is read by the
+//! The real arm driver ([`ArmDriver`]): the JAKA command client (power,
+//! enable, servo mode, `servo_j`, controlled stop) and the status stream
+//! (measured joints, errors and stops), behind one type. The status stream is read by the
 //! caller's own thread at each measurement ([`StatusPoller`]): the status the
 //! controller sent before it answered the last `servo_j` is the one used, so
 //! a busy machine delaying some other thread cannot make the measurement old.
@@ -10,8 +10,9 @@ use core::time::Duration;
 
 use twinarm_shared::{JointVector, RobotModel};
 
+use super::arm_driver::ArmDriver;
 use super::error::RunError;
-use crate::jaka::{JakaClient, StatusPoller, Timeouts};
+use crate::jaka::{JakaClient, RobotStatus, StatusPoller, Timeouts};
 
 /// A status message older than this is a silent stream.
 pub const STATUS_STALE: Duration = Duration::from_millis(200);
@@ -25,9 +26,9 @@ pub struct RobotAddrs {
     pub status: SocketAddr,
 }
 
-/// The connected robot.
+/// A connected JAKA controller.
 #[derive(Debug)]
-pub struct RobotLink {
+pub struct JakaArm {
     client: JakaClient,
     monitor: StatusPoller,
     in_servo: bool,
@@ -37,7 +38,7 @@ fn robot(what: &'static str) -> impl FnOnce(crate::jaka::JakaError) -> RunError 
     move |source| RunError::Robot { what, source }
 }
 
-impl RobotLink {
+impl JakaArm {
     /// Connects to both ports, powers on and enables the robot (no motion).
     pub fn connect(addrs: RobotAddrs, model: &RobotModel) -> Result<Self, RunError> {
         let client = JakaClient::connect(addrs.command, Timeouts::default(), *model).map_err(robot("connecting"))?;
@@ -50,10 +51,30 @@ impl RobotLink {
             in_servo: false,
         })
     }
+}
 
+/// The joints of a status message; an error when it reports an error or a stop.
+pub(super) fn joints_of(s: &RobotStatus) -> Result<JointVector, RunError> {
+    if s.errcode != 0 {
+        return Err(RunError::RobotStopped(format!("error {}: {}", s.errcode, s.errmsg)));
+    }
+    if s.emergency_stop || s.protective_stop {
+        return Err(RunError::RobotStopped(
+            if s.emergency_stop {
+                "an emergency stop"
+            } else {
+                "a protective stop"
+            }
+            .into(),
+        ));
+    }
+    Ok(s.joint_actual)
+}
+
+impl ArmDriver for JakaArm {
     /// The measured joints from the latest status message; an error when the
     /// stream ended, went silent, or reports an error or a stop.
-    pub fn measured(&mut self) -> Result<JointVector, RunError> {
+    fn measured(&mut self) -> Result<JointVector, RunError> {
         self.monitor.poll();
         if let Some(why) = self.monitor.ended() {
             return Err(RunError::StatusStream(why.to_string()));
@@ -68,24 +89,11 @@ impl RobotLink {
                 at.elapsed().as_millis()
             )));
         }
-        if s.errcode != 0 {
-            return Err(RunError::RobotStopped(format!("error {}: {}", s.errcode, s.errmsg)));
-        }
-        if s.emergency_stop || s.protective_stop {
-            return Err(RunError::RobotStopped(
-                if s.emergency_stop {
-                    "an emergency stop"
-                } else {
-                    "a protective stop"
-                }
-                .into(),
-            ));
-        }
-        Ok(s.joint_actual)
+        joints_of(s)
     }
 
     /// Waits (at most `within`) for the first status message, then [`measured`](Self::measured).
-    pub fn first_measurement(&mut self, within: Duration) -> Result<JointVector, RunError> {
+    fn first_measurement(&mut self, within: Duration) -> Result<JointVector, RunError> {
         let t0 = std::time::Instant::now();
         loop {
             self.monitor.poll();
@@ -97,10 +105,7 @@ impl RobotLink {
         self.measured()
     }
 
-    /// One `servo_j` to `q` (entering servo mode first if needed). An error,
-    /// and no command, when the link's servo watchdog has left servo mode
-    /// since the last one (the stream stopped: the host stalled).
-    pub fn servo(&mut self, q: &JointVector) -> Result<(), RunError> {
+    fn servo(&mut self, q: &JointVector) -> Result<(), RunError> {
         if self.in_servo && !self.client.in_servo_mode() {
             self.in_servo = false;
             return Err(RunError::ServoStreamStopped {
@@ -114,8 +119,8 @@ impl RobotLink {
         self.client.servo_j(q).map_err(robot("servo_j"))
     }
 
-    /// Controlled stop: leaves servo mode, `stop_program`.
-    pub fn stop(&mut self) -> Result<(), RunError> {
+    /// Leaves servo mode, `stop_program`.
+    fn stop(&mut self) -> Result<(), RunError> {
         self.in_servo = false;
         self.client.stop().map_err(robot("controlled stop"))
     }
@@ -136,7 +141,7 @@ mod tests {
             command: sim.command_addr(),
             status: sim.status_addr(),
         };
-        let mut link = RobotLink::connect(addrs, &JAKA_ZU3).unwrap();
+        let mut link = JakaArm::connect(addrs, &JAKA_ZU3).unwrap();
         let q = JointVector::from_rad([0.001, 0.0, 0.0, 0.0, 0.0, 0.0]);
         link.servo(&q).unwrap();
         // the first status message may be a status period away

@@ -1,0 +1,73 @@
+//! The arm as the executor drives it: a servo stream of joint targets, the
+//! measured joints, and a controlled stop. Two implementations: the JAKA
+//! controller through its TCP client ([`JakaArm`](super::jaka_arm::JakaArm);
+//! a real controller or the emulator that speaks its protocol) and the
+//! emulated arm in this process ([`EmulatedArm`](super::emulated_arm::EmulatedArm);
+//! the same controller rules and servo dynamics, no sockets). The executor
+//! holds a `Box<dyn ArmDriver>` and does not know which it drives.
+
+use core::time::Duration;
+use std::time::Instant;
+
+use twinarm_shared::{JointVector, RobotModel};
+
+use super::emulated_arm::EmulatedArm;
+use super::error::RunError;
+use super::jaka_arm::{JakaArm, RobotAddrs};
+
+/// A connected, powered and enabled arm.
+pub trait ArmDriver: Send {
+    /// The measured joints now; an error when the arm reports an error or a
+    /// stop, or its measurements stopped coming.
+    fn measured(&mut self) -> Result<JointVector, RunError>;
+
+    /// One servo target `q` for the next servo period (entering servo mode
+    /// first if needed). [`RunError::ServoStreamStopped`], and no command,
+    /// when the arm left servo mode because the stream stopped since the
+    /// last target.
+    fn servo(&mut self, q: &JointVector) -> Result<(), RunError>;
+
+    /// Controlled stop: the arm holds where it is and leaves servo mode.
+    fn stop(&mut self) -> Result<(), RunError>;
+
+    /// The first measurement, waiting at most `within` for one to come.
+    fn first_measurement(&mut self, within: Duration) -> Result<JointVector, RunError> {
+        let t0 = Instant::now();
+        loop {
+            match self.measured() {
+                Ok(q) => return Ok(q),
+                Err(e) if t0.elapsed() >= within => return Err(e),
+                Err(RunError::StatusStream(_)) => std::thread::sleep(Duration::from_millis(2)),
+                Err(e) => return Err(e),
+            }
+        }
+    }
+}
+
+/// Which arm an executor drives.
+#[derive(Clone, Debug)]
+pub enum ArmLink {
+    /// A JAKA controller (or its protocol emulator) at these addresses.
+    Jaka(RobotAddrs),
+    /// The emulated arm in this process (the handle stays with the caller,
+    /// who may read its joints).
+    Emulated(EmulatedArm),
+}
+
+impl ArmLink {
+    /// Connects, powers on and enables the arm (no motion).
+    pub fn connect(&self, model: &RobotModel) -> Result<Box<dyn ArmDriver>, RunError> {
+        Ok(match self {
+            Self::Jaka(addrs) => Box::new(JakaArm::connect(*addrs, model)?),
+            Self::Emulated(arm) => Box::new(arm.connect()?),
+        })
+    }
+
+    /// The arm's name for reports.
+    pub fn name(&self) -> String {
+        match self {
+            Self::Jaka(addrs) => format!("JAKA controller at {}", addrs.command),
+            Self::Emulated(_) => "the emulated arm (in process)".to_string(),
+        }
+    }
+}
