@@ -8,36 +8,21 @@
 //! worker with the cube held.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, missing_docs)]
 
+mod common;
+
 use core::time::Duration;
 
 use twinarm_host::gripper::{CTEK_MAP, SimGripper};
 use twinarm_host::jaka::{SimController, SimControllerConfig};
-use twinarm_host::planner::{HOME, IkMethod, Screening, TaskGeometry, screen};
+use twinarm_host::planner::{HOME, TaskGeometry};
 use twinarm_host::run::bounds::following_error_bound_rad;
 use twinarm_host::run::{
     ArmLink, EmulatedArm, EmulatedGripper, Executor, ExecutorConfig, GripperLink, RobotAddrs, TaskExecution, TaskInput,
 };
-use twinarm_host::scene_gen::{self, SceneMode};
-use twinarm_host::twin::{Twin, TwinConfig};
 use twinarm_shared::{GripperCommand, JAKA_ZU3, JointVector, PAPER_CELL};
 use twinarm_tests::twinarm_rt_binary;
 
 static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
-/// Group 1's first task the IK method plans from home and the twin certifies.
-fn certified_task() -> TaskInput {
-    let scene = scene_gen::generate(&PAPER_CELL, 1, SceneMode::Paper).unwrap();
-    let ik = IkMethod::new(&JAKA_ZU3, &PAPER_CELL).unwrap();
-    let twin = Twin::new(&JAKA_ZU3, &PAPER_CELL, &scene, TwinConfig::default()).unwrap();
-    for c in &scene.cubes {
-        if let Ok(p) = ik.plan(&scene, c.id, &HOME)
-            && matches!(screen(&twin, &p), Ok(Screening::Clear { .. }))
-        {
-            return TaskInput::new(&PAPER_CELL, &scene, &p).unwrap();
-        }
-    }
-    panic!("group 1 has no certified IK task");
-}
 
 /// Executes `task` on `arm` and `gripper`; returns the execution and the
 /// joints the arm stands at once the executor has finished.
@@ -95,7 +80,7 @@ fn check(what: &str, done: &TaskExecution, end: &JointVector, last_setpoint: &Jo
 #[test]
 fn the_executor_drives_the_protocol_emulators_and_the_emulated_links_alike() {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
-    let task = certified_task();
+    let task = common::certified_task();
 
     // the JAKA controller's and the gripper's protocol emulators, through the real clients
     let mut config = SimControllerConfig::loopback(0, 0);

@@ -6,6 +6,8 @@
 //! test is bounded in time; they run one at a time.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, missing_docs)]
 
+mod common;
+
 use core::time::Duration;
 use std::process::{Command, Stdio};
 use std::sync::Arc;
@@ -16,15 +18,10 @@ use iceoryx2::prelude::*;
 use twinarm_host::gripper::{CTEK_MAP, SimGripper};
 use twinarm_host::jaka::protocol::ErrorKind;
 use twinarm_host::jaka::{SimController, SimControllerConfig};
-use twinarm_host::planner::{HOME, IkMethod, TaskGeometry};
-use twinarm_host::planner::{Screening, screen};
+use twinarm_host::planner::{HOME, TaskGeometry};
 use twinarm_host::run::bounds::following_error_bound_rad;
 use twinarm_host::run::thread_priority::{EMULATOR_PRIORITY, spawn_realtime};
-use twinarm_host::run::{
-    ArmLink, Executor, ExecutorConfig, GripperLink, LiveStep, RobotAddrs, RunError, StopHandle, TaskInput,
-};
-use twinarm_host::scene_gen::{self, SceneMode};
-use twinarm_host::twin::{Twin, TwinConfig};
+use twinarm_host::run::{ArmLink, Executor, ExecutorConfig, GripperLink, LiveStep, RobotAddrs, RunError, StopHandle};
 use twinarm_rt_core::{Controller, ControllerConfig};
 use twinarm_shared::ipc::{CORE_TO_HOST_BUFFER, CoreState, CoreToHost, CoreToHostKind, message_text};
 use twinarm_shared::{JAKA_ZU3, JointVector, PAPER_CELL};
@@ -37,21 +34,6 @@ static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 fn serial() -> std::sync::MutexGuard<'static, ()> {
     ONE_AT_A_TIME.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
-}
-
-/// Group 1's first task the IK method plans from home and the twin certifies.
-fn certified_task() -> TaskInput {
-    let scene = scene_gen::generate(&PAPER_CELL, 1, SceneMode::Paper).unwrap();
-    let ik = IkMethod::new(&JAKA_ZU3, &PAPER_CELL).unwrap();
-    let twin = Twin::new(&JAKA_ZU3, &PAPER_CELL, &scene, TwinConfig::default()).unwrap();
-    for c in &scene.cubes {
-        if let Ok(p) = ik.plan(&scene, c.id, &HOME)
-            && matches!(screen(&twin, &p), Ok(Screening::Clear { .. }))
-        {
-            return TaskInput::new(&PAPER_CELL, &scene, &p).unwrap();
-        }
-    }
-    panic!("group 1 has no certified IK task");
 }
 
 /// The emulators (in this process) and an executor driving `twinarm-rt`.
@@ -112,7 +94,7 @@ fn moved(q: &JointVector) -> bool {
 /// Runs `inject` on a thread once the emulated arm has moved, while this
 /// thread executes the task; returns the execution's error.
 fn fault_mid_motion(rig: &mut Rig, inject: impl FnOnce(&SimController, &SimGripper) + Send) -> RunError {
-    let task = certified_task();
+    let task = common::certified_task();
     let controller = &rig.controller;
     let gripper = &rig.gripper;
     let executor = &mut rig.executor;

@@ -344,19 +344,30 @@ impl Gripper {
 
     /// Polls the status until the fingers stop, at most `timeout`.
     pub fn wait_idle(&mut self, timeout: Duration) -> Result<GripperStatus, GripperError> {
-        let deadline = Instant::now() + timeout;
-        loop {
-            let s = self.status()?;
-            if s.state != GripState::Moving {
-                return Ok(s);
-            }
-            if Instant::now() >= deadline {
-                return Err(GripperError::MotionTimeout {
-                    port: self.name.clone(),
-                    timeout,
-                });
-            }
-            std::thread::sleep(Duration::from_millis(10));
+        let name = self.name.clone();
+        wait_until_stopped(|| self.status(), &name, timeout)
+    }
+}
+
+/// Reads `status` every 10 ms until the fingers stop (the state is not
+/// moving), at most `timeout`; the timeout's error names `port`.
+pub fn wait_until_stopped(
+    mut status: impl FnMut() -> Result<GripperStatus, GripperError>,
+    port: &str,
+    timeout: Duration,
+) -> Result<GripperStatus, GripperError> {
+    let deadline = Instant::now() + timeout;
+    loop {
+        let s = status()?;
+        if s.state != GripState::Moving {
+            return Ok(s);
         }
+        if Instant::now() >= deadline {
+            return Err(GripperError::MotionTimeout {
+                port: port.to_string(),
+                timeout,
+            });
+        }
+        std::thread::sleep(Duration::from_millis(10));
     }
 }

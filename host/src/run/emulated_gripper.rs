@@ -10,15 +10,13 @@ use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 use std::time::Instant;
 
 use super::gripper_driver::GripperDriver;
+use crate::gripper::client::wait_until_stopped;
 use crate::gripper::model::SimGripperModel;
 use crate::gripper::registers::{GripState, OpeningScale, Register, RegisterMap};
 use crate::gripper::{GripperError, GripperStatus};
 
 /// The name an emulated gripper's errors give as its port.
 const NAME: &str = "the emulated gripper";
-
-/// How often [`GripperDriver::wait_idle`] looks at the fingers.
-const POLL: Duration = Duration::from_millis(10);
 
 /// An emulated gripper; clones share one gripper.
 #[derive(Clone, Debug)]
@@ -132,20 +130,7 @@ impl GripperDriver for EmulatedGripper {
     }
 
     fn wait_idle(&mut self, timeout: Duration) -> Result<GripperStatus, GripperError> {
-        let deadline = Instant::now() + timeout;
-        loop {
-            let s = self.status()?;
-            if s.state != GripState::Moving {
-                return Ok(s);
-            }
-            if Instant::now() >= deadline {
-                return Err(GripperError::MotionTimeout {
-                    port: NAME.into(),
-                    timeout,
-                });
-            }
-            std::thread::sleep(POLL);
-        }
+        wait_until_stopped(|| self.status(), NAME, timeout)
     }
 }
 
