@@ -16,13 +16,17 @@ const HOME: JointVector = JointVector::from_rad([FRAC_PI_2, FRAC_PI_2, -FRAC_PI_
 
 /// (name, TCP position m, cube yaw deg). Picking area x in [-0.25, 0.25],
 /// y in [0.35, 0.55]; place target (0, -0.50); heights from grasp to transfer.
-const TARGETS: [(&str, [f32; 3], f32); 6] = [
+/// `pick/beyond-cone` is out of reach within the tilt cone: a search that
+/// finds nothing, bounded by `IkConfig::max_sweeps_per_solve`.
+const TARGETS: [(&str, [f32; 3], f32); 8] = [
     ("pick/centre", [0.0, 0.45, 0.03], 0.0),
     ("pick/readme", [0.1, 0.45, 0.05], 30.0),
     ("pick/near-left", [-0.2, 0.37, 0.04], -45.0),
     ("pick/far-right-high", [0.2, 0.52, 0.2], 60.0),
     ("place/target", [0.0, -0.5, 0.06], 0.0),
     ("place/above", [0.03, -0.47, 0.15], 20.0),
+    ("place/low-from-home", [0.0356, -0.5299, 0.0422], -151.0),
+    ("pick/beyond-cone", [-0.2433, 0.5462, 0.2995], -2.0),
 ];
 
 fn solver() -> IkSolver {

@@ -22,6 +22,12 @@ pub struct IkConfig {
     pub sweeps_per_step: u16,
     /// Sweeps allowed per start before the solver moves to the next branch.
     pub max_sweeps_per_start: u16,
+    /// Arm sweeps (see [`IkResult::iterations`]) one solve may spend over
+    /// all its starts, the vertical and the tilted search together: past
+    /// this the solve stops and reports its best, unconverged. It bounds a
+    /// solve's work where the searches find nothing (a target beyond reach
+    /// within the tilt cone, or by the base, tries every start).
+    pub max_sweeps_per_solve: u16,
     /// Converged when the TCP is this close to the target, metres.
     pub position_tolerance_m: f32,
     /// Converged when the tool frame is this close to the goal frame, radians.
@@ -36,6 +42,7 @@ impl Default for IkConfig {
         Self {
             sweeps_per_step: 4,
             max_sweeps_per_start: 400,
+            max_sweeps_per_solve: 1024,
             position_tolerance_m: 2e-5,
             orientation_tolerance_rad: 2e-4,
             max_tilt_rad: 0.5,
@@ -244,8 +251,9 @@ impl ToolDown {
         let (q2, q3) = (1.0_f32, -1.2_f32);
         let known = JointVector::from_rad([0.3, q2, q3, FRAC_PI_2 - q2 - q3, FRAC_PI_2, 0.0]);
         let tcp = chain.tcp(&known).t;
-        let (seeds, n) = g.seeds(chain, &tcp);
-        let matches = seeds[..n]
+        let matches = g
+            .seeds(chain, &tcp)
+            .joints()
             .iter()
             .any(|s| (0..WRIST_YAW_JOINT).all(|i| wrap_pi(s.rad[i] - known.rad[i]).abs() < 1e-3));
         (matches && g.excess_m(&tcp) < 0.0).then_some(g)
@@ -283,14 +291,19 @@ impl ToolDown {
     /// The tool-down configurations of `p` (joint 6 at 0: the wrist
     /// regulation turns it to the yaw), within the joint limits (clamped);
     /// where `p` is beyond the links' reach, the arm stretched towards it.
-    fn seeds(&self, chain: &Chain, p: &Vector3<f32>) -> ([JointVector; CLOSED_FORM_SEEDS], usize) {
-        let mut out = [JointVector::ZERO; CLOSED_FORM_SEEDS];
-        let mut n = 0;
+    /// Each is marked exact when it reaches `p` as it is: the links reach
+    /// and no joint was clamped.
+    fn seeds(&self, chain: &Chain, p: &Vector3<f32>) -> ToolDownSeeds {
+        let mut out = ToolDownSeeds {
+            joints: [JointVector::ZERO; CLOSED_FORM_SEEDS],
+            exact: [false; CLOSED_FORM_SEEDS],
+            count: 0,
+        };
         let (wx, wy, height) = self.wrist_centre(p);
         let d_sq = wx * wx + wy * wy;
         let lat_sq = self.lateral_m * self.lateral_m;
         if d_sq < lat_sq {
-            return (out, 0);
+            return out;
         }
         let azimuth = libm::atan2f(wy, wx);
         let (a, b) = (self.upper_m, self.forearm_m);
@@ -300,21 +313,42 @@ impl ToolDown {
             let q1 = wrap_pi(azimuth - libm::atan2f(self.lateral_m, u));
             for wrist in [1.0_f32, -1.0] {
                 let x = u - wrist * self.wrist_m;
-                let c3 = ((x * x + height * height - a * a - b * b) / (2.0 * a * b)).clamp(-1.0, 1.0);
+                let c3_links = (x * x + height * height - a * a - b * b) / (2.0 * a * b);
+                let c3 = c3_links.clamp(-1.0, 1.0);
                 let elbow = libm::acosf(c3);
                 for q3 in [elbow, -elbow] {
                     let (s3, c3) = libm::sincosf(q3);
                     let q2 = libm::atan2f(height, x) - libm::atan2f(b * s3, a + b * c3);
                     let q4 = wrist * FRAC_PI_2 - q2 - q3;
                     let q = JointVector::from_rad([q1, q2, q3, q4, wrist * FRAC_PI_2, 0.0]);
+                    let n = out.count;
                     if n < CLOSED_FORM_SEEDS {
-                        out[n] = into_limits(chain, &q);
-                        n += 1;
+                        let (within, fits) = into_limits_fits(chain, &q);
+                        out.joints[n] = within;
+                        out.exact[n] = fits && (-1.0..=1.0).contains(&c3_links);
+                        out.count += 1;
                     }
                 }
             }
         }
-        (out, n)
+        out
+    }
+}
+
+/// The closed-form tool-down configurations of a target (see
+/// [`ToolDown::seeds`]): the first `count` of `joints`, and which of them
+/// reach the target as they are.
+#[derive(Clone, Copy, Debug)]
+struct ToolDownSeeds {
+    joints: [JointVector; CLOSED_FORM_SEEDS],
+    exact: [bool; CLOSED_FORM_SEEDS],
+    count: usize,
+}
+
+impl ToolDownSeeds {
+    /// The configurations set.
+    fn joints(&self) -> &[JointVector] {
+        &self.joints[..self.count.min(CLOSED_FORM_SEEDS)]
     }
 }
 
@@ -456,19 +490,28 @@ impl ToolDown {
 /// `q` with each joint moved by whole turns into its limits where that
 /// fits, then clamped.
 fn into_limits(chain: &Chain, q: &JointVector) -> JointVector {
+    into_limits_fits(chain, q).0
+}
+
+/// [`into_limits`], and whether every joint fitted (none was clamped).
+fn into_limits_fits(chain: &Chain, q: &JointVector) -> (JointVector, bool) {
     let mut out = *q;
+    let mut fits = true;
     for i in 0..JOINT_COUNT {
         let (lo, hi) = (chain.lower_rad()[i], chain.upper_rad()[i]);
         let mut v = out.rad[i];
+        let mut fitted = false;
         for turn in [0.0, TAU, -TAU] {
             if (lo..=hi).contains(&(out.rad[i] + turn)) {
                 v = out.rad[i] + turn;
+                fitted = true;
                 break;
             }
         }
+        fits &= fitted;
         out.rad[i] = v.clamp(lo, hi);
     }
-    out
+    (out, fits)
 }
 
 impl IkSolver {
@@ -560,13 +603,14 @@ impl IkSolver {
     }
 
     /// Runs up to `sweeps` sweeps towards `goal`, stopping early once
-    /// converged. Bounded work: at most `sweeps` forward passes plus one per check.
-    fn run(&self, state: &mut IkState, goal: &Goal, sweeps: u32) -> IkResult {
+    /// converged, or once `state.iterations` reaches `budget`. Bounded work:
+    /// at most `sweeps` forward passes plus one per check.
+    fn run(&self, state: &mut IkState, goal: &Goal, sweeps: u32, budget: u32) -> IkResult {
         let mut r = self.result(state, goal);
         let mut stalled = 0;
         let stall = goal.stall();
         for _ in 0..sweeps {
-            if r.converged || stalled >= stall.sweeps {
+            if r.converged || stalled >= stall.sweeps || state.iterations >= budget {
                 break;
             }
             let before = score(&r);
@@ -608,7 +652,7 @@ impl IkSolver {
             target: Vector3::from(*target_m),
             yaw_rad,
         };
-        Ok(self.run(state, &goal, u32::from(self.config.sweeps_per_step)))
+        Ok(self.run(state, &goal, u32::from(self.config.sweeps_per_step), u32::MAX))
     }
 
     /// One fixed-budget step of the full-pose variant towards `target`,
@@ -617,32 +661,38 @@ impl IkSolver {
         check_target(&target.position_m, target.yaw_rad)?;
         self.check_seed(&state.joints)?;
         let goal = Goal::Pose(self.pose_goal(target, &state.joints, 0.0));
-        Ok(self.run(state, &goal, u32::from(self.config.sweeps_per_step)))
+        Ok(self.run(state, &goal, u32::from(self.config.sweeps_per_step), u32::MAX))
     }
 
     /// Seeds to try: the caller's; then, for a full-pose solve, the
-    /// closed-form tool-down configurations of `target` (arm stretched
-    /// towards it where it is beyond reach), nearest the caller's seed
-    /// first; then the fixed branch seeds aimed at `target`. Returns the
-    /// seeds and how many of them are set.
+    /// closed-form tool-down configurations of `target`, those that reach
+    /// it first (then the arm stretched or clamped towards it), each kind
+    /// nearest the caller's seed first; then the fixed branch seeds aimed
+    /// at `target`. Returns the seeds and how many of them are set.
     fn starts(&self, seed: &JointVector, target: &Vector3<f32>, closed_form: bool) -> ([JointVector; STARTS], usize) {
         let mut out = [*seed; STARTS];
         let mut n = 1;
         if closed_form && let Some(g) = self.tool_down {
-            let (seeds, count) = g.seeds(&self.chain, target);
+            let seeds = g.seeds(&self.chain, target);
             let mut order = [0usize; CLOSED_FORM_SEEDS];
             for (k, o) in order.iter_mut().enumerate() {
                 *o = k;
             }
-            let order = &mut order[..count];
+            let order = &mut order[..seeds.joints().len()];
             let distance = |q: &JointVector| {
                 (0..WRIST_YAW_JOINT)
                     .map(|i| (q.rad[i] - seed.rad[i]).abs())
                     .fold(0.0_f32, f32::max)
             };
-            order.sort_unstable_by(|&a, &b| distance(&seeds[a]).total_cmp(&distance(&seeds[b])));
+            // a stretched or clamped arm has CCD creep from it and then give
+            // up (tens of sweeps); an exact one converges in one or two
+            order.sort_unstable_by(|&a, &b| {
+                seeds.exact[b]
+                    .cmp(&seeds.exact[a])
+                    .then(distance(&seeds.joints[a]).total_cmp(&distance(&seeds.joints[b])))
+            });
             for &k in order.iter() {
-                out[n] = seeds[k];
+                out[n] = seeds.joints[k];
                 n += 1;
             }
             // near the edge of tool-down reach, CCD from a far seed creeps
@@ -661,22 +711,44 @@ impl IkSolver {
         (out, n)
     }
 
-    fn solve(&self, seed: &JointVector, goal_for: impl Fn(&JointVector) -> Goal, target: &Vector3<f32>) -> IkResult {
+    /// CCD from each start in turn (see [`IkSolver::starts`]) until one
+    /// converges, counting sweeps on from `spent` and stopping at
+    /// [`IkConfig::max_sweeps_per_solve`]; else the best unconverged result.
+    fn solve(
+        &self,
+        seed: &JointVector,
+        goal_for: impl Fn(&JointVector) -> Goal,
+        target: &Vector3<f32>,
+        spent: u32,
+    ) -> IkResult {
+        let unmoved = IkState {
+            joints: *seed,
+            iterations: spent,
+        };
         if self.chain.beyond_reach(target) {
-            return self.result(&IkState::new(*seed), &goal_for(seed));
+            return self.result(&unmoved, &goal_for(seed));
         }
         let per_start = u32::from(self.config.max_sweeps_per_start);
+        let budget = u32::from(self.config.max_sweeps_per_solve);
         let mut best: Option<IkResult> = None;
-        let mut used = 0;
+        let mut used = spent;
         let closed_form = matches!(goal_for(seed), Goal::Pose(_));
         let (starts, count) = self.starts(seed, target, closed_form);
-        for start in starts.into_iter().take(count) {
+        for (k, start) in starts.into_iter().take(count).enumerate() {
+            if used >= budget {
+                break;
+            }
+            // the runs are deterministic: a start equal to one already run
+            // (a stretched arm's two elbows, a clamped branch) fails again
+            if starts[..k].contains(&start) {
+                continue;
+            }
             let goal = goal_for(&start);
             let mut state = IkState {
                 joints: start,
                 iterations: used,
             };
-            let r = self.run(&mut state, &goal, per_start);
+            let r = self.run(&mut state, &goal, per_start, budget);
             used = state.iterations;
             if r.converged {
                 return r;
@@ -685,7 +757,7 @@ impl IkSolver {
                 best = Some(r);
             }
         }
-        let mut b = best.unwrap_or_else(|| self.result(&IkState::new(*seed), &goal_for(seed)));
+        let mut b = best.unwrap_or_else(|| self.result(&unmoved, &goal_for(seed)));
         b.iterations = used;
         b
     }
@@ -701,12 +773,13 @@ impl IkSolver {
         check_target(target_m, yaw_rad.unwrap_or(0.0))?;
         self.check_seed(seed)?;
         let target = Vector3::from(*target_m);
-        Ok(self.solve(seed, |_| Goal::Position { target, yaw_rad }, &target))
+        Ok(self.solve(seed, |_| Goal::Position { target, yaw_rad }, &target, 0))
     }
 
     /// Full-pose CCD to tolerance: TCP at the target, tool straight down, tool
     /// yaw as asked; tries `seed` first, then the closed-form tool-down
-    /// configurations (nearest `seed` first; within
+    /// configurations (those that reach the target before those stretched
+    /// or clamped towards it, each nearest `seed` first; within
     /// [`CLOSED_FORM_FIRST_BAND_M`] of the edge of tool-down reach these go
     /// before `seed`), then the fixed branches. Beyond tool-down reach (closed
     /// form), or if no start converges with the tool vertical, it takes the
@@ -715,7 +788,8 @@ impl IkSolver {
     /// fails (joint limits), solves again allowing a tilt of up to
     /// [`IkConfig::max_tilt_rad`] and brings the tilt down to the least that
     /// converges (a bounded bisection). The tilt is reported in `tilt_rad` /
-    /// `tilted`.
+    /// `tilted`. All of it spends at most [`IkConfig::max_sweeps_per_solve`]
+    /// arm sweeps (and one sweep's over).
     pub fn solve_pose(&self, target: &PoseTarget, seed: &JointVector) -> Result<IkResult, IkError> {
         check_target(&target.position_m, target.yaw_rad)?;
         self.check_seed(seed)?;
@@ -724,8 +798,8 @@ impl IkSolver {
         let cone = self.config.max_tilt_rad;
         // beyond tool-down reach at all: the least tilt in closed form first
         let beyond = self.tool_down.is_some_and(|g| g.excess_m(&p) > 0.0) && cone > 0.0;
-        let (early, early_sweeps) = if beyond && !self.chain.beyond_reach(&p) {
-            self.closed_form_tilt(target, seed, &p, cone)
+        let (early, mut spent) = if beyond && !self.chain.beyond_reach(&p) {
+            self.closed_form_tilt(target, seed, &p, cone, 0)
         } else {
             (None, 0)
         };
@@ -739,29 +813,32 @@ impl IkSolver {
             .is_some_and(|g| g.excess_m(&p) > TOOL_DOWN_REACH_MARGIN_M)
             && cone > 0.0;
         let straight = if vertical_hopeless {
-            self.result(&IkState::new(*seed), &goal(0.0)(seed))
+            let unmoved = IkState {
+                joints: *seed,
+                iterations: spent,
+            };
+            self.result(&unmoved, &goal(0.0)(seed))
         } else {
-            self.solve(seed, goal(0.0), &p)
+            self.solve(seed, goal(0.0), &p, spent)
         };
         if straight.converged || cone <= 0.0 || self.chain.beyond_reach(&p) {
             return Ok(straight);
         }
-        let (closed, polish_sweeps) = if beyond {
-            (None, early_sweeps)
+        spent = straight.iterations;
+        let closed = if beyond {
+            None
         } else {
-            self.closed_form_tilt(target, seed, &p, cone)
+            let (closed, used) = self.closed_form_tilt(target, seed, &p, cone, spent);
+            spent = used;
+            closed
         };
-        let mut tilted = match closed {
+        let tilted = match closed {
             Some(r) => r,
             None => {
-                let r = self.solve(seed, goal(cone), &p);
+                let r = self.solve(seed, goal(cone), &p, spent);
                 if r.converged { self.least_tilt(target, r) } else { r }
             }
         };
-        if closed.is_none() {
-            tilted.iterations += polish_sweeps;
-        }
-        tilted.iterations += straight.iterations;
         if tilted.converged || score(&tilted) < score(&straight) {
             Ok(tilted)
         } else {
@@ -778,19 +855,21 @@ impl IkSolver {
     /// millimetre of the target polished by at most [`TILT_POLISH_SWEEPS`]
     /// CCD sweeps in a cone just above its tilt; the first that converges.
     /// `None` when none does (joint limits, or a chain outside the closed
-    /// form's family); the sweeps spent either way.
+    /// form's family); the sweeps spent either way, counted on from `spent`.
     fn closed_form_tilt(
         &self,
         target: &PoseTarget,
         seed: &JointVector,
         p: &Vector3<f32>,
         cone: f32,
+        spent: u32,
     ) -> (Option<IkResult>, u32) {
         let Some(g) = self.tool_down else {
-            return (None, 0);
+            return (None, spent);
         };
+        let budget = u32::from(self.config.max_sweeps_per_solve);
         let (branches, n) = g.least_tilts(p, cone);
-        let mut used = 0;
+        let mut used = spent;
         let distance = |q: &JointVector| {
             (0..WRIST_YAW_JOINT)
                 .map(|i| (q.rad[i] - seed.rad[i]).abs())
@@ -813,7 +892,7 @@ impl IkSolver {
                     joints: *q,
                     iterations: used,
                 };
-                let r = self.run(&mut state, &goal, TILT_POLISH_SWEEPS);
+                let r = self.run(&mut state, &goal, TILT_POLISH_SWEEPS, budget);
                 used = state.iterations;
                 if r.converged {
                     return (Some(r), used);
@@ -830,6 +909,7 @@ impl IkSolver {
     /// at most [`IkConfig::max_sweeps_per_start`] sweeps.
     fn least_tilt(&self, target: &PoseTarget, found: IkResult) -> IkResult {
         let per_start = u32::from(self.config.max_sweeps_per_start);
+        let budget = u32::from(self.config.max_sweeps_per_solve);
         let mut best = found;
         let mut lo = 0.0_f32;
         let mut used = found.iterations;
@@ -844,7 +924,7 @@ impl IkSolver {
                 joints: best.joints,
                 iterations: used,
             };
-            let r = self.run(&mut state, &goal, per_start);
+            let r = self.run(&mut state, &goal, per_start, budget);
             used = state.iterations;
             if r.converged && r.tilt_rad < best.tilt_rad {
                 best = r;
@@ -873,21 +953,24 @@ impl IkSolver {
         check_target(&target.position_m, target.yaw_rad)?;
         self.check_seed(seed)?;
         let per_start = u32::from(self.config.max_sweeps_per_start);
-        let run = |cone: f32| {
+        let budget = u32::from(self.config.max_sweeps_per_solve);
+        let run = |cone: f32, spent: u32| {
             let goal = Goal::Pose(self.pose_goal(target, seed, cone));
-            self.run(&mut IkState::new(*seed), &goal, per_start)
+            let mut state = IkState {
+                joints: *seed,
+                iterations: spent,
+            };
+            self.run(&mut state, &goal, per_start, budget)
         };
         let cone = self.config.max_tilt_rad.max(0.0);
         if tilt_first && cone > 0.0 {
-            return Ok(run(cone));
+            return Ok(run(cone, 0));
         }
-        let straight = run(0.0);
+        let straight = run(0.0, 0);
         if straight.converged || cone <= 0.0 {
             return Ok(straight);
         }
-        let mut tilted = run(cone);
-        tilted.iterations += straight.iterations;
-        Ok(tilted)
+        Ok(run(cone, straight.iterations))
     }
 }
 
@@ -975,6 +1058,72 @@ mod tests {
         assert!(r.position_error_m > 1.0);
         assert!(s.chain().within_limits(&r.joints));
         assert_eq!(r.iterations, 0, "beyond the reach bound: no sweeps spent");
+    }
+
+    #[test]
+    fn a_solve_that_finds_nothing_stops_at_its_sweep_budget() {
+        // beyond reach within the tilt cone (the far corner of the picking
+        // area, 30 cm up), a point by the base below the table and two high
+        // above the base beside it: every start and the tilted search fail
+        // (without the budget, such solves took up to 120 000 sweeps)
+        let s = solver();
+        let home = JointVector::from_rad([FRAC_PI_2, FRAC_PI_2, -FRAC_PI_2, FRAC_PI_2, FRAC_PI_2, 0.0]);
+        let budget = u32::from(s.config().max_sweeps_per_solve);
+        for p in [
+            [-0.2433, 0.5462, 0.2995],
+            [0.112, -0.127, -0.189],
+            [-0.406, -0.155, 0.588],
+            [0.487, -0.061, 0.564],
+        ] {
+            let r = s.solve_pose(&PoseTarget::tool_down(p, 0.0), &home).unwrap();
+            assert!(!r.converged, "{p:?}: {r:?}");
+            // a run stops at the first check past the budget: one sweep's arm sweeps over it at most
+            assert!(r.iterations <= budget + ccd::ARM_SWEEPS, "{p:?}: {r:?}");
+            assert!(r.iterations >= budget / 2, "{p:?}: {r:?}");
+            assert!(s.chain().within_limits(&r.joints));
+            let warm = s.solve_pose_warm(&PoseTarget::tool_down(p, 0.0), &home, false).unwrap();
+            assert!(warm.iterations <= budget + ccd::ARM_SWEEPS, "{p:?}: {warm:?}");
+        }
+    }
+
+    #[test]
+    fn the_place_disc_from_home_starts_from_an_exact_closed_form_configuration() {
+        // behind the base, seen from home over the picking area: CCD from
+        // home gives up; of the closed-form tool-down configurations, those
+        // that reach the target go before those stretched towards it (and a
+        // stretched arm's two equal elbows are tried once), so the solve
+        // converges from the first exact one in a sweep or two
+        let s = solver();
+        let home = JointVector::from_rad([FRAC_PI_2, FRAC_PI_2, -FRAC_PI_2, FRAC_PI_2, FRAC_PI_2, 0.0]);
+        let g = s.tool_down.expect("the Zu3 is of the closed form's family");
+        for p in [
+            [0.0356, -0.5299, 0.0422],
+            [-0.0232, -0.4655, 0.2144],
+            [0.0143, -0.5360, 0.0687],
+        ] {
+            let pv = Vector3::from(p);
+            let seeds = g.seeds(s.chain(), &pv);
+            assert!(
+                seeds.exact[..seeds.count].contains(&false),
+                "{p:?}: a stretched configuration"
+            );
+            for (q, &exact) in seeds.joints().iter().zip(&seeds.exact) {
+                let reaches = (s.chain().tcp(q).t - pv).norm() < 1e-4;
+                assert_eq!(reaches, exact, "{p:?}: {q:?}");
+            }
+            let (starts, n) = s.starts(&home, &pv, true);
+            let first_stretched = starts[1..n]
+                .iter()
+                .position(|q| (s.chain().tcp(q).t - pv).norm() > 1e-3);
+            let last_exact = starts[1..n]
+                .iter()
+                .rposition(|q| (s.chain().tcp(q).t - pv).norm() < 1e-4);
+            assert!(last_exact < first_stretched, "{p:?}: {:?}", &starts[..n]);
+            let r = s.solve_pose(&PoseTarget::tool_down(p, 0.3), &home).unwrap();
+            assert!(r.converged && !r.tilted, "{p:?}: {r:?}");
+            // CCD from home (about 22 sweeps) and a sweep or two from the exact one
+            assert!(r.iterations <= 32, "{p:?}: {r:?}");
+        }
     }
 
     #[test]
@@ -1101,11 +1250,12 @@ mod tests {
             if libm::sinf(q.rad[2]).abs() < 0.05 {
                 continue;
             }
-            let (seeds, n) = g.seeds(&chain, &tcp.t);
-            let found = seeds[..n]
+            let seeds = g.seeds(&chain, &tcp.t);
+            let found = seeds
+                .joints()
                 .iter()
                 .any(|sd| (0..WRIST_YAW_JOINT).all(|i| wrap_pi(sd.rad[i] - q.rad[i]).abs() < 2e-3));
-            assert!(found, "{q:?} not among {:?}", &seeds[..n]);
+            assert!(found, "{q:?} not among {:?}", seeds.joints());
         }
         assert!(checked > 500, "{checked}");
         // the far corner of the picking area is beyond it (cell-facts.md, about 2 cm)
@@ -1178,13 +1328,13 @@ mod tests {
             // the cone took a thousand arm sweeps and more)
             assert!(r.iterations <= 64, "{p:?}: {r:?}");
             // the CCD with its bisection of the cone (the fallback) ends no lower
-            let ccd = s.solve(&home, |q| Goal::Pose(s.pose_goal(&target, q, cone)), &pv);
+            let ccd = s.solve(&home, |q| Goal::Pose(s.pose_goal(&target, q, cone)), &pv, 0);
             assert!(ccd.converged, "{p:?}: {ccd:?}");
             let ccd = s.least_tilt(&target, ccd);
             assert!(r.tilt_rad <= ccd.tilt_rad + 1e-3, "{p:?}: {r:?} vs CCD {ccd:?}");
             // and a cone a little below the closed form's tilt does not reach
             let below = (r.tilt_rad - 2e-3).max(0.0);
-            let tight = s.solve(&home, |q| Goal::Pose(s.pose_goal(&target, q, below)), &pv);
+            let tight = s.solve(&home, |q| Goal::Pose(s.pose_goal(&target, q, below)), &pv, 0);
             assert!(!tight.converged, "{p:?}: {tight:?} below {r:?}");
         }
     }
