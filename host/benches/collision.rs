@@ -30,6 +30,48 @@ fn check(c: &mut Criterion) {
     group.finish();
 }
 
+/// The configurations `twinarm bench collision` checks (group 1, joints
+/// uniform within the limits, gripper open, seed 1), split into those in
+/// collision and those clear; one iteration checks a whole share.
+fn check_drawn(c: &mut Criterion) {
+    use twinarm_host::sampling::SplitMix64;
+    use twinarm_host::scene_gen;
+    use twinarm_host::twin::{Twin, TwinConfig};
+    use twinarm_shared::{JAKA_ZU3, JOINT_COUNT, JointVector, PAPER_CELL};
+    let scene = scene_gen::standard_group(&PAPER_CELL, 1).unwrap();
+    let t = Twin::new(&JAKA_ZU3, &PAPER_CELL, &scene, TwinConfig::default()).unwrap();
+    let mut rng = SplitMix64::new(1);
+    let (mut colliding, mut clear) = (Vec::new(), Vec::new());
+    for _ in 0..1000 {
+        let mut q = [0.0_f32; JOINT_COUNT];
+        for (v, j) in q.iter_mut().zip(JAKA_ZU3.joints.iter()) {
+            *v = rng.uniform(f64::from(j.lower_rad), f64::from(j.upper_rad)) as f32;
+        }
+        let s = TwinState::new(JointVector::from_rad(q), OPEN);
+        if t.check(&s).unwrap().is_collision() {
+            colliding.push(s);
+        } else {
+            clear.push(s);
+        }
+    }
+    eprintln!(
+        "twin/check_drawn: {} colliding, {} clear of 1000",
+        colliding.len(),
+        clear.len()
+    );
+    let mut group = c.benchmark_group("twin/check_drawn");
+    for (name, states) in [("colliding", colliding), ("clear", clear)] {
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                for s in &states {
+                    black_box(t.check(black_box(s)).unwrap());
+                }
+            })
+        });
+    }
+    group.finish();
+}
+
 fn certify(c: &mut Criterion) {
     let t = twin(&paper_scene());
     let (before, t_after, after) = pick_and_place(&t, 0);
@@ -57,5 +99,5 @@ fn certify(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, check, certify);
+criterion_group!(benches, check, check_drawn, certify);
 criterion_main!(benches);
