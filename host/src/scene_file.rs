@@ -358,7 +358,7 @@ mod tests {
                 .unwrap();
         }
         for xy_m in PAPER_CELL.paper_obstacles_xy_m {
-            s.obstacles.push(Obstacle { xy_m, yaw_rad: 0.0 }).unwrap();
+            s.obstacles.push(Obstacle::at(xy_m, 0.0)).unwrap();
         }
         s
     }

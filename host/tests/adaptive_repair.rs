@@ -43,7 +43,7 @@ fn scene(cubes: &[([f32; 2], f32)], obstacles: &[[f32; 2]]) -> Scene {
             .unwrap();
     }
     for o in obstacles {
-        s.obstacles.push(Obstacle { xy_m: *o, yaw_rad: 0.0 }).unwrap();
+        s.obstacles.push(Obstacle::at(*o, 0.0)).unwrap();
     }
     s
 }

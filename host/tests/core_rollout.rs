@@ -33,7 +33,7 @@ const CUBE_XY_M: [f32; 2] = [0.0, 0.36];
 fn scene(obstacles: &[[f32; 2]]) -> Scene {
     let mut s = Scene::default();
     for o in PAPER_CELL.paper_obstacles_xy_m {
-        s.obstacles.push(Obstacle { xy_m: o, yaw_rad: 0.0 }).unwrap();
+        s.obstacles.push(Obstacle::at(o, 0.0)).unwrap();
     }
     s.cubes
         .push(Cube {
@@ -43,7 +43,7 @@ fn scene(obstacles: &[[f32; 2]]) -> Scene {
         })
         .unwrap();
     for o in obstacles {
-        s.obstacles.push(Obstacle { xy_m: *o, yaw_rad: 0.0 }).unwrap();
+        s.obstacles.push(Obstacle::at(*o, 0.0)).unwrap();
     }
     s
 }

@@ -19,7 +19,7 @@ proptest! {
         prop_assume!(x.is_finite());
         let mut s = Scene::default();
         s.cubes.push(Cube { id: 0, xy_m: [x, -x], yaw_rad: x }).unwrap();
-        s.obstacles.push(Obstacle { xy_m: [x, x], yaw_rad: -x }).unwrap();
+        s.obstacles.push(Obstacle::at([x, x], -x)).unwrap();
         let back: Scene = serde_json::from_str(&scene_file::to_json(&s).unwrap()).unwrap();
         prop_assert_eq!(back.cubes[0].xy_m[0].to_bits(), x.to_bits());
         prop_assert_eq!(back.cubes[0].xy_m[1].to_bits(), (-x).to_bits());

@@ -84,8 +84,15 @@ proptest! {
     }
 
     #[test]
+    fn cluttered_scenes_keep_the_cube_rules_and_are_valid(seed in any::<u64>()) {
+        let s = scene_gen::generate(&PAPER_CELL, seed, SceneMode::Cluttered).unwrap();
+        assert_cubes_follow_the_paper(&PAPER_CELL, &s);
+        prop_assert!((3..=6).contains(&s.obstacles.len()));
+    }
+
+    #[test]
     fn equal_seeds_give_identical_scenes_and_files(seed in any::<u64>()) {
-        for mode in [SceneMode::Paper, SceneMode::RandomObstacles] {
+        for mode in [SceneMode::Paper, SceneMode::RandomObstacles, SceneMode::Cluttered] {
             let a = scene_gen::generate(&PAPER_CELL, seed, mode).unwrap();
             let b = scene_gen::generate(&PAPER_CELL, seed, mode).unwrap();
             prop_assert_eq!(&a, &b);
@@ -177,4 +184,54 @@ fn a_smaller_calibrated_cell_still_generates_or_says_why() {
     cell.cubes_per_group = 16;
     let e = scene_gen::generate(&cell, 1, SceneMode::Paper).unwrap_err();
     assert!(e.to_string().contains("too crowded for 16 cubes"), "{e}");
+}
+
+/// The place-area obstacles of a cluttered scene leave the place target
+/// reachable: alone with them, every cube the IK method can plan is placed
+/// on the target by a certified path.
+#[test]
+fn the_place_target_stays_reachable_past_the_place_area_obstacles() {
+    std::thread::Builder::new()
+        .stack_size(64 << 20)
+        .spawn(place_target_reachable)
+        .unwrap()
+        .join()
+        .unwrap();
+}
+
+fn place_target_reachable() {
+    use twinarm_host::planner::{HOME, IkMethod, Screening, screen};
+    use twinarm_host::scene_gen::cluttered::in_place_area;
+    use twinarm_host::twin::{Twin, TwinConfig};
+    use twinarm_shared::JAKA_ZU3;
+
+    let ik = IkMethod::new(&JAKA_ZU3, &PAPER_CELL).unwrap();
+    let mut placed = 0;
+    for seed in 1..=6 {
+        let s = scene_gen::generate(&PAPER_CELL, seed, SceneMode::Cluttered).unwrap();
+        for c in &s.cubes {
+            let mut alone = Scene::default();
+            alone.cubes.push(*c).unwrap();
+            for o in s.obstacles.iter().filter(|o| in_place_area(&PAPER_CELL, o)) {
+                alone.obstacles.push(*o).unwrap();
+            }
+            let Ok(planned) = ik.plan(&alone, c.id, &HOME) else {
+                continue; // out of reach, as in any scene
+            };
+            let twin = Twin::new(&JAKA_ZU3, &PAPER_CELL, &alone, TwinConfig::default()).unwrap();
+            match screen(&twin, &planned).unwrap() {
+                Screening::Clear { placed: at, .. } => {
+                    let [tx, ty] = PAPER_CELL.place_xy_m;
+                    assert!(
+                        (at.xy_m[0] - tx).hypot(at.xy_m[1] - ty) < 0.005,
+                        "seed {seed} cube {}",
+                        c.id
+                    );
+                    placed += 1;
+                }
+                hit => panic!("seed {seed} cube {}: {hit:?}", c.id),
+            }
+        }
+    }
+    assert!(placed >= 30, "{placed} placed");
 }

@@ -56,10 +56,7 @@ fn a_thin_wall_between_two_of_ten_samples_is_missed_by_them_and_found_by_certifi
     cell.obstacle_size_m = [0.005, 0.20, 0.20];
     let mut s = Scene::default();
     s.obstacles
-        .push(twinarm_shared::Obstacle {
-            xy_m: [0.0, 0.45],
-            yaw_rad: 0.0,
-        })
+        .push(twinarm_shared::Obstacle::at([0.0, 0.45], 0.0))
         .unwrap();
     let t = Twin::new(&JAKA_ZU3, &cell, &s, TwinConfig::default()).unwrap();
     let (from, to) = swing(1.4);

@@ -34,10 +34,7 @@ fn random_scene(r: &mut SplitMix64) -> Scene {
         }
     }
     for _ in 0..r.next_u64() % 3 {
-        let o = Obstacle {
-            xy_m: xy(r),
-            yaw_rad: r.uniform(-0.8, 0.8) as f32,
-        };
+        let o = Obstacle::at(xy(r), r.uniform(-0.8, 0.8) as f32);
         if s.obstacles.push(o).is_ok() && s.validate(&PAPER_CELL).is_err() {
             s.obstacles.pop();
         }

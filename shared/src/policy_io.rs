@@ -94,7 +94,7 @@ impl SceneSnapshot {
         let mut centres = [Self::FAR_M; OBS_OBSTACLES];
         let mut yaws = [0.0; OBS_OBSTACLES];
         for ((c, y), o) in centres.iter_mut().zip(yaws.iter_mut()).zip(scene.obstacles.iter()) {
-            *c = [o.xy_m[0], o.xy_m[1], cell.obstacle_size_m[2] / 2.0];
+            *c = [o.xy_m[0], o.xy_m[1], o.size_in(cell)[2] / 2.0];
             *y = o.yaw_rad;
         }
         (centres, yaws)
@@ -131,13 +131,7 @@ mod tests {
     #[test]
     fn obstacle_slots_carry_centres_and_yaws_and_pad_far_away() {
         let mut scene = Scene::default();
-        scene
-            .obstacles
-            .push(Obstacle {
-                xy_m: [0.1, 0.45],
-                yaw_rad: 0.2,
-            })
-            .unwrap();
+        scene.obstacles.push(Obstacle::at([0.1, 0.45], 0.2)).unwrap();
         let (centres, yaws) = SceneSnapshot::obstacle_slots(&PAPER_CELL, &scene);
         assert_eq!(centres, [[0.1, 0.45, 0.045], SceneSnapshot::FAR_M]);
         assert_eq!(yaws, [0.2, 0.0]);

@@ -27,7 +27,7 @@ pub struct Cube {
     pub yaw_rad: f32,
 }
 
-/// An obstacle block standing on the table (size from the cell).
+/// An obstacle block standing on the table (of its own size, or the cell's).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(
     feature = "serde",
@@ -40,6 +40,26 @@ pub struct Obstacle {
     pub xy_m: [f32; 2],
     /// Rotation about the vertical, radians.
     pub yaw_rad: f32,
+    /// Its size x, y, z, metres; `None`: the cell's
+    /// [`CellSpec::obstacle_size_m`] (as in the paper, every obstacle alike).
+    #[cfg_attr(feature = "serde", serde(default, skip_serializing_if = "Option::is_none"))]
+    pub size_m: Option<[f32; 3]>,
+}
+
+impl Obstacle {
+    /// An obstacle of the cell's size at `xy_m`, turned by `yaw_rad`.
+    pub const fn at(xy_m: [f32; 2], yaw_rad: f32) -> Self {
+        Self {
+            xy_m,
+            yaw_rad,
+            size_m: None,
+        }
+    }
+
+    /// Its size x, y, z in `cell`, metres.
+    pub fn size_in(&self, cell: &CellSpec) -> [f32; 3] {
+        self.size_m.unwrap_or(cell.obstacle_size_m)
+    }
 }
 
 /// Cubes and obstacles on the table.
@@ -86,6 +106,8 @@ pub enum SceneError {
     Overlap(SceneItem, SceneItem),
     /// Two cubes share an id.
     DuplicateCubeId(u8),
+    /// An obstacle's own size is not finite and positive.
+    BadSize(SceneItem),
 }
 
 impl fmt::Display for SceneError {
@@ -95,6 +117,7 @@ impl fmt::Display for SceneError {
             Self::OffTable(i) => write!(f, "{i}: footprint is not wholly on the table"),
             Self::Overlap(a, b) => write!(f, "{a} and {b} overlap"),
             Self::DuplicateCubeId(id) => write!(f, "cube id {id} is used twice"),
+            Self::BadSize(i) => write!(f, "{i}: size_m must be three finite sizes above 0 m"),
         }
     }
 }
@@ -170,7 +193,7 @@ impl Scene {
 
     /// Footprint of `obstacle` in `cell`.
     pub fn obstacle_footprint(cell: &CellSpec, obstacle: &Obstacle) -> Footprint {
-        let s = cell.obstacle_size_m;
+        let s = obstacle.size_in(cell);
         Footprint {
             xy_m: obstacle.xy_m,
             half_m: [s[0] / 2.0, s[1] / 2.0],
@@ -202,6 +225,9 @@ impl Scene {
             let item = SceneItem::Obstacle(i as u8);
             if !o.xy_m.iter().all(|v| v.is_finite()) || !o.yaw_rad.is_finite() {
                 return Err(SceneError::NotFinite(item));
+            }
+            if o.size_m.is_some_and(|s| !s.iter().all(|v| v.is_finite() && *v > 0.0)) {
+                return Err(SceneError::BadSize(item));
             }
             let _ = items.push((item, Self::obstacle_footprint(cell, o)));
         }
@@ -236,7 +262,7 @@ mod tests {
                 .unwrap();
         }
         for xy in PAPER_CELL.paper_obstacles_xy_m {
-            s.obstacles.push(Obstacle { xy_m: xy, yaw_rad: 0.0 }).unwrap();
+            s.obstacles.push(Obstacle::at(xy, 0.0)).unwrap();
         }
         s
     }

@@ -27,7 +27,8 @@ pub(crate) struct GenerateArgs {
     #[arg(long, value_name = "S")]
     seed: u64,
     /// paper: obstacles at the paper's fixed positions; random-obstacles:
-    /// obstacles at random in and around the picking area
+    /// obstacles at random in and around the picking area; cluttered: 3-6
+    /// obstacles of varied sizes, cubes beside them, the place area partly obstructed
     #[arg(long, value_enum, default_value_t = SceneMode::Paper)]
     mode: SceneMode,
     #[command(flatten)]

@@ -560,10 +560,7 @@ mod tests {
     fn one_obstacle(yaw_rad: f32) -> Scene {
         let mut s = Scene::default();
         s.obstacles
-            .push(twinarm_shared::Obstacle {
-                xy_m: [-0.1, 0.45],
-                yaw_rad,
-            })
+            .push(twinarm_shared::Obstacle::at([-0.1, 0.45], yaw_rad))
             .unwrap();
         s
     }

@@ -344,7 +344,7 @@ pub fn perceive(
                     yaw_rad,
                 })
                 .map_err(|_| ()),
-            ObjectKind::Obstacle => scene.obstacles.push(Obstacle { xy_m, yaw_rad }).map_err(|_| ()),
+            ObjectKind::Obstacle => scene.obstacles.push(Obstacle::at(xy_m, yaw_rad)).map_err(|_| ()),
         };
     }
     let missing = map

@@ -59,13 +59,7 @@ mod tests {
         let mut cell = PAPER_CELL;
         cell.obstacle_size_m[2] = 1.0;
         let mut scene = Scene::default();
-        scene
-            .obstacles
-            .push(Obstacle {
-                xy_m: mid,
-                yaw_rad: 0.0,
-            })
-            .unwrap();
+        scene.obstacles.push(Obstacle::at(mid, 0.0)).unwrap();
         let blocked = Twin::new(&JAKA_ZU3, &cell, &scene, TwinConfig::default()).unwrap();
         assert!(
             blocked.collides(&TwinState::new(HOME, 0.045)).unwrap().is_none(),

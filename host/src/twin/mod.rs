@@ -23,7 +23,7 @@
 //! let mut scene = Scene::default();
 //! scene.cubes.push(Cube { id: 0, xy_m: [0.15, 0.40], yaw_rad: 0.0 }).ok();
 //! for xy in PAPER_CELL.paper_obstacles_xy_m {
-//!     scene.obstacles.push(Obstacle { xy_m: xy, yaw_rad: 0.0 }).ok();
+//!     scene.obstacles.push(Obstacle::at(xy, 0.0)).ok();
 //! }
 //! let twin = Twin::new(&JAKA_ZU3, &PAPER_CELL, &scene, TwinConfig::default())?;
 //!

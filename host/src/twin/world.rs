@@ -105,12 +105,7 @@ impl Environment {
         }
         for (i, o) in scene.obstacles.iter().enumerate() {
             let i = u8::try_from(i).unwrap_or(u8::MAX);
-            blocks.push(Block::standing(
-                Body::Obstacle(i),
-                o.xy_m,
-                o.yaw_rad,
-                cell.obstacle_size_m,
-            ));
+            blocks.push(Block::standing(Body::Obstacle(i), o.xy_m, o.yaw_rad, o.size_in(cell)));
         }
         let mut blocks_min = Vector3::repeat(f32::INFINITY);
         let mut blocks_max = Vector3::repeat(f32::NEG_INFINITY);
@@ -145,12 +140,7 @@ mod tests {
                 yaw_rad: 0.3,
             })
             .unwrap();
-        s.obstacles
-            .push(Obstacle {
-                xy_m: [-0.1, 0.45],
-                yaw_rad: 0.0,
-            })
-            .unwrap();
+        s.obstacles.push(Obstacle::at([-0.1, 0.45], 0.0)).unwrap();
         let e = Environment::new(&PAPER_CELL, &s, 0.02);
         assert!(e.table.aabb_max.z.abs() < 1e-7);
         assert!((e.table.aabb_max.x - 0.6).abs() < 1e-6 && (e.table.aabb_min.y + 0.6).abs() < 1e-6);

@@ -25,7 +25,7 @@ pub(crate) fn scene(cubes: &[(u8, [f32; 2], f32)], obstacles: &[[f32; 2]]) -> Sc
         s.cubes.push(Cube { id, xy_m, yaw_rad }).unwrap();
     }
     for &xy_m in obstacles {
-        s.obstacles.push(Obstacle { xy_m, yaw_rad: 0.0 }).unwrap();
+        s.obstacles.push(Obstacle::at(xy_m, 0.0)).unwrap();
     }
     s.validate(&PAPER_CELL).unwrap();
     s

@@ -17,6 +17,10 @@
 //! the picking area grown by [`OBSTACLE_BORDER_M`] on every side (and on the
 //! table), not overlapping each other; then the cubes as above.
 //!
+//! [`SceneMode::Cluttered`] is a harder set ([`cluttered`]): 3 to 6
+//! obstacles of varied sizes and heights, cubes beside obstacles as well as
+//! in the open, and the place area partly obstructed.
+//!
 //! Rejection sampling is bounded: each item gets [`DRAWS_PER_ITEM`] draws; if
 //! one runs out, the whole layout is drawn again, up to [`LAYOUT_ATTEMPTS`]
 //! times, then generation fails with [`GenerateError::Crowded`].
@@ -33,6 +37,8 @@ use core::fmt;
 use twinarm_shared::{CellError, CellSpec, Cube, Footprint, MAX_CUBES, Obstacle, Rect, Scene, SceneError};
 
 use crate::sampling::SplitMix64;
+
+pub mod cluttered;
 
 /// Mixed into the seed in [`SceneMode::RandomObstacles`], so its draws are not
 /// the paper mode's draws of the same seed shifted ("obstacle" in ASCII).
@@ -59,6 +65,9 @@ pub enum SceneMode {
     /// Obstacles at random in and around the picking area, random yaw (for
     /// generalisation tests).
     RandomObstacles,
+    /// 3 to 6 obstacles of varied sizes and heights, cubes beside them as
+    /// well as in the open, the place area partly obstructed (see `scene_gen::cluttered`).
+    Cluttered,
 }
 
 /// What could not be placed.
@@ -138,6 +147,7 @@ pub fn generate(cell: &CellSpec, seed: u64, mode: SceneMode) -> Result<Scene, Ge
     let mut rng = SplitMix64::new(match mode {
         SceneMode::Paper => seed,
         SceneMode::RandomObstacles => seed ^ RANDOM_OBSTACLES_SALT,
+        SceneMode::Cluttered => seed ^ cluttered::SALT,
     });
     let mut stuck = Item::Cube(0);
     for _ in 0..LAYOUT_ATTEMPTS {
@@ -161,7 +171,7 @@ fn fixed_obstacles(cell: &CellSpec) -> Scene {
     let mut scene = Scene::default();
     for xy in cell.paper_obstacles_xy_m {
         // at most 2 obstacles, below MAX_OBSTACLES
-        let _ = scene.obstacles.push(Obstacle { xy_m: xy, yaw_rad: 0.0 });
+        let _ = scene.obstacles.push(Obstacle::at(xy, 0.0));
     }
     scene
 }
@@ -171,21 +181,11 @@ fn layout(cell: &CellSpec, mode: SceneMode, rng: &mut SplitMix64) -> Result<Scen
     let mut scene = match mode {
         SceneMode::Paper => fixed_obstacles(cell),
         SceneMode::RandomObstacles => random_obstacles(cell, rng)?,
+        SceneMode::Cluttered => return cluttered::layout(cell, rng),
     };
     let cube_half = [cell.cube_size_m[0] / 2.0, cell.cube_size_m[1] / 2.0];
-    let spacing = f64::from(cell.min_cube_spacing_m);
     for id in 0..cell.cubes_per_group {
-        let fits = |c: &Cube| {
-            let fp = Scene::cube_footprint(cell, c);
-            inside(&fp, &cell.picking_area)
-                && scene.cubes.iter().all(|o| {
-                    centre_distance_m(o.xy_m, c.xy_m) >= spacing && !fp.overlaps(&Scene::cube_footprint(cell, o))
-                })
-                && scene
-                    .obstacles
-                    .iter()
-                    .all(|o| !fp.overlaps(&Scene::obstacle_footprint(cell, o)))
-        };
+        let fits = |c: &Cube| cube_fits(cell, &scene, c);
         let cube = (0..DRAWS_PER_ITEM)
             .map(|_| {
                 let (xy_m, yaw_rad) = draw(rng, &cell.picking_area, cube_half);
@@ -199,12 +199,28 @@ fn layout(cell: &CellSpec, mode: SceneMode, rng: &mut SplitMix64) -> Result<Scen
     Ok(scene)
 }
 
-/// The paper's number of obstacles, each anywhere in the picking area grown by
-/// [`OBSTACLE_BORDER_M`] (and on the table), not overlapping each other.
-fn random_obstacles(cell: &CellSpec, rng: &mut SplitMix64) -> Result<Scene, Item> {
+/// Whether `c` may join `scene`: its footprint wholly in the picking area,
+/// its centre at least the cube spacing from every cube's, overlapping no
+/// cube and no obstacle.
+fn cube_fits(cell: &CellSpec, scene: &Scene, c: &Cube) -> bool {
+    let spacing = f64::from(cell.min_cube_spacing_m);
+    let fp = Scene::cube_footprint(cell, c);
+    inside(&fp, &cell.picking_area)
+        && scene
+            .cubes
+            .iter()
+            .all(|o| centre_distance_m(o.xy_m, c.xy_m) >= spacing && !fp.overlaps(&Scene::cube_footprint(cell, o)))
+        && scene
+            .obstacles
+            .iter()
+            .all(|o| !fp.overlaps(&Scene::obstacle_footprint(cell, o)))
+}
+
+/// The picking area grown by [`OBSTACLE_BORDER_M`] on every side, within the table.
+fn obstacle_region(cell: &CellSpec) -> Rect {
     let a = &cell.picking_area;
     let t = &cell.table;
-    let region = Rect {
+    Rect {
         min_xy_m: [
             (a.min_xy_m[0] - OBSTACLE_BORDER_M).max(t.min_xy_m[0]),
             (a.min_xy_m[1] - OBSTACLE_BORDER_M).max(t.min_xy_m[1]),
@@ -213,7 +229,13 @@ fn random_obstacles(cell: &CellSpec, rng: &mut SplitMix64) -> Result<Scene, Item
             (a.max_xy_m[0] + OBSTACLE_BORDER_M).min(t.max_xy_m[0]),
             (a.max_xy_m[1] + OBSTACLE_BORDER_M).min(t.max_xy_m[1]),
         ],
-    };
+    }
+}
+
+/// The paper's number of obstacles, each anywhere in the picking area grown by
+/// [`OBSTACLE_BORDER_M`] (and on the table), not overlapping each other.
+fn random_obstacles(cell: &CellSpec, rng: &mut SplitMix64) -> Result<Scene, Item> {
+    let region = obstacle_region(cell);
     let half = [cell.obstacle_size_m[0] / 2.0, cell.obstacle_size_m[1] / 2.0];
     let mut scene = Scene::default();
     for k in 0..cell.paper_obstacles_xy_m.len() {
@@ -228,7 +250,7 @@ fn random_obstacles(cell: &CellSpec, rng: &mut SplitMix64) -> Result<Scene, Item
         let obstacle = (0..DRAWS_PER_ITEM)
             .map(|_| {
                 let (xy_m, yaw_rad) = draw(rng, &region, half);
-                Obstacle { xy_m, yaw_rad }
+                Obstacle::at(xy_m, yaw_rad)
             })
             .find(fits)
             .ok_or(Item::Obstacle(k as u8))?;
