@@ -144,6 +144,41 @@ fn a_plan_is_screened_and_reports_a_certified_path_or_the_colliding_pair() {
 }
 
 #[test]
+fn plan_takes_the_ik_grasps_method_and_certifies_or_refuses_each_cube() {
+    let scene = scene_file("1");
+    let mut regrasped = 0;
+    for cube in 0..7 {
+        let cube = cube.to_string();
+        let r = twinarm(&[
+            "plan",
+            "--scene",
+            scene.to_str().unwrap(),
+            "--cube",
+            &cube,
+            "--method",
+            "ik-grasps",
+        ]);
+        if r.code == 2 {
+            assert!(
+                r.stderr.contains("no grasp's IK path is collision-free") || r.stderr.contains("out of reach"),
+                "{}",
+                r.stderr
+            );
+            continue;
+        }
+        assert_eq!(r.code, 0, "{}", r.stderr);
+        let v: Value = serde_json::from_str(&r.stdout).unwrap();
+        // never a colliding path: another grasp's, or nothing
+        assert_eq!(v["screening"]["result"], "certified", "cube {cube}: {v}");
+        if v["repair"]["needed"] == Value::Bool(true) {
+            assert_eq!(v["repair"]["tries"], 0, "no policy: {v}");
+            regrasped += 1;
+        }
+    }
+    assert!(regrasped > 0, "group 1 has cubes whose own grasp collides");
+}
+
+#[test]
 fn check_reports_collision_pair_and_clearance() {
     let scene = scene_file("4");
     let home = "1.5708,1.5708,-1.5708,1.5708,1.5708,0";
@@ -248,7 +283,7 @@ fn the_adaptive_experiment_is_deterministic_and_never_executes_an_unrepaired_pat
 }
 
 #[test]
-fn all_three_methods_run_on_the_same_scenes_and_write_a_report() {
+fn all_four_methods_run_on_the_same_scenes_and_write_a_report() {
     let out = tmp("experiment-cli-report");
     let _ = std::fs::remove_dir_all(&out);
     let r = twinarm(&[
@@ -267,6 +302,7 @@ fn all_three_methods_run_on_the_same_scenes_and_write_a_report() {
     assert_eq!(r.code, 0, "{}", r.stderr);
     for row in [
         "| IK (CCD) | twinarm, twin |",
+        "| IK, other grasps (CCD) | twinarm, twin |",
         "| RL (PPO) | twinarm, twin |",
         "| adaptive (CCD+PPO) | twinarm, twin |",
     ] {
@@ -286,8 +322,8 @@ fn all_three_methods_run_on_the_same_scenes_and_write_a_report() {
     assert!(out.join("paths/g1_c0_adaptive.png").exists(), "{md}");
     let results: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
-    assert_eq!(results.as_array().map(Vec::len), Some(3));
-    // the report folder holds the run's recording: every method's tasks and the three summaries
+    assert_eq!(results.as_array().map(Vec::len), Some(4));
+    // the report folder holds the run's recording: every method's tasks and the four summaries
     let rec = out.join("recording.json");
     assert!(
         r.stdout.contains(&format!("recording: {}", rec.display())),
@@ -298,6 +334,6 @@ fn all_three_methods_run_on_the_same_scenes_and_write_a_report() {
     assert_eq!(s.code, 0, "{}", s.stderr);
     let s = s.json();
     assert_eq!(s["source"], "experiment");
-    assert_eq!(s["tasks"], 21);
-    assert_eq!(s["experiment"].as_array().map(Vec::len), Some(3), "{s}");
+    assert_eq!(s["tasks"], 28);
+    assert_eq!(s["experiment"].as_array().map(Vec::len), Some(4), "{s}");
 }

@@ -20,8 +20,9 @@ use crate::scene_gen::SceneMode;
 /// Arguments of `twinarm experiment`.
 #[derive(Debug, clap::Args)]
 pub(crate) struct ExperimentArgs {
-    /// Planning method (ik: the paper's CCD baseline; rl: the policies alone from the home pose; adaptive: IK
-    /// with the colliding approach span repaired by the policy; all: the three on the same scenes)
+    /// Planning method (ik: the paper's CCD baseline; ik-grasps: IK with the cube's other grasps, no policy (the
+    /// ablation); adaptive: IK with the colliding approach span repaired by the policy; rl: the policies alone
+    /// from the home pose; all: the four on the same scenes)
     #[arg(long, value_enum, default_value_t = MethodChoice::Ik)]
     method: MethodChoice,
     /// Write a report (Markdown, the Fig. 9 bars, per repaired task the IK path against the repaired one seen
@@ -34,7 +35,8 @@ pub(crate) struct ExperimentArgs {
     /// Group g uses scene seed S + g - 1 (the default 1 gives the standard groups)
     #[arg(long, value_name = "S", default_value_t = 1)]
     seed: u64,
-    /// paper: the paper's fixed obstacles; random-obstacles: obstacles placed at random
+    /// paper: the paper's fixed obstacles; random-obstacles: obstacles placed at random; cluttered: 3-6 obstacles
+    /// of varied sizes, cubes beside them, the place area partly obstructed
     #[arg(long, value_enum, default_value_t = SceneMode::Paper)]
     scenes: SceneMode,
     /// Write the per-task records and the summary as JSON to this file
@@ -64,16 +66,18 @@ pub(crate) struct ExperimentArgs {
     cell: CellArg,
 }
 
-/// `--method`: one of the paper's methods, or all three.
+/// `--method`: one of the paper's methods or the ablation, or all four.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 enum MethodChoice {
     /// CCD inverse kinematics through the task's waypoints (the paper's baseline)
     Ik,
+    /// IK with the cube's other grasps, no policy (the ablation)
+    IkGrasps,
     /// The PPO policies from the home pose (the paper's pure-RL method)
     Rl,
     /// IK first, the colliding span re-planned by the policy (the paper's method)
     Adaptive,
-    /// The three methods on the same scenes
+    /// The four methods on the same scenes
     All,
 }
 
@@ -81,9 +85,15 @@ impl MethodChoice {
     fn methods(self) -> Vec<MethodName> {
         match self {
             Self::Ik => vec![MethodName::Ik],
+            Self::IkGrasps => vec![MethodName::IkGrasps],
             Self::Rl => vec![MethodName::Rl],
             Self::Adaptive => vec![MethodName::Adaptive],
-            Self::All => vec![MethodName::Ik, MethodName::Rl, MethodName::Adaptive],
+            Self::All => vec![
+                MethodName::Ik,
+                MethodName::IkGrasps,
+                MethodName::Adaptive,
+                MethodName::Rl,
+            ],
         }
     }
 }
@@ -311,12 +321,13 @@ fn failure_breakdown(method: MethodName, summary: &Summary, records: &[TaskRecor
     let failed = records.iter().filter(|r| r.failure.is_some()).count();
     let mut out = format!(
         "\n{} tasks; {failed} not planned or not measured: {} out of reach, {} with no clear grasp (every grasp \
-         tried, each quarter turn at the standard and the high grasp, centred and off-centre, hits an obstacle), {} without a collision-free repair, {} not finished by the policies, \
+         tried, each quarter turn at the standard and the high grasp, centred and off-centre, hits an obstacle), {} without a collision-free repair, {} with no grasp's IK path clear (no policy to repair one), {} not finished by the policies, \
          {} not seen by a camera; {} needed a tilted tool\n",
         summary.tasks,
         count(FailureKind::Unreachable),
         count(FailureKind::NoClearGrasp),
         count(FailureKind::RepairFailed),
+        count(FailureKind::NoClearIkPath),
         count(FailureKind::PolicyFailed),
         count(FailureKind::NotSeen),
         summary.tilted

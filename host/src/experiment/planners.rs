@@ -10,8 +10,8 @@ use super::protocol::MethodName;
 use crate::env::EnvConfig;
 use crate::methods::{AdaptiveMethod, RlMethod};
 use crate::onnx::{self, PolicyFileError};
-use crate::planner::IkMethod;
 use crate::planner::PlanMethod;
+use crate::planner::{IkGraspsMethod, IkMethod};
 
 /// The shipped policy file `name` (in `policies/`).
 pub fn shipped_policy(name: &str) -> PathBuf {
@@ -84,6 +84,9 @@ pub fn build(
         MethodName::Ik => Ok(Box::new(
             IkMethod::new(model, cell).map_err(|e| PlannerSetupError::Model(e.to_string()))?,
         )),
+        MethodName::IkGrasps => Ok(Box::new(IkGraspsMethod::new(
+            IkMethod::new(model, cell).map_err(|e| PlannerSetupError::Model(e.to_string()))?,
+        ))),
         MethodName::Rl => Ok(Box::new(rl(model, cell, tries, seed)?)),
         MethodName::Adaptive => {
             let path = policy.map_or_else(shipped_adaptive_policy, Path::to_path_buf);
@@ -100,7 +103,12 @@ mod tests {
 
     #[test]
     fn every_method_builds_with_the_shipped_policies() {
-        for method in [MethodName::Ik, MethodName::Rl, MethodName::Adaptive] {
+        for method in [
+            MethodName::Ik,
+            MethodName::IkGrasps,
+            MethodName::Rl,
+            MethodName::Adaptive,
+        ] {
             let planner = build(method, None, 4, 1, &JAKA_ZU3, &PAPER_CELL);
             assert!(planner.is_ok(), "{method:?}: {:?}", planner.err());
             assert_eq!(planner.map(|p| p.name()).ok(), Some(method));

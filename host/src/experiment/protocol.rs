@@ -4,6 +4,12 @@
 //! area. A task whose path collides (or cannot be planned) is not executed:
 //! the operator takes its cube away and the arm starts the next task from
 //! where it stood.
+//!
+//! With perception or noise the planner works on the scene it was given, not
+//! the truth: every path it certifies there is screened again in the true
+//! scene (the true obstacles and cubes, the true cube held where the fingers
+//! truly closed on it), and a path that hits the truth counts as a collision
+//! ([`TaskRecord::truth_collided`]) and is not executed.
 
 use core::ops::ControlFlow;
 use std::time::Instant;
@@ -15,7 +21,7 @@ use super::noise::NoiseModel;
 use super::perceived::{CameraPerception, true_placement};
 pub use crate::planner::method::{FailureKind, MethodName};
 use crate::planner::method::{MethodError, PlanMethod, RepairReport, TaskContext};
-use crate::planner::screen::{ScreenError, Screening};
+use crate::planner::screen::{ScreenError, Screening, screen};
 use crate::planner::{HOME, IkMethod, PlannedTask};
 use crate::scene_gen::{self, GenerateError, SceneMode};
 use crate::twin::{Twin, TwinConfig, TwinError};
@@ -52,8 +58,13 @@ pub struct TaskRecord {
     pub group: u64,
     /// The cube's id.
     pub cube: u8,
-    /// The path collided in the twin.
+    /// The path collided in the twin: in the scene it was planned in, or
+    /// (certified there) in the true scene.
     pub collided: bool,
+    /// With perception or noise: whether the path certified in the scene the
+    /// planner saw hits the true scene (`None`: the planner saw the truth,
+    /// or certified nothing).
+    pub truth_collided: Option<bool>,
     /// The colliding pair (moving body, static body), when it collided.
     pub pair: Option<[String; 2]>,
     /// The task phase of the collision.
@@ -227,6 +238,7 @@ pub fn run_executing(
                     cell,
                     planner,
                     &seen,
+                    sensed.map(|_| &scene),
                     twin_config,
                     group,
                     cube,
@@ -265,6 +277,7 @@ fn not_perceived(group: u64, cube: u8) -> TaskRecord {
         group,
         cube,
         collided: false,
+        truth_collided: None,
         pair: None,
         collision_phase: None,
         first_attempt_success: false,
@@ -285,6 +298,7 @@ fn run_task(
     cell: &CellSpec,
     planner: &dyn PlanMethod,
     scene: &Scene,
+    truth: Option<&Scene>,
     twin_config: TwinConfig,
     group: u64,
     cube: u8,
@@ -297,6 +311,7 @@ fn run_task(
         group,
         cube,
         collided: false,
+        truth_collided: None,
         pair: None,
         collision_phase: None,
         first_attempt_success: false,
@@ -340,8 +355,23 @@ fn run_task(
     let mut flow = ControlFlow::Continue(());
     record.tilted = planned.tilted;
     record.path_length_rad = planned.path_length_rad();
-    match &screened {
-        Some(Screening::Clear { certified, placed }) => {
+    // certified in the scene the planner saw: screened again in the truth
+    let truth_hit = match (&screened, truth) {
+        (Some(Screening::Clear { .. }), Some(truth)) => {
+            let verdict = check_in_truth(model, cell, truth, twin_config, &planned)
+                .map_err(|source| ExperimentError::Screen { group, cube, source })?;
+            record.truth_collided = Some(verdict.is_some());
+            verdict
+        }
+        _ => None,
+    };
+    match (&screened, truth_hit) {
+        (Some(Screening::Clear { .. }), Some(Screening::Collision { collision, phase })) => {
+            record.collided = true;
+            record.pair = Some([collision.pair.0.to_string(), collision.pair.1.to_string()]);
+            record.collision_phase = Some(phase);
+        }
+        (Some(Screening::Clear { certified, placed }), _) => {
             let [tx, ty] = cell.place_xy_m;
             // with cameras, the rear camera measures where the real cube landed
             let measured = match (camera, scene.cube(cube)) {
@@ -367,12 +397,12 @@ fn run_task(
                 *joints = last.joints;
             }
         }
-        Some(Screening::Collision { collision, phase }) => {
+        (Some(Screening::Collision { collision, phase }), _) => {
             record.collided = true;
             record.pair = Some([collision.pair.0.to_string(), collision.pair.1.to_string()]);
             record.collision_phase = Some(*phase);
         }
-        None => {}
+        (None, _) => {}
     }
     observe(TaskObservation {
         scene,
@@ -382,4 +412,92 @@ fn run_task(
         record: &record,
     });
     Ok((record, flow))
+}
+
+/// Screens `planned` (certified in the scene the planner saw) in the true
+/// scene `truth`: the collision it finds there, if any.
+fn check_in_truth(
+    model: &RobotModel,
+    cell: &CellSpec,
+    truth: &Scene,
+    twin_config: TwinConfig,
+    planned: &PlannedTask,
+) -> Result<Option<Screening>, ScreenError> {
+    let twin = Twin::new(model, cell, truth, twin_config).map_err(ScreenError::Twin)?;
+    Ok(match screen(&twin, planned)? {
+        hit @ Screening::Collision { .. } => Some(hit),
+        Screening::Clear { .. } => None,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+    use twinarm_shared::{JAKA_ZU3, Obstacle, PAPER_CELL};
+
+    use super::*;
+    use crate::experiment::Summary;
+
+    /// Plans are big values: the debug build needs a larger stack than a test thread's.
+    fn big_stack(f: impl FnOnce() + Send + 'static) {
+        std::thread::Builder::new()
+            .stack_size(64 << 20)
+            .spawn(f)
+            .unwrap()
+            .join()
+            .unwrap();
+    }
+
+    /// Cube 0 planned in `seen` by the IK method, checked against `truth`.
+    fn task(seen: &Scene, truth: &Scene) -> TaskRecord {
+        let ik = IkMethod::new(&JAKA_ZU3, &PAPER_CELL).unwrap();
+        let mut joints = HOME;
+        let (record, _) = run_task(
+            &JAKA_ZU3,
+            &PAPER_CELL,
+            &ik,
+            seen,
+            Some(truth),
+            TwinConfig::default(),
+            1,
+            0,
+            &mut joints,
+            None,
+            &mut |_, _, _| ControlFlow::Continue(()),
+            &mut |_| {},
+        )
+        .unwrap();
+        record
+    }
+
+    #[test]
+    fn a_path_certified_on_the_seen_scene_that_hits_the_truth_counts_as_a_collision() {
+        big_stack(|| {
+            let mut seen = Scene::default();
+            seen.cubes
+                .push(Cube {
+                    id: 0,
+                    xy_m: [0.05, 0.42],
+                    yaw_rad: 0.1,
+                })
+                .unwrap();
+            // the truth has an obstacle on the place target, which the planner did not see
+            let mut truth = seen.clone();
+            truth.obstacles.push(Obstacle::at(PAPER_CELL.place_xy_m, 0.0)).unwrap();
+            let clear = task(&seen, &seen);
+            assert_eq!(clear.truth_collided, Some(false));
+            assert!(!clear.collided && clear.first_attempt_success, "{clear:?}");
+            let hit = task(&seen, &truth);
+            assert_eq!(hit.truth_collided, Some(true));
+            assert!(hit.collided && !hit.first_attempt_success, "{hit:?}");
+            assert!(hit.placing_error_mm.is_none());
+            let pair = hit.pair.clone().unwrap();
+            assert!(pair[1].contains("obstacle"), "{pair:?}");
+            let s = Summary::of(MethodName::Ik, &[clear, hit]);
+            assert_eq!(s.truth_collisions, Some(1));
+            assert_eq!(s.collision_avoidance_pct, 50.0);
+            assert_eq!(s.first_attempt_success_pct, 50.0);
+        });
+    }
 }

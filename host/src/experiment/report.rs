@@ -55,8 +55,8 @@ pub struct TaskPaths {
     pub target_xy_m: [f32; 2],
     /// The obstacles' footprint centres.
     pub obstacles_xy_m: Vec<[f32; 2]>,
-    /// The cell's obstacle size (x, y, z).
-    pub obstacle_size_m: [f32; 3],
+    /// Each obstacle's size (x, y, z), in the order of `obstacles_xy_m`.
+    pub obstacle_sizes_m: Vec<[f32; 3]>,
     /// The cell's cube size (x, y, z).
     pub cube_size_m: [f32; 3],
 }
@@ -109,7 +109,7 @@ impl TaskPaths {
                 .collect(),
             target_xy_m: target.xy_m,
             obstacles_xy_m: obs.scene.obstacles.iter().map(|o| o.xy_m).collect(),
-            obstacle_size_m: cell.obstacle_size_m,
+            obstacle_sizes_m: obs.scene.obstacles.iter().map(|o| o.size_in(cell)).collect(),
             cube_size_m: cell.cube_size_m,
         })
     }
@@ -196,6 +196,7 @@ fn method_slug(m: MethodName) -> &'static str {
         MethodName::Ik => "ik",
         MethodName::Rl => "rl",
         MethodName::Adaptive => "adaptive",
+        MethodName::IkGrasps => "ik-grasps",
     }
 }
 
@@ -217,20 +218,20 @@ fn draw_fig9(out: &Path, summaries: &[&Summary]) -> DrawResult {
         ("placing accuracy (mean)", "mm"),
     ];
     for (k, (panel, (title, unit))) in panels.iter().zip(metrics).enumerate() {
-        let values: Vec<(MethodName, f64, Option<f64>)> = summaries
+        let values: Vec<(MethodName, Option<f64>, Option<f64>)> = summaries
             .iter()
             .map(|s| {
-                let (ca, fa, acc) = paper_figures(s.method);
+                let paper = paper_figures(s.method);
                 match k {
-                    0 => (s.method, ca, Some(s.collision_avoidance_pct)),
-                    1 => (s.method, fa, Some(s.first_attempt_success_pct)),
-                    _ => (s.method, acc, s.placing_mean_mm),
+                    0 => (s.method, paper.map(|p| p.0), Some(s.collision_avoidance_pct)),
+                    1 => (s.method, paper.map(|p| p.1), Some(s.first_attempt_success_pct)),
+                    _ => (s.method, paper.map(|p| p.2), s.placing_mean_mm),
                 }
             })
             .collect();
         let top = values
             .iter()
-            .flat_map(|(_, p, o)| [*p, o.unwrap_or(0.0)])
+            .flat_map(|(_, p, o)| [p.unwrap_or(0.0), o.unwrap_or(0.0)])
             .fold(1.0f64, f64::max)
             * 1.15;
         let n = values.len().max(1) as f64;
@@ -254,15 +255,18 @@ fn draw_fig9(out: &Path, summaries: &[&Summary]) -> DrawResult {
                 (x + 0.1, -top * 0.03),
                 (plot_font::FAMILY, 13),
             )])?;
-            chart.draw_series([Rectangle::new(
-                [(x + 0.1, 0.0), (x + 0.45, *paper)],
-                RGBColor(150, 150, 150).filled(),
-            )])?;
-            chart.draw_series([Text::new(
-                format!("{paper:.0}"),
-                (x + 0.15, paper + top * 0.02),
-                (plot_font::FAMILY, 13),
-            )])?;
+            // the ablation has no paper figure
+            if let Some(paper) = paper {
+                chart.draw_series([Rectangle::new(
+                    [(x + 0.1, 0.0), (x + 0.45, *paper)],
+                    RGBColor(150, 150, 150).filled(),
+                )])?;
+                chart.draw_series([Text::new(
+                    format!("{paper:.0}"),
+                    (x + 0.15, paper + top * 0.02),
+                    (plot_font::FAMILY, 13),
+                )])?;
+            }
             match ours {
                 Some(v) => {
                     chart.draw_series([Rectangle::new([(x + 0.55, 0.0), (x + 0.9, *v)], BLUE.filled())])?;
@@ -329,7 +333,8 @@ fn draw_paths(out: &Path, p: &TaskPaths) -> DrawResult {
         let boxes = p
             .obstacles_xy_m
             .iter()
-            .map(|o| (*o, p.obstacle_size_m, RGBColor(120, 80, 40)))
+            .zip(&p.obstacle_sizes_m)
+            .map(|(o, size)| (*o, *size, RGBColor(120, 80, 40)))
             .chain([(p.target_xy_m, p.cube_size_m, RGBColor(40, 150, 40))]);
         for (xy, size, colour) in boxes {
             let (cx, hx, cy, hy) = if ay == 1 {

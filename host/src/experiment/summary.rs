@@ -13,8 +13,12 @@ pub struct Summary {
     pub method: MethodName,
     /// Tasks run.
     pub tasks: usize,
-    /// Tasks whose path did not collide, percent.
+    /// Tasks whose path did not collide (in the scene it was planned in, nor
+    /// in the true scene), percent.
     pub collision_avoidance_pct: f64,
+    /// With perception or noise: the paths certified in the scene the
+    /// planner saw that hit the true scene (`None`: the planner saw the truth).
+    pub truth_collisions: Option<usize>,
     /// Tasks collision-free and placed within the success radius, percent.
     pub first_attempt_success_pct: f64,
     /// Mean placing error over placed cubes, mm.
@@ -85,6 +89,10 @@ impl Summary {
             method,
             tasks: n,
             collision_avoidance_pct: pct(records.iter().filter(|r| !r.collided).count()),
+            truth_collisions: records
+                .iter()
+                .any(|r| r.truth_collided.is_some())
+                .then(|| records.iter().filter(|r| r.truth_collided == Some(true)).count()),
             first_attempt_success_pct: pct(records.iter().filter(|r| r.first_attempt_success).count()),
             placing_mean_mm: (!placed.is_empty()).then(|| placed.iter().sum::<f64>() / placed.len() as f64),
             placing_max_mm: placed.iter().copied().reduce(f64::max),
@@ -116,12 +124,13 @@ impl Summary {
 }
 
 /// The paper's physical figures (Fig. 9): collision avoidance %, first-attempt
-/// success %, placing accuracy mm.
-pub fn paper_figures(method: MethodName) -> (f64, f64, f64) {
+/// success %, placing accuracy mm; `None` for the ablation, which the paper does not have.
+pub fn paper_figures(method: MethodName) -> Option<(f64, f64, f64)> {
     match method {
-        MethodName::Ik => (43.0, 43.0, 3.0),
-        MethodName::Rl => (100.0, 41.0, 50.0),
-        MethodName::Adaptive => (100.0, 53.0, 19.0),
+        MethodName::Ik => Some((43.0, 43.0, 3.0)),
+        MethodName::Rl => Some((100.0, 41.0, 50.0)),
+        MethodName::Adaptive => Some((100.0, 53.0, 19.0)),
+        MethodName::IkGrasps => None,
     }
 }
 
@@ -131,26 +140,32 @@ pub fn name(m: MethodName) -> &'static str {
         MethodName::Ik => "IK (CCD)",
         MethodName::Rl => "RL (PPO)",
         MethodName::Adaptive => "adaptive (CCD+PPO)",
+        MethodName::IkGrasps => "IK, other grasps (CCD)",
     }
 }
 
 /// The table as Markdown: for each method the paper's row and ours.
 pub fn table(summaries: &[Summary]) -> String {
     let mut out = String::new();
-    out.push_str("| method | source | collision avoidance | first-attempt success | placing accuracy mean / max (mm) | plan time median / p95 (ms) | tasks |\n");
-    out.push_str("|---|---|---|---|---|---|---|\n");
+    out.push_str("| method | source | collision avoidance | first-attempt success | placing accuracy mean / max (mm) | plan time median / p95 (ms) | tasks | certified paths that hit the true scene |\n");
+    out.push_str("|---|---|---|---|---|---|---|---|\n");
     for s in summaries {
-        let (ca, fa, acc) = paper_figures(s.method);
-        out.push_str(&format!(
-            "| {} | paper, physical cell | {ca:.0} % | {fa:.0} % | {acc:.0} | - | 70 |\n",
-            name(s.method)
-        ));
+        if let Some((ca, fa, acc)) = paper_figures(s.method) {
+            out.push_str(&format!(
+                "| {} | paper, physical cell | {ca:.0} % | {fa:.0} % | {acc:.0} | - | 70 | - |\n",
+                name(s.method)
+            ));
+        }
         let placing = match (s.placing_mean_mm, s.placing_max_mm) {
             (Some(m), Some(x)) => format!("{m:.2} / {x:.2}"),
             _ => "- (nothing placed)".to_string(),
         };
+        // the truth is checked only where the planner did not see it
+        let truth = s
+            .truth_collisions
+            .map_or("- (planned on the truth)".to_string(), |n| n.to_string());
         out.push_str(&format!(
-            "| {} | twinarm, twin | {:.0} % | {:.0} % | {placing} | {:.2} / {:.2} | {} |\n",
+            "| {} | twinarm, twin | {:.0} % | {:.0} % | {placing} | {:.2} / {:.2} | {} | {truth} |\n",
             name(s.method),
             s.collision_avoidance_pct,
             s.first_attempt_success_pct,
@@ -197,6 +212,7 @@ mod tests {
             group: 1,
             cube: 0,
             collided,
+            truth_collided: None,
             pair: collided.then(|| ["gripper palm".to_string(), "cube 2".to_string()]),
             collision_phase: None,
             first_attempt_success: placed.is_some_and(|p| p < 50.0),

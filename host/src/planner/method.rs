@@ -1,5 +1,5 @@
 //! One interface for the planning methods: [`PlanMethod`], which the IK
-//! method, the adaptive method and the pure-RL method implement, with the
+//! method, the IK method with other grasps, the adaptive method and the pure-RL method implement, with the
 //! task it plans ([`TaskContext`]), what it gives ([`MethodPlan`]) and why it
 //! gives nothing ([`MethodError`]). The experiment, the page and the CLI
 //! hold a `dyn PlanMethod` and never ask which method it is.
@@ -23,6 +23,9 @@ pub enum MethodName {
     Rl,
     /// IK first, the colliding span re-planned by the policy (the paper's method).
     Adaptive,
+    /// IK with the cube's other grasps, no policy (the ablation between IK and adaptive).
+    #[serde(alias = "ik-grasps")]
+    IkGrasps,
 }
 
 /// Why a task was not planned, by kind (the text is in [`TaskRecord::failure`]).
@@ -39,6 +42,8 @@ pub enum FailureKind {
     PolicyFailed,
     /// A camera did not see the cube.
     NotSeen,
+    /// No grasp's whole IK path is collision-free (the ik-grasps method, which has no policy to repair one).
+    NoClearIkPath,
 }
 
 /// How the adaptive method did on one task.

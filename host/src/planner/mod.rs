@@ -7,6 +7,7 @@
 
 pub(crate) mod builder;
 pub mod grasp;
+pub mod ik_grasps;
 pub mod ik_method;
 pub mod method;
 pub mod probe;
@@ -17,6 +18,7 @@ pub mod trajectory;
 pub use grasp::{
     GRASP_TURNS, GRASPS, GraspChoice, first_clear_grasp, grasp_looks_clear, pre_grasp_index, screen_from_pre_grasp,
 };
+pub use ik_grasps::IkGraspsMethod;
 pub use ik_method::{IkMethod, PlanError};
 pub use method::{FailureKind, MethodError, MethodName, MethodPlan, PlanMethod, RepairReport, TaskContext};
 pub use screen::{ScreenError, Screening, screen};

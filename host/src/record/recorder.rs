@@ -184,8 +184,8 @@ impl Recorder {
             end_error_rad: None,
         };
         let index = self.add_task(scene, Some(r.group), method, r.cube, obs.planned, screening, metrics);
-        let tried =
-            r.repair.as_ref().is_some_and(|x| x.needed) || (method == MethodName::Adaptive && obs.planned.is_none());
+        let tried = r.repair.as_ref().is_some_and(|x| x.needed)
+            || (matches!(method, MethodName::Adaptive | MethodName::IkGrasps) && obs.planned.is_none());
         if let Some(ik) = ik.filter(|_| tried) {
             self.add_ik_collision(index, ik, obs.scene, r.cube, &obs.start);
         }

@@ -13,7 +13,7 @@
 //! | request `type` | fields | reply |
 //! |---|---|---|
 //! | `get_scene` | `source`: `file` (+`path`), `group` (+`group`, `mode`), `perception` (+`group`), `current` | `scene` |
-//! | `plan` | `cube`, `method` (`ik`, `adaptive`, `rl`) | the plan, its trajectory, screening, the IK path and collision it repaired; a method that made no plan: its reason (`not_planned`) |
+//! | `plan` | `cube`, `method` (`ik`, `ik_grasps`, `adaptive`, `rl`) | the plan, its trajectory, screening, the IK path and collision it repaired; a method that made no plan: its reason (`not_planned`) |
 //! | `execute` | | `started`; the motion then streams `state` |
 //! | `stop` | | `stopping` |
 //! | `state` | | the robot state; in `sim` also the emulator's own joints |

@@ -20,7 +20,7 @@ use crate::experiment::perceived::CameraPerception;
 use crate::experiment::{self, ExperimentConfig, MethodName, Summary};
 use crate::methods::{AdaptiveMethod, RlMethod};
 use crate::planner::Screening;
-use crate::planner::{IkMethod, PlanMethod, TaskContext, TaskGeometry};
+use crate::planner::{IkGraspsMethod, IkMethod, PlanMethod, TaskContext, TaskGeometry};
 use crate::record::{
     ExecutedSample, GripperEvent, RecordedFault, RecordedScreening, Recorder, Recording, TaskMetrics, default_path,
 };
@@ -77,6 +77,7 @@ pub struct App {
     cell: CellSpec,
     geometry: TaskGeometry,
     ik: IkMethod,
+    ik_grasps: IkGraspsMethod,
     adaptive: Result<AdaptiveMethod, String>,
     rl: Result<RlMethod, String>,
     link: Arc<Arm>,
@@ -155,6 +156,7 @@ impl App {
             "core": exec.core_bin.as_ref().map_or_else(|e| format!("not available: {e}"), |p| p.display().to_string()),
             "methods": {
                 "ik": null,
+                "ik_grasps": null,
                 "adaptive": adaptive.as_ref().err(),
                 "rl": rl.as_ref().err(),
             },
@@ -167,6 +169,7 @@ impl App {
             cell,
             geometry,
             ik,
+            ik_grasps: IkGraspsMethod::new(ik),
             adaptive,
             rl,
             link: Arc::new(link),
@@ -449,6 +452,7 @@ impl App {
         }
         let planner: &dyn PlanMethod = match method {
             MethodName::Ik => &self.ik,
+            MethodName::IkGrasps => &self.ik_grasps,
             MethodName::Adaptive => self
                 .adaptive
                 .as_ref()
@@ -530,7 +534,7 @@ impl App {
                     RecordedScreening::NotPlanned { reason },
                     metrics,
                 );
-                if method == MethodName::Adaptive {
+                if matches!(method, MethodName::Adaptive | MethodName::IkGrasps) {
                     inner.recorder.add_ik_collision(task, &self.ik, &scene, cube, &start);
                 }
                 (task, None)
@@ -781,6 +785,7 @@ impl App {
         // a fresh planner, as `twinarm experiment` runs it
         let planner: Box<dyn PlanMethod> = match method {
             MethodName::Ik => Box::new(self.ik),
+            MethodName::IkGrasps => Box::new(self.ik_grasps),
             MethodName::Adaptive => {
                 if let Err(e) = &self.adaptive {
                     return Err(format!("adaptive is not available: {e}"));

@@ -1,5 +1,8 @@
 //! The paper's adaptive method (section 2.3, Fig. 2-3): plan with IK,
-//! screen in the twin; if the path collides on the way to the cube, keep
+//! screen in the twin; if the path collides, first look for another grasp
+//! whose whole IK path is clear (as the ik-grasps method does:
+//! [`crate::planner::ik_grasps::first_certified_grasp`]); if none is and the
+//! path collides on the way to the cube, keep
 //! the IK path up to a hand-over point P1 before the collision (or, when
 //! the task does not start at HOME, first try P1 on the line the policy was
 //! trained on, from HOME to the pre-grasp, reached by a certified joint
@@ -37,9 +40,8 @@ use twinarm_shared::{
 
 use super::core_rollout::{CoreRollout, RolloutEnd, RolloutOutcome, run_core_rollout};
 use crate::env::{EnvConfig, EnvError, TaskPool};
-use crate::planner::grasp::{
-    GRASPS, GraspChoice, OFF_CENTRE_GRASPS, grasp_looks_clear, pre_grasp_index, screen_from_pre_grasp,
-};
+use crate::planner::grasp::{GRASPS, GraspChoice, OFF_CENTRE_GRASPS, pre_grasp_index, screen_from_pre_grasp};
+use crate::planner::ik_grasps::first_certified_grasp;
 use crate::planner::ik_method::{IkMethod, PlanError};
 use crate::planner::method::{FailureKind, MethodError, MethodName, MethodPlan, PlanMethod, RepairReport, TaskContext};
 use crate::planner::probe::move_looks_clear;
@@ -159,14 +161,18 @@ impl AdaptiveMethod {
         // alone: the first whose whole IK path the twin certifies
         let mut grasps = 1;
         let mut candidates = vec![(GraspChoice::STANDARD, ik, Screening::Collision { collision, phase })];
-        for grasp in GRASPS.into_iter().skip(1) {
-            let Some((planned, screened)) = self.ik_grasp(scene, twin, cube, start, grasp, &mut grasps)? else {
-                continue;
-            };
-            if let Screening::Clear { .. } = screened {
-                return Ok((planned, screened, RepairReport::by_ik(grasp)));
-            }
-            candidates.push((grasp, planned, screened));
+        let found = first_certified_grasp(
+            &self.ik,
+            twin,
+            scene,
+            cube,
+            start,
+            &GRASPS[1..],
+            &mut grasps,
+            &mut candidates,
+        )?;
+        if let Some((grasp, planned, screened)) = found {
+            return Ok((planned, screened, RepairReport::by_ik(grasp)));
         }
         // 2. the policy repairs the approach span: the grasps whose IK path
         // is clear from the pre-grasp on, a try at each in turn (so the
@@ -181,16 +187,20 @@ impl AdaptiveMethod {
         // centred grasp, even the policy's, is the better grip), by IK
         // alone, then repaired as above
         let mut off_centre = Vec::new();
-        for grasp in OFF_CENTRE_GRASPS {
-            let Some((planned, screened)) = self.ik_grasp(scene, twin, cube, start, grasp, &mut grasps)? else {
-                continue;
-            };
-            if let Screening::Clear { .. } = screened {
-                let mut report = RepairReport::by_ik(grasp);
-                report.tries = tries;
-                return Ok((planned, screened, report));
-            }
-            off_centre.push((grasp, planned, screened));
+        let found = first_certified_grasp(
+            &self.ik,
+            twin,
+            scene,
+            cube,
+            start,
+            &OFF_CENTRE_GRASPS,
+            &mut grasps,
+            &mut off_centre,
+        )?;
+        if let Some((grasp, planned, screened)) = found {
+            let mut report = RepairReport::by_ik(grasp);
+            report.tries = tries;
+            return Ok((planned, screened, report));
         }
         let mut more = self.prepare_repairs(scene, twin, cube, start, off_centre, &pair, &mut first_error)?;
         if let Some(done) = self.run_tries(&mut more, twin, start, &mut tries)? {
@@ -237,35 +247,6 @@ impl AdaptiveMethod {
             }
         }
         Ok(None)
-    }
-
-    /// The IK plan of `grasp` of cube `cube` from `start`, screened in
-    /// `twin`; `None` when the grasp is out of reach or blocked at the cube
-    /// itself (a cheap look first: [`grasp_looks_clear`]). `counted` counts
-    /// the grasps tried (those in reach).
-    fn ik_grasp(
-        &self,
-        scene: &Scene,
-        twin: &Twin,
-        cube: u8,
-        start: &JointVector,
-        grasp: GraspChoice,
-        counted: &mut u32,
-    ) -> Result<Option<(PlannedTask, Screening)>, AdaptiveError> {
-        match grasp_looks_clear(&self.ik, twin, scene, cube, start, grasp)? {
-            None => return Ok(None), // out of reach, or the cell has no high grasp
-            Some(looks_clear) => {
-                *counted += 1;
-                if !looks_clear {
-                    return Ok(None);
-                }
-            }
-        }
-        let Ok(planned) = self.ik.plan_grasp(scene, cube, start, grasp) else {
-            return Ok(None);
-        };
-        let screened = screen(twin, &planned)?;
-        Ok(Some((planned, screened)))
     }
 }
 
