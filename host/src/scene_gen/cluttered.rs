@@ -6,7 +6,10 @@
 //!   [`SIDE_SCALE`] times the cell's obstacle side, the height uniform in
 //!   [`HEIGHT_SCALE`] times the cell's obstacle height (never taller than the
 //!   cell's obstacles, so the transfer height and the high grasp, made for
-//!   them, still clear every obstacle);
+//!   them, still clear every obstacle; lower obstacles than that make the set
+//!   easier than the paper's layout: with heights from 0.5 times the cell's,
+//!   IK with the other grasps reached 91 % first-attempt success on 10
+//!   groups, against 83 % on the standard groups);
 //! - 1 or 2 of them (uniform) partly obstruct the place area: each footprint
 //!   lies wholly within [`PLACE_AREA_RADIUS_M`] of the place target and on the
 //!   table, reaches within [`PLACE_OBSTRUCTION_M`] of the target, but keeps
@@ -19,7 +22,8 @@
 //! - the cubes keep the paper's rules (footprint in the picking area, 5 cm
 //!   apart, overlapping nothing); the even ids stand beside an obstacle (the
 //!   centre within [`NEAR_OBSTACLE_M`] of its footprint), the odd ids in the
-//!   open (farther than that from every obstacle).
+//!   open (farther than that from every obstacle); every cube keeps
+//!   [`CUBE_OBSTACLE_GAP_M`] from every obstacle.
 //!
 //! The obstacles of the picking area come first in the scene, those of the
 //! place area last (the policies observe the first obstacles).
@@ -38,8 +42,9 @@ pub const MIN_OBSTACLES: usize = 3;
 pub const MAX_OBSTACLES: usize = 6;
 /// An obstacle's sides, as multiples of the cell's obstacle sides (chosen).
 pub const SIDE_SCALE: [f32; 2] = [0.6, 1.2];
-/// An obstacle's height, as a multiple of the cell's obstacle height (chosen).
-pub const HEIGHT_SCALE: [f32; 2] = [0.5, 1.0];
+/// An obstacle's height, as a multiple of the cell's obstacle height (chosen;
+/// see the module docs for why not lower).
+pub const HEIGHT_SCALE: [f32; 2] = [0.8, 1.0];
 /// The place area: within this distance of the place target, metres.
 pub const PLACE_AREA_RADIUS_M: f32 = 0.15;
 /// A place-area obstacle reaches this close to the target, metres.
@@ -50,6 +55,27 @@ pub const PLACE_KEEP_CLEAR_M: f32 = 0.07;
 /// A cube stands beside an obstacle when its centre is this close to the
 /// obstacle's footprint, metres (the cube's half diagonal is 2.1 cm).
 pub const NEAR_OBSTACLE_M: f32 = 0.04;
+
+/// Every cube's footprint keeps this far from every obstacle's, metres
+/// (chosen: so that the realistic perception error, 1 mm per axis, does not
+/// put a perceived cube into an obstacle).
+pub const CUBE_OBSTACLE_GAP_M: f32 = 0.005;
+
+/// The gap between two footprints, metres (0 when they overlap): the least
+/// distance from a corner of one to the other (two convex polygons are
+/// nearest at a corner of one of them).
+pub fn footprint_gap_m(a: &Footprint, b: &Footprint) -> f32 {
+    if a.overlaps(b) {
+        return 0.0;
+    }
+    let from = |p: &Footprint, q: &Footprint| {
+        p.corners()
+            .iter()
+            .map(|c| distance_to_footprint_m(*c, q))
+            .fold(f32::INFINITY, f32::min)
+    };
+    from(a, b).min(from(b, a))
+}
 
 /// The distance from `p` to the footprint `fp` (0 inside it), metres.
 pub fn distance_to_footprint_m(p: [f32; 2], fp: &Footprint) -> f32 {
@@ -141,7 +167,14 @@ pub(super) fn layout(cell: &CellSpec, rng: &mut SplitMix64) -> Result<Scene, Ite
                 };
                 Cube { id, xy_m, yaw_rad }
             })
-            .find(|c| cube_fits(cell, &scene, c) && beside_an_obstacle(cell, &scene, c) == beside)
+            .find(|c| {
+                cube_fits(cell, &scene, c)
+                    && beside_an_obstacle(cell, &scene, c) == beside
+                    && scene.obstacles.iter().all(|o| {
+                        footprint_gap_m(&Scene::cube_footprint(cell, c), &Scene::obstacle_footprint(cell, o))
+                            >= CUBE_OBSTACLE_GAP_M
+                    })
+            })
             .ok_or(Item::Cube(id))?;
         // cubes_per_group <= MAX_CUBES was checked
         let _ = scene.cubes.push(cube);
@@ -243,7 +276,7 @@ mod tests {
         assert!(counts[MIN_OBSTACLES..].iter().all(|&c| c > 0), "{counts:?}");
         let lo = heights.iter().copied().fold(f32::INFINITY, f32::min);
         let hi = heights.iter().copied().fold(0.0, f32::max);
-        assert!(hi - lo > 0.03, "heights vary: {lo} to {hi}");
+        assert!(hi - lo > 0.01, "heights vary: {lo} to {hi}");
     }
 
     #[test]
@@ -281,6 +314,45 @@ mod tests {
                 "seed {seed}: {distances:?}"
             );
         }
+    }
+
+    #[test]
+    fn every_cube_keeps_its_gap_from_every_obstacle() {
+        let cell = PAPER_CELL;
+        let mut least = f32::INFINITY;
+        for seed in 1..=200 {
+            let s = scene(seed);
+            for c in &s.cubes {
+                for o in &s.obstacles {
+                    let gap = footprint_gap_m(&Scene::cube_footprint(&cell, c), &Scene::obstacle_footprint(&cell, o));
+                    assert!(
+                        gap >= CUBE_OBSTACLE_GAP_M,
+                        "seed {seed}: cube {} {gap} m from {o:?}",
+                        c.id
+                    );
+                    least = least.min(gap);
+                }
+            }
+        }
+        // cubes do stand close beside obstacles
+        assert!(least < 0.007, "{least}");
+    }
+
+    #[test]
+    fn the_gap_between_footprints_is_zero_when_they_overlap_and_a_corner_distance_otherwise() {
+        let square = |xy_m: [f32; 2], yaw_rad: f32| Footprint {
+            xy_m,
+            half_m: [0.01, 0.01],
+            yaw_rad,
+        };
+        let a = square([0.0, 0.0], 0.0);
+        assert_eq!(footprint_gap_m(&a, &square([0.015, 0.0], 0.0)), 0.0);
+        assert!((footprint_gap_m(&a, &square([0.05, 0.0], 0.0)) - 0.03).abs() < 1e-6);
+        // a diamond's corner points at a's edge: nearest at the diamond's corner
+        let d = square([0.05, 0.0], core::f32::consts::FRAC_PI_4);
+        let expected = 0.05 - 0.01 * core::f32::consts::SQRT_2 - 0.01;
+        assert!((footprint_gap_m(&a, &d) - expected).abs() < 1e-6);
+        assert_eq!(footprint_gap_m(&a, &d), footprint_gap_m(&d, &a));
     }
 
     #[test]
