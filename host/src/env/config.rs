@@ -85,6 +85,25 @@ pub struct AdaptiveConfig {
     pub approach_min_clearance_m: f32,
 }
 
+/// The rl start's hand-over between tasks: the pure-RL method chains a
+/// scene's tasks, each starting where the one before it released its cube
+/// (the first from HOME), so its approach episodes start there too.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RlConfig {
+    /// The share of rl approach (and grab) episodes that start at HOME; the
+    /// rest start at the release joints of another task of the same scene.
+    pub approach_home_fraction: f32,
+    /// The rl approach's step budget, in place of `approach.max_steps`
+    /// (from the release of another task the arm swings around the base).
+    pub approach_max_steps: u32,
+    /// A start at another task's release (after its noise) must have at
+    /// least this much clearance, or it is drawn again: the place policy
+    /// ends its episode as soon as the cube is within the success band,
+    /// a step or two above the lowest release. Metres; 0: none.
+    pub release_min_clearance_m: f32,
+}
+
 /// The scenes the environments draw tasks from.
 #[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -113,6 +132,8 @@ pub struct EnvConfig {
     pub place: PlaceConfig,
     /// Adaptive start sampling.
     pub adaptive: AdaptiveConfig,
+    /// Rl start sampling.
+    pub rl: RlConfig,
     /// The scene pool.
     pub scenes: ScenesConfig,
 }
@@ -156,6 +177,11 @@ impl Default for EnvConfig {
             adaptive: AdaptiveConfig {
                 approach_from: 0.6,
                 approach_min_clearance_m: 0.01,
+            },
+            rl: RlConfig {
+                approach_home_fraction: 0.25,
+                approach_max_steps: 400,
+                release_min_clearance_m: 0.01,
             },
             scenes: ScenesConfig {
                 count: 64,
@@ -254,6 +280,21 @@ impl EnvConfig {
                 && (0.0..=0.1).contains(&self.adaptive.approach_min_clearance_m),
             "adaptive.approach_min_clearance_m",
             "a finite number in 0 ..= 0.1 (metres)",
+        )?;
+        check(
+            self.rl.approach_home_fraction.is_finite() && (0.0..=1.0).contains(&self.rl.approach_home_fraction),
+            "rl.approach_home_fraction",
+            "a finite number in 0 ..= 1",
+        )?;
+        check(
+            self.rl.release_min_clearance_m.is_finite() && (0.0..=0.1).contains(&self.rl.release_min_clearance_m),
+            "rl.release_min_clearance_m",
+            "a finite number in 0 ..= 0.1 (metres)",
+        )?;
+        check(
+            (1..=100_000).contains(&self.rl.approach_max_steps),
+            "rl.approach_max_steps",
+            "in 1 ..= 100000",
         )?;
         check(
             (1..=10_000).contains(&self.scenes.count),

@@ -10,7 +10,8 @@ use twinarm_shared::{JOINT_COUNT, JOINT_STEP_RAD, JointVector, OBS_DIM, SceneSna
 use super::config::EnvConfig;
 use super::curriculum::{Curriculum, Ending, StartMode, start_joints};
 use super::reward::{RewardInputs, curriculum_reward, d_gt_m, grab_condition, o_gt_rad, potential};
-use super::tasks::TaskPool;
+use super::route::Route;
+use super::tasks::{Task, TaskPool};
 use crate::sampling::SplitMix64;
 use crate::twin::{Body, Grasp, HeldCube, TwinError, TwinState};
 
@@ -129,6 +130,12 @@ pub struct Env {
     over: bool,
     /// The shaping potential at the current state.
     phi: f32,
+    /// The episode started where another task of the scene released its
+    /// cube: index into the task's [`super::tasks::Task::after_release`].
+    after_release: Option<usize>,
+    /// In the approach curriculum the fingers count against the target
+    /// cube too ([`Env::count_fingers_at_target`]).
+    fingers_count_at_target: bool,
 }
 
 /// The state after a move, measured.
@@ -145,7 +152,7 @@ impl Env {
         let first = &pool.tasks()[0];
         let chain = *pool.twin(first).chain();
         let snapshot = first.snapshot;
-        let max_steps = spec.curriculum.settings(&spec.config).max_steps;
+        let max_steps = spec.curriculum.max_steps(spec.start, &spec.config);
         Self {
             pool,
             spec,
@@ -159,7 +166,19 @@ impl Env {
             steps: 0,
             over: true,
             phi: 0.0,
+            after_release: None,
+            fingers_count_at_target: false,
         }
+    }
+
+    /// From now on the approach curriculum counts the fingers against the
+    /// target cube as well (a collision), as the screen counts them on a
+    /// plan's approach moves ([`twinarm_shared::Phase::Approach`]); the
+    /// other curricula, and training, let the fingers touch the cube they
+    /// are at. The pure-RL method's shielded approach steps this way, so
+    /// that the shield refuses what screening would.
+    pub fn count_fingers_at_target(&mut self) {
+        self.fingers_count_at_target = true;
     }
 
     /// The spec.
@@ -195,6 +214,23 @@ impl Env {
     /// True when the gripper is closed.
     pub fn gripper_closed(&self) -> bool {
         self.gripper_closed
+    }
+
+    /// The teacher's route to the grasp for this episode: the task's route
+    /// from HOME, or, when the episode started where another task of the
+    /// scene released its cube, the route from there.
+    pub fn grasp_route(&self) -> &Route {
+        let task = &self.pool.tasks()[self.task];
+        match self.after_release.and_then(|k| task.after_release.get(k)) {
+            Some(r) => &r.route,
+            None => &task.grasp_route,
+        }
+    }
+
+    /// True when the episode started where another task of the scene
+    /// released its cube ([`Env::grasp_route`] is the route from there).
+    pub fn started_after_release(&self) -> bool {
+        self.after_release.is_some()
     }
 
     /// The held cube (its frame in the TCP frame), while one is held.
@@ -245,7 +281,20 @@ impl Env {
             let k = (rng.next_u64() % n) as usize;
             let task = &pool.tasks()[k];
             let twin = pool.twin(task);
-            let base = start_joints(c, self.spec.start, task, &self.spec.config, &mut rng);
+            // the rl chain's approach starts where the scene's previous task released its cube
+            self.after_release = None;
+            let base = if c == Curriculum::Approach && self.spec.start == StartMode::Rl {
+                let home = rng.next_f64() < f64::from(self.spec.config.rl.approach_home_fraction);
+                if home || task.after_release.is_empty() {
+                    start_joints(c, self.spec.start, task, &self.spec.config, &mut rng)
+                } else {
+                    let j = (rng.next_u64() % task.after_release.len() as u64) as usize;
+                    self.after_release = Some(j);
+                    self.release_pose(&pool.tasks()[task.after_release[j].released], &mut rng)
+                }
+            } else {
+                start_joints(c, self.spec.start, task, &self.spec.config, &mut rng)
+            };
             let mut q = base;
             for (i, v) in q.rad.iter_mut().enumerate() {
                 let d = rng.uniform(-f64::from(noise_rad), f64::from(noise_rad)) as f32;
@@ -275,6 +324,10 @@ impl Env {
             {
                 continue;
             }
+            let need = self.spec.config.rl.release_min_clearance_m;
+            if need > 0.0 && self.after_release.is_some() && twin.check_within(&m.state, need)?.clearance_m < need {
+                continue;
+            }
             self.joints = q;
             self.steps = 0;
             self.over = false;
@@ -283,6 +336,26 @@ impl Env {
         }
         self.over = true;
         Err(EnvError::NoStart)
+    }
+
+    /// Where the pure-RL chain stands after placing `released`'s cube: a
+    /// point of its IK place descent where the place curriculum succeeds
+    /// (the TCP at most `place.success_height_m` above the release), drawn
+    /// from `rng` (one draw).
+    fn release_pose(&self, released: &Task, rng: &mut SplitMix64) -> JointVector {
+        let q_release = released.q_release();
+        let z_release = self.chain.tcp(&q_release).t.z;
+        let band_m = self.spec.config.place.success_height_m;
+        let mut poses = [q_release; 16];
+        let mut n = 1;
+        for q in released.place_descent.iter().rev().skip(1) {
+            if n == poses.len() || self.chain.tcp(q).t.z - z_release > band_m {
+                break;
+            }
+            poses[n] = *q;
+            n += 1;
+        }
+        poses[(rng.next_u64() % n as u64) as usize]
     }
 
     /// Starts an episode on task `task` of the pool at joints `q`, the
@@ -305,6 +378,7 @@ impl Env {
         }
         self.task = task;
         self.snapshot = t.snapshot;
+        self.after_release = None;
         self.held = None;
         self.gripper_closed = false;
         let m = self.measure(&q);
@@ -335,7 +409,7 @@ impl Env {
             self.snapshot.goal_joints_rad = task.q_release().rad;
         }
         self.spec.curriculum = c;
-        self.max_steps = c.settings(&self.spec.config).max_steps;
+        self.max_steps = c.max_steps(self.spec.start, &self.spec.config);
         self.steps = 0;
         self.over = false;
         let m = self.measure(&self.joints);
@@ -364,6 +438,11 @@ impl Env {
                     Some(centre),
                     above < -RESTING_BAND_M,
                 )
+            }
+            // the pure-RL chain's approach leg is screened as Phase::Approach:
+            // the fingers count against the target cube too
+            None if self.fingers_count_at_target && self.spec.curriculum == Curriculum::Approach => {
+                (Grasp::Free, None, false)
             }
             None => (Grasp::AtCube(task.cube.id), None, false),
         };

@@ -131,11 +131,13 @@ pub fn expert_action(env: &Env) -> [u8; ACTION_SLOTS] {
         return a;
     }
     let route = match c {
-        Curriculum::Approach | Curriculum::Grab => &task.grasp_route,
+        Curriculum::Approach | Curriculum::Grab => env.grasp_route(),
         Curriculum::Place => &task.place_route,
     };
     let lookahead = match c {
         Curriculum::Place => PLACE_ROUTE_LOOKAHEAD,
+        // the long way from another task's release: steady headings, as on the place route
+        Curriculum::Approach | Curriculum::Grab if env.started_after_release() => PLACE_ROUTE_LOOKAHEAD,
         Curriculum::Approach | Curriculum::Grab => ROUTE_LOOKAHEAD,
     };
     let aim = route.aim(&q, lookahead).map(|(aim, _)| aim);

@@ -73,5 +73,5 @@ pub use config::{EnvConfig, EnvConfigError, RewardConfig};
 pub use curriculum::{Curriculum, Ending, StartMode};
 pub use env::{ACTION_SLOTS, Env, EnvError, EnvSpec, Step, StepInfo};
 pub use expert::expert_action;
-pub use tasks::{Task, TaskPool};
+pub use tasks::{ReleaseStart, Task, TaskPool};
 pub use vec_env::{VecEnv, episode_seed};

@@ -37,6 +37,21 @@ pub struct Task {
     pub place_route: Route,
     /// The snapshot the policy sees, with the goal left at the grasp.
     pub snapshot: SceneSnapshot,
+    /// Where the pure-RL method's chain starts this task after placing
+    /// another cube of the scene: for every other task of the scene, its
+    /// pool index (the arm stands at its release joints) and the teacher's
+    /// route from there (straight up the other task's place descent to its
+    /// pre-place, one joint-space move to this task's pre-grasp, its descent).
+    pub after_release: Vec<ReleaseStart>,
+}
+
+/// A start of a task where another task of its scene released its cube.
+#[derive(Clone, Debug)]
+pub struct ReleaseStart {
+    /// Pool index of the task whose release joints the arm stands at.
+    pub released: usize,
+    /// The teacher's route from there to this task's grasp.
+    pub route: Route,
 }
 
 impl Task {
@@ -86,6 +101,7 @@ impl TaskPool {
         let mut tasks = Vec::new();
         let mut blocked = 0;
         for (k, scene) in scenes.iter().enumerate() {
+            let first_of_scene = tasks.len();
             twins.push(
                 Twin::new(model, cell, scene, TwinConfig::default()).map_err(|e| EnvError::Scenes(e.to_string()))?,
             );
@@ -106,6 +122,7 @@ impl TaskPool {
                     tasks.push(task);
                 }
             }
+            link_release_starts(&mut tasks[first_of_scene..], first_of_scene);
         }
         if tasks.is_empty() {
             return Err(EnvError::Scenes("no cube of the scenes can be planned by IK".into()));
@@ -172,6 +189,36 @@ impl TaskPool {
     }
 }
 
+/// Fills every task's [`Task::after_release`] from the other tasks of its
+/// scene (`scene_tasks`, the first at pool index `first`).
+fn link_release_starts(scene_tasks: &mut [Task], first: usize) {
+    // the way up from each release: its place descent backwards to the pre-place
+    let lifts: Vec<Vec<JointVector>> = scene_tasks
+        .iter()
+        .map(|u| {
+            let mut up: Vec<JointVector> = u.place_descent.iter().rev().copied().collect();
+            up.extend(u.transfer.last().copied());
+            up
+        })
+        .collect();
+    for (i, t) in scene_tasks.iter_mut().enumerate() {
+        t.after_release = lifts
+            .iter()
+            .enumerate()
+            .filter(|&(j, _)| j != i)
+            .map(|(j, up)| {
+                let mut via = up.clone();
+                via.push(t.q_pre);
+                via.extend_from_slice(&t.descent);
+                ReleaseStart {
+                    released: first + j,
+                    route: Route::through(&via),
+                }
+            })
+            .collect();
+    }
+}
+
 /// The task of picking `cube` of `scene` (scene index `k`) along the IK
 /// plan `planned`; `None` when the plan has no approach, descent or transfer.
 fn task_of_plan(
@@ -226,5 +273,6 @@ fn task_of_plan(
         grasp_route,
         place_route,
         snapshot,
+        after_release: Vec::new(),
     })
 }

@@ -114,6 +114,8 @@ impl RlMethod {
                 config: self.env,
             };
             let mut env = Env::new(Arc::clone(&pool), spec);
+            // the shield refuses what screening would: fingers against the target cube on the approach leg
+            env.count_fingers_at_target();
             let mut obs = match env.reset_at(task, *start) {
                 Ok(o) => o,
                 Err(EnvError::NoStart) => return Err(RlError::BadStart),

@@ -10,6 +10,7 @@ use twinarm_shared::{ACT_DIM, HIDDEN, OBS_DIM};
 
 use super::eval::EvalReport;
 use super::run::{CurriculumOutcome, RunSpec, TrainError, curriculum_name, start_name};
+use crate::env::StartMode;
 
 /// The sha256 of a file, hex.
 pub fn sha256_hex(path: &Path) -> Result<String, TrainError> {
@@ -163,6 +164,17 @@ pub fn model_card(spec: &RunSpec, o: &CurriculumOutcome) -> Result<String, Train
         crate::env::expert::TEACHER_BUFFER_M * 1e3,
         spec.env.adaptive.approach_min_clearance_m * 1e3,
     );
+    if o.start == StartMode::Rl {
+        let _ = writeln!(
+            t,
+            "Rl starts, where the pure-RL method's chain hands over: approach at HOME in {:.0} % of the episodes, else where another task of the scene released its cube (a point of its IK place descent within {} m above the release, with {} mm of clearance; the teacher lifts up that descent first and looks {} route points ahead), {} steps at most; grab on the IK descent above the cube, where the approach meets the grab condition; place at the grasp, holding the cube.\n",
+            100.0 * spec.env.rl.approach_home_fraction,
+            spec.env.place.success_height_m,
+            spec.env.rl.release_min_clearance_m * 1e3,
+            crate::env::expert::PLACE_ROUTE_LOOKAHEAD,
+            spec.env.rl.approach_max_steps,
+        );
+    }
     let u = &o.last_update;
     let _ = writeln!(
         t,
