@@ -27,7 +27,7 @@
 //!    the experiment.
 //! 7. The leaves: files ([`robot_file`], [`cell_file`], [`scene_file`],
 //!    [`scene_gen`]), the twin ([`twin`]), the links ([`jaka`], [`gripper`]),
-//!    [`perception`], [`onnx`] and small helpers. They import only each other.
+//!    [`perception`], [`onnx`] and small helpers ([`plan_stack`], ...). They import only each other.
 //!
 //! `host/tests/layers.rs` reads every file's `crate::` paths and fails on an
 //! import that runs back up.
@@ -55,6 +55,7 @@ pub mod jaka;
 pub mod methods;
 pub mod onnx;
 pub mod perception;
+pub mod plan_stack;
 pub mod planner;
 pub mod plot_font;
 pub mod progress;

@@ -48,17 +48,9 @@ fn scene(cubes: &[([f32; 2], f32)], obstacles: &[[f32; 2]]) -> Scene {
     s
 }
 
-/// Runs `f` on a thread with the UI's planning stack
-/// (`twinarm_host::ui::STACK_BYTES`): in a debug build every plan (32
-/// segments of 64 waypoints, 49 KB) is copied through the stack frames
-/// of the planner, more than a test thread's default 2 MB holds.
+/// Runs `f` on a thread with a planning stack ([`twinarm_host::plan_stack`]).
 fn on_big_stack(f: impl FnOnce() + Send + 'static) {
-    std::thread::Builder::new()
-        .stack_size(twinarm_host::ui::STACK_BYTES)
-        .spawn(f)
-        .unwrap()
-        .join()
-        .unwrap();
+    twinarm_host::plan_stack::on_plan_stack(f).unwrap();
 }
 
 fn twin(s: &Scene) -> Twin {

@@ -20,6 +20,7 @@ const LAYERS: [&[&str]; 8] = [
         "jaka",
         "onnx",
         "perception",
+        "plan_stack",
         "plot_font",
         "progress",
         "robot_file",

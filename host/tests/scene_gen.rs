@@ -191,12 +191,7 @@ fn a_smaller_calibrated_cell_still_generates_or_says_why() {
 /// on the target by a certified path.
 #[test]
 fn the_place_target_stays_reachable_past_the_place_area_obstacles() {
-    std::thread::Builder::new()
-        .stack_size(64 << 20)
-        .spawn(place_target_reachable)
-        .unwrap()
-        .join()
-        .unwrap();
+    twinarm_host::plan_stack::on_plan_stack(place_target_reachable).unwrap();
 }
 
 fn place_target_reachable() {

@@ -270,12 +270,7 @@ fn a_controller_at_a_tcp_address_is_driven_the_same_way() {
 #[test]
 fn an_rl_plan_is_answered_with_its_path_or_its_own_error_and_only_a_certified_one_executes() {
     // as the server's threads: an rl plan's values need a deep stack in a debug build
-    std::thread::Builder::new()
-        .stack_size(twinarm_host::ui::STACK_BYTES)
-        .spawn(rl_plan_case)
-        .unwrap()
-        .join()
-        .unwrap();
+    twinarm_host::plan_stack::on_plan_stack(rl_plan_case).unwrap();
 }
 
 fn rl_plan_case() {

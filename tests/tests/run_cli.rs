@@ -3,6 +3,7 @@
 //! gripper, and its bad input.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, missing_docs)]
 
+use std::path::Path;
 use std::process::Command;
 
 use twinarm_tests::{run_twinarm, twinarm_binary, twinarm_rt_binary};
@@ -11,29 +12,13 @@ use twinarm_tests::{run_twinarm, twinarm_binary, twinarm_rt_binary};
 fn one_group_runs_end_to_end_with_every_certified_task_done_and_no_fault() {
     let dir = std::env::temp_dir().join(format!("twinarm_run_cli_{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let json = dir.join("run.json");
     let rec = dir.join("run.recording.json");
-    let out = Command::new(twinarm_binary().unwrap())
-        .args(["run", "--method", "ik", "--groups", "1", "--json"])
-        .arg(&json)
-        .arg("--record")
-        .arg(&rec)
-        .env("TWINARM_RT_BIN", twinarm_rt_binary().unwrap())
-        .current_dir(&dir)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(0), "{stdout}\n{stderr}");
+    let rec_arg = rec.to_str().unwrap();
+    let (stdout, report) = run_one_group(&dir, &["--record", rec_arg]);
     assert!(stdout.contains("| IK (CCD) | twinarm, twin |"), "{stdout}");
     assert!(stdout.contains("faults: 0"), "{stdout}");
-    let report: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     let f = &report["figures"];
-    let certified = f["certified"].as_u64().unwrap();
-    assert!(certified >= 1, "{f}");
-    assert_eq!(f["executed"].as_u64().unwrap(), certified, "every certified task ran");
-    assert_eq!(f["faults"].as_u64().unwrap(), 0);
-    assert_eq!(f["digests_equal"], serde_json::Value::Bool(true));
+    let certified = every_certified_task_ran(f);
     let dev = f["max_deviation_rad"].as_f64().unwrap();
     let bound = f["tracking_bound_rad"].as_f64().unwrap();
     assert!(dev > 0.0 && dev <= bound, "deviation {dev} rad, bound {bound} rad");
@@ -95,29 +80,12 @@ fn one_group_runs_end_to_end_with_every_certified_task_done_and_no_fault() {
 fn one_group_runs_on_the_emulated_arm_and_gripper_in_process() {
     let dir = std::env::temp_dir().join(format!("twinarm_run_cli_emulated_{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let json = dir.join("run.json");
-    let out = Command::new(twinarm_binary().unwrap())
-        .args(["run", "--robot", "emulated", "--gripper", "emulated"])
-        .args(["--method", "ik", "--groups", "1", "--json"])
-        .arg(&json)
-        .env("TWINARM_RT_BIN", twinarm_rt_binary().unwrap())
-        .current_dir(&dir)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(0), "{stdout}\n{stderr}");
+    let (stdout, report) = run_one_group(&dir, &["--robot", "emulated", "--gripper", "emulated"]);
     assert!(
         stdout.contains("robot the emulated arm (in process), gripper the emulated gripper (in process)"),
         "{stdout}"
     );
-    let report: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
-    let f = &report["figures"];
-    let certified = f["certified"].as_u64().unwrap();
-    assert!(certified >= 1, "{f}");
-    assert_eq!(f["executed"].as_u64().unwrap(), certified, "every certified task ran");
-    assert_eq!(f["faults"].as_u64().unwrap(), 0);
-    assert_eq!(f["digests_equal"], serde_json::Value::Bool(true));
+    every_certified_task_ran(&report["figures"]);
     for e in report["executions"].as_array().unwrap() {
         let events = e["gripper_events"].as_array().unwrap();
         let close = events.iter().find(|e| e["command"] == "close").unwrap();
@@ -142,4 +110,35 @@ fn a_robot_that_is_not_sim_or_tcp_and_a_missing_core_binary_are_bad_input() {
     let r = run_twinarm(&["run", "--robot", "tcp://nowhere"]).unwrap();
     assert_eq!(r.code, Some(2), "{r:?}");
     assert!(r.stderr.contains("not a HOST:PORT"), "{}", r.stderr);
+}
+
+/// `twinarm run ARGS --method ik --groups 1 --json DIR/run.json` in `dir`,
+/// which must succeed: its standard output and the JSON report.
+fn run_one_group(dir: &Path, args: &[&str]) -> (String, serde_json::Value) {
+    let json = dir.join("run.json");
+    let out = Command::new(twinarm_binary().unwrap())
+        .arg("run")
+        .args(args)
+        .args(["--method", "ik", "--groups", "1", "--json"])
+        .arg(&json)
+        .env("TWINARM_RT_BIN", twinarm_rt_binary().unwrap())
+        .current_dir(dir)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{stdout}\n{stderr}");
+    let report = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    (stdout, report)
+}
+
+/// The run's figures say every certified task (at least one) ran with no
+/// fault and the core's digests equal to the certified ones; the certified count.
+fn every_certified_task_ran(f: &serde_json::Value) -> u64 {
+    let certified = f["certified"].as_u64().unwrap();
+    assert!(certified >= 1, "{f}");
+    assert_eq!(f["executed"].as_u64().unwrap(), certified, "every certified task ran");
+    assert_eq!(f["faults"].as_u64().unwrap(), 0);
+    assert_eq!(f["digests_equal"], serde_json::Value::Bool(true));
+    certified
 }

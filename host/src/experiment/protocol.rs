@@ -438,16 +438,7 @@ mod tests {
 
     use super::*;
     use crate::experiment::Summary;
-
-    /// Plans are big values: the debug build needs a larger stack than a test thread's.
-    fn big_stack(f: impl FnOnce() + Send + 'static) {
-        std::thread::Builder::new()
-            .stack_size(64 << 20)
-            .spawn(f)
-            .unwrap()
-            .join()
-            .unwrap();
-    }
+    use crate::plan_stack::on_plan_stack;
 
     /// Cube 0 planned in `seen` by the IK method, checked against `truth`.
     fn task(seen: &Scene, truth: &Scene) -> TaskRecord {
@@ -473,7 +464,7 @@ mod tests {
 
     #[test]
     fn a_path_certified_on_the_seen_scene_that_hits_the_truth_counts_as_a_collision() {
-        big_stack(|| {
+        on_plan_stack(|| {
             let mut seen = Scene::default();
             seen.cubes
                 .push(Cube {
@@ -498,6 +489,7 @@ mod tests {
             assert_eq!(s.truth_collisions, Some(1));
             assert_eq!(s.collision_avoidance_pct, 50.0);
             assert_eq!(s.first_attempt_success_pct, 50.0);
-        });
+        })
+        .unwrap();
     }
 }

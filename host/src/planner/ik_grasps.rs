@@ -153,6 +153,7 @@ mod tests {
     #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
     use super::*;
+    use crate::plan_stack::on_plan_stack;
     use crate::planner::HOME;
     use crate::scene_gen::standard_group;
     use crate::twin::{TwinConfig, TwinError};
@@ -168,19 +169,9 @@ mod tests {
         }))
     }
 
-    /// Plans are big values: the debug build needs a larger stack than a test thread's.
-    fn big_stack(f: impl FnOnce() + Send + 'static) {
-        std::thread::Builder::new()
-            .stack_size(64 << 20)
-            .spawn(f)
-            .unwrap()
-            .join()
-            .unwrap();
-    }
-
     #[test]
     fn it_keeps_a_clear_ik_path_and_replaces_a_colliding_one_by_another_grasps_or_refuses() {
-        big_stack(keeps_or_replaces);
+        on_plan_stack(keeps_or_replaces).unwrap();
     }
 
     fn keeps_or_replaces() {

@@ -299,6 +299,7 @@ mod tests {
     use std::path::PathBuf;
 
     use super::*;
+    use crate::plan_stack::on_plan_stack;
     use crate::planner::HOME;
     use twinarm_shared::{JAKA_ZU3, PAPER_CELL};
 
@@ -330,20 +331,9 @@ mod tests {
         }
     }
 
-    /// Runs `f` on a thread with a large stack: plans are big values and the
-    /// debug build's serde frames hold several copies of them.
-    fn big_stack(f: impl FnOnce() + Send + 'static) {
-        std::thread::Builder::new()
-            .stack_size(64 << 20)
-            .spawn(f)
-            .unwrap()
-            .join()
-            .unwrap();
-    }
-
     #[test]
     fn a_recording_survives_a_round_trip_through_its_file() {
-        big_stack(round_trip);
+        on_plan_stack(round_trip).unwrap();
     }
 
     fn round_trip() {
@@ -445,7 +435,7 @@ mod tests {
 
     #[test]
     fn a_finger_gap_outside_the_stroke_is_refused() {
-        big_stack(finger_gap_outside_the_stroke);
+        on_plan_stack(finger_gap_outside_the_stroke).unwrap();
     }
 
     fn finger_gap_outside_the_stroke() {

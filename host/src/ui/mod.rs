@@ -23,7 +23,7 @@ use crate::methods::{AdaptiveMethod, RlMethod};
 use crate::perception::camera;
 
 /// Stack of the server's threads (and the execution thread), bytes.
-pub const STACK_BYTES: usize = 64 << 20;
+pub use crate::plan_stack::STACK_BYTES;
 
 /// The page's build output in the source tree (what the binary embeds).
 pub fn default_web_dir() -> PathBuf {

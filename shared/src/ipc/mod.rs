@@ -22,8 +22,8 @@
 //! for c in chunks {
 //!     done = asm.push(&c)?;
 //! }
-//! let (id, back, back_scene) = done.expect("the last chunk completes it");
-//! assert_eq!((id, &back, back_scene), (42, &plan, scene));
+//! // the last chunk completes it
+//! assert_eq!(done, Some((42, plan, scene)));
 //! # Ok(())
 //! # }
 //! ```
