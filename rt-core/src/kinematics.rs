@@ -79,6 +79,8 @@ pub struct Frames {
 #[derive(Clone, Copy, Debug)]
 pub struct Chain {
     base: Iso,
+    /// `base` composed with joint 1's origin: the fixed part of joint 1's frame.
+    first_fixed: Iso,
     origins: [Iso; JOINT_COUNT],
     axes_local: [Vector3<f32>; JOINT_COUNT],
     axis_is_z: [bool; JOINT_COUNT],
@@ -109,9 +111,11 @@ impl Chain {
         // than the sum of the offsets after it, whatever the joint angles
         let tool = Iso::from_origin(&model.tool.tcp);
         let reach_m = origins[1..].iter().map(|o| o.t.norm()).sum::<f32>() + tool.t.norm();
+        let base = Iso::from_origin(&model.base);
         Ok(Self {
             reach_m,
-            base: Iso::from_origin(&model.base),
+            base,
+            first_fixed: base.compose(&origins[0]),
             origins,
             axes_local,
             axis_is_z,
@@ -164,15 +168,36 @@ impl Chain {
 
     /// All frames at joint vector `q`.
     pub fn forward(&self, q: &JointVector) -> Frames {
-        let mut frames = Frames {
-            joints: [Iso::identity(); JOINT_COUNT],
-            axes: [Vector3::z(); JOINT_COUNT],
-            flange: Iso::identity(),
-            tcp: Iso::identity(),
-        };
+        let mut axes = [Vector3::z(); JOINT_COUNT];
+        let joints = self.walk(q, |i, fixed_r| axes[i] = fixed_r * self.axes_local[i]);
+        let flange = joints[JOINT_COUNT - 1];
+        Frames {
+            joints,
+            axes,
+            flange,
+            tcp: flange.compose(&self.tool),
+        }
+    }
+
+    /// The frames of links 1 ..= 6 at `q`, as [`Frames::joints`] has them
+    /// (bit for bit), without the axes and the TCP: what posing the links
+    /// needs.
+    pub fn link_frames(&self, q: &JointVector) -> [Iso; JOINT_COUNT] {
+        self.walk(q, |_, _| ())
+    }
+
+    /// The frames of links 1 ..= 6 at `q`, down the chain; `axis(i, r)` is
+    /// told each joint's fixed rotation `r` (its frame before its own turn).
+    #[inline(always)]
+    fn walk(&self, q: &JointVector, mut axis: impl FnMut(usize, &Matrix3<f32>)) -> [Iso; JOINT_COUNT] {
+        let mut joints = [Iso::identity(); JOINT_COUNT];
         let mut parent = self.base;
-        for i in 0..JOINT_COUNT {
-            let fixed = parent.compose(&self.origins[i]);
+        for (i, slot) in joints.iter_mut().enumerate() {
+            let fixed = if i == 0 {
+                self.first_fixed
+            } else {
+                parent.compose(&self.origins[i])
+            };
             let (s, c) = libm::sincosf(q.rad[i]);
             let r = if self.axis_is_z[i] {
                 let c0 = fixed.r.column(0).into_owned();
@@ -182,14 +207,12 @@ impl Chain {
             } else {
                 fixed.r * rodrigues(&self.axes_local[i], s, c)
             };
+            axis(i, &fixed.r);
             let frame = Iso { r, t: fixed.t };
-            frames.axes[i] = fixed.r * self.axes_local[i];
-            frames.joints[i] = frame;
+            *slot = frame;
             parent = frame;
         }
-        frames.flange = parent;
-        frames.tcp = parent.compose(&self.tool);
-        frames
+        joints
     }
 
     /// The TCP frame at `q` (cheaper to read than a full [`Frames`]).
@@ -211,6 +234,25 @@ mod tests {
 
     fn close(a: Vector3<f32>, b: [f32; 3], tol: f32) -> bool {
         (a - Vector3::new(b[0], b[1], b[2])).norm() < tol
+    }
+
+    proptest::proptest! {
+        /// The link frames alone are forward's, bit for bit, and the
+        /// flange is the last of them.
+        #[test]
+        fn link_frames_are_forwards_joints_bit_for_bit(u in proptest::array::uniform6(0.0f32..=1.0)) {
+            let c = Chain::new(&JAKA_ZU3).unwrap();
+            let mut q = JointVector::ZERO;
+            for (i, v) in q.rad.iter_mut().enumerate() {
+                *v = c.lower_rad()[i] + u[i] * (c.upper_rad()[i] - c.lower_rad()[i]);
+            }
+            let f = c.forward(&q);
+            let l = c.link_frames(&q);
+            for (a, b) in f.joints.iter().zip(l.iter()) {
+                proptest::prop_assert!(a.r.iter().chain(a.t.iter()).map(|v| v.to_bits()).eq(b.r.iter().chain(b.t.iter()).map(|v| v.to_bits())));
+            }
+            proptest::prop_assert_eq!(f.flange.t, l[JOINT_COUNT - 1].t);
+        }
     }
 
     #[test]

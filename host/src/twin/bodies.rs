@@ -3,8 +3,8 @@
 //! from the forward kinematics.
 
 use nalgebra::{Matrix3, Vector3};
-use twinarm_rt_core::{Frames, Iso};
-use twinarm_shared::{GripperSpec, LINK_COUNT, LinkBox};
+use twinarm_rt_core::Iso;
+use twinarm_shared::{GripperSpec, JOINT_COUNT, LINK_COUNT, LinkBox};
 
 use super::body::Body;
 
@@ -94,6 +94,10 @@ pub(crate) struct MovingBody {
     /// True when `local` is a box whose axes are the link frame's (rotation
     /// the identity): posing it takes the frame's rotation as it is.
     pub axis_aligned: bool,
+    /// A box's bounding-sphere radius, the norm of its half sizes (they do
+    /// not change with the pose or the opening), computed once; 0 for a
+    /// capsule, whose sphere depends on the pose.
+    pub sphere_radius_m: f32,
 }
 
 impl MovingBody {
@@ -110,22 +114,25 @@ impl MovingBody {
         table_margin_m: None,
         ignores_cube: None,
         axis_aligned: false,
+        sphere_radius_m: 0.0,
     };
 
     /// Link `link`'s body from the model's box, with `margin_m`.
     pub(crate) fn link_box(link: u8, b: &LinkBox, margin_m: f32) -> Self {
+        let half = Vector3::from(b.half_extents_m());
         Self {
             body: Body::Link(link),
             link,
             local: Shape::Cuboid {
                 rot: Matrix3::identity(),
                 center: Vector3::from(b.center_m()),
-                half: Vector3::from(b.half_extents_m()),
+                half,
             },
             margin_m,
             table_margin_m: if link <= 1 { None } else { Some(margin_m) },
             ignores_cube: None,
             axis_aligned: true,
+            sphere_radius_m: half.norm(),
         }
     }
 
@@ -133,24 +140,27 @@ impl MovingBody {
     /// `palm_size_m[2]`.
     pub(crate) fn palm(g: &GripperSpec, margin_m: f32) -> Self {
         let [px, py, pz] = g.palm_size_m;
+        let half = Vector3::new(px / 2.0, py / 2.0, pz / 2.0);
         Self {
             body: Body::Palm,
             link: FLANGE_LINK,
             local: Shape::Cuboid {
                 rot: Matrix3::identity(),
                 center: Vector3::new(0.0, 0.0, pz / 2.0),
-                half: Vector3::new(px / 2.0, py / 2.0, pz / 2.0),
+                half,
             },
             margin_m,
             table_margin_m: Some(margin_m),
             ignores_cube: None,
             axis_aligned: true,
+            sphere_radius_m: half.norm(),
         }
     }
 
     /// A finger, in the flange frame: hanging from the palm's bottom face, its
     /// inner face at x = -opening/2 (left) or +opening/2 (right).
     pub(crate) fn finger(g: &GripperSpec, body: Body, opening_m: f32, margin_m: f32) -> Self {
+        let [fx, fy, fz] = g.finger_size_m;
         Self {
             body,
             link: FLANGE_LINK,
@@ -159,6 +169,32 @@ impl MovingBody {
             table_margin_m: Some(margin_m),
             ignores_cube: None,
             axis_aligned: true,
+            sphere_radius_m: Vector3::new(fx / 2.0, fy / 2.0, fz / 2.0).norm(),
+        }
+    }
+
+    /// The held cube, in the flange frame at `in_flange`, with half sizes
+    /// `half`; `table_margin_m` as [`MovingBody::table_margin_m`].
+    pub(crate) fn held_cube(
+        id: u8,
+        in_flange: &Iso,
+        half: Vector3<f32>,
+        margin_m: f32,
+        table_margin_m: Option<f32>,
+    ) -> Self {
+        Self {
+            body: Body::HeldCube(id),
+            link: FLANGE_LINK,
+            local: Shape::Cuboid {
+                rot: in_flange.r,
+                center: in_flange.t,
+                half,
+            },
+            margin_m,
+            table_margin_m,
+            ignores_cube: None,
+            axis_aligned: false,
+            sphere_radius_m: half.norm(),
         }
     }
 }
@@ -241,6 +277,7 @@ impl Posed {
     };
 
     /// `shape` (in world coordinates) with its bounding box and sphere.
+    #[inline]
     pub(crate) fn new(shape: Shape) -> Self {
         match shape {
             Shape::Capsule { a, b, radius } => {
@@ -254,25 +291,31 @@ impl Posed {
                     sphere_radius: ((aabb_max - aabb_min) * 0.5).norm(),
                 }
             }
-            Shape::Cuboid { rot, center, half } => {
-                let ext = rot.abs() * half;
-                Self {
-                    shape,
-                    aabb_min: center - ext,
-                    aabb_max: center + ext,
-                    sphere_center: center,
-                    sphere_radius: half.norm(),
-                }
-            }
+            Shape::Cuboid { rot, center, half } => Self::cuboid(rot, center, half, half.norm()),
+        }
+    }
+
+    /// The box `rot`, `center`, `half` (in world coordinates) whose
+    /// bounding-sphere radius, `half.norm()`, is `sphere_radius`.
+    #[inline]
+    pub(crate) fn cuboid(rot: Matrix3<f32>, center: Vector3<f32>, half: Vector3<f32>, sphere_radius: f32) -> Self {
+        let ext = rot.abs() * half;
+        Self {
+            shape: Shape::Cuboid { rot, center, half },
+            aabb_min: center - ext,
+            aabb_max: center + ext,
+            sphere_center: center,
+            sphere_radius,
         }
     }
 }
 
-/// The world frame of link `link` in `frames` (0 = `Link_0`, whose frame is `base`).
-pub(crate) fn link_frame<'a>(frames: &'a Frames, base: &'a Iso, link: u8) -> &'a Iso {
+/// The world frame of link `link` (0 = `Link_0`, whose frame is `base`;
+/// `k` >= 1, the frame `links[k - 1]`, as [`twinarm_rt_core::Frames::joints`] has them).
+pub(crate) fn link_frame<'a>(links: &'a [Iso; JOINT_COUNT], base: &'a Iso, link: u8) -> &'a Iso {
     match link {
         0 => base,
-        k => frames.joints.get(usize::from(k) - 1).unwrap_or(&frames.flange),
+        k => links.get(usize::from(k) - 1).unwrap_or(&links[JOINT_COUNT - 1]),
     }
 }
 

@@ -203,7 +203,7 @@ impl Motion<'_> {
         if (right || b.body == Body::FingerLeft) && self.dopening != 0.0 {
             b.local = finger_shape(&self.twin.cell.gripper, right, self.from.opening_m + s * self.dopening);
         }
-        self.twin.pose(&b, frames)
+        self.twin.pose(&b, &frames.joints)
     }
 
     /// Body `i` at `s`: posed, with its speed bound there.

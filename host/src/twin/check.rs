@@ -10,7 +10,7 @@
 use super::bodies::{BodySet, MAX_BODIES, MovingBody, Posed};
 use super::body::Body;
 use super::digital_twin::Twin;
-use super::distance::{aabb_gap, aabb_gap_sq, exact, lower_bound, table_distance};
+use super::distance::{aabb_gap, aabb_gap_sq, exact, lower_bound, table_distance, touches_table};
 use super::error::TwinError;
 use super::self_collision;
 use super::state::TwinState;
@@ -115,9 +115,9 @@ impl Twin {
     }
 
     fn pose_all(&self, set: &BodySet, state: &TwinState, posed: &mut [Posed; MAX_BODIES]) {
-        let frames = self.chain.forward(&state.joints);
+        let links = self.chain.link_frames(&state.joints);
         for (p, b) in posed.iter_mut().zip(set.as_slice()) {
-            *p = self.pose(b, &frames);
+            *p = self.pose(b, &links);
         }
     }
 
@@ -141,7 +141,19 @@ impl Twin {
         if best <= floor {
             return (best, pair);
         }
-        // the table first: exact in closed form, and often the closest
+        let pairs = self.self_pairs(set);
+        // overlaps first, found without a distance: a pair that overlaps
+        // with the largest margin is at the floor, which no pair can beat
+        // (with `first_hit`, any overlapping pair collides); the table's
+        // before the robot's own, each in measuring order, so the pair is
+        // the one the measuring below would stop at
+        if let Some(hit) = self
+            .first_table_contact(set, posed, best, floor, first_hit)
+            .or_else(|| self_collision::first_overlap(set, &pairs, posed, best, floor, first_hit))
+        {
+            return hit;
+        }
+        // the table: exact in closed form, and often the closest
         for (b, p) in set.as_slice().iter().zip(posed) {
             if let Some(m) = b.table_margin_m {
                 let c = table_distance(p, &env.table) - m;
@@ -155,7 +167,6 @@ impl Twin {
             }
         }
         // the robot against itself: bounding volumes rule out most pairs
-        let pairs = self.self_pairs(set);
         let (c, self_pair) = self_collision::least_clearance(set, &pairs, posed, best, floor, first_hit);
         if c < best {
             best = c;
@@ -238,6 +249,31 @@ impl Twin {
         }
         (best, pair)
     }
+
+    /// The first body of `set` in order that touches the table and whose
+    /// clearance there (minus its table margin) is at `floor` and below
+    /// `best` (with `first_hit`: whose margin is any), with that clearance.
+    fn first_table_contact(
+        &self,
+        set: &BodySet,
+        posed: &[Posed],
+        best: f32,
+        floor: f32,
+        first_hit: bool,
+    ) -> Option<(f32, Option<(Body, Body)>)> {
+        let table = &self.env.table;
+        for (b, p) in set.as_slice().iter().zip(posed) {
+            let Some(m) = b.table_margin_m else {
+                continue;
+            };
+            // a touching body's distance is 0, its clearance minus its margin
+            let c = -m;
+            if c < best && (first_hit || c <= floor) && touches_table(p, table) {
+                return Some((c, Some((b.body, Body::Table))));
+            }
+        }
+        None
+    }
 }
 
 #[cfg(test)]
@@ -259,7 +295,7 @@ mod tests {
     fn every_pair(t: &Twin, state: &TwinState) -> Vec<(f32, (Body, Body))> {
         let set = t.bodies(state);
         let frames = t.chain.forward(&state.joints);
-        let posed: Vec<Posed> = set.as_slice().iter().map(|b| t.pose(b, &frames)).collect();
+        let posed: Vec<Posed> = set.as_slice().iter().map(|b| t.pose(b, &frames.joints)).collect();
         let table = &t.env.table;
         let mut out = Vec::new();
         for (b, p) in set.as_slice().iter().zip(&posed) {

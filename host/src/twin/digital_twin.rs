@@ -2,10 +2,10 @@
 //! and queried many times ([`Twin::check`], [`Twin::certify_motion`]).
 
 use nalgebra::Vector3;
-use twinarm_rt_core::{Chain, Frames, Iso};
+use twinarm_rt_core::{Chain, Iso};
 use twinarm_shared::{CellSpec, JOINT_COUNT, JointVector, LINK_COUNT, RobotModel, Scene};
 
-use super::bodies::{BodySet, FLANGE_LINK, MovingBody, Posed, Shape, link_frame};
+use super::bodies::{BodySet, MovingBody, Posed, Shape, finger_shape, link_frame};
 use super::body::Body;
 use super::error::TwinError;
 use super::self_collision::PairList;
@@ -93,10 +93,11 @@ pub struct Twin {
     /// origin to link `k`'s frame origin (0 when `k <= j + 1`), metres; an
     /// upper bound on their distance whatever the joint angles.
     pub(crate) offsets_m: [[f32; LINK_COUNT]; JOINT_COUNT],
-    /// The link boxes with their margins, flange first.
-    links: [MovingBody; LINK_COUNT],
-    /// The palm with its margin.
-    palm: MovingBody,
+    /// The moving bodies without and with a held cube (fingers, palm, the
+    /// held cube's slot, the link boxes from the flange down), each with its
+    /// margins; [`Twin::bodies`] fills in a state's opening, held cube and
+    /// left-out cube.
+    body_sets: [BodySet; 2],
     /// The self-collision pairs of the body sets without and with a held
     /// cube, listed once.
     self_pairs: [PairList; 2],
@@ -120,13 +121,8 @@ impl Twin {
                 *cell_k = sum;
             }
         }
-        let mut links = [MovingBody::link_box(0, &model.link_boxes[0], config.link_margin_m); LINK_COUNT];
-        for (k, (l, b)) in links.iter_mut().rev().zip(model.link_boxes.iter()).enumerate() {
-            *l = MovingBody::link_box(k as u8, b, config.link_margin_m);
-        }
         let mut twin = Self {
-            links,
-            palm: MovingBody::palm(&cell.gripper, config.gripper_margin_m),
+            body_sets: body_sets(model, cell, &config, chain.tool()),
             model: *model,
             chain,
             base: Iso::from_origin(&model.base),
@@ -251,49 +247,27 @@ impl Twin {
             .map(|h| self.chain.forward(&state.joints).tcp.compose(&h.tcp_to_cube)))
     }
 
-    /// The moving bodies of `state` (assumed validated), distal first.
+    /// The moving bodies of `state` (assumed validated), distal first: the
+    /// set without or with a held cube, built once, with the fingers at the
+    /// state's opening, the held cube where it is held and the cube each
+    /// body leaves out.
     pub(crate) fn bodies(&self, state: &TwinState) -> BodySet {
         let g = &self.cell.gripper;
-        let c = &self.config;
-        let mut set = BodySet::new();
-        set.push(MovingBody::finger(
-            g,
-            Body::FingerLeft,
-            state.opening_m,
-            c.gripper_margin_m,
-        ));
-        set.push(MovingBody::finger(
-            g,
-            Body::FingerRight,
-            state.opening_m,
-            c.gripper_margin_m,
-        ));
-        set.push(self.palm);
-        if let Grasp::Holding(h) = &state.grasp {
-            let [sx, sy, sz] = self.cell.cube_size_m;
-            let in_flange = self.chain.tool().compose(&h.tcp_to_cube);
-            set.push(MovingBody {
-                body: Body::HeldCube(h.id),
-                link: FLANGE_LINK,
-                local: Shape::Cuboid {
-                    rot: in_flange.r,
-                    center: in_flange.t,
-                    half: Vector3::new(sx / 2.0, sy / 2.0, sz / 2.0),
-                },
-                margin_m: c.held_cube_margin_m,
-                table_margin_m: if h.resting { None } else { Some(0.0) },
-                ignores_cube: None,
-                axis_aligned: false,
-            });
-        }
-        for l in &self.links {
-            set.push(*l);
-        }
-        let ignored = match state.grasp {
-            Grasp::Free => None,
-            Grasp::AtCube(id) => Some((id, true)),
-            Grasp::Holding(h) => Some((h.id, false)),
+        let (mut set, ignored) = match state.grasp {
+            Grasp::Free => (self.body_sets[0], None),
+            Grasp::AtCube(id) => (self.body_sets[0], Some((id, true))),
+            Grasp::Holding(h) => {
+                let mut set = self.body_sets[1];
+                if let Some(b) = set.as_mut_slice().get_mut(HELD_SLOT) {
+                    *b = self.held_body(&h);
+                }
+                (set, Some((h.id, false)))
+            }
         };
+        if let [left, right, ..] = set.as_mut_slice() {
+            left.local = finger_shape(g, false, state.opening_m);
+            right.local = finger_shape(g, true, state.opening_m);
+        }
         if let Some((id, fingers_only)) = ignored {
             for b in set.as_mut_slice() {
                 if !fingers_only || matches!(b.body, Body::FingerLeft | Body::FingerRight) {
@@ -302,6 +276,18 @@ impl Twin {
             }
         }
         set
+    }
+
+    /// The held cube `h` as a moving body on the flange.
+    fn held_body(&self, h: &HeldCube) -> MovingBody {
+        let [sx, sy, sz] = self.cell.cube_size_m;
+        MovingBody::held_cube(
+            h.id,
+            &self.chain.tool().compose(&h.tcp_to_cube),
+            Vector3::new(sx / 2.0, sy / 2.0, sz / 2.0),
+            self.config.held_cube_margin_m,
+            if h.resting { None } else { Some(0.0) },
+        )
     }
 
     /// The counted self-collision pairs of `set` (a set from [`Twin::bodies`]).
@@ -313,20 +299,46 @@ impl Twin {
             .unwrap_or_else(|| PairList::of(set))
     }
 
-    /// `body` posed at `frames`.
-    pub(crate) fn pose(&self, body: &MovingBody, frames: &Frames) -> Posed {
-        let frame = link_frame(frames, &self.base, body.link);
+    /// `body` posed with the links' frames at `links` (as
+    /// [`Chain::link_frames`] or [`twinarm_rt_core::Frames::joints`] has them).
+    #[inline]
+    pub(crate) fn pose(&self, body: &MovingBody, links: &[Iso; JOINT_COUNT]) -> Posed {
+        let frame = link_frame(links, &self.base, body.link);
         match body.local {
-            // the frame's rotation times the identity is the frame's rotation
-            Shape::Cuboid { center, half, .. } if body.axis_aligned => Posed::new(Shape::Cuboid {
-                rot: frame.r,
-                center: frame.r * center + frame.t,
-                half,
-            }),
+            Shape::Cuboid { rot, center, half } => {
+                // the frame's rotation times the identity is the frame's rotation
+                let rot = if body.axis_aligned { frame.r } else { frame.r * rot };
+                Posed::cuboid(rot, frame.r * center + frame.t, half, body.sphere_radius_m)
+            }
             local => Posed::new(local.transformed(frame)),
         }
     }
 }
+
+/// The body sets without and with a held cube (see `Twin::body_sets`).
+fn body_sets(model: &RobotModel, cell: &CellSpec, c: &TwinConfig, tool: &Iso) -> [BodySet; 2] {
+    let g = &cell.gripper;
+    let mut sets = [BodySet::new(); 2];
+    for (k, set) in sets.iter_mut().enumerate() {
+        set.push(MovingBody::finger(g, Body::FingerLeft, 0.0, c.gripper_margin_m));
+        set.push(MovingBody::finger(g, Body::FingerRight, 0.0, c.gripper_margin_m));
+        set.push(MovingBody::palm(g, c.gripper_margin_m));
+        if k == 1 {
+            // a placeholder until `Twin::bodies` puts the held cube in
+            let [sx, sy, sz] = cell.cube_size_m;
+            let half = Vector3::new(sx / 2.0, sy / 2.0, sz / 2.0);
+            set.push(MovingBody::held_cube(0, tool, half, c.held_cube_margin_m, Some(0.0)));
+        }
+        for (link, b) in model.link_boxes.iter().enumerate().rev() {
+            set.push(MovingBody::link_box(link as u8, b, c.link_margin_m));
+        }
+    }
+    sets
+}
+
+/// Where the held cube sits in a body set that has one: after the fingers
+/// and the palm.
+const HELD_SLOT: usize = 3;
 
 /// The inverse of a rigid transform.
 pub(crate) fn inverse(a: &Iso) -> Iso {

@@ -380,14 +380,42 @@ fn unyaw(o: &Block) -> Matrix3<f32> {
 /// height of the body's lowest point above the top face) when the body is
 /// over the table, by [`exact`] when it overhangs an edge.
 pub(crate) fn table_distance(p: &Posed, t: &Block) -> f32 {
-    let over = p.aabb_min.x >= t.aabb_min.x
-        && p.aabb_max.x <= t.aabb_max.x
-        && p.aabb_min.y >= t.aabb_min.y
-        && p.aabb_max.y <= t.aabb_max.y;
-    if over {
+    if over(p, t) {
         (p.aabb_min.z - t.aabb_max.z).max(0.0)
     } else {
         exact(p, t)
+    }
+}
+
+/// True when `p`'s bounding box is within the table slab `t`'s footprint.
+fn over(p: &Posed, t: &Block) -> bool {
+    p.aabb_min.x >= t.aabb_min.x
+        && p.aabb_max.x <= t.aabb_max.x
+        && p.aabb_min.y >= t.aabb_min.y
+        && p.aabb_max.y <= t.aabb_max.y
+}
+
+/// True when `p` touches or enters the table slab `t`: [`table_distance`]
+/// is 0 (over the table, its lowest point at or below the top face; over
+/// an edge, as the separating-axis test finds it), found without a distance.
+pub(crate) fn touches_table(p: &Posed, t: &Block) -> bool {
+    if over(p, t) {
+        p.aabb_min.z <= t.aabb_max.z
+    } else {
+        aabb_gap_sq(&p.aabb_min, &p.aabb_max, &t.aabb_min, &t.aabb_max) <= 0.0 && touches(p, t)
+    }
+}
+
+/// True when `p` touches or overlaps `o`: [`exact`] is 0, as its
+/// separating-axis test (two boxes) or closed form (a capsule) finds it.
+pub(crate) fn touches(p: &Posed, o: &Block) -> bool {
+    match p.shape {
+        Shape::Capsule { a, b, radius } => {
+            segment_box_distance_sq(&o.local_point(&a), &o.local_point(&b), &o.half).sqrt() <= radius
+        }
+        Shape::Cuboid { rot, center, half } => {
+            boxes_overlap(&(unyaw(o) * rot), &o.local_point(&center), &half, &o.half)
+        }
     }
 }
 
@@ -572,6 +600,28 @@ mod tests {
             prop_assert!(tight >= 0.0);
             prop_assert!(e <= reference + 1e-5, "exact {} > reference {}", e, reference);
             prop_assert!(e >= reference - tolerance, "exact {} < reference {} - {}", e, reference, tolerance);
+        }
+
+        /// The contact tests answer what the distances do: `touches` means
+        /// `exact == 0`, and `touches_table` means `table_distance == 0`,
+        /// over the table and over its edge; a distance of 0 without a
+        /// contact is a pair within the closest points' tolerance of it.
+        #[test]
+        fn the_contact_tests_are_the_distances_at_zero(
+            p in shape_strategy(),
+            (x, y, yaw) in (-0.1f32..0.1, -0.1f32..0.1, -3.2f32..3.2),
+            (tx, ty, tz) in (-0.8f32..0.8, -0.8f32..0.8, -0.15f32..0.1),
+        ) {
+            let o = cube_at(x, y, yaw);
+            let table = Block::new(Body::Table, Vector3::new(tx, ty, tz - 0.01), 0.0, [1.2, 1.2, 0.02]);
+            for (touching, d, block) in [(touches(&p, &o), exact(&p, &o), &o), (touches_table(&p, &table), table_distance(&p, &table), &table)] {
+                if touching {
+                    prop_assert_eq!(d, 0.0);
+                } else if d == 0.0 {
+                    let (sampled, step) = reference(&p, block);
+                    prop_assert!(sampled <= step + 1e-4, "distance 0, no contact, sampled {}", sampled);
+                }
+            }
         }
     }
 }

@@ -20,7 +20,7 @@ use parry3d::shape::Cuboid;
 
 use super::bodies::{BodySet, FLANGE_LINK, MAX_BODIES, MovingBody, Posed, Shape};
 use super::body::Body;
-use super::distance::{aabb_gap, aabb_gap_sq, box_box_exact, glam};
+use super::distance::{aabb_gap, aabb_gap_sq, box_box_exact, boxes_overlap, glam};
 
 /// The highest link the gripper and the held cube are checked against.
 const GRIPPER_CHECKED_UP_TO_LINK: u8 = 4;
@@ -169,6 +169,8 @@ pub(crate) fn distance(a: &Posed, b: &Posed) -> f32 {
 /// pair replaces the best only when strictly below it, so of pairs with the
 /// same clearance the first one is reported; the loop stops once the best
 /// is at `floor` (see [`clearance_floor`]), which no later pair can beat.
+/// (The twin's query looks for a pair at the floor first, by
+/// [`first_overlap`].)
 pub(crate) fn least_clearance(
     set: &BodySet,
     pairs: &PairList,
@@ -203,6 +205,51 @@ pub(crate) fn least_clearance(
         }
     }
     (best, pair)
+}
+
+/// The first pair of `pairs` in list order whose bodies overlap (as
+/// [`distance`] finds it: 0 by the separating-axis test) and whose
+/// clearance there, minus its margin, is at `floor` and below `best` (with
+/// `first_hit`: whose margin is any), with that clearance. The
+/// separating-axis test finds an overlapping pair without a distance.
+pub(crate) fn first_overlap(
+    set: &BodySet,
+    pairs: &PairList,
+    posed: &[Posed],
+    best: f32,
+    floor: f32,
+    first_hit: bool,
+) -> Option<(f32, Option<(Body, Body)>)> {
+    let bodies = set.as_slice();
+    for &(i, j) in pairs.as_slice() {
+        let (i, j) = (usize::from(i), usize::from(j));
+        let (a, b) = (&bodies[i], &bodies[j]);
+        // an overlapping pair's distance is 0, its clearance minus its margin
+        let c = -pair_margin(a, b);
+        if !(c < best && (first_hit || c <= floor)) {
+            continue;
+        }
+        let (pa, pb) = (&posed[i], &posed[j]);
+        let reach = pa.sphere_radius + pb.sphere_radius;
+        if (pa.sphere_center - pb.sphere_center).norm_squared() > reach * reach
+            || aabb_gap_sq(&pa.aabb_min, &pa.aabb_max, &pb.aabb_min, &pb.aabb_max) > 0.0
+        {
+            continue;
+        }
+        if overlap(pa, pb) {
+            return Some((c, Some(ordered(a.body, b.body))));
+        }
+    }
+    None
+}
+
+/// True when two posed bodies (a capsule as its bounding box, as in
+/// [`distance`]) overlap or touch: [`distance`] is 0.
+fn overlap(a: &Posed, b: &Posed) -> bool {
+    let (ra, ca, ha) = as_box(a);
+    let (rb, cb, hb) = as_box(b);
+    let rt = ra.transpose();
+    boxes_overlap(&(rt * rb), &(rt * (cb - ca)), &hb, &ha)
 }
 
 /// [`least_clearance`] the straightforward way, for tests: every counted
@@ -356,6 +403,13 @@ mod tests {
             if d > 0.0 {
                 // the samples are 1/8 of a box side apart: their least distance is near
                 prop_assert!(s - d <= 0.05, "distance {d}, samples {s}");
+            }
+            // the overlap test is the distance at 0 (or a pair within the
+            // closest points' tolerance of touching, as near as the samples show)
+            if overlap(&a, &b) {
+                prop_assert_eq!(d, 0.0);
+            } else if d == 0.0 {
+                prop_assert!(s <= 0.05, "distance 0, no overlap, samples {s}");
             }
         }
     }
