@@ -314,18 +314,35 @@ fn json_report(runs: &[MethodRun]) -> Result<String, CmdError> {
     text.map_err(|e| CmdError::Output(e.to_string()))
 }
 
+/// Which grasps `method` tries before it finds no clear grasp.
+fn grasps_tried(method: MethodName) -> &'static str {
+    match method {
+        MethodName::Rl => {
+            "each quarter turn at the standard grasp, the one the policies were trained on, hits an obstacle or is \
+             out of reach"
+        }
+        MethodName::Adaptive => {
+            "every grasp tried, each quarter turn at the standard and the high grasp, centred and off-centre, hits an \
+             obstacle"
+        }
+        // the IK method plans the standard grasp and screens it; ik-grasps reports its own kind
+        MethodName::Ik | MethodName::IkGrasps => "not a failure this method reports",
+    }
+}
+
 /// The lines under the table: why tasks were not planned, the repairs and
 /// their failures.
 fn failure_breakdown(method: MethodName, summary: &Summary, records: &[TaskRecord]) -> String {
     let count = |k: FailureKind| records.iter().filter(|r| r.failure_kind == Some(k)).count();
     let failed = records.iter().filter(|r| r.failure.is_some()).count();
     let mut out = format!(
-        "\n{} tasks; {failed} not planned or not measured: {} out of reach, {} with no clear grasp (every grasp \
-         tried, each quarter turn at the standard and the high grasp, centred and off-centre, hits an obstacle), {} without a collision-free repair, {} with no grasp's IK path clear (no policy to repair one), {} not finished by the policies, \
-         {} not seen by a camera; {} needed a tilted tool\n",
+        "\n{} tasks; {failed} not planned or not measured: {} out of reach, {} with no clear grasp ({}), {} without \
+         a collision-free repair, {} with no grasp's IK path clear (no policy to repair one), {} not finished by the \
+         policies, {} not seen by a camera; {} needed a tilted tool\n",
         summary.tasks,
         count(FailureKind::Unreachable),
         count(FailureKind::NoClearGrasp),
+        grasps_tried(method),
         count(FailureKind::RepairFailed),
         count(FailureKind::NoClearIkPath),
         count(FailureKind::PolicyFailed),
@@ -377,4 +394,17 @@ fn failure_breakdown(method: MethodName, summary: &Summary, records: &[TaskRecor
         out.push_str(&format!("  {n:3}  {k}\n"));
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn each_method_names_the_grasps_it_tries() {
+        let rl = grasps_tried(MethodName::Rl);
+        assert!(rl.contains("standard grasp") && !rl.contains("high"), "{rl}");
+        assert!(grasps_tried(MethodName::Adaptive).contains("the high grasp"));
+        assert!(grasps_tried(MethodName::Ik).contains("not a failure"));
+    }
 }
