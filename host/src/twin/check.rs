@@ -102,8 +102,10 @@ impl Twin {
         })
     }
 
-    /// The first colliding pair found in `state`, if any: no exact distance
-    /// is computed for pairs whose bounding volumes are clear.
+    /// The first colliding pair found in `state`, if any: a body touching the
+    /// table or two of the robot's bodies overlapping (found without a
+    /// distance), else the first pair measured within its margin; no exact
+    /// distance is computed for pairs whose bounding volumes are clear.
     pub fn collides(&self, state: &TwinState) -> Result<Option<(Body, Body)>, TwinError> {
         self.validate_state(state)?;
         let set = self.bodies(state);
