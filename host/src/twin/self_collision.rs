@@ -9,7 +9,7 @@
 //! (the flange carries them rigidly, and `Link_5` ends at the flange); and
 //! `Link_2` against `Link_0`: the real upper arm is round about joint 2 and
 //! never comes within the margin of the base's box whatever joints 1 and 2
-//! do (a test in `host/tests/link_hulls.rs` sweeps them), while its box's
+//! do (a test in `host/tests/it/link_hulls.rs` sweeps them), while its box's
 //! corners near joint 2 would sweep into it as the shoulder turns.
 //!
 //! Clearance of a pair = distance between the bare shapes minus the larger of

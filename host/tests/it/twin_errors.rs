@@ -1,9 +1,7 @@
 //! Bad inputs to the twin give typed errors that say what is wrong; nothing panics.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, missing_docs)]
 
-mod twin_common;
-
-use twin_common::{HOME, OPEN, held_at_tcp, paper_scene, scene, twin};
+use crate::twin_common::{HOME, OPEN, held_at_tcp, paper_scene, scene, twin};
 use twinarm_host::twin::{CertifyError, Grasp, HeldCube, Twin, TwinConfig, TwinError, TwinState};
 use twinarm_rt_core::Iso;
 use twinarm_shared::{CellError, Cube, JAKA_ZU3, PAPER_CELL, SceneError, SceneItem};

@@ -3,11 +3,9 @@
 //! files are refused with the reason.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod cli_common;
-
 use std::path::{Path, PathBuf};
 
-use cli_common::twinarm;
+use crate::cli_common::twinarm;
 
 fn tmp(name: &str) -> PathBuf {
     Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("record-cli-{name}"))

@@ -4,10 +4,8 @@
 //! before it collides and the pair is within epsilon there.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, missing_docs)]
 
-mod twin_common;
-
+use crate::twin_common::held_at_tcp;
 use proptest::prelude::*;
-use twin_common::held_at_tcp;
 use twinarm_host::sampling::SplitMix64;
 use twinarm_host::twin::{CertifyError, Grasp, Twin, TwinConfig, TwinState};
 use twinarm_shared::{Cube, JAKA_ZU3, JointVector, Obstacle, PAPER_CELL, Scene};

@@ -3,9 +3,7 @@
 //! O_gt, on the twin) succeeds from the adaptive start in most episodes.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, missing_docs)]
 
-mod env_common;
-
-use env_common::{env, scripted_action, scripted_place_action};
+use crate::env_common::{env, scripted_action, scripted_place_action};
 use twinarm_host::env::{Curriculum, Ending, StartMode};
 
 #[test]

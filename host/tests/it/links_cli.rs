@@ -8,9 +8,7 @@ use std::process::{Child, Command, Stdio};
 
 use serde_json::Value;
 
-mod cli_common;
-
-use cli_common::twinarm;
+use crate::cli_common::twinarm;
 
 /// An emulator process, killed when dropped.
 struct Emulator {

@@ -2,9 +2,7 @@
 //! step, it equals `build_observation` of the env's own state, bit for bit.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, missing_docs)]
 
-mod env_common;
-
-use env_common::{env, random_action};
+use crate::env_common::{env, random_action};
 use twinarm_host::env::{Curriculum, StartMode};
 use twinarm_rt_core::{OBS_COLLIDED, OBS_HOLDING, build_observation};
 

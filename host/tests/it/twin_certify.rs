@@ -2,9 +2,7 @@
 //! fixed number of samples is not.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, missing_docs)]
 
-mod twin_common;
-
-use twin_common::{HOME, ON_CUBE, OPEN, held_at_tcp, paper_scene, pick_and_place, scene, tool_down_at, twin};
+use crate::twin_common::{HOME, ON_CUBE, OPEN, held_at_tcp, paper_scene, pick_and_place, scene, tool_down_at, twin};
 use twinarm_host::twin::{Body, CertifyError, Grasp, Twin, TwinConfig, TwinError, TwinState};
 use twinarm_shared::{JAKA_ZU3, JointVector, PAPER_CELL, Scene};
 

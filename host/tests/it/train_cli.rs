@@ -7,9 +7,7 @@
 
 use std::path::{Path, PathBuf};
 
-mod cli_common;
-
-use cli_common::twinarm;
+use crate::cli_common::twinarm;
 
 fn tmp(name: &str) -> PathBuf {
     let p = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
@@ -30,7 +28,7 @@ fn tiny_config(dir: &Path) -> PathBuf {
     p
 }
 
-fn train(out: &Path, cfg: &Path, steps: &str, extra: &[&str]) -> cli_common::Run {
+fn train(out: &Path, cfg: &Path, steps: &str, extra: &[&str]) -> crate::cli_common::Run {
     let mut args = vec![
         "train",
         "--start",

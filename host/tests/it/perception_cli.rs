@@ -3,12 +3,10 @@
 //! bad camera files and bad options refused with exit code 2.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod cli_common;
-
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use cli_common::twinarm;
+use crate::cli_common::twinarm;
 
 fn dir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("twinarm-perception-cli-{}-{name}", std::process::id()));

@@ -2,9 +2,7 @@
 //! thread and on two.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, missing_docs)]
 
-mod env_common;
-
-use env_common::{env, pool, random_action, spec};
+use crate::env_common::{env, pool, random_action, spec};
 use twinarm_host::env::{ACTION_SLOTS, Curriculum, StartMode, VecEnv};
 
 fn trajectory(c: Curriculum, seed: u64) -> Vec<(Vec<u32>, u32, bool)> {

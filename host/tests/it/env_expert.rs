@@ -4,9 +4,7 @@
 //! when it grasps.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod env_common;
-
-use env_common::env;
+use crate::env_common::env;
 use twinarm_host::env::{Curriculum, StartMode, expert_action};
 
 fn success(c: Curriculum, episodes: u64) -> (u64, Vec<String>) {

@@ -7,9 +7,7 @@ use std::path::{Path, PathBuf};
 
 use serde_json::Value;
 
-mod cli_common;
-
-use cli_common::{Run, twinarm};
+use crate::cli_common::{Run, twinarm};
 
 /// `text` written under the target's temporary directory as `name`.
 fn file(name: &str, text: &str) -> PathBuf {

@@ -3,12 +3,10 @@
 //! without the item that collides, so the pair found is that item's.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, missing_docs)]
 
-mod twin_common;
-
 use core::f32::consts::FRAC_PI_2;
 
+use crate::twin_common::{HOME, ON_CUBE, OPEN, held_at_tcp, scene, tool_down_at, twin};
 use nalgebra::Vector3;
-use twin_common::{HOME, ON_CUBE, OPEN, held_at_tcp, scene, tool_down_at, twin};
 use twinarm_host::twin::{Body, Grasp, TwinState};
 use twinarm_shared::{JointVector, PAPER_CELL};
 

@@ -4,9 +4,7 @@
 //! grasp, and the rl grab starts on the IK descent above the cube.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, missing_docs)]
 
-mod env_common;
-
-use env_common::{env, pool};
+use crate::env_common::{env, pool};
 use twinarm_host::env::route::max_abs_diff_rad;
 use twinarm_host::env::{Curriculum, EnvConfig, StartMode, expert_action};
 use twinarm_host::planner::HOME;

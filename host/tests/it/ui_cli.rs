@@ -2,9 +2,7 @@
 //! argument, exit 4 when the arm cannot be reached.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod cli_common;
-
-use cli_common::twinarm;
+use crate::cli_common::twinarm;
 
 #[test]
 fn bad_ui_arguments_exit_2_naming_the_argument() {

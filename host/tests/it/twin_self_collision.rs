@@ -3,9 +3,7 @@
 //! a fold stops where the links meet.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, missing_docs)]
 
-mod twin_common;
-
-use twin_common::{HOME, OPEN, paper_scene, scene, twin};
+use crate::twin_common::{HOME, OPEN, paper_scene, scene, twin};
 use twinarm_host::twin::{Body, TwinState};
 use twinarm_shared::JointVector;
 

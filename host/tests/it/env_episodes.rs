@@ -2,9 +2,7 @@
 //! closes on the cube; stepping a finished episode is refused.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, missing_docs)]
 
-mod env_common;
-
-use env_common::{env, scripted_action};
+use crate::env_common::{env, scripted_action};
 use twinarm_host::env::{Curriculum, Ending, EnvConfig, EnvError, StartMode};
 use twinarm_shared::JOINT_COUNT;
 
