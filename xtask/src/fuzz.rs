@@ -28,6 +28,12 @@ pub(crate) const TARGETS: [&str; 10] = [
     "ui_request",
 ];
 
+/// Codegen units per crate, for the build and every run (which would
+/// rebuild on another value): cargo-fuzz's default, 1, compiles each large
+/// crate (the host, tract) on one core; 16 lets LLVM use both, at some cost
+/// to executions per second.
+const CODEGEN: [&str; 2] = ["--codegen-units", "16"];
+
 /// Seconds per target in `cargo xtask ci`'s smoke.
 pub(crate) const SMOKE_SECONDS: u64 = 20;
 
@@ -54,7 +60,8 @@ pub(crate) fn steps(root: &Path, seconds: u64, t: &mut Timings) -> Result<()> {
         "fuzz: build",
         nightly_cargo()
             .current_dir(&fuzz)
-            .args(["fuzz", "build", "--sanitizer", "none"]),
+            .args(["fuzz", "build", "--sanitizer", "none"])
+            .args(CODEGEN),
     )?;
     let logs = fuzz.join("target").join("logs");
     fs::create_dir_all(&logs).with_context(|| format!("cannot create {}", logs.display()))?;
@@ -67,6 +74,7 @@ pub(crate) fn steps(root: &Path, seconds: u64, t: &mut Timings) -> Result<()> {
         let mut cmd = nightly_cargo();
         cmd.current_dir(&fuzz)
             .args(["fuzz", "run", "--sanitizer", "none", target])
+            .args(CODEGEN)
             .arg(&corpus)
             .arg("--")
             .arg(format!("-max_total_time={seconds}"))
