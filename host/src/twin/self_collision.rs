@@ -153,12 +153,18 @@ fn bound_reaches(a: &Posed, b: &Posed, limit: f32) -> bool {
     aabb_gap_sq(&a.aabb_min, &a.aabb_max, &b.aabb_min, &b.aabb_max) >= limit * limit
 }
 
-/// The distance between two posed bodies (0 when they touch or overlap).
-pub(crate) fn distance(a: &Posed, b: &Posed) -> f32 {
+/// Two posed bodies as boxes (see [`as_box`]) in `a`'s box frame: `b`'s
+/// rotation and centre there, then `b`'s and `a`'s half sizes.
+fn in_a_frame(a: &Posed, b: &Posed) -> (Matrix3<f32>, Vector3<f32>, Vector3<f32>, Vector3<f32>) {
     let (ra, ca, ha) = as_box(a);
     let (rb, cb, hb) = as_box(b);
     let rt = ra.transpose();
-    let (r12, t12) = (rt * rb, rt * (cb - ca));
+    (rt * rb, rt * (cb - ca), hb, ha)
+}
+
+/// The distance between two posed bodies (0 when they touch or overlap).
+pub(crate) fn distance(a: &Posed, b: &Posed) -> f32 {
+    let (r12, t12, hb, ha) = in_a_frame(a, b);
     box_box_exact(&r12, &t12, &hb, &ha, &Cuboid::new(glam(&ha)))
 }
 
@@ -246,10 +252,8 @@ pub(crate) fn first_overlap(
 /// True when two posed bodies (a capsule as its bounding box, as in
 /// [`distance`]) overlap or touch: [`distance`] is 0.
 fn overlap(a: &Posed, b: &Posed) -> bool {
-    let (ra, ca, ha) = as_box(a);
-    let (rb, cb, hb) = as_box(b);
-    let rt = ra.transpose();
-    boxes_overlap(&(rt * rb), &(rt * (cb - ca)), &hb, &ha)
+    let (r12, t12, hb, ha) = in_a_frame(a, b);
+    boxes_overlap(&r12, &t12, &hb, &ha)
 }
 
 /// [`least_clearance`] the straightforward way, for tests: every counted
@@ -275,10 +279,7 @@ pub(crate) fn least_clearance_reference(set: &BodySet, posed: &[Posed], cutoff: 
 /// shortcut), for tests.
 #[cfg(test)]
 pub(crate) fn distance_reference(a: &Posed, b: &Posed) -> f32 {
-    let (ra, ca, ha) = as_box(a);
-    let (rb, cb, hb) = as_box(b);
-    let rt = ra.transpose();
-    let (r12, t12) = (rt * rb, rt * (cb - ca));
+    let (r12, t12, hb, ha) = in_a_frame(a, b);
     super::distance::box_box_measured(&r12, &t12, &hb, &ha, &Cuboid::new(glam(&ha)))
 }
 
