@@ -21,6 +21,7 @@ mod output;
 mod perceive;
 mod plan;
 mod policy;
+mod policy_card;
 mod reach;
 mod render;
 mod replay;

@@ -22,6 +22,8 @@ pub(crate) enum PolicyCommand {
     Run(PolicyRunArgs),
     /// Success rate of a policy on held-out scenes (the standard groups), one curriculum
     Eval(PolicyEvalArgs),
+    /// Measure model cards' held-out sections again from their files and rewrite them (--check: compare only)
+    Card(super::policy_card::PolicyCardArgs),
 }
 
 /// Arguments of `twinarm policy eval`.
@@ -169,6 +171,7 @@ pub(crate) fn outputs(policy: &Path, obs: &[f32; OBS_DIM]) -> Result<[f32; ACT_D
 pub(crate) fn run(cmd: &PolicyCommand) -> Result<Output, CmdError> {
     match cmd {
         PolicyCommand::Eval(args) => eval(args),
+        PolicyCommand::Card(args) => super::policy_card::run(args),
         PolicyCommand::Run(args) => {
             let obs = input::finite_list::<OBS_DIM>("--obs", &args.obs, "the observation")?;
             let logits = outputs(&args.policy, &obs)?;

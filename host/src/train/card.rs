@@ -44,6 +44,52 @@ fn file_name(p: &Path) -> String {
         .unwrap_or_default()
 }
 
+/// A card's held-out measurement: the teacher and the policy's three ways of acting.
+#[derive(Clone, Debug)]
+pub struct HeldOut {
+    /// The scripted teacher (the ceiling of cloning).
+    pub teacher: EvalReport,
+    /// The float policy, greedy.
+    pub float_greedy: EvalReport,
+    /// The int8 policy through the core's integer pass, greedy.
+    pub int8_greedy: EvalReport,
+    /// The int8 policy, sampled.
+    pub int8_sample: EvalReport,
+}
+
+/// The card's last section, `## Held-out evaluation`: the table of
+/// [`HeldOut`] (`episodes` each from `seed`) and the int8 greedy collisions
+/// by pair. Training writes it and `twinarm policy card` measures it again.
+pub fn held_out_section(h: &HeldOut, episodes: u32, seed: u64) -> String {
+    let mut t = String::new();
+    let _ = write!(
+        t,
+        "## Held-out evaluation\n\nThe standard experiment groups 1..10 (never trained on), \
+         {episodes} episodes from seed {seed}, as `twinarm policy eval --episodes {episodes} --seed {seed}` measures \
+         them (`twinarm policy card --check` re-measures this section).\n\n\
+         | policy | episodes | success | within 5 cm (place) | collision | joint limit | dropped | timeout | mean steps |\n\
+         |---|---|---|---|---|---|---|---|---|\n",
+    );
+    t.push_str(&eval_row("scripted teacher (the ceiling of cloning)", &h.teacher));
+    t.push_str(&eval_row("float, greedy", &h.float_greedy));
+    t.push_str(&eval_row("int8 (core), greedy", &h.int8_greedy));
+    t.push_str(&eval_row("int8 (core), sampled", &h.int8_sample));
+    if !h.int8_greedy.collision_pairs.is_empty() {
+        let pairs: Vec<String> = h
+            .int8_greedy
+            .collision_pairs
+            .iter()
+            .map(|(pair, n)| format!("{pair} {n}"))
+            .collect();
+        let _ = writeln!(
+            t,
+            "\nCollisions of int8 greedy by pair (moving / static): {}.",
+            pairs.join(", ")
+        );
+    }
+    t
+}
+
 /// The card's Markdown.
 pub fn model_card(spec: &RunSpec, o: &CurriculumOutcome) -> Result<String, TrainError> {
     let c = curriculum_name(o.curriculum);
@@ -184,15 +230,15 @@ pub fn model_card(spec: &RunSpec, o: &CurriculumOutcome) -> Result<String, Train
         u.entropy,
         u.steps_per_s
     );
-    t.push_str(
-        "## Held-out evaluation\n\nThe standard experiment groups 1..10 (never trained on), \
-         `twinarm policy eval`.\n\n\
-         | policy | episodes | success | within 5 cm (place) | collision | joint limit | dropped | timeout | mean steps |\n\
-         |---|---|---|---|---|---|---|---|---|\n",
-    );
-    t.push_str(&eval_row("scripted teacher (the ceiling of cloning)", &o.eval_teacher));
-    t.push_str(&eval_row("float, greedy", &o.eval_float_greedy));
-    t.push_str(&eval_row("int8 (core), greedy", &o.eval_int8_greedy));
-    t.push_str(&eval_row("int8 (core), sampled", &o.eval_int8_sample));
+    t.push_str(&held_out_section(
+        &HeldOut {
+            teacher: o.eval_teacher.clone(),
+            float_greedy: o.eval_float_greedy.clone(),
+            int8_greedy: o.eval_int8_greedy.clone(),
+            int8_sample: o.eval_int8_sample.clone(),
+        },
+        spec.eval_episodes,
+        1,
+    ));
     Ok(t)
 }

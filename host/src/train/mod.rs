@@ -7,6 +7,7 @@
 
 pub mod adam;
 pub mod card;
+pub mod card_refresh;
 pub mod config;
 pub mod eval;
 pub mod gae;
