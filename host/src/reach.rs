@@ -1,6 +1,6 @@
 //! Reachability of tool-down grasps over the picking area: where the arm can
 //! grasp with the tool straight down, where only tilted, and where not at all
-//! (cell-facts.md "Reach note").
+//! (docs/cell-facts.md, "Reach").
 
 use serde::Serialize;
 use twinarm_rt_core::{IkSolver, PoseTarget};

@@ -1,5 +1,5 @@
 //! CCD IK: full-pose solves to tolerance for fixed targets in the picking and
-//! place areas (cell-facts.md); the same over drawn targets within and
+//! place areas (docs/cell-facts.md, "The cell"); the same over drawn targets within and
 //! beyond tool-down reach (the split of `twinarm bench ik`); and one
 //! warm-started fixed-budget step.
 #![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]

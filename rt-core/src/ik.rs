@@ -1146,7 +1146,7 @@ mod tests {
 
     #[test]
     fn a_corner_of_the_picking_area_needs_a_reported_tilt() {
-        // cell-facts.md reach note: (+-0.25, 0.55) is out of reach with the tool straight down
+        // docs/cell-facts.md, "Reach": (+-0.25, 0.55) is out of reach with the tool straight down
         let s = solver();
         let r = s
             .solve_pose(&PoseTarget::tool_down([0.25, 0.55, 0.04], 0.0), &JointVector::ZERO)
@@ -1258,7 +1258,7 @@ mod tests {
             assert!(found, "{q:?} not among {:?}", seeds.joints());
         }
         assert!(checked > 500, "{checked}");
-        // the far corner of the picking area is beyond it (cell-facts.md, about 2 cm)
+        // the far corner of the picking area is beyond it (docs/cell-facts.md, "Reach": about 2 cm)
         let far = s.tool_down_excess_m(&[0.25, 0.55, 0.04]).unwrap();
         assert!(far > 0.005 && far < 0.04, "{far}");
         assert!(s.tool_down_excess_m(&[0.0, 0.45, 0.05]).unwrap() < -0.01);

@@ -1,4 +1,4 @@
-//! Replay must be bit-exact (DESIGN.md: `twinarm-rt` regenerates the joint
+//! Replay must be bit-exact (docs/design.md: `twinarm-rt` regenerates the joint
 //! trajectory the host certified): the same request gives the same bits, on
 //! the same solver, on a fresh solver, and on another thread.
 #![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]

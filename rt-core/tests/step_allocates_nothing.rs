@@ -115,7 +115,7 @@ fn full_solves_allocate_nothing_converged_tilted_or_unreachable() {
     let targets = [
         [0.1, 0.45, 0.05],  // picking area, tool down
         [0.0, -0.5, 0.06],  // place target
-        [0.25, 0.55, 0.04], // far corner: out of reach tool-down (cell-facts "Reach note")
+        [0.25, 0.55, 0.04], // far corner: out of reach tool-down (docs/cell-facts.md, "Reach")
         [0.9, 0.0, 0.1],    // out of reach: every start is tried and fails
     ];
     for p in targets {

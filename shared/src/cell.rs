@@ -90,7 +90,7 @@ pub struct CellSpec {
     pub gripper: GripperSpec,
 }
 
-/// The paper's cell (section 3.1 and cell-facts.md). Gripper boxes are chosen
+/// The paper's cell (section 3.1; docs/cell-facts.md, "The cell"). Gripper boxes are chosen
 /// for a CTEK CTP2F50 (9 cm wide overall, as the paper says) and are to be
 /// measured on the real cell; `assets/cell/paper.toml` holds the same numbers.
 pub const PAPER_CELL: CellSpec = CellSpec {

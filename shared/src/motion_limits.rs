@@ -17,8 +17,8 @@ pub struct MotionLimits {
 
 /// The JAKA Zu3's limits. Velocities: the URDF's (3.14 rad/s for joints 1-3,
 /// 3.84 for 4-6), equal to libjaka's joint speed bounds (180 and 220 deg/s;
-/// cell-facts.md). Accelerations: no public source gives them (cell-facts.md
-/// has none), so these are chosen, conservatively (a full-speed stop of joint 1
+/// docs/cell-facts.md, "Motion limits"). Accelerations: no public source
+/// gives them, so these are chosen, conservatively (a full-speed stop of joint 1
 /// takes 0.31 s): measure them on the cell and replace.
 // the URDF writes 3.14 where pi is meant; the limits keep its digits
 #[allow(clippy::approx_constant)]

@@ -1,4 +1,4 @@
-//! A plan: a short list of segments over one scene snapshot (DESIGN.md), each
+//! A plan: a short list of segments over one scene snapshot (docs/design.md), each
 //! recording which method made it, and the digest of its certified trajectory.
 
 use crate::joints::JointVector;

@@ -4,7 +4,7 @@
 // moves the robot on the page (the joints the page shows match the
 // emulator's), a replay reaches its end, bad requests show errors and change
 // nothing, an rl plan shows its path or its error, and a recording made by
-// `twinarm experiment` replays a certified task to its end. Issue 20: a
+// `twinarm experiment` replays a certified task to its end. Access: a
 // foreign-Origin upgrade, a missing token and a file outside the data
 // directory are refused (without the file's contents); a stop during a long
 // experiment is answered at once and stops the arm within the stop bound

@@ -13,7 +13,7 @@
 //!
 //! The figures are chosen, not measured on the cell: 1 mm and 0.5 degree
 //! for an RGB-D ArUco reading at 0.6 m, 1 mm for the fingers' slip, and
-//! 0.02 mm / 3 for the JAKA Zu3's +-0.02 mm repeatability (cell-facts.md).
+//! 0.02 mm / 3 for the JAKA Zu3's +-0.02 mm repeatability (docs/cell-facts.md, "The JAKA Zu3").
 //! The planner plans and screens against what it was given; the error is
 //! in where the cube really is and lands.
 

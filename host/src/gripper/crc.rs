@@ -31,7 +31,7 @@ mod tests {
 
     #[test]
     fn dh_example_frame_ends_in_its_crc() {
-        // cell-facts.md: `01 06 01 03 01 F4 78 21`
+        // DH-Robotics' example frame (docs/cell-facts.md, the gripper's registers): `01 06 01 03 01 F4 78 21`
         let mut f = vec![0x01, 0x06, 0x01, 0x03, 0x01, 0xF4];
         append_crc(&mut f);
         assert_eq!(f, [0x01, 0x06, 0x01, 0x03, 0x01, 0xF4, 0x78, 0x21]);

@@ -2,7 +2,7 @@
 //! finger opening in metres and position units.
 //!
 //! No public map of the CTEK CTP2F50 was found; [`CTEK_MAP`] is CTEK's 90 mm
-//! model's (cell-facts.md): 115200 8N1, slave 1, position 0 (open) to 9000
+//! model's (docs/cell-facts.md, "The gripper's Modbus RTU registers"): 115200 8N1, slave 1, position 0 (open) to 9000
 //! (closed) as a 32-bit value in two registers, high word first. Where that
 //! source gives no semantics the map takes the DH-Robotics ones and says so:
 //! the grip state codes (0 moving, 1 reached, 2 caught, 3 dropped) and reading
@@ -138,7 +138,7 @@ pub struct RegisterMap {
     pub position_feedback_32: Register,
 }
 
-/// The CTEK map of cell-facts.md (see the module doc for what is assumed).
+/// The CTEK map of docs/cell-facts.md (see the module doc for what is assumed).
 pub const CTEK_MAP: RegisterMap = RegisterMap {
     unit: "CTEK CTP2F50 (CTEK 90 mm model's map)",
     slave: 0x01,

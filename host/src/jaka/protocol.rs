@@ -1,4 +1,5 @@
-//! The JAKA controller's command protocol (cell-facts.md): JSON commands on
+//! The JAKA controller's command protocol (docs/cell-facts.md, "The JAKA
+//! controller's TCP protocol"): JSON commands on
 //! port 10001 with `cmdName`, replies with `errorCode` as a string ("0" is
 //! success) and `errorMsg`. Degrees and millimetres exist only here: a
 //! [`Command`] is built from radians and encodes degrees, a reply's degrees

@@ -1,5 +1,5 @@
 //! The status stream on port 10000: the controller pushes one JSON object per
-//! period (cell-facts.md field names; joints in degrees on the wire, radians
+//! period (field names as in docs/cell-facts.md; joints in degrees on the wire, radians
 //! here). [`StatusReader`] reads it.
 
 use core::net::SocketAddr;

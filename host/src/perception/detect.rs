@@ -198,7 +198,7 @@ mod tests {
 
     #[test]
     fn a_rear_camera_cube_is_read_at_every_blur_from_half_a_pixel_to_one() {
-        // issue 23: at this pose the threshold cuts the blurred marker's
+        // at this pose the threshold cuts the blurred marker's
         // near corner off, and the polygon of its border had five vertices
         use crate::perception::camera;
         use crate::perception::marker_map;
@@ -245,7 +245,7 @@ mod tests {
 
     #[test]
     fn a_rear_camera_cube_is_read_after_jpeg_compression_at_quality_70() {
-        // issue 23: a camera that streams MJPEG smears the marker's cells;
+        // a camera that streams MJPEG smears the marker's cells;
         // the same cropped rear view as above, compressed and decoded again
         use crate::perception::camera;
         use crate::perception::jpeg;

@@ -1,4 +1,4 @@
-//! The fixed-step controller (DESIGN.md, "one controller, two clocks"): the
+//! The fixed-step controller (docs/design.md, "One controller, two clocks"): the
 //! same code plans in the host against the twin and executes in `twinarm-rt`
 //! at the servo period.
 //!

@@ -1,4 +1,4 @@
-//! The messages between the host and `twinarm-rt` (DESIGN.md, "processes
+//! The messages between the host and `twinarm-rt` (docs/design.md, "Processes
 //! and messages"): one fixed-size `#[repr(C)]` payload per direction, each
 //! carrying [`PROTOCOL_VERSION`], and the plan split into fixed-size chunks
 //! that are checked field by field on reassembly.

@@ -17,7 +17,7 @@ use crate::input::InputError;
 use crate::sampling::SplitMix64;
 use crate::stats::quantile;
 
-/// The picking area of the cell (cell-facts.md): x range, metres.
+/// The picking area of the cell (docs/cell-facts.md, "The cell"): x range, metres.
 const PICK_X_M: (f64, f64) = (-0.25, 0.25);
 /// The picking area of the cell: y range, metres.
 const PICK_Y_M: (f64, f64) = (0.35, 0.55);
