@@ -188,6 +188,7 @@ try {
     const a = await page.evaluate(() => window.twinarm.request('get_scene', { source: 'file', path: '/etc/passwd' }));
     assert(a.type === 'error' && /outside the data directory/.test(a.error), `get_scene /etc/passwd: ${JSON.stringify(a)}`);
     assert(!/root:/.test(a.error), `the error shows /etc/passwd: ${a.error}`);
+    // paths-check: allow-next-line (a traversal out of the data directory, which the server must refuse)
     const b = await page.evaluate(() => window.twinarm.request('replay', { path: '../../../../etc/hostname' }));
     assert(b.type === 'error' && /outside the data directory|cannot open/.test(b.error), `replay outside: ${JSON.stringify(b)}`);
     const c = await page.evaluate((p) => window.twinarm.request('get_scene', { source: 'file', path: p }), secret);

@@ -6,9 +6,9 @@ use std::process::Command;
 use anyhow::{Context, Result, bail};
 
 use crate::step::Timings;
-use crate::{TestProfile, cargo, fuzz, nostd};
+use crate::{TestProfile, cargo, fuzz, nostd, paths};
 
-/// Runs fmt, clippy, the tests, the page's build and browser tests, the fuzz smoke and the no_std proof in `root`.
+/// Runs the paths check, fmt, clippy, the tests, the page's build and browser tests, the fuzz smoke and the no_std proof in `root`.
 pub(crate) fn run(root: &Path, test_profile: TestProfile) -> Result<()> {
     let mut t = Timings::default();
     let result = steps(root, test_profile, &mut t);
@@ -26,6 +26,8 @@ fn steps(root: &Path, test_profile: TestProfile, t: &mut Timings) -> Result<nost
         c.current_dir(root).args(args);
         c
     };
+    // the cheapest check first: every path the tracked files name is ours and exists
+    t.run_here("paths", || paths::run(root))?;
     t.run("fmt", &mut cargo_in(&["fmt", "--all", "--", "--check"]))?;
     // not a workspace member, so `cargo fmt --all` does not see it
     let mut fmt_check_crate = Command::new("rustfmt");

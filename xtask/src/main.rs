@@ -1,8 +1,11 @@
 //! twinarm developer tasks, run as `cargo xtask <task>` (the alias lives in
 //! `.cargo/config.toml`; see matklad's cargo-xtask).
 //!
-//! - `cargo xtask ci`: rustfmt check, clippy with `-D warnings`, the whole test
-//!   suite, and the no_std proof, in that order, stopping at the first failure.
+//! - `cargo xtask ci`: the paths check, rustfmt check, clippy with `-D warnings`,
+//!   the whole test suite, and the no_std proof, in that order, stopping at the
+//!   first failure.
+//! - `cargo xtask paths`: every path a tracked file names is in the repository
+//!   and exists (file:line for each that is not).
 //! - `cargo xtask fuzz [--seconds N]`: every fuzz target of `fuzz/` (nightly,
 //!   cargo-fuzz) for N seconds each; `ci` runs it as a short smoke.
 //! - `cargo xtask bench`: the criterion benches of rt-core and `twinarm bench ik`.
@@ -21,6 +24,7 @@ mod figures;
 mod fuzz;
 mod hil;
 mod nostd;
+mod paths;
 mod step;
 mod train;
 
@@ -39,7 +43,7 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Task {
-    /// fmt --check, clippy -D warnings, the test suite, the no_std proof; fails fast.
+    /// The paths check, fmt --check, clippy -D warnings, the test suite, the no_std proof; fails fast.
     Ci {
         /// Profile the test suite is built with (dev, with the numeric crates optimised, builds fastest).
         #[arg(long, value_enum, default_value_t = TestProfile::Debug)]
@@ -47,6 +51,9 @@ enum Task {
     },
     /// Only the no_std proof (the last step of `ci`).
     Nostd,
+    /// Only the paths check (the first step of `ci`): no tracked file names a path outside the
+    /// repository, a Markdown link to no tracked file, or a docs or assets file that is not tracked.
+    Paths,
     /// Every fuzz target (fuzz/, cargo-fuzz on nightly) for N seconds each, with executions per target.
     Fuzz {
         /// Seconds per target.
@@ -109,6 +116,7 @@ fn main() -> ExitCode {
     let result = match cli.task {
         Task::Ci { test_profile } => ci::run(&root, test_profile),
         Task::Nostd => nostd::run(&root),
+        Task::Paths => paths::run(&root),
         Task::Fuzz { seconds } => fuzz::run(&root, seconds),
         Task::Bench {
             samples,

@@ -36,6 +36,18 @@ impl Timings {
         Ok(())
     }
 
+    /// Runs `f` in this process as the step `name`; an error names the step.
+    pub(crate) fn run_here(&mut self, name: &str, f: impl FnOnce() -> Result<()>) -> Result<()> {
+        println!("xtask: ==> {name} (in xtask)");
+        let start = Instant::now();
+        let result = f();
+        let took = start.elapsed();
+        self.record(name, took);
+        result.with_context(|| format!("step `{name}` FAILED after {:.1} s", took.as_secs_f64()))?;
+        println!("xtask: <== {name}: ok in {:.1} s", took.as_secs_f64());
+        Ok(())
+    }
+
     /// Records a step timed by the caller.
     pub(crate) fn record(&mut self, name: &str, took: Duration) {
         self.steps.push((name.to_owned(), took));

@@ -72,6 +72,7 @@ mod tests {
             );
         }
         assert!(PAGE_FILES.iter().any(|(p, _)| p.ends_with(".js")));
+        // paths-check: allow-next-line (a path of the page's build, not the repository's assets/)
         assert_eq!(content_type("assets/index.js"), "text/javascript; charset=utf-8");
         assert_eq!(content_type("index.html"), "text/html; charset=utf-8");
     }
