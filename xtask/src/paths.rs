@@ -10,7 +10,10 @@
 //!   relative to the Markdown file, is not a tracked file or folder;
 //! - a mention of a file under `docs/` (a name with an extension) or of an
 //!   `assets/` path, from the repository's root, that is not a tracked file
-//!   or folder; `*` in an assets path matches within one path component.
+//!   or folder; `*` in an assets path matches within one path component;
+//! - a mention of one of the `docs/` pages by its name (`NAME.md`, bare or
+//!   after other folders) that leads to it neither from the root nor from the
+//!   file's own folder.
 //!
 //! A line that must name such a path (a test input, say a traversal the page
 //! server must refuse) is let through by a comment on the line before it
@@ -76,6 +79,16 @@ impl Tracked {
             t.files.insert(f);
         }
         t
+    }
+
+    /// The names of the Markdown pages directly in `docs/`.
+    fn doc_pages(&self) -> Vec<String> {
+        self.files
+            .iter()
+            .filter_map(|f| f.strip_prefix("docs/"))
+            .filter(|n| !n.contains('/') && n.ends_with(".md"))
+            .map(str::to_owned)
+            .collect()
     }
 
     fn exists(&self, path: &str) -> bool {
@@ -226,6 +239,23 @@ pub(crate) fn check(tracked: &Tracked, file: &str, text: &str) -> Vec<Finding> {
             }
         }
     }
+    // our pages by name: bare or after other folders, they must lead to the page
+    for name in tracked.doc_pages() {
+        for (at, _) in text.match_indices(name.as_str()) {
+            let start = text[..at].trim_end_matches(|c: char| path_char(c) || c == '*').len();
+            let token = token_at(text, start);
+            if token.rsplit('/').next() != Some(name.as_str()) || text[..start].ends_with(':') {
+                continue; // another file's name that ends the same, or a web address
+            }
+            if token == format!("docs/{name}") {
+                continue; // the rule above
+            }
+            let leads = |dir: &str| resolve(dir, token).is_some_and(|p| tracked.exists(&p));
+            if !leads("") && !leads(parent(file)) {
+                find(start, format!("`{token}` does not lead to docs/{name}: name it so"));
+            }
+        }
+    }
     if file.ends_with(".md") {
         for (at, target) in markdown_links(text) {
             match resolve(parent(file), target) {
@@ -335,22 +365,25 @@ pub(crate) fn run(root: &Path) -> Result<()> {
 mod tests {
     use super::*;
 
-    // the needles again in pieces, so that this file names no bad path itself
+    // Bad paths again in pieces, and pages with names the repository does not
+    // have, so that this file names no bad path itself.
     const D: &str = "docs";
     const A: &str = "assets";
     const W: &str = "/work";
+    // the repository's own pages, as the messages name them
+    const FACTS: &str = concat!("docs", "/", "cell-facts", ".md");
+    const DESIGN: &str = concat!("docs", "/", "design", ".md");
 
     fn repo() -> Tracked {
         Tracked::new([
-            "README.md",
-            "CHANGELOG.md",
-            "docs/design.md",
-            "docs/cell-facts.md",
-            "docs/page.png",
-            "assets/cell/paper.toml",
-            "assets/cameras/front.toml",
-            "fuzz/Cargo.toml",
-            "host/src/gripper/registers.rs",
+            "README.md".to_owned(),
+            format!("{D}/guide.md"),
+            format!("{D}/facts.md"),
+            format!("{D}/shot.png"),
+            format!("{A}/cell/paper.toml"),
+            format!("{A}/cameras/front.toml"),
+            "fuzz/Cargo.toml".to_owned(),
+            "host/src/gripper/registers.rs".to_owned(),
         ])
     }
 
@@ -362,21 +395,26 @@ mod tests {
     fn paths_out_of_the_repository_are_named_with_file_and_line() {
         let up = "../".repeat(3);
         let text = format!(
-            "# a comment\n# see {up}{REFERENCE_DIR}/cell-facts.md\n# after {PAPER_TEXT} section 3.1\n\
+            "# a comment\n# see {up}{REFERENCE_DIR}/sheet\n# after {PAPER_TEXT} section 3.1\n\
              cp {W}/shared/x .\n//! ({})\n",
             OUTSIDE_DOCS[0]
         );
         let p = problems("assets/cell/paper.toml", &text);
-        assert_eq!(p.len(), 5, "{p:#?}");
-        assert!(p[0].starts_with("assets/cell/paper.toml:2: `shared/"), "{p:#?}");
-        assert!(
-            p[1].starts_with("assets/cell/paper.toml:2: `../../../shared/"),
-            "{p:#?}"
+        assert_eq!(
+            p,
+            [
+                format!("assets/cell/paper.toml:2: `{REFERENCE_DIR}` is outside the repository: cite {FACTS}"),
+                format!("assets/cell/paper.toml:2: `{up}{REFERENCE_DIR}/sheet` climbs out of the repository"),
+                format!(
+                    "assets/cell/paper.toml:3: `{PAPER_TEXT}` is outside the repository: cite the paper (Zhou et al., its title)"
+                ),
+                format!("assets/cell/paper.toml:4: `{W}/shared/x`: an absolute path outside the repository"),
+                format!(
+                    "assets/cell/paper.toml:5: `{}` is not in the repository (the design is {DESIGN})",
+                    OUTSIDE_DOCS[0]
+                ),
+            ]
         );
-        assert!(p[1].ends_with("climbs out of the repository"), "{p:#?}");
-        assert!(p[2].starts_with("assets/cell/paper.toml:3: `paper."), "{p:#?}");
-        assert!(p[3].starts_with("assets/cell/paper.toml:4: `/work/shared/x`"), "{p:#?}");
-        assert!(p[4].starts_with("assets/cell/paper.toml:5: `DESIGN"), "{p:#?}");
     }
 
     #[test]
@@ -390,9 +428,9 @@ mod tests {
     #[test]
     fn mentions_of_missing_docs_and_assets_fail_and_existing_ones_pass() {
         let text = format!(
-            "See {D}/design.md, {D}/missing.md and `assets/cell/paper.toml`.\n\
+            "See {D}/guide.md, {D}/missing.md and `{A}/cell/paper.toml`.\n\
              Loaded from {A}/cell/gone.toml; ml-agents/{D}/Training.md is theirs;\n\
-             assets/cameras/*.toml and assets/robot/*.toml\n"
+             {A}/cameras/*.toml and {A}/robot/*.toml\n"
         );
         let p = problems("host/src/gripper/registers.rs", &text);
         assert_eq!(
@@ -400,44 +438,71 @@ mod tests {
             [
                 format!("host/src/gripper/registers.rs:1: `{D}/missing.md` is not a tracked file or folder"),
                 format!("host/src/gripper/registers.rs:2: `{A}/cell/gone.toml` is not a tracked file or folder"),
-                "host/src/gripper/registers.rs:3: `assets/robot/*.toml` is not a tracked file or folder".to_owned(),
+                format!("host/src/gripper/registers.rs:3: `{A}/robot/*.toml` is not a tracked file or folder"),
             ]
         );
+    }
+
+    #[test]
+    fn a_page_named_without_a_path_that_leads_to_it_fails() {
+        let text = format!(
+            "// the map of facts.md; see {D}/facts.md, or reference/facts.md\n\
+             // their-facts.md and facts.md.bak are other files; https://x.org/{D}/facts.md is theirs\n"
+        );
+        let p = problems("host/src/gripper/registers.rs", &text);
+        assert_eq!(
+            p,
+            [
+                format!("host/src/gripper/registers.rs:1: `facts.md` does not lead to {D}/facts.md: name it so"),
+                format!(
+                    "host/src/gripper/registers.rs:1: `reference/facts.md` does not lead to {D}/facts.md: name it so"
+                ),
+            ]
+        );
+        // from a page beside it, the bare name leads to it
+        assert!(problems(&format!("{D}/guide.md"), "see facts.md\n").is_empty());
     }
 
     #[test]
     fn markdown_links_resolve_from_the_file_outside_code_fences() {
-        let text = "[design](design.md), [facts](cell-facts.md#the-cell \"title\"), [web](https://x.org/a.md)\n\
-                    [top](../README.md) [gone](figures.md) ![page](page.png) [out](../../x.md)\n\
+        let text = "[guide](guide.md), [facts](facts.md#the-cell \"title\"), [web](https://x.org/a.md)\n\
+                    [top](../README.md) [gone](gone.md) ![shot](shot.png) [out](../../x.md)\n\
                     ```\n[not a link](nowhere.md)\n```\n[here](#sources)\n";
-        let p = problems("docs/design.md", text);
+        let p = problems(&format!("{D}/guide.md"), text);
         assert_eq!(
             p,
             [
-                "docs/design.md:2: `../../x.md` climbs out of the repository",
-                "docs/design.md:2: link `figures.md` (docs/figures.md) is not a tracked file or folder",
+                format!("{D}/guide.md:2: `../../x.md` climbs out of the repository"),
+                format!("{D}/guide.md:2: link `gone.md` ({D}/gone.md) is not a tracked file or folder"),
             ]
         );
-        // the same link from the root resolves elsewhere
-        assert_eq!(problems("README.md", "[design](design.md)\n").len(), 1);
+        // the same link from the root leads elsewhere
+        assert_eq!(
+            problems("README.md", "[guide](guide.md)\n"),
+            [
+                format!("README.md:1: `guide.md` does not lead to {D}/guide.md: name it so"),
+                "README.md:1: link `guide.md` (guide.md) is not a tracked file or folder".to_owned(),
+            ]
+        );
     }
 
     #[test]
     fn a_marked_line_is_let_through_and_only_that_line() {
-        let text = format!(
-            "// {ALLOW}: a traversal the server refuses\nget('../../../../etc/x');\nget('../../../../etc/y');\n"
-        );
+        let up = "../".repeat(4);
+        let text = format!("// {ALLOW}: a traversal the server refuses\nget('{up}etc/x');\nget('{up}etc/y');\n");
         let p = problems("ui/tests/browser.mjs", &text);
         assert_eq!(
             p,
-            ["ui/tests/browser.mjs:3: `../../../../etc/y` climbs out of the repository"]
+            [format!(
+                "ui/tests/browser.mjs:3: `{up}etc/y` climbs out of the repository"
+            )]
         );
     }
 
     #[test]
     fn globs_match_within_one_component() {
-        assert!(glob("assets/cameras/*.toml", "assets/cameras/front.toml"));
-        assert!(!glob("assets/*.toml", "assets/cameras/front.toml"));
+        assert!(glob("a/c/*.toml", "a/c/front.toml"));
+        assert!(!glob("a/*.toml", "a/c/front.toml"));
         assert!(glob("a*b*c", "aXbYc"));
         assert!(!glob("a*b", "a/b"));
     }
