@@ -4,7 +4,7 @@
 // moves the robot on the page (the joints the page shows match the
 // emulator's), a replay reaches its end, bad requests show errors and change
 // nothing, an rl plan shows its path or its error, and a recording made by
-// `twinarm experiment` replays a certified task to its end. Issue 20: a
+// `twinarm experiment` replays a certified task to its end. Access: a
 // foreign-Origin upgrade, a missing token and a file outside the data
 // directory are refused (without the file's contents); a stop during a long
 // experiment is answered at once and stops the arm within the stop bound
@@ -188,6 +188,7 @@ try {
     const a = await page.evaluate(() => window.twinarm.request('get_scene', { source: 'file', path: '/etc/passwd' }));
     assert(a.type === 'error' && /outside the data directory/.test(a.error), `get_scene /etc/passwd: ${JSON.stringify(a)}`);
     assert(!/root:/.test(a.error), `the error shows /etc/passwd: ${a.error}`);
+    // paths-check: allow-next-line (a traversal out of the data directory, which the server must refuse)
     const b = await page.evaluate(() => window.twinarm.request('replay', { path: '../../../../etc/hostname' }));
     assert(b.type === 'error' && /outside the data directory|cannot open/.test(b.error), `replay outside: ${JSON.stringify(b)}`);
     const c = await page.evaluate((p) => window.twinarm.request('get_scene', { source: 'file', path: p }), secret);
