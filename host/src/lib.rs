@@ -27,6 +27,7 @@
 //!    the experiment.
 //! 7. The leaves: files ([`robot_file`], [`cell_file`], [`scene_file`],
 //!    [`scene_gen`]), the twin ([`twin`]), the links ([`jaka`], [`gripper`]),
+//!    the emulated cell's world ([`cell_world`]),
 //!    [`perception`], [`onnx`] and small helpers ([`plan_stack`], ...). They import only each other.
 //!
 //! `host/tests/layers.rs` reads every file's `crate::` paths and fails on an
@@ -46,6 +47,7 @@
 pub mod atomic_write;
 pub mod bounded_read;
 pub mod cell_file;
+pub mod cell_world;
 mod cli;
 pub mod env;
 pub mod experiment;

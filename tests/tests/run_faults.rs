@@ -76,6 +76,7 @@ fn rig_with(name: &str, stop: Option<Arc<StopHandle>>, live: Option<SyncSender<L
         following_error_rad: Some(following_error_bound_rad(&JAKA_ZU3, 8)),
         open_to_m: TaskGeometry::for_cell(&PAPER_CELL).approach_opening_m,
         velocity_scale: None,
+        missed_grip: twinarm_host::run::MissedGrip::Fault,
         stop,
         live,
     })

@@ -100,7 +100,7 @@ impl MethodChoice {
 
 /// `--noise`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-enum NoiseChoice {
+pub(crate) enum NoiseChoice {
     /// No error: the twin's truth
     None,
     /// Perception 1 mm / 0.5 degree, grasp offset 1 mm, repeatability 0.02 mm (chosen figures)
@@ -108,7 +108,7 @@ enum NoiseChoice {
 }
 
 impl NoiseChoice {
-    fn model(self) -> Option<experiment::noise::NoiseModel> {
+    pub(crate) fn model(self) -> Option<experiment::noise::NoiseModel> {
         match self {
             Self::None => None,
             Self::Realistic => Some(experiment::noise::NoiseModel::REALISTIC),

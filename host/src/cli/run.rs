@@ -10,23 +10,23 @@ use core::ops::ControlFlow;
 use core::time::Duration;
 use std::net::ToSocketAddrs;
 use std::path::PathBuf;
+use std::sync::Arc;
 
 use serde::Serialize;
 use twinarm_shared::{CellSpec, PAPER_CELL, RobotModel};
 
 use crate::atomic_write::write_atomic;
 use crate::cli::{CmdError, Output};
-use crate::experiment::{self, ExperimentConfig, MethodName, Summary, TaskRecord};
+use crate::experiment::{self, ExperimentConfig, MethodName, Placing, Summary, TaskRecord};
 use crate::input::InputError;
-use crate::jaka::{SimController, SimControllerConfig};
 use crate::planner::PlanMethod;
 use crate::planner::{HOME, TaskGeometry};
 use crate::record::{ExecutedSample, GripperEvent, RecordedFault, Recorder};
 use crate::run::bounds::{following_error_bound_rad, tracking_bound_rad};
 use crate::run::return_move::return_move;
-use crate::run::thread_priority::{EMULATOR_PRIORITY, spawn_realtime};
 use crate::run::{
-    ArmLink, EmulatedArm, Executor, ExecutorConfig, RobotAddrs, RunError, RunStats, TaskExecution, TaskInput, locate,
+    ArmLink, EmulatedArm, Executor, ExecutorConfig, MissedGrip, RobotAddrs, RunError, RunStats, SimCell, TaskExecution,
+    TaskInput, WorldTasks, locate,
 };
 use crate::scene_gen::SceneMode;
 use crate::stats::quantile;
@@ -65,6 +65,12 @@ pub(crate) struct RunArgs {
     /// Most repair rollouts per task (adaptive)
     #[arg(long, value_name = "N", default_value_t = 16, value_parser = clap::value_parser!(u32).range(1..=1000))]
     tries: u32,
+    /// In the emulated cell's world, cube ID stands DX_M, DY_M (and DYAW_DEG) off the planner's scene, in every group (repeatable; needs --robot sim and --gripper sim or emulated)
+    #[arg(long, value_name = "ID:DX_M,DY_M[,DYAW_DEG]")]
+    displace_cube: Vec<String>,
+    /// Errors: realistic gives the planner the perceived scene and the world its grasp slip and release error (host/src/experiment/noise.rs)
+    #[arg(long, value_enum, default_value_t = super::experiment::NoiseChoice::None)]
+    noise: super::experiment::NoiseChoice,
 }
 
 /// The robot to run on, from `--robot`.
@@ -99,6 +105,56 @@ fn robot_target(value: Option<&std::path::Path>) -> Result<RobotTarget, InputErr
             format!("{text:?}: `twinarm run` takes sim, emulated or tcp://HOST:PORT (the controller to run on)"),
         ))
     }
+}
+
+/// The emulated cell for `--robot sim`, and whether its world is used (its
+/// gripper `sim` or `emulated`, not a serial device).
+fn sim_cell(
+    args: &RunArgs,
+    target: &RobotTarget,
+    model: &RobotModel,
+    cell: &CellSpec,
+    config: &ExperimentConfig,
+) -> Result<Option<(SimCell, bool)>, CmdError> {
+    let displacements = args
+        .displace_cube
+        .iter()
+        .map(|d| crate::cell_world::Displacement::parse(d).map_err(|e| InputError::new("--displace-cube", e)))
+        .collect::<Result<Vec<_>, _>>()?;
+    let gripper = match args.gripper.as_str() {
+        "sim" => Some(crate::run::CellGripper::Pty),
+        "emulated" => Some(crate::run::CellGripper::InProcess),
+        _ => None,
+    };
+    if !matches!(target, RobotTarget::Sim) || (gripper.is_none() && !displacements.is_empty()) {
+        if displacements.is_empty() {
+            return Ok(None);
+        }
+        return Err(InputError::new(
+            "--displace-cube",
+            "the emulated cell's world needs --robot sim with --gripper sim or emulated",
+        )
+        .into());
+    }
+    let c = crate::run::SimCellConfig {
+        model: *model,
+        cell: *cell,
+        start: HOME,
+        ports: [0, 0],
+        // another gripper than the emulated cell's: the world is not used
+        gripper: gripper.unwrap_or(crate::run::CellGripper::InProcess),
+        displacements,
+        noise: config.noise.map(|n| crate::cell_world::WorldNoise {
+            grasp_slip_sigma_m: n.grasp_offset_sigma_m,
+            release_sigma_m: n.repeatability_sigma_m,
+            seed: config.seed,
+        }),
+    };
+    let sim = SimCell::spawn(&c).map_err(CmdError::Link)?;
+    for note in sim.notes() {
+        eprintln!("twinarm: {note}");
+    }
+    Ok(Some((sim, gripper.is_some())))
 }
 
 fn planner(args: &RunArgs, model: &RobotModel, cell: &CellSpec) -> Result<Box<dyn PlanMethod>, CmdError> {
@@ -145,6 +201,9 @@ struct Figures {
     gripper: String,
     /// Every task that did not run on the robot, and why.
     not_executed_tasks: Vec<NotExecuted>,
+    /// In the emulated cell's world: the executed grasps that closed on
+    /// nothing (none: no world, the placing accuracy is the plan's).
+    missed_grasps: Option<usize>,
 }
 
 /// A planned task that was not executed.
@@ -199,44 +258,36 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
     let cell = PAPER_CELL;
     let core_bin = locate(args.rt_bin.as_deref()).map_err(|e| InputError::new("--rt-bin", e.to_string()))?;
     let planner = planner(args, model, &cell)?;
-    // the emulators live as long as the run
-    let mut _sim_controller = None;
-    let arm = match &target {
-        RobotTarget::Sim => {
-            let mut config = SimControllerConfig::loopback(0, 0);
-            config.model = *model;
-            config.start = HOME;
-            let (sim, note) = spawn_realtime("controller emulator", EMULATOR_PRIORITY, || {
-                SimController::spawn(config)
-            });
-            eprintln!("twinarm: {note}");
-            let sim = sim.map_err(|e| CmdError::Link(format!("controller emulator: {e}")))?;
-            let a = RobotAddrs {
-                command: sim.command_addr(),
-                status: sim.status_addr(),
-            };
-            _sim_controller = Some(sim);
-            ArmLink::Jaka(a)
-        }
-        RobotTarget::Emulated => ArmLink::Emulated(EmulatedArm::new(*model, HOME)),
-        RobotTarget::Tcp(command) => {
-            let command = *command;
-            let mut status = command;
-            status.set_port(args.status_port);
-            ArmLink::Jaka(RobotAddrs { command, status })
-        }
-    };
-    let robot_name = arm.name();
-    // the gripper emulator (for `sim`) lives as long as the command
-    let (gripper, _sim_gripper) = super::gripper_arg::gripper_link(&args.gripper, &cell)?;
-    let gripper_name = gripper.name();
     let config = ExperimentConfig {
         method: args.method,
         groups: args.groups,
         seed: 1,
         scenes: SceneMode::Paper,
-        noise: None,
+        noise: args.noise.model(),
     };
+    // the emulated cell (one world for both emulators) lives as long as the run
+    let sim_cell = sim_cell(args, &target, model, &cell, &config)?;
+    let arm = match (&target, &sim_cell) {
+        (_, Some((c, _))) => ArmLink::Jaka(c.robot_addrs()),
+        (RobotTarget::Emulated, None) => ArmLink::Emulated(EmulatedArm::new(*model, HOME)),
+        (RobotTarget::Tcp(command), None) => {
+            let command = *command;
+            let mut status = command;
+            status.set_port(args.status_port);
+            ArmLink::Jaka(RobotAddrs { command, status })
+        }
+        (RobotTarget::Sim, None) => return Err(InputError::new("--robot", "sim needs the emulated cell").into()),
+    };
+    let robot_name = arm.name();
+    let (gripper, _sim_gripper) = match &sim_cell {
+        Some((c, true)) => (c.gripper_link(), None),
+        _ => super::gripper_arg::gripper_link(&args.gripper, &cell)?,
+    };
+    let mut world = match &sim_cell {
+        Some((c, true)) => Some(WorldTasks::new(Arc::clone(c.world()), &config).map_err(CmdError::Link)?),
+        _ => None,
+    };
+    let gripper_name = gripper.name();
     let exec_config = ExecutorConfig {
         model: *model,
         arm,
@@ -249,6 +300,8 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
         following_error_rad: Some(following_error_bound_rad(model, args.period_ms)),
         open_to_m: TaskGeometry::for_cell(&cell).approach_opening_m,
         velocity_scale: None,
+        // in the world a close on nothing fails its task, and the run goes on
+        missed_grip: if world.is_some() { MissedGrip::CarryOn } else { MissedGrip::Fault },
         stop: None,
         live: None,
     };
@@ -277,7 +330,7 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
     let mut certified = 0;
     let mut arm = HOME;
     let mut moves = 0;
-    let records = experiment::run_executing(
+    let mut records = experiment::run_executing(
         model,
         &cell,
         &config,
@@ -294,6 +347,14 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
                     detail: None,
                 });
                 return ControlFlow::Continue(());
+            }
+            if let Some(w) = world.as_mut()
+                && let Err(e) = w.before(group, scene)
+            {
+                fault = Some(RunError::NotExecutable {
+                    cube: planned.plan.cube_id,
+                    problem: format!("the world's scene: {e}"),
+                });
             }
             let start = planned.plan.start;
             let away = arm.rad.iter().zip(start.rad.iter()).any(|(a, b)| (a - b).abs() > 1e-4);
@@ -318,7 +379,8 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
                 .and_then(|()| TaskInput::new(&cell, scene, planned))
                 .and_then(|t| executor.execute(t));
             match r {
-                Ok(done) => {
+                Ok(mut done) => {
+                    done.world = world.as_mut().map(|w| w.after(group, planned.plan.cube_id));
                     executed_tasks.push((group, planned.plan.cube_id));
                     let mut e = executions.borrow_mut();
                     e.push(done);
@@ -385,6 +447,9 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
         // the figures measured up to the fault
         Some(executor.finish_after_fault())
     };
+    if let Some(w) = &world {
+        w.apply(&mut records);
+    }
     let summary = Summary::of(args.method, &records);
     if let (Some(path), Some(r)) = (&args.record, recorder.as_mut()) {
         if let Some(e) = &fault {
@@ -411,6 +476,7 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
         robot_name,
         gripper_name,
         not_executed(&records, &executed_tasks, &stopped),
+        world.as_ref().map(WorldTasks::missed_grasps),
     );
     if let Some(path) = &args.json {
         let report = Report {
@@ -424,7 +490,8 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
         text.push('\n');
         write_atomic(path, text.as_bytes()).map_err(|e| CmdError::Output(format!("{}: {e}", path.display())))?;
     }
-    let mut out = experiment::table(core::slice::from_ref(&summary));
+    let placing = if world.is_some() { Placing::RearCamera } else { Placing::Planned };
+    let mut out = experiment::table_with(core::slice::from_ref(&summary), placing);
     out.push_str(&describe(&figures));
     if let Some(e) = &fault {
         eprintln!("twinarm: error: {e}");
@@ -448,6 +515,7 @@ fn figures(
     robot: String,
     gripper: String,
     not_executed_tasks: Vec<NotExecuted>,
+    missed_grasps: Option<usize>,
 ) -> Figures {
     let core = stats.and_then(|s| s.core);
     let ticks = sorted(stats.map(|s| s.relay.tick_to_step_us.clone()).unwrap_or_default());
@@ -483,6 +551,7 @@ fn figures(
         robot,
         gripper,
         not_executed_tasks,
+        missed_grasps,
     }
 }
 
@@ -525,6 +594,12 @@ fn describe(f: &Figures) -> String {
         }
         s.push('\n');
     }
+    s.push_str(&match f.missed_grasps {
+        Some(n) => format!(
+            "  placement: measured by the rear camera in the emulated cell's world; grasps that closed on nothing: {n}\n"
+        ),
+        None => "  placement: as planned (no emulated cell's world to measure it in)\n".to_string(),
+    });
     s.push_str(&format!(
         "  faults: {}{}\n",
         f.faults,

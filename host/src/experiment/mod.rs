@@ -14,4 +14,4 @@ pub use protocol::{
     Executor, ExperimentConfig, ExperimentError, FailureKind, MethodName, TaskObservation, TaskRecord, run,
     run_executing, run_observed, run_with,
 };
-pub use summary::{Summary, paper_figures, table};
+pub use summary::{Placing, Summary, paper_figures, table, table_with};

@@ -215,7 +215,7 @@ fn draw_fig9(out: &Path, summaries: &[&Summary]) -> DrawResult {
     let metrics: [(&str, &str); 3] = [
         ("collision avoidance", "%"),
         ("first-attempt success", "%"),
-        ("placing accuracy (mean)", "mm"),
+        ("placing accuracy (planned, mean)", "mm"),
     ];
     for (k, (panel, (title, unit))) in panels.iter().zip(metrics).enumerate() {
         let values: Vec<(MethodName, Option<f64>, Option<f64>)> = summaries

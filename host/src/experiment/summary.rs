@@ -144,10 +144,30 @@ pub fn name(m: MethodName) -> &'static str {
     }
 }
 
-/// The table as Markdown: for each method the paper's row and ours.
+/// Where a table's placing accuracy and first-attempt success come from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Placing {
+    /// The plan's held-cube pose at the release (`twinarm experiment`).
+    Planned,
+    /// The rear camera's image of the emulated cell's world after each
+    /// executed place (`twinarm run` on the emulated cell).
+    RearCamera,
+}
+
+/// The table as Markdown: for each method the paper's row and ours, its
+/// placing accuracy as planned.
 pub fn table(summaries: &[Summary]) -> String {
+    table_with(summaries, Placing::Planned)
+}
+
+/// [`table`] with the placing accuracy from `placing`.
+pub fn table_with(summaries: &[Summary], placing: Placing) -> String {
+    let (placing_head, source) = match placing {
+        Placing::Planned => ("placing accuracy (planned)", "twinarm, twin"),
+        Placing::RearCamera => ("placing accuracy (rear camera)", "twinarm, emulated cell"),
+    };
     let mut out = String::new();
-    out.push_str("| method | source | collision avoidance | first-attempt success | placing accuracy mean / max (mm) | plan time median / p95 (ms) | tasks | certified paths that hit the true scene |\n");
+    out.push_str(&format!("| method | source | collision avoidance | first-attempt success | {placing_head} mean / max (mm) | plan time median / p95 (ms) | tasks | certified paths that hit the true scene |\n"));
     out.push_str("|---|---|---|---|---|---|---|---|\n");
     for s in summaries {
         if let Some((ca, fa, acc)) = paper_figures(s.method) {
@@ -165,7 +185,7 @@ pub fn table(summaries: &[Summary]) -> String {
             .truth_collisions
             .map_or("- (planned on the truth)".to_string(), |n| n.to_string());
         out.push_str(&format!(
-            "| {} | twinarm, twin | {:.0} % | {:.0} % | {placing} | {:.2} / {:.2} | {} | {truth} |\n",
+            "| {} | {source} | {:.0} % | {:.0} % | {placing} | {:.2} / {:.2} | {} | {truth} |\n",
             name(s.method),
             s.collision_avoidance_pct,
             s.first_attempt_success_pct,

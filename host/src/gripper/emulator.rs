@@ -98,6 +98,11 @@ impl SimGripper {
         self.shared.model_now().0.set_cube_width_m(width_m);
     }
 
+    /// From now on `contact` decides what lies between the fingers at every close.
+    pub fn set_contact(&self, contact: std::sync::Arc<dyn super::contact::FingerContact>) {
+        self.shared.model_now().0.set_contact(contact);
+    }
+
     /// The gap between the fingers now, metres.
     pub fn opening_m(&self) -> f32 {
         self.shared.model_now().0.opening_m()

@@ -20,6 +20,7 @@
 //! ```
 
 pub mod client;
+pub mod contact;
 pub mod crc;
 pub mod emulator;
 pub mod frame;
@@ -29,5 +30,6 @@ pub mod reply_reader;
 pub mod request_buffer;
 
 pub use client::{Gripper, GripperConfig, GripperError, GripperStatus};
+pub use contact::FingerContact;
 pub use emulator::SimGripper;
 pub use registers::{CTEK_MAP, GripState};

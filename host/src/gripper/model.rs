@@ -11,6 +11,9 @@
 //! refused with the Modbus exception a device would send; motion before init
 //! is a server device failure.
 
+use std::sync::Arc;
+
+use super::contact::FingerContact;
 use super::frame::ExceptionCode;
 use super::registers::{Access, GripState, OpeningScale, Register, RegisterMap};
 
@@ -29,6 +32,8 @@ pub struct SimGripperModel {
     goal_units: Option<f32>,
     state: GripState,
     cube_width_m: Option<f32>,
+    /// Decides what is between the fingers at every close (none: `cube_width_m` does).
+    contact: Option<Arc<dyn FingerContact>>,
 }
 
 impl SimGripperModel {
@@ -45,7 +50,15 @@ impl SimGripperModel {
             goal_units: None,
             state: GripState::Reached,
             cube_width_m: None,
+            contact: None,
         }
+    }
+
+    /// From now on `contact` says at every close what lies between the
+    /// fingers (in place of [`Self::set_cube_width_m`]) and hears of every
+    /// opening.
+    pub fn set_contact(&mut self, contact: Arc<dyn FingerContact>) {
+        self.contact = Some(contact);
     }
 
     /// Puts a cube of `width_m` between the fingers (`None`: takes it away).
@@ -157,6 +170,14 @@ impl SimGripperModel {
     }
 
     fn start_motion(&mut self, goal_units: f32) {
+        if let Some(contact) = &self.contact {
+            if goal_units > self.position_units {
+                self.cube_width_m = contact.closing(self.opening_m());
+            } else if goal_units < self.position_units || self.state == GripState::Caught {
+                contact.opening();
+                self.cube_width_m = None;
+            }
+        }
         self.goal_units = Some(goal_units);
         self.state = GripState::Moving;
     }

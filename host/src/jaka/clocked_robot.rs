@@ -6,10 +6,12 @@
 //! makes it hold and leave servo mode.
 
 use core::time::Duration;
+use std::sync::Arc;
 use std::time::Instant;
 
 use serde_json::{Map, Value};
 
+use super::joints_tap::JointsTap;
 use super::protocol::{Command, Refusal};
 use super::sim_robot::SimRobot;
 
@@ -22,6 +24,8 @@ pub struct ClockedRobot {
     /// The last `servo_j` accepted, or servo mode entered.
     last_servo: Instant,
     stream_gap: Duration,
+    /// Where every look at the robot publishes its joints (none: nowhere).
+    tap: Option<Arc<JointsTap>>,
 }
 
 impl ClockedRobot {
@@ -33,6 +37,20 @@ impl ClockedRobot {
             at: now,
             last_servo: now,
             stream_gap,
+            tap: None,
+        }
+    }
+
+    /// The same robot, publishing its joints to `tap` whenever it is looked at or commanded.
+    pub fn with_tap(mut self, tap: Option<Arc<JointsTap>>) -> Self {
+        self.tap = tap;
+        self.publish();
+        self
+    }
+
+    fn publish(&self) {
+        if let Some(tap) = &self.tap {
+            tap.publish(&self.robot.joints());
         }
     }
 
@@ -53,6 +71,7 @@ impl ClockedRobot {
             self.robot.advance(now.saturating_duration_since(self.at).as_secs_f32());
         }
         self.at = now;
+        self.publish();
         &mut self.robot
     }
 
@@ -68,6 +87,7 @@ impl ClockedRobot {
         if result.is_ok() && matches!(cmd, Command::ServoJ { .. } | Command::ServoMove(true)) {
             self.last_servo = now;
         }
+        self.publish();
         result
     }
 }

@@ -33,6 +33,7 @@ use serde_json::Value;
 use twinarm_shared::{JAKA_ZU3, JointVector, RobotModel};
 
 use super::clocked_robot::ClockedRobot;
+use super::joints_tap::JointsTap;
 use super::protocol::{Command, ErrorKind, Refusal, reply_json};
 use super::sim_robot::SimRobot;
 use super::splitter::{ObjectReader, ReadError};
@@ -58,6 +59,9 @@ pub struct SimControllerConfig {
     pub status_period: Duration,
     /// In servo mode, no `servo_j` for this long is a stopped stream (a fault).
     pub stream_gap: Duration,
+    /// Where the robot's measured joints are published (none: nowhere), for
+    /// the emulated cell's world.
+    pub joints_tap: Option<Arc<JointsTap>>,
 }
 
 /// The default [`SimControllerConfig::stream_gap`]: 25 servo periods.
@@ -74,6 +78,7 @@ impl SimControllerConfig {
             start: JointVector::ZERO,
             status_period: Duration::from_millis(8),
             stream_gap: DEFAULT_STREAM_GAP,
+            joints_tap: None,
         }
     }
 }
@@ -121,7 +126,8 @@ impl SimController {
             robot: Mutex::new(ClockedRobot::new(
                 SimRobot::new(config.model, config.start),
                 config.stream_gap,
-            )),
+            )
+            .with_tap(config.joints_tap.clone())),
             status_clients: Mutex::new(Vec::new()),
             stop: AtomicBool::new(false),
             generation: AtomicU64::new(0),

@@ -60,6 +60,11 @@ impl EmulatedGripper {
         self.now().0.set_cube_width_m(width_m);
     }
 
+    /// From now on `contact` decides what lies between the fingers at every close.
+    pub fn set_contact(&self, contact: Arc<dyn crate::gripper::FingerContact>) {
+        self.now().0.set_contact(contact);
+    }
+
     /// Gap between the fingers now, metres.
     pub fn opening_m(&self) -> f32 {
         self.now().0.opening_m()

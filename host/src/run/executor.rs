@@ -18,7 +18,7 @@ use super::core_process::{CoreProcess, CoreReport};
 use super::deviation::max_deviation_rad;
 use super::error::RunError;
 use super::gripper_driver::GripperLink;
-use super::gripper_worker::{GripperLog, GripperLogEntry, GripperWorker, take_log};
+use super::gripper_worker::{GripperLog, GripperLogEntry, GripperWorker, MissedGrip, take_log};
 use super::relay::{Executed, LiveStep, Relay, RelayStats, Request, TaskExecution};
 use super::stop::StopHandle;
 use super::task_input::TaskInput;
@@ -55,6 +55,8 @@ pub struct ExecutorConfig {
     /// The fraction of the joint velocity limits the core runs plans at
     /// (`None`: the controller's default).
     pub velocity_scale: Option<f32>,
+    /// What a close on nothing does (a fault, or the plan goes on with empty fingers).
+    pub missed_grip: MissedGrip,
     /// The operator's stop (`None`: none but the faults').
     pub stop: Option<Arc<StopHandle>>,
     /// Where every core step of a running task goes, for a live view
@@ -157,7 +159,7 @@ impl Executor {
                     if let Some(e) = not_at_home(&q, &c.home) {
                         return Err(e);
                     }
-                    let gripper = GripperWorker::start(c.gripper.connect()?, log, c.open_to_m)?;
+                    let gripper = GripperWorker::start(c.gripper.connect()?, log, c.open_to_m, c.missed_grip)?;
                     let link = CoreLink::open(&c.service_prefix)?;
                     Ok(Relay {
                         link,
@@ -272,6 +274,7 @@ impl Executor {
                 duration_s: done.duration_s,
                 gripper_events: gripper_events(&take_log(&self.gripper_log), zero),
                 samples: done.samples,
+                world: None,
             }),
             Ok(Err(_)) | Err(_) => Err(self.relay_error()),
         }

@@ -20,6 +20,18 @@ use crate::gripper::{GripState, GripperStatus};
 /// Longest a finger motion may take before it is a fault.
 pub const MOTION_TIMEOUT: Duration = Duration::from_secs(2);
 
+/// What a close on nothing (the gripper reports no object) does.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum MissedGrip {
+    /// It is a fault: the relay stops the robot and the run ends there.
+    #[default]
+    Fault,
+    /// It is logged (no object held) and the plan goes on with empty
+    /// fingers (its path was certified holding the cube, so it is clear
+    /// without it); whoever runs the task judges it failed.
+    CarryOn,
+}
+
 /// A command finished: its sequence number and where the fingers stopped.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct GripperDone {
@@ -92,6 +104,7 @@ fn run_one(
     gripper: &mut dyn GripperDriver,
     command: GripperCommand,
     open_to_m: f32,
+    missed: MissedGrip,
 ) -> Result<GripperStatus, RunError> {
     let what = match command {
         GripperCommand::Open => "opening",
@@ -105,7 +118,7 @@ fn run_one(
     let status = gripper
         .wait_idle(MOTION_TIMEOUT)
         .map_err(|source| RunError::Gripper { what, source })?;
-    if command == GripperCommand::Close && !status.object_held {
+    if command == GripperCommand::Close && !status.object_held && missed == MissedGrip::Fault {
         return Err(RunError::GripperMissed {
             opening_m: status.opening_m,
             state: format!("{:?}", status.state),
@@ -124,8 +137,13 @@ impl GripperWorker {
     /// Initialises and opens `gripper` (blocking, before the servo stream
     /// starts), then serves commands on a thread. An open command opens the
     /// fingers to `open_to_m` (the gap the plans were certified with).
-    /// Every command it runs is logged in `log`.
-    pub fn start(mut gripper: Box<dyn GripperDriver>, log: GripperLog, open_to_m: f32) -> Result<Self, RunError> {
+    /// Every command it runs is logged in `log`; a close on nothing is as `missed` says.
+    pub fn start(
+        mut gripper: Box<dyn GripperDriver>,
+        log: GripperLog,
+        open_to_m: f32,
+        missed: MissedGrip,
+    ) -> Result<Self, RunError> {
         gripper.init().map_err(|source| RunError::Gripper {
             what: "initialising",
             source,
@@ -134,7 +152,7 @@ impl GripperWorker {
             what: "initialising",
             source,
         })?;
-        run_one(gripper.as_mut(), GripperCommand::Open, open_to_m)?;
+        run_one(gripper.as_mut(), GripperCommand::Open, open_to_m, missed)?;
         let (ctx, crx) = mpsc::channel::<(u16, GripperCommand, Instant)>();
         let (rtx, rrx) = mpsc::channel();
         let thread = std::thread::Builder::new()
@@ -152,7 +170,7 @@ impl GripperWorker {
                             object_held: None,
                             fault: None,
                         });
-                    let r = run_one(gripper.as_mut(), command, open_to_m);
+                    let r = run_one(gripper.as_mut(), command, open_to_m, missed);
                     // logged before the relay hears of it: a finished task's log is complete
                     log_outcome(&log, seq, &r);
                     let r = r.map(|status| GripperDone { seq, status });
@@ -240,7 +258,7 @@ mod tests {
         // open to the planner's approach gap, short of the full stroke
         let open_to_m = 0.045;
         assert!(open_to_m < PAPER_CELL.gripper.max_opening_m);
-        let w = GripperWorker::start(gripper, log.clone(), open_to_m).unwrap();
+        let w = GripperWorker::start(gripper, log.clone(), open_to_m, MissedGrip::Fault).unwrap();
         assert!(
             take_log(&log).is_empty(),
             "the opening at start is not a task's command"

@@ -109,6 +109,9 @@ pub struct TaskExecution {
     /// (for recordings; not in the JSON).
     #[serde(skip)]
     pub samples: Vec<(f64, JointVector, JointVector)>,
+    /// What the emulated cell's world saw of the task (none: no world).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub world: Option<crate::cell_world::TaskWorld>,
 }
 
 /// What the relay measured over the whole run.

@@ -616,6 +616,7 @@ impl App {
             following_error_rad: Some(following_error_bound_rad(&self.model, self.exec.period_ms)),
             open_to_m: self.geometry.approach_opening_m,
             velocity_scale: Some(self.exec.velocity_scale),
+            missed_grip: crate::run::MissedGrip::Fault,
             stop: Some(Arc::clone(&self.stop)),
             live: Some(live),
         })

@@ -1,0 +1,98 @@
+//! An experiment's tasks run in the emulated cell's world: each group's
+//! true scene (the planner's may differ: displaced cubes, `--noise`) put in
+//! the world before its first task, the cubes the protocol took away taken
+//! from the world too, and after every executed task the placement
+//! measured by the rear camera ([`CellWorld::finish_task`]). The records'
+//! placing accuracy and first-attempt success are then the measured ones.
+//!
+//! A grasp that closes on nothing: the plan goes on with empty fingers (the
+//! executor's [`super::MissedGrip::CarryOn`]: lift, transfer, open at the
+//! place, retreat, all on the certified path), the task fails with that
+//! reason (its record: not a first-attempt success, no placing error), the
+//! cube is cleared as the protocol clears every task's cube, and the run
+//! continues with the next task.
+
+use std::sync::Arc;
+
+use twinarm_shared::{CellSpec, Scene};
+
+use crate::cell_world::{CellWorld, PlaceCamera, TaskWorld};
+use crate::experiment::{ExperimentConfig, TaskRecord};
+use crate::scene_gen::{self, GenerateError, SceneMode};
+
+/// The world's side of a run.
+#[derive(Debug)]
+pub struct WorldTasks {
+    world: Arc<CellWorld>,
+    camera: PlaceCamera,
+    cell: CellSpec,
+    seed: u64,
+    scenes: SceneMode,
+    group: Option<u64>,
+    outcomes: Vec<(u64, u8, TaskWorld)>,
+}
+
+impl WorldTasks {
+    /// For the groups of `config` in `world`, measured by the shipped rear camera.
+    pub fn new(world: Arc<CellWorld>, config: &ExperimentConfig) -> Result<Self, String> {
+        let cell = *world.cell();
+        Ok(Self {
+            camera: PlaceCamera::shipped(&cell)?,
+            world,
+            cell,
+            seed: config.seed,
+            scenes: config.scenes,
+            group: None,
+            outcomes: Vec::new(),
+        })
+    }
+
+    /// Before a motion of group `group`, planned in `seen`: a new group's
+    /// true scene into the world; the cubes no longer in `seen` out of it.
+    pub fn before(&mut self, group: u64, seen: &Scene) -> Result<(), GenerateError> {
+        if self.group != Some(group) {
+            let truth = scene_gen::generate(&self.cell, self.seed.wrapping_add(group.wrapping_sub(1)), self.scenes)?;
+            self.world.reset(&truth);
+            self.group = Some(group);
+        }
+        let ids: Vec<u8> = seen.cubes.iter().map(|c| c.id).collect();
+        self.world.retain(&ids);
+        // a move home between groups grips nothing: its events are not a task's
+        drop(self.world.take_events());
+        Ok(())
+    }
+
+    /// Task `cube` of group `group` was executed: what the world saw.
+    pub fn after(&mut self, group: u64, cube: u8) -> TaskWorld {
+        let seed = group.wrapping_mul(1000).wrapping_add(u64::from(cube));
+        let outcome = self.world.finish_task(cube, &self.camera, seed);
+        self.outcomes.push((group, cube, outcome.clone()));
+        outcome
+    }
+
+    /// Every executed task's outcome.
+    pub fn outcomes(&self) -> &[(u64, u8, TaskWorld)] {
+        &self.outcomes
+    }
+
+    /// Grasps that closed on nothing.
+    pub fn missed_grasps(&self) -> usize {
+        self.outcomes.iter().filter(|(_, _, o)| !o.gripped).count()
+    }
+
+    /// `records` with the measured placements: an executed task's placing
+    /// error is the camera's and its first-attempt success the world's; a
+    /// task that was not executed placed nothing.
+    pub fn apply(&self, records: &mut [TaskRecord]) {
+        for r in records.iter_mut() {
+            let outcome = self
+                .outcomes
+                .iter()
+                .find(|(g, c, _)| (*g, *c) == (r.group, r.cube))
+                .map(|(_, _, o)| o);
+            r.placing_error_mm = outcome.and_then(|o| o.placing_error_camera_mm);
+            r.first_attempt_success =
+                !r.collided && outcome.is_some_and(|o| o.succeeded(self.cell.place_success_radius_m));
+        }
+    }
+}
