@@ -15,6 +15,7 @@ const LAYERS: [&[&str]; 8] = [
         "atomic_write",
         "bounded_read",
         "cell_file",
+        "cell_world",
         "gripper",
         "input",
         "jaka",

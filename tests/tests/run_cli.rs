@@ -15,10 +15,12 @@ fn one_group_runs_end_to_end_with_every_certified_task_done_and_no_fault() {
     let rec = dir.join("run.recording.json");
     let rec_arg = rec.to_str().unwrap();
     let (stdout, report) = run_one_group(&dir, &["--record", rec_arg]);
-    assert!(stdout.contains("| IK (CCD) | twinarm, twin |"), "{stdout}");
+    assert!(stdout.contains("| IK (CCD) | twinarm, emulated cell |"), "{stdout}");
+    assert!(stdout.contains("placing accuracy (rear camera)"), "{stdout}");
     assert!(stdout.contains("faults: 0"), "{stdout}");
     let f = &report["figures"];
     let certified = every_certified_task_ran(f);
+    assert_eq!(f["missed_grasps"].as_u64(), Some(0), "{f}");
     let dev = f["max_deviation_rad"].as_f64().unwrap();
     let bound = f["tracking_bound_rad"].as_f64().unwrap();
     assert!(dev > 0.0 && dev <= bound, "deviation {dev} rad, bound {bound} rad");
@@ -32,6 +34,14 @@ fn one_group_runs_end_to_end_with_every_certified_task_done_and_no_fault() {
         let t = tasks.iter().find(|t| t["cube"].as_u64() == Some(cube)).unwrap();
         assert_eq!(t["collided"], serde_json::Value::Bool(false), "{t}");
         assert!(t["failure"].is_null(), "{t}");
+        // gripped in the world, placed, and measured by the rear camera within a few mm
+        let w = &e["world"];
+        assert_eq!(w["gripped"], serde_json::Value::Bool(true), "{w}");
+        let err_mm = w["placing_error_camera_mm"].as_f64().unwrap();
+        assert!(err_mm < 3.0, "{w}");
+        assert!(w["placed_xy_m"].is_array() && w["failure"].is_null(), "{w}");
+        assert_eq!(t["placing_error_mm"].as_f64().unwrap() as f32, err_mm as f32, "{t}");
+        assert_eq!(t["first_attempt_success"], serde_json::Value::Bool(true), "{t}");
     }
     // the recording holds every task, and the executed ones with their samples
     let replay = Command::new(twinarm_binary().unwrap())
@@ -77,6 +87,43 @@ fn one_group_runs_end_to_end_with_every_certified_task_done_and_no_fault() {
 }
 
 #[test]
+fn a_cube_displaced_by_2_cm_is_a_missed_grasp_not_a_placement() {
+    let dir = std::env::temp_dir().join(format!("twinarm_run_cli_displaced_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    // cube 0 of group 1 (certified by the IK method) stands 2 cm off the planner's scene
+    let (stdout, report) = run_one_group(&dir, &["--displace-cube", "0:0.02,0"]);
+    assert!(stdout.contains("grasps that closed on nothing: 1"), "{stdout}");
+    let f = &report["figures"];
+    every_certified_task_ran(f);
+    assert_eq!(f["missed_grasps"].as_u64(), Some(1), "{f}");
+    let executions = report["executions"].as_array().unwrap();
+    let missed = executions.iter().find(|e| e["cube"].as_u64() == Some(0)).unwrap();
+    let w = &missed["world"];
+    assert_eq!(w["gripped"], serde_json::Value::Bool(false), "{w}");
+    assert!(w["placed_xy_m"].is_null() && w["placing_error_camera_mm"].is_null(), "{w}");
+    assert!(w["failure"].as_str().unwrap().contains("closed on nothing"), "{w}");
+    // the gripper reported no object: the close logged so, and the run went on
+    let close = missed["gripper_events"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|e| e["command"] == "close")
+        .unwrap();
+    assert_eq!(close["object_held"], serde_json::Value::Bool(false), "{close}");
+    let tasks = report["tasks"].as_array().unwrap();
+    let t = tasks.iter().find(|t| t["cube"].as_u64() == Some(0)).unwrap();
+    assert_eq!(t["first_attempt_success"], serde_json::Value::Bool(false), "{t}");
+    assert!(t["placing_error_mm"].is_null(), "{t}");
+    // the other executed tasks placed their cubes
+    assert!(executions.len() >= 2, "{executions:?}");
+    for e in executions.iter().filter(|e| e["cube"].as_u64() != Some(0)) {
+        assert_eq!(e["world"]["gripped"], serde_json::Value::Bool(true), "{e}");
+        assert!(e["world"]["placing_error_camera_mm"].as_f64().unwrap() < 3.0, "{e}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
 fn one_group_runs_on_the_emulated_arm_and_gripper_in_process() {
     let dir = std::env::temp_dir().join(format!("twinarm_run_cli_emulated_{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -110,6 +157,12 @@ fn a_robot_that_is_not_sim_or_tcp_and_a_missing_core_binary_are_bad_input() {
     let r = run_twinarm(&["run", "--robot", "tcp://nowhere"]).unwrap();
     assert_eq!(r.code, Some(2), "{r:?}");
     assert!(r.stderr.contains("not a HOST:PORT"), "{}", r.stderr);
+    let r = run_twinarm(&["run", "--displace-cube", "0:0.02"]).unwrap();
+    assert_eq!(r.code, Some(2), "{r:?}");
+    assert!(r.stderr.contains("--displace-cube") && r.stderr.contains("ID:DX_M,DY_M"), "{}", r.stderr);
+    let r = run_twinarm(&["run", "--robot", "emulated", "--displace-cube", "0:0.02,0"]).unwrap();
+    assert_eq!(r.code, Some(2), "{r:?}");
+    assert!(r.stderr.contains("--robot sim"), "{}", r.stderr);
 }
 
 /// `twinarm run ARGS --method ik --groups 1 --json DIR/run.json` in `dir`,

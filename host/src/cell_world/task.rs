@@ -57,7 +57,7 @@ impl CellWorld {
         let camera_xy_m = released.and_then(|_| camera.measure(&self.scene(), id, seed));
         let failure = if !gripped {
             Some(match contact {
-                Some((c, kind)) => format!("the grasp closed on nothing ({} {c})", kind.describe()),
+                Some((c, kind)) => format!("the grasp closed on nothing (cube {c}: {})", kind.describe()),
                 None => "the grasp closed on nothing (no cube between the fingers)".to_string(),
             })
         } else if released.is_none() {
