@@ -1,9 +1,11 @@
 //! `cargo xtask hil`: hardware-in-the-loop simulation with every part in
 //! its own process. Builds `twinarm` and `twinarm-rt` (release), starts
-//! `twinarm sim-controller` (at the home pose) and `twinarm sim-gripper
-//! --pty`, then `twinarm run --robot tcp://... --gripper /dev/pts/N`, which
-//! spawns `twinarm-rt`; runs the standard groups end to end and prints
-//! tasks done, the executed-vs-planned deviation, loop jitter, the IPC round
+//! `twinarm sim-cell` (the controller emulator at the home pose and the
+//! gripper emulator on a pty, sharing one world), then `twinarm run --robot
+//! tcp://... --gripper /dev/pts/N --world tcp://...`, which spawns
+//! `twinarm-rt`; runs the standard groups end to end and prints tasks done,
+//! the placing accuracy the rear camera measured in the world, missed
+//! grasps, the executed-vs-planned deviation, loop jitter, the IPC round
 //! trip (`twinarm bench ipc`) and faults. Fails on any fault or a deviation
 //! beyond the emulator's tracking bound.
 
@@ -17,10 +19,6 @@ use serde_json::Value;
 use crate::cargo;
 use crate::step::Timings;
 
-/// The home pose every run starts from (`planner::HOME`), radians.
-const HOME: &str = "1.5707964,1.5707964,-1.5707964,1.5707964,1.5707964,0";
-/// Width of the cube between the gripper's fingers, metres (cell: 3 cm).
-const CUBE_WIDTH_M: &str = "0.03";
 
 /// An emulator process, killed when dropped.
 struct Emulator {
@@ -101,28 +99,24 @@ pub(crate) fn run(root: &Path, groups: u32, method: &str) -> Result<()> {
     let dir: PathBuf = root.join("target").join("release");
     let twinarm = dir.join("twinarm");
     let rt = dir.join("twinarm-rt");
-    let controller = Emulator::start(
-        "twinarm sim-controller",
+    // the cell starts at the home pose (`planner::HOME`)
+    let cell = Emulator::start(
+        "twinarm sim-cell",
         &twinarm,
-        &["sim-controller", "--port", "0", "--status-port", "0", "--start", HOME],
+        &["sim-cell", "--port", "0", "--status-port", "0", "--world-port", "0"],
     )?;
-    let gripper = Emulator::start(
-        "twinarm sim-gripper",
-        &twinarm,
-        &["sim-gripper", "--pty", "--cube-width-m", CUBE_WIDTH_M],
-    )?;
-    let command_addr = controller.field("command_addr")?;
-    let status_addr = controller.field("status_addr")?;
+    let command_addr = cell.field("command_addr")?;
+    let status_addr = cell.field("status_addr")?;
     let status_port = status_addr
         .rsplit(':')
         .next()
         .context("status_addr has no port")?
         .to_owned();
-    let pty = gripper.field("port")?;
+    let pty = cell.field("gripper_port")?;
+    let world = format!("tcp://{}", cell.field("world_addr")?);
     println!(
-        "xtask: controller emulator pid {} on {command_addr} (status {status_addr}), gripper emulator pid {} on {pty}",
-        controller.child.id(),
-        gripper.child.id()
+        "xtask: emulated cell pid {}: controller on {command_addr} (status {status_addr}), gripper on {pty}, world on {world}",
+        cell.child.id(),
     );
     let out = root.join("target").join("hil");
     std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
@@ -138,6 +132,8 @@ pub(crate) fn run(root: &Path, groups: u32, method: &str) -> Result<()> {
         &status_port,
         "--gripper",
         &pty,
+        "--world",
+        &world,
         "--method",
         method,
         "--groups",
@@ -146,8 +142,7 @@ pub(crate) fn run(root: &Path, groups: u32, method: &str) -> Result<()> {
     ]);
     run.arg(&rt).arg("--json").arg(&json);
     let run_result = t.run("twinarm run (spawns twinarm-rt)", &mut run);
-    drop(controller);
-    drop(gripper);
+    drop(cell);
     let mut ipc = Command::new(&twinarm);
     ipc.current_dir(root).args(["bench", "ipc", "--rt-bin"]).arg(&rt);
     ipc.stdout(Stdio::piped());
@@ -170,6 +165,14 @@ pub(crate) fn run(root: &Path, groups: u32, method: &str) -> Result<()> {
         show(num(&f, "executed")),
         show(num(&f, "certified")),
         show(num(&f, "tasks"))
+    );
+    let summary = report.as_ref().and_then(|r| r.get("summary")).cloned().unwrap_or(Value::Null);
+    println!(
+        "  placing accuracy (rear camera, in the world) mean / max: {} / {} mm; first-attempt success {} %; grasps that closed on nothing: {}",
+        num(&summary, "placing_mean_mm").map_or_else(|| "-".into(), |v| format!("{v:.2}")),
+        num(&summary, "placing_max_mm").map_or_else(|| "-".into(), |v| format!("{v:.2}")),
+        show(num(&summary, "first_attempt_success_pct")),
+        show(num(&f, "missed_grasps"))
     );
     let dev = num(&f, "max_deviation_rad");
     let bound = num(&f, "tracking_bound_rad");

@@ -18,7 +18,7 @@
 //! fingers: they close fully.
 
 use nalgebra::{Matrix3, Vector3};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use twinarm_rt_core::Iso;
 use twinarm_shared::GripperSpec;
 
@@ -46,7 +46,7 @@ pub enum GraspOutcome {
 }
 
 /// How the fingers touch a cube they do not hold.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ContactKind {
     /// A finger stands on the cube's footprint (it came down on it).

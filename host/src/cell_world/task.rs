@@ -2,14 +2,15 @@
 //! where it came to rest, and where the rear camera measures it. Once
 //! measured, the cube is cleared from the cell (the paper's protocol).
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::camera::PlaceCamera;
 use super::grasp::ContactKind;
 use super::world::{CellWorld, WorldEvent};
 
 /// What the world saw of one task.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct TaskWorld {
     /// The fingers closed on the task's cube.
     pub gripped: bool,

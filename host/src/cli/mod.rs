@@ -51,7 +51,7 @@ use render::RenderArgs;
 use replay::ReplayArgs;
 use run::RunArgs;
 use scene::SceneCommand;
-use sim::{SimControllerArgs, SimGripperArgs};
+use sim::{SimCellArgs, SimControllerArgs, SimGripperArgs};
 use train::TrainArgs;
 use ui::UiArgs;
 
@@ -102,6 +102,8 @@ enum Command {
     SimController(SimControllerArgs),
     /// Gripper emulator (Modbus RTU) on a pseudo-terminal pair; serves until ended
     SimGripper(SimGripperArgs),
+    /// The emulated cell: the controller and gripper emulators sharing one world (cubes gripped only between the fingers, placements measured by the rear camera), and the world's port for `twinarm run --world`; serves until ended
+    SimCell(SimCellArgs),
     /// Diagnostics of the controller and gripper links (no motion)
     #[command(subcommand)]
     Diag(DiagCommand),
@@ -223,6 +225,7 @@ fn execute(cli: &Cli) -> Result<Output, CmdError> {
         Command::Train(args) => train::run(args),
         Command::SimController(args) => sim::controller(args, &model),
         Command::SimGripper(args) => sim::gripper(args),
+        Command::SimCell(args) => sim::cell(args, &model),
         Command::Diag(cmd) => diag::run(cmd, &model),
         Command::Perceive(args) => perceive::run(args),
         // run_with writes its PNG bytes before it gets here

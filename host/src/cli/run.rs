@@ -68,6 +68,9 @@ pub(crate) struct RunArgs {
     /// In the emulated cell's world, cube ID stands DX_M, DY_M (and DYAW_DEG) off the planner's scene, in every group (repeatable; needs --robot sim and --gripper sim or emulated)
     #[arg(long, value_name = "ID:DX_M,DY_M[,DYAW_DEG]")]
     displace_cube: Vec<String>,
+    /// The emulated cell's world served by `twinarm sim-cell` (its world_addr), for a --robot tcp:// run on it
+    #[arg(long, value_name = "tcp://HOST:PORT")]
+    world: Option<String>,
     /// Errors: realistic gives the planner the perceived scene and the world its grasp slip and release error (host/src/experiment/noise.rs)
     #[arg(long, value_enum, default_value_t = super::experiment::NoiseChoice::None)]
     noise: super::experiment::NoiseChoice,
@@ -155,6 +158,16 @@ fn sim_cell(
         eprintln!("twinarm: {note}");
     }
     Ok(Some((sim, gripper.is_some())))
+}
+
+/// The world a `twinarm sim-cell` serves at `tcp://HOST:PORT`.
+fn remote_world(text: &str, cell: &CellSpec) -> Result<WorldTasks, CmdError> {
+    let addr = text
+        .strip_prefix("tcp://")
+        .and_then(|a| a.to_socket_addrs().ok())
+        .and_then(|mut a| a.next())
+        .ok_or_else(|| InputError::new("--world", format!("{text:?}: give tcp://HOST:PORT (sim-cell's world_addr)")))?;
+    WorldTasks::remote(addr, cell).map_err(|e| InputError::new("--world", e).into())
 }
 
 fn planner(args: &RunArgs, model: &RobotModel, cell: &CellSpec) -> Result<Box<dyn PlanMethod>, CmdError> {
@@ -283,8 +296,12 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
         Some((c, true)) => (c.gripper_link(), None),
         _ => super::gripper_arg::gripper_link(&args.gripper, &cell)?,
     };
-    let mut world = match &sim_cell {
-        Some((c, true)) => Some(WorldTasks::new(Arc::clone(c.world()), &config).map_err(CmdError::Link)?),
+    let mut world = match (&sim_cell, &args.world) {
+        (Some((c, true)), None) => Some(WorldTasks::new(Arc::clone(c.world()), &config).map_err(CmdError::Link)?),
+        (None, Some(addr)) => Some(remote_world(addr, &cell)?),
+        (Some(_), Some(_)) => {
+            return Err(InputError::new("--world", "is for a --robot tcp:// run; --robot sim has its own world").into());
+        }
         _ => None,
     };
     let gripper_name = gripper.name();
@@ -351,10 +368,17 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
             if let Some(w) = world.as_mut()
                 && let Err(e) = w.before(group, scene)
             {
+                stopped.push(NotExecuted {
+                    group,
+                    cube: planned.plan.cube_id,
+                    reason: "faulted",
+                    detail: Some(e.clone()),
+                });
                 fault = Some(RunError::NotExecutable {
                     cube: planned.plan.cube_id,
-                    problem: format!("the world's scene: {e}"),
+                    problem: e,
                 });
+                return ControlFlow::Continue(());
             }
             let start = planned.plan.start;
             let away = arm.rad.iter().zip(start.rad.iter()).any(|(a, b)| (a - b).abs() > 1e-4);
@@ -380,7 +404,16 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
                 .and_then(|t| executor.execute(t));
             match r {
                 Ok(mut done) => {
-                    done.world = world.as_mut().map(|w| w.after(group, planned.plan.cube_id));
+                    match world.as_mut().map(|w| w.after(group, planned.plan.cube_id)) {
+                        Some(Ok(w)) => done.world = Some(w),
+                        Some(Err(e)) => {
+                            fault = Some(RunError::NotExecutable {
+                                cube: planned.plan.cube_id,
+                                problem: e,
+                            });
+                        }
+                        None => {}
+                    }
                     executed_tasks.push((group, planned.plan.cube_id));
                     let mut e = executions.borrow_mut();
                     e.push(done);

@@ -1,6 +1,7 @@
-//! `twinarm sim-controller` and `twinarm sim-gripper`: the emulators as
-//! processes. Each prints one JSON line saying where it serves, then serves
-//! until the process is ended.
+//! `twinarm sim-controller`, `twinarm sim-gripper` and `twinarm sim-cell`:
+//! the emulators as processes (`sim-cell`: both, sharing one world, with
+//! the world's port). Each prints one JSON line saying where it serves, then
+//! serves until the process is ended.
 
 use core::time::Duration;
 use std::io::Write;
@@ -58,6 +59,35 @@ struct GripperReady<'a> {
     baud: u32,
     max_opening_m: f32,
     cube_width_m: Option<f32>,
+}
+
+/// Arguments of `twinarm sim-cell`.
+#[derive(Debug, clap::Args)]
+pub(crate) struct SimCellArgs {
+    /// Controller command port on 127.0.0.1 (0: any free port, printed)
+    #[arg(long, default_value_t = crate::jaka::protocol::COMMAND_PORT)]
+    port: u16,
+    /// Controller status stream port on 127.0.0.1 (0: any free port, printed)
+    #[arg(long, default_value_t = crate::jaka::protocol::STATUS_PORT)]
+    status_port: u16,
+    /// The world's port on 127.0.0.1 for `twinarm run --world` (0: any free port, printed)
+    #[arg(long, default_value_t = 0)]
+    world_port: u16,
+    /// Cube ID of every standard group stands DX_M, DY_M (and DYAW_DEG) off the planner's scene (repeatable)
+    #[arg(long, value_name = "ID:DX_M,DY_M[,DYAW_DEG]")]
+    displace_cube: Vec<String>,
+    /// The world's grasp slip and release error: none or realistic (host/src/experiment/noise.rs)
+    #[arg(long, value_enum, default_value_t = super::experiment::NoiseChoice::None)]
+    noise: super::experiment::NoiseChoice,
+}
+
+#[derive(Debug, Serialize)]
+struct CellReady<'a> {
+    command_addr: String,
+    status_addr: String,
+    gripper_port: &'a str,
+    world_addr: String,
+    displaced_cubes: usize,
 }
 
 fn print_ready(value: &impl Serialize) -> Result<(), CmdError> {
@@ -152,6 +182,56 @@ pub(crate) fn gripper(args: &SimGripperArgs) -> Result<Output, CmdError> {
         baud: CTEK_MAP.baud,
         max_opening_m,
         cube_width_m: cube,
+    })?;
+    serve_forever()
+}
+
+/// Runs `twinarm sim-cell`: returns only on error.
+pub(crate) fn cell(args: &SimCellArgs, model: &RobotModel) -> Result<Output, CmdError> {
+    let displacements = args
+        .displace_cube
+        .iter()
+        .map(|d| crate::cell_world::Displacement::parse(d).map_err(|e| InputError::new("--displace-cube", e)))
+        .collect::<Result<Vec<_>, _>>()?;
+    let cell = PAPER_CELL;
+    // the standard groups, as `twinarm run` plans them
+    let experiment = crate::experiment::ExperimentConfig {
+        method: crate::experiment::MethodName::Ik,
+        groups: 1,
+        seed: 1,
+        scenes: crate::scene_gen::SceneMode::Paper,
+        noise: args.noise.model(),
+    };
+    let config = crate::run::SimCellConfig {
+        model: *model,
+        cell,
+        start: crate::planner::HOME,
+        ports: [args.port, args.status_port],
+        gripper: crate::run::CellGripper::Pty,
+        displacements,
+        noise: experiment.noise.map(|n| crate::cell_world::WorldNoise {
+            grasp_slip_sigma_m: n.grasp_offset_sigma_m,
+            release_sigma_m: n.repeatability_sigma_m,
+            seed: experiment.seed,
+        }),
+    };
+    let sim = crate::run::SimCell::spawn(&config).map_err(|e| InputError::new("--port", e))?;
+    let tasks = crate::run::WorldTasks::new(std::sync::Arc::clone(sim.world()), &experiment).map_err(CmdError::Link)?;
+    let server = crate::run::WorldServer::spawn(tasks, args.world_port).map_err(|e| {
+        InputError::new(
+            "--world-port",
+            format!("cannot listen on 127.0.0.1:{}: {e}", args.world_port),
+        )
+    })?;
+    for note in sim.notes() {
+        eprintln!("twinarm: {note}");
+    }
+    print_ready(&CellReady {
+        command_addr: sim.controller().command_addr().to_string(),
+        status_addr: sim.controller().status_addr().to_string(),
+        gripper_port: sim.gripper_path().unwrap_or_default(),
+        world_addr: server.addr().to_string(),
+        displaced_cubes: config.displacements.len(),
     })?;
     serve_forever()
 }

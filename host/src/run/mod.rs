@@ -34,6 +34,7 @@ pub mod sim_cell;
 pub mod stop;
 pub mod task_input;
 pub mod thread_priority;
+pub mod world_link;
 pub mod world_tasks;
 
 pub use arm_driver::{ArmDriver, ArmLink};
@@ -49,4 +50,5 @@ pub use relay::{LiveStep, RelayStats, TaskExecution};
 pub use sim_cell::{CellGripper, SimCell, SimCellConfig};
 pub use stop::StopHandle;
 pub use task_input::TaskInput;
+pub use world_link::{WorldClient, WorldServer};
 pub use world_tasks::WorldTasks;

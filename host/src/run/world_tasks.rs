@@ -12,23 +12,36 @@
 //! cube is cleared as the protocol clears every task's cube, and the run
 //! continues with the next task.
 
+use core::net::SocketAddr;
 use std::sync::Arc;
 
 use twinarm_shared::{CellSpec, Scene};
 
+use super::world_link::WorldClient;
 use crate::cell_world::{CellWorld, PlaceCamera, TaskWorld};
 use crate::experiment::{ExperimentConfig, TaskRecord};
 use crate::scene_gen::{self, GenerateError, SceneMode};
 
+/// Where the world is.
+#[derive(Debug)]
+enum Access {
+    /// In this process.
+    Local {
+        world: Arc<CellWorld>,
+        camera: Box<PlaceCamera>,
+        seed: u64,
+        scenes: SceneMode,
+        group: Option<u64>,
+    },
+    /// Served by another process (`twinarm sim-cell`).
+    Remote(WorldClient),
+}
+
 /// The world's side of a run.
 #[derive(Debug)]
 pub struct WorldTasks {
-    world: Arc<CellWorld>,
-    camera: PlaceCamera,
+    access: Access,
     cell: CellSpec,
-    seed: u64,
-    scenes: SceneMode,
-    group: Option<u64>,
     outcomes: Vec<(u64, u8, TaskWorld)>,
 }
 
@@ -37,37 +50,72 @@ impl WorldTasks {
     pub fn new(world: Arc<CellWorld>, config: &ExperimentConfig) -> Result<Self, String> {
         let cell = *world.cell();
         Ok(Self {
-            camera: PlaceCamera::shipped(&cell)?,
-            world,
+            access: Access::Local {
+                camera: Box::new(PlaceCamera::shipped(&cell)?),
+                world,
+                seed: config.seed,
+                scenes: config.scenes,
+                group: None,
+            },
             cell,
-            seed: config.seed,
-            scenes: config.scenes,
-            group: None,
+            outcomes: Vec::new(),
+        })
+    }
+
+    /// For the world a `twinarm sim-cell` serves at `addr` (its groups the
+    /// standard ones), in `cell`.
+    pub fn remote(addr: SocketAddr, cell: &CellSpec) -> Result<Self, String> {
+        Ok(Self {
+            access: Access::Remote(WorldClient::connect(addr)?),
+            cell: *cell,
             outcomes: Vec::new(),
         })
     }
 
     /// Before a motion of group `group`, planned in `seen`: a new group's
     /// true scene into the world; the cubes no longer in `seen` out of it.
-    pub fn before(&mut self, group: u64, seen: &Scene) -> Result<(), GenerateError> {
-        if self.group != Some(group) {
-            let truth = scene_gen::generate(&self.cell, self.seed.wrapping_add(group.wrapping_sub(1)), self.scenes)?;
-            self.world.reset(&truth);
-            self.group = Some(group);
-        }
+    pub fn before(&mut self, group: u64, seen: &Scene) -> Result<(), String> {
         let ids: Vec<u8> = seen.cubes.iter().map(|c| c.id).collect();
-        self.world.retain(&ids);
-        // a move home between groups grips nothing: its events are not a task's
-        drop(self.world.take_events());
-        Ok(())
+        self.before_ids(group, &ids)
+    }
+
+    /// [`Self::before`] with the ids of the cubes the planner's scene still holds.
+    pub fn before_ids(&mut self, group: u64, ids: &[u8]) -> Result<(), String> {
+        let cell = self.cell;
+        match &mut self.access {
+            Access::Local {
+                world,
+                seed,
+                scenes,
+                group: current,
+                ..
+            } => {
+                if *current != Some(group) {
+                    let truth = scene_gen::generate(&cell, seed.wrapping_add(group.wrapping_sub(1)), *scenes)
+                        .map_err(|e: GenerateError| e.to_string())?;
+                    world.reset(&truth);
+                    *current = Some(group);
+                }
+                world.retain(ids);
+                // a move home between groups grips nothing: its events are not a task's
+                drop(world.take_events());
+                Ok(())
+            }
+            Access::Remote(client) => client.before(group, ids),
+        }
     }
 
     /// Task `cube` of group `group` was executed: what the world saw.
-    pub fn after(&mut self, group: u64, cube: u8) -> TaskWorld {
-        let seed = group.wrapping_mul(1000).wrapping_add(u64::from(cube));
-        let outcome = self.world.finish_task(cube, &self.camera, seed);
+    pub fn after(&mut self, group: u64, cube: u8) -> Result<TaskWorld, String> {
+        let outcome = match &mut self.access {
+            Access::Local { world, camera, .. } => {
+                let seed = group.wrapping_mul(1000).wrapping_add(u64::from(cube));
+                world.finish_task(cube, camera, seed)
+            }
+            Access::Remote(client) => client.after(group, cube)?,
+        };
         self.outcomes.push((group, cube, outcome.clone()));
-        outcome
+        Ok(outcome)
     }
 
     /// Every executed task's outcome.
