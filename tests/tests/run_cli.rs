@@ -100,7 +100,10 @@ fn a_cube_displaced_by_2_cm_is_a_missed_grasp_not_a_placement() {
     let missed = executions.iter().find(|e| e["cube"].as_u64() == Some(0)).unwrap();
     let w = &missed["world"];
     assert_eq!(w["gripped"], serde_json::Value::Bool(false), "{w}");
-    assert!(w["placed_xy_m"].is_null() && w["placing_error_camera_mm"].is_null(), "{w}");
+    assert!(
+        w["placed_xy_m"].is_null() && w["placing_error_camera_mm"].is_null(),
+        "{w}"
+    );
     assert!(w["failure"].as_str().unwrap().contains("closed on nothing"), "{w}");
     // the gripper reported no object: the close logged so, and the run went on
     let close = missed["gripper_events"]
@@ -159,7 +162,11 @@ fn a_robot_that_is_not_sim_or_tcp_and_a_missing_core_binary_are_bad_input() {
     assert!(r.stderr.contains("not a HOST:PORT"), "{}", r.stderr);
     let r = run_twinarm(&["run", "--displace-cube", "0:0.02"]).unwrap();
     assert_eq!(r.code, Some(2), "{r:?}");
-    assert!(r.stderr.contains("--displace-cube") && r.stderr.contains("ID:DX_M,DY_M"), "{}", r.stderr);
+    assert!(
+        r.stderr.contains("--displace-cube") && r.stderr.contains("ID:DX_M,DY_M"),
+        "{}",
+        r.stderr
+    );
     let r = run_twinarm(&["run", "--robot", "emulated", "--displace-cube", "0:0.02,0"]).unwrap();
     assert_eq!(r.code, Some(2), "{r:?}");
     assert!(r.stderr.contains("--robot sim"), "{}", r.stderr);

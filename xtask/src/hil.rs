@@ -19,7 +19,6 @@ use serde_json::Value;
 use crate::cargo;
 use crate::step::Timings;
 
-
 /// An emulator process, killed when dropped.
 struct Emulator {
     name: &'static str,
@@ -166,7 +165,11 @@ pub(crate) fn run(root: &Path, groups: u32, method: &str) -> Result<()> {
         show(num(&f, "certified")),
         show(num(&f, "tasks"))
     );
-    let summary = report.as_ref().and_then(|r| r.get("summary")).cloned().unwrap_or(Value::Null);
+    let summary = report
+        .as_ref()
+        .and_then(|r| r.get("summary"))
+        .cloned()
+        .unwrap_or(Value::Null);
     println!(
         "  placing accuracy (rear camera, in the world) mean / max: {} / {} mm; first-attempt success {} %; grasps that closed on nothing: {}",
         num(&summary, "placing_mean_mm").map_or_else(|| "-".into(), |v| format!("{v:.2}")),

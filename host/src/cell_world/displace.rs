@@ -22,7 +22,9 @@ impl Displacement {
     /// Parses `ID:DX_M,DY_M[,DYAW_DEG]`.
     pub fn parse(text: &str) -> Result<Self, String> {
         let form = "give ID:DX_M,DY_M[,DYAW_DEG] (metres, degrees), e.g. 0:0.02,0";
-        let (id, rest) = text.split_once(':').ok_or_else(|| format!("{text:?}: no ':'; {form}"))?;
+        let (id, rest) = text
+            .split_once(':')
+            .ok_or_else(|| format!("{text:?}: no ':'; {form}"))?;
         let cube: u8 = id
             .trim()
             .parse()
@@ -77,7 +79,16 @@ mod tests {
         assert_eq!((d.cube, d.dxy_m, d.dyaw_rad), (3, [0.02, -0.01], 0.0));
         let d = Displacement::parse("0:0,0,90").unwrap();
         assert!((d.dyaw_rad - core::f32::consts::FRAC_PI_2).abs() < 1e-6);
-        for bad in ["3", "x:0,0", "3:0.02", "3:0,0,0,0", "3:nan,0", "3:1,0", "3:0,0,200", "300:0,0"] {
+        for bad in [
+            "3",
+            "x:0,0",
+            "3:0.02",
+            "3:0,0,0,0",
+            "3:nan,0",
+            "3:1,0",
+            "3:0,0,200",
+            "300:0,0",
+        ] {
             let e = Displacement::parse(bad).unwrap_err();
             assert!(e.contains("ID:DX_M,DY_M"), "{bad}: {e}");
         }

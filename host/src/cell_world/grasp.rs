@@ -178,9 +178,18 @@ mod tests {
     #[test]
     fn a_cube_between_the_fingers_is_gripped_centred_at_its_width() {
         let open = PAPER_CELL.approach_opening_m();
-        for (dx, dy, yaw) in [(0.0, 0.0, 0.0), (0.006, 0.0, 0.0), (-0.004, 0.005, 0.03), (0.0, -0.009, -0.05), (0.0, 0.0, 0.7)] {
+        for (dx, dy, yaw) in [
+            (0.0, 0.0, 0.0),
+            (0.006, 0.0, 0.0),
+            (-0.004, 0.005, 0.03),
+            (0.0, -0.009, -0.05),
+            (0.0, 0.0, 0.7),
+        ] {
             let GraspOutcome::Gripped { tcp_to_cube, width_m } = outcome([dx, 0.4 + dy], yaw, open) else {
-                panic!("({dx}, {dy}, {yaw}) not gripped: {:?}", outcome([dx, 0.4 + dy], yaw, open));
+                panic!(
+                    "({dx}, {dy}, {yaw}) not gripped: {:?}",
+                    outcome([dx, 0.4 + dy], yaw, open)
+                );
             };
             assert!((width_m - 0.03).abs() < 1e-6);
             // centred along the closing axis, still off along the pads by as much as it was

@@ -36,20 +36,15 @@ impl Footprint {
 /// True when the two footprints overlap (with some area: the separating-axis test).
 fn overlap(a: &Footprint, b: &Footprint) -> bool {
     let d = b.center - a.center;
-    a.axes().iter().chain(b.axes().iter()).all(|axis| {
-        d.dot(axis).abs() < a.radius_along(axis) + b.radius_along(axis) - 1e-6
-    })
+    a.axes()
+        .iter()
+        .chain(b.axes().iter())
+        .all(|axis| d.dot(axis).abs() < a.radius_along(axis) + b.radius_along(axis) - 1e-6)
 }
 
 /// Where a cube held at world pose `held` comes to rest when let go:
 /// `others` the cubes that stand in the cell, `obstacles` the scene's.
-pub fn drop_vertically(
-    id: u8,
-    held: &Iso,
-    cell: &CellSpec,
-    others: &[CubeBody],
-    obstacles: &[Obstacle],
-) -> CubeBody {
+pub fn drop_vertically(id: u8, held: &Iso, cell: &CellSpec, others: &[CubeBody], obstacles: &[Obstacle]) -> CubeBody {
     let size = cell.cube_size_m;
     // upright at the yaw of its edge that lies most level
     let x = held.r.column(0);

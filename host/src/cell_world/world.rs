@@ -323,7 +323,10 @@ mod tests {
         assert!(world.cube(4).is_none());
         let (id, pose) = world.held().unwrap();
         assert_eq!(id, 4);
-        assert!((pose.t - (tcp.t - nalgebra::Vector3::new(0.0, 0.0, 0.005))).norm() < 1e-4, "{pose:?}");
+        assert!(
+            (pose.t - (tcp.t - nalgebra::Vector3::new(0.0, 0.0, 0.005))).norm() < 1e-4,
+            "{pose:?}"
+        );
         // the arm turns joint 1: the cube goes with the TCP
         let mut q = HOME;
         q.rad[0] -= 0.3;

@@ -166,7 +166,12 @@ fn remote_world(text: &str, cell: &CellSpec) -> Result<WorldTasks, CmdError> {
         .strip_prefix("tcp://")
         .and_then(|a| a.to_socket_addrs().ok())
         .and_then(|mut a| a.next())
-        .ok_or_else(|| InputError::new("--world", format!("{text:?}: give tcp://HOST:PORT (sim-cell's world_addr)")))?;
+        .ok_or_else(|| {
+            InputError::new(
+                "--world",
+                format!("{text:?}: give tcp://HOST:PORT (sim-cell's world_addr)"),
+            )
+        })?;
     WorldTasks::remote(addr, cell).map_err(|e| InputError::new("--world", e).into())
 }
 
@@ -300,7 +305,9 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
         (Some((c, true)), None) => Some(WorldTasks::new(Arc::clone(c.world()), &config).map_err(CmdError::Link)?),
         (None, Some(addr)) => Some(remote_world(addr, &cell)?),
         (Some(_), Some(_)) => {
-            return Err(InputError::new("--world", "is for a --robot tcp:// run; --robot sim has its own world").into());
+            return Err(
+                InputError::new("--world", "is for a --robot tcp:// run; --robot sim has its own world").into(),
+            );
         }
         _ => None,
     };
@@ -318,7 +325,11 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
         open_to_m: TaskGeometry::for_cell(&cell).approach_opening_m,
         velocity_scale: None,
         // in the world a close on nothing fails its task, and the run goes on
-        missed_grip: if world.is_some() { MissedGrip::CarryOn } else { MissedGrip::Fault },
+        missed_grip: if world.is_some() {
+            MissedGrip::CarryOn
+        } else {
+            MissedGrip::Fault
+        },
         stop: None,
         live: None,
     };
@@ -523,7 +534,11 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
         text.push('\n');
         write_atomic(path, text.as_bytes()).map_err(|e| CmdError::Output(format!("{}: {e}", path.display())))?;
     }
-    let placing = if world.is_some() { Placing::RearCamera } else { Placing::Planned };
+    let placing = if world.is_some() {
+        Placing::RearCamera
+    } else {
+        Placing::Planned
+    };
     let mut out = experiment::table_with(core::slice::from_ref(&summary), placing);
     out.push_str(&describe(&figures));
     if let Some(e) = &fault {

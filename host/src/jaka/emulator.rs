@@ -123,11 +123,10 @@ impl SimController {
         let command_addr = commands.local_addr()?;
         let status_addr = status.local_addr()?;
         let shared = Arc::new(Shared {
-            robot: Mutex::new(ClockedRobot::new(
-                SimRobot::new(config.model, config.start),
-                config.stream_gap,
-            )
-            .with_tap(config.joints_tap.clone())),
+            robot: Mutex::new(
+                ClockedRobot::new(SimRobot::new(config.model, config.start), config.stream_gap)
+                    .with_tap(config.joints_tap.clone()),
+            ),
             status_clients: Mutex::new(Vec::new()),
             stop: AtomicBool::new(false),
             generation: AtomicU64::new(0),

@@ -45,7 +45,7 @@ impl JointsTap {
         let mut spins = 0_u32;
         loop {
             let before = self.seq.load(Ordering::Acquire);
-            if before % 2 == 0 {
+            if before.is_multiple_of(2) {
                 let mut rad = [0.0_f32; JOINT_COUNT];
                 for (out, slot) in rad.iter_mut().zip(self.rad.iter()) {
                     *out = f64::from_bits(slot.load(Ordering::Relaxed)) as f32;
@@ -56,7 +56,7 @@ impl JointsTap {
                 }
             }
             spins = spins.wrapping_add(1);
-            if spins % 64 == 0 {
+            if spins.is_multiple_of(64) {
                 std::thread::yield_now();
             } else {
                 core::hint::spin_loop();

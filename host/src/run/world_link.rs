@@ -84,14 +84,16 @@ impl WorldServer {
         let addr = listener.local_addr()?;
         let stop = Arc::new(AtomicBool::new(false));
         let s = Arc::clone(&stop);
-        let thread = std::thread::Builder::new().name("sim-cell-world".into()).spawn(move || {
-            while !s.load(Ordering::SeqCst) {
-                match listener.accept() {
-                    Ok((stream, _)) => serve(stream, &mut tasks, &s),
-                    Err(_) => std::thread::sleep(Duration::from_millis(5)),
+        let thread = std::thread::Builder::new()
+            .name("sim-cell-world".into())
+            .spawn(move || {
+                while !s.load(Ordering::SeqCst) {
+                    match listener.accept() {
+                        Ok((stream, _)) => serve(stream, &mut tasks, &s),
+                        Err(_) => std::thread::sleep(Duration::from_millis(5)),
+                    }
                 }
-            }
-        })?;
+            })?;
         Ok(Self {
             addr,
             stop,
@@ -173,24 +175,35 @@ impl WorldClient {
         let line = read_line(&mut self.reader)
             .map_err(|e| fail(e.to_string()))?
             .ok_or_else(|| fail("closed the connection".into()))?;
-        let reply: Value = serde_json::from_str(line.trim()).map_err(|e| fail(format!("an answer that is not JSON: {e}")))?;
+        let reply: Value =
+            serde_json::from_str(line.trim()).map_err(|e| fail(format!("an answer that is not JSON: {e}")))?;
         if reply["ok"] == true {
             Ok(reply)
         } else {
-            Err(fail(reply["error"].as_str().unwrap_or("refused without a reason").to_string()))
+            Err(fail(
+                reply["error"]
+                    .as_str()
+                    .unwrap_or("refused without a reason")
+                    .to_string(),
+            ))
         }
     }
 
     /// See [`WorldTasks::before_ids`].
     pub fn before(&mut self, group: u64, ids: &[u8]) -> Result<(), String> {
-        self.ask(&json!({ "op": "before", "group": group, "ids": ids })).map(drop)
+        self.ask(&json!({ "op": "before", "group": group, "ids": ids }))
+            .map(drop)
     }
 
     /// See [`WorldTasks::after`].
     pub fn after(&mut self, group: u64, cube: u8) -> Result<TaskWorld, String> {
         let reply = self.ask(&json!({ "op": "after", "group": group, "cube": cube }))?;
-        serde_json::from_value(reply["world"].clone())
-            .map_err(|e| format!("the emulated cell's world at {}: a task's world that does not parse: {e}", self.addr))
+        serde_json::from_value(reply["world"].clone()).map_err(|e| {
+            format!(
+                "the emulated cell's world at {}: a task's world that does not parse: {e}",
+                self.addr
+            )
+        })
     }
 }
 
@@ -208,9 +221,8 @@ mod tests {
     use crate::scene_gen::SceneMode;
 
     fn server() -> (WorldServer, Arc<CellWorld>) {
-        let world = Arc::new(
-            CellWorld::new(&JAKA_ZU3, &PAPER_CELL, Arc::new(JointsTap::new(HOME)), Vec::new(), None).unwrap(),
-        );
+        let world =
+            Arc::new(CellWorld::new(&JAKA_ZU3, &PAPER_CELL, Arc::new(JointsTap::new(HOME)), Vec::new(), None).unwrap());
         let config = ExperimentConfig {
             method: MethodName::Ik,
             groups: 1,
@@ -245,11 +257,17 @@ mod tests {
         let mut reader = BufReader::new(raw.try_clone().unwrap());
         raw.write_all(b"{\"op\":\"fly\"}\n").unwrap();
         let line = read_line(&mut reader).unwrap().unwrap();
-        assert!(line.contains("\"ok\":false") && line.contains("not a world request"), "{line}");
+        assert!(
+            line.contains("\"ok\":false") && line.contains("not a world request"),
+            "{line}"
+        );
         raw.write_all(&vec![b'x'; MAX_LINE + 10]).unwrap();
         raw.write_all(b"\n").unwrap();
         let line = read_line(&mut reader).unwrap().unwrap();
         assert!(line.contains("bytes"), "{line}");
-        assert!(read_line(&mut reader).unwrap().is_none(), "closed after an over-long line");
+        assert!(
+            read_line(&mut reader).unwrap().is_none(),
+            "closed after an over-long line"
+        );
     }
 }
