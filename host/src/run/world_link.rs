@@ -25,8 +25,9 @@ use crate::cell_world::TaskWorld;
 
 /// Longest line either side reads, bytes.
 pub const MAX_LINE: usize = 64 * 1024;
-/// How long the client waits for an answer (a camera measurement included).
-const ANSWER_TIMEOUT: Duration = Duration::from_secs(60);
+/// How long the client waits for an answer (a camera measurement included:
+/// the image's rendering and reading take seconds in a debug build on a busy machine).
+const ANSWER_TIMEOUT: Duration = Duration::from_secs(300);
 
 #[derive(Debug, Deserialize)]
 #[serde(tag = "op", rename_all = "snake_case", deny_unknown_fields)]
@@ -173,7 +174,12 @@ impl WorldClient {
         text.push('\n');
         self.out.write_all(text.as_bytes()).map_err(|e| fail(e.to_string()))?;
         let line = read_line(&mut self.reader)
-            .map_err(|e| fail(e.to_string()))?
+            .map_err(|e| match e.kind() {
+                io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut => {
+                    fail(format!("no answer within {} s", ANSWER_TIMEOUT.as_secs()))
+                }
+                _ => fail(e.to_string()),
+            })?
             .ok_or_else(|| fail("closed the connection".into()))?;
         let reply: Value =
             serde_json::from_str(line.trim()).map_err(|e| fail(format!("an answer that is not JSON: {e}")))?;
