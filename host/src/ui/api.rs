@@ -5,7 +5,8 @@
 //! "request": T, ...}` or `{"id": N, "type": "error", "request": T,
 //! "error": "..."}`. A request that is refused changes nothing. The server
 //! also pushes, without an id: `{"type": "info", ...}` once on connect (robot
-//! model, cell, cameras, robot link), `{"type": "state", ...}` (joints,
+//! model, cell, cameras, robot link, `fig9`: each method's table name and
+//! the paper's physical figures), `{"type": "state", ...}` (joints,
 //! controller, gripper, faults: every 4th servo step while executing, every
 //! 200 ms otherwise), `{"type": "scene", ...}` when the scene changes and
 //! `{"type": "execution_done", ...}` when a motion ends.

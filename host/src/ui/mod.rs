@@ -5,10 +5,12 @@
 //! JAKA emulator in-process by default) through the one executor,
 //! [`crate::run::Executor`]: `twinarm-rt` at the servo period and the
 //! gripper link (its emulator by default); replay recordings, run the
-//! experiment, read the state.
+//! experiment, read the state. The page draws each link from its convex
+//! hull ([`hulls`], `GET /api/robot/hulls`).
 
 pub mod access;
 pub mod api;
+pub mod hulls;
 pub mod page;
 pub mod server;
 pub mod session;

@@ -1,5 +1,7 @@
 //! The HTTP side of `twinarm ui`: the page (embedded in the
-//! binary, or the files of a directory), the page's token on `/token` and the WebSocket API on `/ws` (axum on tokio).
+//! binary, or the files of a directory), the page's token on `/token`, the
+//! robot's link hulls on `/api/robot/hulls` ([`super::hulls`]) and the
+//! WebSocket API on `/ws` (axum on tokio).
 //!
 //! Each connection has a reader and a writer task. The reader answers
 //! `stop` at once; every other request runs on the blocking pool and its
@@ -13,6 +15,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use axum::Router;
+use axum::body::Bytes;
 use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
 use axum::extract::{Query, State};
 use axum::http::{HeaderMap, StatusCode, header};
@@ -26,6 +29,7 @@ use tower_http::services::ServeDir;
 
 use super::access;
 use super::api;
+use super::hulls;
 use super::session::App;
 
 /// What the routes share.
@@ -34,6 +38,8 @@ struct Shared {
     app: Arc<App>,
     token: Arc<str>,
     bound: SocketAddr,
+    /// The body of `/api/robot/hulls`, made once (or why it cannot be).
+    hulls: Arc<Result<Bytes, String>>,
 }
 
 /// Serves until the process ends: the page from `web_dir`, or the embedded
@@ -52,10 +58,12 @@ pub async fn serve(
         app: Arc::clone(&app),
         token: token.into(),
         bound,
+        hulls: Arc::new(hulls::shipped_body().map(Bytes::from).map_err(|e| e.to_string())),
     };
     let router = Router::new()
         .route("/ws", get(upgrade))
-        .route("/token", get(token_route));
+        .route("/token", get(token_route))
+        .route("/api/robot/hulls", get(hulls_route));
     let router = match web_dir {
         Some(dir) => router.fallback_service(ServeDir::new(dir).append_index_html_on_directories(true)),
         None => router.fallback(super::page::serve),
@@ -101,6 +109,22 @@ async fn token_route(State(s): State<Shared>, headers: HeaderMap) -> Response {
         json!({"token": &*s.token}).to_string(),
     )
         .into_response()
+}
+
+/// The link hulls (the embedded asset in the page's form), for pages
+/// served from this server's own host name.
+async fn hulls_route(State(s): State<Shared>, headers: HeaderMap) -> Response {
+    let host = header_str(&headers, header::HOST).unwrap_or("");
+    if !access::host_allowed(host, &s.bound) {
+        return refuse(StatusCode::FORBIDDEN, &format!("Host {host:?} is not this server's"));
+    }
+    match &*s.hulls {
+        Ok(body) => ([(header::CONTENT_TYPE, "application/json")], body.clone()).into_response(),
+        Err(e) => refuse(
+            StatusCode::INTERNAL_SERVER_ERROR,
+            &format!("the robot's link hulls: {e}"),
+        ),
+    }
 }
 
 #[derive(Debug, Deserialize)]

@@ -163,6 +163,7 @@ impl App {
                 "rl": rl.as_ref().err(),
             },
             "approach_opening_m": geometry.approach_opening_m,
+            "fig9": fig9_methods(),
             "period_s": f64::from(exec.period_ms) * 1e-3,
             "data_dir": data_dir.root(),
         });
@@ -872,6 +873,29 @@ impl App {
             .strip_prefix(self.data_dir.root())
             .map_or_else(|_| path.clone(), Path::to_path_buf))
     }
+}
+
+/// Each method's name in the tables and the paper's physical figures (Fig. 9;
+/// `null` for the ablation), for the page's chart beside the results.
+fn fig9_methods() -> Value {
+    let methods = [
+        MethodName::Ik,
+        MethodName::IkGrasps,
+        MethodName::Adaptive,
+        MethodName::Rl,
+    ];
+    let mut out = serde_json::Map::new();
+    for m in methods {
+        let paper = experiment::paper_figures(m).map(|(ca, fa, acc)| {
+            json!({"collision_avoidance_pct": ca, "first_attempt_success_pct": fa, "placing_mean_mm": acc})
+        });
+        let key = serde_json::to_value(m)
+            .ok()
+            .and_then(|v| v.as_str().map(str::to_string))
+            .unwrap_or_else(|| format!("{m:?}"));
+        out.insert(key, json!({"name": experiment::summary::name(m), "paper": paper}));
+    }
+    Value::Object(out)
 }
 
 fn check_group(group: u64) -> Result<(), String> {
