@@ -2,6 +2,7 @@
 import { CellView } from './scene3d.js';
 import { forward, tcpPosition } from './kinematics.js';
 import { ExecutionPlots } from './plots.js';
+import { drawFig9, tableHtml } from './results.js';
 
 const $ = (id) => document.getElementById(id);
 const view = new CellView($('view'));
@@ -139,6 +140,26 @@ $('link-reconnect').onclick = async () => {
 };
 connect();
 for (const b of document.querySelectorAll('#view-presets button')) b.onclick = () => view.preset(b.dataset.view);
+$('show-boxes').checked = false;
+$('show-boxes').onchange = () => view.showBoxes($('show-boxes').checked);
+
+// ---- the robot as it looks: each link's convex hull, from the server once ----
+const hulls = fetch('/api/robot/hulls').then(async (r) => {
+  if (!r.ok) throw new Error(`/api/robot/hulls answered ${r.status}: ${(await r.text()).trim()}`);
+  const h = await r.json();
+  if (!h || !Array.isArray(h.links) || h.links.length !== 7) throw new Error('/api/robot/hulls: not the 7 links Link_0 .. Link_6');
+  return h;
+});
+hulls.then((h) => {
+  state.hullsSource = h.source;
+  view.setHulls(h);
+  view.buildGhost();
+}, (e) => {
+  // the links as the twin checks them, so the arm is still seen
+  showError(`the robot's link hulls: ${e.message || e}; the links are drawn as their collision boxes`);
+  $('show-boxes').checked = true;
+  view.showBoxes(true);
+});
 
 // ---- pushes ----------------------------------------------------------------
 function onPush(m) {
@@ -148,7 +169,7 @@ function onPush(m) {
       $('link').textContent = `robot: ${m.link}; gripper: ${m.gripper}`;
       $('link').className = '';
       view.setCell(m.cell, m.cameras);
-      view.setRobot(m.robot, m.cell);
+      view.setRobot(m.robot, m.cell); // with the hulls once they are here (setHulls)
       view.buildGhost();
       for (const [k, why] of Object.entries(m.methods)) {
         const o = [...$('method').options].find((x) => x.value === k);
@@ -548,20 +569,14 @@ $('exp-run').onclick = async () => {
   $('experiment').textContent = 'running…';
   $('experiment').dataset.tasks = ''; // the table shown is this run's, not an earlier one's
   const r = await request('experiment', { method: $('exp-method').value, groups: Number($('exp-groups').value) });
-  if (r.type === 'reply') { showExperiment(r); markErrorsOld(); } else $('experiment').textContent = `not run: ${r.error}`;
+  if (r.type === 'reply') { showExperiment(r, true); markErrorsOld(); } else $('experiment').textContent = `not run: ${r.error}`;
 };
 
-function showExperiment(e) {
+// the summary lines in the side panel; the table and the Fig. 9 bars over the
+// view (`open`: shown at once, else behind "show the results")
+function showExperiment(e, open = false) {
   const all = Array.isArray(e.summary) ? e.summary : (e.summary ? [e.summary] : []);
   let html = '';
-  if (e.table) {
-    const lines = e.table.trim().split('\n').filter((l) => l.startsWith('|') && !/^\|[-| ]+\|$/.test(l));
-    html += '<table class="md">' + lines.map((l, i) => {
-      const cells = l.split('|').slice(1, -1).map((c) => c.trim());
-      const tag = i === 0 ? 'th' : 'td';
-      return `<tr>${cells.map((c) => `<${tag}>${c}</${tag}>`).join('')}</tr>`;
-    }).join('') + '</table>';
-  }
   for (const s of all) html += `<div>${s.method}: ${s.tasks} tasks, collision avoidance ${fmt(s.collision_avoidance_pct, 0)} %, first-attempt success ${fmt(s.first_attempt_success_pct, 0)} %</div>`;
   if (e.recording) {
     // the run's recording, ready to replay
@@ -571,7 +586,16 @@ function showExperiment(e) {
   $('experiment').innerHTML = html;
   $('experiment').dataset.tasks = all.length ? all[0].tasks : '';
   $('experiment').dataset.recording = e.recording || '';
+  $('results-table').innerHTML = e.table ? tableHtml(e.table) : '';
+  $('results-what').textContent = e.groups != null ? `${e.method}, ${e.groups} group${e.groups === 1 ? '' : 's'}` : (e.table ? '' : 'the recording\'s summary');
+  const methods = (state.info && state.info.fig9) || {};
+  state.resultBars = all.length ? drawFig9($('results-chart'), all, methods) : 0;
+  $('results-chart').hidden = !all.length;
+  $('results-show').hidden = !all.length && !e.table;
+  if (open) $('results').hidden = false;
 }
+$('results-hide').onclick = () => { $('results').hidden = true; };
+$('results-show').onclick = () => { $('results').hidden = false; };
 
 // ---- what the tests read -----------------------------------------------------
 window.twinarm = {
@@ -592,6 +616,9 @@ window.twinarm = {
   socketOpens: () => state.socket.opens,
   dropSocket: () => state.socket.ws && state.socket.ws.close(),
   view: (name) => view.preset(name),
+  robotMeshes: () => view.robotMeshes(),
+  hullsSource: () => state.hullsSource || null,
+  resultBars: () => state.resultBars || 0,
   webgl: view.webgl,
   sendRaw,
   request,

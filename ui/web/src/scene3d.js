@@ -1,8 +1,12 @@
 // The cell in 3D: table, areas, cubes, obstacles, place target, cameras'
-// view cones, the robot (link collision boxes and gripper, posed from joints),
-// planned paths and collision marks. World frame: z up, metres.
+// view cones, the robot (each link drawn from the convex hull of its real
+// mesh, the twin's collision boxes as wireframes on request, the gripper;
+// posed from joints), planned paths and collision marks. World frame: z up,
+// metres.
 import * as THREE from 'three';
 import { OrbitControls } from 'three/examples/jsm/controls/OrbitControls.js';
+import { ConvexGeometry } from 'three/addons/geometries/ConvexGeometry.js';
+import { mergeVertices, toCreasedNormals } from 'three/addons/utils/BufferGeometryUtils.js';
 import { forward } from './kinematics.js';
 
 const COLORS = { ik: 0x1f6fd1, policy: 0xf08c00, ikbad: 0x999999, hit: 0xee0000 };
@@ -45,6 +49,8 @@ export class CellView {
     this.scene.add(this.cellGroup, this.objects, this.robot, this.paths);
     this.linkGroups = [];
     this.fingers = [];
+    this.hulls = null; // the links' hull points (from /api/robot/hulls)
+    this.boxesShown = false;
     this.counts = { cubes: 0, obstacles: 0, ikSegments: 0, policySegments: 0, ikBad: 0, ikBadDashes: 0, collisions: 0, labels: 0, placed: 0 };
     this.renders = 0;
     this.ghost = null;
@@ -95,14 +101,21 @@ export class CellView {
     this.dirty = true;
   }
 
-  // a translucent copy of the robot that previews a planned motion
+  // a translucent copy of the robot that previews a planned motion (the
+  // links and the gripper; not the collision boxes)
   buildGhost() {
     if (this.ghost) this.scene.remove(this.ghost);
     this.ghost = this.robot.clone(true);
-    const mat = new THREE.MeshStandardMaterial({ color: 0x33aaff, transparent: true, opacity: 0.35, depthWrite: false });
+    const boxes = [];
+    this.ghost.traverse((o) => { if (o.userData.collisionBox !== undefined) boxes.push(o); });
+    for (const b of boxes) b.removeFromParent();
+    // pushed back a little: where it stands on the arm (the base), the arm is drawn
+    const mat = new THREE.MeshStandardMaterial({ color: 0x33aaff, transparent: true, opacity: 0.35, depthWrite: false,
+      polygonOffset: true, polygonOffsetFactor: 1, polygonOffsetUnits: 4 });
     this.ghost.traverse((o) => { if (o.isMesh) o.material = mat; });
     this.ghost.visible = false;
     this.scene.add(this.ghost);
+    if (this.ghostJoints) this.ghostPose(this.ghostJoints);
     this.dirty = true;
   }
 
@@ -115,13 +128,7 @@ export class CellView {
       this.ghostJoints = null;
       return;
     }
-    const fk = forward(this.model, q);
-    fk.links.forEach((m, i) => {
-      const g = this.ghost.children[i];
-      if (!g) return;
-      g.matrix.copy(m);
-      g.matrixWorldNeedsUpdate = true;
-    });
+    this.placeLinks(this.ghost.children, q);
     this.ghost.visible = true;
     this.ghostJoints = q.slice();
   }
@@ -234,14 +241,17 @@ export class CellView {
       this.robot.add(g);
       this.linkGroups.push(g);
     }
-    const mat = new THREE.MeshStandardMaterial({ color: 0xe8e8e8, transparent: true, opacity: 0.9 });
-    // each link's collision box (it contains the link's real mesh), in its link frame
+    // each link's collision box (it contains the link's real mesh), in its
+    // link frame, as the twin checks it (before its link margin): a wireframe
+    const boxMat = new THREE.LineBasicMaterial({ color: 0xff5a00 });
     model.link_boxes.forEach((b, link) => {
       const size = [0, 1, 2].map((i) => b.max_m[i] - b.min_m[i]);
       if (size.some((v) => v <= 0)) return;
-      const mesh = new THREE.Mesh(new THREE.BoxGeometry(...size), mat);
-      mesh.position.set(...[0, 1, 2].map((i) => (b.max_m[i] + b.min_m[i]) / 2));
-      this.linkGroups[link].add(mesh);
+      const box = new THREE.LineSegments(new THREE.EdgesGeometry(new THREE.BoxGeometry(...size)), boxMat);
+      box.position.set(...[0, 1, 2].map((i) => (b.max_m[i] + b.min_m[i]) / 2));
+      box.userData.collisionBox = link;
+      box.visible = this.boxesShown;
+      this.linkGroups[link].add(box);
     });
     const gs = cell.gripper;
     const gmat = new THREE.MeshStandardMaterial({ color: 0x404448 });
@@ -254,6 +264,87 @@ export class CellView {
       return f;
     });
     this.setOpening(gs.max_opening_m);
+    if (this.hulls) this.addHulls();
+    // the new links stand where the arm stands
+    if (this.joints) this.placeLinks(this.linkGroups, this.joints);
+  }
+
+  // hulls: the body of /api/robot/hulls ({ links: [{ name, points_m: [x, y, z, ...] }] },
+  // Link_0 .. Link_6 in their link frames)
+  setHulls(hulls) {
+    this.hulls = hulls;
+    if (this.model) this.addHulls();
+  }
+
+  addHulls() {
+    this.dirty = true;
+    for (const g of this.linkGroups) {
+      for (const o of g.children.filter((c) => c.userData.hull !== undefined)) g.remove(o);
+    }
+    const mat = new THREE.MeshStandardMaterial({ color: 0xeceeef, roughness: 0.45, metalness: 0.05 });
+    this.hulls.links.forEach((l, link) => {
+      const g = this.linkGroups[link];
+      if (!g) return;
+      const pts = [];
+      for (let i = 0; i + 2 < l.points_m.length; i += 3) pts.push(new THREE.Vector3(l.points_m[i], l.points_m[i + 1], l.points_m[i + 2]));
+      // smooth across the hull's small facets, sharp at its edges (a
+      // cylinder's rim); indexed, so each corner is shaded once (software
+      // WebGL is costly on a shared CPU)
+      const geom = mergeVertices(toCreasedNormals(new ConvexGeometry(pts), Math.PI / 5));
+      const mesh = new THREE.Mesh(geom, mat);
+      mesh.userData.hull = link;
+      g.add(mesh);
+    });
+  }
+
+  // the collision boxes' wireframes on or off
+  showBoxes(on) {
+    this.boxesShown = !!on;
+    for (const g of this.linkGroups) {
+      for (const o of g.children) if (o.userData.collisionBox !== undefined) o.visible = this.boxesShown;
+    }
+    this.dirty = true;
+  }
+
+  // what the tests read: per link, its hull meshes and their distinct
+  // vertices (link frame), its boxes; how far the groups stand from the
+  // forward kinematics of the joints shown
+  robotMeshes() {
+    const links = this.linkGroups.map((g, link) => {
+      const hulls = g.children.filter((c) => c.userData.hull !== undefined);
+      const boxes = g.children.filter((c) => c.userData.collisionBox !== undefined);
+      const seen = new Map();
+      let triangles = 0;
+      for (const h of hulls) {
+        const p = h.geometry.attributes.position;
+        triangles += (h.geometry.index ? h.geometry.index.count : p.count) / 3;
+        for (let i = 0; i < p.count; i++) {
+          const v = [p.getX(i), p.getY(i), p.getZ(i)];
+          seen.set(v.map((x) => x.toFixed(5)).join(','), v);
+        }
+      }
+      return {
+        link,
+        hullMeshes: hulls.length,
+        triangles,
+        vertices: [...seen.values()],
+        boxes: boxes.length,
+        boxesVisible: boxes.filter((b) => b.visible).length,
+      };
+    });
+    let poseError = null;
+    if (this.model && this.joints) {
+      const fk = forward(this.model, this.joints).links;
+      poseError = Math.max(...this.linkGroups.map((g, i) => Math.max(...g.matrix.elements.map((e, k) => Math.abs(e - fk[i].elements[k])))));
+    }
+    const ghost = { hullMeshes: 0, boxes: 0 };
+    if (this.ghost) {
+      this.ghost.traverse((o) => {
+        if (o.userData.hull !== undefined) ghost.hullMeshes++;
+        if (o.userData.collisionBox !== undefined) ghost.boxes++;
+      });
+    }
+    return { links, poseError, ghost };
   }
 
   setOpening(opening) {
@@ -287,12 +378,18 @@ export class CellView {
     // an idle state with the same joints changes nothing: no redraw
     if (this.joints && this.joints.length === q.length && this.joints.every((a, i) => a === q[i])) return;
     this.dirty = true;
-    const fk = forward(this.model, q);
-    fk.links.forEach((m, i) => {
-      this.linkGroups[i].matrix.copy(m);
-      this.linkGroups[i].matrixWorldNeedsUpdate = true;
-    });
+    this.placeLinks(this.linkGroups, q);
     this.joints = q.slice();
+  }
+
+  // puts link groups 0 .. 6 at their frames for joints `q`
+  placeLinks(groups, q) {
+    forward(this.model, q).links.forEach((m, i) => {
+      const g = groups[i];
+      if (!g) return;
+      g.matrix.copy(m);
+      g.matrixWorldNeedsUpdate = true;
+    });
   }
 
   // task: a recorded task (trajectory with segment and made_by per point).
