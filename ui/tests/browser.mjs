@@ -12,28 +12,37 @@
 // replay-then-plan acts on the live scene; a dropped emulator connection is
 // shown with its time and recovered by reconnect; the ghost preview, cube
 // labels, camera presets, plots, the placed cube, dashed IK path, grey old
-// errors, "done" progress and no idle redraws. Screenshots go to
-// target/ui-test/ (ui-plan.png: the repaired plan with the ghost arm;
-// ui-top.png: the top view; ui-replay.png: a replay with its banner;
-// ui-link.png: the link error; ui.png: the page at the end).
+// errors, "done" progress and no idle redraws. The robot is drawn from the
+// convex hulls of its links (/api/robot/hulls: the shipped file's points;
+// one closed hull mesh per link, its vertices the file's, posed by the
+// forward kinematics), the collision boxes toggle on and off, and the
+// experiment's results fit their panel. Screenshots go to target/ui-test/
+// (ui-plan.png: the repaired plan with the ghost arm; ui-top.png: the top
+// view; ui-boxes.png: the collision boxes; page.png: the README's picture;
+// ui-replay.png: a replay with its banner; ui-link.png: the link error;
+// ui-results.png: the experiment's results; ui.png: the page at the end).
 //
-// Usage: node ui/tests/browser.mjs [path/to/twinarm]   (default target/debug/twinarm)
+// Usage: node ui/tests/browser.mjs [path/to/twinarm] [--docs]   (default target/debug/twinarm)
+// --docs: the README's picture is written to docs/page.png as well.
 // Environment: CHROMIUM (default /usr/bin/chromium).
 import { spawn, spawnSync } from 'node:child_process';
-import { mkdirSync, mkdtempSync, rmSync, rmdirSync, existsSync } from 'node:fs';
+import { copyFileSync, mkdirSync, mkdtempSync, readFileSync, rmSync, rmdirSync, existsSync } from 'node:fs';
 import { tmpdir } from 'node:os';
 import { writeFileSync } from 'node:fs';
 import http from 'node:http';
 import { join, resolve, dirname } from 'node:path';
 import { fileURLToPath } from 'node:url';
 import { createRequire } from 'node:module';
+import { DOCS_PICTURE, pagePicture } from './screenshot.mjs';
 
 const here = dirname(fileURLToPath(import.meta.url));
 const root = resolve(here, '../..');
 const require = createRequire(join(root, 'ui/web/package.json'));
 const { chromium } = require('playwright-core');
 
-const bin = resolve(process.argv[2] || join(root, 'target/debug/twinarm'));
+const argv = process.argv.slice(2);
+const refreshDocs = argv.includes('--docs');
+const bin = resolve(argv.find((a) => !a.startsWith('--')) || join(root, 'target/debug/twinarm'));
 const chromiumPath = process.env.CHROMIUM || '/usr/bin/chromium';
 const out = join(root, 'target/ui-test');
 mkdirSync(out, { recursive: true });
@@ -168,6 +177,55 @@ try {
     assert(cubes.join(',') === '0,1,2,6', `cube picker offers ${cubes}`);
   });
 
+  await check('the robot is drawn from its link hulls: one closed hull per link, its vertices the file\'s, posed by the kinematics', async () => {
+    const file = JSON.parse(readFileSync(join(root, 'assets/robot/zu3_link_hulls.json'), 'utf8'));
+    const u = new URL(server.ready.url);
+    const served = await (await fetch(new URL('/api/robot/hulls', u))).json();
+    assert(served.source === file.source, `the served source: ${served.source}`);
+    assert(served.links.length === 7, `${served.links.length} links served`);
+    served.links.forEach((l, k) => {
+      const pts = file.links[`Link_${k}`].hull_m;
+      assert(l.name === `Link_${k}` && l.points_m.length === pts.length * 3, `link ${k} served as ${l.name} with ${l.points_m.length / 3} points (the file: ${pts.length})`);
+      assert(pts.every((p, i) => p.every((c, j) => c === l.points_m[i * 3 + j])), `Link_${k}: the served points are not the file's`);
+    });
+    const foreign = await new Promise((res) => http.get({ host: u.hostname, port: u.port, path: '/api/robot/hulls', headers: { Host: `evil.example:${u.port}` } }, (r) => { r.resume(); res(r.statusCode); }));
+    assert(foreign === 403, `/api/robot/hulls for a foreign Host answered ${foreign}`);
+    const m = await until(page, 'the hull meshes', () => {
+      const r = window.twinarm.robotMeshes();
+      return r.links.length === 7 && r.links.every((l) => l.hullMeshes === 1) && r.poseError !== null ? r : null;
+    }, null, 60000);
+    const key = (p) => p.map((c) => Math.fround(c).toFixed(5)).join(',');
+    for (const l of m.links) {
+      const pts = file.links[`Link_${l.link}`].hull_m;
+      const known = new Set(pts.map(key));
+      const foreignVertices = l.vertices.filter((v) => !known.has(key(v)));
+      assert(foreignVertices.length === 0, `Link_${l.link}: ${foreignVertices.length} mesh vertices are not hull points of the file, e.g. ${foreignVertices[0]}`);
+      // points on a facet's plane are no corners: most are
+      assert(l.vertices.length >= 0.9 * pts.length && l.vertices.length <= pts.length, `Link_${l.link}: ${l.vertices.length} mesh vertices for ${pts.length} hull points`);
+      // a closed triangulated convex surface: F = 2 V - 4 (Euler)
+      assert(l.triangles === 2 * l.vertices.length - 4, `Link_${l.link}: ${l.triangles} triangles on ${l.vertices.length} vertices is not a closed hull`);
+      assert(l.boxes === 1 && l.boxesVisible === 0, `Link_${l.link}: ${l.boxes} collision boxes, ${l.boxesVisible} shown by default`);
+    }
+    assert(m.poseError < 1e-9, `the link meshes stand ${m.poseError} from the forward kinematics' frames`);
+    assert(m.ghost.hullMeshes === 7 && m.ghost.boxes === 0, `the ghost arm: ${JSON.stringify(m.ghost)}`);
+    console.log(`     link hulls: ${m.links.map((l) => `Link_${l.link} ${l.vertices.length} vertices / ${l.triangles} triangles`).join(', ')}`);
+  });
+
+  await check('the collision boxes toggle: off by default, wireframes on every link when checked, off again', async () => {
+    assert(!(await page.isChecked('#show-boxes')), 'the collision boxes are checked by default');
+    const r0 = await page.evaluate(() => window.twinarm.renders());
+    await page.click('#show-boxes');
+    const on = await page.evaluate(() => window.twinarm.robotMeshes().links.map((l) => l.boxesVisible));
+    assert(on.every((n) => n === 1), `boxes shown per link: ${on}`);
+    await until(page, 'a redraw', (n) => window.twinarm.renders() > n, r0, 10000);
+    await page.screenshot({ path: join(out, 'ui-boxes.png') });
+    const g = await page.evaluate(() => window.twinarm.robotMeshes().ghost);
+    assert(g.boxes === 0, `the ghost arm has ${g.boxes} collision boxes`);
+    await page.click('#show-boxes');
+    const off = await page.evaluate(() => window.twinarm.robotMeshes().links.map((l) => l.boxesVisible));
+    assert(off.every((n) => n === 0), `boxes shown per link after unchecking: ${off}`);
+  });
+
   await check('access: a foreign Origin, no token or a wrong Host is refused; the page\'s own upgrade passes', async () => {
     const u = new URL(server.ready.url);
     const token = await page.evaluate(async () => (await (await fetch('/token')).json()).token);
@@ -286,6 +344,13 @@ try {
     await until(page, 'group 22', () => /group 22/.test(document.getElementById('scene-label').textContent));
     const n = await page.evaluate(() => document.getElementById('scene-label').dataset.cubes);
     assert(n === '7', `group 22 shows ${n} cubes`);
+  });
+
+  await check(`the README's picture: a repaired adaptive plan with the ghost arm (target/ui-test/page.png${refreshDocs ? ', docs/page.png' : ''})`, async () => {
+    const shot = join(out, 'page.png');
+    const shown = await pagePicture(page, shot);
+    if (refreshDocs) copyFileSync(shot, DOCS_PICTURE);
+    console.log(`     picture: ${shown.text}${refreshDocs ? `; written to ${DOCS_PICTURE}` : ''}`);
   });
 
   await check('an adaptive plan is drawn: IK part, repaired part, the IK collision marked; certified', async () => {
@@ -539,10 +604,28 @@ try {
     await page.fill('#exp-groups', '1');
     await page.click('#exp-run');
     await until(page, 'the table', () => document.getElementById('experiment').dataset.tasks === '7');
-    const rows = await page.$$eval('#experiment table tr', (r) => r.length);
-    assert(rows >= 2, `the table has ${rows} rows`);
-    const fit = await page.evaluate(() => ({ panel: document.getElementById('panel').scrollWidth, width: document.getElementById('panel').clientWidth }));
-    assert(fit.panel <= fit.width + 1, `the table overflows its panel: ${JSON.stringify(fit)}`);
+    const rows = await page.$$eval('#results-table table tr', (r) => r.length);
+    assert(rows === 3, `the table has ${rows} rows (a header, the paper's and ours)`);
+    const fit = await page.evaluate(() => {
+      const box = document.getElementById('results-table');
+      const table = box.querySelector('table');
+      const panel = document.getElementById('panel');
+      const view = document.getElementById('view').getBoundingClientRect();
+      const shown = document.getElementById('results').getBoundingClientRect();
+      return { shown: !document.getElementById('results').hidden, table: table.scrollWidth, box: box.clientWidth, cols: table.rows[0].cells.length,
+        panel: panel.scrollWidth, panelWidth: panel.clientWidth, inView: shown.left >= view.left && shown.right <= view.right + 1, bars: window.twinarm.resultBars() };
+    });
+    assert(fit.shown && fit.inView, `the results are not shown over the view: ${JSON.stringify(fit)}`);
+    assert(fit.cols === 8 && fit.table <= fit.box, `the table (${fit.cols} columns) is cut: ${JSON.stringify(fit)}`);
+    assert(fit.panel <= fit.panelWidth + 1, `the side panel overflows: ${JSON.stringify(fit)}`);
+    // Fig. 9: the paper's and ours for each of the three figures
+    assert(fit.bars === 6, `${fit.bars} bars in the Fig. 9 chart`);
+    await page.screenshot({ path: join(out, 'ui-results.png') });
+    await page.click('#results-hide');
+    assert(await page.evaluate(() => document.getElementById('results').hidden), 'hide left the results shown');
+    await page.click('#results-show');
+    assert(!(await page.evaluate(() => document.getElementById('results').hidden)), 'show the results did not show them');
+    await page.click('#results-hide');
     // it left a recording (in recordings/ of the server's directory), offered for replay
     const rec = await page.evaluate(() => document.getElementById('experiment').dataset.recording);
     assert(/^recordings\/experiment-g1-1-seed1-ik-\d+(-\d+)?\.json$/.test(rec), `the experiment's recording: "${rec}"`);
