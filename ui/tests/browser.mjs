@@ -194,7 +194,7 @@ try {
       const r = window.twinarm.robotMeshes();
       return r.links.length === 7 && r.links.every((l) => l.hullMeshes === 1) && r.poseError !== null ? r : null;
     }, null, 60000);
-    const key = (p) => p.map((c) => Math.fround(c).toFixed(5)).join(',');
+    const key = (p) => p.map((c) => Math.fround(c)).join(','); // the mesh's coordinates are float32
     for (const l of m.links) {
       const pts = file.links[`Link_${l.link}`].hull_m;
       const known = new Set(pts.map(key));

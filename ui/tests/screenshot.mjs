@@ -31,6 +31,8 @@ async function until(page, what, f, arg, limitMs) {
 // Puts the page in the picture's state and writes the screenshot to `out`;
 // returns what the picture shows (the plan's text and what is drawn).
 export async function pagePicture(page, out) {
+  // the error list of what ran before (the tests' bad requests) is not the picture's
+  await page.click('#errors-clear');
   await page.selectOption('#scene-source', 'group');
   await page.fill('#scene-arg', '22');
   await page.click('#scene-load');

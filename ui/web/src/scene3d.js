@@ -56,14 +56,23 @@ export class CellView {
     this.ghost = null;
     window.addEventListener('resize', () => this.resize());
     this.resize();
-    // draws only when something changed (software WebGL is costly on a shared CPU)
+    // draws only when something changed (software WebGL is costly on a
+    // shared CPU), and after a draw waits as long as it took (the time to
+    // the next frame), so a slow draw leaves the page half its time
     this.dirty = true;
     this.frames = 0;
-    const loop = () => {
+    let drawnAt = null;
+    let nextDrawAt = 0;
+    const loop = (now) => {
       this.frames++;
-      if (this.dirty) {
+      if (drawnAt !== null) {
+        nextDrawAt = drawnAt + 2 * (now - drawnAt);
+        drawnAt = null;
+      }
+      if (this.dirty && now >= nextDrawAt) {
         this.dirty = false;
         this.render();
+        drawnAt = now;
       }
       requestAnimationFrame(loop);
     };
@@ -290,7 +299,8 @@ export class CellView {
       // smooth across the hull's small facets, sharp at its edges (a
       // cylinder's rim); indexed, so each corner is shaded once (software
       // WebGL is costly on a shared CPU)
-      const geom = mergeVertices(toCreasedNormals(new ConvexGeometry(pts), Math.PI / 5));
+      // (1 µm: the hull's nearest points are 10 µm apart)
+      const geom = mergeVertices(toCreasedNormals(new ConvexGeometry(pts), Math.PI / 5), 1e-6);
       const mesh = new THREE.Mesh(geom, mat);
       mesh.userData.hull = link;
       g.add(mesh);
@@ -320,7 +330,7 @@ export class CellView {
         triangles += (h.geometry.index ? h.geometry.index.count : p.count) / 3;
         for (let i = 0; i < p.count; i++) {
           const v = [p.getX(i), p.getY(i), p.getZ(i)];
-          seen.set(v.map((x) => x.toFixed(5)).join(','), v);
+          seen.set(v.join(','), v);
         }
       }
       return {
