@@ -29,6 +29,10 @@ pub(crate) struct SimControllerArgs {
     /// Status message period, milliseconds
     #[arg(long, default_value_t = 8)]
     status_period_ms: u64,
+    /// In servo mode, more consecutive 8 ms controller cycles than this with no new servo_j is a stream fault (the robot holds and leaves servo mode; JAKA's network-exception time, about 100 ms)
+    #[arg(long, value_name = "CYCLES", default_value_t = crate::jaka::servo_cycle::DEFAULT_LATE_LIMIT_CYCLES,
+          value_parser = clap::value_parser!(u32).range(1..=10_000))]
+    late_limit_cycles: u32,
 }
 
 #[derive(Debug, Serialize)]
@@ -37,6 +41,7 @@ struct ControllerReady {
     status_addr: String,
     servo_time_constant_s: f32,
     status_period_s: f64,
+    late_limit_cycles: u32,
 }
 
 /// Arguments of `twinarm sim-gripper`.
@@ -87,6 +92,7 @@ pub(crate) fn controller(args: &SimControllerArgs, model: &RobotModel) -> Result
     config.model = *model;
     config.start = start;
     config.status_period = Duration::from_millis(args.status_period_ms);
+    config.late_limit_cycles = args.late_limit_cycles;
     // a stand-in for a controller with real-time firmware: its threads on SCHED_FIFO where permitted
     let (sim, note) = crate::run::thread_priority::spawn_realtime(
         "controller emulator",
@@ -109,6 +115,7 @@ pub(crate) fn controller(args: &SimControllerArgs, model: &RobotModel) -> Result
         status_addr: sim.status_addr().to_string(),
         servo_time_constant_s: SERVO_TIME_CONSTANT_S,
         status_period_s: Duration::from_millis(args.status_period_ms).as_secs_f64(),
+        late_limit_cycles: args.late_limit_cycles,
     })?;
     serve_forever()
 }

@@ -1,23 +1,23 @@
 //! The JAKA controller emulator: the command protocol on one TCP port and the
-//! status stream on another, backed by [`SimRobot`].
+//! status stream on another, backed by [`SimRobot`] on the controller's own
+//! clock ([`CycledRobot`]).
 //!
-//! Time: out of servo mode the robot advances by the wall clock (a
-//! `joint_move`, a hold). In servo mode only the stream moves it: each
-//! accepted `servo_j` runs one servo period of the model (as the real
-//! controller interpolates the streamed targets), and a status message goes
-//! out at once with that state, besides the periodic ones. So a busy host
-//! whose commands come late or in bursts sees the robot exactly where its
-//! commands put it, not a following error made by the scheduler. A stream
-//! that stops is still a fault: no `servo_j` for
-//! [`SimControllerConfig::stream_gap`] in servo mode makes the robot hold and
-//! leave servo mode, and the status reports the error
-//! ([`STREAM_GAP_ERRCODE`](super::sim_robot::STREAM_GAP_ERRCODE)) until
-//! `clear_error`.
+//! Time: the controller runs its 8 ms cycle on a thread of its own, whether
+//! or not commands come. Out of servo mode a cycle advances the robot by one
+//! period (a `joint_move`, a hold). In servo mode a cycle takes the newest
+//! `servo_j` target received since the last cycle ([`ServoCycle`]); a cycle
+//! with none holds the last target and is a late cycle, counted in the
+//! status (`servo_late_cycles`, `servo_max_consecutive_late`). More than
+//! [`SimControllerConfig::late_limit_cycles`] consecutive late cycles is a
+//! stream fault: the robot holds, leaves servo mode, and the status reports
+//! the error ([`STREAM_FAULT_ERRCODE`](super::sim_robot::STREAM_FAULT_ERRCODE))
+//! naming the late cycles until `clear_error`. So a host that streams late is
+//! seen as a real controller sees it.
 //!
 //! One command client at a
 //! time: a new connection replaces the old one (closing it); a command client
 //! that goes away while the robot is in servo mode makes the robot hold
-//! ([`SimRobot::hold`]). Usable in-process: [`SimController::spawn`] on port 0
+//! (servo mode left). Usable in-process: [`SimController::spawn`] on port 0
 //! gives free ports, [`SimController::command_addr`] tells them.
 
 use core::net::SocketAddr;
@@ -32,8 +32,11 @@ use std::time::Instant;
 use serde_json::Value;
 use twinarm_shared::{JAKA_ZU3, JointVector, RobotModel};
 
-use super::clocked_robot::ClockedRobot;
+use super::cycle_thread::CycledRobot;
 use super::protocol::{Command, ErrorKind, Refusal, reply_json};
+use super::servo_cycle::{DEFAULT_LATE_LIMIT_CYCLES, LateCycles};
+#[cfg(doc)]
+use super::servo_cycle::ServoCycle;
 use super::sim_robot::SimRobot;
 use super::splitter::{ObjectReader, ReadError};
 use super::status::RobotStatus;
@@ -56,16 +59,16 @@ pub struct SimControllerConfig {
     pub start: JointVector,
     /// Status message period.
     pub status_period: Duration,
-    /// In servo mode, no `servo_j` for this long is a stopped stream (a fault).
-    pub stream_gap: Duration,
+    /// In servo mode, more consecutive controller cycles than this with no
+    /// new `servo_j` is a stream fault (default
+    /// [`DEFAULT_LATE_LIMIT_CYCLES`]: 12 cycles, 96 ms).
+    pub late_limit_cycles: u32,
 }
-
-/// The default [`SimControllerConfig::stream_gap`]: 25 servo periods.
-pub const DEFAULT_STREAM_GAP: Duration = Duration::from_millis(200);
 
 impl SimControllerConfig {
     /// Loopback on `command_port` and `status_port` with the built-in JAKA Zu3,
-    /// at zero joints, status every 8 ms, a stream gap of [`DEFAULT_STREAM_GAP`].
+    /// at zero joints, status every 8 ms, a stream fault after
+    /// [`DEFAULT_LATE_LIMIT_CYCLES`] consecutive late cycles.
     pub fn loopback(command_port: u16, status_port: u16) -> Self {
         Self {
             command_addr: SocketAddr::from(([127, 0, 0, 1], command_port)),
@@ -73,15 +76,15 @@ impl SimControllerConfig {
             model: JAKA_ZU3,
             start: JointVector::ZERO,
             status_period: Duration::from_millis(8),
-            stream_gap: DEFAULT_STREAM_GAP,
+            late_limit_cycles: DEFAULT_LATE_LIMIT_CYCLES,
         }
     }
 }
 
 #[derive(Debug)]
 struct Shared {
-    robot: Mutex<ClockedRobot>,
-    /// The status stream's clients (the status thread and the command handler write to them).
+    robot: CycledRobot,
+    /// The status stream's clients (the status thread writes to them).
     status_clients: Mutex<Vec<TcpStream>>,
     stop: AtomicBool,
     /// Number of the current command client (0: none yet).
@@ -118,10 +121,7 @@ impl SimController {
         let command_addr = commands.local_addr()?;
         let status_addr = status.local_addr()?;
         let shared = Arc::new(Shared {
-            robot: Mutex::new(ClockedRobot::new(
-                SimRobot::new(config.model, config.start),
-                config.stream_gap,
-            )),
+            robot: CycledRobot::spawn(SimRobot::new(config.model, config.start), config.late_limit_cycles)?,
             status_clients: Mutex::new(Vec::new()),
             stop: AtomicBool::new(false),
             generation: AtomicU64::new(0),
@@ -164,19 +164,24 @@ impl SimController {
         self.status_addr
     }
 
-    /// The measured joints now.
+    /// The measured joints after the last cycle.
     pub fn joints(&self) -> JointVector {
-        lock(&self.shared.robot).now().joints()
+        JointVector::from_rad(self.shared.robot.snapshot().joint_actual)
     }
 
-    /// The status now, as the stream would send it.
+    /// The status after the last cycle, as the stream sends it.
     pub fn status(&self) -> RobotStatus {
-        lock(&self.shared.robot).now().status()
+        self.shared.robot.status()
     }
 
     /// True in servo mode.
     pub fn in_servo_mode(&self) -> bool {
-        lock(&self.shared.robot).now().in_servo_mode()
+        self.shared.robot.snapshot().servo
+    }
+
+    /// The servo stream's late cycles since servo mode was last entered.
+    pub fn late_cycles(&self) -> LateCycles {
+        self.shared.robot.snapshot().late
     }
 
     /// Commands answered so far (refused ones included).
@@ -217,10 +222,7 @@ impl Drop for SimController {
 }
 
 fn hold_if_servo(shared: &Shared, why: &str) {
-    let mut robot = lock(&shared.robot);
-    let r = robot.now();
-    if r.in_servo_mode() {
-        r.hold();
+    if shared.robot.snapshot().servo && shared.robot.apply(&Command::ServoMove(false)).is_ok() {
         eprintln!("sim-controller: {why} in servo mode: robot holds");
     }
 }
@@ -308,12 +310,7 @@ fn answer(bytes: &[u8], shared: &Shared) -> Value {
                     return reply;
                 }
             }
-            let result = lock(&shared.robot).apply(&cmd);
-            if result.is_ok() && matches!(cmd, Command::ServoJ { .. }) {
-                // the servo cycle the command ran is reported at once
-                send_status(shared);
-            }
-            match result {
+            match shared.robot.apply(&cmd) {
                 Ok(fields) => reply_json(cmd.name(), Ok(fields)),
                 Err(r) => reply_json(cmd.name(), Err(&r)),
             }
@@ -331,16 +328,14 @@ fn answer(bytes: &[u8], shared: &Shared) -> Value {
     }
 }
 
-/// Writes the status of this moment to every status client (a client whose
-/// write fails is dropped). The clients' lock is held from reading the robot
-/// to the last write, so messages leave in the order of the states they
-/// report (lock order: clients, then robot).
+/// Writes the status of the last cycle to every status client (a client
+/// whose write fails is dropped).
 fn send_status(shared: &Shared) {
     let mut clients = lock(&shared.status_clients);
     if clients.is_empty() {
         return;
     }
-    let status = lock(&shared.robot).now().status();
+    let status = shared.robot.status();
     if let Ok(bytes) = serde_json::to_vec(&status.to_json()) {
         clients.retain_mut(|c| c.write_all(&bytes).is_ok());
     }

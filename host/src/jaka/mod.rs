@@ -22,11 +22,15 @@
 
 pub mod client;
 pub mod clocked_robot;
+pub mod cycle_thread;
 pub mod emulator;
 pub mod error;
 pub mod protocol;
+pub mod servo_cycle;
 pub mod sim_robot;
 pub mod splitter;
+pub mod spsc;
+pub mod status_slot;
 pub mod status;
 pub mod status_monitor;
 
@@ -34,5 +38,6 @@ pub use client::{JakaClient, RobotState, Timeouts};
 pub use clocked_robot::ClockedRobot;
 pub use emulator::{SimController, SimControllerConfig};
 pub use error::JakaError;
-pub use status::{RobotStatus, StatusReader};
+pub use servo_cycle::LateCycles;
+pub use status::{RobotStatus, ServoTiming, StatusReader};
 pub use status_monitor::{StatusMonitor, StatusPoller};

@@ -36,6 +36,18 @@ const INPOS_RAD: f32 = 1e-4;
 /// The status `errcode` of a servo stream that stopped in servo mode (the
 /// emulator's own code; the real controller's code is not documented here).
 pub const STREAM_GAP_ERRCODE: i64 = -101;
+/// The status `errcode` of a servo stream that missed more consecutive
+/// controller cycles than the bound (the emulator's own code, as
+/// [`STREAM_GAP_ERRCODE`]).
+pub const STREAM_FAULT_ERRCODE: i64 = -102;
+
+/// The status `errmsg` of [`STREAM_FAULT_ERRCODE`].
+pub fn stream_fault_message(late_cycles: u32, bound_cycles: u32) -> String {
+    format!(
+        "servo stream fault: {late_cycles} consecutive late cycles ({} ms) without a servo_j, beyond the bound of {bound_cycles} cycles; the robot holds",
+        (late_cycles as f32 * SERVO_TICK_S * 1000.0).round() as u64
+    )
+}
 
 /// A straight joint-space ramp of the setpoint.
 #[derive(Clone, Copy, Debug)]
@@ -140,8 +152,7 @@ impl SimRobot {
 
     /// The status message of this moment.
     pub fn status(&self) -> RobotStatus {
-        let settled =
-            self.ramp.is_none() && JointVector::from_rad(self.q).max_abs_diff_rad(&self.setpoint()) < INPOS_RAD;
+        let settled = self.in_position();
         let (errcode, errmsg) = self.error.clone().unwrap_or((0, String::new()));
         RobotStatus {
             errcode,
@@ -154,6 +165,7 @@ impl SimRobot {
             emergency_stop: false,
             protective_stop: false,
             on_soft_limit: false,
+            servo_timing: None,
         }
     }
 
@@ -267,36 +279,10 @@ impl SimRobot {
                 ok()
             }
             Command::ServoJ { joints, step_num } => {
-                self.require_enabled()?;
-                if !self.servo {
-                    return Err(Refusal::new(ErrorKind::NotInServoMode, "robot is not in servo mode"));
-                }
-                self.check_limits(joints)?;
-                let period_s = SERVO_TICK_S * *step_num as f32;
-                for (i, j) in self.model.joints.iter().enumerate() {
-                    let need = (joints.rad[i] - self.servo_target[i]).abs() / period_s;
-                    if need > j.velocity_rad_s * (1.0 + SPEED_SLACK) {
-                        return Err(Refusal::new(
-                            ErrorKind::InvalidParameter,
-                            format!(
-                                "joint {} would need {:.3} deg/s over the {:.0} ms servo period, its limit is {:.3} deg/s",
-                                i + 1,
-                                need.to_degrees(),
-                                period_s * 1000.0,
-                                j.velocity_rad_s.to_degrees()
-                            ),
-                        ));
-                    }
-                }
-                self.ramp = Some(Ramp {
-                    from: self.setpoint,
-                    to: joints.rad,
-                    elapsed_s: 0.0,
-                    duration_s: period_s,
-                });
-                self.servo_target = joints.rad;
+                self.accept_servo_j(joints, *step_num)?;
                 // the controller interpolates the target over its period
-                self.advance(period_s);
+                self.start_servo_ramp(joints, *step_num);
+                self.advance(SERVO_TICK_S * *step_num as f32);
                 self.servo_steps += u64::from(*step_num);
                 ok()
             }
@@ -329,6 +315,83 @@ impl SimRobot {
                 ok()
             }
         }
+    }
+
+    /// Checks a streamed `servo_j` as the controller does on receipt (powered,
+    /// enabled, servo mode, joint limits, the speed from the last accepted
+    /// target over `step_num` ticks) and takes it as the last accepted target;
+    /// nothing moves. [`start_servo_ramp`](Self::start_servo_ramp) runs it.
+    pub fn accept_servo_j(&mut self, joints: &JointVector, step_num: u32) -> Result<(), Refusal> {
+        self.require_enabled()?;
+        if !self.servo {
+            return Err(Refusal::new(ErrorKind::NotInServoMode, "robot is not in servo mode"));
+        }
+        self.check_limits(joints)?;
+        let period_s = SERVO_TICK_S * step_num as f32;
+        for (i, j) in self.model.joints.iter().enumerate() {
+            let need = (joints.rad[i] - self.servo_target[i]).abs() / period_s;
+            if need > j.velocity_rad_s * (1.0 + SPEED_SLACK) {
+                return Err(Refusal::new(
+                    ErrorKind::InvalidParameter,
+                    format!(
+                        "joint {} would need {:.3} deg/s over the {:.0} ms servo period, its limit is {:.3} deg/s",
+                        i + 1,
+                        need.to_degrees(),
+                        period_s * 1000.0,
+                        j.velocity_rad_s.to_degrees()
+                    ),
+                ));
+            }
+        }
+        self.servo_target = joints.rad;
+        Ok(())
+    }
+
+    /// Starts the setpoint ramp to an accepted servo target: from where the
+    /// setpoint is to `joints` over `step_num` ticks; time then moves it
+    /// ([`advance`](Self::advance)). No motion out of servo mode.
+    pub fn start_servo_ramp(&mut self, joints: &JointVector, step_num: u32) {
+        if !self.servo {
+            return;
+        }
+        self.ramp = Some(Ramp {
+            from: self.setpoint,
+            to: joints.rad,
+            elapsed_s: 0.0,
+            duration_s: SERVO_TICK_S * step_num.max(1) as f32,
+        });
+    }
+
+    /// A servo stream that missed `late_cycles` consecutive controller
+    /// cycles, beyond the controller's bound of `bound_cycles`: the robot
+    /// holds, leaves servo mode, and its status reports
+    /// [`STREAM_FAULT_ERRCODE`] until `clear_error`.
+    pub fn stream_fault(&mut self, late_cycles: u32, bound_cycles: u32) {
+        if !self.servo {
+            return;
+        }
+        self.hold();
+        self.error = Some((STREAM_FAULT_ERRCODE, stream_fault_message(late_cycles, bound_cycles)));
+    }
+
+    /// The latched error code (0: none).
+    pub fn errcode(&self) -> i64 {
+        self.error.as_ref().map_or(0, |e| e.0)
+    }
+
+    /// Powered on.
+    pub fn powered(&self) -> bool {
+        self.powered
+    }
+
+    /// Enabled.
+    pub fn enabled(&self) -> bool {
+        self.enabled
+    }
+
+    /// No ramp left and the joints at the setpoint (the status `inpos`).
+    pub fn in_position(&self) -> bool {
+        self.ramp.is_none() && JointVector::from_rad(self.q).max_abs_diff_rad(&self.setpoint()) < INPOS_RAD
     }
 
     /// Advances time by `dt_s` seconds.

@@ -37,6 +37,58 @@ pub struct RobotStatus {
     pub protective_stop: bool,
     /// `on_soft_limit`.
     pub on_soft_limit: bool,
+    /// The servo stream's timing (`servo_late_cycles` and the fields beside
+    /// it): this project's emulator reports it; a real controller does not.
+    pub servo_timing: Option<ServoTiming>,
+}
+
+/// The servo stream's timing as the controller counted it since servo mode
+/// was last entered (the emulator's status fields `servo_late_cycles`,
+/// `servo_max_consecutive_late`, `servo_late_limit`,
+/// `servo_replaced_targets`, `controller_overruns`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct ServoTiming {
+    /// Controller cycles with no new `servo_j` target (the last one held).
+    pub late_cycles: u64,
+    /// The longest run of consecutive late cycles.
+    pub max_consecutive_late: u32,
+    /// Consecutive late cycles beyond this are a stream fault.
+    pub late_limit: u32,
+    /// Targets a newer one replaced before a cycle took them.
+    pub replaced_targets: u64,
+    /// Cycles the controller itself started a period or more late.
+    pub controller_overruns: u64,
+}
+
+fn count(o: &serde_json::Map<String, Value>, name: &'static str) -> Result<u64, JakaError> {
+    match o.get(name) {
+        None => Ok(0),
+        Some(v) => v.as_u64().ok_or_else(|| JakaError::Malformed {
+            addr: None,
+            what: "status message",
+            problem: format!("`{name}` is not a non-negative integer"),
+        }),
+    }
+}
+
+fn servo_timing(o: &serde_json::Map<String, Value>) -> Result<Option<ServoTiming>, JakaError> {
+    if !o.contains_key("servo_late_cycles") {
+        return Ok(None);
+    }
+    let small = |name: &'static str| -> Result<u32, JakaError> {
+        u32::try_from(count(o, name)?).map_err(|_| JakaError::Malformed {
+            addr: None,
+            what: "status message",
+            problem: format!("`{name}` is beyond 32 bits"),
+        })
+    };
+    Ok(Some(ServoTiming {
+        late_cycles: count(o, "servo_late_cycles")?,
+        max_consecutive_late: small("servo_max_consecutive_late")?,
+        late_limit: small("servo_late_limit")?,
+        replaced_targets: count(o, "servo_replaced_targets")?,
+        controller_overruns: count(o, "controller_overruns")?,
+    }))
 }
 
 /// Flags read as 0/1 numbers or booleans.
@@ -68,7 +120,7 @@ impl RobotStatus {
     /// The message as the controller sends it.
     pub fn to_json(&self) -> Value {
         let b = |x: bool| i32::from(x);
-        json!({
+        let mut v = json!({
             "len": 0,
             "errcode": self.errcode,
             "errmsg": self.errmsg,
@@ -80,7 +132,15 @@ impl RobotStatus {
             "emergency_stop": b(self.emergency_stop),
             "protective_stop": b(self.protective_stop),
             "on_soft_limit": b(self.on_soft_limit),
-        })
+        });
+        if let (Some(t), Value::Object(o)) = (self.servo_timing, &mut v) {
+            o.insert("servo_late_cycles".into(), t.late_cycles.into());
+            o.insert("servo_max_consecutive_late".into(), t.max_consecutive_late.into());
+            o.insert("servo_late_limit".into(), t.late_limit.into());
+            o.insert("servo_replaced_targets".into(), t.replaced_targets.into());
+            o.insert("controller_overruns".into(), t.controller_overruns.into());
+        }
+        v
     }
 
     /// Reads a status message.
@@ -108,6 +168,7 @@ impl RobotStatus {
             emergency_stop: flag(&o, "emergency_stop")?,
             protective_stop: flag(&o, "protective_stop")?,
             on_soft_limit: flag(&o, "on_soft_limit")?,
+            servo_timing: servo_timing(&o)?,
         })
     }
 }
@@ -166,12 +227,32 @@ mod tests {
             emergency_stop: false,
             protective_stop: false,
             on_soft_limit: false,
+            servo_timing: Some(ServoTiming {
+                late_cycles: 7,
+                max_consecutive_late: 3,
+                late_limit: 12,
+                replaced_targets: 1,
+                controller_overruns: 0,
+            }),
         };
         let v = s.to_json();
+        assert_eq!(v["servo_late_cycles"].as_u64(), Some(7));
         assert!((v["joint_actual_position"][1].as_f64().unwrap() - 1.2f64.to_degrees()).abs() < 1e-3);
         let back = RobotStatus::from_json(&serde_json::to_vec(&v).unwrap()).unwrap();
         assert!(back.joint_actual.max_abs_diff_rad(&s.joint_actual) < 1e-6);
         assert_eq!((back.powered_on, back.enabled, back.inpos), (true, true, false));
+        assert_eq!(back.servo_timing, s.servo_timing);
+    }
+
+    #[test]
+    fn a_status_without_servo_timing_has_none_and_a_bad_count_is_refused_by_name() {
+        let base = r#""errcode":0,"joint_actual_position":[0,0,0,0,0,0],"joint_position":[0,0,0,0,0,0]"#;
+        let s = RobotStatus::from_json(format!("{{{base}}}").as_bytes()).unwrap();
+        assert_eq!(s.servo_timing, None);
+        let e = RobotStatus::from_json(format!("{{{base},\"servo_late_cycles\":-3}}").as_bytes())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("servo_late_cycles"), "{e}");
     }
 
     #[test]
