@@ -92,7 +92,7 @@ fn time_steps(plan: &Plan, policies: Policies<'_>, iters: u64) -> Duration {
     };
     let mut c = fresh();
     let mut input = StepInput {
-        measured: HOME,
+        measured: Some(HOME),
         heartbeat: 0,
         period_s: PERIOD_S,
         gripper_done_seq: 0,
@@ -104,12 +104,12 @@ fn time_steps(plan: &Plan, policies: Policies<'_>, iters: u64) -> Duration {
         let t = Instant::now();
         let o = c.step(black_box(&input));
         total += t.elapsed();
-        input.measured = o.setpoint;
+        input.measured = Some(o.setpoint);
         input.gripper_done_seq = o.gripper_seq;
         if matches!(o.status.state, State::Done | State::Faulted) {
             assert_eq!(o.status.state, State::Done, "{:?}", o.status.fault);
             c = fresh();
-            input.measured = HOME;
+            input.measured = Some(HOME);
         }
     }
     total

@@ -38,7 +38,8 @@ pub use clearance::{
     box_signed_distance_m, clearance_points_tcp, clearances_m, observed_opening_m, turned_box_signed_distance_m,
 };
 pub use controller::{
-    Command, ConfigError, Controller, ControllerConfig, Fault, LoadError, State, Status, StepInput, StepOutput,
+    Command, ConfigError, Controller, ControllerConfig, Fault, LoadError, StaleMeasurements, State, Status, StepInput,
+    StepOutput,
 };
 pub use error::IkError;
 pub use ik::{IkConfig, IkResult, IkSolver, IkState, MAX_TARGET_DISTANCE_M, PoseTarget};

@@ -83,7 +83,7 @@ fn run(c: &mut Controller<'_>) -> (Result<u64, Fault>, Vec<StepOutput>) {
 
 fn input(measured: JointVector, heartbeat: u32, gripper_done_seq: u16) -> StepInput {
     StepInput {
-        measured,
+        measured: Some(measured),
         heartbeat,
         period_s: DT,
         gripper_done_seq,
@@ -521,4 +521,110 @@ fn a_waypoint_after_a_long_line_is_commanded_bit_for_bit() {
     assert!(r.is_ok(), "{r:?}");
     assert!(outs.iter().any(|o| o.setpoint == wps[0]));
     assert_eq!(outs.last().unwrap().setpoint, wps[1]);
+}
+
+#[test]
+fn steps_without_a_fresh_measurement_are_counted_and_too_many_in_a_row_are_a_fault() {
+    let (mut c, o, mut hb, _) = mid_motion(NO_POLICIES, 20);
+    let bound = c.config().stale_measurement_steps;
+    assert_eq!(bound, 12);
+    assert_eq!(c.stale_measurements().steps, 0);
+    let mut q = o.setpoint;
+    // a late host: `bound` steps blind, then a fresh measurement; still running
+    for _ in 0..bound {
+        hb += 1;
+        let o = c.step(&StepInput {
+            measured: None,
+            ..input(q, hb, 0)
+        });
+        assert_eq!(o.status.state, State::Running);
+        q = o.setpoint;
+    }
+    hb += 1;
+    let o = c.step(&input(q, hb, 0));
+    assert_eq!(o.status.state, State::Running);
+    let s = c.stale_measurements();
+    assert_eq!(
+        (s.steps, s.max_consecutive, s.consecutive),
+        (u64::from(bound), bound, 0)
+    );
+    // one blind step beyond the bound is a fault, named
+    q = o.setpoint;
+    let mut last = o;
+    for _ in 0..=bound {
+        hb += 1;
+        last = c.step(&StepInput {
+            measured: None,
+            ..input(q, hb, 0)
+        });
+        q = last.setpoint;
+    }
+    assert_eq!(last.status.fault, Some(Fault::MeasurementStale { steps: bound + 1 }));
+    assert!(
+        Fault::MeasurementStale { steps: 13 }
+            .to_string()
+            .contains("13 consecutive steps"),
+    );
+}
+
+#[test]
+fn a_stale_measurement_is_never_checked_as_if_the_arm_were_at_the_setpoint() {
+    // far from the setpoint, then blind: no following-error fault on the blind
+    // steps, and the next fresh measurement is checked
+    let (mut c, o, mut hb, _) = mid_motion(NO_POLICIES, 20);
+    let mut q = o.setpoint;
+    for _ in 0..3 {
+        hb += 1;
+        let o = c.step(&StepInput {
+            measured: None,
+            ..input(q, hb, 0)
+        });
+        assert_eq!(o.status.fault, None);
+        q = o.setpoint;
+    }
+    let mut far = q;
+    far.rad[0] += 0.5;
+    hb += 1;
+    let o = c.step(&input(far, hb, 0));
+    assert!(
+        matches!(o.status.fault, Some(Fault::FollowingError { joint: 0, .. })),
+        "{o:?}"
+    );
+}
+
+#[test]
+fn after_steps_without_a_measurement_the_robot_may_be_behind_by_those_steps_and_no_more() {
+    // a late host: the robot held at the setpoint of the last answered step
+    // while the setpoints went on; its next measurement is within the span
+    // of the late steps' setpoints, not a following error
+    let (mut c, o, mut hb, _) = mid_motion(NO_POLICIES, 40);
+    let held = o.setpoint;
+    let mut q = held;
+    for _ in 0..8 {
+        hb += 1;
+        let o = c.step(&StepInput {
+            measured: None,
+            ..input(q, hb, 0)
+        });
+        q = o.setpoint;
+    }
+    let moved = held.max_abs_diff_rad(&q);
+    assert!(
+        moved > c.config().following_error_rad,
+        "the late steps moved {moved} rad"
+    );
+    hb += 1;
+    let o = c.step(&input(held, hb, 0));
+    assert_eq!(o.status.fault, None, "{o:?}");
+    // still behind by as much a step later: the span has shrunk by one step, then a fault
+    let mut faulted = false;
+    for _ in 0..8 {
+        hb += 1;
+        let o = c.step(&input(held, hb, 0));
+        if matches!(o.status.fault, Some(Fault::FollowingError { .. })) {
+            faulted = true;
+            break;
+        }
+    }
+    assert!(faulted, "a robot that stays behind is a following error");
 }

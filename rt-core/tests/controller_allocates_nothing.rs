@@ -58,7 +58,7 @@ fn stepping_a_plan_of_every_segment_kind_allocates_nothing() {
     let mut c = Controller::new(&JAKA_ZU3, ControllerConfig::default(), policies, HOME).unwrap();
     c.load(&plan, &snapshot()).unwrap();
     let mut input = StepInput {
-        measured: HOME,
+        measured: Some(HOME),
         heartbeat: 0,
         period_s: 0.008,
         gripper_done_seq: 0,
@@ -71,7 +71,7 @@ fn stepping_a_plan_of_every_segment_kind_allocates_nothing() {
             // stop mid-way once, clear, and go on idling
             input.command = if k == 5_000 { Command::Stop } else { Command::None };
             let o = c.step(&input);
-            input.measured = o.setpoint;
+            input.measured = Some(o.setpoint);
             input.gripper_done_seq = o.gripper_seq;
             if states.last() != Some(&o.status.state) && states.len() < states.capacity() {
                 states.push(o.status.state);
@@ -93,7 +93,7 @@ fn stepping_a_plan_of_every_segment_kind_allocates_nothing() {
             input.heartbeat = 30_000 + k;
             input.command = Command::None;
             let o = c.step(&input);
-            input.measured = o.setpoint;
+            input.measured = Some(o.setpoint);
         }
     });
     assert_eq!(n, 0, "{n} allocations");

@@ -7,7 +7,7 @@
 // model keeps its digits, so these are not the `core::f32::consts` values.
 #![allow(clippy::approx_constant)]
 
-use crate::robot_model::{JointSpec, LinkBox, Origin, RobotModel, ToolSpec};
+use crate::robot_model::{JointSpec, LinkBox, Origin, RobotModel, ServoSpec, ToolSpec};
 
 const Z: [f32; 3] = [0.0, 0.0, 1.0];
 
@@ -33,6 +33,8 @@ const fn link_box(min_m: [f32; 3], max_m: [f32; 3]) -> LinkBox {
 /// (`assets/robot/zu3_link_hulls.json`), rounded outward to 0.5 mm: it holds
 /// every hull point, so it contains the real link.
 /// The tool lengths are chosen, not measured: measure them on the real cell.
+/// The servo link's following-error bound is chosen too (see the robot file):
+/// JAKA does not publish the Zu3's servo lag.
 pub const JAKA_ZU3: RobotModel = RobotModel {
     base: Origin {
         xyz_m: [-0.002, 0.0, -0.00001],
@@ -61,5 +63,8 @@ pub const JAKA_ZU3: RobotModel = RobotModel {
             rpy_rad: [0.0, 0.0, 0.0],
         },
         fingertip_length_m: 0.160,
+    },
+    servo: ServoSpec {
+        following_error_rad: 0.1,
     },
 };

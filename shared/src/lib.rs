@@ -45,5 +45,8 @@ pub use policy_io::{
     OBS_CLEARANCES, OBS_DIM, OBS_OBSTACLES, RELEASE_GAP_M, SceneSnapshot,
 };
 pub use pose::Pose;
-pub use robot_model::{JointSpec, LINK_COUNT, LinkBox, ModelError, ModelField, Origin, RobotModel, ToolSpec};
+pub use robot_model::{
+    JointSpec, LINK_COUNT, LinkBox, MAX_FOLLOWING_ERROR_RAD, ModelError, ModelField, Origin, RobotModel, ServoSpec,
+    ToolSpec,
+};
 pub use scene::{Cube, Footprint, MAX_CUBES, MAX_OBSTACLES, Obstacle, Scene, SceneError, SceneItem};

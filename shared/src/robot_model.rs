@@ -114,6 +114,25 @@ pub struct ToolSpec {
     pub fingertip_length_m: f32,
 }
 
+/// How the arm's controller is held to a streamed servo target.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
+#[repr(C)]
+pub struct ServoSpec {
+    /// The largest distance of a measured joint from the executor's last
+    /// setpoint, radians, before the executor faults (the following-error
+    /// bound on this arm: its servo lag plus the transport of the
+    /// measurement), at most [`MAX_FOLLOWING_ERROR_RAD`].
+    pub following_error_rad: f32,
+}
+
+/// The largest following-error bound a robot file may set, radians.
+pub const MAX_FOLLOWING_ERROR_RAD: f32 = 0.5;
+
 /// A serial six-joint arm with a tool.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(
@@ -132,6 +151,8 @@ pub struct RobotModel {
     pub link_boxes: [LinkBox; LINK_COUNT],
     /// The tool; the flange frame is the `Link_6` frame.
     pub tool: ToolSpec,
+    /// The servo link's bound.
+    pub servo: ServoSpec,
 }
 
 /// A field of [`RobotModel`], named as in the robot file.
@@ -154,6 +175,8 @@ pub enum ModelField {
     ToolTcp,
     /// `tool.fingertip_length_m`.
     ToolFingertipLength,
+    /// `servo.following_error_rad`.
+    ServoFollowingError,
 }
 
 impl fmt::Display for ModelField {
@@ -167,6 +190,7 @@ impl fmt::Display for ModelField {
             Self::LinkBox(i) => write!(f, "link_boxes[{i}].min_m/max_m (Link_{i})"),
             Self::ToolTcp => write!(f, "tool.tcp"),
             Self::ToolFingertipLength => write!(f, "tool.fingertip_length_m"),
+            Self::ServoFollowingError => write!(f, "servo.following_error_rad"),
         }
     }
 }
@@ -213,6 +237,11 @@ impl fmt::Display for ModelError {
                 )
             }
             Self::NotPositive(fl) => write!(f, "{fl}: must be greater than zero (a box: max_m above min_m)"),
+            Self::OutOfRange(ModelField::ServoFollowingError) => write!(
+                f,
+                "{}: out of range (up to {MAX_FOLLOWING_ERROR_RAD} rad)",
+                ModelField::ServoFollowingError
+            ),
             Self::OutOfRange(fl) => write!(f, "{fl}: out of range (lengths up to 1 m)"),
         }
     }
@@ -304,6 +333,16 @@ impl RobotModel {
         }
         if l > MAX_LENGTH_M {
             return Err(ModelError::OutOfRange(ModelField::ToolFingertipLength));
+        }
+        let e = self.servo.following_error_rad;
+        if !e.is_finite() {
+            return Err(ModelError::NotFinite(ModelField::ServoFollowingError));
+        }
+        if e <= 0.0 {
+            return Err(ModelError::NotPositive(ModelField::ServoFollowingError));
+        }
+        if e > MAX_FOLLOWING_ERROR_RAD {
+            return Err(ModelError::OutOfRange(ModelField::ServoFollowingError));
         }
         Ok(())
     }

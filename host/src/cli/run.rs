@@ -22,7 +22,7 @@ use crate::jaka::{SimController, SimControllerConfig};
 use crate::planner::PlanMethod;
 use crate::planner::{HOME, TaskGeometry};
 use crate::record::{ExecutedSample, GripperEvent, RecordedFault, Recorder};
-use crate::run::bounds::{following_error_bound_rad, tracking_bound_rad};
+use crate::run::bounds::{FollowingErrorBound, tracking_bound_rad};
 use crate::run::return_move::return_move;
 use crate::run::thread_priority::{EMULATOR_PRIORITY, spawn_realtime};
 use crate::run::{
@@ -140,6 +140,19 @@ struct Figures {
     tick_to_step_p99_us: Option<f64>,
     answer_p50_us: Option<f64>,
     answer_p99_us: Option<f64>,
+    /// Controller cycles with no new servo_j target (the controller's count; `None`: not reported).
+    servo_late_cycles: Option<u64>,
+    /// The longest run of them.
+    servo_max_consecutive_late: Option<u32>,
+    /// More consecutive late cycles than this are the controller's stream fault.
+    servo_late_limit: Option<u32>,
+    /// Core steps of a moving arm with no fresh measurement (the host answered late).
+    stale_measurements: Option<u64>,
+    /// The longest run of them.
+    max_consecutive_stale: Option<u32>,
+    /// The core's following-error bound, radians, and where it comes from.
+    following_error_rad: f32,
+    following_error_source: String,
     period_ms: u32,
     robot: String,
     gripper: String,
@@ -227,6 +240,11 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
         }
     };
     let robot_name = arm.name();
+    // the emulators' bound from their servo model; a controller's from the robot model
+    let bound = match &target {
+        RobotTarget::Tcp(_) => FollowingErrorBound::controller(model),
+        RobotTarget::Sim | RobotTarget::Emulated => FollowingErrorBound::emulator(model, args.period_ms),
+    };
     // the gripper emulator (for `sim`) lives as long as the command
     let (gripper, _sim_gripper) = super::gripper_arg::gripper_link(&args.gripper, &cell)?;
     let gripper_name = gripper.name();
@@ -246,7 +264,7 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
         service_prefix: format!("twinarm_run_{}", std::process::id()),
         home: HOME,
         core_timeout: Duration::from_millis(200),
-        following_error_rad: Some(following_error_bound_rad(model, args.period_ms)),
+        following_error_rad: Some(bound.rad),
         open_to_m: TaskGeometry::for_cell(&cell).approach_opening_m,
         velocity_scale: None,
         stop: None,
@@ -406,6 +424,7 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
         stats.as_ref(),
         fault.as_ref(),
         tracking_bound_rad(model, args.period_ms),
+        &bound,
         moves,
         args.period_ms,
         robot_name,
@@ -443,6 +462,7 @@ fn figures(
     stats: Option<&RunStats>,
     fault: Option<&RunError>,
     tracking_bound_rad: f32,
+    bound: &FollowingErrorBound,
     moves_between_groups: usize,
     period_ms: u32,
     robot: String,
@@ -452,6 +472,7 @@ fn figures(
     let core = stats.and_then(|s| s.core);
     let ticks = sorted(stats.map(|s| s.relay.tick_to_step_us.clone()).unwrap_or_default());
     let answers = sorted(stats.map(|s| s.relay.answer_us.clone()).unwrap_or_default());
+    let timing = stats.and_then(|s| s.relay.servo_timing);
     Figures {
         tasks: records.len(),
         certified,
@@ -479,6 +500,13 @@ fn figures(
         tick_to_step_p99_us: quantile(&ticks, 0.99),
         answer_p50_us: quantile(&answers, 0.5),
         answer_p99_us: quantile(&answers, 0.99),
+        servo_late_cycles: timing.map(|t| t.late_cycles),
+        servo_max_consecutive_late: timing.map(|t| t.max_consecutive_late),
+        servo_late_limit: timing.map(|t| t.late_limit),
+        stale_measurements: core.map(|c| c.stale_measurements),
+        max_consecutive_stale: core.map(|c| c.max_consecutive_stale),
+        following_error_rad: bound.rad,
+        following_error_source: bound.source.clone(),
         period_ms,
         robot,
         gripper,
@@ -556,6 +584,18 @@ fn describe(f: &Figures) -> String {
         opt(f.tick_to_step_p99_us),
         opt(f.answer_p50_us),
         opt(f.answer_p99_us)
+    ));
+    let count = |v: Option<u64>| v.map_or_else(|| "-".into(), |n| n.to_string());
+    let run = |v: Option<u32>| v.map_or_else(|| "-".into(), |n| n.to_string());
+    s.push_str(&format!(
+        "  servo stream: controller late cycles {} (longest run {}, stream fault beyond {}); core steps without a fresh measurement {} (longest run {}); following-error bound {:.4} rad ({})\n",
+        count(f.servo_late_cycles),
+        run(f.servo_max_consecutive_late),
+        run(f.servo_late_limit),
+        count(f.stale_measurements),
+        run(f.max_consecutive_stale),
+        f.following_error_rad,
+        f.following_error_source
     ));
     s
 }

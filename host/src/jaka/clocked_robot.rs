@@ -1,6 +1,7 @@
-//! The emulated robot on the wall clock, as both emulations of the JAKA
-//! controller run it (the TCP emulator, [`SimController`](super::SimController),
-//! and the in-process emulated arm of the executor): out of servo mode the
+//! The emulated robot on the wall clock, as the in-process emulated arm of
+//! the executor runs it (the TCP emulator, [`SimController`](super::SimController),
+//! runs the controller's own cycle instead, [`CycledRobot`](super::cycle_thread::CycledRobot)):
+//! out of servo mode the
 //! model advances by the wall clock; in servo mode only accepted `servo_j`
 //! commands move it, and a stream silent for longer than the stream gap
 //! makes it hold and leave servo mode.

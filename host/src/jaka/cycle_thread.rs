@@ -166,7 +166,10 @@ impl CycledRobot {
             from: thread::current(),
         };
         if port.requests.push(request).is_err() {
-            return Err(Refusal::new(ErrorKind::CallFailed, "controller busy: command queue full"));
+            return Err(Refusal::new(
+                ErrorKind::CallFailed,
+                "controller busy: command queue full",
+            ));
         }
         if let Some(t) = &self.thread {
             t.thread().unpark();
@@ -321,12 +324,7 @@ mod tests {
             robot.apply(&c).unwrap();
         }
         let q = JointVector::from_rad([0.01, 0.0, 0.0, 0.0, 0.0, 0.0]);
-        robot
-            .apply(&Command::ServoJ {
-                joints: q,
-                step_num: 1,
-            })
-            .unwrap();
+        robot.apply(&Command::ServoJ { joints: q, step_num: 1 }).unwrap();
         // no more targets: the cycles go on without them, hold, count, then fault
         let s = wait_for(&robot, |s| !s.servo);
         assert!(!s.servo);
@@ -336,12 +334,7 @@ mod tests {
         // the hold: the setpoint frozen where the joint stood, short of the target
         assert!(s.joint_command[0] > 0.0 && s.joint_command[0] <= 0.01 + 1e-6, "{s:?}");
         assert!((s.joint_command[0] - s.joint_actual[0]).abs() < 1e-6, "{s:?}");
-        let e = robot
-            .apply(&Command::ServoJ {
-                joints: q,
-                step_num: 1,
-            })
-            .unwrap_err();
+        let e = robot.apply(&Command::ServoJ { joints: q, step_num: 1 }).unwrap_err();
         assert_eq!(e.kind, ErrorKind::NotInServoMode);
         assert!(e.message.contains("6 consecutive late cycles"), "{}", e.message);
         robot.apply(&Command::ClearError).unwrap();

@@ -34,9 +34,9 @@ use twinarm_shared::{JAKA_ZU3, JointVector, RobotModel};
 
 use super::cycle_thread::CycledRobot;
 use super::protocol::{Command, ErrorKind, Refusal, reply_json};
-use super::servo_cycle::{DEFAULT_LATE_LIMIT_CYCLES, LateCycles};
 #[cfg(doc)]
 use super::servo_cycle::ServoCycle;
+use super::servo_cycle::{DEFAULT_LATE_LIMIT_CYCLES, LateCycles};
 use super::sim_robot::SimRobot;
 use super::splitter::{ObjectReader, ReadError};
 use super::status::RobotStatus;

@@ -30,9 +30,9 @@ pub mod servo_cycle;
 pub mod sim_robot;
 pub mod splitter;
 pub mod spsc;
-pub mod status_slot;
 pub mod status;
 pub mod status_monitor;
+pub mod status_slot;
 
 pub use client::{JakaClient, RobotState, Timeouts};
 pub use clocked_robot::ClockedRobot;

@@ -212,7 +212,11 @@ mod tests {
             assert_eq!(cycle.counts().consecutive_late, n);
         }
         // the joint goes on converging on the held target
-        assert!(r.joints().rad[0] > 0.005 && r.joints().rad[0] < 0.01, "{:?}", r.joints());
+        assert!(
+            r.joints().rad[0] > 0.005 && r.joints().rad[0] < 0.01,
+            "{:?}",
+            r.joints()
+        );
         send(&mut r, &mut cycle, 0.02);
         assert_eq!(cycle.run(&mut r), CycleOutcome::Moved);
         let c = cycle.counts();

@@ -136,6 +136,11 @@ impl Arm {
         self.client.lock().unwrap_or_else(PoisonError::into_inner).clone()
     }
 
+    /// True when the arm is the emulator this session started (`sim`).
+    pub fn is_emulator(&self) -> bool {
+        self.sim.is_some()
+    }
+
     /// Where an executor connects: the command port and the status stream.
     pub fn addrs(&self) -> RobotAddrs {
         RobotAddrs {

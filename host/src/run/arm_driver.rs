@@ -14,6 +14,7 @@ use twinarm_shared::{JointVector, RobotModel};
 use super::emulated_arm::EmulatedArm;
 use super::error::RunError;
 use super::jaka_arm::{JakaArm, RobotAddrs};
+use crate::jaka::ServoTiming;
 
 /// A connected, powered and enabled arm.
 pub trait ArmDriver: Send {
@@ -29,6 +30,12 @@ pub trait ArmDriver: Send {
 
     /// Controlled stop: the arm holds where it is and leaves servo mode.
     fn stop(&mut self) -> Result<(), RunError>;
+
+    /// The servo stream's timing as the controller last reported it (its
+    /// late cycles); `None` when the controller does not report it.
+    fn servo_timing(&mut self) -> Option<ServoTiming> {
+        None
+    }
 
     /// The first measurement, waiting at most `within` for one to come.
     fn first_measurement(&mut self, within: Duration) -> Result<JointVector, RunError> {

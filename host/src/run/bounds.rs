@@ -1,6 +1,8 @@
-//! The bounds a run is held to on the emulated link: how far the emulator's
+//! The bounds a run is held to: on the emulated link, how far the emulator's
 //! first-order servo lags behind what it is told, at the fastest speed the
-//! controller plans with.
+//! controller plans with; on a controller at `tcp://`, the robot model's own
+//! bound (`servo.following_error_rad` of the robot file), never the
+//! emulator's constant.
 
 use twinarm_shared::RobotModel;
 
@@ -26,6 +28,38 @@ pub fn following_error_bound_rad(model: &RobotModel, period_ms: u32) -> f32 {
     fastest_planned_rad_s(model) * (SERVO_TIME_CONSTANT_S + 3.0 * period_ms as f32 * 1e-3)
 }
 
+/// The core's following-error bound for a run and where it comes from.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FollowingErrorBound {
+    /// The bound, radians.
+    pub rad: f32,
+    /// Where it comes from, for the report.
+    pub source: String,
+}
+
+impl FollowingErrorBound {
+    /// The bound on the emulator this process started: from its servo model
+    /// ([`following_error_bound_rad`]).
+    pub fn emulator(model: &RobotModel, period_ms: u32) -> Self {
+        Self {
+            rad: following_error_bound_rad(model, period_ms),
+            source: format!(
+                "the emulator's servo model: its {:.0} ms lag plus 3 periods at the fastest planned speed",
+                SERVO_TIME_CONSTANT_S * 1000.0
+            ),
+        }
+    }
+
+    /// The bound on a controller at `tcp://`: the robot model's.
+    pub fn controller(model: &RobotModel) -> Self {
+        Self {
+            rad: model.servo.following_error_rad,
+            source: "the robot model's servo.following_error_rad (assets/robot/jaka_zu3.toml: chosen, not measured)"
+                .into(),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -37,5 +71,14 @@ mod tests {
         assert!((tracking_bound_rad(&m, 8) - 3.84 * 0.5 * 0.028).abs() < 1e-4);
         assert!((following_error_bound_rad(&m, 8) - 3.84 * 0.5 * 0.044).abs() < 1e-4);
         assert!(following_error_bound_rad(&m, 8) > tracking_bound_rad(&m, 8));
+    }
+
+    #[test]
+    fn a_controller_at_tcp_gets_the_robot_models_bound_not_the_emulators() {
+        let m = twinarm_shared::JAKA_ZU3;
+        let b = FollowingErrorBound::controller(&m);
+        assert_eq!(b.rad, m.servo.following_error_rad);
+        assert!(b.source.contains("servo.following_error_rad"), "{}", b.source);
+        assert_ne!(b.rad, FollowingErrorBound::emulator(&m, 8).rad);
     }
 }

@@ -38,6 +38,12 @@ pub struct CoreReport {
     pub step_work_p99_us: f64,
     /// Work per step, worst.
     pub step_work_max_us: f64,
+    /// Steps a moving arm had no fresh measurement (the host answered late).
+    #[serde(default)]
+    pub stale_measurements: u64,
+    /// The longest run of such steps.
+    #[serde(default)]
+    pub max_consecutive_stale: u32,
 }
 
 /// Where `twinarm-rt` is: `explicit` (`--rt-bin`), else `TWINARM_RT_BIN`,

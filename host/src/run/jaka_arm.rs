@@ -12,7 +12,7 @@ use twinarm_shared::{JointVector, RobotModel};
 
 use super::arm_driver::ArmDriver;
 use super::error::RunError;
-use crate::jaka::{JakaClient, RobotStatus, StatusPoller, Timeouts};
+use crate::jaka::{JakaClient, RobotStatus, ServoTiming, StatusPoller, Timeouts};
 
 /// A status message older than this is a silent stream.
 pub const STATUS_STALE: Duration = Duration::from_millis(200);
@@ -71,6 +71,14 @@ pub(super) fn joints_of(s: &RobotStatus) -> Result<JointVector, RunError> {
     Ok(s.joint_actual)
 }
 
+impl JakaArm {
+    /// The error the controller's latest status reports, if any.
+    fn controller_error(&mut self) -> Option<RunError> {
+        self.monitor.poll();
+        self.monitor.latest().and_then(|(s, _)| joints_of(s).err())
+    }
+}
+
 impl ArmDriver for JakaArm {
     /// The measured joints from the latest status message; an error when the
     /// stream ended, went silent, or reports an error or a stop.
@@ -108,15 +116,24 @@ impl ArmDriver for JakaArm {
     fn servo(&mut self, q: &JointVector) -> Result<(), RunError> {
         if self.in_servo && !self.client.in_servo_mode() {
             self.in_servo = false;
-            return Err(RunError::ServoStreamStopped {
+            // the controller's own word on the stream (its stream fault names the late cycles) first
+            return Err(self.controller_error().unwrap_or(RunError::ServoStreamStopped {
                 watchdog_ms: Timeouts::default().servo_watchdog.as_millis() as u64,
-            });
+            }));
         }
         if !self.in_servo {
             self.client.enter_servo().map_err(robot("servo_move"))?;
             self.in_servo = true;
         }
-        self.client.servo_j(q).map_err(robot("servo_j"))
+        match self.client.servo_j(q) {
+            Ok(()) => Ok(()),
+            Err(e) => Err(self.controller_error().unwrap_or_else(|| robot("servo_j")(e))),
+        }
+    }
+
+    fn servo_timing(&mut self) -> Option<ServoTiming> {
+        self.monitor.poll();
+        self.monitor.latest().and_then(|(s, _)| s.servo_timing)
     }
 
     /// Leaves servo mode, `stop_program`.

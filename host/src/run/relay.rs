@@ -22,6 +22,7 @@ use super::core_link::CoreLink;
 use super::error::RunError;
 use super::gripper_worker::GripperWorker;
 use super::stop::StopHandle;
+use crate::jaka::ServoTiming;
 use crate::record::GripperEvent;
 
 /// One core step of a running task as the relay answered it, for a live view.
@@ -121,6 +122,9 @@ pub struct RelayStats {
     pub tick_to_step_us: Vec<f64>,
     /// Time to answer one step message (status read, `servo_j`, tick), microseconds.
     pub answer_us: Vec<f64>,
+    /// The servo stream's timing as the controller last reported it (its
+    /// late cycles; `None`: the controller does not report it).
+    pub servo_timing: Option<ServoTiming>,
 }
 
 /// The relay's parts.
@@ -385,7 +389,11 @@ impl Relay {
         }
         if stepped {
             let t = Instant::now();
-            let q = self.robot.measured()?;
+            let measured = self.robot.measured();
+            if let Some(t) = self.robot.servo_timing() {
+                l.stats.servo_timing = Some(t);
+            }
+            let q = measured?;
             l.robot_state.joints_rad = q.rad;
             l.robot_state.valid = 1;
             // the operator's stop, once per plan, on the first step after it arrived
@@ -489,6 +497,9 @@ impl Relay {
                 }
             }
         }
+        if let Some(t) = self.robot.servo_timing() {
+            l.stats.servo_timing = Some(t);
+        }
         let stop = self.robot.stop();
         let error = match stop {
             Err(e) if robot_alive => RunError::RobotStopped(format!("{error}; and the controlled stop failed: {e}")),
@@ -532,6 +543,9 @@ impl Relay {
             } else {
                 std::thread::sleep(Duration::from_micros(200));
             }
+        }
+        if let Some(t) = self.robot.servo_timing() {
+            l.stats.servo_timing = Some(t);
         }
         self.robot.stop()?;
         if !goodbye {

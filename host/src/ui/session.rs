@@ -25,7 +25,7 @@ use crate::record::{
     ExecutedSample, GripperEvent, RecordedFault, RecordedScreening, Recorder, Recording, TaskMetrics, default_path,
 };
 use crate::run::arm::Arm;
-use crate::run::bounds::following_error_bound_rad;
+use crate::run::bounds::FollowingErrorBound;
 use crate::run::{
     ArmLink, Executor, ExecutorConfig, GripperLink, LiveStep, RunError, StopHandle, TaskExecution, TaskInput,
 };
@@ -613,7 +613,12 @@ impl App {
             service_prefix: format!("twinarm_ui_{}_{n}", std::process::id()),
             home: start,
             core_timeout: Duration::from_millis(200),
-            following_error_rad: Some(following_error_bound_rad(&self.model, self.exec.period_ms)),
+            // the emulator's bound from its servo model; a controller's from the robot model
+            following_error_rad: Some(if self.link.is_emulator() {
+                FollowingErrorBound::emulator(&self.model, self.exec.period_ms).rad
+            } else {
+                FollowingErrorBound::controller(&self.model).rad
+            }),
             open_to_m: self.geometry.approach_opening_m,
             velocity_scale: Some(self.exec.velocity_scale),
             stop: Some(Arc::clone(&self.stop)),

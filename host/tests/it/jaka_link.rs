@@ -10,7 +10,7 @@ use std::thread;
 use std::time::Instant;
 
 use twinarm_host::jaka::protocol::{Command, ErrorKind, SERVO_TICK_S};
-use twinarm_host::jaka::sim_robot::{SERVO_TIME_CONSTANT_S, STREAM_GAP_ERRCODE};
+use twinarm_host::jaka::sim_robot::{SERVO_TIME_CONSTANT_S, STREAM_FAULT_ERRCODE};
 use twinarm_host::jaka::{
     JakaClient, JakaError, SimController, SimControllerConfig, StatusMonitor, StatusReader, Timeouts,
 };
@@ -112,15 +112,15 @@ fn servo_stream_is_tracked_within_the_first_order_model() {
         assert!(target - q <= max_lag, "lag {} > {max_lag}", target - q);
         thread::sleep(Duration::from_millis(8));
     }
-    // the stream moves the model, not the clock: with no servo_j it stays
-    // where the last one left it (until the watchdog leaves servo mode)
-    let at = s.joints();
-    thread::sleep(Duration::from_millis(50));
-    assert!(s.in_servo_mode());
-    assert_eq!(s.joints(), at, "the robot moved with no servo_j");
-    eventually("servo mode left by the watchdog", || !s.in_servo_mode());
+    // with no servo_j the controller's cycles go on: the setpoint holds the
+    // last target and the joint converges on it, until the late cycles pass
+    // the bound and the stream fault leaves servo mode
+    eventually("servo mode left by the stream fault", || !s.in_servo_mode());
+    let st = s.status();
+    assert_eq!(st.errcode, STREAM_FAULT_ERRCODE, "{st:?}");
+    assert!(st.servo_timing.unwrap().max_consecutive_late > 12, "{st:?}");
     assert!(
-        (s.joints().rad[0] - target).abs() <= max_lag,
+        s.joints().rad[0] <= target + 1e-5 && (s.joints().rad[0] - target).abs() <= max_lag,
         "{} vs {target}",
         s.joints().rad[0]
     );
@@ -314,33 +314,33 @@ fn malformed_and_partial_json_get_error_replies() {
 }
 
 #[test]
-fn a_stream_that_stops_in_servo_mode_is_a_reported_error_and_the_robot_holds() {
+fn a_stream_that_stops_in_servo_mode_is_a_stream_fault_naming_the_late_cycles() {
     let s = SimController::spawn(SimControllerConfig {
-        stream_gap: Duration::from_millis(100),
+        late_limit_cycles: 5,
         ..SimControllerConfig::loopback(0, 0)
     })
     .unwrap();
-    // the client's own watchdog is later than the emulator's stream-gap limit
+    // the client's own watchdog (100 ms) is later than the emulator's 6th late cycle (48 ms)
     let c = ready(&s);
     c.servo_j(&q1(0.01)).unwrap();
     eventually("the emulator leaves servo mode", || !s.in_servo_mode());
     let st = s.status();
-    assert_eq!(st.errcode, STREAM_GAP_ERRCODE, "{st:?}");
-    assert!(st.errmsg.contains("no servo_j for"), "{}", st.errmsg);
+    assert_eq!(st.errcode, STREAM_FAULT_ERRCODE, "{st:?}");
+    assert!(st.errmsg.contains("6 consecutive late cycles"), "{}", st.errmsg);
+    let timing = st.servo_timing.unwrap();
+    assert_eq!(
+        (timing.late_cycles, timing.max_consecutive_late, timing.late_limit),
+        (6, 6, 5)
+    );
     let e = c.servo_j(&q1(0.01)).unwrap_err();
     assert!(e.is_not_in_servo_mode(), "{e}");
     c.clear_error().unwrap();
-    assert_eq!(s.status().errcode, 0);
+    eventually("the error cleared", || s.status().errcode == 0);
 }
 
 #[test]
-fn every_accepted_servo_j_sends_a_status_with_its_state_at_once() {
-    let s = SimController::spawn(SimControllerConfig {
-        // the periodic stream is too slow to be the one read here
-        status_period: Duration::from_millis(1000),
-        ..SimControllerConfig::loopback(0, 0)
-    })
-    .unwrap();
+fn the_status_stream_reports_each_target_after_the_cycle_that_took_it() {
+    let s = sim();
     let mut st = StatusReader::connect(s.status_addr(), Duration::from_secs(5)).unwrap();
     let first = st.next_status().unwrap();
     assert_eq!(first.joint_actual, JointVector::ZERO);
@@ -349,10 +349,18 @@ fn every_accepted_servo_j_sends_a_status_with_its_state_at_once() {
     for _ in 0..5 {
         target += 0.01;
         c.servo_j(&q1(target)).unwrap();
-        let msg = st.next_status().unwrap();
-        assert!((msg.joint_command.rad[0] - target).abs() < 1e-5, "{msg:?}");
-        assert_eq!(msg.joint_actual, s.joints());
+        // within a few status periods a message reports the target taken
+        let mut seen = false;
+        for _ in 0..20 {
+            let msg = st.next_status().unwrap();
+            if (msg.joint_command.rad[0] - target).abs() < 1e-5 {
+                seen = true;
+                break;
+            }
+        }
+        assert!(seen, "target {target} never reported");
     }
+    assert!(st.next_status().unwrap().servo_timing.is_some());
 }
 
 #[test]
@@ -361,8 +369,13 @@ fn status_stream_reports_the_robot() {
     let c = ready(&s);
     c.servo_j(&q1(0.02)).unwrap();
     let mut st = StatusReader::connect(s.status_addr(), Duration::from_secs(2)).unwrap();
+    // the cycle after the servo_j takes it; the stream then stops (a stream
+    // fault 12 late cycles later), so the message read is one of the first
     let mut last = st.next_status().unwrap();
-    for _ in 0..20 {
+    for _ in 0..10 {
+        if (last.joint_command.rad[0] - 0.02).abs() < 1e-5 {
+            break;
+        }
         last = st.next_status().unwrap();
     }
     assert!(last.powered_on && last.enabled);

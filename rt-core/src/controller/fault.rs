@@ -25,6 +25,12 @@ pub enum Fault {
         /// Joint index, 0-based.
         joint: u8,
     },
+    /// No fresh measurement for more consecutive steps than the bound while
+    /// a plan ran: the following error went unchecked.
+    MeasurementStale {
+        /// Consecutive steps without a fresh measurement.
+        steps: u32,
+    },
     /// The servo period in the input is outside 0.5 ms .. 100 ms or changed during a plan.
     PeriodInvalid,
     /// The regenerated trajectory differs from the plan's digest.
@@ -80,6 +86,10 @@ impl fmt::Display for Fault {
                 error_urad as f32 * 1e-6
             ),
             Self::MeasurementInvalid { joint } => write!(f, "measured joint {} is not finite", joint + 1),
+            Self::MeasurementStale { steps } => write!(
+                f,
+                "no fresh measurement for {steps} consecutive steps (stale measurements): the following error went unchecked"
+            ),
             Self::PeriodInvalid => write!(f, "servo period outside 0.5..100 ms or changed during a plan"),
             Self::DigestMismatch { segment } => {
                 write!(
@@ -126,6 +136,7 @@ impl Fault {
             Self::CartesianGoalRefused { .. } => 10,
             Self::LimitGuard { .. } => 11,
             Self::StopRequested => 12,
+            Self::MeasurementStale { .. } => 13,
         }
     }
 }

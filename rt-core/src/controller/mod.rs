@@ -70,6 +70,10 @@ pub struct ControllerConfig {
     pub following_error_rad: f32,
     /// Steps without a new host heartbeat before the watchdog trips.
     pub watchdog_steps: u32,
+    /// Consecutive steps without a fresh measurement, while a plan runs,
+    /// beyond which the controller faults ([`Fault::MeasurementStale`]): the
+    /// following-error check is blind on those steps.
+    pub stale_measurement_steps: u32,
     /// Steps the gripper may take to report a command done.
     pub gripper_timeout_steps: u32,
     /// Largest distance of the plan's start from the arm, radians.
@@ -92,6 +96,9 @@ impl Default for ControllerConfig {
             acceleration_scale: 1.0,
             following_error_rad: 0.05,
             watchdog_steps: 25,
+            // 12 steps of 8 ms: 96 ms blind, the JAKA emulator's bound on late
+            // cycles too; below the heartbeat watchdog's 25
+            stale_measurement_steps: 12,
             gripper_timeout_steps: 500,
             start_tolerance_rad: 1e-3,
             ik: IkConfig {
@@ -148,8 +155,10 @@ pub enum Command {
 /// What one step sees.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct StepInput {
-    /// The measured joints.
-    pub measured: JointVector,
+    /// The measured joints that arrived for this step; `None` when no fresh
+    /// measurement came (the host answered late): nothing is checked then,
+    /// and the step is counted ([`Controller::stale_measurements`]).
+    pub measured: Option<JointVector>,
     /// The host's heartbeat counter (any change counts as a beat).
     pub heartbeat: u32,
     /// The servo period, seconds.
@@ -242,6 +251,28 @@ pub struct Controller<'p> {
     watchdog: Watchdog,
     period_s: f32,
     segment: u16,
+    stale: StaleMeasurements,
+    /// The setpoints of the last [`RECENT`] steps (a ring; `recent_at` is the newest).
+    recent: [JointVector; RECENT],
+    recent_at: usize,
+    /// Steps back along `recent` a measurement may be behind: one more per
+    /// step that had no fresh measurement, one less per step that had one.
+    behind_steps: u32,
+}
+
+/// Setpoints kept for the following-error check after steps without a fresh measurement.
+const RECENT: usize = 16;
+
+/// Steps that had no fresh measurement while the arm moved (verifying,
+/// running or stopping a plan).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct StaleMeasurements {
+    /// All such steps.
+    pub steps: u64,
+    /// The longest run of consecutive ones.
+    pub max_consecutive: u32,
+    /// The current run.
+    pub consecutive: u32,
 }
 
 fn positive(v: f32, name: &'static str) -> Result<(), ConfigError> {
@@ -276,8 +307,10 @@ impl<'p> Controller<'p> {
         positive(config.following_error_rad, "following_error_rad")?;
         positive(config.start_tolerance_rad, "start_tolerance_rad")?;
         positive(config.period_s, "period_s")?;
-        if config.watchdog_steps == 0 || config.gripper_timeout_steps == 0 {
-            return Err(ConfigError::Setting("watchdog_steps / gripper_timeout_steps"));
+        if config.watchdog_steps == 0 || config.gripper_timeout_steps == 0 || config.stale_measurement_steps == 0 {
+            return Err(ConfigError::Setting(
+                "watchdog_steps / gripper_timeout_steps / stale_measurement_steps",
+            ));
         }
         if config.lookahead_units_per_step == 0 || config.verify_units_per_step == 0 {
             return Err(ConfigError::Setting("lookahead_units_per_step / verify_units_per_step"));
@@ -324,7 +357,20 @@ impl<'p> Controller<'p> {
             watchdog: Watchdog::new(config.watchdog_steps),
             period_s: config.period_s,
             segment: 0,
+            stale: StaleMeasurements {
+                steps: 0,
+                max_consecutive: 0,
+                consecutive: 0,
+            },
+            recent: [initial; RECENT],
+            recent_at: 0,
+            behind_steps: 0,
         })
+    }
+
+    /// The steps that had no fresh measurement while the arm moved.
+    pub fn stale_measurements(&self) -> StaleMeasurements {
+        self.stale
     }
 
     /// The configuration.
@@ -488,15 +534,36 @@ impl<'p> Controller<'p> {
         // the host's request
         match input.command {
             Command::Stop => self.trip(Fault::StopRequested),
-            Command::Clear => self.clear(&input.measured),
+            Command::Clear => self.clear(input.measured.as_ref()),
             Command::None => {}
         }
         // checks on the input
         if !period_ok || (moving && input.period_s != self.period_s) {
             self.trip(Fault::PeriodInvalid);
         }
-        if self.state != State::Faulted {
-            self.check_measured(&input.measured);
+        match &input.measured {
+            Some(m) => {
+                self.stale.consecutive = 0;
+                if self.state != State::Faulted {
+                    self.check_measured(m);
+                }
+                self.behind_steps = self.behind_steps.saturating_sub(1);
+            }
+            None if moving => {
+                // the robot got this step's target late: it may be a step further back along the path
+                self.behind_steps = (self.behind_steps + 1).min(RECENT as u32 - 1);
+                let s = &mut self.stale;
+                s.steps = s.steps.saturating_add(1);
+                s.consecutive = s.consecutive.saturating_add(1);
+                s.max_consecutive = s.max_consecutive.max(s.consecutive);
+                if s.consecutive > self.config.stale_measurement_steps
+                    && matches!(self.state, State::Verifying | State::Running)
+                {
+                    let steps = s.consecutive;
+                    self.trip(Fault::MeasurementStale { steps });
+                }
+            }
+            None => {}
         }
         if matches!(self.state, State::Verifying | State::Running)
             && let Some(steps) = lost
@@ -529,6 +596,8 @@ impl<'p> Controller<'p> {
                 self.state = State::Faulted;
             }
         }
+        self.recent_at = (self.recent_at + 1) % RECENT;
+        self.recent[self.recent_at] = setpoint;
         StepOutput {
             setpoint,
             gripper: self.gripper,
@@ -555,15 +624,34 @@ impl<'p> Controller<'p> {
             .scaled(self.config.velocity_scale, self.config.acceleration_scale)
     }
 
+    /// The measurement against the last setpoint; after steps without a
+    /// fresh measurement (the host answered late, so the robot got its
+    /// targets late), against the span of the setpoints of those steps: per
+    /// joint, the distance from the interval they cover. The span shrinks by
+    /// a step per fresh measurement (the robot catches up at its speed
+    /// limits, at least twice the planned speeds).
     fn check_measured(&mut self, measured: &JointVector) {
         let last = *self.guard.last();
+        let back = self.behind_steps as usize;
         for j in 0..JOINT_COUNT {
             let m = measured.rad[j];
             if !m.is_finite() {
                 self.trip(Fault::MeasurementInvalid { joint: j as u8 });
                 return;
             }
-            let e = (m - last.rad[j]).abs();
+            let (mut lo, mut hi) = (last.rad[j], last.rad[j]);
+            for k in 0..=back {
+                let q = self.recent[(self.recent_at + RECENT - k) % RECENT].rad[j];
+                lo = lo.min(q);
+                hi = hi.max(q);
+            }
+            let e = if m < lo {
+                lo - m
+            } else if m > hi {
+                m - hi
+            } else {
+                0.0
+            };
             if e > self.config.following_error_rad {
                 let error_urad = if e * 1e6 < u32::MAX as f32 {
                     (e * 1e6) as u32
@@ -597,14 +685,13 @@ impl<'p> Controller<'p> {
         self.gripper_wait = None;
     }
 
-    fn clear(&mut self, measured: &JointVector) {
+    fn clear(&mut self, measured: Option<&JointVector>) {
         if self.state != State::Faulted {
             return;
         }
-        let q = if self.solver.chain().within_limits(measured) {
-            *measured
-        } else {
-            *self.guard.last()
+        let q = match measured {
+            Some(m) if self.solver.chain().within_limits(m) => *m,
+            _ => *self.guard.last(),
         };
         self.guard.reset(q);
         self.line = LineProfile::at_rest(q);
@@ -780,7 +867,7 @@ impl<'p> Controller<'p> {
     /// `max_steps` steps. Returns the steps taken, or the fault.
     pub fn run_to_end(&mut self, max_steps: u64, mut on_step: impl FnMut(&StepOutput)) -> Result<u64, Fault> {
         let mut input = StepInput {
-            measured: *self.guard.last(),
+            measured: Some(*self.guard.last()),
             heartbeat: 0,
             period_s: self.config.period_s,
             gripper_done_seq: self.gripper_seq,
@@ -790,7 +877,7 @@ impl<'p> Controller<'p> {
             input.heartbeat = input.heartbeat.wrapping_add(1);
             let out = self.step(&input);
             on_step(&out);
-            input.measured = out.setpoint;
+            input.measured = Some(out.setpoint);
             input.gripper_done_seq = out.gripper_seq;
             match out.status.state {
                 State::Done => return Ok(n),

@@ -228,7 +228,7 @@ fn controller_steps(model: &RobotModel, plan: &Plan, snapshot: &SceneSnapshot) -
     let mut gripper_done = 0;
     for k in 0..2_000_000_u32 {
         let input = StepInput {
-            measured,
+            measured: Some(measured),
             heartbeat: k,
             period_s: config.period_s,
             gripper_done_seq: gripper_done,

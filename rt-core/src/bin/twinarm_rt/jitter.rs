@@ -1,5 +1,8 @@
 //! Loop jitter statistics: how late each wake-up was against its absolute
-//! deadline, in a fixed histogram (no allocation in the loop).
+//! deadline, in a fixed histogram (no allocation in the loop); and the
+//! controller's steps without a fresh measurement.
+
+use twinarm_rt_core::StaleMeasurements;
 
 /// Bins of one microsecond; later wake-ups land in the last bin (and `max_ns`).
 const BINS: usize = 20_000;
@@ -13,6 +16,7 @@ pub(crate) struct Jitter {
     overruns: u64,
     work_bins: Vec<u32>,
     work_max_ns: u64,
+    stale: StaleMeasurements,
 }
 
 impl Jitter {
@@ -25,6 +29,7 @@ impl Jitter {
             overruns: 0,
             work_bins: vec![0; BINS],
             work_max_ns: 0,
+            stale: StaleMeasurements::default(),
         }
     }
 
@@ -45,6 +50,11 @@ impl Jitter {
         if overrun {
             self.overruns += 1;
         }
+    }
+
+    /// The controller's stale-measurement counts so far.
+    pub(crate) fn stale(&mut self, s: StaleMeasurements) {
+        self.stale = s;
     }
 
     /// Deadlines missed.
@@ -69,11 +79,12 @@ impl Jitter {
     }
 
     /// One line of JSON: steps, overruns, wake-up lateness and step work
-    /// p50 / p99 (microseconds, 1 us bins: upper edges) and max.
+    /// p50 / p99 (microseconds, 1 us bins: upper edges) and max, and the
+    /// steps a moving arm had no fresh measurement (all, longest run).
     pub(crate) fn report(&self, period_us: u64) -> String {
         let q = |bins: &[u32], p| Self::quantile_us(bins, self.count, p);
         format!(
-            "{{\"steps\": {}, \"period_us\": {}, \"overruns\": {}, \"jitter_p50_us\": {}, \"jitter_p99_us\": {}, \"jitter_max_us\": {:.1}, \"step_work_p50_us\": {}, \"step_work_p99_us\": {}, \"step_work_max_us\": {:.1}}}",
+            "{{\"steps\": {}, \"period_us\": {}, \"overruns\": {}, \"jitter_p50_us\": {}, \"jitter_p99_us\": {}, \"jitter_max_us\": {:.1}, \"step_work_p50_us\": {}, \"step_work_p99_us\": {}, \"step_work_max_us\": {:.1}, \"stale_measurements\": {}, \"max_consecutive_stale\": {}}}",
             self.count,
             period_us,
             self.overruns,
@@ -82,7 +93,9 @@ impl Jitter {
             self.max_ns as f64 / 1e3,
             q(&self.work_bins, 0.5),
             q(&self.work_bins, 0.99),
-            self.work_max_ns as f64 / 1e3
+            self.work_max_ns as f64 / 1e3,
+            self.stale.steps,
+            self.stale.max_consecutive
         )
     }
 }

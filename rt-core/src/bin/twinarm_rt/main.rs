@@ -123,14 +123,12 @@ fn run() -> anyhow::Result<()> {
         if let Some(c) = controller.as_mut() {
             let input = StepInput {
                 // each measurement is checked once, against the setpoint of the
-                // step it arrives in: a step whose host answer is late (a busy
-                // machine) has none, and re-checking the last one against a
-                // newer setpoint would be a following error the robot never
-                // had; a host that stops answering is the heartbeat watchdog's
-                measured: match inbox.measured {
-                    Some(q) if inbox.fresh => q,
-                    _ => *c.setpoint(),
-                },
+                // step it arrives in; a step whose host answer is late (a busy
+                // machine) has none: it is counted, never filled in with this
+                // core's own setpoint, and too many in a row are a fault
+                // (`MeasurementStale`); re-checking the last one against a newer
+                // setpoint would be a following error the robot never had
+                measured: inbox.measured.filter(|_| inbox.fresh),
                 heartbeat: inbox.heartbeat,
                 period_s,
                 gripper_done_seq: inbox.gripper_done_seq,
@@ -149,6 +147,9 @@ fn run() -> anyhow::Result<()> {
         steps += 1;
         let done = realtime::now_ns();
         jitter.record(late, done.saturating_sub(woke), done >= deadline + period_ns);
+        if let Some(c) = controller.as_ref() {
+            jitter.stale(c.stale_measurements());
+        }
         if realtime::REPORT.swap(false, Ordering::Relaxed) {
             println!("{}", jitter.report(args.period_us));
         }
