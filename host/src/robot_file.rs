@@ -227,6 +227,23 @@ mod tests {
     }
 
     #[test]
+    fn a_following_error_bound_out_of_range_is_refused_naming_the_field() {
+        for (value, words) in [
+            ("0.0", "must be greater than zero"),
+            ("0.9", "out of range (up to 0.5 rad)"),
+            ("nan", "not a finite number"),
+        ] {
+            let e = parse_err(&edited(
+                "following_error_rad = 0.1",
+                &format!("following_error_rad = {value}"),
+            ));
+            assert!(e.contains("servo.following_error_rad") && e.contains(words), "{value}: {e}");
+        }
+        let e = parse_err(&edited("[servo]\nfollowing_error_rad = 0.1\n", ""));
+        assert!(e.contains("servo"), "{e}");
+    }
+
+    #[test]
     fn unknown_field_is_refused() {
         let e = parse_err(&edited(
             "fingertip_length_m = 0.160",

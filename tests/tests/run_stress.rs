@@ -1,9 +1,10 @@
 //! `twinarm run --method ik --groups 2` on a busy machine: two CPU hogs (one
 //! per core of a 2-core machine; as many as `available_parallelism` says)
 //! spin beside it for the whole run. Host load must not become a fault: the
-//! emulated controller's servo model advances per streamed `servo_j`, so a
-//! late or bunched stream is followed where it was commanded. Every
-//! certified task must run, with no fault and the certified digests.
+//! emulated controller runs its own 8 ms cycle and counts the cycles the
+//! stream left without a target (late cycles, printed), but a busy machine
+//! must not leave it more than its bound in a row. Every certified task must
+//! run, with no fault and the certified digests.
 //! A test file of its own, so no other test of this crate runs beside it.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, missing_docs)]
 
@@ -82,5 +83,13 @@ fn two_groups_beside_two_cpu_hogs_run_every_certified_task_with_no_fault() {
     assert_eq!(f["faults"].as_u64().unwrap(), 0, "{f}");
     assert_eq!(f["digests_equal"], serde_json::Value::Bool(true), "{f}");
     assert_eq!(report["tasks"].as_array().unwrap().len(), 14, "two groups of 7");
+    // the controller's count of late cycles is reported (a measurement, printed, not bounded here)
+    let late = f["servo_late_cycles"].as_u64().expect("the emulator reports its late cycles");
+    let run = f["servo_max_consecutive_late"].as_u64().unwrap();
+    assert!(run <= f["servo_late_limit"].as_u64().unwrap(), "{f}");
+    println!(
+        "beside {cores} hogs: controller late cycles {late} (longest run {run}), core steps without a fresh measurement {} (longest run {})",
+        f["stale_measurements"], f["max_consecutive_stale"]
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
