@@ -237,7 +237,10 @@ mod tests {
                 "following_error_rad = 0.1",
                 &format!("following_error_rad = {value}"),
             ));
-            assert!(e.contains("servo.following_error_rad") && e.contains(words), "{value}: {e}");
+            assert!(
+                e.contains("servo.following_error_rad") && e.contains(words),
+                "{value}: {e}"
+            );
         }
         let e = parse_err(&edited("[servo]\nfollowing_error_rad = 0.1\n", ""));
         assert!(e.contains("servo"), "{e}");

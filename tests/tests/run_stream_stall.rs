@@ -100,7 +100,13 @@ fn a_host_stopped_50_ms_is_a_few_late_cycles_reported_and_the_run_ends_ok() {
     assert!(stdout.contains("controller late cycles"), "{stdout}");
     // a tcp:// robot is held to the robot model's bound
     assert!((f["following_error_rad"].as_f64().unwrap() - 0.1).abs() < 1e-6, "{f}");
-    assert!(f["following_error_source"].as_str().unwrap().contains("servo.following_error_rad"), "{f}");
+    assert!(
+        f["following_error_source"]
+            .as_str()
+            .unwrap()
+            .contains("servo.following_error_rad"),
+        "{f}"
+    );
 }
 
 #[test]

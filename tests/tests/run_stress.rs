@@ -84,7 +84,9 @@ fn two_groups_beside_two_cpu_hogs_run_every_certified_task_with_no_fault() {
     assert_eq!(f["digests_equal"], serde_json::Value::Bool(true), "{f}");
     assert_eq!(report["tasks"].as_array().unwrap().len(), 14, "two groups of 7");
     // the controller's count of late cycles is reported (a measurement, printed, not bounded here)
-    let late = f["servo_late_cycles"].as_u64().expect("the emulator reports its late cycles");
+    let late = f["servo_late_cycles"]
+        .as_u64()
+        .expect("the emulator reports its late cycles");
     let run = f["servo_max_consecutive_late"].as_u64().unwrap();
     assert!(run <= f["servo_late_limit"].as_u64().unwrap(), "{f}");
     println!(

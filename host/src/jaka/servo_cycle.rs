@@ -293,8 +293,8 @@ mod tests {
         #[test]
         fn the_counts_match_a_simple_reference(arrivals in proptest::collection::vec(proptest::bool::ANY, 1..200)) {
             // a target before the first cycle, then arrivals[i]: a target before cycle i
-            let (mut r, mut cycle) = ready();
-            cycle = ServoCycle::new(5);
+            let (mut r, _) = ready();
+            let mut cycle = ServoCycle::new(5);
             cycle.servo_entered();
             send(&mut r, &mut cycle, 0.0);
             cycle.run(&mut r);

@@ -179,10 +179,10 @@ mod tests {
         Snapshot {
             joint_actual: [v; JOINT_COUNT],
             joint_command: [-v; JOINT_COUNT],
-            powered: n % 2 == 0,
+            powered: n.is_multiple_of(2),
             enabled: true,
             inpos: false,
-            servo: n % 3 == 0,
+            servo: n.is_multiple_of(3),
             errcode: -(n as i64),
             late: LateCycles {
                 late_cycles: n,
