@@ -22,19 +22,24 @@
 
 pub mod client;
 pub mod clocked_robot;
+pub mod cycle_thread;
 pub mod emulator;
 pub mod error;
 pub mod joints_tap;
 pub mod protocol;
+pub mod servo_cycle;
 pub mod sim_robot;
 pub mod splitter;
+pub mod spsc;
 pub mod status;
 pub mod status_monitor;
+pub mod status_slot;
 
 pub use client::{JakaClient, RobotState, Timeouts};
 pub use clocked_robot::ClockedRobot;
 pub use emulator::{SimController, SimControllerConfig};
 pub use error::JakaError;
 pub use joints_tap::JointsTap;
-pub use status::{RobotStatus, StatusReader};
+pub use servo_cycle::LateCycles;
+pub use status::{RobotStatus, ServoTiming, StatusReader};
 pub use status_monitor::{StatusMonitor, StatusPoller};
