@@ -68,6 +68,10 @@ pub struct SimRobot {
     powered: bool,
     enabled: bool,
     servo: bool,
+    /// Servo mode was entered and not left, but the stream stopped: the
+    /// robot holds, `servo_j` is refused until servo mode is entered again,
+    /// and motion commands stay refused until it is left (`servo_move` 0).
+    servo_stopped: bool,
     q: [f32; JOINT_COUNT],
     setpoint: [f32; JOINT_COUNT],
     /// The last accepted servo target (the start of the next ramp).
@@ -93,6 +97,7 @@ impl SimRobot {
             powered: false,
             enabled: false,
             servo: false,
+            servo_stopped: false,
             q: q0.rad,
             setpoint: q0.rad,
             servo_target: q0.rad,
@@ -110,13 +115,17 @@ impl SimRobot {
     }
 
     /// The servo stream stopped for `silent_ms` milliseconds in servo mode
-    /// (the caller's wall-clock limit passed): the robot holds, leaves servo
-    /// mode, and its status reports [`STREAM_GAP_ERRCODE`] until `clear_error`.
+    /// (the caller's wall-clock limit passed): the robot holds, the stream
+    /// ends (`servo_j` is refused until servo mode is entered again), servo
+    /// mode itself is not left (motion commands other than `servo_j` stay
+    /// refused until `servo_move` 0), and its status reports
+    /// [`STREAM_GAP_ERRCODE`] until `clear_error`.
     pub fn stream_gap(&mut self, silent_ms: u64) {
         if !self.servo {
             return;
         }
         self.hold();
+        self.servo_stopped = true;
         self.error = Some((
             STREAM_GAP_ERRCODE,
             format!("servo stream stopped: no servo_j for {silent_ms} ms in servo mode; the robot holds"),
@@ -166,6 +175,7 @@ impl SimRobot {
         self.setpoint = self.q;
         self.servo_target = self.q;
         self.servo = false;
+        self.servo_stopped = false;
     }
 
     fn check_limits(&self, q: &JointVector) -> Result<(), Refusal> {
@@ -247,9 +257,10 @@ impl SimRobot {
                 Ok(m)
             }
             Command::StopProgram => {
-                let servo = self.servo;
+                let (servo, stopped) = (self.servo, self.servo_stopped);
                 self.hold();
                 self.servo = servo;
+                self.servo_stopped = stopped;
                 ok()
             }
             Command::ServoMove(true) => {
@@ -268,6 +279,12 @@ impl SimRobot {
             }
             Command::ServoJ { joints, step_num } => {
                 self.require_enabled()?;
+                if self.servo_stopped {
+                    return Err(Refusal::new(
+                        ErrorKind::NotInServoMode,
+                        "the servo stream stopped and the robot holds: enter servo mode again (servo_move 1) to stream",
+                    ));
+                }
                 if !self.servo {
                     return Err(Refusal::new(ErrorKind::NotInServoMode, "robot is not in servo mode"));
                 }
@@ -304,10 +321,10 @@ impl SimRobot {
                 joints, speed_rad_s, ..
             } => {
                 self.require_enabled()?;
-                if self.servo {
+                if self.servo || self.servo_stopped {
                     return Err(Refusal::new(
                         ErrorKind::CallFailed,
-                        "joint_move is refused in servo mode",
+                        "joint_move is refused in servo mode (only servo_j moves the robot there): leave it first (servo_move 0)",
                     ));
                 }
                 self.check_limits(joints)?;
@@ -399,6 +416,26 @@ mod tests {
             accel_rad_s2: 1.0,
         };
         assert_eq!(r.apply(&c).unwrap_err().kind, ErrorKind::CallFailed);
+    }
+
+    #[test]
+    fn after_a_stream_gap_joint_move_stays_refused_until_servo_mode_is_left() {
+        let mut r = ready();
+        r.stream_gap(300);
+        assert!(!r.in_servo_mode());
+        let c = Command::JointMove {
+            joints: JointVector::ZERO,
+            speed_rad_s: 0.5,
+            accel_rad_s2: 1.0,
+        };
+        let e = r.apply(&c).unwrap_err();
+        assert_eq!(e.kind, ErrorKind::CallFailed);
+        assert!(e.message.contains("servo mode"), "{}", e.message);
+        let e = r.apply(&servo([0.001, 0.0, 0.0, 0.0, 0.0, 0.0])).unwrap_err();
+        assert_eq!(e.kind, ErrorKind::NotInServoMode);
+        assert!(e.message.contains("stream stopped"), "{}", e.message);
+        r.apply(&Command::ServoMove(false)).unwrap();
+        assert!(r.apply(&c).is_ok());
     }
 
     #[test]

@@ -183,6 +183,44 @@ fn joint_move_is_refused_in_servo_mode() {
     eventually("joint_move done", || (s.joints().rad[0] - 0.2).abs() < 1e-3);
 }
 
+/// Sends `cmd` on `raw` and reads its reply (one JSON object).
+fn request(raw: &mut TcpStream, cmd: &str) -> serde_json::Value {
+    raw.write_all(cmd.as_bytes()).unwrap();
+    let mut b = [0u8; 1024];
+    let n = raw.read(&mut b).unwrap();
+    serde_json::from_slice(&b[..n]).unwrap()
+}
+
+#[test]
+fn joint_move_in_servo_mode_is_answered_with_an_error_even_after_the_stream_stopped() {
+    let s = SimController::spawn(SimControllerConfig {
+        stream_gap: Duration::from_millis(50),
+        ..SimControllerConfig::loopback(0, 0)
+    })
+    .unwrap();
+    let mut raw = TcpStream::connect(s.command_addr()).unwrap();
+    for cmd in [
+        r#"{"cmdName":"power_on"}"#,
+        r#"{"cmdName":"enable_robot"}"#,
+        r#"{"cmdName":"servo_move","relFlag":1}"#,
+    ] {
+        assert_eq!(request(&mut raw, cmd)["errorCode"], "0", "{cmd}");
+    }
+    let joint_move = r#"{"cmdName":"joint_move","relFlag":0,"jointPosition":[10,0,0,0,0,0],"speed":10,"accel":10}"#;
+    // at once, and once the stream has been silent past the emulator's limit (the robot holds)
+    for wait_ms in [0, 150] {
+        thread::sleep(Duration::from_millis(wait_ms));
+        let r = request(&mut raw, joint_move);
+        assert_eq!(r["cmdName"], "joint_move", "{r}");
+        assert_ne!(r["errorCode"], "0", "after {wait_ms} ms: {r}");
+        assert!(r["errorMsg"].as_str().unwrap().contains("servo mode"), "{r}");
+    }
+    assert_eq!(s.joints(), JointVector::ZERO);
+    // out of servo mode it is taken
+    assert_eq!(request(&mut raw, r#"{"cmdName":"servo_move","relFlag":0}"#)["errorCode"], "0");
+    assert_eq!(request(&mut raw, joint_move)["errorCode"], "0");
+}
+
 #[test]
 fn a_client_that_disconnects_in_servo_mode_leaves_the_robot_holding() {
     let s = sim();
