@@ -89,6 +89,9 @@ pub struct App {
     stop: Arc<StopHandle>,
     /// The last core step of the motion running (the page's state meanwhile).
     live: Mutex<Option<LiveStep>>,
+    /// The joints the last motion started from (set before it starts): the
+    /// state while it starts, before its first step.
+    motion_start: Mutex<JointVector>,
     // plans, scene loads and replays one at a time (a plan is for the scene it was asked in)
     work: Mutex<()>,
     data_dir: DataDir,
@@ -187,6 +190,7 @@ impl App {
             experimenting: AtomicBool::new(false),
             stop: Arc::new(StopHandle::new()),
             live: Mutex::new(None),
+            motion_start: Mutex::new(crate::planner::HOME),
             work: Mutex::new(()),
             data_dir,
             events,
@@ -239,6 +243,22 @@ impl App {
         Ok(self.idle_state(&q))
     }
 
+    /// The state while a motion runs (the executor holds the link): the
+    /// joints of its last step, or, before its first one, those it starts
+    /// from with `starting` true.
+    fn motion_state(&self) -> Value {
+        let live = *self.live.lock().unwrap_or_else(PoisonError::into_inner);
+        match live {
+            Some(s) => self.idle_state(&s.measured),
+            None => {
+                let start = *self.motion_start.lock().unwrap_or_else(PoisonError::into_inner);
+                let mut v = self.idle_state(&start);
+                v["starting"] = Value::Bool(true);
+                v
+            }
+        }
+    }
+
     fn tcp_m(&self, q: &JointVector) -> [f32; 3] {
         lock(&self.inner).recorder.tcp_m(q)
     }
@@ -248,6 +268,7 @@ impl App {
             "type": "state",
             "executing": self.executing(),
             "experimenting": self.experimenting.load(Ordering::SeqCst),
+            "starting": false,
             "joints": q.rad,
             "tcp_m": self.tcp_m(q),
             "emulator_joints": self.link.emulator_joints().map(|e| e.rad),
@@ -276,6 +297,7 @@ impl App {
         json!({
             "type": "state",
             "executing": true,
+            "starting": false,
             "t_s": s.t_s,
             "joints": s.measured.rad,
             "setpoint": s.setpoint.rad,
@@ -378,11 +400,7 @@ impl App {
             }
             Request::State => {
                 if self.executing() {
-                    // the executor holds the link: the joints of its last step
-                    let live = *self.live.lock().unwrap_or_else(PoisonError::into_inner);
-                    return live
-                        .map(|s| self.idle_state(&s.measured))
-                        .ok_or_else(|| "a motion is starting: no joints yet".to_string());
+                    return Ok(self.motion_state());
                 }
                 self.state()
             }
@@ -574,6 +592,8 @@ impl App {
         if let Err(e) = &self.exec.core_bin {
             return Err(format!("no executor: {e}"));
         }
+        // before the flag: a state request never sees a motion without its start
+        *self.motion_start.lock().unwrap_or_else(PoisonError::into_inner) = last.plan.start;
         if self
             .executing
             .compare_exchange(false, true, Ordering::SeqCst, Ordering::SeqCst)
@@ -976,5 +996,61 @@ mod following_tests {
             "{}",
             following_error_rad(&late)
         );
+    }
+}
+
+#[cfg(test)]
+mod state_tests {
+    #![allow(clippy::unwrap_used)]
+
+    use twinarm_shared::{JAKA_ZU3, PAPER_CELL};
+
+    use super::*;
+    use crate::run::arm::{JAKA_STATUS_PORT, RobotArg};
+
+    fn app() -> Arc<App> {
+        let scene = scene_gen::generate(&PAPER_CELL, 1, SceneMode::Paper).unwrap();
+        let link = Arm::connect(&RobotArg::Sim, &JAKA_ZU3, JAKA_STATUS_PORT).unwrap();
+        App::new(
+            SessionConfig {
+                model: JAKA_ZU3,
+                cell: PAPER_CELL,
+                scene: (scene, "group 1".into()),
+                adaptive: Err("not loaded in this test".into()),
+                rl: Err("not loaded in this test".into()),
+                record_path: None,
+                policy_path: "none".into(),
+                exec: ExecSettings {
+                    core_bin: Err("not in this test".into()),
+                    gripper: GripperLink::Modbus("/dev/null".into()),
+                    period_ms: 8,
+                    velocity_scale: 0.5,
+                },
+                cameras: json!([]),
+                data_dir: DataDir::new(Path::new("/")).unwrap(),
+            },
+            link,
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn a_state_request_while_a_motion_starts_is_answered_with_the_start_joints_and_a_starting_flag() {
+        let app = app();
+        let start = JointVector::from_rad([0.1, -0.2, 0.3, 0.0, 0.5, -0.6]);
+        // the motion has started and its executor has sent no step yet
+        *app.motion_start.lock().unwrap() = start;
+        app.executing.store(true, Ordering::SeqCst);
+        let r = app.handle(r#"{"id": 1, "type": "state"}"#);
+        assert!(r.get("error").is_none(), "{r}");
+        assert_eq!(r["request"], "state", "{r}");
+        assert_eq!(r["starting"], true, "{r}");
+        assert_eq!(r["executing"], true, "{r}");
+        assert_eq!(r["joints"], json!(start.rad), "{r}");
+        // once idle, the link's joints and no flag
+        app.executing.store(false, Ordering::SeqCst);
+        let r = app.handle(r#"{"id": 2, "type": "state"}"#);
+        assert!(r.get("error").is_none(), "{r}");
+        assert_eq!(r["starting"], false, "{r}");
     }
 }
