@@ -371,6 +371,28 @@ fn file_cases(d: &Path) -> Vec<(String, Vec<OsString>, String)> {
             p,
         ));
     }
+    // finite weights a flipped exponent bit made 1e38: the outputs are NaN
+    let mut nan_outputs = model();
+    for t in &mut nan_outputs.graph.as_mut().unwrap().initializer {
+        if !t.name.ends_with(".weight") {
+            continue;
+        }
+        let first = t.name == "l0.weight";
+        let value = |i: usize| if first || i % 2 == 0 { 1e38_f32 } else { -1e38 };
+        for (i, c) in t.raw_data.chunks_exact_mut(4).enumerate() {
+            c.copy_from_slice(&value(i).to_le_bytes());
+        }
+        for (i, v) in t.float_data.iter_mut().enumerate() {
+            *v = value(i);
+        }
+    }
+    let p = write(d, "policy_nan_outputs.onnx", nan_outputs.encode_to_vec());
+    let half = vec!["0.5"; twinarm_shared::OBS_DIM].join(",");
+    cases.push((
+        "policy nan_outputs".into(),
+        os(&["policy", "run", "--policy", &p, "--obs", &half]),
+        p,
+    ));
     for (name, bytes) in [("garbage", garbage(4096)), ("empty", Vec::new())] {
         let p = write(d, &format!("policy_{name}.onnx"), bytes);
         cases.push((

@@ -160,10 +160,13 @@ struct RunJson {
 
 /// The logits of `policy` (a file) for `obs`.
 pub(crate) fn outputs(policy: &Path, obs: &[f32; OBS_DIM]) -> Result<[f32; ACT_DIM], InputError> {
-    match load_runner(policy)? {
-        Runner::Int8(core) => Ok(core.forward(obs)),
-        Runner::Float(file) => file.run(obs).map_err(|e| InputError::new("--policy", e.to_string())),
-    }
+    let logits = match load_runner(policy)? {
+        Runner::Int8(core) => core.forward(obs),
+        Runner::Float(file) => file.run(obs).map_err(|e| InputError::new("--policy", e.to_string()))?,
+    };
+    onnx::finite_logits(&policy.display().to_string(), &logits)
+        .map_err(|e| InputError::new("--policy", e.to_string()))?;
+    Ok(logits)
 }
 
 pub(crate) fn run(cmd: &PolicyCommand) -> Result<Output, CmdError> {

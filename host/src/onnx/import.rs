@@ -73,6 +73,13 @@ impl LoadedPolicy {
         for (l, v) in logits.iter_mut().zip(view.iter()) {
             *l = *v;
         }
+        finite_logits(&self.file, &logits).map_err(|mut e| {
+            if let Some((name, magnitude)) = largest_weight(&self.model) {
+                e.problem
+                    .push_str(&format!("; its largest weight is {magnitude:e} in initializer `{name}`"));
+            }
+            e
+        })?;
         Ok(logits)
     }
 
@@ -125,6 +132,47 @@ impl LoadedPolicy {
     pub fn plan(&self) -> &Arc<TypedRunnableModel> {
         &self.plan
     }
+}
+
+/// Refuses `logits` (a policy's outputs for one observation, from `file`)
+/// when one is NaN or infinite: finite weights can still overflow f32 (a
+/// flipped exponent bit makes a weight 1e38), and such outputs must never
+/// be taken for actions.
+pub fn finite_logits(file: &str, logits: &[f32]) -> Result<(), ImportError> {
+    match logits.iter().position(|v| !v.is_finite()) {
+        None => Ok(()),
+        Some(k) => Err(ImportError {
+            file: file.to_string(),
+            problem: format!(
+                "output `{OUTPUT_NAME}` is not finite for this observation ({} of its {} entries; entry {k} is {}): \
+                 the weights overflow f32",
+                logits.iter().filter(|v| !v.is_finite()).count(),
+                logits.len(),
+                logits[k]
+            ),
+        }),
+    }
+}
+
+/// The float initializer holding the largest magnitude, and that magnitude.
+fn largest_weight(model: &ModelProto) -> Option<(String, f32)> {
+    let graph = model.graph.as_ref()?;
+    graph
+        .initializer
+        .iter()
+        .filter(|t| t.data_type == DataType::Float as i32)
+        .map(|t| {
+            let max = if t.raw_data.is_empty() {
+                t.float_data.iter().map(|v| v.abs()).fold(0.0_f32, f32::max)
+            } else {
+                t.raw_data
+                    .chunks_exact(4)
+                    .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]).abs())
+                    .fold(0.0_f32, f32::max)
+            };
+            (t.name.clone(), max)
+        })
+        .max_by(|a, b| a.1.total_cmp(&b.1))
 }
 
 /// Largest policy file read, bytes (a shipped float policy is about 100 KiB).

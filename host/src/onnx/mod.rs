@@ -35,7 +35,8 @@ mod quantize;
 pub use blob::{blob_bytes, blob_from_onnx_file, read_blob_file};
 pub use export::{ExportError, ExportMeta, float_onnx_bytes, float_onnx_model, write_float_onnx};
 pub use import::{
-    ImportError, LoadedPolicy, MAX_POLICY_FILE_BYTES, PolicyKind, load_bytes, load_file, quantized_from_model,
+    ImportError, LoadedPolicy, MAX_POLICY_FILE_BYTES, PolicyKind, finite_logits, load_bytes, load_file,
+    quantized_from_model,
 };
 pub use mlp::{Dense, MlpError, MlpWeights};
 pub use policy_file::{PolicyFileError, PolicyRunner, load_int8, load_runner};

@@ -400,3 +400,50 @@ fn raw_data_shorter_than_its_dims_is_refused() {
     let e = refused(&m.encode_to_vec());
     assert!(e.contains("values in") && e.contains("say"), "{e}");
 }
+
+/// `m` with every weight 1e38 (a flipped exponent bit): finite, so the
+/// import takes it, but the first layer overflows to infinity and the
+/// second's mixed signs make NaN of it.
+fn overflowing(mut m: tract_onnx::pb::ModelProto) -> tract_onnx::pb::ModelProto {
+    for t in &mut m.graph.as_mut().unwrap().initializer {
+        if !t.name.ends_with(".weight") {
+            continue;
+        }
+        let first = t.name == "l0.weight";
+        let value = |i: usize| if first || i % 2 == 0 { 1e38_f32 } else { -1e38 };
+        if t.raw_data.is_empty() {
+            for (i, v) in t.float_data.iter_mut().enumerate() {
+                *v = value(i);
+            }
+        } else {
+            for (i, c) in t.raw_data.chunks_exact_mut(4).enumerate() {
+                c.copy_from_slice(&value(i).to_le_bytes());
+            }
+        }
+    }
+    m
+}
+
+#[test]
+fn a_float_file_whose_finite_weights_give_nan_outputs_is_refused_naming_the_output_and_the_weight() {
+    let policy = onnx::load_bytes(&overflowing(float_model()).encode_to_vec(), "flipped.onnx").unwrap();
+    let e = policy.run(&[0.5; OBS_DIM]).unwrap_err().to_string();
+    assert!(e.starts_with("flipped.onnx: output `logits` is not finite"), "{e}");
+    assert!(e.contains("initializer `l"), "{e}");
+    // and from the command line: exit 2, no outputs
+    let dir = std::env::temp_dir().join(format!("twinarm_onnx_nan_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("flipped.onnx");
+    std::fs::write(&path, overflowing(float_model()).encode_to_vec()).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_twinarm"))
+        .args(["policy", "run", "--policy"])
+        .arg(&path)
+        .args(["--obs", &vec!["0.5"; OBS_DIM].join(",")])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(out.stdout.is_empty(), "{}", String::from_utf8_lossy(&out.stdout));
+    assert!(stderr.contains("flipped.onnx: output `logits` is not finite"), "{stderr}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
