@@ -1,6 +1,6 @@
 //! The `twinarm` command line: argument definitions, dispatch, output and
 //! exit codes (0 ok, 2 bad input, 3 IK not converged, 1 cannot write output,
-//! 4 the controller or gripper link failed).
+//! 4 the controller or gripper link failed, 5 an internal error).
 
 use std::ffi::OsString;
 use std::io::{self, Write};
@@ -42,7 +42,7 @@ use diag::DiagCommand;
 use experiment::ExperimentArgs;
 use fk::FkArgs;
 use ik::IkArgs;
-pub(crate) use output::{CmdError, EXIT_BAD_INPUT, EXIT_LINK, EXIT_NOT_CONVERGED, Output};
+pub(crate) use output::{CmdError, EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_LINK, EXIT_NOT_CONVERGED, Output};
 use perceive::PerceiveArgs;
 use plan::{CheckArgs, PlanArgs};
 use policy::PolicyCommand;
@@ -59,7 +59,7 @@ use ui::UiArgs;
 ///
 /// Results are JSON on stdout; errors are one line on stderr.
 /// Exit codes: 0 ok, 2 bad input, 3 IK did not converge, 1 output could not be written,
-/// 4 the controller or gripper link failed.
+/// 4 the controller or gripper link failed, 5 an internal error.
 #[derive(Debug, Parser)]
 #[command(name = "twinarm", version)]
 struct Cli {

@@ -1,6 +1,7 @@
 //! What a command gives back: its stdout line ([`Output`]), why it failed
 //! ([`CmdError`]) and the exit codes: 0 ok, 2 bad input, 3 IK not converged,
-//! 1 the output cannot be written, 4 the controller or gripper link failed.
+//! 1 the output cannot be written, 4 the controller or gripper link failed,
+//! 5 an internal error (a fault of twinarm itself, not of its input).
 //! A leaf: every command imports it, it imports no command.
 
 use super::cell_arg::SceneCmdError;
@@ -16,6 +17,9 @@ pub(crate) const EXIT_NOT_CONVERGED: u8 = 3;
 const EXIT_OUTPUT: u8 = 1;
 /// Exit code when the controller or gripper link failed.
 pub(crate) const EXIT_LINK: u8 = 4;
+/// Exit code of an internal error: twinarm itself failed (e.g. a planned
+/// path it cannot screen), not its input; what was done before is reported.
+pub(crate) const EXIT_INTERNAL: u8 = 5;
 
 /// Why a command failed.
 #[derive(Debug, thiserror::Error)]

@@ -101,10 +101,9 @@ fn robot_target(value: Option<&std::path::Path>) -> Result<RobotTarget, InputErr
     }
 }
 
+/// The planner of `--method`: every method runs (its certified plans go
+/// through the same executor).
 fn planner(args: &RunArgs, model: &RobotModel, cell: &CellSpec) -> Result<Box<dyn PlanMethod>, CmdError> {
-    if args.method == MethodName::Rl {
-        return Err(InputError::new("--method", "rl is not available yet; use ik or adaptive").into());
-    }
     Ok(crate::experiment::planners::build(
         args.method,
         args.policy.as_deref(),
@@ -277,7 +276,9 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
     let mut certified = 0;
     let mut arm = HOME;
     let mut moves = 0;
-    let records = experiment::run_executing(
+    // every task's record as it is done: the report's tasks when the run ends in an internal error
+    let mut observed: Vec<TaskRecord> = Vec::new();
+    let outcome = experiment::run_executing(
         model,
         &cell,
         &config,
@@ -343,6 +344,7 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
             }
         },
         |obs| {
+            observed.push(obs.record.clone());
             let Some(r) = recorder.as_mut() else { return };
             let task = r.add_observed(args.method, &obs, ik);
             if obs.planned.is_some() {
@@ -369,9 +371,9 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
                 }
             }
         },
-    )
-    .map_err(|e| InputError::new("--method", e.to_string()))?;
+    );
     progress.finish();
+    let (records, internal) = ended(outcome, observed);
     let executions = executions.into_inner();
     let stats = if fault.is_none() {
         match executor.finish() {
@@ -387,12 +389,13 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
     };
     let summary = Summary::of(args.method, &records);
     if let (Some(path), Some(r)) = (&args.record, recorder.as_mut()) {
-        if let Some(e) = &fault {
+        let failures = fault.iter().map(ToString::to_string).chain(internal.clone());
+        for failure in failures {
             r.fault(
                 None,
                 RecordedFault {
                     t_s: run_started.elapsed().as_secs_f64(),
-                    fault: e.to_string(),
+                    fault: failure,
                 },
             );
         }
@@ -429,10 +432,41 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
     if let Some(e) = &fault {
         eprintln!("twinarm: error: {e}");
     }
+    if let Some(e) = &internal {
+        eprintln!("twinarm: internal error: {e}");
+    }
     Ok(Output {
         json: out.trim_end().to_string(),
-        exit_code: if fault.is_some() { crate::cli::EXIT_LINK } else { 0 },
+        exit_code: exit_code(fault.is_some(), internal.is_some()),
     })
+}
+
+/// The records of a run that ended: all of them, or (the experiment loop
+/// failed inside, not on its input) those observed before the failure and
+/// the failure, told as the run's internal error.
+fn ended(
+    outcome: Result<Vec<TaskRecord>, experiment::ExperimentError>,
+    observed: Vec<TaskRecord>,
+) -> (Vec<TaskRecord>, Option<String>) {
+    match outcome {
+        Ok(records) => (records, None),
+        Err(e) => {
+            let why = format!("the run stopped after {} tasks: {e}", observed.len());
+            (observed, Some(why))
+        }
+    }
+}
+
+/// The exit code of a run: 5 when it failed inside (its report is still
+/// printed), else 4 on a fault of the robot or gripper link, else 0.
+fn exit_code(fault: bool, internal: bool) -> u8 {
+    if internal {
+        crate::cli::EXIT_INTERNAL
+    } else if fault {
+        crate::cli::EXIT_LINK
+    } else {
+        0
+    }
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -564,7 +598,68 @@ fn describe(f: &Figures) -> String {
 mod tests {
     use std::path::Path;
 
+    use clap::{Parser, ValueEnum};
+    use twinarm_shared::JAKA_ZU3;
+
     use super::*;
+    use crate::cli::EXIT_BAD_INPUT;
+
+    #[derive(Debug, Parser)]
+    struct Cmd {
+        #[command(flatten)]
+        run: RunArgs,
+    }
+
+    #[test]
+    fn every_method_of_the_methods_list_gets_its_planner_for_run() {
+        for method in MethodName::value_variants() {
+            let value = method.to_possible_value().unwrap();
+            let args = Cmd::try_parse_from(["run", "--method", value.get_name(), "--tries", "2"])
+                .unwrap()
+                .run;
+            let built = planner(&args, &JAKA_ZU3, &PAPER_CELL);
+            assert!(built.is_ok(), "{}: {}", value.get_name(), built.err().unwrap());
+            assert_eq!(built.unwrap().name(), *method);
+        }
+    }
+
+    fn record(group: u64, cube: u8) -> TaskRecord {
+        TaskRecord {
+            group,
+            cube,
+            collided: false,
+            truth_collided: None,
+            pair: None,
+            collision_phase: None,
+            first_attempt_success: true,
+            placing_error_mm: Some(1.0),
+            plan_time_us: 10.0,
+            failure: None,
+            failure_kind: None,
+            tilted: false,
+            path_length_rad: 1.0,
+            min_clearance_m: Some(0.01),
+            repair: None,
+        }
+    }
+
+    #[test]
+    fn an_internal_error_keeps_the_tasks_done_before_it_and_exits_with_its_own_code() {
+        let observed = vec![record(1, 1), record(1, 2)];
+        let failed = Err(experiment::ExperimentError::MethodNotAvailable(MethodName::Ik));
+        let (records, internal) = ended(failed, observed.clone());
+        assert_eq!(records, observed);
+        let why = internal.unwrap();
+        assert!(why.starts_with("the run stopped after 2 tasks: "), "{why}");
+        assert_eq!(exit_code(false, true), crate::cli::EXIT_INTERNAL);
+        assert_eq!(exit_code(true, true), crate::cli::EXIT_INTERNAL);
+        assert_ne!(crate::cli::EXIT_INTERNAL, EXIT_BAD_INPUT);
+        assert_eq!(exit_code(true, false), crate::cli::EXIT_LINK);
+        assert_eq!(exit_code(false, false), 0);
+        // a run that ends well keeps the loop's own records
+        let (records, internal) = ended(Ok(vec![record(2, 5)]), observed);
+        assert_eq!((records, internal), (vec![record(2, 5)], None));
+    }
 
     #[test]
     fn the_robot_target_is_sim_emulated_or_a_tcp_address() {
