@@ -3,7 +3,7 @@
 //! and the in-process emulated arm of the executor): out of servo mode the
 //! model advances by the wall clock; in servo mode only accepted `servo_j`
 //! commands move it, and a stream silent for longer than the stream gap
-//! makes it hold and leave servo mode.
+//! makes it hold and ends the stream (servo mode lasts until `servo_move` 0).
 
 use core::time::Duration;
 use std::time::Instant;

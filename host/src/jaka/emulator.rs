@@ -10,9 +10,12 @@
 //! commands put it, not a following error made by the scheduler. A stream
 //! that stops is still a fault: no `servo_j` for
 //! [`SimControllerConfig::stream_gap`] in servo mode makes the robot hold and
-//! leave servo mode, and the status reports the error
+//! ends the stream (`servo_j` refused until servo mode is entered again), and
+//! the status reports the error
 //! ([`STREAM_GAP_ERRCODE`](super::sim_robot::STREAM_GAP_ERRCODE)) until
-//! `clear_error`.
+//! `clear_error`. Servo mode itself lasts until `servo_move` 0: as on the real
+//! controller, a motion command other than `servo_j` (`joint_move`) is
+//! refused with an error reply there, after a stopped stream too.
 //!
 //! One command client at a
 //! time: a new connection replaces the old one (closing it); a command client
