@@ -1,4 +1,4 @@
-//! Recordings (`replay`'s input): a file that loads passes its own check.
+//! Recordings (`replay`'s input, one JSON object or lines): a file that loads passes its own check.
 #![no_main]
 
 use std::path::Path;

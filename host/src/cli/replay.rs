@@ -13,7 +13,7 @@ use crate::record::{RecordedScreening, Recording};
 /// Arguments of `twinarm replay`.
 #[derive(Debug, clap::Args)]
 pub(crate) struct ReplayArgs {
-    /// The recording (JSON, as `--record` writes it)
+    /// The recording (JSON, one object or lines, as `--record` writes it)
     #[arg(value_name = "FILE")]
     file: PathBuf,
 }
@@ -41,6 +41,8 @@ struct ReplaySummary {
     placing_mean_mm: Option<f32>,
     placing_max_mm: Option<f32>,
     experiment: Option<serde_json::Value>,
+    /// A recording in lines whose torn last line was left out says so here.
+    note: Option<String>,
 }
 
 fn summarise(file: &str, r: &Recording) -> ReplaySummary {
@@ -90,6 +92,11 @@ fn summarise(file: &str, r: &Recording) -> ReplaySummary {
 }
 
 pub(crate) fn run(args: &ReplayArgs) -> Result<Output, CmdError> {
-    let rec = Recording::load(&args.file).map_err(|e| InputError::new("FILE", e.to_string()))?;
-    Output::json(&summarise(&args.file.display().to_string(), &rec), 0)
+    let (rec, note) = Recording::load_with_note(&args.file).map_err(|e| InputError::new("FILE", e.to_string()))?;
+    let mut summary = summarise(&args.file.display().to_string(), &rec);
+    if let Some(note) = &note {
+        eprintln!("twinarm: warning: {note}");
+    }
+    summary.note = note;
+    Output::json(&summary, 0)
 }

@@ -1,5 +1,7 @@
 //! Recordings: one JSON file per `plan`, `experiment`, `run` or `ui` session
-//! with everything needed to replay it and judge it. Every `experiment`
+//! with everything needed to replay it and judge it. A session that records
+//! as it goes (`ui`) writes the same recording as lines, appended entry by
+//! entry ([`journal`]); reading takes either form. Every `experiment`
 //! leaves one (a new file in [`default_path::DEFAULT_DIR`] unless told where).
 //!
 //! # Format, version 1
@@ -49,9 +51,11 @@
 mod bounded_value;
 pub mod default_path;
 mod header;
+pub mod journal;
 pub mod recorder;
 pub mod recording;
 
+pub use journal::{Journal, LINES_FORMAT};
 pub use recorder::{Recorder, point_segments};
 pub use recording::{
     ExecutedSample, FORMAT, GripperEvent, MAX_FILE_BYTES, RECORDING_VERSION, RecordError, RecordedCollision,

@@ -2,7 +2,7 @@
 //! writing. The format is described in the [module doc](super).
 
 use std::fs;
-use std::io::{self, Read};
+use std::io::{self, BufRead, Read};
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
@@ -214,6 +214,19 @@ pub struct Recording {
     pub faults: Vec<RecordedFault>,
 }
 
+/// Most bytes of a recording's first line read to tell its form: a header
+/// line of the lines form (the robot and the cell) is a few KiB.
+const FIRST_LINE_BYTES: u64 = 1 << 20;
+
+/// Whether `start` (a file's first bytes) begins with the header line of
+/// the lines form.
+fn in_lines(start: &[u8]) -> bool {
+    let Some(end) = start.iter().position(|b| *b == b'\n') else {
+        return false;
+    };
+    serde_json::from_slice::<Header>(&start[..end]).is_ok_and(|h| super::journal::is_lines(&h.format))
+}
+
 /// Where a text ends, as serde_json counts positions: 1-based line, and
 /// the bytes of the last line.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -379,13 +392,35 @@ pub enum RecordError {
 
 impl Recording {
     /// Reads and checks the recording at `path`, at most [`MAX_FILE_BYTES`],
-    /// streamed into its types (never held whole as bytes or a JSON tree).
+    /// streamed into its types (never held whole as bytes or a JSON tree):
+    /// one JSON object, or [lines](super::journal) (a torn last line is left
+    /// out; [`Self::load_with_note`] says so).
     pub fn load(path: &Path) -> Result<Self, RecordError> {
+        Self::load_with_note(path).map(|(r, _)| r)
+    }
+
+    /// As [`Self::load`], with the note that a recording in lines had its
+    /// torn last line left out (a write that did not finish), naming the file.
+    pub fn load_with_note(path: &Path) -> Result<(Self, Option<String>), RecordError> {
         let read = |source| RecordError::Read {
             path: path.to_path_buf(),
             source,
         };
         let open = || fs::File::open(path).map(|f| io::BufReader::new(f.take(MAX_FILE_BYTES + 1)));
+        let mut first = Vec::new();
+        open()
+            .and_then(|r| r.take(FIRST_LINE_BYTES).read_until(b'\n', &mut first))
+            .map_err(read)?;
+        if in_lines(&first) {
+            let size = fs::metadata(path).map_err(read)?.len();
+            if size > MAX_FILE_BYTES {
+                return Err(RecordError::TooLarge {
+                    path: path.to_path_buf(),
+                });
+            }
+            let (rec, note) = super::journal::read_lines(open().map_err(read)?, path)?;
+            return Ok((rec.checked(path)?, note));
+        }
         let (mut size, mut end, mut buf) = (0_u64, EndPos::default(), vec![0_u8; 64 * 1024]);
         let mut reader = open().map_err(read)?;
         loop {
@@ -404,11 +439,16 @@ impl Recording {
         let header = serde_json::from_reader(open().map_err(read)?).map_err(|e| json_error(&e, end, path))?;
         check_header(&header, path)?;
         let rec: Recording = serde_json::from_reader(open().map_err(read)?).map_err(|e| typed_error(&e, path))?;
-        rec.checked(path)
+        Ok((rec.checked(path)?, None))
     }
 
-    /// Parses and checks a recording's bytes; `path` names it in errors.
+    /// Parses and checks a recording's bytes (one JSON object, or lines: a
+    /// torn last line is left out); `path` names it in errors.
     pub fn from_json(bytes: &[u8], path: &Path) -> Result<Self, RecordError> {
+        if in_lines(&bytes[..bytes.len().min(FIRST_LINE_BYTES as usize)]) {
+            let (rec, _) = super::journal::read_lines(bytes, path)?;
+            return rec.checked(path);
+        }
         let header = serde_json::from_slice(bytes).map_err(|e| json_error(&e, EndPos::of(bytes), path))?;
         check_header(&header, path)?;
         let rec: Recording = serde_json::from_slice(bytes).map_err(|e| typed_error(&e, path))?;

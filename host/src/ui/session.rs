@@ -22,7 +22,8 @@ use crate::methods::{AdaptiveMethod, RlMethod};
 use crate::planner::Screening;
 use crate::planner::{IkGraspsMethod, IkMethod, PlanMethod, TaskContext, TaskGeometry};
 use crate::record::{
-    ExecutedSample, GripperEvent, RecordedFault, RecordedScreening, Recorder, Recording, TaskMetrics, default_path,
+    ExecutedSample, GripperEvent, Journal, RecordedFault, RecordedScreening, Recorder, Recording, TaskMetrics,
+    default_path,
 };
 use crate::run::arm::Arm;
 use crate::run::bounds::following_error_bound_rad;
@@ -67,6 +68,8 @@ struct Inner {
     scene_label: String,
     last_plan: Option<LastPlan>,
     recorder: Recorder,
+    /// `--record`'s file, appended to after every plan and execution.
+    journal: Option<Journal>,
     last_experiment: Option<Value>,
     /// Cubes this session placed on the target (they stand on the ring).
     placed: Vec<u8>,
@@ -96,7 +99,6 @@ pub struct App {
     work: Mutex<()>,
     data_dir: DataDir,
     events: broadcast::Sender<String>,
-    record_path: Option<PathBuf>,
     policy_path: PathBuf,
     exec: ExecSettings,
     info: Value,
@@ -119,7 +121,7 @@ pub struct SessionConfig {
     pub adaptive: Result<AdaptiveMethod, String>,
     /// The pure-RL method, or why it is not available.
     pub rl: Result<RlMethod, String>,
-    /// Write this session's recording here after every plan and execution.
+    /// Append this session's recording here (as lines) after every plan and execution.
     pub record_path: Option<PathBuf>,
     /// The adaptive method's approach policy.
     pub policy_path: PathBuf,
@@ -183,6 +185,7 @@ impl App {
                 scene_label: scene.1,
                 last_plan: None,
                 recorder,
+                journal: record_path.as_deref().map(Journal::new),
                 last_experiment: None,
                 placed: Vec::new(),
             }),
@@ -194,7 +197,6 @@ impl App {
             work: Mutex::new(()),
             data_dir,
             events,
-            record_path,
             policy_path,
             exec,
             info,
@@ -563,14 +565,20 @@ impl App {
         let certified = last.as_ref().is_some_and(|l| l.certified);
         inner.last_plan = last;
         let recorded = inner.recorder.recording().tasks.get(task).cloned();
-        self.save(&inner);
+        self.save(&mut inner, None);
         Ok(json!({"task": recorded, "certified": certified, "executable": certified}))
     }
 
-    fn save(&self, inner: &Inner) {
-        if let Some(path) = &self.record_path
-            && let Err(e) = inner.recorder.save(path)
-        {
+    /// Appends what is new in the recording (and the execution of task
+    /// `executed`) to `--record`'s file: the size of that, not of the recording.
+    fn save(&self, inner: &mut Inner, executed: Option<usize>) {
+        let Inner { recorder, journal, .. } = inner;
+        let Some(journal) = journal.as_mut() else { return };
+        let written = match executed {
+            Some(task) => journal.append_execution(recorder.recording(), task),
+            None => journal.append_new(recorder.recording()),
+        };
+        if let Err(e) = written {
             self.push(&json!({"type": "fault", "fault": e.to_string()}));
         }
     }
@@ -740,7 +748,7 @@ impl App {
             inner.placed.push(last.cube);
         }
         inner.last_plan = None;
-        self.save(&inner);
+        self.save(&mut inner, Some(last.task));
         let scene_msg = self.scene_json(&inner);
         drop(inner);
         *self.live.lock().unwrap_or_else(PoisonError::into_inner) = None;
@@ -767,12 +775,13 @@ impl App {
     }
 
     fn replay(&self, path: Option<&str>) -> Result<Value, String> {
-        let rec: Recording = match path {
+        let (rec, note): (Recording, Option<String>) = match path {
             Some(p) => {
                 let real = self.data_dir.resolve(p)?;
-                Recording::load(&real).map_err(|e| without_contents(&e.to_string()))?
+                let (rec, note) = Recording::load_with_note(&real).map_err(|e| without_contents(&e.to_string()))?;
+                (rec, note.map(|n| without_contents(&n)))
             }
-            None => lock(&self.inner).recorder.recording().clone(),
+            None => (lock(&self.inner).recorder.recording().clone(), None),
         };
         if rec.tasks.iter().all(|t| t.trajectory.is_empty()) {
             return Err(format!(
@@ -780,7 +789,8 @@ impl App {
                 path.unwrap_or("this session's recording")
             ));
         }
-        Ok(json!({"recording": rec}))
+        // a recording in lines whose torn last line was left out says so
+        Ok(json!({"recording": rec, "note": note}))
     }
 
     fn experiment(&self, method: MethodName, groups: u64) -> Result<Value, String> {

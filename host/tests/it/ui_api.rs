@@ -38,6 +38,11 @@ fn exec(velocity_scale: f32) -> ExecSettings {
 }
 
 fn app() -> Arc<App> {
+    recording_app(None)
+}
+
+/// A session that appends its recording to `record_path`, if given.
+fn recording_app(record_path: Option<std::path::PathBuf>) -> Arc<App> {
     let scene = scene_gen::generate(&PAPER_CELL, 1, SceneMode::Paper).unwrap();
     let link = Arm::connect(&RobotArg::Sim, &JAKA_ZU3, JAKA_STATUS_PORT).unwrap();
     App::new(
@@ -47,7 +52,7 @@ fn app() -> Arc<App> {
             scene: (scene, "group 1".into()),
             adaptive: Err("not loaded in this test".into()),
             rl: Err("not loaded in this test".into()),
-            record_path: None,
+            record_path,
             policy_path: "none".into(),
             exec: exec(0.5),
             cameras: json!([]),
@@ -126,7 +131,10 @@ fn bad_requests_are_refused_with_the_reason_and_change_nothing() {
 
 #[test]
 fn a_certified_plan_executes_on_the_emulator_and_is_recorded() {
-    let app = app();
+    let dir = std::env::temp_dir().join(format!("twinarm_ui_api_record_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("ui.recording.json");
+    let app = recording_app(Some(file.clone()));
     let r = ask(&app, json!({"id": 1, "type": "plan", "cube": 0, "method": "ik"}));
     assert_eq!(r["type"], "reply", "{r}");
     assert_eq!(r["certified"], true, "{r}");
@@ -176,6 +184,22 @@ fn a_certified_plan_executes_on_the_emulator_and_is_recorded() {
     // with the setpoints, so under load it lags: a gross-error guard only
     let fe = task["metrics"]["max_following_error_rad"].as_f64().unwrap();
     assert!(fe.is_finite() && fe < 0.2, "following error {fe} rad");
+    // --record's file, appended after the plan and after the execution, reads back as the session's recording
+    // (plans are deep values: read on a thread with the page's stack; both
+    // sides through JSON text, whose f64 parse may move the last digit)
+    let (read, session) = (file.clone(), r["recording"].to_string());
+    let same = std::thread::Builder::new()
+        .stack_size(twinarm_host::ui::STACK_BYTES)
+        .spawn(move || {
+            let written = twinarm_host::record::Recording::load(&read).unwrap();
+            let session: twinarm_host::record::Recording = serde_json::from_str(&session).unwrap();
+            (written.tasks.len(), written == session)
+        })
+        .unwrap()
+        .join()
+        .unwrap();
+    assert_eq!(same, (1, true));
+    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
