@@ -149,3 +149,53 @@ fn an_experiment_without_record_leaves_a_new_recording_in_recordings_and_no_reco
     assert_eq!(listing().len(), 2, "{:?}", listing());
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_recording_in_lines_replays_as_its_one_object_form_and_a_torn_last_line_is_left_out_with_a_note() {
+    let scene = tmp("lines-scene.json");
+    let generated = twinarm(&["scene", "generate", "--seed", "2"]);
+    assert_eq!(generated.code, 0);
+    std::fs::write(&scene, &generated.stdout).unwrap();
+    let (object, lines) = (tmp("lines-object.json"), tmp("lines.json"));
+    let plan = twinarm(&[
+        "plan",
+        "--scene",
+        scene.to_str().unwrap(),
+        "--cube",
+        "0",
+        "--record",
+        object.to_str().unwrap(),
+    ]);
+    assert_eq!(plan.code, 0, "{}", plan.stderr);
+    // the same recording appended as lines, as `ui --record` writes it
+    let (from, to) = (object.clone(), lines.clone());
+    std::thread::Builder::new()
+        .stack_size(twinarm_host::ui::STACK_BYTES)
+        .spawn(move || {
+            let rec = twinarm_host::record::Recording::load(&from).unwrap();
+            twinarm_host::record::Journal::new(&to).append_new(&rec).unwrap();
+        })
+        .unwrap()
+        .join()
+        .unwrap();
+    let summary = |path: &Path| {
+        let r = twinarm(&["replay", path.to_str().unwrap()]);
+        assert_eq!(r.code, 0, "{}", r.stderr);
+        let mut s = r.json();
+        s["file"] = serde_json::Value::Null;
+        (s, r.stderr)
+    };
+    let (whole, _) = summary(&object);
+    let (as_lines, stderr) = summary(&lines);
+    assert_eq!(as_lines, whole);
+    assert!(stderr.is_empty(), "{stderr}");
+    assert_eq!(whole["tasks"], 1);
+    // a write cut short in the task's line: the scene is kept, the task left out, and replay says so
+    let bytes = std::fs::read(&lines).unwrap();
+    std::fs::write(&lines, &bytes[..bytes.len() - 100]).unwrap();
+    let (torn, stderr) = summary(&lines);
+    assert_eq!((torn["tasks"].as_u64(), torn["scenes"].as_u64()), (Some(0), Some(1)), "{torn}");
+    let note = torn["note"].as_str().unwrap();
+    assert!(note.contains("lines.json") && note.contains("line 3") && note.contains("cut short"), "{note}");
+    assert!(stderr.contains("warning") && stderr.contains("cut short"), "{stderr}");
+}
