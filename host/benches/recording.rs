@@ -33,7 +33,15 @@ fn main() {
         for k in 1..=PLANS {
             let s = rec.add_scene(None, &scene);
             let screening = rec.screening(&screened);
-            rec.add_task(s, None, MethodName::Ik, cube, Some(&planned), screening, TaskMetrics::default());
+            rec.add_task(
+                s,
+                None,
+                MethodName::Ik,
+                cube,
+                Some(&planned),
+                screening,
+                TaskMetrics::default(),
+            );
             let t0 = Instant::now();
             if way == "whole_save" {
                 rec.save(&path).unwrap();

@@ -75,8 +75,9 @@ impl LoadedPolicy {
         }
         finite_logits(&self.file, &logits).map_err(|mut e| {
             if let Some((name, magnitude)) = largest_weight(&self.model) {
-                e.problem
-                    .push_str(&format!("; its largest weight is {magnitude:e} in initializer `{name}`"));
+                e.problem.push_str(&format!(
+                    "; its largest weight is {magnitude:e} in initializer `{name}`"
+                ));
             }
             e
         })?;

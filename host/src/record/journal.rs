@@ -26,8 +26,7 @@ use serde::{Deserialize, Serialize};
 use twinarm_shared::{CellSpec, RobotModel};
 
 use super::recording::{
-    ExecutedSample, GripperEvent, RECORDING_VERSION, RecordError, RecordedFault, RecordedScene, RecordedTask,
-    Recording,
+    ExecutedSample, GripperEvent, RECORDING_VERSION, RecordError, RecordedFault, RecordedScene, RecordedTask, Recording,
 };
 
 /// The `format` field of a recording's header line in the lines form.
@@ -352,7 +351,15 @@ mod tests {
         for _ in 0..plans {
             let s = rec.add_scene(None, &scene);
             let screening = rec.screening(&screened);
-            rec.add_task(s, None, MethodName::Ik, cube, Some(&p), screening, TaskMetrics::default());
+            rec.add_task(
+                s,
+                None,
+                MethodName::Ik,
+                cube,
+                Some(&p),
+                screening,
+                TaskMetrics::default(),
+            );
         }
         rec
     }
@@ -415,7 +422,10 @@ mod tests {
             // the first append holds the header line too; every later one is one scene and one
             // task (the same plan: equal but for the digits of its scene index)
             assert!(appended[0] > appended[1], "{appended:?}");
-            assert!(appended[1..].iter().all(|&b| b.abs_diff(appended[1]) < 8), "{appended:?}");
+            assert!(
+                appended[1..].iter().all(|&b| b.abs_diff(appended[1]) < 8),
+                "{appended:?}"
+            );
             // a plan's line is as long as the plan in the one-object form (give or take its wrapper)
             let per_plan = saved[1] - saved[0];
             assert!(appended[1].abs_diff(per_plan) < 64, "{} vs {per_plan}", appended[1]);
@@ -446,12 +456,18 @@ mod tests {
                 let (back, note) = Recording::load_with_note(&path).unwrap();
                 assert_eq!(back, kept, "cut at {cut}");
                 let note = note.unwrap();
-                assert!(note.contains("ui.recording.json") && note.contains("cut short"), "{note}");
+                assert!(
+                    note.contains("ui.recording.json") && note.contains("cut short"),
+                    "{note}"
+                );
                 assert_eq!(Recording::from_json(&bytes[..cut], &path).unwrap(), kept);
             }
             // only the newline missing: the entry is whole
             std::fs::write(&path, &bytes[..bytes.len() - 1]).unwrap();
-            assert_eq!(Recording::load_with_note(&path).unwrap(), (rec.recording().clone(), None));
+            assert_eq!(
+                Recording::load_with_note(&path).unwrap(),
+                (rec.recording().clone(), None)
+            );
             // a header cut short is a truncated file
             let e = Recording::from_json(&bytes[..40], &path).unwrap_err();
             assert!(matches!(e, RecordError::Truncated { .. }), "{e}");

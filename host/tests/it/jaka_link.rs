@@ -217,7 +217,10 @@ fn joint_move_in_servo_mode_is_answered_with_an_error_even_after_the_stream_stop
     }
     assert_eq!(s.joints(), JointVector::ZERO);
     // out of servo mode it is taken
-    assert_eq!(request(&mut raw, r#"{"cmdName":"servo_move","relFlag":0}"#)["errorCode"], "0");
+    assert_eq!(
+        request(&mut raw, r#"{"cmdName":"servo_move","relFlag":0}"#)["errorCode"],
+        "0"
+    );
     assert_eq!(request(&mut raw, joint_move)["errorCode"], "0");
 }
 

@@ -444,6 +444,9 @@ fn a_float_file_whose_finite_weights_give_nan_outputs_is_refused_naming_the_outp
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{stderr}");
     assert!(out.stdout.is_empty(), "{}", String::from_utf8_lossy(&out.stdout));
-    assert!(stderr.contains("flipped.onnx: output `logits` is not finite"), "{stderr}");
+    assert!(
+        stderr.contains("flipped.onnx: output `logits` is not finite"),
+        "{stderr}"
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }

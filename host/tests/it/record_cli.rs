@@ -194,8 +194,15 @@ fn a_recording_in_lines_replays_as_its_one_object_form_and_a_torn_last_line_is_l
     let bytes = std::fs::read(&lines).unwrap();
     std::fs::write(&lines, &bytes[..bytes.len() - 100]).unwrap();
     let (torn, stderr) = summary(&lines);
-    assert_eq!((torn["tasks"].as_u64(), torn["scenes"].as_u64()), (Some(0), Some(1)), "{torn}");
+    assert_eq!(
+        (torn["tasks"].as_u64(), torn["scenes"].as_u64()),
+        (Some(0), Some(1)),
+        "{torn}"
+    );
     let note = torn["note"].as_str().unwrap();
-    assert!(note.contains("lines.json") && note.contains("line 3") && note.contains("cut short"), "{note}");
+    assert!(
+        note.contains("lines.json") && note.contains("line 3") && note.contains("cut short"),
+        "{note}"
+    );
     assert!(stderr.contains("warning") && stderr.contains("cut short"), "{stderr}");
 }
