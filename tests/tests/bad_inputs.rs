@@ -378,7 +378,7 @@ fn file_cases(d: &Path) -> Vec<(String, Vec<OsString>, String)> {
             continue;
         }
         let first = t.name == "l0.weight";
-        let value = |i: usize| if first || i % 2 == 0 { 1e38_f32 } else { -1e38 };
+        let value = |i: usize| if first || i.is_multiple_of(2) { 1e38_f32 } else { -1e38 };
         for (i, c) in t.raw_data.chunks_exact_mut(4).enumerate() {
             c.copy_from_slice(&value(i).to_le_bytes());
         }

@@ -59,7 +59,7 @@ struct Execution {
 #[derive(Debug, Deserialize)]
 #[serde(rename_all = "snake_case", deny_unknown_fields)]
 enum Entry {
-    Scene(RecordedScene),
+    Scene(Box<RecordedScene>),
     Task(Box<RecordedTask>),
     Execution(Box<Execution>),
 }
@@ -302,7 +302,7 @@ pub(crate) fn read_lines(mut reader: impl BufRead, path: &Path) -> Result<(Recor
 
 fn apply(rec: &mut Recording, entry: Entry) -> Result<(), String> {
     match entry {
-        Entry::Scene(s) => rec.scenes.push(s),
+        Entry::Scene(s) => rec.scenes.push(*s),
         Entry::Task(t) => rec.tasks.push(*t),
         Entry::Execution(e) => {
             let n = rec.tasks.len();

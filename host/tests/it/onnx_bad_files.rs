@@ -410,7 +410,7 @@ fn overflowing(mut m: tract_onnx::pb::ModelProto) -> tract_onnx::pb::ModelProto 
             continue;
         }
         let first = t.name == "l0.weight";
-        let value = |i: usize| if first || i % 2 == 0 { 1e38_f32 } else { -1e38 };
+        let value = |i: usize| if first || i.is_multiple_of(2) { 1e38_f32 } else { -1e38 };
         if t.raw_data.is_empty() {
             for (i, v) in t.float_data.iter_mut().enumerate() {
                 *v = value(i);
