@@ -12,7 +12,11 @@
 //! stream fault: the robot holds, leaves servo mode, and the status reports
 //! the error ([`STREAM_FAULT_ERRCODE`](super::sim_robot::STREAM_FAULT_ERRCODE))
 //! naming the late cycles until `clear_error`. So a host that streams late is
-//! seen as a real controller sees it.
+//! seen as a real controller sees it. The stream ends there (`servo_j`
+//! refused until servo mode is entered again); servo mode itself lasts until
+//! `servo_move` 0: as on the real controller, a motion command other than
+//! `servo_j` (`joint_move`) is refused with an error reply there, after a
+//! stream fault too.
 //!
 //! One command client at a
 //! time: a new connection replaces the old one (closing it); a command client

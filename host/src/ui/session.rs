@@ -22,7 +22,8 @@ use crate::methods::{AdaptiveMethod, RlMethod};
 use crate::planner::Screening;
 use crate::planner::{IkGraspsMethod, IkMethod, PlanMethod, TaskContext, TaskGeometry};
 use crate::record::{
-    ExecutedSample, GripperEvent, RecordedFault, RecordedScreening, Recorder, Recording, TaskMetrics, default_path,
+    ExecutedSample, GripperEvent, Journal, RecordedFault, RecordedScreening, Recorder, Recording, TaskMetrics,
+    default_path,
 };
 use crate::run::arm::Arm;
 use crate::run::bounds::FollowingErrorBound;
@@ -67,6 +68,8 @@ struct Inner {
     scene_label: String,
     last_plan: Option<LastPlan>,
     recorder: Recorder,
+    /// `--record`'s file, appended to after every plan and execution.
+    journal: Option<Journal>,
     last_experiment: Option<Value>,
     /// Cubes this session placed on the target (they stand on the ring).
     placed: Vec<u8>,
@@ -89,11 +92,13 @@ pub struct App {
     stop: Arc<StopHandle>,
     /// The last core step of the motion running (the page's state meanwhile).
     live: Mutex<Option<LiveStep>>,
+    /// The joints the last motion started from (set before it starts): the
+    /// state while it starts, before its first step.
+    motion_start: Mutex<JointVector>,
     // plans, scene loads and replays one at a time (a plan is for the scene it was asked in)
     work: Mutex<()>,
     data_dir: DataDir,
     events: broadcast::Sender<String>,
-    record_path: Option<PathBuf>,
     policy_path: PathBuf,
     exec: ExecSettings,
     info: Value,
@@ -116,7 +121,7 @@ pub struct SessionConfig {
     pub adaptive: Result<AdaptiveMethod, String>,
     /// The pure-RL method, or why it is not available.
     pub rl: Result<RlMethod, String>,
-    /// Write this session's recording here after every plan and execution.
+    /// Append this session's recording here (as lines) after every plan and execution.
     pub record_path: Option<PathBuf>,
     /// The adaptive method's approach policy.
     pub policy_path: PathBuf,
@@ -181,6 +186,7 @@ impl App {
                 scene_label: scene.1,
                 last_plan: None,
                 recorder,
+                journal: record_path.as_deref().map(Journal::new),
                 last_experiment: None,
                 placed: Vec::new(),
             }),
@@ -188,10 +194,10 @@ impl App {
             experimenting: AtomicBool::new(false),
             stop: Arc::new(StopHandle::new()),
             live: Mutex::new(None),
+            motion_start: Mutex::new(crate::planner::HOME),
             work: Mutex::new(()),
             data_dir,
             events,
-            record_path,
             policy_path,
             exec,
             info,
@@ -240,6 +246,22 @@ impl App {
         Ok(self.idle_state(&q))
     }
 
+    /// The state while a motion runs (the executor holds the link): the
+    /// joints of its last step, or, before its first one, those it starts
+    /// from with `starting` true.
+    fn motion_state(&self) -> Value {
+        let live = *self.live.lock().unwrap_or_else(PoisonError::into_inner);
+        match live {
+            Some(s) => self.idle_state(&s.measured),
+            None => {
+                let start = *self.motion_start.lock().unwrap_or_else(PoisonError::into_inner);
+                let mut v = self.idle_state(&start);
+                v["starting"] = Value::Bool(true);
+                v
+            }
+        }
+    }
+
     fn tcp_m(&self, q: &JointVector) -> [f32; 3] {
         lock(&self.inner).recorder.tcp_m(q)
     }
@@ -249,6 +271,7 @@ impl App {
             "type": "state",
             "executing": self.executing(),
             "experimenting": self.experimenting.load(Ordering::SeqCst),
+            "starting": false,
             "joints": q.rad,
             "tcp_m": self.tcp_m(q),
             "emulator_joints": self.link.emulator_joints().map(|e| e.rad),
@@ -277,6 +300,7 @@ impl App {
         json!({
             "type": "state",
             "executing": true,
+            "starting": false,
             "t_s": s.t_s,
             "joints": s.measured.rad,
             "setpoint": s.setpoint.rad,
@@ -379,11 +403,7 @@ impl App {
             }
             Request::State => {
                 if self.executing() {
-                    // the executor holds the link: the joints of its last step
-                    let live = *self.live.lock().unwrap_or_else(PoisonError::into_inner);
-                    return live
-                        .map(|s| self.idle_state(&s.measured))
-                        .ok_or_else(|| "a motion is starting: no joints yet".to_string());
+                    return Ok(self.motion_state());
                 }
                 self.state()
             }
@@ -546,14 +566,20 @@ impl App {
         let certified = last.as_ref().is_some_and(|l| l.certified);
         inner.last_plan = last;
         let recorded = inner.recorder.recording().tasks.get(task).cloned();
-        self.save(&inner);
+        self.save(&mut inner, None);
         Ok(json!({"task": recorded, "certified": certified, "executable": certified}))
     }
 
-    fn save(&self, inner: &Inner) {
-        if let Some(path) = &self.record_path
-            && let Err(e) = inner.recorder.save(path)
-        {
+    /// Appends what is new in the recording (and the execution of task
+    /// `executed`) to `--record`'s file: the size of that, not of the recording.
+    fn save(&self, inner: &mut Inner, executed: Option<usize>) {
+        let Inner { recorder, journal, .. } = inner;
+        let Some(journal) = journal.as_mut() else { return };
+        let written = match executed {
+            Some(task) => journal.append_execution(recorder.recording(), task),
+            None => journal.append_new(recorder.recording()),
+        };
+        if let Err(e) = written {
             self.push(&json!({"type": "fault", "fault": e.to_string()}));
         }
     }
@@ -575,6 +601,8 @@ impl App {
         if let Err(e) = &self.exec.core_bin {
             return Err(format!("no executor: {e}"));
         }
+        // before the flag: a state request never sees a motion without its start
+        *self.motion_start.lock().unwrap_or_else(PoisonError::into_inner) = last.plan.start;
         if self
             .executing
             .compare_exchange(false, true, Ordering::SeqCst, Ordering::SeqCst)
@@ -727,7 +755,7 @@ impl App {
             inner.placed.push(last.cube);
         }
         inner.last_plan = None;
-        self.save(&inner);
+        self.save(&mut inner, Some(last.task));
         let scene_msg = self.scene_json(&inner);
         drop(inner);
         *self.live.lock().unwrap_or_else(PoisonError::into_inner) = None;
@@ -754,12 +782,13 @@ impl App {
     }
 
     fn replay(&self, path: Option<&str>) -> Result<Value, String> {
-        let rec: Recording = match path {
+        let (rec, note): (Recording, Option<String>) = match path {
             Some(p) => {
                 let real = self.data_dir.resolve(p)?;
-                Recording::load(&real).map_err(|e| without_contents(&e.to_string()))?
+                let (rec, note) = Recording::load_with_note(&real).map_err(|e| without_contents(&e.to_string()))?;
+                (rec, note.map(|n| without_contents(&n)))
             }
-            None => lock(&self.inner).recorder.recording().clone(),
+            None => (lock(&self.inner).recorder.recording().clone(), None),
         };
         if rec.tasks.iter().all(|t| t.trajectory.is_empty()) {
             return Err(format!(
@@ -767,7 +796,8 @@ impl App {
                 path.unwrap_or("this session's recording")
             ));
         }
-        Ok(json!({"recording": rec}))
+        // a recording in lines whose torn last line was left out says so
+        Ok(json!({"recording": rec, "note": note}))
     }
 
     fn experiment(&self, method: MethodName, groups: u64) -> Result<Value, String> {
@@ -1006,5 +1036,61 @@ mod following_tests {
             "{}",
             following_error_rad(&late)
         );
+    }
+}
+
+#[cfg(test)]
+mod state_tests {
+    #![allow(clippy::unwrap_used)]
+
+    use twinarm_shared::{JAKA_ZU3, PAPER_CELL};
+
+    use super::*;
+    use crate::run::arm::{JAKA_STATUS_PORT, RobotArg};
+
+    fn app() -> Arc<App> {
+        let scene = scene_gen::generate(&PAPER_CELL, 1, SceneMode::Paper).unwrap();
+        let link = Arm::connect(&RobotArg::Sim, &JAKA_ZU3, JAKA_STATUS_PORT).unwrap();
+        App::new(
+            SessionConfig {
+                model: JAKA_ZU3,
+                cell: PAPER_CELL,
+                scene: (scene, "group 1".into()),
+                adaptive: Err("not loaded in this test".into()),
+                rl: Err("not loaded in this test".into()),
+                record_path: None,
+                policy_path: "none".into(),
+                exec: ExecSettings {
+                    core_bin: Err("not in this test".into()),
+                    gripper: GripperLink::Modbus("/dev/null".into()),
+                    period_ms: 8,
+                    velocity_scale: 0.5,
+                },
+                cameras: json!([]),
+                data_dir: DataDir::new(Path::new("/")).unwrap(),
+            },
+            link,
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn a_state_request_while_a_motion_starts_is_answered_with_the_start_joints_and_a_starting_flag() {
+        let app = app();
+        let start = JointVector::from_rad([0.1, -0.2, 0.3, 0.0, 0.5, -0.6]);
+        // the motion has started and its executor has sent no step yet
+        *app.motion_start.lock().unwrap() = start;
+        app.executing.store(true, Ordering::SeqCst);
+        let r = app.handle(r#"{"id": 1, "type": "state"}"#);
+        assert!(r.get("error").is_none(), "{r}");
+        assert_eq!(r["request"], "state", "{r}");
+        assert_eq!(r["starting"], true, "{r}");
+        assert_eq!(r["executing"], true, "{r}");
+        assert_eq!(r["joints"], json!(start.rad), "{r}");
+        // once idle, the link's joints and no flag
+        app.executing.store(false, Ordering::SeqCst);
+        let r = app.handle(r#"{"id": 2, "type": "state"}"#);
+        assert!(r.get("error").is_none(), "{r}");
+        assert_eq!(r["starting"], false, "{r}");
     }
 }
