@@ -106,7 +106,7 @@ fn a_robot_that_is_not_sim_or_tcp_and_a_missing_core_binary_are_bad_input() {
     let r = run_twinarm(&["run", "--rt-bin", "/nonexistent/twinarm-rt"]).unwrap();
     assert_eq!(r.code, Some(2), "{r:?}");
     assert!(r.stderr.contains("/nonexistent/twinarm-rt"), "{}", r.stderr);
-    assert!(r.stderr.contains("cargo build --release --bins"), "{}", r.stderr);
+    assert!(r.stderr.contains("cargo xtask run"), "{}", r.stderr);
     let r = run_twinarm(&["run", "--robot", "tcp://nowhere"]).unwrap();
     assert_eq!(r.code, Some(2), "{r:?}");
     assert!(r.stderr.contains("not a HOST:PORT"), "{}", r.stderr);

@@ -1,17 +1,20 @@
 //! `cargo xtask ci`: the checks a change must pass, in order, failing fast.
 
 use std::path::Path;
-use std::process::Command;
+use std::process::{Command, Stdio};
+use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 
-use crate::step::Timings;
-use crate::{TestProfile, cargo, fuzz, nostd};
+use crate::step::{Timings, show};
+use crate::{TestProfile, cargo, fuzz, job, nostd, setup};
 
-/// Runs fmt, clippy, the tests, the page's build and browser tests, the fuzz smoke and the no_std proof in `root`.
-pub(crate) fn run(root: &Path, test_profile: TestProfile) -> Result<()> {
+/// Runs the setup (installing what is missing when `install`), fmt, clippy,
+/// the tests, the main job, the page's build and browser tests, the fuzz
+/// smoke and the no_std proof in `root`.
+pub(crate) fn run(root: &Path, test_profile: TestProfile, install: bool) -> Result<()> {
     let mut t = Timings::default();
-    let result = steps(root, test_profile, &mut t);
+    let result = steps(root, test_profile, install, &mut t);
     println!("xtask: step timings:\n{}", t.summary());
     match &result {
         Ok(nostd) => println!("xtask: ci passed (no_std proof: {nostd})"),
@@ -20,7 +23,9 @@ pub(crate) fn run(root: &Path, test_profile: TestProfile) -> Result<()> {
     result.map(|_| ())
 }
 
-fn steps(root: &Path, test_profile: TestProfile, t: &mut Timings) -> Result<nostd::Proof> {
+fn steps(root: &Path, test_profile: TestProfile, install: bool, t: &mut Timings) -> Result<nostd::Proof> {
+    // first, in seconds: every tool a later step needs, or what is missing and how to get it
+    setup::steps(root, install, t)?;
     let cargo_in = |args: &[&str]| {
         let mut c = Command::new(cargo());
         c.current_dir(root).args(args);
@@ -44,23 +49,78 @@ fn steps(root: &Path, test_profile: TestProfile, t: &mut Timings) -> Result<nost
         "clippy",
         &mut cargo_in(&["clippy", "--workspace", "--all-targets", "--", "-D", "warnings"]),
     )?;
-    let (test_args, profile_dir): (&[&str], &str) = match test_profile {
-        TestProfile::Debug => (&["test", "--workspace"], "debug"),
+    let (test_args, profile): (&[&str], &str) = match test_profile {
+        TestProfile::Debug => (&["test", "--workspace"], "dev"),
         TestProfile::Release => (&["test", "--workspace", "--release"], "release"),
     };
+    let profile_dir = job::profile_dir(profile);
     // `cargo test --workspace` builds the `twinarm` binary for the host's own
     // integration tests before any test runs; the cross-process tests use that
     // very binary instead of building a second variant of the host for themselves
-    let target_dir = std::env::var_os("CARGO_TARGET_DIR").map_or_else(|| root.join("target"), Into::into);
+    let target_dir = job::target_dir(root)?;
     let mut test = cargo_in(test_args);
     test.env("TWINARM_BIN", target_dir.join(profile_dir).join("twinarm"));
     // likewise `twinarm-rt`: the tests crate turns on rt-core's "runtime", so the workspace build makes it
     test.env("TWINARM_RT_BIN", target_dir.join(profile_dir).join("twinarm-rt"));
     t.run("test", &mut test)?;
+    main_job(root, &target_dir.join(profile_dir), profile, t)?;
     ui(root, &target_dir.join(profile_dir).join("twinarm"), t)?;
     // every decoder's fuzz target for a short smoke (`cargo xtask fuzz` runs them longer)
     fuzz::steps(root, fuzz::SMOKE_SECONDS, t)?;
     nostd::prove(root, t)
+}
+
+/// The README's main-job command, `cargo xtask run`, from a target directory
+/// without `twinarm-rt` (`dir`, the tests' binaries, with `twinarm-rt`
+/// deleted), in the tests' profile: it must build the missing binary (only
+/// that: the tests built the rest with the same features) and run the job to
+/// exit 0, printing the Fig. 9 table and the execution figures.
+fn main_job(root: &Path, dir: &Path, profile: &str, t: &mut Timings) -> Result<()> {
+    let rt = dir.join(format!("twinarm-rt{}", std::env::consts::EXE_SUFFIX));
+    match std::fs::remove_file(&rt) {
+        Ok(()) => println!("xtask: main job: deleted {} (the command must build it)", rt.display()),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+        Err(e) => bail!("main job: cannot delete {}: {e}", rt.display()),
+    }
+    let mut cmd = Command::new(cargo());
+    cmd.current_dir(root)
+        .args(["xtask", "run", "--profile", profile, "--as-tested", "--"])
+        .args(["--method", "ik", "--groups", "1"])
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit());
+    let shown = show(&cmd);
+    let name = "main job (cargo xtask run)";
+    println!("xtask: ==> {name}: {shown}");
+    let start = Instant::now();
+    let out = cmd
+        .output()
+        .with_context(|| format!("{name}: cannot start `{shown}`"))?;
+    let took = start.elapsed();
+    t.record(name, took);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    print!("{stdout}");
+    let missing: Vec<&str> = [
+        "| method | source |",
+        "| IK (CCD) | twinarm, twin |",
+        "execution through twinarm-rt",
+        "tasks done:",
+        "faults: 0",
+    ]
+    .into_iter()
+    .filter(|want| !stdout.contains(want))
+    .collect();
+    if !out.status.success() || !missing.is_empty() || !rt.is_file() {
+        bail!(
+            "step `{name}` FAILED ({} after {:.1} s): `{shown}`; output without {missing:?}; {} {}",
+            out.status,
+            took.as_secs_f64(),
+            rt.display(),
+            if rt.is_file() { "was built" } else { "was not built" }
+        );
+    }
+    println!("xtask: <== {name}: ok in {:.1} s", took.as_secs_f64());
+    Ok(())
 }
 
 /// The page (`ui/web`): npm packages from the committed lock, the Vite build

@@ -38,7 +38,7 @@ const CODEGEN: [&str; 2] = ["--codegen-units", "16"];
 pub(crate) const SMOKE_SECONDS: u64 = 20;
 
 /// The nightly cargo, through rustup.
-fn nightly_cargo() -> Command {
+pub(crate) fn nightly_cargo() -> Command {
     let mut c = Command::new("rustup");
     c.args(["run", "nightly", "cargo"]);
     c

@@ -1,8 +1,15 @@
 //! twinarm developer tasks, run as `cargo xtask <task>` (the alias lives in
 //! `.cargo/config.toml`; see matklad's cargo-xtask).
 //!
-//! - `cargo xtask ci`: rustfmt check, clippy with `-D warnings`, the whole test
-//!   suite, and the no_std proof, in that order, stopping at the first failure.
+//! - `cargo xtask run [-- ARGS]`: builds `twinarm` and `twinarm-rt` (release)
+//!   and runs the main job, `twinarm run ARGS`, through the built core;
+//!   `cargo xtask ui [-- ARGS]` likewise serves the operator page.
+//! - `cargo xtask ci`: the setup (every tool the steps need, installed where
+//!   it can be), rustfmt check, clippy with `-D warnings`, the whole test
+//!   suite, the main job from a target directory without `twinarm-rt`, the
+//!   page, the fuzz smoke and the no_std proof, in that order, stopping at the
+//!   first failure.
+//! - `cargo xtask setup [--no-install]`: the setup step alone.
 //! - `cargo xtask fuzz [--seconds N]`: every fuzz target of `fuzz/` (nightly,
 //!   cargo-fuzz) for N seconds each; `ci` runs it as a short smoke.
 //! - `cargo xtask bench`: the criterion benches of rt-core and `twinarm bench ik`.
@@ -20,7 +27,10 @@ mod ci;
 mod figures;
 mod fuzz;
 mod hil;
+mod job;
+mod node_range;
 mod nostd;
+mod setup;
 mod step;
 mod train;
 
@@ -39,11 +49,24 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Task {
-    /// fmt --check, clippy -D warnings, the test suite, the no_std proof; fails fast.
+    /// The main job: build twinarm and twinarm-rt, then `twinarm run ARGS` through the built core.
+    Run(LaunchArgs),
+    /// The operator page: build twinarm and twinarm-rt, then `twinarm ui ARGS` through the built core.
+    Ui(LaunchArgs),
+    /// setup, fmt --check, clippy -D warnings, the tests, the main job, the page, fuzz smoke, no_std proof; fails fast.
     Ci {
         /// Profile the test suite is built with (dev, with the numeric crates optimised, builds fastest).
         #[arg(long, value_enum, default_value_t = TestProfile::Debug)]
         test_profile: TestProfile,
+        /// Only check the tools the steps need; install nothing.
+        #[arg(long)]
+        no_install: bool,
+    },
+    /// Check the tools ci's steps need and install the missing ones where possible (the first step of ci).
+    Setup {
+        /// Only check and report; install nothing.
+        #[arg(long)]
+        no_install: bool,
     },
     /// Only the no_std proof (the last step of `ci`).
     Nostd,
@@ -94,6 +117,31 @@ enum Task {
     },
 }
 
+/// How `run` and `ui` build and start twinarm.
+#[derive(Debug, clap::Args)]
+struct LaunchArgs {
+    /// Cargo profile the binaries are built with.
+    #[arg(long, default_value = "release")]
+    profile: String,
+    /// Build the test targets too (the features `cargo test` resolves, so a target directory the tests built is reused).
+    #[arg(long, hide = true)]
+    as_tested: bool,
+    /// Arguments for twinarm's command, after `--` (e.g. `-- --method ik --groups 2`).
+    #[arg(last = true, value_name = "ARGS")]
+    args: Vec<String>,
+}
+
+impl LaunchArgs {
+    fn launch(self, job: job::Job) -> job::Launch {
+        job::Launch {
+            job,
+            profile: self.profile,
+            as_tested: self.as_tested,
+            args: self.args,
+        }
+    }
+}
+
 /// Which cargo profile `cargo test` uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 enum TestProfile {
@@ -107,7 +155,13 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let root = workspace_root();
     let result = match cli.task {
-        Task::Ci { test_profile } => ci::run(&root, test_profile),
+        Task::Run(a) => return exit_code(job::run(&root, &a.launch(job::Job::Run))),
+        Task::Ui(a) => return exit_code(job::run(&root, &a.launch(job::Job::Ui))),
+        Task::Ci {
+            test_profile,
+            no_install,
+        } => ci::run(&root, test_profile, !no_install),
+        Task::Setup { no_install } => setup::run(&root, !no_install),
         Task::Nostd => nostd::run(&root),
         Task::Fuzz { seconds } => fuzz::run(&root, seconds),
         Task::Bench {
@@ -125,6 +179,14 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+/// The job's exit code, or ours when it could not be started.
+fn exit_code(r: anyhow::Result<ExitCode>) -> ExitCode {
+    r.unwrap_or_else(|e| {
+        eprintln!("xtask: error: {e:#}");
+        ExitCode::FAILURE
+    })
 }
 
 /// The workspace root: the parent of this crate's directory.

@@ -105,7 +105,7 @@ fn choose() -> Option<String> {
 }
 
 /// Whether rustup lists the target as installed for the active toolchain.
-fn target_installed() -> Result<bool, String> {
+pub(crate) fn target_installed() -> Result<bool, String> {
     let out = Command::new("rustup")
         .args(["target", "list", "--installed"])
         .stderr(Stdio::inherit())

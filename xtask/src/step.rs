@@ -47,9 +47,9 @@ impl Timings {
         let mut total = Duration::ZERO;
         for (name, took) in &self.steps {
             total += *took;
-            let _ = writeln!(out, "  {name:<36} {:>8.1} s", took.as_secs_f64());
+            let _ = writeln!(out, "  {name:<44} {:>8.1} s", took.as_secs_f64());
         }
-        let _ = write!(out, "  {:<36} {:>8.1} s", "total", total.as_secs_f64());
+        let _ = write!(out, "  {:<44} {:>8.1} s", "total", total.as_secs_f64());
         out
     }
 }

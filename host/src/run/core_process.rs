@@ -210,6 +210,7 @@ mod tests {
         let e = locate(Some(Path::new("/nonexistent/twinarm-rt"))).unwrap_err();
         let text = e.to_string();
         assert!(text.contains("/nonexistent/twinarm-rt"), "{text}");
+        assert!(text.contains("cargo xtask run"), "{text}");
         assert!(text.contains("cargo build --release --bins"), "{text}");
     }
 

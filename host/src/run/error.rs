@@ -11,8 +11,8 @@ use crate::jaka::JakaError;
 pub enum RunError {
     /// The `twinarm-rt` binary is not where it was looked for.
     #[error(
-        "twinarm-rt not found (looked at {}); build it with `cargo build --release --bins` \
-         (or `cargo build --release -p twinarm-rt-core --features runtime --bin twinarm-rt`), \
+        "twinarm-rt not found (looked at {}); `cargo xtask run -- ARGS` builds twinarm and twinarm-rt \
+         and runs the job (`cargo xtask ui -- ARGS` the page), `cargo build --release --bins` builds both; \
          or give its path with --rt-bin or TWINARM_RT_BIN",
         looked.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")
     )]
