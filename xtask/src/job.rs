@@ -88,8 +88,8 @@ pub(crate) fn profile_dir(profile: &str) -> &str {
 /// Builds, then runs the job; its exit code is returned (or, on Unix, the job replaces this process).
 pub(crate) fn run(root: &Path, launch: &Launch) -> Result<ExitCode> {
     let target = target_dir(root)?;
-    let mut build = Command::new(cargo());
-    build.current_dir(root).args(launch.build_args());
+    let mut build = cargo_in(root);
+    build.args(launch.build_args());
     eprintln!("xtask: building twinarm and twinarm-rt: {}", show(&build));
     let status = build
         .status()
@@ -129,10 +129,23 @@ fn exec(mut cmd: Command) -> Result<ExitCode> {
     }
 }
 
+/// Cargo in `root`; a relative CARGO_TARGET_DIR is taken from where the
+/// command was typed, as cargo took it for this xtask.
+fn cargo_in(root: &Path) -> Command {
+    let mut c = Command::new(cargo());
+    c.current_dir(root);
+    if let Some(dir) = std::env::var_os("CARGO_TARGET_DIR").map(PathBuf::from)
+        && dir.is_relative()
+        && let Ok(here) = std::env::current_dir()
+    {
+        c.env("CARGO_TARGET_DIR", here.join(dir));
+    }
+    c
+}
+
 /// The workspace's target directory as cargo sees it (CARGO_TARGET_DIR, `build.target-dir`, else `target/`).
 pub(crate) fn target_dir(root: &Path) -> Result<PathBuf> {
-    let out = Command::new(cargo())
-        .current_dir(root)
+    let out = cargo_in(root)
         .args(["metadata", "--format-version", "1", "--no-deps", "--offline"])
         .output()
         .context("cannot run `cargo metadata`")?;
