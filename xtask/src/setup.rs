@@ -105,7 +105,7 @@ const REQUIREMENTS: [Requirement; 11] = [
         need: Need::Required,
         check: |_| font(),
         install: Install::Apt(&["fonts-dejavu-core"]),
-        install_gives_it: None,
+        install_gives_it: Some(|_| unset("TWINARM_FONT")),
         by_hand: "apt-get install fonts-dejavu-core, or set TWINARM_FONT to a .ttf file",
     },
     Requirement {
@@ -136,7 +136,7 @@ const REQUIREMENTS: [Requirement; 11] = [
             version_of(&mut c.cmd(&bin.to_string_lossy(), &["--version"]))
         },
         install: Install::Apt(&["chromium"]),
-        install_gives_it: None,
+        install_gives_it: Some(|_| unset("CHROMIUM")),
         by_hand: "apt-get install chromium, or set CHROMIUM to a Chromium or Chrome binary",
     },
     Requirement {
@@ -184,6 +184,11 @@ const REQUIREMENTS: [Requirement; 11] = [
         by_hand: "apt-get install rt-tests",
     },
 ];
+
+/// Prints `no`, or the EXTERNALLY-MANAGED file that makes pip refuse to install (outside a venv).
+const PEP_668: &str = "import os, sys, sysconfig
+f = os.path.join(sysconfig.get_path('stdlib'), 'EXTERNALLY-MANAGED')
+print(f if sys.prefix == sys.base_prefix and os.path.exists(f) else 'no')";
 
 /// Where the figures look for DejaVu Sans (host/src/plot_font.rs).
 const FONT_PATHS: [&str; 4] = [
@@ -330,6 +335,7 @@ fn installable(ctx: &Context, r: &Requirement) -> Result<Command, String> {
             ctx.cmd("rustup", args)
         }
         Install::Cargo(args) => {
+            version_of(&mut ctx.cmd(&cargo(), &["--version"])).map_err(|e| format!("no cargo ({e})"))?;
             let mut c = ctx.cmd(&cargo(), &["install"]);
             c.args(args);
             c
@@ -337,6 +343,13 @@ fn installable(ctx: &Context, r: &Requirement) -> Result<Command, String> {
         Install::Pip(args) => {
             version_of(&mut ctx.cmd("python3", &["-m", "pip", "--version"]))
                 .map_err(|e| format!("no python3 with pip ({e})"))?;
+            // PEP 668: a distribution's own Python refuses pip outside a venv
+            let managed = version_of(&mut ctx.cmd("python3", &["-c", PEP_668]))?;
+            if managed != "no" {
+                return Err(format!(
+                    "python3 is the distribution's ({managed}): pip installs only into a venv"
+                ));
+            }
             let mut c = ctx.cmd("python3", &["-m", "pip", "install", "--quiet"]);
             c.args(args);
             c
@@ -357,6 +370,17 @@ fn installable(ctx: &Context, r: &Requirement) -> Result<Command, String> {
         gives(ctx)?;
     }
     Ok(cmd)
+}
+
+/// `var` is not set: a package installs to its own place, not where `var` points.
+fn unset(var: &str) -> Result<(), String> {
+    match std::env::var_os(var) {
+        None => Ok(()),
+        Some(v) => Err(format!(
+            "{var} is set ({}), and a package would not put it there",
+            v.to_string_lossy()
+        )),
+    }
 }
 
 /// `apt-get ARGS`, not asking anything.
