@@ -199,3 +199,46 @@ fn workspace_root() -> PathBuf {
 fn cargo() -> String {
     std::env::var("CARGO").unwrap_or_else(|_| String::from("cargo"))
 }
+
+#[cfg(test)]
+mod tests {
+    use clap::Parser as _;
+
+    use super::{Cli, Task};
+
+    fn parse(args: &[&str]) -> Result<Cli, clap::Error> {
+        Cli::try_parse_from(std::iter::once("cargo xtask").chain(args.iter().copied()))
+    }
+
+    #[test]
+    fn run_takes_twinarms_arguments_after_the_double_dash_and_builds_release_by_default() {
+        let Task::Run(a) = parse(&["run", "--", "--method", "ik", "--groups", "1"]).unwrap().task else {
+            panic!("not run")
+        };
+        assert_eq!(a.profile, "release");
+        assert!(!a.as_tested);
+        assert_eq!(a.args, ["--method", "ik", "--groups", "1"]);
+        let Task::Ui(a) = parse(&["ui", "--profile", "dev", "--as-tested"]).unwrap().task else {
+            panic!("not ui")
+        };
+        assert_eq!((a.profile.as_str(), a.as_tested, a.args.len()), ("dev", true, 0));
+    }
+
+    #[test]
+    fn a_twinarm_option_without_the_double_dash_is_an_error_that_shows_it() {
+        let e = parse(&["run", "--method", "ik"]).unwrap_err().to_string();
+        assert!(e.contains("--method") && e.contains("-- --method"), "{e}");
+    }
+
+    #[test]
+    fn ci_and_setup_take_no_install() {
+        assert!(matches!(
+            parse(&["ci", "--no-install"]).unwrap().task,
+            Task::Ci { no_install: true, .. }
+        ));
+        assert!(matches!(
+            parse(&["setup"]).unwrap().task,
+            Task::Setup { no_install: false }
+        ));
+    }
+}
