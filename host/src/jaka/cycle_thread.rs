@@ -20,11 +20,11 @@ use std::time::Instant;
 
 use serde_json::{Map, Value};
 
+use super::joints_tap::JointsTap;
 use super::protocol::{Command, ErrorKind, Refusal, SERVO_TICK_S};
 use super::servo_cycle::{CycleOutcome, ServoCycle, ServoTarget};
 use super::sim_robot::{STREAM_FAULT_ERRCODE, SimRobot};
 use super::spsc::{self, Consumer, Producer};
-use super::joints_tap::JointsTap;
 use super::status::RobotStatus;
 use super::status_slot::{Snapshot, StatusSlot};
 
