@@ -66,10 +66,30 @@ fn steps(root: &Path, test_profile: TestProfile, install: bool, t: &mut Timings)
     test.env("TWINARM_RT_BIN", target_dir.join(profile_dir).join("twinarm-rt"));
     t.run("test", &mut test)?;
     main_job(root, &target_dir.join(profile_dir), profile, t)?;
+    model_cards(root, &target_dir.join(profile_dir).join("twinarm"), t)?;
     ui(root, &target_dir.join(profile_dir).join("twinarm"), t)?;
     // every decoder's fuzz target for a short smoke (`cargo xtask fuzz` runs them longer)
     fuzz::steps(root, fuzz::SMOKE_SECONDS, t)?;
     nostd::prove(root, t)
+}
+
+/// The shipped policies' model cards (`policies/*.md` but the README): each
+/// card's held-out section equals what `twinarm policy card --check`
+/// measures from the files beside it today (their sha256 checked first).
+fn model_cards(root: &Path, twinarm: &Path, t: &mut Timings) -> Result<()> {
+    let dir = root.join("policies");
+    let mut cards: Vec<_> = std::fs::read_dir(&dir)
+        .with_context(|| format!("model cards: cannot list {}", dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "md") && p.file_name().is_some_and(|n| n != "README.md"))
+        .collect();
+    cards.sort();
+    if cards.is_empty() {
+        bail!("model cards: none in {}", dir.display());
+    }
+    let mut check = Command::new(twinarm);
+    check.current_dir(root).args(["policy", "card", "--check"]).args(&cards);
+    t.run("model cards (policy card --check)", &mut check)
 }
 
 /// The README's main-job command, `cargo xtask run`, from a target directory
