@@ -153,7 +153,13 @@ mod tests {
 
     #[test]
     fn a_stream_the_watchdog_stopped_is_its_own_error_not_a_refused_servo_j() {
-        let sim = SimController::spawn(SimControllerConfig::loopback(0, 0)).unwrap();
+        // the controller's own stream-fault bound (12 cycles, 96 ms) is below
+        // the link's watchdog (100 ms): lifted here, so the watchdog acts first
+        let sim = SimController::spawn(SimControllerConfig {
+            late_limit_cycles: 100,
+            ..SimControllerConfig::loopback(0, 0)
+        })
+        .unwrap();
         let addrs = RobotAddrs {
             command: sim.command_addr(),
             status: sim.status_addr(),
