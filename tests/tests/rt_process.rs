@@ -338,7 +338,9 @@ fn a_host_that_goes_silent_mid_motion_is_stopped_by_the_watchdog() {
     send_plan(&mut host, 3, &small_plan());
     let seen = host.run_until(|m| m.state == CoreState::Running as u8 && m.points_done >= 2);
     let beat_at_silence = seen.last().unwrap().heartbeat;
-    // no more ticks: the core's watchdog (25 steps) trips and it stops (within its stop bound)
+    // no more ticks: no fresh measurement either, so the first to trip is the
+    // stale-measurement bound (12 steps, code 13) or, failing that, the
+    // heartbeat watchdog (25 steps, code 1); either way it stops within its stop bound
     let t0 = Instant::now();
     let fault = loop {
         std::thread::sleep(Duration::from_millis(2));
@@ -347,11 +349,11 @@ fn a_host_that_goes_silent_mid_motion_is_stopped_by_the_watchdog() {
         }
         assert!(t0.elapsed() < TEST_TIMEOUT, "the core never stopped");
     };
-    assert_eq!(fault.code, 1, "{}", message_text(&fault.message));
+    let text = message_text(&fault.message);
     assert!(
-        message_text(&fault.message).contains("heartbeat"),
-        "{}",
-        message_text(&fault.message)
+        (fault.code == 13 && text.contains("stale")) || (fault.code == 1 && text.contains("heartbeat")),
+        "code {}: {text}",
+        fault.code
     );
     let c = Controller::new(&JAKA_ZU3, ControllerConfig::default(), [None; 3], HOME).unwrap();
     let bound = c.config().watchdog_steps + c.stop_bound_steps(0.002) + 2;
