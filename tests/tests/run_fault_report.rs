@@ -5,70 +5,24 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, missing_docs)]
 
 use core::time::Duration;
-use std::io::{BufRead, BufReader};
-use std::process::{Command, Stdio};
 
-use twinarm_host::planner::task::HOME;
-use twinarm_tests::{twinarm_binary, twinarm_rt_binary};
-
-fn signal(pid: u32, sig: &str) {
-    let s = Command::new("kill").arg(sig).arg(pid.to_string()).status().unwrap();
-    assert!(s.success(), "kill {sig} {pid}");
-}
+mod sim_controller_process;
+use sim_controller_process::{SimControllerProcess, signal};
 
 #[test]
 fn a_stalled_controller_is_a_fault_and_the_report_still_covers_every_task() {
-    let bin = twinarm_binary().unwrap();
-    let start: Vec<String> = HOME.rad.iter().map(|v| v.to_string()).collect();
-    let mut ctrl = Command::new(bin)
-        .args(["sim-controller", "--port", "0", "--status-port", "0", "--start"])
-        .arg(start.join(","))
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let mut line = String::new();
-    BufReader::new(ctrl.stdout.take().unwrap())
-        .read_line(&mut line)
-        .unwrap();
-    let ready: serde_json::Value = serde_json::from_str(&line).unwrap();
-    let command = ready["command_addr"].as_str().unwrap().to_string();
-    let status_port = ready["status_addr"]
-        .as_str()
-        .unwrap()
-        .rsplit(':')
-        .next()
-        .unwrap()
-        .to_string();
+    let ctrl = SimControllerProcess::spawn();
     let dir = std::env::temp_dir().join(format!("twinarm_run_fault_report_{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let json = dir.join("run.json");
-    let run = Command::new(bin)
-        .args([
-            "--robot",
-            &format!("tcp://{command}"),
-            "run",
-            "--method",
-            "ik",
-            "--groups",
-            "2",
-        ])
-        .args(["--status-port", &status_port, "--json"])
-        .arg(&json)
-        .env("TWINARM_RT_BIN", twinarm_rt_binary().unwrap())
-        .current_dir(&dir)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let run = ctrl.run_ik(2, &dir, &json);
     // the controller stops answering for a while once the run is under way
     std::thread::sleep(Duration::from_secs(8));
-    signal(ctrl.id(), "-STOP");
+    signal(ctrl.child.id(), "-STOP");
     std::thread::sleep(Duration::from_millis(1500));
-    signal(ctrl.id(), "-CONT");
+    signal(ctrl.child.id(), "-CONT");
     let out = run.wait_with_output().unwrap();
-    let _ = ctrl.kill();
-    let _ = ctrl.wait();
+    ctrl.end();
     let stdout = String::from_utf8_lossy(&out.stdout);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(4), "{stdout}\n{stderr}");

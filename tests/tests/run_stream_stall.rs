@@ -7,76 +7,26 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, missing_docs)]
 
 use core::time::Duration;
-use std::io::{BufRead, BufReader};
-use std::process::{Child, Command, Output, Stdio};
+use std::process::Output;
 
-use twinarm_host::planner::task::HOME;
-use twinarm_tests::{twinarm_binary, twinarm_rt_binary};
-
-fn signal(pid: u32, sig: &str) {
-    let s = Command::new("kill").arg(sig).arg(pid.to_string()).status().unwrap();
-    assert!(s.success(), "kill {sig} {pid}");
-}
-
-/// The controller emulator as a process: it and its command and status ports.
-fn controller() -> (Child, String, String) {
-    let start: Vec<String> = HOME.rad.iter().map(|v| v.to_string()).collect();
-    let mut ctrl = Command::new(twinarm_binary().unwrap())
-        .args(["sim-controller", "--port", "0", "--status-port", "0", "--start"])
-        .arg(start.join(","))
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let mut line = String::new();
-    BufReader::new(ctrl.stdout.take().unwrap())
-        .read_line(&mut line)
-        .unwrap();
-    let ready: serde_json::Value = serde_json::from_str(&line).unwrap();
-    assert_eq!(ready["late_limit_cycles"].as_u64(), Some(12), "{ready}");
-    let command = ready["command_addr"].as_str().unwrap().to_string();
-    let status_port = ready["status_addr"]
-        .as_str()
-        .unwrap()
-        .rsplit(':')
-        .next()
-        .unwrap()
-        .to_string();
-    (ctrl, command, status_port)
-}
+mod sim_controller_process;
+use sim_controller_process::{SimControllerProcess, signal};
 
 /// A one-group run with the host stopped for `stop` once it is under way: its output and report.
 fn run_with_the_host_stopped_for(stop: Duration, name: &str) -> (Output, serde_json::Value) {
-    let (mut ctrl, command, status_port) = controller();
+    let ctrl = SimControllerProcess::spawn();
+    assert_eq!(ctrl.ready["late_limit_cycles"].as_u64(), Some(12), "{}", ctrl.ready);
     let dir = std::env::temp_dir().join(format!("twinarm_run_stream_stall_{name}_{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let json = dir.join("run.json");
-    let run = Command::new(twinarm_binary().unwrap())
-        .args([
-            "--robot",
-            &format!("tcp://{command}"),
-            "run",
-            "--method",
-            "ik",
-            "--groups",
-            "1",
-        ])
-        .args(["--status-port", &status_port, "--json"])
-        .arg(&json)
-        .env("TWINARM_RT_BIN", twinarm_rt_binary().unwrap())
-        .current_dir(&dir)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let run = ctrl.run_ik(1, &dir, &json);
     // planning takes a few seconds; the first task's motion follows
     std::thread::sleep(Duration::from_secs(8));
     signal(run.id(), "-STOP");
     std::thread::sleep(stop);
     signal(run.id(), "-CONT");
     let out = run.wait_with_output().unwrap();
-    let _ = ctrl.kill();
-    let _ = ctrl.wait();
+    ctrl.end();
     let report: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     std::fs::remove_dir_all(&dir).unwrap();
     (out, report)
