@@ -12,43 +12,29 @@
 use twinarm_shared::{CellSpec, Cube, Scene};
 
 use crate::perception::camera::{self, CameraModel};
-use crate::perception::detect::{DetectorParams, detect};
-use crate::perception::marker_map::{self, MarkerMap};
-use crate::perception::render::{RenderOptions, render};
-use crate::perception::scene_from_markers::{AcceptParams, perceive};
+use crate::perception::marker_map;
+use crate::perception::rendered_view::RenderedView;
 
 /// The two cameras, the marker map and the settings.
 #[derive(Clone, Debug)]
 pub struct CameraPerception {
-    cell: CellSpec,
     front: CameraModel,
     rear: CameraModel,
-    map: MarkerMap,
-    detector: DetectorParams,
-    accept: AcceptParams,
+    view: RenderedView,
 }
 
 impl CameraPerception {
     /// The shipped cameras (`assets/cameras/front.toml`, `rear.toml`) and marker map.
     pub fn shipped(cell: &CellSpec) -> Result<Self, String> {
         Ok(Self {
-            cell: *cell,
             front: camera::named_or_file("front").map_err(|e| e.to_string())?,
             rear: camera::named_or_file("rear").map_err(|e| e.to_string())?,
-            map: marker_map::builtin(cell).map_err(|e| e.to_string())?,
-            detector: DetectorParams::default(),
-            accept: AcceptParams::default(),
+            view: RenderedView::new(cell, marker_map::builtin(cell).map_err(|e| e.to_string())?),
         })
     }
 
     fn see(&self, camera: &CameraModel, scene: &Scene, seed: u64) -> Scene {
-        let options = RenderOptions {
-            seed,
-            ..RenderOptions::default()
-        };
-        let img = image::DynamicImage::ImageRgb8(render(scene, &self.cell, camera, &self.map, &options)).to_luma8();
-        let detections = detect(&img, &self.map.dictionary, &self.detector, Some(camera));
-        perceive(&detections, camera, &self.map, &self.cell, &self.accept).scene
+        self.view.see(camera, scene, seed)
     }
 
     /// The scene the front camera's image of `truth` gives (rendered with seed `group`).

@@ -26,5 +26,6 @@ pub mod marker_map;
 pub mod pose;
 pub mod refine;
 pub mod render;
+pub mod rendered_view;
 pub mod scene_from_markers;
 pub mod sensor;
