@@ -124,7 +124,7 @@ fn main_job(root: &Path, dir: &Path, profile: &str, t: &mut Timings) -> Result<(
     print!("{stdout}");
     let missing: Vec<&str> = [
         "| method | source |",
-        "| IK (CCD) | twinarm, twin |",
+        "| IK (CCD) | twinarm, emulated cell |",
         "execution through twinarm-rt",
         "tasks done:",
         "faults: 0",
