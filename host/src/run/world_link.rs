@@ -39,19 +39,47 @@ enum WorldRequest {
 /// Reads one line of at most [`MAX_LINE`] bytes (`None`: the peer closed).
 fn read_line(reader: &mut impl BufRead) -> io::Result<Option<String>> {
     let mut buf = Vec::new();
-    let n = reader.take(MAX_LINE as u64 + 1).read_until(b'\n', &mut buf)?;
-    if n == 0 {
+    read_line_into(reader, &mut buf)
+}
+
+/// As [`read_line`], into `buf`, which keeps what has arrived of a line
+/// across a read timeout (the next call goes on with it); emptied when a
+/// line, an error or the end is returned.
+fn read_line_into(reader: &mut impl BufRead, buf: &mut Vec<u8>) -> io::Result<Option<String>> {
+    let room = (MAX_LINE as u64 + 1).saturating_sub(buf.len() as u64);
+    let n = reader.take(room).read_until(b'\n', buf)?;
+    if n == 0 && buf.is_empty() {
         return Ok(None);
     }
-    if buf.last() != Some(&b'\n') {
+    let line = std::mem::take(buf);
+    if line.last() != Some(&b'\n') {
         return Err(io::Error::new(
             io::ErrorKind::InvalidData,
             format!("a line of more than {MAX_LINE} bytes, or cut short"),
         ));
     }
-    String::from_utf8(buf)
+    String::from_utf8(line)
         .map(Some)
         .map_err(|_| io::Error::new(io::ErrorKind::InvalidData, "a line that is not UTF-8"))
+}
+
+/// Closes a connection whose input cannot be framed any more: the write side
+/// first (the peer reads the error answer, then the end), then what the peer
+/// still sends is read and dropped, at most [`MAX_LINE`] bytes or one second,
+/// so that closing does not reset the connection under the unread answer.
+fn close_after_error(reader: &mut BufReader<TcpStream>) {
+    let _ = reader.get_ref().shutdown(std::net::Shutdown::Write);
+    let t0 = std::time::Instant::now();
+    let mut dropped = 0_usize;
+    let mut chunk = [0_u8; 4096];
+    while dropped < MAX_LINE && t0.elapsed() < Duration::from_secs(1) {
+        match reader.read(&mut chunk) {
+            Ok(0) => return,
+            Ok(n) => dropped += n,
+            Err(e) if matches!(e.kind(), io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut) => {}
+            Err(_) => return,
+        }
+    }
 }
 
 /// The answer to one request line.
@@ -116,8 +144,9 @@ fn serve(stream: TcpStream, tasks: &mut WorldTasks, stop: &AtomicBool) {
         return;
     };
     let mut reader = BufReader::new(stream);
+    let mut partial = Vec::new();
     while !stop.load(Ordering::SeqCst) {
-        let reply = match read_line(&mut reader) {
+        let reply = match read_line_into(&mut reader, &mut partial) {
             Ok(Some(line)) => answer(tasks, line.trim()),
             Ok(None) => return,
             Err(e) if matches!(e.kind(), io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut) => continue,
@@ -131,6 +160,7 @@ fn serve(stream: TcpStream, tasks: &mut WorldTasks, stop: &AtomicBool) {
         }
         if reply["ok"] == false && reply["error"].as_str().is_some_and(|e| e.contains("bytes")) {
             // the rest of an over-long line cannot be framed: close
+            close_after_error(&mut reader);
             return;
         }
     }
@@ -253,6 +283,20 @@ mod tests {
         assert!(!w.gripped && w.placed_xy_m.is_none(), "{w:?}");
         assert!(w.failure.unwrap().contains("closed on nothing"));
         assert!(world.cube(1).is_none());
+    }
+
+    #[test]
+    fn a_request_that_arrives_in_pieces_across_the_read_timeout_is_one_request() {
+        let (server, _) = server();
+        let mut raw = TcpStream::connect(server.addr()).unwrap();
+        raw.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+        let mut reader = BufReader::new(raw.try_clone().unwrap());
+        raw.write_all(b"{\"op\":\"before\",").unwrap();
+        // longer than the server's 100 ms read timeout
+        std::thread::sleep(Duration::from_millis(350));
+        raw.write_all(b"\"group\":1,\"ids\":[1,2]}\n").unwrap();
+        let line = read_line(&mut reader).unwrap().unwrap();
+        assert!(line.contains("\"ok\":true"), "{line}");
     }
 
     #[test]
