@@ -51,7 +51,7 @@ fn read_line_into(reader: &mut impl BufRead, buf: &mut Vec<u8>) -> io::Result<Op
     if n == 0 && buf.is_empty() {
         return Ok(None);
     }
-    let line = std::mem::take(buf);
+    let line = core::mem::take(buf);
     if line.last() != Some(&b'\n') {
         return Err(io::Error::new(
             io::ErrorKind::InvalidData,
