@@ -28,7 +28,7 @@
 //! 7. The leaves: files ([`robot_file`], [`cell_file`], [`scene_file`],
 //!    [`scene_gen`]), the twin ([`twin`]), the links ([`jaka`], [`gripper`]),
 //!    the emulated cell's world ([`cell_world`]),
-//!    [`perception`], [`onnx`] and small helpers ([`plan_stack`], ...). They import only each other.
+//!    [`perception`], [`onnx`], the checker [`cyclictest`] and small helpers ([`plan_stack`], ...). They import only each other.
 //!
 //! `host/tests/layers.rs` reads every file's `crate::` paths and fails on an
 //! import that runs back up.
@@ -49,6 +49,7 @@ pub mod bounded_read;
 pub mod cell_file;
 pub mod cell_world;
 mod cli;
+pub mod cyclictest;
 pub mod env;
 pub mod experiment;
 pub mod gripper;

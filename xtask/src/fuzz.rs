@@ -15,8 +15,9 @@ use anyhow::{Context, Result, bail};
 use crate::step::{Timings, show};
 
 /// Every fuzz target, one per decoder (`fuzz/fuzz_targets/NAME.rs`).
-pub(crate) const TARGETS: [&str; 10] = [
+pub(crate) const TARGETS: [&str; 11] = [
     "ipc",
+    "cyclictest",
     "jaka_json",
     "jaka_stream",
     "modbus",

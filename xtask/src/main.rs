@@ -14,7 +14,7 @@
 //!   and exists (file:line for each that is not).
 //! - `cargo xtask fuzz [--seconds N]`: every fuzz target of `fuzz/` (nightly,
 //!   cargo-fuzz) for N seconds each; `ci` runs it as a short smoke.
-//! - `cargo xtask bench`: the criterion benches of rt-core and `twinarm bench ik`.
+//! - `cargo xtask bench`: the criterion benches of rt-core, `twinarm bench ik` and `twinarm bench loop` (beside cyclictest).
 //! - `cargo xtask train`: trains the shipped policies into `policies/`.
 //! - `cargo xtask hil`: the emulators, the host and the core as separate
 //!   processes, the standard groups end to end.
@@ -82,7 +82,7 @@ enum Task {
         #[arg(long, default_value_t = 60)]
         seconds: u64,
     },
-    /// criterion benches of rt-core, then `twinarm bench ik`.
+    /// criterion benches of rt-core, then `twinarm bench ik` and `twinarm bench loop` (beside cyclictest).
     Bench {
         /// Samples for `twinarm bench ik`.
         #[arg(long, default_value_t = 10_000)]

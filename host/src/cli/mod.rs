@@ -36,6 +36,7 @@ use bench::collision::BenchCollisionArgs;
 use bench::env::BenchEnvArgs;
 use bench::ik::BenchIkArgs;
 use bench::ipc::BenchIpcArgs;
+use bench::lateness::BenchLoopArgs;
 use bench::perception::BenchPerceptionArgs;
 use bench::policy::BenchPolicyArgs;
 use bench::train::BenchTrainArgs;
@@ -137,6 +138,8 @@ enum BenchCommand {
     Perception(BenchPerceptionArgs),
     /// IPC round trip host -> twinarm-rt -> host, controller step time, loop jitter at 1 kHz
     Ipc(BenchIpcArgs),
+    /// Wake-up lateness of twinarm-rt's 1 kHz loop beside cyclictest's (rt-tests), alternating in one run
+    Loop(BenchLoopArgs),
 }
 
 /// Runs `twinarm` with the process's arguments: prints the result on stdout
@@ -218,6 +221,7 @@ fn execute(cli: &Cli) -> Result<Output, CmdError> {
         Command::Bench(BenchCommand::Train(args)) => bench::train::run(args),
         Command::Bench(BenchCommand::Perception(args)) => bench::perception::run(args),
         Command::Bench(BenchCommand::Ipc(args)) => bench::ipc::run(args, &model),
+        Command::Bench(BenchCommand::Loop(args)) => bench::lateness::run(args, &model),
         Command::Scene(cmd) => scene::run(cmd),
         Command::Experiment(args) => experiment::run(args, &model),
         Command::Plan(args) => plan::plan(args, &model),

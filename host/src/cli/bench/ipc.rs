@@ -69,7 +69,7 @@ struct BenchIpcJson {
 }
 
 /// Group 1's first task the IK method plans from home, with its input.
-fn bench_task(model: &RobotModel) -> Result<TaskInput, CmdError> {
+pub(crate) fn bench_task(model: &RobotModel) -> Result<TaskInput, CmdError> {
     let cell = PAPER_CELL;
     let scene = scene_gen::generate(&cell, 1, SceneMode::Paper).map_err(|e| InputError::new("scene", e.to_string()))?;
     let ik = IkMethod::new(model, &cell).map_err(|e| InputError::new("--robot", e.to_string()))?;
@@ -188,7 +188,7 @@ fn round_trips(bin: &std::path::Path, task: &TaskInput, n: u64) -> Result<(Vec<f
     Ok((rtt, report))
 }
 
-fn jitter_run(bin: &std::path::Path, task: &TaskInput, steps: u64) -> Result<CoreReport, CmdError> {
+pub(crate) fn jitter_run(bin: &std::path::Path, task: &TaskInput, steps: u64) -> Result<CoreReport, CmdError> {
     let prefix = format!("twinarm_bench_jitter_{}", std::process::id());
     let max = steps.to_string();
     let core = CoreProcess::spawn(bin, &prefix, 1, &["--max-steps", &max]).map_err(link_error)?;

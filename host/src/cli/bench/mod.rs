@@ -5,6 +5,7 @@ pub(crate) mod collision;
 pub(crate) mod env;
 pub(crate) mod ik;
 pub(crate) mod ipc;
+pub(crate) mod lateness;
 pub(crate) mod perception;
 pub(crate) mod policy;
 pub(crate) mod train;

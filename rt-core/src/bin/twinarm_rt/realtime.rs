@@ -29,10 +29,35 @@ pub(crate) fn install_signal_handlers() {
     }
 }
 
-/// Locks memory and asks for SCHED_FIFO at `priority`; returns one line per
-/// step saying what was granted.
+/// Holds the CPUs' wake-up latency at 0 us for as long as the process
+/// lives: the kernel's PM QoS request (`/dev/cpu_dma_latency`, the value
+/// written as a binary `i32`, in force while the file stays open), so an
+/// idle core is not put in a deep C-state that the loop's wake-up must leave
+/// first. cyclictest does the same. The file is opened once, before the loop,
+/// and never closed (its descriptor is left to the process's end).
+fn hold_wake_up_latency() -> String {
+    use std::io::Write;
+    match std::fs::OpenOptions::new().write(true).open("/dev/cpu_dma_latency") {
+        Ok(mut f) => match f.write_all(&0_i32.to_ne_bytes()) {
+            Ok(()) => {
+                // the request lasts while the file is open: for the process's life
+                core::mem::forget(f);
+                "CPU wake-up latency held at 0 us (/dev/cpu_dma_latency)".to_owned()
+            }
+            Err(e) => format!("CPU wake-up latency not held: writing /dev/cpu_dma_latency failed ({e})"),
+        },
+        Err(e) => format!(
+            "CPU wake-up latency not held: /dev/cpu_dma_latency cannot be opened ({e}); idle cores may wake late"
+        ),
+    }
+}
+
+/// Locks memory, holds the CPUs' wake-up latency at 0 and asks for
+/// SCHED_FIFO at `priority`; returns one line per step saying what was
+/// granted.
 pub(crate) fn make_realtime(priority: i32) -> Vec<String> {
     let mut notes = Vec::new();
+    notes.push(hold_wake_up_latency());
     // SAFETY: mlockall has no memory-safety preconditions.
     let r = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) };
     if r == 0 {
