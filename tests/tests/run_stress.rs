@@ -5,6 +5,12 @@
 //! stream left without a target (late cycles, printed), but a busy machine
 //! must not leave it more than its bound in a row. Every certified task must
 //! run, with no fault and the certified digests.
+//!
+//! cyclictest (rt-tests) runs beside it over the same time, at the core's
+//! priority, and counts its wake-ups later than one servo period: what the
+//! machine itself did to a real-time thread. A late cycle is a target more
+//! than the controller's one-cycle reserve late, so no more late cycles than
+//! those wake-ups may come: more would be the host's own lateness.
 //! A test file of its own, so no other test of this crate runs beside it.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, missing_docs)]
 
@@ -58,6 +64,14 @@ fn two_groups_beside_two_cpu_hogs_run_every_certified_task_with_no_fault() {
     std::fs::create_dir_all(&dir).unwrap();
     let json = dir.join("run.json");
     let cores = std::thread::available_parallelism().map_or(2, |n| n.get()).max(2);
+    // the machine's own stalls over the run, where cyclictest can run at real-time priority
+    let cyclic = match twinarm_host::cyclictest::start(80, 1_000) {
+        Ok(c) => Some(c),
+        Err(e) => {
+            println!("no cyclictest beside the run ({e}): late cycles are not compared");
+            None
+        }
+    };
     let hogs = Hogs::start(cores);
     let out = Command::new(bin)
         .args(["run", "--method", "ik", "--groups", "2", "--json"])
@@ -67,6 +81,7 @@ fn two_groups_beside_two_cpu_hogs_run_every_certified_task_with_no_fault() {
         .output()
         .unwrap();
     drop(hogs);
+    let machine = cyclic.map(|c| c.stop());
     let stdout = String::from_utf8_lossy(&out.stdout);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(0), "{stdout}\n{stderr}");
@@ -93,5 +108,22 @@ fn two_groups_beside_two_cpu_hogs_run_every_certified_task_with_no_fault() {
         "beside {cores} hogs: controller late cycles {late} (longest run {run}), core steps without a fresh measurement {} (longest run {})",
         f["stale_measurements"], f["max_consecutive_stale"]
     );
+    match machine {
+        Some(Ok(h)) => {
+            let stalls = h.at_least_us(8_000);
+            println!(
+                "cyclictest beside it over the same time (FIFO 80, 1 ms): {} wake-ups, {stalls} later than one servo period (8 ms), p99 {} us, max {} us",
+                h.count(),
+                h.quantile_us(0.99),
+                h.max_us()
+            );
+            assert!(
+                late <= stalls,
+                "{late} late cycles, more than the {stalls} wake-ups of cyclictest later than one servo period: {f}"
+            );
+        }
+        Some(Err(e)) => panic!("cyclictest beside the run: {e}"),
+        None => {}
+    }
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -14,9 +14,20 @@
 //! leaves servo mode and reports [`STREAM_FAULT_ERRCODE`] until
 //! `clear_error`.
 //!
-//! A cycle takes at most one target: the newest one received since the last
-//! cycle (a newer one replaces one not yet taken, and is counted), so a host
-//! that was late does not leave a backlog that keeps the robot behind for the
+//! Chosen: targets wait in a jitter buffer of [`JITTER_BUFFER_TARGETS`]
+//! (two): the stream starts when the buffer is full, and each cycle takes
+//! the oldest target. The second target is a reserve of one cycle (8 ms), the
+//! way controllers fed from a non-real-time network keep one (a look-ahead,
+//! a command queue), so a target that arrives a little after the cycle it
+//! was meant for is still in time: without it, a host whose send phase sits
+//! near the controller's cycle boundary is counted late on every wake-up
+//! jitter, though nothing was missed. It costs one cycle of latency. A cycle
+//! that finds the buffer empty holds the last target and is late; the
+//! buffer then fills again (two targets, or one that waited a cycle) before
+//! the stream goes on (those cycles are late too), so the reserve is back
+//! after every gap. A target that arrives with
+//! the buffer full replaces the oldest one waiting (counted), so a host that
+//! was late does not leave a backlog that keeps the robot behind for the
 //! rest of the stream; the robot catches up at its speed limits.
 
 use twinarm_shared::JointVector;
@@ -32,6 +43,10 @@ use super::sim_robot::STREAM_FAULT_ERRCODE;
 /// leaves it to the caller), and below the host's own servo watchdog
 /// (100 ms) plus one cycle, so the controller notices first.
 pub const DEFAULT_LATE_LIMIT_CYCLES: u32 = 12;
+
+/// Targets the controller keeps waiting: the one for the next cycle and a
+/// reserve of one cycle (module docs).
+pub const JITTER_BUFFER_TARGETS: usize = 2;
 
 /// A received `servo_j` target.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -52,7 +67,8 @@ pub struct LateCycles {
     pub max_consecutive_late: u32,
     /// The current run of consecutive late cycles.
     pub consecutive_late: u32,
-    /// Targets replaced by a newer one before a cycle took them.
+    /// Targets replaced by a newer one before a cycle took them (the
+    /// jitter buffer was full).
     pub replaced_targets: u64,
 }
 
@@ -77,8 +93,18 @@ pub enum CycleOutcome {
 pub struct ServoCycle {
     late_limit: u32,
     counts: LateCycles,
-    /// The newest target received and not yet taken.
-    pending: Option<ServoTarget>,
+    /// Targets received and not yet taken, oldest first (a fixed ring: the
+    /// cycle thread does not allocate).
+    buffer: [Option<ServoTarget>; JITTER_BUFFER_TARGETS],
+    /// Where the oldest waiting target is in `buffer`.
+    head: usize,
+    /// Targets waiting.
+    waiting: usize,
+    /// The buffer was full, or a target waited a whole cycle, since the
+    /// stream started or last ran dry: cycles take targets.
+    primed: bool,
+    /// Not primed, and a cycle passed with a target waiting.
+    waited: bool,
     /// Cycles the target last taken still covers (its `step_num` - 1 left).
     covered: u32,
     /// A target was taken since servo mode was entered.
@@ -91,10 +117,33 @@ impl ServoCycle {
         Self {
             late_limit,
             counts: LateCycles::default(),
-            pending: None,
+            buffer: [None; JITTER_BUFFER_TARGETS],
+            head: 0,
+            waiting: 0,
+            primed: false,
+            waited: false,
             covered: 0,
             streaming: false,
         }
+    }
+
+    fn clear_buffer(&mut self) {
+        self.buffer = [None; JITTER_BUFFER_TARGETS];
+        self.head = 0;
+        self.waiting = 0;
+        self.primed = false;
+        self.waited = false;
+    }
+
+    /// The oldest waiting target, taken out.
+    fn take_oldest(&mut self) -> Option<ServoTarget> {
+        if self.waiting == 0 {
+            return None;
+        }
+        let t = self.buffer.get_mut(self.head).and_then(Option::take);
+        self.head = (self.head + 1) % JITTER_BUFFER_TARGETS;
+        self.waiting -= 1;
+        t
     }
 
     /// The bound on consecutive late cycles.
@@ -110,30 +159,44 @@ impl ServoCycle {
     /// Servo mode was entered: a new stream, counted from zero.
     pub fn servo_entered(&mut self) {
         self.counts = LateCycles::default();
-        self.pending = None;
+        self.clear_buffer();
         self.covered = 0;
         self.streaming = false;
     }
 
-    /// A `servo_j` the robot accepted ([`SimRobot::accept_servo_j`]), for the next cycle.
+    /// A `servo_j` the robot accepted ([`SimRobot::accept_servo_j`]), into
+    /// the jitter buffer (a full one drops its oldest target, counted).
     pub fn receive(&mut self, target: ServoTarget) {
-        if self.pending.replace(target).is_some() {
+        if self.waiting == JITTER_BUFFER_TARGETS {
+            let _ = self.take_oldest();
             self.counts.replaced_targets += 1;
+        }
+        let at = (self.head + self.waiting) % JITTER_BUFFER_TARGETS;
+        if let Some(slot) = self.buffer.get_mut(at) {
+            *slot = Some(target);
+            self.waiting += 1;
         }
     }
 
-    /// One controller cycle of [`SERVO_TICK_S`]: takes the pending target,
-    /// holds the last one, or (out of servo mode) lets time pass.
+    /// One controller cycle of [`SERVO_TICK_S`]: takes the oldest waiting
+    /// target, holds the last one, or (out of servo mode) lets time pass.
     pub fn run(&mut self, robot: &mut SimRobot) -> CycleOutcome {
         if !robot.in_servo_mode() {
-            self.pending = None;
+            self.clear_buffer();
             self.covered = 0;
             self.streaming = false;
             self.counts.consecutive_late = 0;
             robot.advance(SERVO_TICK_S);
             return CycleOutcome::Idle;
         }
-        if let Some(t) = self.pending.take() {
+        if !self.primed && self.waiting > 0 {
+            // full, or the one target waited a cycle (a stream of one still runs)
+            self.primed = self.waiting == JITTER_BUFFER_TARGETS || self.waited;
+            self.waited = !self.primed;
+        }
+        if self.primed
+            && let Some(t) = self.take_oldest()
+        {
             robot.start_servo_ramp(&t.joints, t.step_num);
             robot.advance(SERVO_TICK_S);
             self.covered = t.step_num.saturating_sub(1);
@@ -147,8 +210,11 @@ impl ServoCycle {
             return CycleOutcome::Moved;
         }
         if !self.streaming {
+            // the stream's start: the buffer fills first
             return CycleOutcome::Idle;
         }
+        // ran dry: the reserve must fill again before the stream goes on
+        self.primed = false;
         let c = &mut self.counts;
         c.late_cycles += 1;
         c.consecutive_late += 1;
@@ -200,13 +266,57 @@ mod tests {
     }
 
     #[test]
-    fn a_cycle_without_a_target_holds_the_last_one_and_is_counted() {
+    fn the_stream_starts_when_the_buffer_is_full_one_cycle_behind() {
         let (mut r, mut cycle) = ready();
         send(&mut r, &mut cycle, 0.01);
+        // one target waiting: the reserve is not there yet, and the start is not late
+        assert_eq!(cycle.run(&mut r), CycleOutcome::Idle);
+        assert!(r.setpoint().rad[0].abs() < 1e-6);
+        send(&mut r, &mut cycle, 0.02);
+        assert_eq!(cycle.run(&mut r), CycleOutcome::Moved);
+        assert!((r.setpoint().rad[0] - 0.01).abs() < 1e-6, "the oldest first");
+        assert_eq!(cycle.run(&mut r), CycleOutcome::Moved);
+        assert!((r.setpoint().rad[0] - 0.02).abs() < 1e-6);
+        assert_eq!(cycle.counts(), LateCycles::default());
+    }
+
+    #[test]
+    fn a_single_target_is_taken_after_waiting_one_cycle() {
+        let (mut r, mut cycle) = ready();
+        send(&mut r, &mut cycle, 0.01);
+        assert_eq!(cycle.run(&mut r), CycleOutcome::Idle);
+        assert_eq!(cycle.run(&mut r), CycleOutcome::Moved);
+        assert!((r.setpoint().rad[0] - 0.01).abs() < 1e-6);
+        assert_eq!(cycle.run(&mut r), CycleOutcome::Held);
+    }
+
+    #[test]
+    fn a_target_a_little_late_for_its_cycle_is_taken_from_the_reserve_and_no_cycle_is_late() {
+        let (mut r, mut cycle) = ready();
+        send(&mut r, &mut cycle, 0.0);
+        send(&mut r, &mut cycle, 0.0);
+        assert_eq!(cycle.run(&mut r), CycleOutcome::Moved);
+        // the send phase at the cycle boundary: a target that misses its
+        // cycle lands in the next one beside that cycle's own
+        for k in 0..60 {
+            for _ in 0..[0, 2, 1][k % 3] {
+                send(&mut r, &mut cycle, 0.0);
+            }
+            assert_eq!(cycle.run(&mut r), CycleOutcome::Moved, "cycle {k}");
+        }
+        assert_eq!(cycle.counts(), LateCycles::default());
+    }
+
+    #[test]
+    fn a_cycle_with_the_buffer_empty_holds_the_last_target_and_the_reserve_fills_before_it_goes_on() {
+        let (mut r, mut cycle) = ready();
+        send(&mut r, &mut cycle, 0.01);
+        send(&mut r, &mut cycle, 0.01);
+        assert_eq!(cycle.run(&mut r), CycleOutcome::Moved);
         assert_eq!(cycle.run(&mut r), CycleOutcome::Moved);
         // the ramp ends at the target within the cycle; the setpoint stays there
         assert!((r.setpoint().rad[0] - 0.01).abs() < 1e-6);
-        for n in 1..=3 {
+        for n in 1..=2 {
             assert_eq!(cycle.run(&mut r), CycleOutcome::Held);
             assert!((r.setpoint().rad[0] - 0.01).abs() < 1e-6);
             assert_eq!(cycle.counts().consecutive_late, n);
@@ -217,8 +327,12 @@ mod tests {
             "{:?}",
             r.joints()
         );
+        // one target back: still late, the reserve is filling
         send(&mut r, &mut cycle, 0.02);
+        assert_eq!(cycle.run(&mut r), CycleOutcome::Held);
+        send(&mut r, &mut cycle, 0.03);
         assert_eq!(cycle.run(&mut r), CycleOutcome::Moved);
+        assert!((r.setpoint().rad[0] - 0.02).abs() < 1e-6);
         let c = cycle.counts();
         assert_eq!((c.late_cycles, c.max_consecutive_late, c.consecutive_late), (3, 3, 0));
         assert!(r.in_servo_mode());
@@ -228,6 +342,8 @@ mod tests {
     fn one_late_cycle_beyond_the_bound_is_a_stream_fault_that_holds_and_latches() {
         let (mut r, mut cycle) = ready();
         send(&mut r, &mut cycle, 0.01);
+        send(&mut r, &mut cycle, 0.01);
+        cycle.run(&mut r);
         cycle.run(&mut r);
         for _ in 0..3 {
             assert_eq!(cycle.run(&mut r), CycleOutcome::Held);
@@ -251,10 +367,16 @@ mod tests {
     #[test]
     fn a_multi_tick_target_covers_its_cycles() {
         let (mut r, mut cycle) = ready();
-        let joints = JointVector::from_rad([0.03, 0.0, 0.0, 0.0, 0.0, 0.0]);
-        r.accept_servo_j(&joints, 4).unwrap();
-        cycle.receive(ServoTarget { joints, step_num: 4 });
-        for _ in 0..4 {
+        for q in [0.01, 0.03] {
+            let joints = JointVector::from_rad([q, 0.0, 0.0, 0.0, 0.0, 0.0]);
+            r.accept_servo_j(&joints, 4).unwrap();
+            cycle.receive(ServoTarget { joints, step_num: 4 });
+        }
+        // a newer target is taken at once, the first one's ramp cut short
+        assert_eq!(cycle.run(&mut r), CycleOutcome::Moved);
+        assert!(r.setpoint().rad[0] < 0.01);
+        assert_eq!(cycle.run(&mut r), CycleOutcome::Moved);
+        for _ in 0..3 {
             assert_eq!(cycle.run(&mut r), CycleOutcome::Moved);
         }
         assert!((r.setpoint().rad[0] - 0.03).abs() < 1e-6);
@@ -263,14 +385,16 @@ mod tests {
     }
 
     #[test]
-    fn a_newer_target_replaces_one_not_yet_taken_and_no_backlog_is_left() {
+    fn a_target_into_a_full_buffer_replaces_the_oldest_and_no_backlog_is_left() {
         let (mut r, mut cycle) = ready();
-        send(&mut r, &mut cycle, 0.01);
-        send(&mut r, &mut cycle, 0.02);
-        send(&mut r, &mut cycle, 0.03);
+        for q in [0.01, 0.02, 0.03, 0.04] {
+            send(&mut r, &mut cycle, q);
+        }
+        assert_eq!(cycle.counts().replaced_targets, 2);
         assert_eq!(cycle.run(&mut r), CycleOutcome::Moved);
         assert!((r.setpoint().rad[0] - 0.03).abs() < 1e-6);
-        assert_eq!(cycle.counts().replaced_targets, 2);
+        assert_eq!(cycle.run(&mut r), CycleOutcome::Moved);
+        assert!((r.setpoint().rad[0] - 0.04).abs() < 1e-6);
         assert_eq!(cycle.run(&mut r), CycleOutcome::Held);
     }
 
@@ -278,6 +402,8 @@ mod tests {
     fn entering_servo_mode_again_counts_a_new_stream() {
         let (mut r, mut cycle) = ready();
         send(&mut r, &mut cycle, 0.01);
+        send(&mut r, &mut cycle, 0.01);
+        cycle.run(&mut r);
         cycle.run(&mut r);
         cycle.run(&mut r);
         assert_eq!(cycle.counts().late_cycles, 1);
@@ -290,28 +416,49 @@ mod tests {
     }
 
     proptest::proptest! {
+        /// Against a simple reference of the jitter buffer: a queue of at
+        /// most two targets, the stream on once it held two (or one for a
+        /// whole cycle), off when a cycle found it empty.
         #[test]
-        fn the_counts_match_a_simple_reference(arrivals in proptest::collection::vec(proptest::bool::ANY, 1..200)) {
-            // a target before the first cycle, then arrivals[i]: a target before cycle i
+        fn the_counts_match_a_simple_reference(arrivals in proptest::collection::vec(0_usize..4, 1..200)) {
+            // two targets before the first cycle, then arrivals[i] targets before cycle i
             let (mut r, _) = ready();
             let mut cycle = ServoCycle::new(5);
             cycle.servo_entered();
             send(&mut r, &mut cycle, 0.0);
-            cycle.run(&mut r);
-            let (mut late, mut run, mut max, mut faulted) = (0u64, 0u32, 0u32, false);
+            send(&mut r, &mut cycle, 0.0);
+            proptest::prop_assert_eq!(cycle.run(&mut r), CycleOutcome::Moved);
+            let (mut queue, mut on, mut waited) = (1_usize, true, false);
+            let (mut late, mut run, mut max, mut replaced, mut faulted) = (0_u64, 0_u32, 0_u32, 0_u64, false);
             for &a in &arrivals {
                 if faulted {
                     break;
                 }
-                if a {
+                for _ in 0..a {
                     send(&mut r, &mut cycle, 0.0);
+                    if queue == 2 {
+                        replaced += 1;
+                    } else {
+                        queue += 1;
+                    }
+                }
+                if !on && queue > 0 {
+                    on = queue == 2 || waited;
+                    waited = !on;
+                }
+                let out = cycle.run(&mut r);
+                if on && queue > 0 {
+                    queue -= 1;
                     run = 0;
-                    proptest::prop_assert_eq!(cycle.run(&mut r), CycleOutcome::Moved);
+                    proptest::prop_assert_eq!(out, CycleOutcome::Moved);
                 } else {
+                    if on {
+                        on = false;
+                        waited = false;
+                    }
                     late += 1;
                     run += 1;
                     max = max.max(run);
-                    let out = cycle.run(&mut r);
                     if run > 5 {
                         faulted = true;
                         proptest::prop_assert_eq!(out, CycleOutcome::StreamFault { late_cycles: run });
@@ -321,7 +468,7 @@ mod tests {
                 }
             }
             let c = cycle.counts();
-            proptest::prop_assert_eq!((c.late_cycles, c.max_consecutive_late), (late, max));
+            proptest::prop_assert_eq!((c.late_cycles, c.max_consecutive_late, c.replaced_targets), (late, max, replaced));
             proptest::prop_assert_eq!(r.in_servo_mode(), !faulted);
         }
     }

@@ -23,10 +23,15 @@ pub fn tracking_bound_rad(model: &RobotModel, period_ms: u32) -> f32 {
 
 /// The core's following-error bound on this link, radians: measured joints
 /// lag the setpoint by the servo's lag at the fastest planned speed plus
-/// three servo periods of transport (status stream period, relay, core step).
+/// [`TRANSPORT_PERIODS`] servo periods.
 pub fn following_error_bound_rad(model: &RobotModel, period_ms: u32) -> f32 {
-    fastest_planned_rad_s(model) * (SERVO_TIME_CONSTANT_S + 3.0 * period_ms as f32 * 1e-3)
+    fastest_planned_rad_s(model) * (SERVO_TIME_CONSTANT_S + TRANSPORT_PERIODS * period_ms as f32 * 1e-3)
 }
+
+/// Servo periods between a setpoint and its measurement on the emulator:
+/// the controller's jitter buffer (one cycle, `jaka::servo_cycle`), the
+/// status stream's period, the relay and the core's step.
+pub const TRANSPORT_PERIODS: f32 = 4.0;
 
 /// The core's following-error bound for a run and where it comes from.
 #[derive(Clone, Debug, PartialEq)]
@@ -44,7 +49,7 @@ impl FollowingErrorBound {
         Self {
             rad: following_error_bound_rad(model, period_ms),
             source: format!(
-                "the emulator's servo model: its {:.0} ms lag plus 3 periods at the fastest planned speed",
+                "the emulator's servo model: its {:.0} ms lag plus {TRANSPORT_PERIODS} periods at the fastest planned speed",
                 SERVO_TIME_CONSTANT_S * 1000.0
             ),
         }
@@ -67,9 +72,9 @@ mod tests {
     #[test]
     fn the_bounds_are_the_lag_at_the_fastest_planned_speed() {
         let m = twinarm_shared::JAKA_ZU3;
-        // 3.84 rad/s x 0.5 x (20 + 8) ms, and x (20 + 24) ms
+        // 3.84 rad/s x 0.5 x (20 + 8) ms, and x (20 + 32) ms
         assert!((tracking_bound_rad(&m, 8) - 3.84 * 0.5 * 0.028).abs() < 1e-4);
-        assert!((following_error_bound_rad(&m, 8) - 3.84 * 0.5 * 0.044).abs() < 1e-4);
+        assert!((following_error_bound_rad(&m, 8) - 3.84 * 0.5 * 0.052).abs() < 1e-4);
         assert!(following_error_bound_rad(&m, 8) > tracking_bound_rad(&m, 8));
     }
 
