@@ -9,11 +9,11 @@
 //! and dropping the client in servo mode does the same.
 
 use core::net::SocketAddr;
-use core::sync::atomic::{AtomicBool, Ordering};
+use core::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use core::time::Duration;
 use std::io::Write;
 use std::net::TcpStream;
-use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
+use std::sync::{Arc, Mutex, MutexGuard, PoisonError, TryLockError};
 use std::thread::{self, JoinHandle};
 use std::time::Instant;
 
@@ -21,7 +21,7 @@ use serde_json::Value;
 use twinarm_shared::{JointVector, RobotModel};
 
 use super::error::JakaError;
-use super::protocol::{Command, ErrorKind, Reply, SERVO_TICK_S, deg_to_rad, six};
+use super::protocol::{Command, ErrorKind, Reply, ReplyHead, SERVO_TICK_S, deg_to_rad, rad_to_deg, six};
 use super::splitter::ObjectReader;
 
 /// Timeouts of a client.
@@ -60,25 +60,70 @@ struct Conn {
     addr: SocketAddr,
     stream: TcpStream,
     reader: ObjectReader,
+    /// The last reply's bytes (its buffer kept from one reply to the next).
+    reply: Vec<u8>,
     reply_timeout: Duration,
     broken: bool,
-    servo: bool,
     /// The last servo target sent (the start of the next one's speed check).
     servo_target: JointVector,
-    last_servo: Instant,
+}
+
+/// The servo stream's state the watchdog reads without the connection's lock.
+#[derive(Debug)]
+struct Stream {
+    /// In servo mode (set by the streaming thread, cleared by a stop or the watchdog).
+    servo: AtomicBool,
+    /// When the last `servo_j` (or the entry to servo mode) was sent, nanoseconds since `epoch`.
+    last_servo_ns: AtomicU64,
+    epoch: Instant,
+}
+
+impl Stream {
+    fn mark(&self) {
+        let ns = u64::try_from(self.epoch.elapsed().as_nanos()).unwrap_or(u64::MAX);
+        self.last_servo_ns.store(ns, Ordering::Release);
+    }
+
+    fn silent_for(&self) -> Duration {
+        let since = Duration::from_nanos(self.last_servo_ns.load(Ordering::Acquire));
+        self.epoch.elapsed().saturating_sub(since)
+    }
+}
+
+/// Longest `servo_j` line: the fixed text, six joints of at most 24
+/// characters each with their commas, the step count.
+const SERVO_J_MAX: usize = 256;
+
+/// Writes `servo_j` to `q` (absolute, `step_num` ticks) into `buf`, the
+/// same JSON object [`Command::to_json`] gives; its length.
+fn write_servo_j(buf: &mut [u8; SERVO_J_MAX], q: &JointVector, step_num: u32) -> Result<usize, JakaError> {
+    let mut w = std::io::Cursor::new(&mut buf[..]);
+    let deg = rad_to_deg(q);
+    let written = (|| -> std::io::Result<()> {
+        w.write_all(br#"{"cmdName":"servo_j","jointPosition":["#)?;
+        for (i, d) in deg.iter().enumerate() {
+            if i > 0 {
+                w.write_all(b",")?;
+            }
+            write!(w, "{d:?}")?;
+        }
+        write!(w, r#"],"relFlag":0,"stepNum":{step_num}}}"#)
+    })();
+    written.map_err(|e| JakaError::Malformed {
+        addr: None,
+        what: "command",
+        problem: format!("servo_j does not fit {SERVO_J_MAX} bytes: {e}"),
+    })?;
+    Ok(w.position() as usize)
 }
 
 impl Conn {
-    fn request(&mut self, cmd: &Command) -> Result<Reply, JakaError> {
+    /// Sends `bytes` (one command named `name`) and reads its reply into `self.reply`.
+    fn exchange(&mut self, bytes: &[u8], name: &'static str) -> Result<(), JakaError> {
         if self.broken {
             return Err(JakaError::Broken { addr: self.addr });
         }
-        let bytes = serde_json::to_vec(&cmd.to_json()).map_err(|e| JakaError::Malformed {
-            addr: None,
-            what: "command",
-            problem: e.to_string(),
-        })?;
-        if let Err(source) = self.stream.write_all(&bytes) {
+        if let Err(source) = self.stream.write_all(bytes) {
             self.broken = true;
             return Err(JakaError::Io {
                 addr: self.addr,
@@ -86,22 +131,34 @@ impl Conn {
             });
         }
         let deadline = Instant::now() + self.reply_timeout;
-        let raw = match self.reader.next_object(&mut self.stream, deadline) {
-            Ok(raw) => raw,
+        match self
+            .reader
+            .next_object_into(&mut self.stream, deadline, &mut self.reply)
+        {
+            Ok(()) => Ok(()),
             Err(super::splitter::ReadError::TimedOut) => {
                 self.broken = true;
-                return Err(JakaError::Timeout {
+                Err(JakaError::Timeout {
                     addr: self.addr,
-                    what: format!("reply to {}", cmd.name()),
+                    what: format!("reply to {name}"),
                     timeout: self.reply_timeout,
-                });
+                })
             }
             Err(e) => {
                 self.broken = true;
-                return Err(JakaError::from_read(self.addr, "reply", self.reply_timeout, e));
+                Err(JakaError::from_read(self.addr, "reply", self.reply_timeout, e))
             }
-        };
-        let reply = Reply::from_json(&raw).map_err(|e| {
+        }
+    }
+
+    fn request(&mut self, cmd: &Command) -> Result<Reply, JakaError> {
+        let bytes = serde_json::to_vec(&cmd.to_json()).map_err(|e| JakaError::Malformed {
+            addr: None,
+            what: "command",
+            problem: e.to_string(),
+        })?;
+        self.exchange(&bytes, cmd.name())?;
+        let reply = Reply::from_json(&self.reply).map_err(|e| {
             self.broken = true;
             JakaError::Malformed {
                 addr: Some(self.addr),
@@ -128,14 +185,52 @@ impl Conn {
         Ok(reply)
     }
 
-    /// Leaves servo mode and stops the program; both are tried.
-    fn controlled_stop(&mut self) -> Result<(), JakaError> {
-        let leave = if self.servo {
+    /// One `servo_j`, written into a fixed buffer and its reply read in
+    /// place: no allocation unless the controller refuses it.
+    fn servo_j(&mut self, q: &JointVector) -> Result<(), JakaError> {
+        let mut line = [0_u8; SERVO_J_MAX];
+        let n = write_servo_j(&mut line, q, 1)?;
+        self.exchange(&line[..n], "servo_j")?;
+        let head = ReplyHead::from_json(&self.reply);
+        let head = match head {
+            Ok(h) if h.cmd_name.is_empty() || h.cmd_name == "servo_j" => h,
+            Ok(h) => {
+                let problem = format!("answers `{}`, the command was `servo_j`", h.cmd_name);
+                self.broken = true;
+                return Err(JakaError::Malformed {
+                    addr: Some(self.addr),
+                    what: "reply",
+                    problem,
+                });
+            }
+            Err(e) => {
+                self.broken = true;
+                return Err(JakaError::Malformed {
+                    addr: Some(self.addr),
+                    what: "reply",
+                    problem: e.to_string(),
+                });
+            }
+        };
+        if !head.is_ok() {
+            let code = head.error_code_string();
+            return Err(JakaError::Refused {
+                cmd: "servo_j",
+                kind: ErrorKind::from_code(&code),
+                code,
+                message: head.error_msg.to_string(),
+            });
+        }
+        Ok(())
+    }
+
+    /// Leaves servo mode (if `servo` says it is in it) and stops the program; both are tried.
+    fn controlled_stop(&mut self, servo: &AtomicBool) -> Result<(), JakaError> {
+        let leave = if servo.swap(false, Ordering::AcqRel) {
             self.request(&Command::ServoMove(false)).map(drop)
         } else {
             Ok(())
         };
-        self.servo = false;
         let stop = self.request(&Command::StopProgram).map(drop);
         leave.and(stop)
     }
@@ -146,9 +241,19 @@ fn lock(m: &Mutex<Conn>) -> MutexGuard<'_, Conn> {
 }
 
 /// A connection to the controller's command port.
+///
+/// One thread streams `servo_j` ([`servo_j`](Self::servo_j)); the servo
+/// watchdog reads the stream's state from atomics and takes the
+/// connection only with a `try_lock`, when the stream has been silent past
+/// its limit; `servo_j` itself takes it with a `try_lock` too, and finding
+/// it held (the watchdog leaving servo mode) is
+/// [`JakaError::WatchdogStopping`], not a wait. So the streaming thread never
+/// waits on the watchdog, nor the watchdog on a request under way.
 #[derive(Debug)]
 pub struct JakaClient {
+    addr: SocketAddr,
     conn: Arc<Mutex<Conn>>,
+    stream: Arc<Stream>,
     model: RobotModel,
     stop: Arc<AtomicBool>,
     watchdog: Option<JoinHandle<()>>,
@@ -158,30 +263,34 @@ impl JakaClient {
     /// Connects to the command port at `addr`; joint targets are checked
     /// against `model`.
     pub fn connect(addr: SocketAddr, timeouts: Timeouts, model: RobotModel) -> Result<Self, JakaError> {
-        let stream = TcpStream::connect_timeout(&addr, timeouts.connect)
+        let tcp = TcpStream::connect_timeout(&addr, timeouts.connect)
             .map_err(|source| JakaError::Connect { addr, source })?;
-        stream
-            .set_nodelay(true)
-            .map_err(|source| JakaError::Io { addr, source })?;
+        tcp.set_nodelay(true).map_err(|source| JakaError::Io { addr, source })?;
         let conn = Arc::new(Mutex::new(Conn {
             addr,
-            stream,
+            stream: tcp,
             reader: ObjectReader::default(),
+            reply: Vec::with_capacity(4096),
             reply_timeout: timeouts.reply,
             broken: false,
-            servo: false,
             servo_target: JointVector::ZERO,
-            last_servo: Instant::now(),
         }));
+        let stream = Arc::new(Stream {
+            servo: AtomicBool::new(false),
+            last_servo_ns: AtomicU64::new(0),
+            epoch: Instant::now(),
+        });
         let stop = Arc::new(AtomicBool::new(false));
-        let (c, s) = (Arc::clone(&conn), Arc::clone(&stop));
+        let (c, st, s) = (Arc::clone(&conn), Arc::clone(&stream), Arc::clone(&stop));
         let limit = timeouts.servo_watchdog;
         let watchdog = thread::Builder::new()
             .name("jaka-servo-watchdog".into())
-            .spawn(move || watch_servo(&c, &s, limit))
+            .spawn(move || watch_servo(&c, &st, &s, limit))
             .map_err(|source| JakaError::Io { addr, source })?;
         Ok(Self {
+            addr,
             conn,
+            stream,
             model,
             stop,
             watchdog: Some(watchdog),
@@ -190,7 +299,7 @@ impl JakaClient {
 
     /// The controller's address.
     pub fn addr(&self) -> SocketAddr {
-        lock(&self.conn).addr
+        self.addr
     }
 
     /// Sends `cmd` as it is, with no limit check (diagnostics and tests); the
@@ -271,22 +380,22 @@ impl JakaClient {
         let q = self.joints()?;
         let mut c = lock(&self.conn);
         c.request(&Command::ServoMove(true))?;
-        c.servo = true;
         c.servo_target = q;
-        c.last_servo = Instant::now();
+        self.stream.mark();
+        self.stream.servo.store(true, Ordering::Release);
         Ok(())
     }
 
     /// True while the client holds the controller in servo mode (false once
-    /// the servo watchdog or a stop left it).
+    /// the servo watchdog or a stop left it); never waits.
     pub fn in_servo_mode(&self) -> bool {
-        lock(&self.conn).servo
+        self.stream.servo.load(Ordering::Acquire)
     }
 
     /// Leaves servo mode.
     pub fn leave_servo(&self) -> Result<(), JakaError> {
         let mut c = lock(&self.conn);
-        c.servo = false;
+        self.stream.servo.store(false, Ordering::Release);
         c.request(&Command::ServoMove(false)).map(drop)
     }
 
@@ -312,13 +421,20 @@ impl JakaClient {
 
     /// One `servo_j` (absolute, one servo tick of 8 ms): refused before
     /// sending if beyond a limit or faster than a joint's velocity limit from
-    /// the previous target.
+    /// the previous target. Never waits for the connection: while the servo
+    /// watchdog holds it (leaving servo mode) it is
+    /// [`JakaError::WatchdogStopping`]. Allocates nothing unless it fails.
     pub fn servo_j(&self, q: &JointVector) -> Result<(), JakaError> {
         self.check(q)?;
-        let mut c = lock(&self.conn);
+        let mut c = match self.conn.try_lock() {
+            Ok(c) => c,
+            Err(TryLockError::Poisoned(p)) => p.into_inner(),
+            Err(TryLockError::WouldBlock) => return Err(JakaError::WatchdogStopping { addr: self.addr }),
+        };
+        let servo = self.stream.servo.load(Ordering::Acquire);
         for (i, j) in self.model.joints.iter().enumerate() {
             let need = (q.rad[i] - c.servo_target.rad[i]).abs() / SERVO_TICK_S;
-            if c.servo && need > j.velocity_rad_s {
+            if servo && need > j.velocity_rad_s {
                 return Err(JakaError::BeyondLimits(format!(
                     "joint {} would need {need} rad/s over one servo period, its limit is {} rad/s",
                     i + 1,
@@ -326,12 +442,9 @@ impl JakaClient {
                 )));
             }
         }
-        c.request(&Command::ServoJ {
-            joints: *q,
-            step_num: 1,
-        })?;
+        c.servo_j(q)?;
         c.servo_target = *q;
-        c.last_servo = Instant::now();
+        self.stream.mark();
         Ok(())
     }
 
@@ -348,7 +461,7 @@ impl JakaClient {
 
     /// Controlled stop: leaves servo mode if in it, then `stop_program`.
     pub fn stop(&self) -> Result<(), JakaError> {
-        lock(&self.conn).controlled_stop()
+        lock(&self.conn).controlled_stop(&self.stream.servo)
     }
 }
 
@@ -360,29 +473,76 @@ impl Drop for JakaClient {
             let _ = w.join();
         }
         let mut c = lock(&self.conn);
-        if c.servo && !c.broken {
-            let _ = c.controlled_stop();
+        if self.stream.servo.load(Ordering::Acquire) && !c.broken {
+            let _ = c.controlled_stop(&self.stream.servo);
         }
     }
 }
 
-fn watch_servo(conn: &Mutex<Conn>, stop: &AtomicBool, limit: Duration) {
+/// The servo watchdog: reads the stream's state from atomics; takes the
+/// connection (never waiting for it) only to stop a stream silent past `limit`.
+fn watch_servo(conn: &Mutex<Conn>, stream: &Stream, stop: &AtomicBool, limit: Duration) {
     let poll = (limit / 4).max(Duration::from_millis(1));
     while !stop.load(Ordering::SeqCst) {
         thread::park_timeout(poll);
-        let mut c = lock(conn);
-        if c.servo && c.last_servo.elapsed() > limit && !c.broken {
-            let silent = c.last_servo.elapsed();
-            let result = c.controlled_stop();
-            eprintln!(
-                "jaka link: no servo_j for {} ms (watchdog {} ms): controlled stop {}",
-                silent.as_millis(),
-                limit.as_millis(),
-                match result {
-                    Ok(()) => "sent".to_string(),
-                    Err(e) => format!("failed: {e}"),
-                }
-            );
+        if !stream.servo.load(Ordering::Acquire) || stream.silent_for() <= limit {
+            continue;
         }
+        // held: a request is under way (a servo_j waiting for its reply is not a silent stream)
+        let mut c = match conn.try_lock() {
+            Ok(c) => c,
+            Err(TryLockError::Poisoned(p)) => p.into_inner(),
+            Err(TryLockError::WouldBlock) => continue,
+        };
+        let silent = stream.silent_for();
+        if c.broken || !stream.servo.load(Ordering::Acquire) || silent <= limit {
+            continue;
+        }
+        let result = c.controlled_stop(&stream.servo);
+        drop(c);
+        eprintln!(
+            "jaka link: no servo_j for {} ms (watchdog {} ms): controlled stop {}",
+            silent.as_millis(),
+            limit.as_millis(),
+            match result {
+                Ok(()) => "sent".to_string(),
+                Err(e) => format!("failed: {e}"),
+            }
+        );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #[test]
+        fn the_fixed_buffer_servo_j_is_the_command_the_controller_reads(
+            rad in proptest::array::uniform6(-7.0f32..7.0),
+            tiny in proptest::array::uniform6(-1e-30f32..1e-30),
+            step_num in 1u32..,
+        ) {
+            for q in [JointVector::from_rad(rad), JointVector::from_rad(tiny)] {
+                let mut buf = [0_u8; SERVO_J_MAX];
+                let n = write_servo_j(&mut buf, &q, step_num).unwrap();
+                let reference = serde_json::to_vec(&Command::ServoJ { joints: q, step_num }.to_json()).unwrap();
+                // the same object as serde_json's text of the command, number for number as read
+                let line: serde_json::Value = serde_json::from_slice(&buf[..n]).unwrap();
+                prop_assert_eq!(line, serde_json::from_slice::<serde_json::Value>(&reference).unwrap());
+                prop_assert_eq!(Command::from_json(&buf[..n]).unwrap(), Command::from_json(&reference).unwrap());
+            }
+        }
+    }
+
+    #[test]
+    fn the_longest_servo_j_fits_its_buffer() {
+        let q = JointVector::from_rad([-1.234_567_9e-20_f32; 6]);
+        let mut buf = [0_u8; SERVO_J_MAX];
+        let n = write_servo_j(&mut buf, &q, u32::MAX).unwrap();
+        assert!(n < SERVO_J_MAX, "{n}");
     }
 }

@@ -73,6 +73,13 @@ pub enum JakaError {
         /// `errorMsg`.
         message: String,
     },
+    /// A `servo_j` not sent: the servo watchdog holds the connection, leaving
+    /// servo mode after the stream went silent.
+    #[error("JAKA controller at {addr}: servo_j not sent, the servo watchdog is stopping the stream")]
+    WatchdogStopping {
+        /// The address.
+        addr: SocketAddr,
+    },
     /// The command was not sent: it would take the robot beyond its limits.
     #[error("not sent: {0}")]
     BeyondLimits(String),

@@ -26,6 +26,7 @@ pub mod cycle_thread;
 pub mod emulator;
 pub mod error;
 pub mod joints_tap;
+pub mod loose_json;
 pub mod protocol;
 pub mod servo_cycle;
 pub mod sim_robot;

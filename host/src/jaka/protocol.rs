@@ -5,7 +5,11 @@
 //! [`Command`] is built from radians and encodes degrees, a reply's degrees
 //! are decoded to radians.
 
+use std::borrow::Cow;
+
 use serde_json::{Map, Value, json};
+
+use super::loose_json::{Loose, for_each_field};
 use twinarm_shared::{JOINT_COUNT, JointVector};
 
 /// Port of the command connection.
@@ -401,6 +405,65 @@ impl Reply {
     /// True for errorCode "0".
     pub fn is_ok(&self) -> bool {
         self.error_code == "0"
+    }
+}
+
+/// The head of a reply (`cmdName`, `errorCode`, `errorMsg`), borrowed from
+/// its bytes: the `servo_j` reply read on every servo step without allocating.
+/// The same rules as [`Reply::from_json`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct ReplyHead<'a> {
+    /// `cmdName` (empty: the reply does not say).
+    pub cmd_name: Cow<'a, str>,
+    /// `errorCode`, a string or a number.
+    pub error_code: Loose<'a>,
+    /// `errorMsg` (empty if absent).
+    pub error_msg: Cow<'a, str>,
+}
+
+impl<'a> ReplyHead<'a> {
+    /// Reads a reply's head.
+    pub fn from_json(bytes: &'a [u8]) -> Result<Self, ReplyError> {
+        let (mut cmd_name, mut error_code, mut error_msg) = (None, None, None);
+        for_each_field(bytes, |name, v| match name {
+            "cmdName" => cmd_name = Some(v),
+            "errorCode" => error_code = Some(v),
+            "errorMsg" => error_msg = Some(v),
+            _ => {}
+        })
+        .map_err(|e| ReplyError::NotJson(e.to_string()))?;
+        let Some(Loose::Str(cmd_name)) = cmd_name else {
+            return Err(ReplyError::BadField("cmdName"));
+        };
+        let error_code = match error_code {
+            Some(c @ (Loose::Str(_) | Loose::U64(_) | Loose::I64(_) | Loose::F64(_))) => c,
+            _ => return Err(ReplyError::BadField("errorCode")),
+        };
+        let error_msg = match error_msg {
+            Some(Loose::Str(m)) => m,
+            _ => Cow::Borrowed(""),
+        };
+        Ok(Self {
+            cmd_name,
+            error_code,
+            error_msg,
+        })
+    }
+
+    /// `errorCode` is "0".
+    pub fn is_ok(&self) -> bool {
+        self.error_code.as_str() == Some("0") || self.error_code.as_u64() == Some(0)
+    }
+
+    /// `errorCode` as text (as [`Reply::error_code`]).
+    pub fn error_code_string(&self) -> String {
+        match &self.error_code {
+            Loose::Str(s) => s.to_string(),
+            Loose::U64(v) => v.to_string(),
+            Loose::I64(v) => v.to_string(),
+            Loose::F64(v) => serde_json::Number::from_f64(*v).map_or_else(|| v.to_string(), |n| n.to_string()),
+            _ => String::new(),
+        }
     }
 }
 

@@ -159,12 +159,33 @@ impl TimedRead for &[u8] {
     }
 }
 
-/// Reads JSON objects off a stream, keeping what is left of a chunk for the next call.
+/// Reads JSON objects off a stream, keeping what is left of a chunk for the
+/// next call. The `_into` readers hand an object over by swapping buffers
+/// with the caller and keep the caller's old buffer for a later object, so a
+/// reader that always uses them allocates nothing once its buffers have
+/// grown to the largest object seen.
 #[derive(Debug)]
 pub struct ObjectReader {
     splitter: JsonSplitter,
     ready: VecDeque<Result<Vec<u8>, SplitError>>,
+    /// Buffers given back by the `_into` readers, for the next objects.
+    spare: Vec<Vec<u8>>,
     chunk: Box<[u8; 4096]>,
+}
+
+/// Most spare buffers a reader keeps.
+const MAX_SPARE: usize = 8;
+/// A new object buffer's capacity, bytes (a status message is about 1 to 2 KiB).
+const BUFFER_START: usize = 4096;
+
+/// Queues `bytes` as an object in a spare buffer (or a new one).
+fn queue(ready: &mut VecDeque<Result<Vec<u8>, SplitError>>, spare: &mut Vec<Vec<u8>>, r: Result<&[u8], SplitError>) {
+    ready.push_back(r.map(|bytes| {
+        let mut b = spare.pop().unwrap_or_else(|| Vec::with_capacity(BUFFER_START));
+        b.clear();
+        b.extend_from_slice(bytes);
+        b
+    }));
 }
 
 impl Default for ObjectReader {
@@ -178,7 +199,8 @@ impl ObjectReader {
     pub fn new(max_len: usize) -> Self {
         Self {
             splitter: JsonSplitter::new(max_len),
-            ready: VecDeque::new(),
+            ready: VecDeque::with_capacity(MAX_SPARE),
+            spare: Vec::with_capacity(MAX_SPARE),
             chunk: Box::new([0; 4096]),
         }
     }
@@ -204,9 +226,36 @@ impl ObjectReader {
                 Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
                 Err(e) => return Err(ReadError::Io(e)),
             };
-            let ready = &mut self.ready;
-            self.splitter
-                .push(&self.chunk[..n], |r| ready.push_back(r.map(<[u8]>::to_vec)));
+            let (ready, spare) = (&mut self.ready, &mut self.spare);
+            self.splitter.push(&self.chunk[..n], |r| queue(ready, spare, r));
+        }
+    }
+
+    /// As [`next_available`](Self::next_available), the object put in `out`
+    /// (whose old buffer the reader keeps for a later object).
+    pub fn next_available_into(&mut self, stream: &mut impl io::Read, out: &mut Vec<u8>) -> Result<(), ReadError> {
+        let object = self.next_available(stream)?;
+        self.hand_over(object, out);
+        Ok(())
+    }
+
+    /// As [`next_object`](Self::next_object), the object put in `out`
+    /// (whose old buffer the reader keeps for a later object).
+    pub fn next_object_into(
+        &mut self,
+        stream: &mut impl TimedRead,
+        deadline: Instant,
+        out: &mut Vec<u8>,
+    ) -> Result<(), ReadError> {
+        let object = self.next_object(stream, deadline)?;
+        self.hand_over(object, out);
+        Ok(())
+    }
+
+    fn hand_over(&mut self, object: Vec<u8>, out: &mut Vec<u8>) {
+        let old = core::mem::replace(out, object);
+        if self.spare.len() < MAX_SPARE && old.capacity() > 0 {
+            self.spare.push(old);
         }
     }
 
@@ -233,9 +282,8 @@ impl ObjectReader {
                 Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
                 Err(e) => return Err(ReadError::Io(e)),
             };
-            let ready = &mut self.ready;
-            self.splitter
-                .push(&self.chunk[..n], |r| ready.push_back(r.map(<[u8]>::to_vec)));
+            let (ready, spare) = (&mut self.ready, &mut self.spare);
+            self.splitter.push(&self.chunk[..n], |r| queue(ready, spare, r));
         }
     }
 }

@@ -11,7 +11,8 @@ use serde_json::{Value, json};
 use twinarm_shared::JointVector;
 
 use super::error::JakaError;
-use super::protocol::{deg_to_rad, rad_to_deg, six};
+use super::loose_json::{Loose, for_each_field};
+use super::protocol::{deg_to_rad, rad_to_deg};
 use super::splitter::ObjectReader;
 
 /// One status message.
@@ -60,60 +61,75 @@ pub struct ServoTiming {
     pub controller_overruns: u64,
 }
 
-fn count(o: &serde_json::Map<String, Value>, name: &'static str) -> Result<u64, JakaError> {
-    match o.get(name) {
-        None => Ok(0),
-        Some(v) => v.as_u64().ok_or_else(|| JakaError::Malformed {
-            addr: None,
-            what: "status message",
-            problem: format!("`{name}` is not a non-negative integer"),
-        }),
+fn malformed(problem: String) -> JakaError {
+    JakaError::Malformed {
+        addr: None,
+        what: "status message",
+        problem,
     }
 }
 
-fn servo_timing(o: &serde_json::Map<String, Value>) -> Result<Option<ServoTiming>, JakaError> {
-    if !o.contains_key("servo_late_cycles") {
-        return Ok(None);
+fn count(v: Option<&Loose<'_>>, name: &'static str) -> Result<u64, JakaError> {
+    match v {
+        None => Ok(0),
+        Some(v) => v
+            .as_u64()
+            .ok_or_else(|| malformed(format!("`{name}` is not a non-negative integer"))),
     }
-    let small = |name: &'static str| -> Result<u32, JakaError> {
-        u32::try_from(count(o, name)?).map_err(|_| JakaError::Malformed {
-            addr: None,
-            what: "status message",
-            problem: format!("`{name}` is beyond 32 bits"),
-        })
-    };
-    Ok(Some(ServoTiming {
-        late_cycles: count(o, "servo_late_cycles")?,
-        max_consecutive_late: small("servo_max_consecutive_late")?,
-        late_limit: small("servo_late_limit")?,
-        replaced_targets: count(o, "servo_replaced_targets")?,
-        controller_overruns: count(o, "controller_overruns")?,
-    }))
+}
+
+/// The status message's fields this reader looks at, borrowed from its bytes.
+#[derive(Default)]
+struct Fields<'a> {
+    errcode: Option<Loose<'a>>,
+    errmsg: Option<Loose<'a>>,
+    joint_actual: Option<Loose<'a>>,
+    joint_command: Option<Loose<'a>>,
+    powered_on: Option<Loose<'a>>,
+    enabled: Option<Loose<'a>>,
+    inpos: Option<Loose<'a>>,
+    emergency_stop: Option<Loose<'a>>,
+    protective_stop: Option<Loose<'a>>,
+    on_soft_limit: Option<Loose<'a>>,
+    late_cycles: Option<Loose<'a>>,
+    max_consecutive_late: Option<Loose<'a>>,
+    late_limit: Option<Loose<'a>>,
+    replaced_targets: Option<Loose<'a>>,
+    controller_overruns: Option<Loose<'a>>,
+}
+
+impl Fields<'_> {
+    fn servo_timing(&self) -> Result<Option<ServoTiming>, JakaError> {
+        if self.late_cycles.is_none() {
+            return Ok(None);
+        }
+        let small = |v: Option<&Loose<'_>>, name: &'static str| -> Result<u32, JakaError> {
+            u32::try_from(count(v, name)?).map_err(|_| malformed(format!("`{name}` is beyond 32 bits")))
+        };
+        Ok(Some(ServoTiming {
+            late_cycles: count(self.late_cycles.as_ref(), "servo_late_cycles")?,
+            max_consecutive_late: small(self.max_consecutive_late.as_ref(), "servo_max_consecutive_late")?,
+            late_limit: small(self.late_limit.as_ref(), "servo_late_limit")?,
+            replaced_targets: count(self.replaced_targets.as_ref(), "servo_replaced_targets")?,
+            controller_overruns: count(self.controller_overruns.as_ref(), "controller_overruns")?,
+        }))
+    }
 }
 
 /// Flags read as 0/1 numbers or booleans.
-fn flag(o: &serde_json::Map<String, Value>, name: &'static str) -> Result<bool, JakaError> {
-    match o.get(name) {
-        Some(Value::Bool(b)) => Ok(*b),
-        Some(Value::Number(n)) => Ok(n.as_f64().is_some_and(|f| f != 0.0)),
+fn flag(v: Option<&Loose<'_>>, name: &'static str) -> Result<bool, JakaError> {
+    match v {
+        Some(Loose::Bool(b)) => Ok(*b),
+        Some(n @ (Loose::U64(_) | Loose::I64(_) | Loose::F64(_))) => Ok(n.as_f64().is_some_and(|f| f != 0.0)),
         None => Ok(false),
-        Some(_) => Err(JakaError::Malformed {
-            addr: None,
-            what: "status message",
-            problem: format!("`{name}` is not a flag"),
-        }),
+        Some(_) => Err(malformed(format!("`{name}` is not a flag"))),
     }
 }
 
-fn joints(o: &serde_json::Map<String, Value>, name: &'static str) -> Result<JointVector, JakaError> {
-    o.get(name)
-        .and_then(six)
+fn joints(v: Option<&Loose<'_>>, name: &'static str) -> Result<JointVector, JakaError> {
+    v.and_then(Loose::six)
         .map(|d| deg_to_rad(&d))
-        .ok_or_else(|| JakaError::Malformed {
-            addr: None,
-            what: "status message",
-            problem: format!("`{name}` is missing or not 6 finite numbers"),
-        })
+        .ok_or_else(|| malformed(format!("`{name}` is missing or not 6 finite numbers")))
 }
 
 impl RobotStatus {
@@ -143,32 +159,43 @@ impl RobotStatus {
         v
     }
 
-    /// Reads a status message.
+    /// Reads a status message (allocating nothing unless its `errmsg` is not empty).
     pub fn from_json(bytes: &[u8]) -> Result<Self, JakaError> {
-        let v: Value = serde_json::from_slice(bytes).map_err(|e| JakaError::Malformed {
-            addr: None,
-            what: "status message",
-            problem: e.to_string(),
-        })?;
-        let Value::Object(o) = v else {
-            return Err(JakaError::Malformed {
-                addr: None,
-                what: "status message",
-                problem: "not a JSON object".into(),
-            });
-        };
+        let mut f = Fields::default();
+        for_each_field(bytes, |name, v| {
+            let slot = match name {
+                "errcode" => &mut f.errcode,
+                "errmsg" => &mut f.errmsg,
+                "joint_actual_position" => &mut f.joint_actual,
+                "joint_position" => &mut f.joint_command,
+                "powered_on" => &mut f.powered_on,
+                "enabled" => &mut f.enabled,
+                "inpos" => &mut f.inpos,
+                "emergency_stop" => &mut f.emergency_stop,
+                "protective_stop" => &mut f.protective_stop,
+                "on_soft_limit" => &mut f.on_soft_limit,
+                "servo_late_cycles" => &mut f.late_cycles,
+                "servo_max_consecutive_late" => &mut f.max_consecutive_late,
+                "servo_late_limit" => &mut f.late_limit,
+                "servo_replaced_targets" => &mut f.replaced_targets,
+                "controller_overruns" => &mut f.controller_overruns,
+                _ => return,
+            };
+            *slot = Some(v);
+        })
+        .map_err(|e| malformed(e.to_string()))?;
         Ok(Self {
-            errcode: o.get("errcode").and_then(Value::as_i64).unwrap_or(0),
-            errmsg: o.get("errmsg").and_then(Value::as_str).unwrap_or("").to_string(),
-            joint_actual: joints(&o, "joint_actual_position")?,
-            joint_command: joints(&o, "joint_position")?,
-            powered_on: flag(&o, "powered_on")?,
-            enabled: flag(&o, "enabled")?,
-            inpos: flag(&o, "inpos")?,
-            emergency_stop: flag(&o, "emergency_stop")?,
-            protective_stop: flag(&o, "protective_stop")?,
-            on_soft_limit: flag(&o, "on_soft_limit")?,
-            servo_timing: servo_timing(&o)?,
+            errcode: f.errcode.as_ref().and_then(Loose::as_i64).unwrap_or(0),
+            errmsg: f.errmsg.as_ref().and_then(Loose::as_str).unwrap_or("").to_string(),
+            joint_actual: joints(f.joint_actual.as_ref(), "joint_actual_position")?,
+            joint_command: joints(f.joint_command.as_ref(), "joint_position")?,
+            powered_on: flag(f.powered_on.as_ref(), "powered_on")?,
+            enabled: flag(f.enabled.as_ref(), "enabled")?,
+            inpos: flag(f.inpos.as_ref(), "inpos")?,
+            emergency_stop: flag(f.emergency_stop.as_ref(), "emergency_stop")?,
+            protective_stop: flag(f.protective_stop.as_ref(), "protective_stop")?,
+            on_soft_limit: flag(f.on_soft_limit.as_ref(), "on_soft_limit")?,
+            servo_timing: f.servo_timing()?,
         })
     }
 }

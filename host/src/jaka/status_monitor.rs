@@ -109,6 +109,8 @@ pub struct StatusPoller {
     addr: SocketAddr,
     stream: TcpStream,
     reader: ObjectReader,
+    /// The last message's bytes (the buffer kept from one message to the next).
+    bytes: Vec<u8>,
     latest: Option<(RobotStatus, Instant)>,
     ended: Option<String>,
     messages: u64,
@@ -126,6 +128,7 @@ impl StatusPoller {
             addr,
             stream,
             reader: ObjectReader::default(),
+            bytes: Vec::with_capacity(4096),
             latest: None,
             ended: None,
             messages: 0,
@@ -134,14 +137,15 @@ impl StatusPoller {
 
     /// Takes the messages received so far (at most [`MAX_PER_POLL`], so a
     /// flooding peer cannot hold the caller); the first error ends the stream
-    /// (see [`ended`](Self::ended)).
+    /// (see [`ended`](Self::ended)). Allocates nothing once its buffers
+    /// have grown to the largest message, while the controller reports no error.
     pub fn poll(&mut self) {
         for _ in 0..MAX_PER_POLL {
             if self.ended.is_some() {
                 break;
             }
-            match self.reader.next_available(&mut self.stream) {
-                Ok(bytes) => match RobotStatus::from_json(&bytes) {
+            match self.reader.next_available_into(&mut self.stream, &mut self.bytes) {
+                Ok(()) => match RobotStatus::from_json(&self.bytes) {
                     Ok(s) => {
                         self.latest = Some((s, Instant::now()));
                         self.messages += 1;
