@@ -19,7 +19,7 @@ use super::deviation::max_deviation_rad;
 use super::error::RunError;
 use super::gripper_driver::GripperLink;
 use super::gripper_worker::{GripperLog, GripperLogEntry, GripperWorker, MissedGrip, take_log};
-use super::relay::{Executed, LiveStep, Relay, RelayStats, Request, TaskExecution};
+use super::relay::{Executed, LiveStep, Relay, RelayEnd, RelayStats, Request, TaskExecution};
 use super::stop::StopHandle;
 use super::task_input::TaskInput;
 use crate::record::GripperEvent;
@@ -81,15 +81,32 @@ pub struct Executor {
     core: Option<CoreProcess>,
     requests: Sender<Request>,
     results: Receiver<Result<Executed, RunError>>,
-    thread: Option<JoinHandle<Result<RelayStats, RunError>>>,
+    thread: Option<JoinHandle<RelayEnd>>,
     next_id: u32,
     gripper_log: GripperLog,
     /// The gripper events of the last task that failed, until taken.
     failed_gripper_events: Vec<GripperEvent>,
     /// When the last task was sent.
     task_sent: Option<Instant>,
-    /// The relay's measurements when it ended on an error.
-    stats_after_fault: std::sync::Arc<std::sync::Mutex<Option<RelayStats>>>,
+    /// The relay's measurements when it ended on an error (from its thread's result).
+    stats_after_fault: Option<RelayStats>,
+    /// The model's joint speed limits times the velocity scale, rad/s (a plan's duration estimate).
+    speeds_rad_s: [f32; 6],
+}
+
+/// About how long the core takes over `certified` at `speeds_rad_s`: twice
+/// the time at the speed limits (the core accelerates and decelerates), and
+/// two finger motions. Only sizes the relay's step buffers.
+fn expected_duration_s(certified: &[JointVector], speeds_rad_s: &[f32; 6]) -> f64 {
+    let at_limits_s: f64 = certified
+        .windows(2)
+        .map(|w| {
+            (0..6)
+                .map(|j| f64::from((w[1].rad[j] - w[0].rad[j]).abs()) / f64::from(speeds_rad_s[j].max(1e-3)))
+                .fold(0.0, f64::max)
+        })
+        .sum();
+    2.0 * at_limits_s + 2.0 * super::gripper_worker::MOTION_TIMEOUT.as_secs_f64()
 }
 
 /// `entries` as a recording's events, their times counted from `zero`.
@@ -141,11 +158,9 @@ impl Executor {
         let c = config.clone();
         let gripper_log = GripperLog::default();
         let log = gripper_log.clone();
-        let stats_after_fault = std::sync::Arc::new(std::sync::Mutex::new(None));
-        let stats_slot = std::sync::Arc::clone(&stats_after_fault);
         let thread = std::thread::Builder::new()
             .name("relay".into())
-            .spawn(move || -> Result<RelayStats, RunError> {
+            .spawn(move || -> RelayEnd {
                 eprintln!(
                     "twinarm: {}",
                     super::thread_priority::make_this_thread_realtime(
@@ -167,7 +182,7 @@ impl Executor {
                         gripper,
                         core_timeout: c.core_timeout,
                         start_timeout: Duration::from_secs(10),
-                        stats_after_fault: stats_slot,
+                        period_s: f64::from(c.period_ms) / 1e3,
                         stop: c.stop.clone(),
                         live: c.live.clone(),
                     })
@@ -177,9 +192,12 @@ impl Executor {
                         let _ = ready_tx.send(Ok(()));
                         relay.run(&req_rx, &res_tx)
                     }
-                    Err(e) => {
-                        let _ = ready_tx.send(Err(e.to_string()));
-                        Err(e)
+                    Err(error) => {
+                        let _ = ready_tx.send(Err(error.to_string()));
+                        RelayEnd {
+                            stats: RelayStats::default(),
+                            error: Some(error),
+                        }
                     }
                 }
             })
@@ -193,7 +211,10 @@ impl Executor {
             gripper_log,
             failed_gripper_events: Vec::new(),
             task_sent: None,
-            stats_after_fault,
+            stats_after_fault: None,
+            speeds_rad_s: core::array::from_fn(|j| {
+                config.model.joints[j].velocity_rad_s * config.velocity_scale.unwrap_or(1.0)
+            }),
         };
         match ready_rx.recv() {
             Ok(Ok(())) => Ok(ex),
@@ -204,8 +225,14 @@ impl Executor {
     /// The relay's own error once it has ended (joined), with the core's exit when it was lost.
     fn relay_error(&mut self) -> RunError {
         let e = match self.thread.take().map(JoinHandle::join) {
-            Some(Ok(Err(e))) => e,
-            Some(Ok(Ok(_))) => RunError::RelayGone("the relay ended without an error".into()),
+            Some(Ok(RelayEnd {
+                stats,
+                error: Some(error),
+            })) => {
+                self.stats_after_fault = Some(stats);
+                error
+            }
+            Some(Ok(RelayEnd { error: None, .. })) => RunError::RelayGone("the relay ended without an error".into()),
             Some(Err(_)) => RunError::RelayGone("the relay thread panicked".into()),
             None => RunError::RelayGone("the relay has already ended".into()),
         };
@@ -257,6 +284,7 @@ impl Executor {
             plan: Box::new(task.plan.clone()),
             snapshot: task.snapshot,
             sent: zero,
+            expected_s: expected_duration_s(&task.certified, &self.speeds_rad_s),
         });
         if sent.is_err() {
             return Err(self.relay_error());
@@ -285,7 +313,8 @@ impl Executor {
     pub fn finish(mut self) -> Result<RunStats, RunError> {
         let _ = self.requests.send(Request::Finish);
         let relay = match self.thread.take().map(JoinHandle::join) {
-            Some(Ok(r)) => r?,
+            Some(Ok(RelayEnd { stats, error: None })) => stats,
+            Some(Ok(RelayEnd { error: Some(e), .. })) => return Err(e),
             Some(Err(_)) => return Err(RunError::RelayGone("the relay thread panicked".into())),
             None => return Err(RunError::RelayGone("the relay has already ended".into())),
         };
@@ -308,15 +337,12 @@ impl Executor {
     /// and, when the core ended and printed them, the core's loop figures.
     pub fn finish_after_fault(mut self) -> RunStats {
         let _ = self.requests.send(Request::Finish);
-        if let Some(t) = self.thread.take() {
-            let _ = t.join();
+        if let Some(t) = self.thread.take()
+            && let Ok(end) = t.join()
+        {
+            self.stats_after_fault = Some(end.stats);
         }
-        let relay = self
-            .stats_after_fault
-            .lock()
-            .ok()
-            .and_then(|mut s| s.take())
-            .unwrap_or_default();
+        let relay = self.stats_after_fault.take().unwrap_or_default();
         let (core, core_report_error) = match self.core.take().map(|c| c.finish(Duration::from_secs(5))) {
             Some(Ok(r)) => (Some(r), None),
             Some(Err(e)) => (None, Some(e)),

@@ -5,8 +5,8 @@
 //! when it was done, where the fingers stopped and why it failed, into a
 //! [`GripperLog`] the executor turns into a recording's gripper events.
 
+use core::sync::atomic::{AtomicBool, Ordering};
 use core::time::Duration;
-use std::sync::mpsc::{self, Receiver, Sender, TryRecvError};
 use std::sync::{Arc, Mutex, PoisonError};
 use std::thread::JoinHandle;
 use std::time::Instant;
@@ -16,6 +16,7 @@ use twinarm_shared::GripperCommand;
 use super::error::RunError;
 use super::gripper_driver::GripperDriver;
 use crate::gripper::{GripState, GripperStatus};
+use crate::jaka::spsc;
 
 /// Longest a finger motion may take before it is a fault.
 pub const MOTION_TIMEOUT: Duration = Duration::from_secs(2);
@@ -92,11 +93,24 @@ fn log_outcome(log: &GripperLog, seq: u16, r: &Result<GripperStatus, RunError>) 
     }
 }
 
-/// The worker thread and its channels.
+/// Commands in flight at most (the core has one gripper command in force;
+/// a new one only after the last is done).
+const COMMANDS: usize = 8;
+
+/// A command as queued: its sequence number, open or close, when the relay commanded it.
+type Queued = (u16, GripperCommand, Instant);
+
+/// The worker thread and its rings. The relay (real-time) pushes commands
+/// into a wait-free SPSC ring and wakes the thread (`unpark`, no lock); the
+/// thread pushes each outcome into another ring the relay polls. Neither side
+/// waits for the other or allocates per command.
 #[derive(Debug)]
 pub struct GripperWorker {
-    commands: Option<Sender<(u16, GripperCommand, Instant)>>,
-    results: Receiver<Result<GripperDone, RunError>>,
+    commands: spsc::Producer<Queued, COMMANDS>,
+    results: spsc::Consumer<Result<GripperDone, RunError>, COMMANDS>,
+    /// Set by the worker to end the thread; set by the thread when it has ended.
+    closed: Arc<AtomicBool>,
+    ended: Arc<AtomicBool>,
     thread: Option<JoinHandle<()>>,
 }
 
@@ -153,12 +167,22 @@ impl GripperWorker {
             source,
         })?;
         run_one(gripper.as_mut(), GripperCommand::Open, open_to_m, missed)?;
-        let (ctx, crx) = mpsc::channel::<(u16, GripperCommand, Instant)>();
-        let (rtx, rrx) = mpsc::channel();
+        let (ctx, mut crx) = spsc::channel::<Queued, COMMANDS>();
+        let (mut rtx, rrx) = spsc::channel::<Result<GripperDone, RunError>, COMMANDS>();
+        let closed = Arc::new(AtomicBool::new(false));
+        let ended = Arc::new(AtomicBool::new(false));
+        let (cl, en) = (Arc::clone(&closed), Arc::clone(&ended));
         let thread = std::thread::Builder::new()
             .name("gripper".into())
             .spawn(move || {
-                for (seq, command, commanded_at) in crx {
+                loop {
+                    let Some((seq, command, commanded_at)) = crx.pop() else {
+                        if cl.load(Ordering::Acquire) {
+                            break;
+                        }
+                        std::thread::park_timeout(Duration::from_millis(50));
+                        continue;
+                    };
                     log.lock()
                         .unwrap_or_else(PoisonError::into_inner)
                         .push(GripperLogEntry {
@@ -175,47 +199,64 @@ impl GripperWorker {
                     log_outcome(&log, seq, &r);
                     let r = r.map(|status| GripperDone { seq, status });
                     let failed = r.is_err();
-                    if rtx.send(r).is_err() || failed {
+                    // the relay takes one outcome per command it sent: the ring has room
+                    if rtx.push(r).is_err() || failed {
                         break;
                     }
                 }
+                en.store(true, Ordering::Release);
             })
             .map_err(|e| RunError::RelayGone(format!("cannot start the gripper thread: {e}")))?;
         Ok(Self {
-            commands: Some(ctx),
+            commands: ctx,
             results: rrx,
+            closed,
+            ended,
             thread: Some(thread),
         })
     }
 
-    /// Starts command `seq`.
-    pub fn command(&self, seq: u16, command: GripperCommand) -> Result<(), RunError> {
+    /// Starts command `seq` (never waits, allocates nothing).
+    pub fn command(&mut self, seq: u16, command: GripperCommand) -> Result<(), RunError> {
+        if self.ended.load(Ordering::Acquire) {
+            return Err(RunError::RelayGone("the gripper thread has ended".into()));
+        }
         self.commands
-            .as_ref()
-            .and_then(|c| c.send((seq, command, Instant::now())).ok())
-            .ok_or_else(|| RunError::RelayGone("the gripper thread has ended".into()))
+            .push((seq, command, Instant::now()))
+            .map_err(|_| RunError::RelayGone(format!("the gripper thread is {COMMANDS} commands behind")))?;
+        if let Some(t) = &self.thread {
+            t.thread().unpark();
+        }
+        Ok(())
     }
 
-    /// A finished command, if one finished since the last call.
-    pub fn poll(&self) -> Option<Result<GripperDone, RunError>> {
-        match self.results.try_recv() {
-            Ok(r) => Some(r),
-            Err(TryRecvError::Empty) => None,
-            Err(TryRecvError::Disconnected) => Some(Err(RunError::RelayGone("the gripper thread has ended".into()))),
+    /// A finished command, if one finished since the last call (never waits).
+    pub fn poll(&mut self) -> Option<Result<GripperDone, RunError>> {
+        if let Some(r) = self.results.pop() {
+            return Some(r);
         }
+        if self.ended.load(Ordering::Acquire) {
+            // an outcome pushed just before the thread ended comes first
+            return Some(
+                self.results
+                    .pop()
+                    .unwrap_or_else(|| Err(RunError::RelayGone("the gripper thread has ended".into()))),
+            );
+        }
+        None
     }
 }
 
 impl Drop for GripperWorker {
     fn drop(&mut self) {
-        // closing the channel ends the thread after its current command
-        self.commands = None;
+        // the thread ends after its current command
+        self.closed.store(true, Ordering::Release);
         if let Some(t) = self.thread.take() {
+            t.thread().unpark();
             let _ = t.join();
         }
     }
 }
-
 #[cfg(test)]
 mod tests {
     #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
@@ -225,7 +266,7 @@ mod tests {
     use crate::run::EmulatedGripper;
     use twinarm_shared::PAPER_CELL;
 
-    fn wait_result(w: &GripperWorker) -> Result<GripperDone, RunError> {
+    fn wait_result(w: &mut GripperWorker) -> Result<GripperDone, RunError> {
         let t0 = Instant::now();
         loop {
             if let Some(r) = w.poll() {
@@ -258,16 +299,16 @@ mod tests {
         // open to the planner's approach gap, short of the full stroke
         let open_to_m = 0.045;
         assert!(open_to_m < PAPER_CELL.gripper.max_opening_m);
-        let w = GripperWorker::start(gripper, log.clone(), open_to_m, MissedGrip::Fault).unwrap();
+        let mut w = GripperWorker::start(gripper, log.clone(), open_to_m, MissedGrip::Fault).unwrap();
         assert!(
             take_log(&log).is_empty(),
             "the opening at start is not a task's command"
         );
         w.command(1, GripperCommand::Close).unwrap();
-        let done = wait_result(&w).unwrap();
+        let done = wait_result(&mut w).unwrap();
         assert_eq!(done.seq, 1);
         w.command(2, GripperCommand::Open).unwrap();
-        wait_result(&w).unwrap();
+        wait_result(&mut w).unwrap();
         let entries = take_log(&log);
         assert_eq!(entries.len(), 2, "{entries:?}");
         let close = &entries[0];
@@ -283,7 +324,7 @@ mod tests {
         // no cube between the fingers: the close fails, logged with its fault before it is reported
         set_cube_width_m(None);
         w.command(3, GripperCommand::Close).unwrap();
-        assert!(wait_result(&w).is_err());
+        assert!(wait_result(&mut w).is_err());
         let entries = take_log(&log);
         assert_eq!(entries.len(), 1, "{entries:?}");
         assert_eq!(entries[0].object_held, Some(false));

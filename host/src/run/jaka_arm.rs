@@ -127,6 +127,12 @@ impl ArmDriver for JakaArm {
         }
         match self.client.servo_j(q) {
             Ok(()) => Ok(()),
+            Err(crate::jaka::JakaError::WatchdogStopping { .. }) => {
+                self.in_servo = false;
+                Err(self.controller_error().unwrap_or(RunError::ServoStreamStopped {
+                    watchdog_ms: Timeouts::default().servo_watchdog.as_millis() as u64,
+                }))
+            }
             Err(e) => Err(self.controller_error().unwrap_or_else(|| robot("servo_j")(e))),
         }
     }

@@ -63,6 +63,8 @@ pub(crate) enum Request {
         snapshot: SceneSnapshot,
         /// When the executor sent it: the zero of the task's times.
         sent: Instant,
+        /// About how long the plan runs, seconds (sizes its step buffers).
+        expected_s: f64,
     },
     /// Shut the core down, leave servo mode, end.
     Finish,
@@ -130,6 +132,25 @@ pub struct RelayStats {
     pub servo_timing: Option<ServoTiming>,
 }
 
+/// How the relay ended: the loop figures measured up to its end and the
+/// error it ended on, if any (handed back as the thread's result, no shared slot).
+#[derive(Debug)]
+pub(crate) struct RelayEnd {
+    pub(crate) stats: RelayStats,
+    pub(crate) error: Option<RunError>,
+}
+
+/// Core steps a plan's buffers are sized for before it starts, beyond its
+/// certified path's own estimate: a plan may run this many steps (2 min at
+/// 8 ms) and no step allocates; a longer one grows its buffers (every sample
+/// is kept).
+pub(crate) const STEP_BUFFER_MIN: usize = 2048;
+/// Most steps a plan's buffers are sized for at its start.
+pub(crate) const STEP_BUFFER_MAX: usize = 1 << 16;
+
+/// Ticks remembered for the tick-to-step latency (the core echoes a recent one).
+const SENT_TICKS: usize = 64;
+
 /// The relay's parts.
 pub(crate) struct Relay {
     pub(crate) link: CoreLink,
@@ -139,8 +160,8 @@ pub(crate) struct Relay {
     pub(crate) core_timeout: Duration,
     /// The first step may take this long (process start).
     pub(crate) start_timeout: Duration,
-    /// Where the relay leaves its measurements when it ends on an error.
-    pub(crate) stats_after_fault: std::sync::Arc<std::sync::Mutex<Option<RelayStats>>>,
+    /// The core's servo period, seconds (sizes the step buffers).
+    pub(crate) period_s: f64,
     /// The operator's stop, polled on every core step of a running task.
     pub(crate) stop: Option<Arc<StopHandle>>,
     /// Every core step of a running task, for a live view; never waited on
@@ -175,6 +196,21 @@ struct Loop {
     opening_m: Option<f32>,
 }
 
+/// Steps a plan's buffers hold before its start: its expected steps and a
+/// quarter more, within [`STEP_BUFFER_MIN`] and [`STEP_BUFFER_MAX`].
+fn step_buffer(expected_s: f64, period_s: f64) -> usize {
+    let steps = if expected_s.is_finite() && period_s > 0.0 {
+        (expected_s / period_s * 1.25).ceil()
+    } else {
+        0.0
+    };
+    if steps >= STEP_BUFFER_MAX as f64 {
+        STEP_BUFFER_MAX
+    } else {
+        (steps as usize).max(STEP_BUFFER_MIN)
+    }
+}
+
 fn is_waiting(m: &CoreToHost) -> bool {
     m.kind == CoreToHostKind::Step as u16 && m.state == CoreState::Idle as u8 && m.code == 0 && m.message[0] != 0
 }
@@ -185,7 +221,7 @@ impl Relay {
         mut self,
         requests: &Receiver<Request>,
         results: &Sender<Result<Executed, RunError>>,
-    ) -> Result<RelayStats, RunError> {
+    ) -> RelayEnd {
         let mut l = Loop {
             robot_state: RobotState {
                 joints_rad: [0.0; 6],
@@ -196,7 +232,7 @@ impl Relay {
             gripper_requested: 0,
             last_step: None,
             started: Instant::now(),
-            sent: VecDeque::new(),
+            sent: VecDeque::with_capacity(SENT_TICKS + 1),
             stats: RelayStats::default(),
             core_ready: false,
             stop_sent_for: None,
@@ -211,17 +247,22 @@ impl Relay {
                         plan,
                         snapshot,
                         sent,
+                        expected_s,
                     }) => {
                         if let Err(e) = self.link.send_plan(id, &plan, &snapshot, l.robot_state) {
                             return self.fail(&mut l, e, results);
                         }
+                        // every buffer a step writes is sized now, before the plan's first step
+                        let n = step_buffer(expected_s, self.period_s);
+                        l.stats.tick_to_step_us.reserve(n);
+                        l.stats.answer_us.reserve(n);
                         running = Some(Running {
                             id,
                             cube: plan.cube_id,
                             expected_digest: plan.trajectory_digest,
-                            measured: Vec::new(),
-                            setpoints: Vec::new(),
-                            samples: Vec::new(),
+                            measured: Vec::with_capacity(n),
+                            setpoints: Vec::with_capacity(n),
+                            samples: Vec::with_capacity(n),
                             accepted: false,
                             steps: 0,
                             sent,
@@ -256,14 +297,15 @@ impl Relay {
                     m.version
                 )));
             }
-            let text = message_text(&m.message).to_string();
+            // the core's message, as text only on the paths that report it
+            let text = || message_text(&m.message).to_string();
             match CoreToHostKind::from_wire(m.kind) {
-                Some(CoreToHostKind::VersionRefused) => return Err(RunError::VersionRefused(text)),
+                Some(CoreToHostKind::VersionRefused) => return Err(RunError::VersionRefused(text())),
                 Some(CoreToHostKind::PlanRefused) => {
                     return Err(RunError::PlanRefused {
                         plan_id: m.plan_id,
                         code: m.code,
-                        message: text,
+                        message: text(),
                     });
                 }
                 Some(CoreToHostKind::PlanAccepted) => {
@@ -274,7 +316,7 @@ impl Relay {
                 Some(CoreToHostKind::Goodbye) => {
                     return Err(RunError::CoreLost {
                         silent_ms: 0,
-                        exit: Some(format!("twinarm-rt said goodbye: {text}")),
+                        exit: Some(format!("twinarm-rt said goodbye: {}", text())),
                     });
                 }
                 Some(CoreToHostKind::Step) => {
@@ -348,7 +390,7 @@ impl Relay {
                                 return Err(RunError::CoreFault {
                                     plan_id: m.plan_id,
                                     code: m.code,
-                                    message: text,
+                                    message: text(),
                                 });
                             }
                             CoreState::Done if m.points_total > 0 => {
@@ -378,7 +420,7 @@ impl Relay {
                         return Err(RunError::CoreFault {
                             plan_id: m.plan_id,
                             code: m.code,
-                            message: text,
+                            message: text(),
                         });
                     }
                 }
@@ -410,7 +452,7 @@ impl Relay {
             }
             let seq = self.link.tick(l.robot_state, command)?;
             l.sent.push_back((seq, Instant::now()));
-            if l.sent.len() > 64 {
+            if l.sent.len() > SENT_TICKS {
                 l.sent.pop_front();
             }
             l.stats.steps += 1;
@@ -434,12 +476,7 @@ impl Relay {
     }
 
     /// Controlled stop after `error`, which is then reported (to the waiting request, and returned).
-    fn fail(
-        mut self,
-        l: &mut Loop,
-        error: RunError,
-        results: &Sender<Result<Executed, RunError>>,
-    ) -> Result<RelayStats, RunError> {
+    fn fail(mut self, l: &mut Loop, error: RunError, results: &Sender<Result<Executed, RunError>>) -> RelayEnd {
         let core_alive = !matches!(error, RunError::CoreLost { .. } | RunError::Ipc { .. });
         let robot_alive = !matches!(
             error,
@@ -508,17 +545,24 @@ impl Relay {
             Err(e) if robot_alive => RunError::RobotStopped(format!("{error}; and the controlled stop failed: {e}")),
             _ => error,
         };
-        // the loop figures measured up to the fault stay for the report
-        if let Ok(mut slot) = self.stats_after_fault.lock() {
-            *slot = Some(core::mem::take(&mut l.stats));
-        }
-        // the executor takes the error itself from the thread's result
+        // the executor takes the error itself, and the loop figures measured up to it, from the thread's result
         let _ = results.send(Err(RunError::RelayGone(error.to_string())));
-        Err(error)
+        RelayEnd {
+            stats: core::mem::take(&mut l.stats),
+            error: Some(error),
+        }
     }
 
     /// Shuts the core down (it stops the arm first), then leaves servo mode.
-    fn finish(mut self, l: &mut Loop) -> Result<RelayStats, RunError> {
+    fn finish(mut self, l: &mut Loop) -> RelayEnd {
+        let error = self.shut_down(l).err();
+        RelayEnd {
+            stats: core::mem::take(&mut l.stats),
+            error,
+        }
+    }
+
+    fn shut_down(&mut self, l: &mut Loop) -> Result<(), RunError> {
         let t0 = Instant::now();
         let mut said = false;
         let mut goodbye = false;
@@ -557,6 +601,6 @@ impl Relay {
                 exit: Some("no goodbye after the shutdown command".into()),
             });
         }
-        Ok(core::mem::take(&mut l.stats))
+        Ok(())
     }
 }

@@ -6,16 +6,27 @@
 //! poll [`StopHandle::cancelled`] between tasks.
 
 use core::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::{Mutex, PoisonError};
 use std::time::Instant;
 
+/// "Not yet" in the arrival and latency words.
+const NONE: u64 = u64::MAX;
+
 /// A stop: asked by the page, seen by the executor; and a cancel for long requests.
+///
+/// Every field is an atomic: the relay (real-time) polls it on every step and
+/// the page's connection thread (normal scheduling) writes it, so neither
+/// ever waits for the other (no lock to hold, none to invert).
 #[derive(Debug)]
 pub struct StopHandle {
     stop: AtomicBool,
     cancel: AtomicU64,
-    arrived: Mutex<Option<Instant>>,
-    latency_us: Mutex<Option<f64>>,
+    /// The zero of the arrival time.
+    epoch: Instant,
+    /// When the first stop arrived, nanoseconds since `epoch` ([`NONE`]: none).
+    arrived_ns: AtomicU64,
+    /// Microseconds from the arrival to the relay's first poll that saw it, an
+    /// `f64`'s bits ([`NONE`]: not seen yet).
+    latency_bits: AtomicU64,
 }
 
 impl Default for StopHandle {
@@ -30,46 +41,55 @@ impl StopHandle {
         Self {
             stop: AtomicBool::new(false),
             cancel: AtomicU64::new(0),
-            arrived: Mutex::new(None),
-            latency_us: Mutex::new(None),
+            epoch: Instant::now(),
+            arrived_ns: AtomicU64::new(NONE),
+            latency_bits: AtomicU64::new(NONE),
         }
     }
 
     /// Before a motion: no stop pending, no latency measured.
     pub fn arm(&self) {
-        *self.arrived.lock().unwrap_or_else(PoisonError::into_inner) = None;
-        *self.latency_us.lock().unwrap_or_else(PoisonError::into_inner) = None;
+        self.arrived_ns.store(NONE, Ordering::SeqCst);
+        self.latency_bits.store(NONE, Ordering::SeqCst);
         self.stop.store(false, Ordering::SeqCst);
     }
 
     /// A stop message arrived at `arrived`: the motion stops and every long request in flight is cancelled.
     pub fn request(&self, arrived: Instant) {
-        {
-            let mut a = self.arrived.lock().unwrap_or_else(PoisonError::into_inner);
-            if a.is_none() {
-                *a = Some(arrived);
-            }
-        }
+        let ns = u64::try_from(arrived.saturating_duration_since(self.epoch).as_nanos()).unwrap_or(NONE - 1);
+        // the first arrival is kept
+        let _ = self
+            .arrived_ns
+            .compare_exchange(NONE, ns, Ordering::SeqCst, Ordering::SeqCst);
         self.stop.store(true, Ordering::SeqCst);
         self.cancel.fetch_add(1, Ordering::SeqCst);
     }
 
-    /// The relay's poll: true once a stop was asked; the first true records the latency.
+    /// The relay's poll: true once a stop was asked; the first true records
+    /// the latency. Wait-free, no allocation.
     pub fn requested(&self) -> bool {
         if !self.stop.load(Ordering::SeqCst) {
             return false;
         }
-        let mut l = self.latency_us.lock().unwrap_or_else(PoisonError::into_inner);
-        if l.is_none() {
-            let arrived = *self.arrived.lock().unwrap_or_else(PoisonError::into_inner);
-            *l = Some(arrived.map_or(0.0, |a| a.elapsed().as_secs_f64() * 1e6));
+        if self.latency_bits.load(Ordering::SeqCst) == NONE {
+            let arrived = self.arrived_ns.load(Ordering::SeqCst);
+            let latency_us = if arrived == NONE {
+                0.0
+            } else {
+                let now = self.epoch.elapsed().as_nanos() as f64;
+                ((now - arrived as f64) / 1e3).max(0.0)
+            };
+            let _ = self
+                .latency_bits
+                .compare_exchange(NONE, latency_us.to_bits(), Ordering::SeqCst, Ordering::SeqCst);
         }
         true
     }
 
     /// Microseconds from the stop's arrival to the relay's Stop to the core, once it saw it.
     pub fn latency_us(&self) -> Option<f64> {
-        *self.latency_us.lock().unwrap_or_else(PoisonError::into_inner)
+        let bits = self.latency_bits.load(Ordering::SeqCst);
+        (bits != NONE).then(|| f64::from_bits(bits))
     }
 
     /// The cancel generation now: a long request keeps it and asks [`cancelled`](Self::cancelled).
