@@ -178,3 +178,44 @@ fn the_reader_sees_imports_and_skips_comments() {
     assert_eq!(got, want);
     assert!(imported_modules("/// see crate::cli", &known).is_empty());
 }
+
+/// The `super::NAME` modules `text` names outside comments.
+fn sibling_modules(text: &str) -> BTreeSet<String> {
+    let mut out = BTreeSet::new();
+    for line in text.lines() {
+        let mut rest = line.split("//").next().unwrap_or("");
+        while let Some(i) = rest.find("super::") {
+            rest = &rest[i + "super::".len()..];
+            let name: String = rest.chars().take_while(|c| c.is_alphanumeric() || *c == '_').collect();
+            out.insert(name);
+        }
+    }
+    out
+}
+
+#[test]
+fn the_driver_traits_know_none_of_their_implementations() {
+    // the traits may name the run's errors, nothing else of `run`; the links above them name the implementations
+    let implementations = [
+        "EmulatedArm",
+        "JakaArm",
+        "EmulatedGripper",
+        "Gripper::",
+        "GripperConfig",
+        "SimController",
+    ];
+    for file in ["run/arm_driver.rs", "run/gripper_driver.rs"] {
+        let text = std::fs::read_to_string(src().join(file)).unwrap();
+        let siblings = sibling_modules(&text);
+        assert!(
+            siblings.iter().all(|m| m == "error"),
+            "{file} imports run's {siblings:?}; a driver trait imports only `super::error`"
+        );
+        for line in text.lines() {
+            let code = line.split("//").next().unwrap_or("");
+            for name in implementations {
+                assert!(!code.contains(name), "{file} names `{name}`: {line}");
+            }
+        }
+    }
+}

@@ -1,19 +1,16 @@
 //! The arm as the executor drives it: a servo stream of joint targets, the
-//! measured joints, and a controlled stop. Two implementations: the JAKA
-//! controller through its TCP client ([`JakaArm`](super::jaka_arm::JakaArm);
-//! a real controller or the emulator that speaks its protocol) and the
-//! emulated arm in this process ([`EmulatedArm`](super::emulated_arm::EmulatedArm);
-//! the same controller rules and servo dynamics, no sockets). The executor
-//! holds a `Box<dyn ArmDriver>` and does not know which it drives.
+//! measured joints, and a controlled stop. The trait knows nothing of its
+//! implementations (the JAKA controller through its TCP client, `jaka_arm`;
+//! the emulated arm in this process, `emulated_arm`); [`super::arm_link`],
+//! above them all, names them and connects one. The executor holds a
+//! `Box<dyn ArmDriver>` and does not know which it drives.
 
 use core::time::Duration;
 use std::time::Instant;
 
-use twinarm_shared::{JointVector, RobotModel};
+use twinarm_shared::JointVector;
 
-use super::emulated_arm::EmulatedArm;
 use super::error::RunError;
-use super::jaka_arm::{JakaArm, RobotAddrs};
 use crate::jaka::ServoTiming;
 
 /// A connected, powered and enabled arm.
@@ -47,34 +44,6 @@ pub trait ArmDriver: Send {
                 Err(RunError::StatusStream(_)) => std::thread::sleep(Duration::from_millis(2)),
                 Err(e) => return Err(e),
             }
-        }
-    }
-}
-
-/// Which arm an executor drives.
-#[derive(Clone, Debug)]
-pub enum ArmLink {
-    /// A JAKA controller (or its protocol emulator) at these addresses.
-    Jaka(RobotAddrs),
-    /// The emulated arm in this process (the handle stays with the caller,
-    /// who may read its joints).
-    Emulated(EmulatedArm),
-}
-
-impl ArmLink {
-    /// Connects, powers on and enables the arm (no motion).
-    pub fn connect(&self, model: &RobotModel) -> Result<Box<dyn ArmDriver>, RunError> {
-        Ok(match self {
-            Self::Jaka(addrs) => Box::new(JakaArm::connect(*addrs, model)?),
-            Self::Emulated(arm) => Box::new(arm.connect()?),
-        })
-    }
-
-    /// The arm's name for reports.
-    pub fn name(&self) -> String {
-        match self {
-            Self::Jaka(addrs) => format!("JAKA controller at {}", addrs.command),
-            Self::Emulated(_) => "the emulated arm (in process)".to_string(),
         }
     }
 }

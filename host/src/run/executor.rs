@@ -12,12 +12,12 @@ use std::time::Instant;
 
 use twinarm_shared::{JointVector, RobotModel};
 
-use super::arm_driver::ArmLink;
+use super::arm_link::ArmLink;
 use super::core_link::CoreLink;
 use super::core_process::{CoreProcess, CoreReport};
 use super::deviation::max_deviation_rad;
 use super::error::RunError;
-use super::gripper_driver::GripperLink;
+use super::gripper_link::GripperLink;
 use super::gripper_worker::{GripperLog, GripperLogEntry, GripperWorker, MissedGrip, take_log};
 use super::relay::{Executed, LiveStep, Relay, RelayEnd, RelayStats, Request, TaskExecution};
 use super::stop::StopHandle;

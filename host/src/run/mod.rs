@@ -17,6 +17,7 @@
 
 pub mod arm;
 pub mod arm_driver;
+pub mod arm_link;
 pub mod bounds;
 pub mod core_link;
 pub mod core_process;
@@ -26,8 +27,10 @@ pub mod emulated_gripper;
 pub mod error;
 pub mod executor;
 pub mod gripper_driver;
+pub mod gripper_link;
 pub mod gripper_worker;
 pub mod jaka_arm;
+pub mod modbus_gripper;
 pub mod relay;
 pub mod return_move;
 pub mod sim_cell;
@@ -37,13 +40,15 @@ pub mod thread_priority;
 pub mod world_link;
 pub mod world_tasks;
 
-pub use arm_driver::{ArmDriver, ArmLink};
+pub use arm_driver::ArmDriver;
+pub use arm_link::ArmLink;
 pub use core_process::{CoreProcess, CoreReport, locate};
 pub use emulated_arm::EmulatedArm;
 pub use emulated_gripper::EmulatedGripper;
 pub use error::RunError;
 pub use executor::{Executor, ExecutorConfig, RunStats};
-pub use gripper_driver::{GripperDriver, GripperLink};
+pub use gripper_driver::GripperDriver;
+pub use gripper_link::GripperLink;
 pub use gripper_worker::MissedGrip;
 pub use jaka_arm::{JakaArm, RobotAddrs};
 pub use relay::{LiveStep, RelayStats, TaskExecution};

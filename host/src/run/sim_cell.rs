@@ -9,7 +9,7 @@ use std::sync::Arc;
 use twinarm_shared::{CellSpec, JointVector, RobotModel};
 
 use super::emulated_gripper::EmulatedGripper;
-use super::gripper_driver::GripperLink;
+use super::gripper_link::GripperLink;
 use super::jaka_arm::RobotAddrs;
 use super::thread_priority::{EMULATOR_PRIORITY, spawn_realtime};
 use crate::cell_world::{CellWorld, Displacement, WorldNoise};
