@@ -5,7 +5,16 @@
 //! link's servo watchdog makes it hold and leave servo mode, as the link's
 //! watchdog does on a real controller. [`EmulatedArm`] is a handle: the
 //! caller keeps a clone to read where the arm stands.
+//!
+//! Sharing: the driver (on the relay's real-time thread) takes the robot out
+//! of the handle's slot when it connects and owns it until it is dropped, so
+//! no step takes a lock; after each call it publishes the joints (a
+//! [`JointsTap`] seqlock) and the servo mode (an atomic), which the handle
+//! reads while a driver holds the robot. Without a driver the handle takes the
+//! robot from its slot (a mutex only normal threads and a driver's connect
+//! and drop take).
 
+use core::sync::atomic::{AtomicBool, Ordering};
 use core::time::Duration;
 use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 
@@ -16,17 +25,45 @@ use super::error::RunError;
 use super::jaka_arm::joints_of;
 use crate::jaka::protocol::{Command, Refusal};
 use crate::jaka::sim_robot::SimRobot;
-use crate::jaka::{ClockedRobot, JakaError, RobotStatus, Timeouts};
+use crate::jaka::{ClockedRobot, JakaError, JointsTap, Timeouts};
 
 /// An emulated arm; clones share one robot.
 #[derive(Clone, Debug)]
 pub struct EmulatedArm {
-    robot: Arc<Mutex<ClockedRobot>>,
+    shared: Arc<Shared>,
 }
 
-fn lock(m: &Mutex<ClockedRobot>) -> MutexGuard<'_, ClockedRobot> {
-    // every update of the robot is one call that leaves it consistent
-    m.lock().unwrap_or_else(PoisonError::into_inner)
+#[derive(Debug)]
+struct Shared {
+    /// The robot, none while a driver holds it.
+    robot: Mutex<Option<ClockedRobot>>,
+    /// The joints of the last look at the robot.
+    joints: Arc<JointsTap>,
+    /// In servo mode, as of the last look at the robot.
+    servo: AtomicBool,
+}
+
+impl Shared {
+    fn slot(&self) -> MutexGuard<'_, Option<ClockedRobot>> {
+        // every update of the robot is one call that leaves it consistent
+        self.robot.lock().unwrap_or_else(PoisonError::into_inner)
+    }
+
+    /// Looks at the robot now (the slot's, or as a driver last published it).
+    fn look<T>(&self, now: impl FnOnce(&mut SimRobot) -> T, published: impl FnOnce(&Self) -> T) -> T {
+        let mut slot = self.slot();
+        match slot.as_mut() {
+            Some(r) => {
+                let robot = r.now();
+                self.servo.store(robot.in_servo_mode(), Ordering::Release);
+                now(robot)
+            }
+            None => {
+                drop(slot);
+                published(self)
+            }
+        }
+    }
 }
 
 /// The servo watchdog of the JAKA link, which the emulated arm keeps too.
@@ -49,80 +86,108 @@ fn refused(cmd: &'static str) -> impl FnOnce(Refusal) -> RunError {
 impl EmulatedArm {
     /// A robot of `model` at rest at `start`, powered off.
     pub fn new(model: RobotModel, start: JointVector) -> Self {
+        let joints = Arc::new(JointsTap::new(start));
+        let robot = ClockedRobot::new(SimRobot::new(model, start), watchdog()).with_tap(Some(Arc::clone(&joints)));
         Self {
-            robot: Arc::new(Mutex::new(ClockedRobot::new(SimRobot::new(model, start), watchdog()))),
+            shared: Arc::new(Shared {
+                robot: Mutex::new(Some(robot)),
+                joints,
+                servo: AtomicBool::new(false),
+            }),
         }
     }
 
-    /// The joints now.
+    /// The joints now (while a driver holds the robot: as of its last call).
     pub fn joints(&self) -> JointVector {
-        lock(&self.robot).now().joints()
+        self.shared.look(|r| r.joints(), |s| s.joints.read())
     }
 
-    /// The status message of this moment.
-    pub fn status(&self) -> RobotStatus {
-        lock(&self.robot).now().status()
-    }
-
-    /// True in servo mode.
+    /// True in servo mode (while a driver holds the robot: as of its last call).
     pub fn in_servo_mode(&self) -> bool {
-        lock(&self.robot).now().in_servo_mode()
+        self.shared
+            .look(|r| r.in_servo_mode(), |s| s.servo.load(Ordering::Acquire))
     }
 
-    /// Powers on and enables the robot (no motion): the driver the executor holds.
+    /// Powers on and enables the robot (no motion): the driver the executor
+    /// holds, which owns the robot until it is dropped.
     pub fn connect(&self) -> Result<impl ArmDriver + use<>, RunError> {
-        {
-            let mut r = lock(&self.robot);
-            r.apply(&Command::PowerOn).map_err(refused("power_on"))?;
-            r.apply(&Command::EnableRobot).map_err(refused("enable_robot"))?;
-        }
-        Ok(Driver {
-            robot: Arc::clone(&self.robot),
+        let mut robot = self.shared.slot().take().ok_or_else(|| RunError::Robot {
+            what: "connecting",
+            source: JakaError::Refused {
+                cmd: "power_on",
+                code: "2".into(),
+                kind: crate::jaka::protocol::ErrorKind::CallFailed,
+                message: "the emulated arm is already driven by another executor".into(),
+            },
+        })?;
+        let on = robot
+            .apply(&Command::PowerOn)
+            .map_err(refused("power_on"))
+            .and_then(|_| robot.apply(&Command::EnableRobot).map_err(refused("enable_robot")));
+        let driver = Driver {
+            robot: Some(robot),
+            shared: Arc::clone(&self.shared),
             in_servo: false,
-        })
+        };
+        on.map(|_| driver)
     }
 }
 
-/// A connected emulated arm.
+/// A connected emulated arm: it owns the robot (none only while it is dropped).
 #[derive(Debug)]
 struct Driver {
-    robot: Arc<Mutex<ClockedRobot>>,
+    robot: Option<ClockedRobot>,
+    shared: Arc<Shared>,
     in_servo: bool,
+}
+
+impl Driver {
+    /// The robot, and the servo mode published after `f`.
+    fn with<T>(&mut self, f: impl FnOnce(&mut ClockedRobot, &mut bool) -> T) -> T {
+        let Some(r) = self.robot.as_mut() else {
+            unreachable!("a driver holds its robot until it is dropped")
+        };
+        let out = f(r, &mut self.in_servo);
+        self.shared.servo.store(r.now().in_servo_mode(), Ordering::Release);
+        out
+    }
 }
 
 impl ArmDriver for Driver {
     fn measured(&mut self) -> Result<JointVector, RunError> {
-        joints_of(&lock(&self.robot).now().status())
+        self.with(|r, _| joints_of(&r.now().status()))
     }
 
     fn servo(&mut self, q: &JointVector) -> Result<(), RunError> {
-        let mut r = lock(&self.robot);
-        if self.in_servo && !r.now().in_servo_mode() {
-            self.in_servo = false;
-            return Err(RunError::ServoStreamStopped {
-                watchdog_ms: watchdog().as_millis() as u64,
-            });
-        }
-        if !self.in_servo {
-            r.apply(&Command::ServoMove(true)).map_err(refused("servo_move"))?;
-            self.in_servo = true;
-        }
-        // the robot refuses a target beyond a joint's limits or speed (nothing moves then)
-        r.apply(&Command::ServoJ {
-            joints: *q,
-            step_num: 1,
+        self.with(|r, in_servo| {
+            if *in_servo && !r.now().in_servo_mode() {
+                *in_servo = false;
+                return Err(RunError::ServoStreamStopped {
+                    watchdog_ms: watchdog().as_millis() as u64,
+                });
+            }
+            if !*in_servo {
+                r.apply(&Command::ServoMove(true)).map_err(refused("servo_move"))?;
+                *in_servo = true;
+            }
+            // the robot refuses a target beyond a joint's limits or speed (nothing moves then)
+            r.apply(&Command::ServoJ {
+                joints: *q,
+                step_num: 1,
+            })
+            .map(drop)
+            .map_err(refused("servo_j"))
         })
-        .map(drop)
-        .map_err(refused("servo_j"))
     }
 
     fn stop(&mut self) -> Result<(), RunError> {
-        self.in_servo = false;
-        let mut r = lock(&self.robot);
-        r.apply(&Command::ServoMove(false)).map_err(refused("servo_move"))?;
-        r.apply(&Command::StopProgram)
-            .map(drop)
-            .map_err(refused("stop_program"))
+        self.with(|r, in_servo| {
+            *in_servo = false;
+            r.apply(&Command::ServoMove(false)).map_err(refused("servo_move"))?;
+            r.apply(&Command::StopProgram)
+                .map(drop)
+                .map_err(refused("stop_program"))
+        })
     }
 }
 
@@ -130,6 +195,10 @@ impl Drop for Driver {
     fn drop(&mut self) {
         if self.in_servo {
             let _ = self.stop();
+        }
+        // the robot goes back to the handle
+        if let Some(r) = self.robot.take() {
+            *self.shared.slot() = Some(r);
         }
     }
 }
