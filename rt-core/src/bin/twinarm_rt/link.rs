@@ -123,7 +123,10 @@ impl Link {
 
     fn send(&self, msg: CoreToHost) {
         if let Err(e) = self.outbox.send_copy(msg) {
-            eprintln!("twinarm-rt: sending to the host failed: {e:?}");
+            crate::diag::failure(
+                &crate::diag::SEND_FAILURES,
+                format_args!("sending to the host failed: {e:?}"),
+            );
         }
     }
 
@@ -146,7 +149,10 @@ impl Link {
                 Ok(Some(s)) => s,
                 Ok(None) => break,
                 Err(e) => {
-                    eprintln!("twinarm-rt: receiving from the host failed: {e:?}");
+                    crate::diag::failure(
+                        &crate::diag::RECEIVE_FAILURES,
+                        format_args!("receiving from the host failed: {e:?}"),
+                    );
                     break;
                 }
             };

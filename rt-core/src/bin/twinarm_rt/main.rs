@@ -17,6 +17,7 @@
 #![allow(clippy::std_instead_of_core, clippy::alloc_instead_of_core)]
 
 mod args;
+mod diag;
 mod jitter;
 mod link;
 mod realtime;
@@ -114,8 +115,8 @@ fn run() -> anyhow::Result<()> {
             match Controller::new(&JAKA_ZU3, config, policies, q) {
                 Ok(c) => controller = Some(c),
                 Err(e) => {
-                    // said once per refused state, not once per step
-                    eprintln!("twinarm-rt: robot state {:?} refused: {e}", q.rad);
+                    // said once per refused state, not once per step, and never waiting on the pipe
+                    diag::say(format_args!("robot state {:?} refused: {e}", q.rad));
                     refused_state = Some(q);
                 }
             }
@@ -151,7 +152,7 @@ fn run() -> anyhow::Result<()> {
             jitter.stale(c.stale_measurements());
         }
         if realtime::REPORT.swap(false, Ordering::Relaxed) {
-            println!("{}", jitter.report(args.period_us));
+            diag::print(format_args!("{}", jitter.report(args.period_us)));
         }
         let at_rest = controller
             .as_ref()
@@ -167,6 +168,9 @@ fn run() -> anyhow::Result<()> {
         }
     }
     link.publish_goodbye();
+    if let Some(s) = diag::summary() {
+        eprintln!("twinarm-rt: {s}");
+    }
     println!("{}", jitter.report(args.period_us));
     Ok(())
 }
