@@ -161,6 +161,7 @@ impl Executor {
         let thread = std::thread::Builder::new()
             .name("relay".into())
             .spawn(move || -> RelayEnd {
+                eprintln!("twinarm: {}", super::thread_priority::lock_memory());
                 eprintln!(
                     "twinarm: {}",
                     super::thread_priority::make_this_thread_realtime(

@@ -1,6 +1,9 @@
 //! The gripper on a thread of its own, so a finger motion (up to a second
 //! of Modbus polling) never holds up the servo stream: commands go in by
-//! sequence number, and each comes back done (with the grip state) or failed.
+//! sequence number, and each comes back done (with the grip state) or failed,
+//! over wait-free rings (the relay never waits for the thread). The thread
+//! runs with normal scheduling (it waits on I/O); the log and the emulated
+//! gripper's model it shares with other threads are normal threads' locks.
 //! The thread also logs every command it runs, with when it was commanded,
 //! when it was done, where the fingers stopped and why it failed, into a
 //! [`GripperLog`] the executor turns into a recording's gripper events.
@@ -175,6 +178,10 @@ impl GripperWorker {
         let thread = std::thread::Builder::new()
             .name("gripper".into())
             .spawn(move || {
+                // not a real-time thread (it waits on the gripper's I/O), though started by the relay
+                if let Err(e) = super::thread_priority::make_this_thread_normal() {
+                    eprintln!("twinarm: gripper thread: cannot leave SCHED_FIFO ({e})");
+                }
                 loop {
                     let Some((seq, command, commanded_at)) = crx.pop() else {
                         if cl.load(Ordering::Acquire) {
