@@ -69,7 +69,7 @@ impl Loose<'_> {
     }
 
     /// Six joint angles, each finite also as the `f32` radians it becomes
-    /// (the rule of [`protocol::six`](super::protocol::six)).
+    /// (the rule of `protocol::six`).
     pub fn six(&self) -> Option<[f64; JOINT_COUNT]> {
         match self {
             Self::Numbers(v, Some(JOINT_COUNT))

@@ -5,6 +5,22 @@
 //! executor, results go back. On any fault the robot is stopped under
 //! control (the core asked to stop and followed while it decelerates, then
 //! servo mode left) before the error is reported.
+//!
+//! The relay runs real-time (SCHED_FIFO where permitted), so nothing in a
+//! step waits on a normal thread or allocates:
+//! - the operator's stop ([`StopHandle`]) is atomics: a flag and two words
+//!   the page's thread writes once and the relay reads each step;
+//! - gripper commands and outcomes cross to the gripper worker over wait-free
+//!   SPSC rings (one producer, one consumer each: the ring is the whole
+//!   protocol, and neither side can hold the other up);
+//! - the live view is a bounded channel taken with `try_send` (a slow viewer
+//!   loses steps, never delays one);
+//! - the loop figures stay on this thread and go back with its result
+//!   (`RelayEnd`), so no slot is shared;
+//! - the arm driver's own connection is taken without waiting (the JAKA
+//!   client's `servo_j`, `jaka::client`); the status stream is read here;
+//! - a plan's buffers are sized at its start (`step_buffer`), and the
+//!   core's message text is made a `String` only on the paths that report it.
 
 use core::time::Duration;
 use std::collections::VecDeque;
