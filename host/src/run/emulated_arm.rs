@@ -272,6 +272,24 @@ mod tests {
     }
 
     #[test]
+    fn while_driven_the_handle_reads_what_the_driver_published_and_a_second_driver_is_refused() {
+        let (arm, mut d) = driver(JointVector::ZERO);
+        assert!(arm.connect().is_err(), "two drivers on one robot");
+        let q = JointVector::from_rad([0.003, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        for _ in 0..40 {
+            d.servo(&q).unwrap();
+        }
+        let measured = d.measured().unwrap();
+        assert_eq!(arm.joints(), measured);
+        assert!(arm.in_servo_mode());
+        drop(d);
+        // the robot is the handle's again, and another driver may take it
+        assert!(!arm.in_servo_mode());
+        let mut again = arm.connect().unwrap();
+        assert!(again.measured().unwrap().max_abs_diff_rad(&measured) < 1e-5);
+    }
+
+    #[test]
     fn dropping_a_driver_in_servo_mode_holds_the_arm() {
         let (arm, mut d) = driver(JointVector::ZERO);
         d.servo(&JointVector::from_rad([0.001, 0.0, 0.0, 0.0, 0.0, 0.0]))
