@@ -91,6 +91,11 @@ impl<T: Send, const N: usize> Producer<T, N> {
 }
 
 impl<T: Send, const N: usize> Consumer<T, N> {
+    /// True once the producer has been dropped (what is left may still be popped).
+    pub fn producer_dropped(&self) -> bool {
+        Arc::strong_count(&self.ring) == 1
+    }
+
     /// The oldest value, if any.
     pub fn pop(&mut self) -> Option<T> {
         let r = &*self.ring;
@@ -140,6 +145,7 @@ mod tests {
         }
         producer.join().unwrap();
         assert_eq!(rx.pop(), None);
+        assert!(rx.producer_dropped());
     }
 
     #[test]

@@ -92,6 +92,8 @@ pub struct Executor {
     stats_after_fault: Option<RelayStats>,
     /// The model's joint speed limits times the velocity scale, rad/s (a plan's duration estimate).
     speeds_rad_s: [f32; 6],
+    /// The live view's forwarder (it ends with the relay).
+    live_thread: Option<JoinHandle<()>>,
 }
 
 /// About how long the core takes over `certified` at `speeds_rad_s`: twice
@@ -155,6 +157,11 @@ impl Executor {
         let (req_tx, req_rx) = mpsc::channel::<Request>();
         let (res_tx, res_rx) = mpsc::channel::<Result<Executed, RunError>>();
         let (ready_tx, ready_rx) = mpsc::channel::<Result<(), String>>();
+        // the live view off the relay: a ring it pushes into, a forwarder to the viewer's channel
+        let (live_tx, live_thread) = match config.live.clone().map(super::live_forward::start).transpose()? {
+            Some((tx, thread)) => (Some(tx), Some(thread)),
+            None => (None, None),
+        };
         let c = config.clone();
         let gripper_log = GripperLog::default();
         let log = gripper_log.clone();
@@ -185,7 +192,7 @@ impl Executor {
                         start_timeout: Duration::from_secs(10),
                         period_s: f64::from(c.period_ms) / 1e3,
                         stop: c.stop.clone(),
-                        live: c.live.clone(),
+                        live: live_tx,
                     })
                 };
                 match setup() {
@@ -216,6 +223,7 @@ impl Executor {
             speeds_rad_s: core::array::from_fn(|j| {
                 config.model.joints[j].velocity_rad_s * config.velocity_scale.unwrap_or(1.0)
             }),
+            live_thread,
         };
         match ready_rx.recv() {
             Ok(Ok(())) => Ok(ex),
@@ -361,6 +369,10 @@ impl Drop for Executor {
     fn drop(&mut self) {
         let _ = self.requests.send(Request::Finish);
         if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+        // the relay's end of the live view is gone with it: the forwarder ends
+        if let Some(t) = self.live_thread.take() {
             let _ = t.join();
         }
     }

@@ -30,6 +30,7 @@ pub mod gripper_driver;
 pub mod gripper_link;
 pub mod gripper_worker;
 pub mod jaka_arm;
+pub(crate) mod live_forward;
 pub mod modbus_gripper;
 pub mod relay;
 pub mod return_move;

@@ -13,8 +13,9 @@
 //! - gripper commands and outcomes cross to the gripper worker over wait-free
 //!   SPSC rings (one producer, one consumer each: the ring is the whole
 //!   protocol, and neither side can hold the other up);
-//! - the live view is a bounded channel taken with `try_send` (a slow viewer
-//!   loses steps, never delays one);
+//! - the live view's steps go into a wait-free ring a forwarding thread
+//!   empties into the viewer's channel (`live_forward`; a slow viewer loses
+//!   steps, never delays one);
 //! - the loop figures stay on this thread and go back with its result
 //!   (`RelayEnd`), so no slot is shared;
 //! - the arm driver's own connection is taken without waiting (the JAKA
@@ -25,7 +26,7 @@
 use core::time::Duration;
 use std::collections::VecDeque;
 use std::sync::Arc;
-use std::sync::mpsc::{Receiver, Sender, SyncSender, TryRecvError};
+use std::sync::mpsc::{Receiver, Sender, TryRecvError};
 use std::time::Instant;
 
 use twinarm_shared::ipc::{
@@ -37,6 +38,7 @@ use super::arm_driver::ArmDriver;
 use super::core_link::CoreLink;
 use super::error::RunError;
 use super::gripper_worker::GripperWorker;
+use super::live_forward::LiveTx;
 use super::stop::StopHandle;
 use crate::jaka::ServoTiming;
 use crate::record::GripperEvent;
@@ -181,8 +183,8 @@ pub(crate) struct Relay {
     /// The operator's stop, polled on every core step of a running task.
     pub(crate) stop: Option<Arc<StopHandle>>,
     /// Every core step of a running task, for a live view; never waited on
-    /// (a full channel drops the step).
-    pub(crate) live: Option<SyncSender<LiveStep>>,
+    /// (a full ring drops the step).
+    pub(crate) live: Option<LiveTx>,
 }
 
 struct Running {
@@ -380,8 +382,8 @@ impl Relay {
                             setpoint,
                             JointVector::from_rad(l.robot_state.joints_rad),
                         ));
-                        if let Some(live) = &self.live {
-                            let _ = live.try_send(LiveStep {
+                        if let Some(live) = self.live.as_mut() {
+                            let _ = live.push(LiveStep {
                                 plan_id: r.id,
                                 t_s: r.sent.elapsed().as_secs_f64(),
                                 setpoint,
