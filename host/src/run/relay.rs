@@ -158,10 +158,9 @@ pub(crate) struct RelayEnd {
     pub(crate) error: Option<RunError>,
 }
 
-/// Core steps a plan's buffers are sized for before it starts, beyond its
-/// certified path's own estimate: a plan may run this many steps (2 min at
-/// 8 ms) and no step allocates; a longer one grows its buffers (every sample
-/// is kept).
+/// The fewest core steps a plan's buffers are sized for at its start (16 s
+/// at 8 ms); a plan that runs past its buffers grows them (every sample is
+/// kept), which its estimate (`step_buffer`) makes rare.
 pub(crate) const STEP_BUFFER_MIN: usize = 2048;
 /// Most steps a plan's buffers are sized for at its start.
 pub(crate) const STEP_BUFFER_MAX: usize = 1 << 16;
@@ -620,5 +619,19 @@ impl Relay {
             });
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_plans_buffers_hold_its_expected_steps_and_a_quarter_within_the_bounds() {
+        assert_eq!(step_buffer(100.0, 0.008), 15_625);
+        assert_eq!(step_buffer(1.0, 0.008), STEP_BUFFER_MIN);
+        assert_eq!(step_buffer(1e9, 0.008), STEP_BUFFER_MAX);
+        assert_eq!(step_buffer(f64::NAN, 0.008), STEP_BUFFER_MIN);
+        assert_eq!(step_buffer(10.0, 0.0), STEP_BUFFER_MIN);
     }
 }
