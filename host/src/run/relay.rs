@@ -5,11 +5,28 @@
 //! executor, results go back. On any fault the robot is stopped under
 //! control (the core asked to stop and followed while it decelerates, then
 //! servo mode left) before the error is reported.
+//!
+//! The relay runs real-time (SCHED_FIFO where permitted), so nothing in a
+//! step waits on a normal thread or allocates:
+//! - the operator's stop ([`StopHandle`]) is atomics: a flag and two words
+//!   the page's thread writes once and the relay reads each step;
+//! - gripper commands and outcomes cross to the gripper worker over wait-free
+//!   SPSC rings (one producer, one consumer each: the ring is the whole
+//!   protocol, and neither side can hold the other up);
+//! - the live view's steps go into a wait-free ring a forwarding thread
+//!   empties into the viewer's channel (`live_forward`; a slow viewer loses
+//!   steps, never delays one);
+//! - the loop figures stay on this thread and go back with its result
+//!   (`RelayEnd`), so no slot is shared;
+//! - the arm driver's own connection is taken without waiting (the JAKA
+//!   client's `servo_j`, `jaka::client`); the status stream is read here;
+//! - a plan's buffers are sized at its start (`step_buffer`), and the
+//!   core's message text is made a `String` only on the paths that report it.
 
 use core::time::Duration;
 use std::collections::VecDeque;
 use std::sync::Arc;
-use std::sync::mpsc::{Receiver, Sender, SyncSender, TryRecvError};
+use std::sync::mpsc::{Receiver, Sender, TryRecvError};
 use std::time::Instant;
 
 use twinarm_shared::ipc::{
@@ -21,6 +38,7 @@ use super::arm_driver::ArmDriver;
 use super::core_link::CoreLink;
 use super::error::RunError;
 use super::gripper_worker::GripperWorker;
+use super::live_forward::LiveTx;
 use super::stop::StopHandle;
 use crate::jaka::ServoTiming;
 use crate::record::GripperEvent;
@@ -63,6 +81,8 @@ pub(crate) enum Request {
         snapshot: SceneSnapshot,
         /// When the executor sent it: the zero of the task's times.
         sent: Instant,
+        /// About how long the plan runs, seconds (sizes its step buffers).
+        expected_s: f64,
     },
     /// Shut the core down, leave servo mode, end.
     Finish,
@@ -130,6 +150,24 @@ pub struct RelayStats {
     pub servo_timing: Option<ServoTiming>,
 }
 
+/// How the relay ended: the loop figures measured up to its end and the
+/// error it ended on, if any (handed back as the thread's result, no shared slot).
+#[derive(Debug)]
+pub(crate) struct RelayEnd {
+    pub(crate) stats: RelayStats,
+    pub(crate) error: Option<RunError>,
+}
+
+/// The fewest core steps a plan's buffers are sized for at its start (16 s
+/// at 8 ms); a plan that runs past its buffers grows them (every sample is
+/// kept), which its estimate (`step_buffer`) makes rare.
+pub(crate) const STEP_BUFFER_MIN: usize = 2048;
+/// Most steps a plan's buffers are sized for at its start.
+pub(crate) const STEP_BUFFER_MAX: usize = 1 << 16;
+
+/// Ticks remembered for the tick-to-step latency (the core echoes a recent one).
+const SENT_TICKS: usize = 64;
+
 /// The relay's parts.
 pub(crate) struct Relay {
     pub(crate) link: CoreLink,
@@ -139,13 +177,13 @@ pub(crate) struct Relay {
     pub(crate) core_timeout: Duration,
     /// The first step may take this long (process start).
     pub(crate) start_timeout: Duration,
-    /// Where the relay leaves its measurements when it ends on an error.
-    pub(crate) stats_after_fault: std::sync::Arc<std::sync::Mutex<Option<RelayStats>>>,
+    /// The core's servo period, seconds (sizes the step buffers).
+    pub(crate) period_s: f64,
     /// The operator's stop, polled on every core step of a running task.
     pub(crate) stop: Option<Arc<StopHandle>>,
     /// Every core step of a running task, for a live view; never waited on
-    /// (a full channel drops the step).
-    pub(crate) live: Option<SyncSender<LiveStep>>,
+    /// (a full ring drops the step).
+    pub(crate) live: Option<LiveTx>,
 }
 
 struct Running {
@@ -175,6 +213,21 @@ struct Loop {
     opening_m: Option<f32>,
 }
 
+/// Steps a plan's buffers hold before its start: its expected steps and a
+/// quarter more, within [`STEP_BUFFER_MIN`] and [`STEP_BUFFER_MAX`].
+fn step_buffer(expected_s: f64, period_s: f64) -> usize {
+    let steps = if expected_s.is_finite() && period_s > 0.0 {
+        (expected_s / period_s * 1.25).ceil()
+    } else {
+        0.0
+    };
+    if steps >= STEP_BUFFER_MAX as f64 {
+        STEP_BUFFER_MAX
+    } else {
+        (steps as usize).max(STEP_BUFFER_MIN)
+    }
+}
+
 fn is_waiting(m: &CoreToHost) -> bool {
     m.kind == CoreToHostKind::Step as u16 && m.state == CoreState::Idle as u8 && m.code == 0 && m.message[0] != 0
 }
@@ -185,7 +238,7 @@ impl Relay {
         mut self,
         requests: &Receiver<Request>,
         results: &Sender<Result<Executed, RunError>>,
-    ) -> Result<RelayStats, RunError> {
+    ) -> RelayEnd {
         let mut l = Loop {
             robot_state: RobotState {
                 joints_rad: [0.0; 6],
@@ -196,7 +249,7 @@ impl Relay {
             gripper_requested: 0,
             last_step: None,
             started: Instant::now(),
-            sent: VecDeque::new(),
+            sent: VecDeque::with_capacity(SENT_TICKS + 1),
             stats: RelayStats::default(),
             core_ready: false,
             stop_sent_for: None,
@@ -211,17 +264,22 @@ impl Relay {
                         plan,
                         snapshot,
                         sent,
+                        expected_s,
                     }) => {
                         if let Err(e) = self.link.send_plan(id, &plan, &snapshot, l.robot_state) {
                             return self.fail(&mut l, e, results);
                         }
+                        // every buffer a step writes is sized now, before the plan's first step
+                        let n = step_buffer(expected_s, self.period_s);
+                        l.stats.tick_to_step_us.reserve(n);
+                        l.stats.answer_us.reserve(n);
                         running = Some(Running {
                             id,
                             cube: plan.cube_id,
                             expected_digest: plan.trajectory_digest,
-                            measured: Vec::new(),
-                            setpoints: Vec::new(),
-                            samples: Vec::new(),
+                            measured: Vec::with_capacity(n),
+                            setpoints: Vec::with_capacity(n),
+                            samples: Vec::with_capacity(n),
                             accepted: false,
                             steps: 0,
                             sent,
@@ -256,14 +314,15 @@ impl Relay {
                     m.version
                 )));
             }
-            let text = message_text(&m.message).to_string();
+            // the core's message, as text only on the paths that report it
+            let text = || message_text(&m.message).to_string();
             match CoreToHostKind::from_wire(m.kind) {
-                Some(CoreToHostKind::VersionRefused) => return Err(RunError::VersionRefused(text)),
+                Some(CoreToHostKind::VersionRefused) => return Err(RunError::VersionRefused(text())),
                 Some(CoreToHostKind::PlanRefused) => {
                     return Err(RunError::PlanRefused {
                         plan_id: m.plan_id,
                         code: m.code,
-                        message: text,
+                        message: text(),
                     });
                 }
                 Some(CoreToHostKind::PlanAccepted) => {
@@ -274,7 +333,7 @@ impl Relay {
                 Some(CoreToHostKind::Goodbye) => {
                     return Err(RunError::CoreLost {
                         silent_ms: 0,
-                        exit: Some(format!("twinarm-rt said goodbye: {text}")),
+                        exit: Some(format!("twinarm-rt said goodbye: {}", text())),
                     });
                 }
                 Some(CoreToHostKind::Step) => {
@@ -322,8 +381,8 @@ impl Relay {
                             setpoint,
                             JointVector::from_rad(l.robot_state.joints_rad),
                         ));
-                        if let Some(live) = &self.live {
-                            let _ = live.try_send(LiveStep {
+                        if let Some(live) = self.live.as_mut() {
+                            let _ = live.push(LiveStep {
                                 plan_id: r.id,
                                 t_s: r.sent.elapsed().as_secs_f64(),
                                 setpoint,
@@ -348,7 +407,7 @@ impl Relay {
                                 return Err(RunError::CoreFault {
                                     plan_id: m.plan_id,
                                     code: m.code,
-                                    message: text,
+                                    message: text(),
                                 });
                             }
                             CoreState::Done if m.points_total > 0 => {
@@ -378,7 +437,7 @@ impl Relay {
                         return Err(RunError::CoreFault {
                             plan_id: m.plan_id,
                             code: m.code,
-                            message: text,
+                            message: text(),
                         });
                     }
                 }
@@ -410,7 +469,7 @@ impl Relay {
             }
             let seq = self.link.tick(l.robot_state, command)?;
             l.sent.push_back((seq, Instant::now()));
-            if l.sent.len() > 64 {
+            if l.sent.len() > SENT_TICKS {
                 l.sent.pop_front();
             }
             l.stats.steps += 1;
@@ -434,12 +493,7 @@ impl Relay {
     }
 
     /// Controlled stop after `error`, which is then reported (to the waiting request, and returned).
-    fn fail(
-        mut self,
-        l: &mut Loop,
-        error: RunError,
-        results: &Sender<Result<Executed, RunError>>,
-    ) -> Result<RelayStats, RunError> {
+    fn fail(mut self, l: &mut Loop, error: RunError, results: &Sender<Result<Executed, RunError>>) -> RelayEnd {
         let core_alive = !matches!(error, RunError::CoreLost { .. } | RunError::Ipc { .. });
         let robot_alive = !matches!(
             error,
@@ -508,17 +562,24 @@ impl Relay {
             Err(e) if robot_alive => RunError::RobotStopped(format!("{error}; and the controlled stop failed: {e}")),
             _ => error,
         };
-        // the loop figures measured up to the fault stay for the report
-        if let Ok(mut slot) = self.stats_after_fault.lock() {
-            *slot = Some(core::mem::take(&mut l.stats));
-        }
-        // the executor takes the error itself from the thread's result
+        // the executor takes the error itself, and the loop figures measured up to it, from the thread's result
         let _ = results.send(Err(RunError::RelayGone(error.to_string())));
-        Err(error)
+        RelayEnd {
+            stats: core::mem::take(&mut l.stats),
+            error: Some(error),
+        }
     }
 
     /// Shuts the core down (it stops the arm first), then leaves servo mode.
-    fn finish(mut self, l: &mut Loop) -> Result<RelayStats, RunError> {
+    fn finish(mut self, l: &mut Loop) -> RelayEnd {
+        let error = self.shut_down(l).err();
+        RelayEnd {
+            stats: core::mem::take(&mut l.stats),
+            error,
+        }
+    }
+
+    fn shut_down(&mut self, l: &mut Loop) -> Result<(), RunError> {
         let t0 = Instant::now();
         let mut said = false;
         let mut goodbye = false;
@@ -557,6 +618,20 @@ impl Relay {
                 exit: Some("no goodbye after the shutdown command".into()),
             });
         }
-        Ok(core::mem::take(&mut l.stats))
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_plans_buffers_hold_its_expected_steps_and_a_quarter_within_the_bounds() {
+        assert_eq!(step_buffer(100.0, 0.008), 15_625);
+        assert_eq!(step_buffer(1.0, 0.008), STEP_BUFFER_MIN);
+        assert_eq!(step_buffer(1e9, 0.008), STEP_BUFFER_MAX);
+        assert_eq!(step_buffer(f64::NAN, 0.008), STEP_BUFFER_MIN);
+        assert_eq!(step_buffer(10.0, 0.0), STEP_BUFFER_MIN);
     }
 }
