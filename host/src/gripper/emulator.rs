@@ -4,11 +4,20 @@
 //! for another slave get no answer (as on a real bus); a request the map
 //! refuses gets its exception response. Fault injection for tests: silence
 //! or corrupt the next replies, put a cube between the fingers.
+//!
+//! The serving thread (real-time where its starter asks) owns the model and
+//! shares no lock with the handle's threads: what the handle changes (the
+//! cube between the fingers, the contact rule) comes in through a wait-free
+//! ring ([`spsc`](crate::jaka::spsc)), applied before the next request is
+//! answered (the handle's senders take turns behind a mutex the serving
+//! thread never touches); what the handle reads (the gap, the grip state)
+//! the thread publishes in atomics after every request and every read
+//! timeout (5 ms); the fault-injection counts are atomics.
 
-use core::sync::atomic::{AtomicBool, Ordering};
+use core::sync::atomic::{AtomicBool, AtomicU8, AtomicU32, Ordering};
 use core::time::Duration;
 use std::io::{self, Read, Write};
-use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
+use std::sync::{Arc, Mutex, PoisonError};
 use std::thread::{self, JoinHandle};
 use std::time::Instant;
 
@@ -18,37 +27,70 @@ use super::frame::{self, ExceptionCode, Request, Response};
 use super::model::SimGripperModel;
 use super::registers::{GripState, RegisterMap};
 use super::request_buffer::{Incoming, RequestBuffer};
+use crate::jaka::spsc::{self, Consumer, Producer};
 
 /// A read this long with no byte ends a frame in progress (Modbus asks for
 /// 3.5 character times; a pty delivers in bursts, so this is generous).
 const SILENCE: Duration = Duration::from_millis(20);
 
-#[derive(Debug, Default)]
-struct Faults {
-    silent_replies: u32,
-    corrupt_replies: u32,
+/// What the handle asks of the serving thread.
+enum Control {
+    CubeWidth(Option<f32>),
+    Contact(Arc<dyn super::contact::FingerContact>),
 }
 
+/// Controls that may wait in the ring.
+const CONTROLS: usize = 8;
+
+/// What the serving thread publishes and the fault injection, all atomics.
 #[derive(Debug)]
 struct Shared {
-    model: Mutex<(SimGripperModel, Instant)>,
-    faults: Mutex<Faults>,
+    /// The gap between the fingers, metres (`f32` bits).
+    opening_m: AtomicU32,
+    /// The grip state's register value.
+    state: AtomicU8,
+    silent_replies: AtomicU32,
+    corrupt_replies: AtomicU32,
     stop: AtomicBool,
     slave: u8,
 }
 
-fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
-    m.lock().unwrap_or_else(PoisonError::into_inner)
+impl Shared {
+    fn publish(&self, model: &SimGripperModel) {
+        self.opening_m.store(model.opening_m().to_bits(), Ordering::Release);
+        self.state.store(u8::try_from(model.state().to_register()).unwrap_or(0), Ordering::Release);
+    }
+
+    /// Takes one from `counter` if it is above zero.
+    fn take_one(counter: &AtomicU32) -> bool {
+        counter
+            .fetch_update(Ordering::AcqRel, Ordering::Acquire, |n| n.checked_sub(1))
+            .is_ok()
+    }
 }
 
-impl Shared {
-    fn model_now(&self) -> MutexGuard<'_, (SimGripperModel, Instant)> {
-        let mut g = lock(&self.model);
+/// The serving thread's own state: the model and the time it was last advanced to.
+struct Server {
+    model: SimGripperModel,
+    at: Instant,
+    controls: Consumer<Control, CONTROLS>,
+}
+
+impl Server {
+    fn now(&mut self) -> &mut SimGripperModel {
         let now = Instant::now();
-        let dt = now.duration_since(g.1).as_secs_f32();
-        g.0.advance(dt);
-        g.1 = now;
-        g
+        self.model.advance(now.duration_since(self.at).as_secs_f32());
+        self.at = now;
+        &mut self.model
+    }
+
+    fn take_controls(&mut self) {
+        while let Some(c) = self.controls.pop() {
+            match c {
+                Control::CubeWidth(w) => self.now().set_cube_width_m(w),
+                Control::Contact(c) => self.now().set_contact(c),
+            }
+        }
     }
 }
 
@@ -57,6 +99,7 @@ impl Shared {
 pub struct SimGripper {
     client_path: String,
     shared: Arc<Shared>,
+    controls: Mutex<Producer<Control, CONTROLS>>,
     thread: Option<JoinHandle<()>>,
     /// The client side kept open, so the master never reads EIO between clients.
     _client_side: TTYPort,
@@ -70,19 +113,30 @@ impl SimGripper {
             .name()
             .ok_or_else(|| io::Error::other("the pseudo-terminal has no path"))?;
         master.set_timeout(Duration::from_millis(5)).map_err(io::Error::other)?;
+        let model = SimGripperModel::new(map, max_opening_m);
         let shared = Arc::new(Shared {
-            model: Mutex::new((SimGripperModel::new(map, max_opening_m), Instant::now())),
-            faults: Mutex::new(Faults::default()),
+            opening_m: AtomicU32::new(0),
+            state: AtomicU8::new(0),
+            silent_replies: AtomicU32::new(0),
+            corrupt_replies: AtomicU32::new(0),
             stop: AtomicBool::new(false),
             slave: map.slave,
         });
+        shared.publish(&model);
+        let (producer, controls) = spsc::channel();
+        let server = Server {
+            model,
+            at: Instant::now(),
+            controls,
+        };
         let s = Arc::clone(&shared);
         let thread = thread::Builder::new()
             .name("sim-gripper".into())
-            .spawn(move || serve(&mut master, &s))?;
+            .spawn(move || serve(&mut master, &s, server))?;
         Ok(Self {
             client_path,
             shared,
+            controls: Mutex::new(producer),
             thread: Some(thread),
             _client_side: client_side,
         })
@@ -93,34 +147,52 @@ impl SimGripper {
         &self.client_path
     }
 
+    /// Hands `c` to the serving thread, applied before it answers the next
+    /// request (waits while the ring is full: at most a few milliseconds).
+    fn control(&self, c: Control) {
+        let mut p = self.controls.lock().unwrap_or_else(PoisonError::into_inner);
+        let mut c = c;
+        for _ in 0..1_000 {
+            match p.push(c) {
+                Ok(()) => return,
+                Err(back) => c = back,
+            }
+            if self.thread.as_ref().is_none_or(JoinHandle::is_finished) {
+                return;
+            }
+            thread::sleep(Duration::from_millis(1));
+        }
+    }
+
     /// Puts a cube of `width_m` between the fingers (`None`: removes it).
     pub fn set_cube_width_m(&self, width_m: Option<f32>) {
-        self.shared.model_now().0.set_cube_width_m(width_m);
+        self.control(Control::CubeWidth(width_m));
     }
 
     /// From now on `contact` decides what lies between the fingers at every close.
     pub fn set_contact(&self, contact: std::sync::Arc<dyn super::contact::FingerContact>) {
-        self.shared.model_now().0.set_contact(contact);
+        self.control(Control::Contact(contact));
     }
 
-    /// The gap between the fingers now, metres.
+    /// The gap between the fingers as the serving thread last published it
+    /// (at most one read timeout, 5 ms, old), metres.
     pub fn opening_m(&self) -> f32 {
-        self.shared.model_now().0.opening_m()
+        f32::from_bits(self.shared.opening_m.load(Ordering::Acquire))
     }
 
-    /// The grip state now.
+    /// The grip state as the serving thread last published it.
     pub fn state(&self) -> GripState {
-        self.shared.model_now().0.state()
+        GripState::from_register(u16::from(self.shared.state.load(Ordering::Acquire))).unwrap_or(GripState::Moving)
     }
 
     /// Fault injection: the next `n` requests get no reply.
     pub fn silence_next_replies(&self, n: u32) {
-        lock(&self.shared.faults).silent_replies = n;
+        self.shared.silent_replies.store(n, Ordering::Release);
     }
 
     /// Fault injection: the next `n` replies go out with a wrong CRC.
     pub fn corrupt_next_replies(&self, n: u32) {
-        lock(&self.shared.faults).corrupt_replies = n;
+        self.shared.corrupt_replies.store(n, Ordering::Release);
     }
 }
 
@@ -133,7 +205,7 @@ impl Drop for SimGripper {
     }
 }
 
-fn serve(port: &mut TTYPort, shared: &Shared) {
+fn serve(port: &mut TTYPort, shared: &Shared, mut server: Server) {
     let mut requests = RequestBuffer::default();
     let mut incoming = Vec::new();
     let mut chunk = [0u8; 256];
@@ -152,9 +224,10 @@ fn serve(port: &mut TTYPort, shared: &Shared) {
         if !requests.is_idle() && last_byte.elapsed() >= SILENCE {
             requests.silence(&mut incoming);
         }
+        server.take_controls();
         for item in incoming.drain(..) {
             match item {
-                Incoming::Request(f) => respond(port, shared, &f),
+                Incoming::Request(f) => respond(port, shared, &mut server, &f),
                 Incoming::Unsupported { slave, function } if slave == shared.slave => send(
                     port,
                     shared,
@@ -163,10 +236,11 @@ fn serve(port: &mut TTYPort, shared: &Shared) {
                 Incoming::Unsupported { .. } => {}
             }
         }
+        shared.publish(server.now());
     }
 }
 
-fn respond(port: &mut TTYPort, shared: &Shared, f: &[u8]) {
+fn respond(port: &mut TTYPort, shared: &Shared, server: &mut Server, f: &[u8]) {
     let Ok((slave, request)) = frame::decode_request(f) else {
         // bad CRC or malformed: a slave stays silent
         return;
@@ -175,8 +249,7 @@ fn respond(port: &mut TTYPort, shared: &Shared, f: &[u8]) {
         return;
     }
     let result = {
-        let mut g = shared.model_now();
-        let model = &mut g.0;
+        let model = server.now();
         match &request {
             Request::ReadHolding { address, count } => model
                 .read(*address, *count)
@@ -205,18 +278,13 @@ fn respond(port: &mut TTYPort, shared: &Shared, f: &[u8]) {
 }
 
 fn send(port: &mut TTYPort, shared: &Shared, mut bytes: Vec<u8>) {
+    if Shared::take_one(&shared.silent_replies) {
+        return;
+    }
+    if Shared::take_one(&shared.corrupt_replies)
+        && let Some(last) = bytes.last_mut()
     {
-        let mut faults = lock(&shared.faults);
-        if faults.silent_replies > 0 {
-            faults.silent_replies -= 1;
-            return;
-        }
-        if faults.corrupt_replies > 0 {
-            faults.corrupt_replies -= 1;
-            if let Some(last) = bytes.last_mut() {
-                *last ^= 0xFF;
-            }
-        }
+        *last ^= 0xFF;
     }
     let _ = port.write_all(&bytes).and_then(|()| port.flush());
 }

@@ -22,7 +22,7 @@ use serde_json::{Map, Value};
 
 use super::joints_tap::JointsTap;
 use super::protocol::{Command, ErrorKind, Refusal, SERVO_TICK_S};
-use super::servo_cycle::{CycleOutcome, ServoCycle, ServoTarget};
+use super::servo_cycle::{ServoCycle, ServoTarget};
 use super::sim_robot::{STREAM_FAULT_ERRCODE, SimRobot};
 use super::spsc::{self, Consumer, Producer};
 use super::status::RobotStatus;
@@ -86,6 +86,9 @@ impl Deadlines {
 pub struct CycledRobot {
     slot: Arc<StatusSlot>,
     port: Mutex<Port>,
+    /// The stream fault in the status was said on stderr (by a reader of
+    /// the status, not the cycle thread, which writes nothing).
+    fault_said: AtomicBool,
     stop: Arc<AtomicBool>,
     thread: Option<JoinHandle<()>>,
 }
@@ -148,6 +151,7 @@ impl CycledRobot {
         Ok(Self {
             slot,
             port: Mutex::new(Port { requests, replies }),
+            fault_said: AtomicBool::new(false),
             stop,
             thread: Some(thread),
         })
@@ -158,9 +162,18 @@ impl CycledRobot {
         self.slot.read()
     }
 
-    /// The status of the last cycle.
+    /// The status of the last cycle. A stream fault the cycle latched is
+    /// said once on stderr here, on the reader's thread.
     pub fn status(&self) -> RobotStatus {
-        self.slot.read().status()
+        let s = self.slot.read().status();
+        if s.errcode == STREAM_FAULT_ERRCODE {
+            if !self.fault_said.swap(true, Ordering::Relaxed) {
+                eprintln!("sim-controller: {}", s.errmsg);
+            }
+        } else {
+            self.fault_said.store(false, Ordering::Relaxed);
+        }
+        s
     }
 
     /// Carries out `cmd` on the cycle thread and gives its reply.
@@ -231,12 +244,9 @@ impl Cycler {
                 self.overruns += u64::from(due - 1);
             }
             for _ in 0..due {
-                if let CycleOutcome::StreamFault { late_cycles } = self.cycle.run(&mut self.robot) {
-                    eprintln!(
-                        "sim-controller: servo stream fault: {late_cycles} consecutive late cycles (bound {}): robot holds",
-                        self.cycle.late_limit()
-                    );
-                }
+                // a stream fault is latched in the robot's status (its errmsg
+                // names the late cycles); the status's readers say it
+                let _ = self.cycle.run(&mut self.robot);
             }
             if due > 0 {
                 self.publish();
