@@ -1,6 +1,9 @@
 //! Letting a cube go: it drops straight down, upright, at the yaw it was
 //! held with, onto the highest of the table, the obstacles' tops and the
 //! other cubes' tops whose footprint its own overlaps and that lie below it.
+//! A cube lowered into another that stands where it is placed (the
+//! planner's scene does not hold it: the page keeps its placed cubes) was
+//! stopped by its top: it comes to rest on it.
 
 use nalgebra::Vector2;
 use twinarm_rt_core::Iso;
@@ -11,6 +14,10 @@ use super::body::CubeBody;
 /// A support's top is below the falling cube's bottom when it is no more
 /// than this above it, metres (a cube released resting on another).
 const BELOW_TOLERANCE_M: f32 = 0.002;
+
+/// A cube lowered into another overlaps its footprint by more than this
+/// on every side to press on its top, metres (less: it touches its edge).
+const PRESS_MARGIN_M: f32 = 0.002;
 
 /// A footprint: centre, yaw and half sizes, metres.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -57,9 +64,17 @@ pub fn drop_vertically(id: u8, held: &Iso, cell: &CellSpec, others: &[CubeBody],
         yaw_rad,
         half: Vector2::new(size[0], size[1]) / 2.0,
     };
+    // the footprint that presses on another cube's top (not a touch at its edge)
+    let pressing = Footprint {
+        half: me.half - Vector2::repeat(PRESS_MARGIN_M),
+        ..me
+    };
     let mut rest_z = 0.0_f32;
-    let mut support = |fp: Footprint, top_z: f32| {
-        if top_z <= bottom_z + BELOW_TOLERANCE_M && overlap(&me, &fp) {
+    // `cube`: a cube's top, which stops a cube lowered into it
+    let mut support = |fp: Footprint, top_z: f32, cube: bool| {
+        let below = top_z <= bottom_z + BELOW_TOLERANCE_M && overlap(&me, &fp);
+        let pressed = cube && top_z < bottom_z + size[2] && overlap(&pressing, &fp);
+        if below || pressed {
             rest_z = rest_z.max(top_z);
         }
     };
@@ -72,17 +87,16 @@ pub fn drop_vertically(id: u8, held: &Iso, cell: &CellSpec, others: &[CubeBody],
                 half: Vector2::new(s[0], s[1]) / 2.0,
             },
             s[2],
+            false,
         );
     }
     for c in others.iter().filter(|c| c.id != id) {
-        support(
-            Footprint {
-                center: Vector2::from(c.xy_m),
-                yaw_rad: c.yaw_rad,
-                half: Vector2::new(size[0], size[1]) / 2.0,
-            },
-            c.bottom_z_m + size[2],
-        );
+        let fp = Footprint {
+            center: Vector2::from(c.xy_m),
+            yaw_rad: c.yaw_rad,
+            half: Vector2::new(size[0], size[1]) / 2.0,
+        };
+        support(fp, c.bottom_z_m + size[2], true);
     }
     CubeBody {
         id,
@@ -135,6 +149,35 @@ mod tests {
         // held lower than its top (beside it, touching): not on it
         let c = drop_vertically(2, &held([0.031, -0.5], 0.0, 0.001, 0.3), &PAPER_CELL, &[below], &[]);
         assert_eq!(c.bottom_z_m, 0.0);
+    }
+
+    #[test]
+    fn a_cube_lowered_into_another_rests_on_its_top() {
+        let below = CubeBody {
+            id: 1,
+            xy_m: [0.0, -0.5],
+            bottom_z_m: 0.0,
+            yaw_rad: 0.0,
+        };
+        let top = PAPER_CELL.cube_size_m[2];
+        // let go at table height where the other stands (the planner did not know of it)
+        let c = drop_vertically(2, &held([0.004, -0.5], 0.0, 0.001, 0.1), &PAPER_CELL, &[below], &[]);
+        assert!((c.bottom_z_m - top).abs() < 1e-6, "{c:?}");
+        assert_eq!(c.xy_m, [0.004, -0.5]);
+        // on a stack of two: on the upper one
+        let upper = CubeBody {
+            id: 3,
+            bottom_z_m: top,
+            ..below
+        };
+        let c = drop_vertically(
+            2,
+            &held([0.0, -0.5], top, 0.001, 0.0),
+            &PAPER_CELL,
+            &[below, upper],
+            &[],
+        );
+        assert!((c.bottom_z_m - 2.0 * top).abs() < 1e-6, "{c:?}");
     }
 
     #[test]

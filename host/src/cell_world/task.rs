@@ -41,6 +41,17 @@ impl CellWorld {
     /// The task of cube `id` is done: what its events say, the placement
     /// measured by `camera` (rendered with `seed`); then the cube is cleared.
     pub fn finish_task(&self, id: u8, camera: &PlaceCamera, seed: u64) -> TaskWorld {
+        let seen = self.observe_task(id, camera, seed, &[]);
+        self.remove(id);
+        seen
+    }
+
+    /// What the events since the last call say of the task of cube `id`,
+    /// and its placement measured by `camera` (rendered with `seed`) in an
+    /// image of the world without the cubes `hidden` (cleared from the
+    /// camera's view, as the protocol clears every placed cube before the
+    /// next); the cube stays where it came to rest.
+    pub fn observe_task(&self, id: u8, camera: &PlaceCamera, seed: u64, hidden: &[u8]) -> TaskWorld {
         let events = self.take_events();
         let gripped = events
             .iter()
@@ -55,7 +66,11 @@ impl CellWorld {
         });
         let [tx, ty] = self.cell().place_xy_m;
         let error_mm = |xy: [f32; 2]| ((xy[0] - tx).powi(2) + (xy[1] - ty).powi(2)).sqrt() * 1e3;
-        let camera_xy_m = released.and_then(|_| camera.measure(&self.scene(), id, seed));
+        let camera_xy_m = released.and_then(|_| {
+            let mut view = self.scene();
+            view.cubes.retain(|c| c.id == id || !hidden.contains(&c.id));
+            camera.measure(&view, id, seed)
+        });
         let failure = if !gripped {
             Some(match contact {
                 Some((c, kind)) => format!("the grasp closed on nothing (cube {c}: {})", kind.describe()),
@@ -68,7 +83,6 @@ impl CellWorld {
         } else {
             None
         };
-        self.remove(id);
         TaskWorld {
             gripped,
             contact,
@@ -78,6 +92,17 @@ impl CellWorld {
             camera_xy_m,
             placing_error_camera_mm: camera_xy_m.map(error_mm),
             failure,
+        }
+    }
+}
+
+impl TaskWorld {
+    /// What the task came to, in a sentence for the operator.
+    pub fn describe(&self) -> String {
+        match (&self.failure, self.placing_error_camera_mm) {
+            (Some(f), _) => f.clone(),
+            (None, Some(e)) => format!("placed: the rear camera measures it {e:.1} mm from the target"),
+            (None, None) => "placed".to_string(),
         }
     }
 }

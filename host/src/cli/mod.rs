@@ -30,6 +30,7 @@ mod scene;
 mod sim;
 mod train;
 mod ui;
+mod world_arg;
 
 use crate::robot_file::{self, RobotFileError};
 use bench::collision::BenchCollisionArgs;

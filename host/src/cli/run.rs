@@ -25,7 +25,7 @@ use crate::record::{ExecutedSample, GripperEvent, RecordedFault, Recorder};
 use crate::run::bounds::{FollowingErrorBound, tracking_bound_rad};
 use crate::run::return_move::return_move;
 use crate::run::{
-    ArmLink, EmulatedArm, Executor, ExecutorConfig, MissedGrip, RobotAddrs, RunError, RunStats, SimCell, TaskExecution,
+    ArmLink, EmulatedArm, Executor, ExecutorConfig, MissedGrip, RobotAddrs, RunError, RunStats, TaskExecution,
     TaskInput, WorldTasks, locate,
 };
 use crate::scene_gen::SceneMode;
@@ -65,15 +65,11 @@ pub(crate) struct RunArgs {
     /// Most repair rollouts per task (adaptive)
     #[arg(long, value_name = "N", default_value_t = 16, value_parser = clap::value_parser!(u32).range(1..=1000))]
     tries: u32,
-    /// In the emulated cell's world, cube ID stands DX_M, DY_M (and DYAW_DEG) off the planner's scene, in every group (repeatable; needs --robot sim and --gripper sim or emulated)
-    #[arg(long, value_name = "ID:DX_M,DY_M[,DYAW_DEG]")]
-    displace_cube: Vec<String>,
     /// The emulated cell's world served by `twinarm sim-cell` (its world_addr), for a --robot tcp:// run on it
     #[arg(long, value_name = "tcp://HOST:PORT")]
     world: Option<String>,
-    /// Errors: realistic gives the planner the perceived scene and the world its grasp slip and release error (host/src/experiment/noise.rs)
-    #[arg(long, value_enum, default_value_t = super::experiment::NoiseChoice::None)]
-    noise: super::experiment::NoiseChoice,
+    #[command(flatten)]
+    world_args: super::world_arg::WorldArgs,
 }
 
 /// The robot to run on, from `--robot`.
@@ -108,56 +104,6 @@ fn robot_target(value: Option<&std::path::Path>) -> Result<RobotTarget, InputErr
             format!("{text:?}: `twinarm run` takes sim, emulated or tcp://HOST:PORT (the controller to run on)"),
         ))
     }
-}
-
-/// The emulated cell for `--robot sim`, and whether its world is used (its
-/// gripper `sim` or `emulated`, not a serial device).
-fn sim_cell(
-    args: &RunArgs,
-    target: &RobotTarget,
-    model: &RobotModel,
-    cell: &CellSpec,
-    config: &ExperimentConfig,
-) -> Result<Option<(SimCell, bool)>, CmdError> {
-    let displacements = args
-        .displace_cube
-        .iter()
-        .map(|d| crate::cell_world::Displacement::parse(d).map_err(|e| InputError::new("--displace-cube", e)))
-        .collect::<Result<Vec<_>, _>>()?;
-    let gripper = match args.gripper.as_str() {
-        "sim" => Some(crate::run::CellGripper::Pty),
-        "emulated" => Some(crate::run::CellGripper::InProcess),
-        _ => None,
-    };
-    if !matches!(target, RobotTarget::Sim) || (gripper.is_none() && !displacements.is_empty()) {
-        if displacements.is_empty() {
-            return Ok(None);
-        }
-        return Err(InputError::new(
-            "--displace-cube",
-            "the emulated cell's world needs --robot sim with --gripper sim or emulated",
-        )
-        .into());
-    }
-    let c = crate::run::SimCellConfig {
-        model: *model,
-        cell: *cell,
-        start: HOME,
-        ports: [0, 0],
-        // another gripper than the emulated cell's: the world is not used
-        gripper: gripper.unwrap_or(crate::run::CellGripper::InProcess),
-        displacements,
-        noise: config.noise.map(|n| crate::cell_world::WorldNoise {
-            grasp_slip_sigma_m: n.grasp_offset_sigma_m,
-            release_sigma_m: n.repeatability_sigma_m,
-            seed: config.seed,
-        }),
-    };
-    let sim = SimCell::spawn(&c).map_err(CmdError::Link)?;
-    for note in sim.notes() {
-        eprintln!("twinarm: {note}");
-    }
-    Ok(Some((sim, gripper.is_some())))
 }
 
 /// The world a `twinarm sim-cell` serves at `tcp://HOST:PORT`.
@@ -293,10 +239,17 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
         groups: args.groups,
         seed: 1,
         scenes: SceneMode::Paper,
-        noise: args.noise.model(),
+        noise: args.world_args.noise.model(),
     };
     // the emulated cell (one world for both emulators) lives as long as the run
-    let sim_cell = sim_cell(args, &target, model, &cell, &config)?;
+    let sim_cell = super::world_arg::sim_cell(
+        &args.world_args,
+        target == RobotTarget::Sim,
+        &args.gripper,
+        model,
+        &cell,
+        config.seed,
+    )?;
     let arm = match (&target, &sim_cell) {
         (_, Some((c, _))) => ArmLink::Jaka(c.robot_addrs()),
         (RobotTarget::Emulated, None) => ArmLink::Emulated(EmulatedArm::new(*model, HOME)),

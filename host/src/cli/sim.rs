@@ -78,12 +78,8 @@ pub(crate) struct SimCellArgs {
     /// The world's port on 127.0.0.1 for `twinarm run --world` (0: any free port, printed)
     #[arg(long, default_value_t = 0)]
     world_port: u16,
-    /// Cube ID of every standard group stands DX_M, DY_M (and DYAW_DEG) off the planner's scene (repeatable)
-    #[arg(long, value_name = "ID:DX_M,DY_M[,DYAW_DEG]")]
-    displace_cube: Vec<String>,
-    /// The world's grasp slip and release error: none or realistic (host/src/experiment/noise.rs)
-    #[arg(long, value_enum, default_value_t = super::experiment::NoiseChoice::None)]
-    noise: super::experiment::NoiseChoice,
+    #[command(flatten)]
+    world: super::world_arg::WorldArgs,
 }
 
 #[derive(Debug, Serialize)]
@@ -195,11 +191,7 @@ pub(crate) fn gripper(args: &SimGripperArgs) -> Result<Output, CmdError> {
 
 /// Runs `twinarm sim-cell`: returns only on error.
 pub(crate) fn cell(args: &SimCellArgs, model: &RobotModel) -> Result<Output, CmdError> {
-    let displacements = args
-        .displace_cube
-        .iter()
-        .map(|d| crate::cell_world::Displacement::parse(d).map_err(|e| InputError::new("--displace-cube", e)))
-        .collect::<Result<Vec<_>, _>>()?;
+    let displacements = args.world.displacements()?;
     let cell = PAPER_CELL;
     // the standard groups, as `twinarm run` plans them
     let experiment = crate::experiment::ExperimentConfig {
@@ -207,7 +199,7 @@ pub(crate) fn cell(args: &SimCellArgs, model: &RobotModel) -> Result<Output, Cmd
         groups: 1,
         seed: 1,
         scenes: crate::scene_gen::SceneMode::Paper,
-        noise: args.noise.model(),
+        noise: args.world.noise.model(),
     };
     let config = crate::run::SimCellConfig {
         model: *model,
@@ -216,11 +208,7 @@ pub(crate) fn cell(args: &SimCellArgs, model: &RobotModel) -> Result<Output, Cmd
         ports: [args.port, args.status_port],
         gripper: crate::run::CellGripper::Pty,
         displacements,
-        noise: experiment.noise.map(|n| crate::cell_world::WorldNoise {
-            grasp_slip_sigma_m: n.grasp_offset_sigma_m,
-            release_sigma_m: n.repeatability_sigma_m,
-            seed: experiment.seed,
-        }),
+        noise: args.world.world_noise(experiment.seed),
     };
     let sim = crate::run::SimCell::spawn(&config).map_err(|e| InputError::new("--port", e))?;
     let tasks = crate::run::WorldTasks::new(std::sync::Arc::clone(sim.world()), &experiment).map_err(CmdError::Link)?;

@@ -1,5 +1,7 @@
 //! `twinarm ui`: checks the arguments, loads the cell, the first scene and
-//! the methods, connects the arm and serves the page ([`crate::ui`]).
+//! the methods, connects the arm (for `sim`: the emulated cell, its
+//! controller and gripper emulators sharing one world, as `twinarm run`
+//! starts it) and serves the page ([`crate::ui`]).
 
 use core::net::SocketAddr;
 use std::io::Write;
@@ -13,7 +15,7 @@ use crate::cli::{CmdError, Output};
 use crate::input::InputError;
 use crate::run::arm::{Arm, JAKA_STATUS_PORT, RobotArg};
 use crate::scene_gen::{self, SceneMode};
-use crate::ui::session::{App, ExecSettings, SessionConfig};
+use crate::ui::session::{App, ExecSettings, PageCell, SessionConfig};
 use crate::ui::{STACK_BYTES, access, camera_cones, load_adaptive, load_rl, page, server};
 
 /// Arguments of `twinarm ui`.
@@ -28,7 +30,7 @@ pub(crate) struct UiArgs {
     /// The only directory scene and recording files are read from (and experiment recordings written to)
     #[arg(long, value_name = "DIR", default_value = ".")]
     data_dir: PathBuf,
-    /// The arm when `--robot` names a model file: `sim` (the JAKA emulator, started in this process) or
+    /// The arm when `--robot` names a model file: `sim` (the emulated cell, started in this process) or
     /// `tcp://HOST:PORT` (`--robot sim|tcp://HOST:PORT` says the same with the built-in model)
     #[arg(long, value_name = "sim|tcp://HOST:PORT")]
     link: Option<String>,
@@ -56,6 +58,8 @@ pub(crate) struct UiArgs {
     /// The controller's status port, for `tcp://` (the JAKA status stream)
     #[arg(long, value_name = "PORT", default_value_t = JAKA_STATUS_PORT)]
     status_port: u16,
+    #[command(flatten)]
+    world: super::world_arg::WorldArgs,
     #[command(flatten)]
     cell: CellArg,
 }
@@ -138,10 +142,26 @@ pub(crate) fn run(args: &UiArgs, robot_link: Option<&str>, model: &RobotModel) -
         (Err(e), None) => eprintln!("ui: executions are not available: {e}"),
         _ => {}
     }
-    let link =
-        Arm::connect(&arm, model, args.status_port).map_err(|e| CmdError::Link(format!("{flag} {text}: {e}")))?;
-    // the gripper emulator (for `sim`) lives as long as the command
-    let (gripper, _sim_gripper) = super::gripper_arg::gripper_link(&args.gripper, &cell)?;
+    // `sim`: the emulated cell, as `twinarm run --robot sim` starts it (one
+    // world for the controller and the gripper emulators), as long as the command
+    let sim_cell = super::world_arg::sim_cell(&args.world, arm == RobotArg::Sim, &args.gripper, model, &cell, 1)?;
+    let link = match &sim_cell {
+        Some((c, _)) => {
+            let addrs = c.robot_addrs();
+            Arm::connect(&RobotArg::Tcp(addrs.command), model, addrs.status.port())
+        }
+        None => Arm::connect(&arm, model, args.status_port),
+    }
+    .map_err(|e| CmdError::Link(format!("{flag} {text}: {e}")))?;
+    // the gripper emulator (for `sim` without the cell) lives as long as the command
+    let (gripper, _sim_gripper) = match &sim_cell {
+        Some((c, true)) => (c.gripper_link(), None),
+        _ => super::gripper_arg::gripper_link(&args.gripper, &cell)?,
+    };
+    let sim_cell = match sim_cell {
+        Some((c, world_used)) => Some(PageCell::new(c, world_used).map_err(CmdError::Link)?),
+        None => None,
+    };
     let exec = ExecSettings {
         core_bin,
         gripper,
@@ -160,6 +180,7 @@ pub(crate) fn run(args: &UiArgs, robot_link: Option<&str>, model: &RobotModel) -
             exec,
             cameras: camera_cones(),
             data_dir,
+            sim_cell,
         },
         link,
     )

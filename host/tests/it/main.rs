@@ -42,3 +42,4 @@ mod twin_proptest;
 mod twin_self_collision;
 mod ui_api;
 mod ui_cli;
+mod ui_world;

@@ -57,6 +57,7 @@ fn recording_app(record_path: Option<std::path::PathBuf>) -> Arc<App> {
             exec: exec(0.5),
             cameras: json!([]),
             data_dir: twinarm_host::ui::access::DataDir::new(std::path::Path::new("/")).unwrap(),
+            sim_cell: None,
         },
         link,
     )
@@ -269,6 +270,7 @@ fn a_controller_at_a_tcp_address_is_driven_the_same_way() {
             exec: exec(0.5),
             cameras: json!([]),
             data_dir: twinarm_host::ui::access::DataDir::new(std::path::Path::new("/")).unwrap(),
+            sim_cell: None,
         },
         link,
     )
@@ -314,6 +316,7 @@ fn rl_plan_case() {
             exec: exec(0.3),
             cameras: json!([]),
             data_dir: twinarm_host::ui::access::DataDir::new(std::path::Path::new("/")).unwrap(),
+            sim_cell: None,
         },
         link,
     )
