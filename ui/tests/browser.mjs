@@ -10,7 +10,11 @@
 // experiment is answered at once and stops the arm within the stop bound
 // (and the stop latency's p50 / p99 over repeated stops is printed);
 // replay-then-plan acts on the live scene; a dropped emulator connection is
-// shown with its time and recovered by reconnect; the ghost preview, cube
+// shown with its time and recovered by reconnect; an execution in the
+// emulated cell's world shows the rear camera's placing error (status line,
+// results panel) and draws the cube where the world has it, and on a second
+// server whose world displaces the cubes 2 cm the missed grasp is shown
+// ("gripped: no") and the cube stays on the table; the ghost preview, cube
 // labels, camera presets, plots, the placed cube, dashed IK path, grey old
 // errors, "done" progress and no idle redraws. The robot is drawn from the
 // convex hulls of its links (/api/robot/hulls: the shipped file's points;
@@ -93,10 +97,11 @@ async function until(page, what, f, arg, limitMs = 90000) {
   }
 }
 
-function startServer() {
+// `twinarm ui` on the scene file, with `extra` arguments (default: this session's recording)
+function startServer(extra = ['--record', recordPath]) {
   return new Promise((resolveStart, reject) => {
     if (!existsSync(bin)) reject(new Error(`${bin} is missing: build it first (cargo build -p twinarm-host)`));
-    const child = spawn(bin, ['ui', '--addr', '127.0.0.1:0', '--scene', sceneFile, '--record', recordPath], {
+    const child = spawn(bin, ['ui', '--addr', '127.0.0.1:0', '--scene', sceneFile, ...extra], {
       cwd: root,
       stdio: ['ignore', 'pipe', 'inherit'],
     });
@@ -149,6 +154,7 @@ const pct = (xs, p) => { const v = xs.slice().sort((a, b) => a - b); return v[Ma
 const maxAbs = (a, b) => Math.max(...a.map((x, i) => Math.abs(x - b[i])));
 
 let server;
+let displaced; // the second server, its world's cubes displaced
 let context;
 const profile = mkdtempSync(join(tmpdir(), 'twinarm-chromium-'));
 try {
@@ -436,6 +442,27 @@ try {
     console.log(`     executed by twinarm-rt: digest ${done.digest} = certified; gripper link ${done.gripper_link}: close held the cube at ${(closes[0].opening_m * 1e3).toFixed(1)} mm after ${(closes[0].done_t_s - closes[0].t_s).toFixed(2)} s`);
   });
 
+  await check("the execution's placement as the emulated cell's world measured it: the status line, the results panel and the cube drawn where it rests", async () => {
+    const done = await page.evaluate(() => window.twinarm.lastDone());
+    const w = done.world;
+    assert(w && w.gripped === true && typeof w.placing_error_camera_mm === 'number', `the execution's world: ${JSON.stringify(w)}`);
+    const shown = await page.evaluate(() => ({ ...document.getElementById('exec-result').dataset, text: document.getElementById('exec-result').textContent }));
+    const figure = `${w.placing_error_camera_mm.toFixed(1)} mm`;
+    assert(shown.gripped === 'yes' && Number(shown.placingMm) === w.placing_error_camera_mm && shown.text.includes(`placing error (rear camera) ${figure}`),
+      `the status line: ${JSON.stringify(shown)}`);
+    await page.click('#results-show');
+    const row = await page.$$eval('#results-executions tr', (rs) => rs.slice(1).map((r) => [...r.cells].map((c) => c.textContent)));
+    assert(row.length === 1 && row[0][0] === String(done.cube) && row[0][1] === 'yes' && row[0][3] === figure, `the results' executions: ${JSON.stringify(row)}`);
+    await page.click('#results-hide');
+    // drawn where the world has it, not on the ring's centre
+    const at = await page.evaluate((id) => ({ at: window.twinarm.cubeAt(id), world: window.twinarm.world(), cell: window.twinarm.cell() }), done.cube);
+    const sz = at.cell.cube_size_m[2];
+    const rests = at.world.find((c) => c.id === done.cube);
+    assert(rests && at.at && Math.hypot(at.at[0] - w.placed_xy_m[0], at.at[1] - w.placed_xy_m[1]) < 1e-6 && Math.abs(at.at[2] - (rests.bottom_z_m + sz / 2)) < 1e-6,
+      `cube ${done.cube} drawn at ${at.at}, the world has it at ${JSON.stringify(rests)}`);
+    console.log(`     in the world: gripped, rests at (${w.placed_xy_m.map((v) => v.toFixed(4)).join(', ')}) m; placing error: rear camera ${w.placing_error_camera_mm.toFixed(3)} mm, truth ${w.placing_error_true_mm.toFixed(3)} mm`);
+  });
+
   // a certified plan of the live cell (ik, the first cube that certifies from where the arm stands)
   async function certifiedPlan() {
     await page.selectOption('#method', 'ik');
@@ -643,6 +670,41 @@ try {
     }
   });
 
+  await check('in a world whose cubes stand 2 cm off the scene the grasp closes on nothing: "gripped: no" in the status line and the results, the cube left on the table', async () => {
+    const shifted = ['0', '1', '2', '6'].flatMap((id) => ['--displace-cube', `${id}:0.02,0`]);
+    displaced = await startServer(shifted);
+    const p2 = await context.newPage();
+    p2.on('pageerror', (e) => console.log(`page error (displaced world): ${e}`));
+    await p2.goto(displaced.ready.url);
+    await until(p2, 'the scene', () => document.getElementById('scene-label').dataset.cubes === '4');
+    const drawn = await p2.evaluate(() => window.twinarm.counts());
+    assert(drawn.offPlan === 4, `the planner's cubes outlined where it has them: ${JSON.stringify(drawn)}`);
+    await p2.selectOption('#method', 'ik');
+    let cube = null;
+    for (const id of ['0', '1', '2', '6']) {
+      await p2.selectOption('#cube', id);
+      await p2.evaluate(() => { delete document.getElementById('plan-info').dataset.certified; });
+      await p2.click('#plan');
+      if ((await until(p2, 'the plan', () => document.getElementById('plan-info').dataset.certified)) === 'yes') { cube = Number(id); break; }
+    }
+    assert(cube !== null, 'no cube of the scene certifies with ik');
+    await until(p2, 'execute enabled', () => !document.getElementById('execute').disabled);
+    await p2.click('#execute');
+    const done = await until(p2, 'the end of the motion', () => window.twinarm.lastDone(), null, 180000);
+    assert(done.completed && done.world && done.world.gripped === false && done.placed === false, `the execution: ${JSON.stringify(done).slice(0, 600)}`);
+    const shown = await p2.evaluate(() => ({ ...document.getElementById('exec-result').dataset, text: document.getElementById('exec-result').textContent }));
+    assert(shown.gripped === 'no' && /gripped: no; not placed: the grasp closed on nothing/.test(shown.text), `the status line: ${JSON.stringify(shown)}`);
+    await p2.click('#results-show');
+    const row = await p2.$$eval('#results-executions tr', (rs) => rs.slice(1).map((r) => [...r.cells].map((c) => c.textContent)));
+    assert(row.length === 1 && row[0][1] === 'no' && row[0][3] === '-' && /closed on nothing/.test(row[0][4]), `the results' executions: ${JSON.stringify(row)}`);
+    await p2.screenshot({ path: join(out, 'ui-missed.png') });
+    // not placed: still on the table, to pick again
+    const left = await p2.evaluate(() => ({ cubes: document.getElementById('scene-label').dataset.cubes, placed: window.twinarm.counts().placed }));
+    assert(left.cubes === '4' && left.placed === 0, `after the missed grasp: ${JSON.stringify(left)}`);
+    console.log(`     missed grasp of cube ${cube}: "${shown.text}"`);
+    await p2.close();
+  });
+
   await page.screenshot({ path: join(out, 'ui.png') });
   console.log(`screenshot: ${join(out, 'ui.png')}`);
   if (stopLatencies.length) {
@@ -654,6 +716,7 @@ try {
 } finally {
   if (context) await context.close().catch(() => {});
   if (server) server.child.kill('SIGTERM');
+  if (displaced) displaced.child.kill('SIGTERM');
   rmSync(profile, { recursive: true, force: true });
 }
 const passed = results.filter((r) => r[1]).length;

@@ -176,14 +176,6 @@ impl CellWorld {
         self.lock().cubes.clone()
     }
 
-    /// Puts `body` in the cell, standing where it says (a cube of that id
-    /// already there is taken away first).
-    pub fn put(&self, body: CubeBody) {
-        let mut s = self.lock();
-        s.cubes.retain(|c| c.id != body.id);
-        s.cubes.push(body);
-    }
-
     /// The TCP now (forward kinematics of the measured joints).
     pub fn tcp(&self) -> Iso {
         self.chain.tcp(&self.joints.read())

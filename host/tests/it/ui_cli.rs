@@ -12,6 +12,10 @@ fn bad_ui_arguments_exit_2_naming_the_argument() {
     twinarm(&["ui", "--scene", "/no/such/scene.json"]).assert_bad_input(&["/no/such/scene.json"]);
     // not `sim` or `tcp://...`: a robot model file, which is not there
     twinarm(&["ui", "--robot", "/no/such/robot.toml"]).assert_bad_input(&["/no/such/robot.toml"]);
+    // the emulated cell's world options, parsed as `twinarm run` parses them
+    twinarm(&["ui", "--displace-cube", "0:0.02"]).assert_bad_input(&["--displace-cube", "ID:DX_M,DY_M"]);
+    twinarm(&["ui", "--gripper", "/dev/null", "--displace-cube", "0:0.02,0"])
+        .assert_bad_input(&["--displace-cube", "needs --robot sim with --gripper sim or emulated"]);
 }
 
 #[test]

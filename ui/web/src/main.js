@@ -2,7 +2,7 @@
 import { CellView } from './scene3d.js';
 import { forward, tcpPosition } from './kinematics.js';
 import { ExecutionPlots } from './plots.js';
-import { drawFig9, tableHtml } from './results.js';
+import { drawFig9, executionOutcome, executionsHtml, tableHtml } from './results.js';
 
 const $ = (id) => document.getElementById(id);
 const view = new CellView($('view'));
@@ -17,6 +17,8 @@ const state = {
   executing: false,
   live: null,
   mode: 'live', // or 'replay'
+  world: null, // the emulated cell's standing cubes (null: no world)
+  executions: [], // this page's execution_done messages
   replay: null, // { recording, task, frames, index, playing, ended }
   errors: [],
   nextId: 1,
@@ -178,7 +180,7 @@ function onPush(m) {
       break;
     case 'scene':
       state.liveScene = m;
-      if (state.mode === 'live') setScene(m.scene, m.label, m.placed);
+      if (state.mode === 'live') setScene(m.scene, m.label, m.placed, m.world_cubes);
       break;
     case 'state':
       onState(m);
@@ -198,6 +200,7 @@ function onPush(m) {
       if (m.stop_latency_us != null) $('plan-info').textContent += `; stopped ${(m.stop_latency_us / 1e3).toFixed(2)} ms after the stop arrived`;
       if (m.completed) markErrorsOld();
       for (const f of m.faults) showError(`execution: ${f}`);
+      showExecution(m);
       break;
     case 'fault':
       showError(m.fault);
@@ -210,8 +213,11 @@ function onPush(m) {
   }
 }
 
-function setScene(scene, label, placed = []) {
+// the scene of the planner, the cubes this session placed and (in the
+// emulated cell) the world's standing cubes, which are what is drawn
+function setScene(scene, label, placed = [], world = null) {
   state.scene = scene;
+  state.world = world || null;
   $('scene-label').textContent = `${label}: ${scene.cubes.length} cubes, ${scene.obstacles.length} obstacles`;
   $('scene-label').dataset.cubes = scene.cubes.length;
   $('scene-label').dataset.obstacles = scene.obstacles.length;
@@ -226,7 +232,7 @@ function setScene(scene, label, placed = []) {
   }
   if (scene.cubes.some((c) => c.id === keep)) sel.value = keep;
   state.selectedCube = scene.cubes.length ? Number(sel.value) : null;
-  view.setScene(scene, state.selectedCube, placed || []);
+  view.setScene(scene, state.selectedCube, placed || [], state.world);
   state.placed = placed || [];
 }
 
@@ -248,7 +254,7 @@ function backToLive() {
   state.mode = 'live';
   $('mode-banner').hidden = true;
   $('mode-banner').dataset.mode = 'live';
-  if (state.liveScene) setScene(state.liveScene.scene, state.liveScene.label, state.liveScene.placed);
+  if (state.liveScene) setScene(state.liveScene.scene, state.liveScene.label, state.liveScene.placed, state.liveScene.world_cubes);
   if (state.live && state.live.joints) { view.joints = null; view.pose(state.live.joints); }
   view.drawTask(state.task);
   $('execute').disabled = !state.executable || state.executing;
@@ -296,7 +302,10 @@ function onState(m) {
     if (m.opening_m != null) view.setOpening(m.opening_m);
     if (m.executing && m.gripper && state.task) {
       if (!state.tracker || state.tracker.id !== state.task.cube) state.tracker = new CubeTracker(state.task.cube);
-      const cm = state.tracker.step(m.joints, m.gripper === 'close');
+      // held once the fingers stopped on it (a close on nothing shuts them)
+      const cubeM = state.info ? state.info.cell.cube_size_m[0] : 0;
+      const held = m.gripper === 'close' && (m.opening_m == null || m.opening_m > 0.5 * cubeM);
+      const cm = state.tracker.step(m.joints, held);
       if (cm) view.setCubeMatrix(state.task.cube, cm);
     }
   }
@@ -335,11 +344,11 @@ $('scene-load').onclick = async () => {
   const arg = $('scene-arg').value.trim();
   const f = src === 'file' ? { source: 'file', path: arg } : { source: src, group: Number(arg) };
   const r = await request('get_scene', f);
-  if (r.type === 'reply') { setScene(r.scene, r.label, []); clearPlan(); markErrorsOld(); }
+  if (r.type === 'reply') { setScene(r.scene, r.label, [], r.world_cubes); clearPlan(); markErrorsOld(); }
 };
 $('cube').onchange = () => {
   state.selectedCube = Number($('cube').value);
-  if (state.scene) view.setScene(state.scene, state.selectedCube, state.placed || []);
+  if (state.scene) view.setScene(state.scene, state.selectedCube, state.placed || [], state.mode === 'live' ? state.world : null);
 };
 
 function clearPlan() {
@@ -591,8 +600,26 @@ function showExperiment(e, open = false) {
   const methods = (state.info && state.info.fig9) || {};
   state.resultBars = all.length ? drawFig9($('results-chart'), all, methods) : 0;
   $('results-chart').hidden = !all.length;
-  $('results-show').hidden = !all.length && !e.table;
+  $('results-show').hidden = !all.length && !e.table && !state.executions.length;
   if (open) $('results').hidden = false;
+}
+
+// an execution's outcome: the status line under the plan and the session's
+// executions in the results (in the emulated cell: whether the fingers
+// gripped the cube and the rear camera's placing error)
+function showExecution(m) {
+  const o = executionOutcome(m);
+  const el = $('exec-result');
+  el.hidden = false;
+  el.textContent = `cube ${m.cube}: ${o.text}`;
+  el.dataset.gripped = o.gripped == null ? '' : (o.gripped ? 'yes' : 'no');
+  el.dataset.placingMm = o.placingMm == null ? '' : String(o.placingMm);
+  el.className = o.gripped === false ? 'error' : 'muted';
+  state.executions.push(m);
+  $('results-executions').innerHTML = executionsHtml(state.executions);
+  // no experiment's bars yet: no empty chart above the executions
+  if (!state.resultBars) $('results-chart').hidden = true;
+  $('results-show').hidden = false;
 }
 $('results-hide').onclick = () => { $('results').hidden = true; };
 $('results-show').onclick = () => { $('results').hidden = false; };
@@ -619,6 +646,9 @@ window.twinarm = {
   robotMeshes: () => view.robotMeshes(),
   hullsSource: () => state.hullsSource || null,
   resultBars: () => state.resultBars || 0,
+  cubeAt: (id) => view.cubeAt(id),
+  cell: () => (state.info ? state.info.cell : null),
+  world: () => state.world,
   webgl: view.webgl,
   sendRaw,
   request,

@@ -1,6 +1,8 @@
-// The experiment's results over the 3D view: the table at full width
+// The results over the 3D view: the experiment's table at full width
 // (8 columns do not fit the side panel) and the report's Fig. 9 bars, the
-// paper's physical cell (grey) beside twinarm on the twin (blue).
+// paper's physical cell (grey) beside twinarm on the twin (blue); and this
+// page's executions as the emulated cell's world saw them (gripped or not,
+// where the cube came to rest, the rear camera's placing error).
 
 const METRICS = [
   ['collision avoidance', '%', 'collision_avoidance_pct'],
@@ -89,4 +91,36 @@ export function drawFig9(canvas, summaries, methods) {
   g.fillStyle = '#222';
   g.fillText('twinarm on the twin', 204, H - 4);
   return bars;
+}
+
+const esc = (t) => String(t).replace(/&/g, '&amp;').replace(/</g, '&lt;');
+const mm = (v) => (v == null ? '-' : `${v.toFixed(1)} mm`);
+
+// an execution_done message's outcome: `text` for the status line,
+// `gripped` (null: no world, or not completed), `placingMm` (the rear
+// camera's placing error; null: not measured)
+export function executionOutcome(done) {
+  if (!done.completed) return { text: 'the execution ended without completing', gripped: null, placingMm: null };
+  const w = done.world;
+  if (!w) return { text: 'placed as planned (no emulated cell to measure it in)', gripped: null, placingMm: null };
+  const placingMm = w.placing_error_camera_mm;
+  if (!w.gripped) return { text: `gripped: no; not placed: ${w.failure}`, gripped: false, placingMm: null };
+  const text = placingMm == null
+    ? `gripped: yes; ${w.failure || 'not measured'}`
+    : `gripped: yes; placing error (rear camera) ${mm(placingMm)}`;
+  return { text, gripped: true, placingMm };
+}
+
+// this page's executions as a table: cube, gripped, where the cube rests,
+// the rear camera's placing error, the result
+export function executionsHtml(list) {
+  const head = ['cube', 'gripped', 'rests at (x, y, bottom) m', 'placing error (rear camera)', 'result'];
+  const rows = list.map((d) => {
+    const w = d.world;
+    const at = w && w.placed_xy_m ? `${w.placed_xy_m.map((v) => v.toFixed(3)).join(', ')}, ${w.placed_bottom_z_m.toFixed(3)}` : '-';
+    const gripped = !d.completed || !w ? '-' : (w.gripped ? 'yes' : 'no');
+    return [d.cube, gripped, at, w ? mm(w.placing_error_camera_mm) : '-', d.result || ''];
+  });
+  return '<table class="md executions"><tr>' + head.map((h) => `<th>${h}</th>`).join('') + '</tr>'
+    + rows.map((r) => `<tr>${r.map((c) => `<td>${esc(c)}</td>`).join('')}</tr>`).join('') + '</table>';
 }

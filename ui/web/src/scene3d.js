@@ -51,7 +51,7 @@ export class CellView {
     this.fingers = [];
     this.hulls = null; // the links' hull points (from /api/robot/hulls)
     this.boxesShown = false;
-    this.counts = { cubes: 0, obstacles: 0, ikSegments: 0, policySegments: 0, ikBad: 0, ikBadDashes: 0, collisions: 0, labels: 0, placed: 0 };
+    this.counts = { cubes: 0, obstacles: 0, ikSegments: 0, policySegments: 0, ikBad: 0, ikBadDashes: 0, collisions: 0, labels: 0, placed: 0, offPlan: 0 };
     this.renders = 0;
     this.ghost = null;
     window.addEventListener('resize', () => this.resize());
@@ -175,38 +175,69 @@ export class CellView {
     }
   }
 
-  // placed: ids of the cubes placed on the target (drawn stacked on it)
-  setScene(sceneData, selectedCube, placed = []) {
+  // placed: ids of the cubes this session placed; world: the emulated
+  // cell's standing cubes ({id, xy_m, bottom_z_m, yaw_rad}), drawn where the
+  // world has them (a placed cube where it came to rest, a cube on another at
+  // its height; a cube the planner's scene has elsewhere outlined there too).
+  // Without a world the placed cubes are drawn stacked on the target.
+  setScene(sceneData, selectedCube, placed = [], world = null) {
     this.dirty = true;
     this.objects.clear();
     this.cubeMeshes = new Map();
     const cell = this.cell;
     if (!cell) return;
+    const [sx, sy, sz] = cell.cube_size_m;
     this.counts.cubes = sceneData.cubes.length;
     this.counts.obstacles = sceneData.obstacles.length;
     this.counts.labels = 0;
     this.counts.placed = placed.length;
-    placed.forEach((id, k) => {
-      const [sx, sy, sz] = cell.cube_size_m;
-      const m = new THREE.Mesh(new THREE.BoxGeometry(sx, sy, sz), new THREE.MeshStandardMaterial({ color: 0x2e9e4e }));
-      m.position.set(cell.place_xy_m[0], cell.place_xy_m[1], sz / 2 + k * sz);
-      this.objects.add(m);
-      this.addLabel(`${id} placed`, m.position, sz);
-    });
-    for (const c of sceneData.cubes) {
-      const [sx, sy, sz] = cell.cube_size_m;
-      const sel = c.id === selectedCube;
-      const m = new THREE.Mesh(
-        new THREE.BoxGeometry(sx, sy, sz),
-        new THREE.MeshStandardMaterial({ color: sel ? 0xffcc00 : 0xd04040, emissive: sel ? 0x443300 : 0x000000 }),
-      );
-      m.position.set(c.xy_m[0], c.xy_m[1], sz / 2);
-      m.rotation.z = c.yaw_rad;
-      m.userData.cube = c.id;
+    this.counts.offPlan = 0;
+    const box = (color, emissive = 0x000000) => new THREE.Mesh(
+      new THREE.BoxGeometry(sx, sy, sz),
+      new THREE.MeshStandardMaterial({ color, emissive }),
+    );
+    const track = (m, id) => {
+      m.userData.cube = id;
       m.updateMatrix();
-      this.cubeMeshes.set(c.id, { mesh: m, home: m.matrix.clone() });
+      this.cubeMeshes.set(id, { mesh: m, home: m.matrix.clone() });
       this.objects.add(m);
-      this.addLabel(String(c.id), m.position, sz);
+    };
+    if (world) {
+      for (const c of world) {
+        const isPlaced = placed.includes(c.id);
+        const sel = c.id === selectedCube;
+        const m = isPlaced ? box(0x2e9e4e) : box(sel ? 0xffcc00 : 0xd04040, sel ? 0x443300 : 0x000000);
+        m.position.set(c.xy_m[0], c.xy_m[1], c.bottom_z_m + sz / 2);
+        m.rotation.z = c.yaw_rad;
+        track(m, c.id);
+        this.addLabel(isPlaced ? `${c.id} placed` : String(c.id), m.position, sz);
+        // where the planner's scene has it, when that is elsewhere
+        const seen = sceneData.cubes.find((p) => p.id === c.id);
+        if (seen && Math.hypot(seen.xy_m[0] - c.xy_m[0], seen.xy_m[1] - c.xy_m[1]) > 1e-3) {
+          const o = new THREE.LineSegments(new THREE.EdgesGeometry(new THREE.BoxGeometry(sx, sy, sz)),
+            new THREE.LineBasicMaterial({ color: 0xd04040 }));
+          o.position.set(seen.xy_m[0], seen.xy_m[1], sz / 2);
+          o.rotation.z = seen.yaw_rad;
+          o.userData.plannedCube = c.id;
+          this.objects.add(o);
+          this.counts.offPlan++;
+        }
+      }
+    } else {
+      placed.forEach((id, k) => {
+        const m = box(0x2e9e4e);
+        m.position.set(cell.place_xy_m[0], cell.place_xy_m[1], sz / 2 + k * sz);
+        this.objects.add(m);
+        this.addLabel(`${id} placed`, m.position, sz);
+      });
+      for (const c of sceneData.cubes) {
+        const sel = c.id === selectedCube;
+        const m = box(sel ? 0xffcc00 : 0xd04040, sel ? 0x443300 : 0x000000);
+        m.position.set(c.xy_m[0], c.xy_m[1], sz / 2);
+        m.rotation.z = c.yaw_rad;
+        track(m, c.id);
+        this.addLabel(String(c.id), m.position, sz);
+      }
     }
     for (const o of sceneData.obstacles) {
       const [sx, sy, sz] = cell.obstacle_size_m;
@@ -373,6 +404,12 @@ export class CellView {
   cubeHome(id) {
     const c = this.cubeMeshes && this.cubeMeshes.get(id);
     return c ? c.home.clone() : null;
+  }
+
+  // where cube `id` is drawn: its centre, metres (null: not drawn)
+  cubeAt(id) {
+    const c = this.cubeMeshes && this.cubeMeshes.get(id);
+    return c ? [c.mesh.position.x, c.mesh.position.y, c.mesh.position.z] : null;
   }
 
   // puts cube `id` at the world pose `m` (a held or placed cube)
