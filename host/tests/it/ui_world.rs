@@ -3,7 +3,9 @@
 //! there, and the rear camera's image of the world measures the placement.
 //! A cube that stands 2 cm off the planner's scene is missed and stays on
 //! the table; a cube where the plan has it is placed, the camera's placing
-//! error reported, and it stands in the world where it came to rest.
+//! error reported, and it stands in the world where it came to rest (the
+//! next cube placed there on its top). A stop ends a motion in the cell as
+//! it does on the plain emulator, motion after motion.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use core::time::Duration;
@@ -199,4 +201,39 @@ fn a_placed_cube_is_measured_by_the_rear_camera_and_stands_where_it_came_to_rest
         (stacked["bottom_z_m"].as_f64().unwrap() - top).abs() < 1e-4,
         "{stacked}"
     );
+}
+
+#[test]
+fn a_stop_in_the_emulated_cell_ends_the_motion_and_the_next_one_stops_too() {
+    let app = world_app(CellGripper::Pty, Vec::new());
+    // twice: a stop leaves the cell ready for the next motion and its stop
+    for round in 0..2 {
+        let r = ask(&app, json!({"id": 1, "type": "plan", "cube": 0, "method": "ik"}));
+        assert_eq!(r["certified"], true, "round {round}: {r}");
+        assert_eq!(ask(&app, json!({"id": 2, "type": "execute"}))["started"], true);
+        std::thread::sleep(Duration::from_millis(400));
+        assert_eq!(
+            ask(&app, json!({"id": 3, "type": "stop"}))["stopping"],
+            true,
+            "round {round}"
+        );
+        let t0 = Instant::now();
+        while app.executing() {
+            assert!(
+                t0.elapsed() < Duration::from_secs(60),
+                "round {round}: the motion did not stop"
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let tasks = ask(&app, json!({"id": 4, "type": "replay"}))["recording"]["tasks"].clone();
+        let faults = tasks.as_array().unwrap().last().unwrap()["faults"].to_string();
+        assert!(faults.contains("stopped by the operator"), "round {round}: {faults}");
+        // not placed: on the table in the planner's scene and in the world
+        let scene = app.scene_message();
+        assert!(
+            scene["scene"]["cubes"].as_array().unwrap().iter().any(|c| c["id"] == 0),
+            "{scene}"
+        );
+        assert!(world_cube(&scene, 0).is_some(), "{scene}");
+    }
 }
