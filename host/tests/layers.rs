@@ -16,6 +16,7 @@ const LAYERS: [&[&str]; 8] = [
         "bounded_read",
         "cell_file",
         "cell_world",
+        "cyclictest",
         "gripper",
         "input",
         "jaka",
