@@ -197,24 +197,29 @@ pub struct Running {
     shown: String,
 }
 
-/// Starts cyclictest waking every `interval_us` at SCHED_FIFO `priority`
-/// until stopped.
-pub fn start(priority: u8, interval_us: u32) -> Result<Running, CyclictestError> {
+/// Spawns cyclictest with `args`, its output piped; with its command line for messages.
+fn spawn(args: &[String]) -> Result<(Child, String), CyclictestError> {
     let bin = binary().ok_or_else(|| {
         CyclictestError::Start(
             "cyclictest".into(),
             std::io::Error::new(std::io::ErrorKind::NotFound, "not on PATH"),
         )
     })?;
-    let a = args(priority, interval_us, 0);
-    let shown = format!("{} {}", bin.display(), a.join(" "));
+    let shown = format!("{} {}", bin.display(), args.join(" "));
     let child = Command::new(&bin)
-        .args(&a)
+        .args(args)
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
         .map_err(|e| CyclictestError::Start(shown.clone(), e))?;
+    Ok((child, shown))
+}
+
+/// Starts cyclictest waking every `interval_us` at SCHED_FIFO `priority`
+/// until stopped.
+pub fn start(priority: u8, interval_us: u32) -> Result<Running, CyclictestError> {
+    let (child, shown) = spawn(&args(priority, interval_us, 0))?;
     Ok(Running { child, shown })
 }
 
@@ -241,21 +246,7 @@ impl Drop for Running {
 /// Runs cyclictest for `loops` wake-ups every `interval_us` at SCHED_FIFO
 /// `priority` and reads its histogram.
 pub fn run(priority: u8, interval_us: u32, loops: u64) -> Result<Histogram, CyclictestError> {
-    let bin = binary().ok_or_else(|| {
-        CyclictestError::Start(
-            "cyclictest".into(),
-            std::io::Error::new(std::io::ErrorKind::NotFound, "not on PATH"),
-        )
-    })?;
-    let a = args(priority, interval_us, loops.max(1));
-    let shown = format!("{} {}", bin.display(), a.join(" "));
-    let mut child = Command::new(&bin)
-        .args(&a)
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .map_err(|e| CyclictestError::Start(shown.clone(), e))?;
+    let (mut child, shown) = spawn(&args(priority, interval_us, loops.max(1)))?;
     finish(&mut child, &shown)
 }
 
