@@ -58,7 +58,10 @@ struct Shared {
 impl Shared {
     fn publish(&self, model: &SimGripperModel) {
         self.opening_m.store(model.opening_m().to_bits(), Ordering::Release);
-        self.state.store(u8::try_from(model.state().to_register()).unwrap_or(0), Ordering::Release);
+        self.state.store(
+            u8::try_from(model.state().to_register()).unwrap_or(0),
+            Ordering::Release,
+        );
     }
 
     /// Takes one from `counter` if it is above zero.
