@@ -165,6 +165,26 @@ impl Histogram {
     }
 }
 
+impl Histogram {
+    /// The cycles of `period_us` that the wake-ups at least one period late
+    /// span, each with one more after it: a thread of that period held off
+    /// as long as such a wake-up could miss `ceil(lateness / period)`
+    /// cycles, and a stream with a one-cycle reserve needs one more cycle to
+    /// fill it again after the gap. Overflows (past the bins) count at the max.
+    pub fn stall_cycles(&self, period_us: u64) -> u64 {
+        let p = period_us.max(1);
+        let from = usize::try_from(p).unwrap_or(usize::MAX);
+        let binned = self.counts.iter().enumerate().skip(from).fold(0_u64, |a, (i, &c)| {
+            // a wake-up in bin i is between i and i + 1 us late
+            a.saturating_add(c.saturating_mul((i as u64 + 1).div_ceil(p) + 1))
+        });
+        if self.max_us < p {
+            return binned;
+        }
+        binned.saturating_add(self.overflows.saturating_mul(self.max_us.div_ceil(p) + 1))
+    }
+}
+
 /// The cyclictest binary: on PATH (`/usr/bin/cyclictest` from rt-tests).
 pub fn binary() -> Option<PathBuf> {
     let path = std::env::var_os("PATH")?;
@@ -302,6 +322,10 @@ mod tests {
         assert_eq!(h.quantile_us(0.99), 77);
         assert_eq!(h.at_least_us(2), 9);
         assert_eq!(h.at_least_us(1_000_000), 2);
+        // period 2 us: bin 2 (2-3 us: 2 cycles, +1) x 5, bin 3 (2 cycles, +1) x 2,
+        // the 2 overflows at 77 us (39 cycles, +1)
+        assert_eq!(h.stall_cycles(2), 5 * 3 + 2 * 3 + 2 * 40);
+        assert_eq!(h.stall_cycles(1_000_000), 0);
     }
 
     #[test]

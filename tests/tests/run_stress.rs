@@ -9,8 +9,10 @@
 //! cyclictest (rt-tests) runs beside it over the same time, at the core's
 //! priority, and counts its wake-ups later than one servo period: what the
 //! machine itself did to a real-time thread. A late cycle is a target more
-//! than the controller's one-cycle reserve late, so no more late cycles than
-//! those wake-ups may come: more would be the host's own lateness.
+//! than the controller's one-cycle reserve late, so no more late cycles may
+//! come than the servo cycles those wake-ups span, with the one cycle that
+//! refills the reserve after each (`Histogram::stall_cycles`): more would be
+//! the host's own lateness.
 //! A test file of its own, so no other test of this crate runs beside it.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, missing_docs)]
 
@@ -111,15 +113,16 @@ fn two_groups_beside_two_cpu_hogs_run_every_certified_task_with_no_fault() {
     match machine {
         Some(Ok(h)) => {
             let stalls = h.at_least_us(8_000);
+            let stall_cycles = h.stall_cycles(8_000);
             println!(
-                "cyclictest beside it over the same time (FIFO 80, 1 ms): {} wake-ups, {stalls} later than one servo period (8 ms), p99 {} us, max {} us",
+                "cyclictest beside it over the same time (FIFO 80, 1 ms): {} wake-ups, {stalls} later than one servo period (8 ms), spanning {stall_cycles} servo cycles with a refill after each; p99 {} us, max {} us",
                 h.count(),
                 h.quantile_us(0.99),
                 h.max_us()
             );
             assert!(
-                late <= stalls,
-                "{late} late cycles, more than the {stalls} wake-ups of cyclictest later than one servo period: {f}"
+                late <= stall_cycles,
+                "{late} late cycles, more than the {stall_cycles} servo cycles that cyclictest's {stalls} wake-ups later than one servo period span: {f}"
             );
         }
         Some(Err(e)) => panic!("cyclictest beside the run: {e}"),
