@@ -286,25 +286,15 @@ fn a_controller_at_a_tcp_address_is_driven_the_same_way() {
     }
     // no emulator of its own: the state says so, the controller's joints are where the plan ends
     assert!(ask(&app, json!({"id": 3, "type": "state"}))["emulator_joints"].is_null());
-    // the controller's first-order servo (20 ms) settles on the last target a
-    // few time constants after the stream ends (its jitter buffer holds that
-    // target one cycle): allow it a second
-    let off = |q: &twinarm_shared::JointVector| {
-        last.as_array()
-            .unwrap()
-            .iter()
-            .enumerate()
-            .map(|(j, v)| (j, (f64::from(q.rad[j]) - v.as_f64().unwrap()).abs()))
-            .fold((0, 0.0_f64), |a, b| if b.1 > a.1 { b } else { a })
-    };
-    let t1 = Instant::now();
-    let mut q = sim.joints();
-    while off(&q).1 >= 1e-3 && t1.elapsed() < Duration::from_secs(1) {
-        std::thread::sleep(Duration::from_millis(20));
-        q = sim.joints();
+    // leaving servo mode, the controller holds the arm where it stands: its
+    // first-order servo (20 ms) and its jitter buffer's cycle behind the last
+    // setpoint, so within 2 mrad of the plan's end, not on it (the executor
+    // does not wait for the arm to settle before it leaves servo mode)
+    let q = sim.joints();
+    for (j, v) in last.as_array().unwrap().iter().enumerate() {
+        let d = (f64::from(q.rad[j]) - v.as_f64().unwrap()).abs();
+        assert!(d < 2e-3, "joint {j} ends {d} rad from the plan");
     }
-    let (j, d) = off(&q);
-    assert!(d < 1e-3, "joint {j} ends {d} rad from the plan");
 }
 
 #[test]
