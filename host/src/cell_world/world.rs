@@ -5,9 +5,11 @@
 //! it lies between the fingers ([`super::grasp`]); a held cube moves with
 //! the TCP; opening drops it straight down ([`super::release`]).
 //!
-//! Shared between the gripper emulator's thread and whoever runs the cell
-//! (normal threads both) behind one mutex; the controller's threads only
-//! publish to the tap and never take it.
+//! Shared behind one mutex by normal threads only: whoever runs the cell,
+//! and the thread that asks it for the gripper emulator (whose real-time
+//! serving thread hands its questions over on a wait-free ring and never
+//! takes the lock); the controller's threads only publish to the tap and
+//! never take it.
 
 use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 

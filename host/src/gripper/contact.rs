@@ -5,7 +5,8 @@
 use core::fmt::Debug;
 
 /// Asked by the emulated gripper ([`super::model::SimGripperModel`]) as its
-/// fingers start to move. Called on the emulator's own (normal) thread.
+/// fingers start to move, always on a normal thread (a real-time serving
+/// thread hands the question over: [`super::emulator`]).
 pub trait FingerContact: Send + Sync + Debug {
     /// The fingers start closing from a gap of `opening_m`: the width of the
     /// object they will stop on, or `None` when nothing lies between them

@@ -13,18 +13,26 @@
 //! thread never touches); what the handle reads (the gap, the grip state)
 //! the thread publishes in atomics after every request and every read
 //! timeout (5 ms); the fault-injection counts are atomics.
+//!
+//! With a contact rule ([`SimGripper::set_contact`]: the cell's world,
+//! which normal threads lock too) the serving thread never calls the rule:
+//! it passes the model's [`ContactQuery`]s on a second wait-free ring to a
+//! normal-priority thread that asks the rule and sends each close's answer
+//! back on a third; the fingers hold still until it comes (about a
+//! millisecond, one read timeout at most).
 
 use core::sync::atomic::{AtomicBool, AtomicU8, AtomicU32, Ordering};
 use core::time::Duration;
 use std::io::{self, Read, Write};
 use std::sync::{Arc, Mutex, PoisonError};
-use std::thread::{self, JoinHandle};
+use std::thread::{self, JoinHandle, Thread};
 use std::time::Instant;
 
 use serialport::{SerialPort, TTYPort};
 
+use super::contact::FingerContact;
 use super::frame::{self, ExceptionCode, Request, Response};
-use super::model::SimGripperModel;
+use super::model::{ContactQuery, SimGripperModel};
 use super::registers::{GripState, RegisterMap};
 use super::request_buffer::{Incoming, RequestBuffer};
 use crate::jaka::spsc::{self, Consumer, Producer};
@@ -36,11 +44,27 @@ const SILENCE: Duration = Duration::from_millis(20);
 /// What the handle asks of the serving thread.
 enum Control {
     CubeWidth(Option<f32>),
-    Contact(Arc<dyn super::contact::FingerContact>),
+    Contact(ContactLink),
 }
 
 /// Controls that may wait in the ring.
 const CONTROLS: usize = 8;
+
+/// Contact queries (and answers) that may wait in their rings.
+const CONTACTS: usize = 8;
+
+/// A close's number and the width the fingers stop on.
+type ContactAnswer = (u32, Option<f32>);
+
+/// The serving thread's end of the rings to the thread that asks the contact rule.
+struct ContactLink {
+    queries: Producer<ContactQuery, CONTACTS>,
+    answers: Consumer<ContactAnswer, CONTACTS>,
+    /// Woken after queries are sent.
+    asker: Thread,
+    /// A query taken from the model that its ring had no room for.
+    unsent: Option<ContactQuery>,
+}
 
 /// What the serving thread publishes and the fault injection, all atomics.
 #[derive(Debug)]
@@ -77,6 +101,7 @@ struct Server {
     model: SimGripperModel,
     at: Instant,
     controls: Consumer<Control, CONTROLS>,
+    contact: Option<ContactLink>,
 }
 
 impl Server {
@@ -91,9 +116,70 @@ impl Server {
         while let Some(c) = self.controls.pop() {
             match c {
                 Control::CubeWidth(w) => self.now().set_cube_width_m(w),
-                Control::Contact(c) => self.now().set_contact(c),
+                Control::Contact(link) => {
+                    self.now().use_contact();
+                    self.contact = Some(link);
+                }
             }
         }
+    }
+
+    /// Sends the model's contact queries to the asking thread and applies
+    /// the answers that have come back; never waits.
+    fn exchange_contact(&mut self) {
+        let Some(link) = &mut self.contact else {
+            return;
+        };
+        let mut sent = false;
+        while let Some(q) = link.unsent.take().or_else(|| self.model.take_contact_query()) {
+            if let Err(back) = link.queries.push(q) {
+                link.unsent = Some(back);
+                break;
+            }
+            sent = true;
+        }
+        if sent {
+            link.asker.unpark();
+        }
+        let mut answered = false;
+        while let Some((close, width_m)) = link.answers.pop() {
+            if !answered {
+                // the fingers held still while the model waited: time moves on from here
+                let now = Instant::now();
+                self.model.advance(now.duration_since(self.at).as_secs_f32());
+                self.at = now;
+                answered = true;
+            }
+            self.model.answer_closing(close, width_m);
+        }
+    }
+}
+
+/// The asking thread (normal priority): answers each query from `contact`
+/// until the serving thread's end is dropped or the emulator stops.
+fn ask_contact(
+    contact: &dyn FingerContact,
+    mut queries: Consumer<ContactQuery, CONTACTS>,
+    mut answers: Producer<ContactAnswer, CONTACTS>,
+    shared: &Shared,
+) {
+    loop {
+        while let Some(q) = queries.pop() {
+            let Some(mut answer) = q.ask(contact) else {
+                continue;
+            };
+            while let Err(back) = answers.push(answer) {
+                if shared.stop.load(Ordering::SeqCst) {
+                    return;
+                }
+                answer = back;
+                thread::sleep(Duration::from_millis(1));
+            }
+        }
+        if shared.stop.load(Ordering::SeqCst) || queries.producer_dropped() {
+            return;
+        }
+        thread::park_timeout(Duration::from_millis(20));
     }
 }
 
@@ -104,6 +190,8 @@ pub struct SimGripper {
     shared: Arc<Shared>,
     controls: Mutex<Producer<Control, CONTROLS>>,
     thread: Option<JoinHandle<()>>,
+    /// The threads that ask contact rules.
+    askers: Mutex<Vec<JoinHandle<()>>>,
     /// The client side kept open, so the master never reads EIO between clients.
     _client_side: TTYPort,
 }
@@ -131,6 +219,7 @@ impl SimGripper {
             model,
             at: Instant::now(),
             controls,
+            contact: None,
         };
         let s = Arc::clone(&shared);
         let thread = thread::Builder::new()
@@ -141,6 +230,7 @@ impl SimGripper {
             shared,
             controls: Mutex::new(producer),
             thread: Some(thread),
+            askers: Mutex::new(Vec::new()),
             _client_side: client_side,
         })
     }
@@ -172,9 +262,24 @@ impl SimGripper {
         self.control(Control::CubeWidth(width_m));
     }
 
-    /// From now on `contact` decides what lies between the fingers at every close.
-    pub fn set_contact(&self, contact: std::sync::Arc<dyn super::contact::FingerContact>) {
-        self.control(Control::Contact(contact));
+    /// From now on `contact` decides what lies between the fingers at every
+    /// close, asked on a thread of this one's scheduling (call it from a
+    /// normal thread: the serving thread never touches `contact`).
+    pub fn set_contact(&self, contact: Arc<dyn FingerContact>) -> io::Result<()> {
+        let (queries, their_queries) = spsc::channel();
+        let (their_answers, answers) = spsc::channel();
+        let shared = Arc::clone(&self.shared);
+        let asker = thread::Builder::new()
+            .name("sim-gripper-contact".into())
+            .spawn(move || ask_contact(contact.as_ref(), their_queries, their_answers, &shared))?;
+        self.control(Control::Contact(ContactLink {
+            queries,
+            answers,
+            asker: asker.thread().clone(),
+            unsent: None,
+        }));
+        self.askers.lock().unwrap_or_else(PoisonError::into_inner).push(asker);
+        Ok(())
     }
 
     /// The gap between the fingers as the serving thread last published it
@@ -205,6 +310,10 @@ impl Drop for SimGripper {
         if let Some(t) = self.thread.take() {
             let _ = t.join();
         }
+        for t in self.askers.get_mut().unwrap_or_else(PoisonError::into_inner).drain(..) {
+            t.thread().unpark();
+            let _ = t.join();
+        }
     }
 }
 
@@ -228,9 +337,13 @@ fn serve(port: &mut TTYPort, shared: &Shared, mut server: Server) {
             requests.silence(&mut incoming);
         }
         server.take_controls();
+        server.exchange_contact();
         for item in incoming.drain(..) {
             match item {
-                Incoming::Request(f) => respond(port, shared, &mut server, &f),
+                Incoming::Request(f) => {
+                    respond(port, shared, &mut server, &f);
+                    server.exchange_contact();
+                }
                 Incoming::Unsupported { slave, function } if slave == shared.slave => send(
                     port,
                     shared,

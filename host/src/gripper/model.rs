@@ -10,8 +10,16 @@
 //! against the table (read-only, range, a 32-bit register written whole) and
 //! refused with the Modbus exception a device would send; motion before init
 //! is a server device failure.
+//!
+//! With a contact rule ([`SimGripperModel::use_contact`]) the model asks the
+//! world, not a fixed width: every finger motion queues a [`ContactQuery`]
+//! ([`SimGripperModel::take_contact_query`]); a close then holds the fingers
+//! where they are until its answer comes ([`SimGripperModel::answer_closing`]).
+//! The model never calls the world itself, so a real-time thread serving it
+//! can hand the queries to a normal thread ([`super::emulator`]) and a
+//! normal one can answer at once ([`SimGripperModel::settle_with`]).
 
-use std::sync::Arc;
+use heapless::Deque;
 
 use super::contact::FingerContact;
 use super::frame::ExceptionCode;
@@ -32,8 +40,47 @@ pub struct SimGripperModel {
     goal_units: Option<f32>,
     state: GripState,
     cube_width_m: Option<f32>,
-    /// Decides what is between the fingers at every close (none: `cube_width_m` does).
-    contact: Option<Arc<dyn FingerContact>>,
+    /// True: the world decides what is between the fingers at every close
+    /// (through [`ContactQuery`]s), not `cube_width_m`.
+    contact: bool,
+    /// Queries not yet taken, oldest first.
+    queries: Deque<ContactQuery, MAX_QUERIES>,
+    /// The close whose answer the fingers wait for.
+    awaiting: Option<u32>,
+    /// The last close's number.
+    closes: u32,
+}
+
+/// Queries that may wait untaken: a write starts at most two motions (init
+/// and trigger) and a server takes them after every write.
+const MAX_QUERIES: usize = 4;
+
+/// What the model asks the world at a finger motion.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ContactQuery {
+    /// Close number `close` starts from a gap of `opening_m`: answer with
+    /// [`SimGripperModel::answer_closing`].
+    Closing {
+        /// The close's number (an answer to an older close is ignored).
+        close: u32,
+        /// The gap the fingers start from, metres.
+        opening_m: f32,
+    },
+    /// The fingers start opening: whatever they held is let go.
+    Opening,
+}
+
+impl ContactQuery {
+    /// Asks `contact`: the answer to a close (`Some(width)`), `None` for an opening.
+    pub fn ask(self, contact: &dyn FingerContact) -> Option<(u32, Option<f32>)> {
+        match self {
+            Self::Closing { close, opening_m } => Some((close, contact.closing(opening_m))),
+            Self::Opening => {
+                contact.opening();
+                None
+            }
+        }
+    }
 }
 
 impl SimGripperModel {
@@ -50,15 +97,46 @@ impl SimGripperModel {
             goal_units: None,
             state: GripState::Reached,
             cube_width_m: None,
-            contact: None,
+            contact: false,
+            queries: Deque::new(),
+            awaiting: None,
+            closes: 0,
         }
     }
 
-    /// From now on `contact` says at every close what lies between the
+    /// From now on the world says at every close what lies between the
     /// fingers (in place of [`Self::set_cube_width_m`]) and hears of every
-    /// opening.
-    pub fn set_contact(&mut self, contact: Arc<dyn FingerContact>) {
-        self.contact = Some(contact);
+    /// opening, through [`ContactQuery`]s.
+    pub fn use_contact(&mut self) {
+        self.contact = true;
+    }
+
+    /// The oldest query not yet taken.
+    pub fn take_contact_query(&mut self) -> Option<ContactQuery> {
+        self.queries.pop_front()
+    }
+
+    /// Close number `close` stops on an object `width_m` wide (`None`:
+    /// nothing lies between the fingers); the fingers move on.
+    pub fn answer_closing(&mut self, close: u32, width_m: Option<f32>) {
+        if self.awaiting == Some(close) {
+            self.awaiting = None;
+            self.cube_width_m = width_m;
+        }
+    }
+
+    /// Answers every waiting query from `contact`, now.
+    pub fn settle_with(&mut self, contact: &dyn FingerContact) {
+        while let Some(q) = self.take_contact_query() {
+            if let Some((close, width_m)) = q.ask(contact) {
+                self.answer_closing(close, width_m);
+            }
+        }
+    }
+
+    /// True while a close waits for the world's answer.
+    pub fn awaiting_contact(&self) -> bool {
+        self.awaiting.is_some()
     }
 
     /// Puts a cube of `width_m` between the fingers (`None`: takes it away).
@@ -170,12 +248,28 @@ impl SimGripperModel {
     }
 
     fn start_motion(&mut self, goal_units: f32) {
-        if let Some(contact) = &self.contact {
-            if goal_units > self.position_units {
-                self.cube_width_m = contact.closing(self.opening_m());
-            } else if goal_units < self.position_units || self.state == GripState::Caught {
-                contact.opening();
+        if self.contact {
+            let query = if goal_units > self.position_units {
+                self.closes = self.closes.wrapping_add(1);
+                self.awaiting = Some(self.closes);
                 self.cube_width_m = None;
+                Some(ContactQuery::Closing {
+                    close: self.closes,
+                    opening_m: self.opening_m(),
+                })
+            } else if goal_units < self.position_units || self.state == GripState::Caught {
+                self.awaiting = None;
+                self.cube_width_m = None;
+                Some(ContactQuery::Opening)
+            } else {
+                None
+            };
+            if let Some(q) = query {
+                if self.queries.is_full() {
+                    // never with a server that takes them after every write
+                    let _ = self.queries.pop_front();
+                }
+                let _ = self.queries.push_back(q);
             }
         }
         self.goal_units = Some(goal_units);
@@ -193,6 +287,10 @@ impl SimGripperModel {
         let Some(goal) = self.goal_units else {
             return;
         };
+        if self.awaiting.is_some() {
+            // the world has not said yet what lies between the fingers
+            return;
+        }
         let speed_pct = self.values[self.index(&self.map.speed)].max(1) as f32;
         let rate = self.map.closed_units as f32 / FULL_STROKE_S * speed_pct / 100.0;
         let step = rate * dt_s.max(0.0);
@@ -271,6 +369,54 @@ mod tests {
         assert_eq!(g.read(0x060C, 1).unwrap(), [2]);
         g.set_cube_width_m(None);
         assert_eq!(g.state(), GripState::Dropped);
+    }
+
+    #[derive(Debug)]
+    struct Fixed(Option<f32>);
+
+    impl FingerContact for Fixed {
+        fn closing(&self, _opening_m: f32) -> Option<f32> {
+            self.0
+        }
+        fn opening(&self) {}
+    }
+
+    #[test]
+    fn with_a_contact_rule_a_close_waits_for_the_world_and_takes_its_width() {
+        let mut g = inited();
+        g.use_contact();
+        // init opened the fingers before the rule was set: nothing queued
+        assert_eq!(g.take_contact_query(), None);
+        close(&mut g);
+        let Some(ContactQuery::Closing { close: n, opening_m }) = g.take_contact_query() else {
+            panic!("a close asks the world");
+        };
+        assert!((opening_m - 0.05).abs() < 1e-4);
+        // unanswered, the fingers hold still however long
+        g.advance(10.0);
+        assert!(g.awaiting_contact());
+        assert_eq!(g.state(), GripState::Moving);
+        assert!((g.opening_m() - 0.05).abs() < 1e-4);
+        // an answer to another close changes nothing
+        g.answer_closing(n.wrapping_add(1), Some(0.01));
+        assert!(g.awaiting_contact());
+        g.answer_closing(n, Some(0.03));
+        g.advance(10.0);
+        assert_eq!(g.state(), GripState::Caught);
+        assert!((g.opening_m() - 0.03).abs() < 1e-4);
+        // opening tells the world and asks nothing back
+        g.write(0x0102, &[0, 0]).unwrap();
+        g.write(0x0108, &[1]).unwrap();
+        assert_eq!(g.take_contact_query(), Some(ContactQuery::Opening));
+        assert!(!g.awaiting_contact());
+        g.advance(10.0);
+        assert_eq!(g.state(), GripState::Reached);
+        // settled at once by a rule that sees nothing: the fingers close fully
+        close(&mut g);
+        g.settle_with(&Fixed(None));
+        g.advance(10.0);
+        assert_eq!(g.state(), GripState::Reached);
+        assert_eq!(g.opening_m(), 0.0);
     }
 
     #[test]

@@ -30,6 +30,9 @@ struct Shared {
     scale: OpeningScale,
     /// The model and the time it was last advanced to.
     model: Mutex<(SimGripperModel, Instant)>,
+    /// Answers the model's contact queries at once, under the model's lock
+    /// (every thread here is a normal one).
+    contact: Mutex<Option<Arc<dyn crate::gripper::FingerContact>>>,
 }
 
 impl EmulatedGripper {
@@ -40,6 +43,7 @@ impl EmulatedGripper {
                 map,
                 scale: OpeningScale::new(&map, max_opening_m),
                 model: Mutex::new((SimGripperModel::new(map, max_opening_m), Instant::now())),
+                contact: Mutex::new(None),
             }),
         }
     }
@@ -62,7 +66,9 @@ impl EmulatedGripper {
 
     /// From now on `contact` decides what lies between the fingers at every close.
     pub fn set_contact(&self, contact: Arc<dyn crate::gripper::FingerContact>) {
-        self.now().0.set_contact(contact);
+        let mut m = self.now();
+        m.0.use_contact();
+        *self.shared.contact.lock().unwrap_or_else(PoisonError::into_inner) = Some(contact);
     }
 
     /// Gap between the fingers now, metres.
@@ -73,14 +79,16 @@ impl EmulatedGripper {
     fn write(&self, reg: &Register, value: u32) -> Result<(), GripperError> {
         let words = [(value >> 16) as u16, (value & 0xFFFF) as u16];
         let words: &[u16] = if reg.words == 2 { &words } else { &words[1..] };
-        self.now()
-            .0
-            .write(reg.address, words)
-            .map_err(|code| GripperError::Exception {
-                port: NAME.into(),
-                register: reg.name,
-                code,
-            })
+        let mut m = self.now();
+        let written = m.0.write(reg.address, words).map_err(|code| GripperError::Exception {
+            port: NAME.into(),
+            register: reg.name,
+            code,
+        });
+        if let Some(contact) = &*self.shared.contact.lock().unwrap_or_else(PoisonError::into_inner) {
+            m.0.settle_with(contact.as_ref());
+        }
+        written
     }
 
     fn read(&self, reg: &Register) -> Result<u32, GripperError> {

@@ -96,7 +96,8 @@ impl SimCell {
                 });
                 notes.push(note);
                 let g = g.map_err(|e| format!("gripper emulator: cannot create a pseudo-terminal pair: {e}"))?;
-                g.set_contact(contact);
+                g.set_contact(contact)
+                    .map_err(|e| format!("gripper emulator: cannot start the thread that asks the world: {e}"))?;
                 Served::Pty(g)
             }
             CellGripper::InProcess => {

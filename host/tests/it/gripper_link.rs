@@ -47,6 +47,57 @@ fn init_close_on_a_cube_is_caught_and_open_releases_it() {
     assert!((sim.opening_m() - 0.05).abs() < 1e-6);
 }
 
+/// A contact rule that records the thread asking it and answers from a
+/// list of widths, one per close.
+#[derive(Debug)]
+struct Recorded {
+    widths: std::sync::Mutex<Vec<Option<f32>>>,
+    asked_on: std::sync::Mutex<Vec<String>>,
+}
+
+impl Recorded {
+    fn note(&self) {
+        let name = std::thread::current().name().unwrap_or("unnamed").to_string();
+        self.asked_on.lock().unwrap().push(name);
+    }
+}
+
+impl twinarm_host::gripper::FingerContact for Recorded {
+    fn closing(&self, _opening_m: f32) -> Option<f32> {
+        self.note();
+        self.widths.lock().unwrap().remove(0)
+    }
+    fn opening(&self) {
+        self.note();
+    }
+}
+
+#[test]
+fn a_contact_rule_is_asked_off_the_serving_thread_and_its_width_is_where_the_fingers_stop() {
+    let (sim, mut g) = pair();
+    let rule = std::sync::Arc::new(Recorded {
+        widths: std::sync::Mutex::new(vec![Some(0.03), None]),
+        asked_on: std::sync::Mutex::new(Vec::new()),
+    });
+    sim.set_contact(rule.clone()).unwrap();
+    g.init().unwrap();
+    g.wait_idle(WAIT).unwrap();
+    g.close_fingers().unwrap();
+    let s = g.wait_idle(WAIT).unwrap();
+    assert_eq!(s.state, GripState::Caught);
+    assert!((s.opening_m - 0.03).abs() < 1e-4, "{s:?}");
+    g.open_fingers().unwrap();
+    assert_eq!(g.wait_idle(WAIT).unwrap().state, GripState::Reached);
+    g.close_fingers().unwrap();
+    let s = g.wait_idle(WAIT).unwrap();
+    assert_eq!((s.state, s.position_units), (GripState::Reached, 9000), "{s:?}");
+    // the close, the opening, the second close (init moved nothing): never on
+    // the (real-time) serving thread, which shares no lock with the rule's callers
+    let asked = rule.asked_on.lock().unwrap().clone();
+    assert_eq!(asked.len(), 3, "{asked:?}");
+    assert!(asked.iter().all(|t| t == "sim-gripper-contact"), "{asked:?}");
+}
+
 #[test]
 fn closing_on_nothing_reaches_closed_and_a_lost_cube_reads_dropped() {
     let (sim, mut g) = pair();
