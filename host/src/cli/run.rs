@@ -169,6 +169,8 @@ struct Figures {
     stale_measurements: Option<u64>,
     /// The longest run of them.
     max_consecutive_stale: Option<u32>,
+    /// How the arm stood when the run's end left servo mode.
+    left_servo: Option<crate::run::LeftServo>,
     /// The core's following-error bound, radians, and where it comes from.
     following_error_rad: f32,
     following_error_source: String,
@@ -608,6 +610,7 @@ fn figures(
         servo_late_limit: timing.map(|t| t.late_limit),
         stale_measurements: core.map(|c| c.stale_measurements),
         max_consecutive_stale: core.map(|c| c.max_consecutive_stale),
+        left_servo: stats.and_then(|s| s.relay.left_servo),
         following_error_rad: bound.rad,
         following_error_source: bound.source.clone(),
         period_ms,
@@ -707,6 +710,22 @@ fn describe(f: &Figures) -> String {
         f.following_error_rad,
         f.following_error_source
     ));
+    if let Some(l) = f.left_servo {
+        s.push_str(&format!(
+            "  servo mode left {:.2} s into the shutdown, the arm measured {:.5} rad from the last setpoint ({})\n",
+            l.after_s,
+            l.error_rad,
+            if l.settled {
+                format!("settled within {} rad", crate::run::SETTLE_RAD)
+            } else {
+                format!(
+                    "not settled within {} rad in {} s: left anyway, held where it stood",
+                    crate::run::SETTLE_RAD,
+                    crate::run::SETTLE_WITHIN.as_secs_f64()
+                )
+            }
+        ));
+    }
     s
 }
 

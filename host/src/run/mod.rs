@@ -52,7 +52,7 @@ pub use gripper_driver::GripperDriver;
 pub use gripper_link::GripperLink;
 pub use gripper_worker::MissedGrip;
 pub use jaka_arm::{JakaArm, RobotAddrs};
-pub use relay::{LiveStep, RelayStats, TaskExecution};
+pub use relay::{LeftServo, LiveStep, RelayStats, SETTLE_RAD, SETTLE_WITHIN, TaskExecution};
 pub use sim_cell::{CellGripper, SimCell, SimCellConfig};
 pub use stop::StopHandle;
 pub use task_input::TaskInput;

@@ -148,7 +148,32 @@ pub struct RelayStats {
     /// The servo stream's timing as the controller last reported it (its
     /// late cycles; `None`: the controller does not report it).
     pub servo_timing: Option<ServoTiming>,
+    /// How the arm stood when the run's end left servo mode (`None`: it
+    /// did not end by `Finish`, or no measurement came).
+    pub left_servo: Option<LeftServo>,
 }
+
+/// How the arm stood when servo mode was left at the run's end: the relay
+/// holds the last setpoint in the stream until the measured joints come
+/// within [`SETTLE_RAD`] of it, at most [`SETTLE_WITHIN`].
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct LeftServo {
+    /// Largest joint distance of the last measurement from the last setpoint, radians.
+    pub error_rad: f32,
+    /// Time from the shutdown's start to leaving servo mode, seconds.
+    pub after_s: f64,
+    /// True when the arm came within [`SETTLE_RAD`] before [`SETTLE_WITHIN`].
+    pub settled: bool,
+}
+
+/// The arm has settled on its last setpoint when every measured joint is this
+/// close to it, radians (0.03 degrees: at the Zu3's 0.5 m reach about 0.25
+/// mm at the TCP, inside the cell's placing tolerance).
+pub const SETTLE_RAD: f32 = 5e-4;
+
+/// Longest the run's end holds the stream for the arm to settle (about 125
+/// servo periods at 8 ms; a servo that tracks needs a few dozen).
+pub const SETTLE_WITHIN: Duration = Duration::from_secs(1);
 
 /// How the relay ended: the loop figures measured up to its end and the
 /// error it ended on, if any (handed back as the thread's result, no shared slot).
@@ -226,6 +251,11 @@ fn step_buffer(expected_s: f64, period_s: f64) -> usize {
     } else {
         (steps as usize).max(STEP_BUFFER_MIN)
     }
+}
+
+/// The largest joint distance between `a` and `b`, radians.
+fn max_joint_distance_rad(a: &JointVector, b: &JointVector) -> f32 {
+    a.rad.iter().zip(&b.rad).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max)
 }
 
 fn is_waiting(m: &CoreToHost) -> bool {
@@ -583,6 +613,9 @@ impl Relay {
         let t0 = Instant::now();
         let mut said = false;
         let mut goodbye = false;
+        // the last setpoint and how far the arm last measured from it
+        let mut last: Option<(JointVector, f32)> = None;
+        let mut settled = false;
         while t0.elapsed() < Duration::from_secs(5) && !goodbye {
             let mut stepped = false;
             while let Ok(Some(m)) = self.link.receive() {
@@ -590,7 +623,9 @@ impl Relay {
                     goodbye = true;
                 } else if m.kind == CoreToHostKind::Step as u16 && !is_waiting(&m) {
                     stepped = true;
-                    self.robot.servo(&JointVector::from_rad(m.setpoint_rad))?;
+                    let q = JointVector::from_rad(m.setpoint_rad);
+                    self.robot.servo(&q)?;
+                    last = Some((q, last.map_or(f32::INFINITY, |(_, e)| e)));
                 } else if m.kind == CoreToHostKind::Step as u16 {
                     stepped = true;
                 }
@@ -598,15 +633,30 @@ impl Relay {
             if stepped && !goodbye {
                 if let Ok(q) = self.robot.measured() {
                     l.robot_state.joints_rad = q.rad;
+                    if let Some((setpoint, error_rad)) = last.as_mut() {
+                        *error_rad = max_joint_distance_rad(&q, setpoint);
+                    }
                 }
-                self.link.tick(
-                    l.robot_state,
-                    if said { HostCommand::None } else { HostCommand::Shutdown },
-                )?;
-                said = true;
+                // the core holds its last setpoint while the arm settles on it, then is told to end
+                settled = settled || last.is_some_and(|(_, e)| e <= SETTLE_RAD);
+                let end = settled || t0.elapsed() >= SETTLE_WITHIN || !l.core_ready;
+                let command = if end && !said {
+                    said = true;
+                    HostCommand::Shutdown
+                } else {
+                    HostCommand::None
+                };
+                self.link.tick(l.robot_state, command)?;
             } else {
                 std::thread::sleep(Duration::from_micros(200));
             }
+        }
+        if let Some((_, error_rad)) = last {
+            l.stats.left_servo = Some(LeftServo {
+                error_rad,
+                after_s: t0.elapsed().as_secs_f64(),
+                settled,
+            });
         }
         if let Some(t) = self.robot.servo_timing() {
             l.stats.servo_timing = Some(t);

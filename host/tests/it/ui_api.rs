@@ -286,14 +286,14 @@ fn a_controller_at_a_tcp_address_is_driven_the_same_way() {
     }
     // no emulator of its own: the state says so, the controller's joints are where the plan ends
     assert!(ask(&app, json!({"id": 3, "type": "state"}))["emulator_joints"].is_null());
-    // leaving servo mode, the controller holds the arm where it stands: its
-    // first-order servo (20 ms) and its jitter buffer's cycle behind the last
-    // setpoint, so within 2 mrad of the plan's end, not on it (the executor
-    // does not wait for the arm to settle before it leaves servo mode)
+    // leaving servo mode, the controller holds the arm where it stands; the
+    // run's end holds the last setpoint in the stream until the arm has
+    // settled on it, so it stands within the settle tolerance of the plan's end
     let q = sim.joints();
+    let tolerance = f64::from(twinarm_host::run::SETTLE_RAD) + 1e-5;
     for (j, v) in last.as_array().unwrap().iter().enumerate() {
         let d = (f64::from(q.rad[j]) - v.as_f64().unwrap()).abs();
-        assert!(d < 2e-3, "joint {j} ends {d} rad from the plan");
+        assert!(d <= tolerance, "joint {j} ends {d} rad from the plan");
     }
 }
 
