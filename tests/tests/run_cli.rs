@@ -135,11 +135,18 @@ fn one_group_runs_on_the_emulated_arm_and_gripper_in_process() {
         stdout.contains("robot the emulated arm (in process), gripper the emulated gripper (in process)"),
         "{stdout}"
     );
-    every_certified_task_ran(&report["figures"]);
+    // the same world as the controller emulator's: the rear camera measures each placement
+    assert!(stdout.contains("| IK (CCD) | twinarm, emulated cell |"), "{stdout}");
+    assert!(stdout.contains("placing accuracy (rear camera)"), "{stdout}");
+    let f = &report["figures"];
+    every_certified_task_ran(f);
+    assert_eq!(f["missed_grasps"].as_u64(), Some(0), "{f}");
     for e in report["executions"].as_array().unwrap() {
         let events = e["gripper_events"].as_array().unwrap();
         let close = events.iter().find(|e| e["command"] == "close").unwrap();
         assert_eq!(close["object_held"], serde_json::Value::Bool(true), "{close}");
+        assert_eq!(e["world"]["gripped"], serde_json::Value::Bool(true), "{e}");
+        assert!(e["world"]["placing_error_camera_mm"].as_f64().is_some(), "{e}");
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
@@ -167,7 +174,7 @@ fn a_robot_that_is_not_sim_or_tcp_and_a_missing_core_binary_are_bad_input() {
         "{}",
         r.stderr
     );
-    let r = run_twinarm(&["run", "--robot", "emulated", "--displace-cube", "0:0.02,0"]).unwrap();
+    let r = run_twinarm(&["run", "--robot", "tcp://127.0.0.1:1", "--displace-cube", "0:0.02,0"]).unwrap();
     assert_eq!(r.code, Some(2), "{r:?}");
     assert!(r.stderr.contains("--robot sim"), "{}", r.stderr);
 }

@@ -25,8 +25,8 @@ use crate::record::{ExecutedSample, GripperEvent, RecordedFault, Recorder};
 use crate::run::bounds::{FollowingErrorBound, tracking_bound_rad};
 use crate::run::return_move::return_move;
 use crate::run::{
-    ArmLink, EmulatedArm, Executor, ExecutorConfig, MissedGrip, RobotAddrs, RunError, RunStats, TaskExecution,
-    TaskInput, WorldTasks, locate,
+    ArmLink, CellArm, Executor, ExecutorConfig, MissedGrip, RobotAddrs, RunError, RunStats, TaskExecution, TaskInput,
+    WorldTasks, locate,
 };
 use crate::scene_gen::SceneMode;
 use crate::stats::quantile;
@@ -244,24 +244,23 @@ pub(crate) fn run(args: &RunArgs, robot: Option<&std::path::Path>, model: &Robot
         noise: args.world_args.noise.model(),
     };
     // the emulated cell (one world for both emulators) lives as long as the run
-    let sim_cell = super::world_arg::sim_cell(
-        &args.world_args,
-        target == RobotTarget::Sim,
-        &args.gripper,
-        model,
-        &cell,
-        config.seed,
-    )?;
+    let cell_arm = match target {
+        RobotTarget::Sim => Some(CellArm::Controller),
+        RobotTarget::Emulated => Some(CellArm::InProcess),
+        RobotTarget::Tcp(_) => None,
+    };
+    let sim_cell = super::world_arg::sim_cell(&args.world_args, cell_arm, &args.gripper, model, &cell, config.seed)?;
     let arm = match (&target, &sim_cell) {
-        (_, Some((c, _))) => ArmLink::Jaka(c.robot_addrs()),
-        (RobotTarget::Emulated, None) => ArmLink::Emulated(EmulatedArm::new(*model, HOME)),
+        (_, Some((c, _))) => c.arm_link(),
         (RobotTarget::Tcp(command), None) => {
             let command = *command;
             let mut status = command;
             status.set_port(args.status_port);
             ArmLink::Jaka(RobotAddrs { command, status })
         }
-        (RobotTarget::Sim, None) => return Err(InputError::new("--robot", "sim needs the emulated cell").into()),
+        (RobotTarget::Sim | RobotTarget::Emulated, None) => {
+            return Err(InputError::new("--robot", "sim and emulated need the emulated cell").into());
+        }
     };
     let robot_name = arm.name();
     // the emulators' bound from their servo model; a controller's from the robot model

@@ -205,6 +205,7 @@ pub(crate) fn cell(args: &SimCellArgs, model: &RobotModel) -> Result<Output, Cmd
         model: *model,
         cell,
         start: crate::planner::HOME,
+        arm: crate::run::CellArm::Controller,
         ports: [args.port, args.status_port],
         gripper: crate::run::CellGripper::Pty,
         displacements,
@@ -221,9 +222,12 @@ pub(crate) fn cell(args: &SimCellArgs, model: &RobotModel) -> Result<Output, Cmd
     for note in sim.notes() {
         eprintln!("twinarm: {note}");
     }
+    let addrs = sim
+        .robot_addrs()
+        .ok_or_else(|| CmdError::Link("the emulated cell has no controller emulator".into()))?;
     print_ready(&CellReady {
-        command_addr: sim.controller().command_addr().to_string(),
-        status_addr: sim.controller().status_addr().to_string(),
+        command_addr: addrs.command.to_string(),
+        status_addr: addrs.status.to_string(),
         gripper_port: sim.gripper_path().unwrap_or_default(),
         world_addr: server.addr().to_string(),
         displaced_cubes: config.displacements.len(),

@@ -144,12 +144,10 @@ pub(crate) fn run(args: &UiArgs, robot_link: Option<&str>, model: &RobotModel) -
     }
     // `sim`: the emulated cell, as `twinarm run --robot sim` starts it (one
     // world for the controller and the gripper emulators), as long as the command
-    let sim_cell = super::world_arg::sim_cell(&args.world, arm == RobotArg::Sim, &args.gripper, model, &cell, 1)?;
-    let link = match &sim_cell {
-        Some((c, _)) => {
-            let addrs = c.robot_addrs();
-            Arm::connect(&RobotArg::Tcp(addrs.command), model, addrs.status.port())
-        }
+    let cell_arm = (arm == RobotArg::Sim).then_some(crate::run::CellArm::Controller);
+    let sim_cell = super::world_arg::sim_cell(&args.world, cell_arm, &args.gripper, model, &cell, 1)?;
+    let link = match sim_cell.as_ref().and_then(|(c, _)| c.robot_addrs()) {
+        Some(addrs) => Arm::connect(&RobotArg::Tcp(addrs.command), model, addrs.status.port()),
         None => Arm::connect(&arm, model, args.status_port),
     }
     .map_err(|e| CmdError::Link(format!("{flag} {text}: {e}")))?;

@@ -11,12 +11,12 @@ use crate::cell_world::{Displacement, WorldNoise};
 use crate::cli::CmdError;
 use crate::input::InputError;
 use crate::planner::HOME;
-use crate::run::{CellGripper, SimCell, SimCellConfig};
+use crate::run::{CellArm, CellGripper, SimCell, SimCellConfig};
 
 /// `--displace-cube` and `--noise`.
 #[derive(Debug, Clone, clap::Args)]
 pub(crate) struct WorldArgs {
-    /// In the emulated cell's world, cube ID stands DX_M, DY_M (and DYAW_DEG) off the planner's scene, in every scene (repeatable; needs --robot sim and --gripper sim or emulated)
+    /// In the emulated cell's world, cube ID stands DX_M, DY_M (and DYAW_DEG) off the planner's scene, in every scene (repeatable; needs --robot sim or emulated and --gripper sim or emulated)
     #[arg(long, value_name = "ID:DX_M,DY_M[,DYAW_DEG]")]
     pub(crate) displace_cube: Vec<String>,
     /// Errors: realistic gives the world its grasp slip and release error (host/src/experiment/noise.rs; `run` also gives its planner the perceived scene)
@@ -58,6 +58,7 @@ pub(crate) fn cell_gripper(arg: &str) -> Option<CellGripper> {
 pub(crate) fn spawn_cell(
     model: &RobotModel,
     cell: &CellSpec,
+    arm: CellArm,
     ports: [u16; 2],
     gripper: CellGripper,
     displacements: Vec<Displacement>,
@@ -67,6 +68,7 @@ pub(crate) fn spawn_cell(
         model: *model,
         cell: *cell,
         start: HOME,
+        arm,
         ports,
         gripper,
         displacements,
@@ -78,13 +80,14 @@ pub(crate) fn spawn_cell(
     Ok(sim)
 }
 
-/// The emulated cell of a command with `--robot sim` (`robot_is_sim`) and
-/// `--gripper gripper`, and whether its world is used (its gripper `sim` or
-/// `emulated`); none for another robot. Displacements without the world are
+/// The emulated cell of a command whose `--robot` is the cell's arm `arm`
+/// (`sim`: the controller emulator; `emulated`: in process; none for
+/// another robot) and `--gripper gripper`, and whether its world is used
+/// (its gripper `sim` or `emulated`). Displacements without the world are
 /// refused.
 pub(crate) fn sim_cell(
     args: &WorldArgs,
-    robot_is_sim: bool,
+    arm: Option<CellArm>,
     gripper: &str,
     model: &RobotModel,
     cell: &CellSpec,
@@ -92,19 +95,20 @@ pub(crate) fn sim_cell(
 ) -> Result<Option<(SimCell, bool)>, CmdError> {
     let displacements = args.displacements()?;
     let gripper = cell_gripper(gripper);
-    if !robot_is_sim || (gripper.is_none() && !displacements.is_empty()) {
+    let Some(arm) = arm.filter(|_| gripper.is_some() || displacements.is_empty()) else {
         if displacements.is_empty() {
             return Ok(None);
         }
         return Err(InputError::new(
             "--displace-cube",
-            "the emulated cell's world needs --robot sim with --gripper sim or emulated",
+            "the emulated cell's world needs --robot sim or emulated with --gripper sim or emulated",
         )
         .into());
-    }
+    };
     // another gripper than the emulated cell's: the world is not used
     let served = gripper.unwrap_or(CellGripper::InProcess);
-    let sim = spawn_cell(model, cell, [0, 0], served, displacements, args.world_noise(seed)).map_err(CmdError::Link)?;
+    let sim =
+        spawn_cell(model, cell, arm, [0, 0], served, displacements, args.world_noise(seed)).map_err(CmdError::Link)?;
     Ok(Some((sim, gripper.is_some())))
 }
 
@@ -143,11 +147,15 @@ mod tests {
         let a = Cmd::try_parse_from(["x", "--displace-cube", "0:0.02,0"]).unwrap().world;
         let model = twinarm_shared::JAKA_ZU3;
         let cell = twinarm_shared::PAPER_CELL;
-        for (sim, gripper) in [(false, "sim"), (true, "/dev/ttyUSB0")] {
-            let e = sim_cell(&a, sim, gripper, &model, &cell, 1).err().unwrap();
+        for (arm, gripper) in [
+            (None, "sim"),
+            (Some(CellArm::Controller), "/dev/ttyUSB0"),
+            (Some(CellArm::InProcess), "/dev/ttyUSB0"),
+        ] {
+            let e = sim_cell(&a, arm, gripper, &model, &cell, 1).err().unwrap();
             assert!(format!("{e:?}").contains("--displace-cube"), "{e:?}");
         }
         let none = Cmd::try_parse_from(["x"]).unwrap().world;
-        assert!(sim_cell(&none, false, "sim", &model, &cell, 1).unwrap().is_none());
+        assert!(sim_cell(&none, None, "sim", &model, &cell, 1).unwrap().is_none());
     }
 }

@@ -97,6 +97,12 @@ impl EmulatedArm {
         }
     }
 
+    /// Where the arm's joints are published after every look at the robot
+    /// and every driver call (a seqlock: a world reads it without a lock).
+    pub fn joints_tap(&self) -> Arc<JointsTap> {
+        Arc::clone(&self.shared.joints)
+    }
+
     /// The joints now (while a driver holds the robot: as of its last call).
     pub fn joints(&self) -> JointVector {
         self.shared.look(|r| r.joints(), |s| s.joints.read())

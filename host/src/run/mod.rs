@@ -53,7 +53,7 @@ pub use gripper_link::GripperLink;
 pub use gripper_worker::MissedGrip;
 pub use jaka_arm::{JakaArm, RobotAddrs};
 pub use relay::{LeftServo, LiveStep, RelayStats, SETTLE_RAD, SETTLE_WITHIN, TaskExecution};
-pub use sim_cell::{CellGripper, SimCell, SimCellConfig};
+pub use sim_cell::{CellArm, CellGripper, SimCell, SimCellConfig};
 pub use stop::StopHandle;
 pub use task_input::TaskInput;
 pub use world_link::{WorldClient, WorldServer};

@@ -1,13 +1,16 @@
-//! The emulated cell: the JAKA controller emulator and the gripper emulator
-//! sharing one world ([`CellWorld`]): the controller publishes its measured
-//! joints to the world's tap, the gripper asks the world what lies between
-//! its fingers at every close. `twinarm run` (with `--robot sim`), the page
-//! and `twinarm sim-cell` start it alike.
+//! The emulated cell: the JAKA controller emulator (or the emulated arm in
+//! this process) and the gripper emulator sharing one world ([`CellWorld`]):
+//! the arm publishes its measured joints to the world's tap, the gripper
+//! asks the world what lies between its fingers at every close. `twinarm
+//! run` (with `--robot sim` or `emulated`), the page and `twinarm sim-cell`
+//! start it alike.
 
 use std::sync::Arc;
 
 use twinarm_shared::{CellSpec, JointVector, RobotModel};
 
+use super::arm_link::ArmLink;
+use super::emulated_arm::EmulatedArm;
 use super::emulated_gripper::EmulatedGripper;
 use super::gripper_link::GripperLink;
 use super::jaka_arm::RobotAddrs;
@@ -15,6 +18,15 @@ use super::thread_priority::{EMULATOR_PRIORITY, spawn_realtime};
 use crate::cell_world::{CellWorld, Displacement, WorldNoise};
 use crate::gripper::{CTEK_MAP, SimGripper};
 use crate::jaka::{JointsTap, SimController, SimControllerConfig};
+
+/// How the cell's arm is served.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CellArm {
+    /// The JAKA controller emulator on loopback TCP, its cycle thread real-time.
+    Controller,
+    /// The emulated arm in this process, no socket.
+    InProcess,
+}
 
 /// How the cell's gripper is served.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -34,7 +46,10 @@ pub struct SimCellConfig {
     pub cell: CellSpec,
     /// Where the arm stands at start.
     pub start: JointVector,
-    /// The controller's command and status ports on loopback (0: any free one).
+    /// How the arm is served.
+    pub arm: CellArm,
+    /// The controller's command and status ports on loopback (0: any free
+    /// one; unused in process).
     pub ports: [u16; 2],
     /// How the gripper is served.
     pub gripper: CellGripper,
@@ -42,6 +57,13 @@ pub struct SimCellConfig {
     pub displacements: Vec<Displacement>,
     /// The world's own errors.
     pub noise: Option<WorldNoise>,
+}
+
+/// A served arm.
+#[derive(Debug)]
+enum ServedArm {
+    Controller(SimController),
+    InProcess(EmulatedArm),
 }
 
 /// A served gripper.
@@ -55,7 +77,7 @@ enum Served {
 #[derive(Debug)]
 pub struct SimCell {
     world: Arc<CellWorld>,
-    controller: SimController,
+    arm: ServedArm,
     gripper: Served,
     notes: Vec<String>,
 }
@@ -64,29 +86,39 @@ impl SimCell {
     /// Starts the world, the controller emulator and the gripper emulator
     /// (their threads real-time where permitted: see [`Self::notes`]).
     pub fn spawn(config: &SimCellConfig) -> Result<Self, String> {
-        let tap = Arc::new(JointsTap::new(config.start));
+        let (arm, tap, mut notes) = match config.arm {
+            CellArm::Controller => {
+                let tap = Arc::new(JointsTap::new(config.start));
+                let mut c = SimControllerConfig::loopback(config.ports[0], config.ports[1]);
+                c.model = config.model;
+                c.start = config.start;
+                c.joints_tap = Some(Arc::clone(&tap));
+                let (controller, note) =
+                    spawn_realtime("controller emulator", EMULATOR_PRIORITY, || SimController::spawn(c));
+                let controller = controller.map_err(|e| {
+                    format!(
+                        "controller emulator: cannot listen on 127.0.0.1:{} and 127.0.0.1:{}: {e}",
+                        config.ports[0], config.ports[1]
+                    )
+                })?;
+                (ServedArm::Controller(controller), tap, vec![note])
+            }
+            CellArm::InProcess => {
+                let arm = EmulatedArm::new(config.model, config.start);
+                let tap = arm.joints_tap();
+                (ServedArm::InProcess(arm), tap, Vec::new())
+            }
+        };
         let world = Arc::new(
             CellWorld::new(
                 &config.model,
                 &config.cell,
-                Arc::clone(&tap),
+                tap,
                 config.displacements.clone(),
                 config.noise,
             )
             .map_err(|e| format!("the cell's world: {e}"))?,
         );
-        let mut c = SimControllerConfig::loopback(config.ports[0], config.ports[1]);
-        c.model = config.model;
-        c.start = config.start;
-        c.joints_tap = Some(tap);
-        let (controller, note) = spawn_realtime("controller emulator", EMULATOR_PRIORITY, || SimController::spawn(c));
-        let controller = controller.map_err(|e| {
-            format!(
-                "controller emulator: cannot listen on 127.0.0.1:{} and 127.0.0.1:{}: {e}",
-                config.ports[0], config.ports[1]
-            )
-        })?;
-        let mut notes = vec![note];
         let max_m = config.cell.gripper.max_opening_m;
         let contact: Arc<dyn crate::gripper::FingerContact> = world.clone();
         let gripper = match config.gripper {
@@ -108,7 +140,7 @@ impl SimCell {
         };
         Ok(Self {
             world,
-            controller,
+            arm,
             gripper,
             notes,
         })
@@ -119,16 +151,38 @@ impl SimCell {
         &self.world
     }
 
-    /// The controller emulator.
-    pub fn controller(&self) -> &SimController {
-        &self.controller
+    /// The controller emulator (none for the arm in process).
+    pub fn controller(&self) -> Option<&SimController> {
+        match &self.arm {
+            ServedArm::Controller(c) => Some(c),
+            ServedArm::InProcess(_) => None,
+        }
     }
 
-    /// Where a JAKA client connects.
-    pub fn robot_addrs(&self) -> RobotAddrs {
-        RobotAddrs {
-            command: self.controller.command_addr(),
-            status: self.controller.status_addr(),
+    /// Where a JAKA client connects (none for the arm in process).
+    pub fn robot_addrs(&self) -> Option<RobotAddrs> {
+        self.controller().map(|c| RobotAddrs {
+            command: c.command_addr(),
+            status: c.status_addr(),
+        })
+    }
+
+    /// The arm's link for an executor.
+    pub fn arm_link(&self) -> ArmLink {
+        match &self.arm {
+            ServedArm::Controller(c) => ArmLink::Jaka(RobotAddrs {
+                command: c.command_addr(),
+                status: c.status_addr(),
+            }),
+            ServedArm::InProcess(a) => ArmLink::Emulated(a.clone()),
+        }
+    }
+
+    /// The arm's joints as the emulator has them (not through a client).
+    pub fn joints(&self) -> JointVector {
+        match &self.arm {
+            ServedArm::Controller(c) => c.joints(),
+            ServedArm::InProcess(a) => a.joints(),
         }
     }
 

@@ -16,7 +16,7 @@ use serde_json::{Value, json};
 use tokio::sync::broadcast;
 use twinarm_host::cell_world::Displacement;
 use twinarm_host::run::arm::{Arm, RobotArg};
-use twinarm_host::run::{CellGripper, SimCell, SimCellConfig};
+use twinarm_host::run::{CellArm, CellGripper, SimCell, SimCellConfig};
 use twinarm_host::scene_gen::{self, SceneMode};
 use twinarm_host::ui::session::{App, ExecSettings, PageCell, SessionConfig};
 use twinarm_shared::{JAKA_ZU3, PAPER_CELL};
@@ -27,13 +27,14 @@ fn world_app(gripper: CellGripper, displacements: Vec<Displacement>) -> Arc<App>
         model: JAKA_ZU3,
         cell: PAPER_CELL,
         start: twinarm_host::planner::HOME,
+        arm: CellArm::Controller,
         ports: [0, 0],
         gripper,
         displacements,
         noise: None,
     })
     .unwrap();
-    let addrs = sim.robot_addrs();
+    let addrs = sim.robot_addrs().unwrap();
     let link = Arm::connect(&RobotArg::Tcp(addrs.command), &JAKA_ZU3, addrs.status.port()).unwrap();
     let gripper = sim.gripper_link();
     let core_bin = twinarm_host::run::locate(None).map_err(|e| e.to_string());

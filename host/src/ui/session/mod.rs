@@ -145,7 +145,10 @@ impl App {
             "cameras": cameras,
             "link": sim_cell.as_ref().map_or_else(
                 || link.name().to_string(),
-                |c| format!("sim (the emulated cell: JAKA controller emulator at {})", c.sim().controller().command_addr()),
+                |c| match c.sim().robot_addrs() {
+                    Some(a) => format!("sim (the emulated cell: JAKA controller emulator at {})", a.command),
+                    None => "sim (the emulated cell: the emulated arm in process)".to_string(),
+                },
             ),
             "sim": link.is_sim() || sim_cell.is_some(),
             "world": sim_cell.as_ref().map(|c| json!({

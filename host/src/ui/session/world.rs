@@ -73,7 +73,7 @@ impl App {
     /// The emulator's own joints (not through the client).
     pub(super) fn emulator_joints(&self) -> Option<JointVector> {
         match &self.sim_cell {
-            Some(c) => Some(c.sim.controller().joints()),
+            Some(c) => Some(c.sim.joints()),
             None => self.link.emulator_joints(),
         }
     }
@@ -81,10 +81,13 @@ impl App {
     /// Fault injection for the tests: the emulator drops the client's connection.
     pub(super) fn drop_emulator_connection(&self) -> Result<(), String> {
         match &self.sim_cell {
-            Some(c) => {
-                c.sim.controller().drop_command_client();
-                Ok(())
-            }
+            Some(c) => match c.sim.controller() {
+                Some(controller) => {
+                    controller.drop_command_client();
+                    Ok(())
+                }
+                None => Err("the emulated cell's arm has no connection to drop".into()),
+            },
             None => self.link.drop_emulator_connection(),
         }
     }
