@@ -48,7 +48,7 @@ fuzz_target!(|data: &[u8]| {
             },
             Request::WriteMultiple {
                 address: 0x102,
-                values: vec![0, 9000],
+                values: frame::Words::from_slice(&[0, 9000]).unwrap_or_default(),
             },
         ] {
             let _ = frame::decode_response(&frame, bytes.first().copied().unwrap_or(9), &request);

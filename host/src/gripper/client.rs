@@ -13,7 +13,7 @@ use std::time::Instant;
 use serialport::{ClearBuffer, DataBits, Parity, SerialPort, StopBits};
 use twinarm_shared::PAPER_CELL;
 
-use super::frame::{self, ExceptionCode, FrameError, Request, Response};
+use super::frame::{self, ExceptionCode, FrameError, Request, Response, Words};
 use super::registers::{CTEK_MAP, GripState, OpeningError, OpeningScale, Register, RegisterMap};
 use super::reply_reader;
 
@@ -277,7 +277,7 @@ impl Gripper {
         let request = if reg.words == 2 {
             Request::WriteMultiple {
                 address: reg.address,
-                values: vec![(value >> 16) as u16, (value & 0xFFFF) as u16],
+                values: two_words(value),
             }
         } else {
             Request::WriteSingle {
@@ -370,4 +370,13 @@ pub fn wait_until_stopped(
         }
         std::thread::sleep(Duration::from_millis(10));
     }
+}
+
+/// `value` as its two words, high first.
+fn two_words(value: u32) -> Words {
+    let mut w = Words::new();
+    // two words always fit
+    let _ = w.push((value >> 16) as u16);
+    let _ = w.push((value & 0xFFFF) as u16);
+    w
 }

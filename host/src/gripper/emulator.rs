@@ -31,7 +31,7 @@ use std::time::Instant;
 use serialport::{SerialPort, TTYPort};
 
 use super::contact::FingerContact;
-use super::frame::{self, ExceptionCode, Request, Response};
+use super::frame::{self, ExceptionCode, FrameBytes, Request, Response};
 use super::model::{ContactQuery, SimGripperModel};
 use super::registers::{GripState, RegisterMap};
 use super::request_buffer::{Incoming, RequestBuffer};
@@ -319,7 +319,9 @@ impl Drop for SimGripper {
 
 fn serve(port: &mut TTYPort, shared: &Shared, mut server: Server) {
     let mut requests = RequestBuffer::default();
-    let mut incoming = Vec::new();
+    // a read of 256 bytes completes at most 32 requests (8 bytes the shortest):
+    // the list never grows past its first capacity
+    let mut incoming = Vec::with_capacity(64);
     let mut chunk = [0u8; 256];
     let mut last_byte = Instant::now();
     while !shared.stop.load(Ordering::SeqCst) {
@@ -393,7 +395,7 @@ fn respond(port: &mut TTYPort, shared: &Shared, server: &mut Server, f: &[u8]) {
     send(port, shared, bytes);
 }
 
-fn send(port: &mut TTYPort, shared: &Shared, mut bytes: Vec<u8>) {
+fn send(port: &mut TTYPort, shared: &Shared, mut bytes: FrameBytes) {
     if Shared::take_one(&shared.silent_replies) {
         return;
     }

@@ -22,8 +22,16 @@ pub const MAX_READ_WORDS: u16 = 125;
 /// Most registers one 0x10 request may write.
 pub const MAX_WRITE_WORDS: u16 = 123;
 
+/// Register values of one request or response (at most [`MAX_READ_WORDS`]):
+/// held in place, so no frame allocates.
+pub type Words = heapless::Vec<u16, { MAX_READ_WORDS as usize }>;
+
+/// One encoded RTU frame (at most [`MAX_FRAME_LEN`] bytes), held in place.
+pub type FrameBytes = heapless::Vec<u8, MAX_FRAME_LEN>;
+
 /// A request from the client (master) to the gripper (slave).
 #[derive(Clone, Debug, PartialEq, Eq)]
+#[allow(clippy::large_enum_variant, reason = "held in place: a request never allocates")]
 pub enum Request {
     /// 0x03: read `count` registers from `address`.
     ReadHolding {
@@ -44,17 +52,18 @@ pub enum Request {
         /// First register.
         address: u16,
         /// New values, 1 to [`MAX_WRITE_WORDS`] of them.
-        values: Vec<u16>,
+        values: Words,
     },
 }
 
 /// A normal (non-exception) response from the gripper.
 #[derive(Clone, Debug, PartialEq, Eq)]
+#[allow(clippy::large_enum_variant, reason = "held in place: a response never allocates")]
 pub enum Response {
     /// 0x03: the registers read.
     ReadHolding {
         /// Register values, in address order.
-        values: Vec<u16>,
+        values: Words,
     },
     /// 0x06: echo of the register written and its value.
     WriteSingle {
@@ -153,6 +162,12 @@ pub enum FrameError {
         /// Bytes the header implies.
         expected: usize,
     },
+    /// An encoded frame would be longer than Modbus allows.
+    #[error("a frame of {len} bytes is longer than Modbus RTU's {MAX_FRAME_LEN}")]
+    TooLong {
+        /// Bytes the frame would have.
+        len: usize,
+    },
     /// The CRC does not match the frame's bytes.
     #[error("bad CRC: frame says 0x{received:04X}, bytes give 0x{computed:04X}")]
     BadCrc {
@@ -229,8 +244,34 @@ fn word(b: &[u8], at: usize) -> u16 {
     u16::from_be_bytes([b[at], b[at + 1]])
 }
 
-fn push_word(out: &mut Vec<u8>, w: u16) {
-    out.extend_from_slice(&w.to_be_bytes());
+/// Appends `w`, big endian; the callers check their counts first, so a
+/// frame never outgrows [`MAX_FRAME_LEN`] (a full one would take nothing).
+fn push_word(out: &mut FrameBytes, w: u16) {
+    let _ = out.extend_from_slice(&w.to_be_bytes());
+}
+
+/// Appends byte `b` (as [`push_word`]).
+fn push_byte(out: &mut FrameBytes, b: u8) {
+    let _ = out.push(b);
+}
+
+/// `count` big-endian words of `b` from byte `at` (the count checked
+/// against the frame's length and [`MAX_READ_WORDS`] first).
+fn words(b: &[u8], at: usize, count: u16) -> Words {
+    let mut values = Words::new();
+    for i in 0..usize::from(count) {
+        let _ = values.push(word(b, at + 2 * i));
+    }
+    values
+}
+
+/// Ends `out` with its CRC.
+fn finish(mut out: FrameBytes) -> Result<FrameBytes, FrameError> {
+    if append_crc(&mut out) {
+        Ok(out)
+    } else {
+        Err(FrameError::TooLong { len: out.len() + 2 })
+    }
 }
 
 impl Request {
@@ -253,10 +294,10 @@ impl Request {
     }
 
     /// The RTU frame for slave `slave`; refuses counts the function does not allow.
-    pub fn encode(&self, slave: u8) -> Result<Vec<u8>, FrameError> {
-        let mut out = Vec::with_capacity(16);
-        out.push(slave);
-        out.push(self.function());
+    pub fn encode(&self, slave: u8) -> Result<FrameBytes, FrameError> {
+        let mut out = FrameBytes::new();
+        push_byte(&mut out, slave);
+        push_byte(&mut out, self.function());
         match self {
             Self::ReadHolding { address, count } => {
                 check_count(READ_HOLDING, *count, MAX_READ_WORDS)?;
@@ -273,14 +314,13 @@ impl Request {
                 push_word(&mut out, *address);
                 push_word(&mut out, count);
                 // count <= 123, so 2 * count fits a byte
-                out.push((2 * count) as u8);
+                push_byte(&mut out, (2 * count) as u8);
                 for v in values {
                     push_word(&mut out, *v);
                 }
             }
         }
-        append_crc(&mut out);
-        Ok(out)
+        finish(out)
     }
 }
 
@@ -293,40 +333,43 @@ fn check_count(function: u8, count: u16, max: u16) -> Result<(), FrameError> {
 
 impl Response {
     /// The RTU frame of this response from slave `slave`.
-    pub fn encode(&self, slave: u8) -> Result<Vec<u8>, FrameError> {
-        let mut out = Vec::with_capacity(16);
-        out.push(slave);
+    pub fn encode(&self, slave: u8) -> Result<FrameBytes, FrameError> {
+        let mut out = FrameBytes::new();
+        push_byte(&mut out, slave);
         match self {
             Self::ReadHolding { values } => {
                 let count = u16::try_from(values.len()).unwrap_or(u16::MAX);
                 check_count(READ_HOLDING, count, MAX_READ_WORDS)?;
-                out.push(READ_HOLDING);
+                push_byte(&mut out, READ_HOLDING);
                 // count <= 125, so 2 * count fits a byte
-                out.push((2 * count) as u8);
+                push_byte(&mut out, (2 * count) as u8);
                 for v in values {
                     push_word(&mut out, *v);
                 }
             }
             Self::WriteSingle { address, value } => {
-                out.push(WRITE_SINGLE);
+                push_byte(&mut out, WRITE_SINGLE);
                 push_word(&mut out, *address);
                 push_word(&mut out, *value);
             }
             Self::WriteMultiple { address, count } => {
-                out.push(WRITE_MULTIPLE);
+                push_byte(&mut out, WRITE_MULTIPLE);
                 push_word(&mut out, *address);
                 push_word(&mut out, *count);
             }
         }
-        append_crc(&mut out);
-        Ok(out)
+        finish(out)
     }
 }
 
 /// The exception response frame: `slave, function | 0x80, code, crc`.
-pub fn encode_exception(slave: u8, function: u8, code: ExceptionCode) -> Vec<u8> {
-    let mut out = vec![slave, function | EXCEPTION_BIT, code.to_byte()];
-    append_crc(&mut out);
+pub fn encode_exception(slave: u8, function: u8, code: ExceptionCode) -> FrameBytes {
+    let mut out = FrameBytes::new();
+    for b in [slave, function | EXCEPTION_BIT, code.to_byte()] {
+        push_byte(&mut out, b);
+    }
+    // five bytes: always room
+    let _ = append_crc(&mut out);
     out
 }
 
@@ -416,7 +459,7 @@ pub fn decode_request(frame: &[u8]) -> Result<(u8, Request), FrameError> {
             if usize::from(byte_count) != 2 * usize::from(count) {
                 return Err(FrameError::BadByteCount { byte_count, count });
             }
-            let values = (0..usize::from(count)).map(|i| word(b, 7 + 2 * i)).collect();
+            let values = words(b, 7, count);
             Request::WriteMultiple {
                 address: word(b, 2),
                 values,
@@ -462,7 +505,7 @@ pub fn decode_response(frame: &[u8], slave: u8, request: &Request) -> Result<Res
                     count: *count,
                 });
             }
-            let values = (0..usize::from(*count)).map(|i| word(b, 3 + 2 * i)).collect();
+            let values = words(b, 3, *count);
             Ok(Response::ReadHolding { values })
         }
         Request::WriteSingle { address, value } => {
@@ -553,7 +596,11 @@ mod tests {
             address: 0x060A,
             count: 2,
         };
-        let full = Response::ReadHolding { values: vec![1, 2] }.encode(1).unwrap();
+        let full = Response::ReadHolding {
+            values: Words::from_slice(&[1, 2]).unwrap(),
+        }
+        .encode(1)
+        .unwrap();
         for n in 0..full.len() {
             let e = decode_response(&full[..n], 1, &r).unwrap_err();
             // a cut frame fails either on length or (having lost its CRC) on CRC
@@ -563,8 +610,8 @@ mod tests {
             );
         }
         // a cut frame re-CRC'd still fails on length
-        let mut cut = full[..full.len() - 4].to_vec();
-        append_crc(&mut cut);
+        let mut cut = FrameBytes::from_slice(&full[..full.len() - 4]).unwrap();
+        assert!(append_crc(&mut cut));
         assert!(matches!(
             decode_response(&cut, 1, &r),
             Err(FrameError::Truncated { .. } | FrameError::BadByteCount { .. })
@@ -638,7 +685,7 @@ mod tests {
         assert!(matches!(
             Request::WriteMultiple {
                 address: 0,
-                values: vec![0; 124]
+                values: Words::from_slice(&[0; 124]).unwrap()
             }
             .encode(1),
             Err(FrameError::BadCount { .. })
@@ -653,7 +700,10 @@ mod tests {
                 any::<u16>(),
                 proptest::collection::vec(any::<u16>(), 1..=usize::from(MAX_WRITE_WORDS))
             )
-                .prop_map(|(address, values)| Request::WriteMultiple { address, values }),
+                .prop_map(|(address, values)| Request::WriteMultiple {
+                    address,
+                    values: Words::from_slice(&values).unwrap()
+                }),
         ]
     }
 

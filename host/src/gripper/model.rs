@@ -22,7 +22,7 @@
 use heapless::Deque;
 
 use super::contact::FingerContact;
-use super::frame::ExceptionCode;
+use super::frame::{ExceptionCode, Words};
 use super::registers::{Access, GripState, OpeningScale, Register, RegisterMap};
 
 /// Full stroke (open to closed) at speed 100 %, seconds.
@@ -187,8 +187,8 @@ impl SimGripperModel {
     }
 
     /// Function 0x03: `count` registers from `address`.
-    pub fn read(&self, address: u16, count: u16) -> Result<Vec<u16>, ExceptionCode> {
-        let mut out = Vec::with_capacity(usize::from(count));
+    pub fn read(&self, address: u16, count: u16) -> Result<Words, ExceptionCode> {
+        let mut out = Words::new();
         for i in 0..count {
             let a = address.checked_add(i).ok_or(ExceptionCode::IllegalDataAddress)?;
             let reg = self.map.find(a).ok_or(ExceptionCode::IllegalDataAddress)?;
@@ -198,7 +198,7 @@ impl SimGripperModel {
             } else {
                 (v & 0xFFFF) as u16
             };
-            out.push(word);
+            out.push(word).map_err(|_| ExceptionCode::IllegalDataAddress)?;
         }
         Ok(out)
     }
@@ -206,7 +206,8 @@ impl SimGripperModel {
     /// Functions 0x06 / 0x10: `values` to consecutive registers from
     /// `address`; checked whole before any is applied.
     pub fn write(&mut self, address: u16, values: &[u16]) -> Result<(), ExceptionCode> {
-        let mut writes: Vec<(Register, u32)> = Vec::new();
+        // at most one write per register of the map
+        let mut writes: heapless::Vec<(Register, u32), 16> = heapless::Vec::new();
         let mut i = 0usize;
         while i < values.len() {
             let a = u16::try_from(i)
@@ -226,7 +227,7 @@ impl SimGripperModel {
             if v < reg.min || v > reg.max {
                 return Err(ExceptionCode::IllegalDataValue);
             }
-            writes.push((reg, v));
+            writes.push((reg, v)).map_err(|_| ExceptionCode::IllegalDataAddress)?;
             i += usize::from(reg.words);
         }
         let m = self.map;
@@ -442,7 +443,7 @@ mod tests {
             let mut g = SimGripperModel::new(CTEK_MAP, 0.05);
             g.set_cube_width_m(cube);
             let all = |g: &SimGripperModel| -> Vec<Vec<u16>> {
-                CTEK_MAP.all().iter().map(|r| g.read(r.address, u16::from(r.words)).unwrap()).collect()
+                CTEK_MAP.all().iter().map(|r| g.read(r.address, u16::from(r.words)).unwrap().to_vec()).collect()
             };
             for (address, values, dt) in ops {
                 let before = all(&g);

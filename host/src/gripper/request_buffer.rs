@@ -9,11 +9,15 @@ use super::frame::{FrameError, MAX_FRAME_LEN, request_len};
 /// The most bytes the buffer ever holds: the longest 0x10 request (9 + 255).
 pub const MAX_BUFFERED_LEN: usize = 9 + 255;
 
+/// A request frame as the buffer holds it (in place: nothing allocates).
+pub type RequestBytes = heapless::Vec<u8, MAX_BUFFERED_LEN>;
+
 /// What the bus delivered.
 #[derive(Clone, Debug, PartialEq, Eq)]
+#[allow(clippy::large_enum_variant, reason = "held in place: a frame never allocates")]
 pub enum Incoming {
     /// A whole request frame of a served function (CRC not yet checked).
-    Request(Vec<u8>),
+    Request(RequestBytes),
     /// A frame with a good CRC and a function not served, ended by silence.
     Unsupported {
         /// Its slave address.
@@ -26,7 +30,7 @@ pub enum Incoming {
 /// Collects request frames from a byte stream.
 #[derive(Debug, Default)]
 pub struct RequestBuffer {
-    buf: Vec<u8>,
+    buf: RequestBytes,
     /// The frame in progress outgrew every frame: drop bytes until silence.
     discarding: bool,
 }
@@ -49,7 +53,12 @@ impl RequestBuffer {
             if self.discarding {
                 continue;
             }
-            self.buf.push(b);
+            if self.buf.push(b).is_err() {
+                // longer than any request: never with the lengths below
+                self.buf.clear();
+                self.discarding = true;
+                continue;
+            }
             match request_len(&self.buf) {
                 Ok(Some(len)) if self.buf.len() >= len => {
                     out.push(Incoming::Request(core::mem::take(&mut self.buf)));
@@ -110,7 +119,7 @@ mod tests {
         .encode(0x09)
         .unwrap();
         b.push(&f, &mut out);
-        assert_eq!(out, vec![Incoming::Request(f)]);
+        assert_eq!(out, vec![Incoming::Request(RequestBytes::from_slice(&f).unwrap())]);
     }
 
     #[test]
@@ -123,9 +132,10 @@ mod tests {
         }
         .encode(0x09)
         .unwrap();
-        let mut bytes = f.clone();
+        let mut bytes = f.to_vec();
         bytes.extend_from_slice(&f);
         b.push(&bytes, &mut out);
+        let f = RequestBytes::from_slice(&f).unwrap();
         assert_eq!(out, vec![Incoming::Request(f.clone()), Incoming::Request(f)]);
         out.clear();
         let mut odd = vec![0x09, 0x2B, 0x0E, 0x01];
