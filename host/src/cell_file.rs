@@ -123,6 +123,10 @@ mod tests {
             v.extend(g.palm_size_m.iter().chain(&g.finger_size_m).map(|x| x.to_bits()));
             v.push(g.max_opening_m.to_bits());
             v.push(u32::from(c.cubes_per_group));
+            for b in c.obstacle_blocks.as_slice() {
+                v.push(u32::from(b.index));
+                v.extend(b.size_m.map(f32::to_bits));
+            }
             v
         };
         assert_eq!(bits(&c), bits(&PAPER_CELL));
@@ -203,6 +207,43 @@ mod tests {
         );
         let e = parse_err(&edited("cubes_per_group = 7", "cubes_per_group = 300"));
         assert!(e.contains("cubes_per_group"), "{e}");
+    }
+
+    #[test]
+    fn the_obstacle_block_table_is_read_and_bad_entries_name_the_file_and_the_entry() {
+        let c = parse(SHIPPED, Path::new("bad.toml")).unwrap();
+        assert_eq!(c.obstacle_block_size_m(2), [0.036, 0.072, 0.081]);
+        assert_eq!(c.obstacle_block_size_m(1), c.obstacle_size_m);
+        // without the table: every obstacle the cell's size
+        let cut = &SHIPPED[..SHIPPED.find("[[obstacle_block]]").unwrap()];
+        let c = parse(cut, Path::new("bad.toml")).unwrap();
+        assert!(c.obstacle_blocks.is_empty());
+        assert_eq!(c.obstacle_block_size_m(3), c.obstacle_size_m);
+        let e = parse_err(&edited("index = 3\n", "index = 2\n"));
+        assert_eq!(
+            e,
+            "cell file bad.toml: obstacle_block[1] (obstacle 2): index: obstacle_block[0] lists it already"
+        );
+        let e = parse_err(&edited("index = 4\n", "index = 9\n"));
+        assert!(
+            e.contains("obstacle_block[2] (obstacle 9): index: a scene holds obstacles 0 to 7"),
+            "{e}"
+        );
+        let e = parse_err(&edited("size_m = [0.042, 0.042, 0.072]", "size_m = [0.042, -0.042, 0.072]"));
+        assert!(e.contains("obstacle_block[2] (obstacle 4): size_m: must be greater than zero"), "{e}");
+        let e = parse_err(&edited("size_m = [0.042, 0.042, 0.072]", "size_m = [0.042, 0.042, 0.12]"));
+        assert!(e.contains("obstacle_block[2] (obstacle 4): size_m: taller than obstacle_size_m"), "{e}");
+        let e = parse_err(&edited("size_m = [0.042, 0.042, 0.072]", "size_m = [0.042, 0.042]"));
+        assert!(e.starts_with("cell file bad.toml, line"), "{e}");
+        let e = parse_err(&edited("size_m = [0.042, 0.042, 0.072]", "size_m = [0.042, 0.042, 0.07, 0.01]"));
+        assert!(e.contains("has 4 elements, the field holds 3"), "{e}");
+        let e = parse_err(&edited("index = 4\n", "index = 4\ncolour = 1\n"));
+        assert!(e.contains("unknown field `colour`"), "{e}");
+        let nine: String = (0..9)
+            .map(|k| format!("[[obstacle_block]]\nindex = {k}\nsize_m = [0.05, 0.05, 0.08]\n"))
+            .collect();
+        let e = parse_err(&format!("{cut}{nine}"));
+        assert!(e.starts_with("cell file bad.toml") && e.contains("invalid length 9"), "{e}");
     }
 
     #[test]

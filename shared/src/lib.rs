@@ -32,7 +32,9 @@ mod pose;
 mod robot_model;
 mod scene;
 
-pub use cell::{CellError, CellSpec, GripperSpec, PAPER_CELL, Rect};
+pub use cell::{
+    BlockProblem, CellError, CellSpec, GripperSpec, MAX_OBSTACLE_BLOCKS, ObstacleBlock, ObstacleBlocks, PAPER_CELL, Rect,
+};
 pub use jaka_zu3::JAKA_ZU3;
 pub use joints::{JOINT_COUNT, JointVector};
 pub use motion_limits::{JAKA_ZU3_MOTION_LIMITS, MotionLimits, MotionLimitsError};

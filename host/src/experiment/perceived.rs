@@ -1,7 +1,8 @@
 //! The experiment with perception (`twinarm experiment --perception`): each
-//! group's scene is what the front camera's rendered image shows, not the
-//! ground truth, and each placement is measured in the rear camera's
-//! rendered image, as in the paper (section 2.2).
+//! group's scene is what the rendered images of the front camera (the
+//! picking area) and the rear camera (the place area and its obstacles) show
+//! together, not the ground truth, and each placement is measured in the
+//! rear camera's rendered image, as in the paper (section 2.2).
 //!
 //! The arm grasps the cube where perception put it; the real cube was
 //! elsewhere by the perception error, and that offset travels with it to the
@@ -37,9 +38,11 @@ impl CameraPerception {
         self.view.see(camera, scene, seed)
     }
 
-    /// The scene the front camera's image of `truth` gives (rendered with seed `group`).
+    /// The scene the front and rear cameras' images of `truth` give
+    /// (rendered with seeds `group` and `group` + 1): each object as the
+    /// front camera measured it, else as the rear camera did.
     pub fn scene(&self, group: u64, truth: &Scene) -> Scene {
-        self.see(&self.front, truth, group)
+        self.view.see_with(&[&self.front, &self.rear], truth, group)
     }
 
     /// Where the rear camera measures `placed` (alone in the place area), or

@@ -128,7 +128,7 @@ pub fn score(
             r.false_detections += 1;
             continue;
         }
-        let [sx, sy, _] = object_size_m(cell, p.object.kind);
+        let [sx, sy, _] = object_size_m(cell, p.object);
         if visible.contains(&p.marker_id) {
             r.found += 1;
         } else {

@@ -1,7 +1,8 @@
 //! The marker map: marker id -> the object it is on (cube k or obstacle j),
 //! its side length, the face it is on and its centre in the object's frame,
 //! read from TOML (`assets/cameras/markers.toml`) and checked against the
-//! cell's object sizes.
+//! cell's object sizes: the cube size, and each obstacle's block size from the
+//! cell's obstacle-block table ([`CellSpec::obstacle_block_size_m`]).
 
 use std::path::{Path, PathBuf};
 
@@ -191,11 +192,13 @@ pub fn builtin(cell: &CellSpec) -> Result<MarkerMap, MarkerMapError> {
     parse(MARKERS_TOML, Path::new("assets/cameras/markers.toml"), cell)
 }
 
-/// Half sizes of `kind`'s box in `cell`, metres (x, y, and the full height).
-pub fn object_size_m(cell: &CellSpec, kind: ObjectKind) -> [f64; 3] {
-    let s = match kind {
+/// The size x, y, z of `object`'s box in `cell`, metres: the cube size, or
+/// obstacle j's block size from the cell's table (the cell's obstacle size
+/// when the table does not list j).
+pub fn object_size_m(cell: &CellSpec, object: ObjectRef) -> [f64; 3] {
+    let s = match object.kind {
         ObjectKind::Cube => cell.cube_size_m,
-        ObjectKind::Obstacle => cell.obstacle_size_m,
+        ObjectKind::Obstacle => cell.obstacle_block_size_m(usize::from(object.index)),
     };
     [f64::from(s[0]), f64::from(s[1]), f64::from(s[2])]
 }
@@ -252,7 +255,7 @@ pub fn parse(text: &str, path: &Path, cell: &CellSpec) -> Result<MarkerMap, Mark
         if m.offset_m.iter().any(|v| !v.is_finite()) {
             return Err(invalid("offset_m: values must be finite".into()));
         }
-        let [sx, sy, sz] = object_size_m(cell, m.object);
+        let [sx, sy, sz] = object_size_m(cell, m.object_ref());
         let (hx, hy) = (sx / 2.0, sy / 2.0);
         // the face's plane coordinate, and the half extents of the face
         let o = m.offset_m;
@@ -276,10 +279,7 @@ pub fn parse(text: &str, path: &Path, cell: &CellSpec) -> Result<MarkerMap, Mark
                 m.side_m,
                 face_name(m.face),
                 format_size(sx, sy, sz),
-                match m.object {
-                    ObjectKind::Cube => "cube",
-                    ObjectKind::Obstacle => "obstacle",
-                }
+                m.object_ref()
             )));
         }
     }
@@ -299,8 +299,9 @@ fn face_name(f: Face) -> &'static str {
     }
 }
 
+/// The size as the cell file gives it (f32, shortest form).
 fn format_size(x: f64, y: f64, z: f64) -> String {
-    format!("{x} x {y} x {z}")
+    format!("{} x {} x {}", x as f32, y as f32, z as f32)
 }
 
 impl MarkerMap {
@@ -338,7 +339,43 @@ mod tests {
             assert_eq!(e.unwrap().id, u16::from(k));
         }
         assert_eq!(m.by_id(41).unwrap().object_ref().to_string(), "obstacle 1");
-        assert_eq!(m.markers.len(), 9);
+        // obstacles 0 to 5, each marker on its own block's top face
+        for j in 0..6 {
+            let o = ObjectRef {
+                kind: ObjectKind::Obstacle,
+                index: j,
+            };
+            let e = m.for_object(o).unwrap();
+            assert_eq!(e.id, 40 + u16::from(j));
+            assert_eq!(e.face, Face::Top);
+            assert!((e.offset_m[2] - object_size_m(&PAPER_CELL, o)[2]).abs() < 1e-6, "{o}");
+        }
+        assert_eq!(m.markers.len(), 13);
+    }
+
+    #[test]
+    fn an_obstacle_marker_is_checked_against_its_own_blocks_size() {
+        // obstacle 2 is 0.036 x 0.072 x 0.081 m in the shipped cell
+        let at_the_cells_height = MARKERS_TOML.replacen("offset_m = [0.0, 0.0, 0.081]", "offset_m = [0.0, 0.0, 0.09]", 1);
+        let e = err(&at_the_cells_height);
+        assert!(
+            e.contains("marker[9] (id 42): offset_m puts the marker centre 0.09 m off the top face's plane at 0.081"),
+            "{e}"
+        );
+        let too_wide = MARKERS_TOML.replacen("side_m = 0.024\nface = \"top\"\noffset_m = [0.0, 0.0, 0.081]", "side_m = 0.04\nface = \"top\"\noffset_m = [0.0, 0.0, 0.081]", 1);
+        let e = err(&too_wide);
+        assert!(
+            e.contains("(id 42): a 0.04 m marker at this offset does not fit on the top face of the 0.036")
+                && e.contains("obstacle 2"),
+            "{e}"
+        );
+        // without the table, obstacle 2 is the cell's block and the shipped map is refused
+        let plain = CellSpec {
+            obstacle_blocks: twinarm_shared::ObstacleBlocks::EMPTY,
+            ..PAPER_CELL
+        };
+        let e = parse(MARKERS_TOML, Path::new("m.toml"), &plain).unwrap_err().to_string();
+        assert!(e.contains("(id 42): offset_m puts the marker centre 0.081 m off"), "{e}");
     }
 
     #[test]

@@ -1,6 +1,8 @@
 //! Synthetic camera images of a scene: each pixel's ray is cast through the
 //! camera model (distortion included) onto the table, the cubes and the
-//! obstacles (ArUco markers printed on them, bits from the dictionary), and
+//! obstacles (each block at its own size,
+//! [`twinarm_shared::Obstacle::size_in`]; ArUco markers printed on them, bits
+//! from the dictionary, a top marker on the block's own top face), and
 //! shaded with seeded lighting; pixels that straddle an edge are
 //! supersampled so that marker corners land where the geometry puts them.
 //! Blur and sensor noise follow ([`super::sensor`]). Deterministic: equal
@@ -15,7 +17,7 @@ use twinarm_shared::{CellSpec, Scene};
 
 use crate::perception::camera::CameraModel;
 use crate::perception::dictionary::Dictionary;
-use crate::perception::marker_map::{Face, MarkerEntry, MarkerMap, ObjectKind, ObjectRef, object_size_m};
+use crate::perception::marker_map::{Face, MarkerEntry, MarkerMap, ObjectKind, ObjectRef};
 use crate::perception::sensor;
 use crate::sampling::SplitMix64;
 
@@ -239,16 +241,25 @@ fn parallel_rows<T: Send>(n: usize, f: impl Fn(usize) -> T + Sync) -> Vec<T> {
 impl<'a> World<'a> {
     fn new(scene: &Scene, cell: &'a CellSpec, camera: &CameraModel, markers: &'a MarkerMap, o: &RenderOptions) -> Self {
         let mut blocks = Vec::new();
-        let mut add = |object: ObjectRef, xy: [f32; 2], yaw: f32, albedo: [f64; 3]| {
-            let [sx, sy, sz] = object_size_m(cell, object.kind);
+        let mut add = |object: ObjectRef, xy: [f32; 2], yaw: f32, size_m: [f32; 3], albedo: [f64; 3]| {
+            let [sx, sy, sz] = size_m.map(f64::from);
             let yaw = f64::from(yaw);
+            // a top marker lies on this block's top face, whatever height the map gives
+            let marker = markers.for_object(object).map(|m| MarkerEntry {
+                offset_m: if m.face == Face::Top {
+                    [m.offset_m[0], m.offset_m[1], sz]
+                } else {
+                    m.offset_m
+                },
+                ..*m
+            });
             blocks.push(Block {
                 xy_m: [f64::from(xy[0]), f64::from(xy[1])],
                 cos_sin: [yaw.cos(), yaw.sin()],
                 half_m: [sx / 2.0, sy / 2.0],
                 height_m: sz,
                 albedo,
-                marker: markers.for_object(object).copied(),
+                marker,
             });
         };
         for c in &scene.cubes {
@@ -259,6 +270,7 @@ impl<'a> World<'a> {
                 },
                 c.xy_m,
                 c.yaw_rad,
+                cell.cube_size_m,
                 WOOD,
             );
         }
@@ -270,6 +282,7 @@ impl<'a> World<'a> {
                 },
                 ob.xy_m,
                 ob.yaw_rad,
+                ob.size_in(cell),
                 OBSTACLE_PAINT,
             );
         }

@@ -2,7 +2,11 @@
 //! camera, then the world through the extrinsics), its object's pose on the
 //! table (x, y, yaw; refined on the reprojection error of the marker's
 //! corners with the object standing upright on the table, z = 0), and the
-//! checks that refuse an outlier with a reason: an id not in the map, an id
+//! checks that refuse an outlier with a reason. Each object has its box of
+//! the cell: a cube the cube size, obstacle j its block size from the cell's
+//! obstacle-block table ([`object_size_m`]), which the perceived scene's
+//! obstacle carries (and so its height: the top face the marker is on, the
+//! centre half the block's height below it). The checks: an id not in the map, an id
 //! seen twice, a marker too small to trust, a pose that is not upright on
 //! the table, off the table, or inside another object. Objects of the map
 //! that were not seen are listed as missing, never guessed.
@@ -65,6 +69,11 @@ pub struct ObjectPose {
     pub pnp_base_height_m: f64,
     /// The free marker pose's tilt from upright, degrees.
     pub pnp_tilt_deg: f64,
+    /// The object's box, x, y, z, metres (the cell's, for this object).
+    pub size_m: [f64; 3],
+    /// The box centre's height by the free marker pose: its base height and
+    /// half its height (for a top marker, the top face less half the box), metres.
+    pub centre_z_m: f64,
 }
 
 /// Why a marker was not used.
@@ -248,7 +257,8 @@ fn object_pose(
     if rms_px > params.max_reprojection_px {
         return Err(RefusalReason::PoorFit { rms_px });
     }
-    let [sx, sy, _] = object_size_m(cell, marker.object);
+    let size_m = object_size_m(cell, marker.object_ref());
+    let [sx, sy, sz] = size_m;
     Ok(ObjectPose {
         object: marker.object_ref(),
         marker_id: marker.id,
@@ -259,16 +269,65 @@ fn object_pose(
         marker_side_px: side_px,
         pnp_base_height_m: base_height_m,
         pnp_tilt_deg: tilt_deg,
+        size_m,
+        centre_z_m: base_height_m + sz / 2.0,
     })
 }
 
-fn footprint(cell: &CellSpec, o: &ObjectPose) -> Footprint {
-    let [sx, sy, _] = object_size_m(cell, o.object.kind);
+fn footprint(o: &ObjectPose) -> Footprint {
+    let [sx, sy, _] = o.size_m;
     Footprint {
         xy_m: [o.xy_m[0] as f32, o.xy_m[1] as f32],
         half_m: [(sx / 2.0) as f32, (sy / 2.0) as f32],
         yaw_rad: o.yaw_rad as f32,
     }
+}
+
+/// The scene of measured `objects` (in their order): the cubes by id, the
+/// obstacles with their sizes from `cell`'s obstacle-block table.
+pub fn scene_of(objects: &[ObjectPose], cell: &CellSpec) -> Scene {
+    let mut scene = Scene::default();
+    for p in objects {
+        let xy_m = [p.xy_m[0] as f32, p.xy_m[1] as f32];
+        let yaw_rad = p.yaw_rad as f32;
+        // capacity: the map holds at most MAX_MARKERS; a scene file past the
+        // scene's capacity keeps the first ones, the rest are reported missing
+        let _ = match p.object.kind {
+            ObjectKind::Cube => scene
+                .cubes
+                .push(Cube {
+                    id: p.object.index,
+                    xy_m,
+                    yaw_rad,
+                })
+                .map_err(|_| ()),
+            ObjectKind::Obstacle => scene
+                .obstacles
+                .push(Obstacle {
+                    xy_m,
+                    yaw_rad,
+                    // the table's size (the cell's when it does not list it)
+                    size_m: cell.listed_obstacle_size_m(usize::from(p.object.index)),
+                })
+                .map_err(|_| ()),
+        };
+    }
+    scene
+}
+
+/// The objects of several views of one scene in one list, ordered by object:
+/// each object as the first view that accepted it measured it; an object a
+/// later view puts into one already listed is left out.
+pub fn merge_views(views: &[Perceived]) -> Vec<ObjectPose> {
+    let mut out: Vec<ObjectPose> = Vec::new();
+    for p in views.iter().flat_map(|v| &v.objects) {
+        let fp = footprint(p);
+        if !out.iter().any(|o| o.object == p.object || footprint(o).overlaps(&fp)) {
+            out.push(*p);
+        }
+    }
+    out.sort_by_key(|p| p.object);
+    out
 }
 
 /// Turns `detections` made in `camera`'s image into a scene, per `map` and `cell`.
@@ -304,7 +363,7 @@ pub fn perceive(
     measured.sort_by(|a, b| a.reprojection_px.total_cmp(&b.reprojection_px));
     let mut accepted: Vec<ObjectPose> = Vec::new();
     for p in measured {
-        let fp = footprint(cell, &p);
+        let fp = footprint(&p);
         let centre_px = map
             .by_id(p.marker_id)
             .and_then(|e| {
@@ -322,31 +381,14 @@ pub fn perceive(
             refused.push(refusal(RefusalReason::OffTable { xy_m: p.xy_m }));
             continue;
         }
-        if let Some(o) = accepted.iter().find(|o| footprint(cell, o).overlaps(&fp)) {
+        if let Some(o) = accepted.iter().find(|o| footprint(o).overlaps(&fp)) {
             refused.push(refusal(RefusalReason::InsideAnother(o.object)));
             continue;
         }
         accepted.push(p);
     }
     accepted.sort_by_key(|p| p.object);
-    let mut scene = Scene::default();
-    for p in &accepted {
-        let xy_m = [p.xy_m[0] as f32, p.xy_m[1] as f32];
-        let yaw_rad = p.yaw_rad as f32;
-        // capacity: the map holds at most MAX_MARKERS; a scene file past the
-        // scene's capacity keeps the first ones, the rest are reported missing
-        let _ = match p.object.kind {
-            ObjectKind::Cube => scene
-                .cubes
-                .push(Cube {
-                    id: p.object.index,
-                    xy_m,
-                    yaw_rad,
-                })
-                .map_err(|_| ()),
-            ObjectKind::Obstacle => scene.obstacles.push(Obstacle::at(xy_m, yaw_rad)).map_err(|_| ()),
-        };
-    }
+    let scene = scene_of(&accepted, cell);
     let missing = map
         .markers
         .iter()
@@ -412,7 +454,8 @@ mod tests {
         // 1.2 rad reduced by the quarter turn
         assert!((f64::from(c.yaw_rad) - (1.2 - FRAC_PI_2)).abs() < 1e-6, "{}", c.yaw_rad);
         assert_eq!(p.scene.obstacles.len(), 1);
-        assert_eq!(p.missing.len(), 7);
+        // 7 cubes, 6 obstacles, 2 seen
+        assert_eq!(p.missing.len(), 11);
         assert!(p.missing.contains(&ObjectRef {
             kind: ObjectKind::Obstacle,
             index: 1
@@ -504,6 +547,70 @@ mod tests {
             "{:?}",
             p.refused
         );
+    }
+
+    #[test]
+    fn an_obstacle_of_its_own_size_is_perceived_with_that_size_and_height() {
+        let (cam, map) = setup();
+        // obstacle 4: the shipped table's 0.042 x 0.042 x 0.072 m block, marker 44
+        let d = [seen(&cam, &map, 44, 0.05, 0.42, 0.3), seen(&cam, &map, 40, -0.12, 0.45, 0.0)];
+        let p = perceive(&d, &cam, &map, &PAPER_CELL, &AcceptParams::default());
+        assert!(p.refused.is_empty(), "{:?}", p.refused);
+        assert_eq!(p.scene.obstacles.len(), 2);
+        // obstacle 0 is the cell's block; obstacle 4 carries its own size
+        assert_eq!(p.scene.obstacles[0].size_m, None);
+        assert_eq!(p.scene.obstacles[1].size_m, Some([0.042, 0.042, 0.072]));
+        let o4 = p.objects.iter().find(|o| o.marker_id == 44).unwrap();
+        assert_eq!(o4.size_m, object_size_m(&PAPER_CELL, o4.object));
+        assert!((o4.centre_z_m - 0.036).abs() < 1e-4, "{}", o4.centre_z_m);
+        let o0 = p.objects.iter().find(|o| o.marker_id == 40).unwrap();
+        assert!((o0.centre_z_m - 0.045).abs() < 1e-4, "{}", o0.centre_z_m);
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+
+        /// Reference: the block drawn, its size from the table and its
+        /// pose; perfect corners of its top marker give both back.
+        #[test]
+        fn a_block_of_any_size_is_perceived_at_its_pose_with_its_size(
+            sx in 0.03_f32..0.075,
+            sy in 0.03_f32..0.075,
+            sz in 0.05_f32..0.09,
+            x in -0.2_f64..0.2,
+            y in 0.38_f64..0.52,
+            yaw in -1.5_f64..1.5,
+            index in 0_u8..8,
+        ) {
+            let cell = CellSpec {
+                obstacle_blocks: twinarm_shared::ObstacleBlocks::new(&[twinarm_shared::ObstacleBlock {
+                    index,
+                    size_m: [sx, sy, sz],
+                }]),
+                ..PAPER_CELL
+            };
+            let (cam, shipped) = setup();
+            let side_m = 0.75 * f64::from(sx.min(sy));
+            let map = MarkerMap {
+                dictionary: shipped.dictionary.clone(),
+                markers: vec![MarkerEntry {
+                    id: 40,
+                    object: ObjectKind::Obstacle,
+                    index,
+                    side_m,
+                    face: crate::perception::marker_map::Face::Top,
+                    offset_m: [0.0, 0.0, f64::from(sz)],
+                }],
+            };
+            let p = perceive(&[seen(&cam, &map, 40, x, y, yaw)], &cam, &map, &cell, &AcceptParams::default());
+            proptest::prop_assert!(p.refused.is_empty(), "{:?}", p.refused);
+            let o = p.scene.obstacles[0];
+            proptest::prop_assert_eq!(o.size_m, Some([sx, sy, sz]));
+            proptest::prop_assert!((f64::from(o.xy_m[0]) - x).abs() < 1e-5 && (f64::from(o.xy_m[1]) - y).abs() < 1e-5);
+            let dyaw = yaw_difference(f64::from(o.yaw_rad), yaw, f64::from(sx), f64::from(sy));
+            proptest::prop_assert!(dyaw < 1e-4, "{}", dyaw);
+            proptest::prop_assert!((p.objects[0].centre_z_m - f64::from(sz) / 2.0).abs() < 1e-4);
+        }
     }
 
     #[test]

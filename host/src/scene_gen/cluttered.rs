@@ -2,14 +2,18 @@
 //! paper's layout and meant to need more than another grasp:
 //!
 //! - [`MIN_OBSTACLES`] to [`MAX_OBSTACLES`] obstacles (3 to 6, the count
-//!   uniform), each of its own size: each side uniform in
-//!   [`SIDE_SCALE`] times the cell's obstacle side, the height uniform in
-//!   [`HEIGHT_SCALE`] times the cell's obstacle height (never taller than the
-//!   cell's obstacles, so the transfer height and the high grasp, made for
-//!   them, still clear every obstacle; lower obstacles than that make the set
-//!   easier than the paper's layout: with heights from 0.5 times the cell's,
-//!   IK with the other grasps reached 91 % first-attempt success on 10
-//!   groups, against 83 % on the standard groups);
+//!   uniform); obstacle k is the cell's block k, of the size the cell's
+//!   obstacle-block table gives it ([`CellSpec::obstacle_block_size_m`]),
+//!   fixed per index as a real cell's blocks are, so that the marker map
+//!   knows each block's size and perception measures what the scene holds.
+//!   The shipped cell's blocks 2 to 5 have sides [`SIDE_SCALE`] times and
+//!   heights [`HEIGHT_SCALE`] times the cell's obstacle (the cell file
+//!   refuses a block taller than that, so the transfer height and the high
+//!   grasp, made for it, still clear every obstacle; lower obstacles than
+//!   that make the set easier than the paper's layout: with heights drawn
+//!   from 0.5 times the cell's, IK with the other grasps reached 91 %
+//!   first-attempt success on 10 groups, against 83 % on the standard
+//!   groups); only the positions and yaws are drawn;
 //! - 1 or 2 of them (uniform) partly obstruct the place area: each footprint
 //!   lies wholly within [`PLACE_AREA_RADIUS_M`] of the place target and on the
 //!   table, reaches within [`PLACE_OBSTRUCTION_M`] of the target, but keeps
@@ -30,7 +34,7 @@
 
 use twinarm_shared::{CellSpec, Cube, Footprint, Obstacle, Rect, Scene};
 
-use super::{DRAWS_PER_ITEM, Item, cube_fits, draw, inside, obstacle_region};
+use super::{DRAWS_PER_ITEM, Item, block, cube_fits, draw, inside, obstacle_region};
 use crate::sampling::SplitMix64;
 
 /// Mixed into the seed, so the cluttered draws are not another mode's
@@ -40,10 +44,11 @@ pub(super) const SALT: u64 = 0x0063_6C75_7474_6572;
 pub const MIN_OBSTACLES: usize = 3;
 /// Most obstacles of a cluttered scene.
 pub const MAX_OBSTACLES: usize = 6;
-/// An obstacle's sides, as multiples of the cell's obstacle sides (chosen).
+/// The range of the shipped cell's block sides, as multiples of the cell's
+/// obstacle sides (chosen; `assets/cell/paper.toml`).
 pub const SIDE_SCALE: [f32; 2] = [0.6, 1.2];
-/// An obstacle's height, as a multiple of the cell's obstacle height (chosen;
-/// see the module docs for why not lower).
+/// The range of the shipped cell's block heights, as multiples of the cell's
+/// obstacle height (chosen; see the module docs for why not lower).
 pub const HEIGHT_SCALE: [f32; 2] = [0.8, 1.0];
 /// The place area: within this distance of the place target, metres.
 pub const PLACE_AREA_RADIUS_M: f32 = 0.15;
@@ -115,7 +120,7 @@ pub(super) fn layout(cell: &CellSpec, rng: &mut SplitMix64) -> Result<Scene, Ite
     let mut scene = Scene::default();
     let region = obstacle_region(cell);
     for k in 0..count {
-        let size_m = draw_size(cell, rng);
+        let size_m = cell.obstacle_block_size_m(k);
         let half = [size_m[0] / 2.0, size_m[1] / 2.0];
         let placing = k >= count - at_place;
         let fits = |o: &Obstacle| {
@@ -138,11 +143,7 @@ pub(super) fn layout(cell: &CellSpec, rng: &mut SplitMix64) -> Result<Scene, Ite
         let obstacle = (0..DRAWS_PER_ITEM)
             .map(|_| {
                 let (xy_m, yaw_rad) = draw(rng, &area, half);
-                Obstacle {
-                    xy_m,
-                    yaw_rad,
-                    size_m: Some(size_m),
-                }
+                block(cell, k, xy_m, yaw_rad)
             })
             .find(fits)
             .ok_or(Item::Obstacle(k as u8))?;
@@ -180,16 +181,6 @@ pub(super) fn layout(cell: &CellSpec, rng: &mut SplitMix64) -> Result<Scene, Ite
         let _ = scene.cubes.push(cube);
     }
     Ok(scene)
-}
-
-/// An obstacle size: sides and height uniform in their scales of the cell's.
-fn draw_size(cell: &CellSpec, rng: &mut SplitMix64) -> [f32; 3] {
-    let mut scaled = |v: f32, [lo, hi]: [f32; 2]| (f64::from(v) * rng.uniform(f64::from(lo), f64::from(hi))) as f32;
-    let s = cell.obstacle_size_m;
-    let x = scaled(s[0], SIDE_SCALE);
-    let y = scaled(s[1], SIDE_SCALE);
-    let z = scaled(s[2], HEIGHT_SCALE);
-    [x, y, z.min(s[2])]
 }
 
 /// The square around the place area, where place-area obstacles are drawn.
@@ -246,7 +237,7 @@ mod tests {
     }
 
     #[test]
-    fn every_scene_is_valid_with_3_to_6_obstacles_of_varied_sizes_and_every_count_occurs() {
+    fn every_scene_is_valid_with_3_to_6_obstacles_of_the_cells_block_sizes_and_every_count_occurs() {
         let cell = PAPER_CELL;
         let mut counts = [0_u32; MAX_OBSTACLES + 1];
         let mut heights = Vec::new();
@@ -260,11 +251,13 @@ mod tests {
                 "seed {seed}: {n} obstacles"
             );
             counts[n] += 1;
-            for o in &s.obstacles {
-                let size = o.size_m.expect("every cluttered obstacle has its own size");
-                for (k, v) in size.iter().enumerate() {
-                    let [lo, hi] = if k < 2 { SIDE_SCALE } else { HEIGHT_SCALE };
-                    let nominal = cell.obstacle_size_m[k];
+            for (k, o) in s.obstacles.iter().enumerate() {
+                // obstacle k is block k: the table's size, fixed per index
+                assert_eq!(o.size_m, cell.listed_obstacle_size_m(k), "seed {seed}");
+                let size = o.size_in(&cell);
+                for (a, v) in size.iter().enumerate() {
+                    let [lo, hi] = if a < 2 { SIDE_SCALE } else { HEIGHT_SCALE };
+                    let nominal = cell.obstacle_size_m[a];
                     assert!(
                         *v >= lo * nominal - 1e-6 && *v <= hi * nominal + 1e-6,
                         "seed {seed}: size {size:?}"
@@ -277,6 +270,23 @@ mod tests {
         let lo = heights.iter().copied().fold(f32::INFINITY, f32::min);
         let hi = heights.iter().copied().fold(0.0, f32::max);
         assert!(hi - lo > 0.01, "heights vary: {lo} to {hi}");
+    }
+
+    #[test]
+    fn another_block_table_gives_other_sizes_at_the_same_indices() {
+        let cell = CellSpec {
+            obstacle_blocks: twinarm_shared::ObstacleBlocks::new(&[twinarm_shared::ObstacleBlock {
+                index: 0,
+                size_m: [0.04, 0.05, 0.07],
+            }]),
+            ..PAPER_CELL
+        };
+        for seed in 1..=20 {
+            let s = generate(&cell, seed, SceneMode::Cluttered).unwrap();
+            assert_eq!(s.obstacles[0].size_m, Some([0.04, 0.05, 0.07]));
+            assert_eq!(s.obstacles[1].size_m, None);
+            assert_eq!(s.obstacles[2].size_m, None, "not listed in this table");
+        }
     }
 
     #[test]

@@ -4,6 +4,7 @@
 //!
 //! - the obstacles stand at the cell's fixed positions
 //!   ([`CellSpec::paper_obstacles_xy_m`]), yaw 0;
+//!
 //! - [`CellSpec::cubes_per_group`] cubes (7), ids 0, 1, ... in order, each at a
 //!   position drawn uniformly in the picking area with a yaw drawn uniformly in
 //!   [-pi/4, pi/4) (a square footprint repeats every quarter turn; a
@@ -20,6 +21,12 @@
 //! [`SceneMode::Cluttered`] is a harder set ([`cluttered`]): 3 to 6
 //! obstacles of varied sizes and heights, cubes beside obstacles as well as
 //! in the open, and the place area partly obstructed.
+//!
+//! In every mode obstacle k is the cell's block k: of the size the cell's
+//! obstacle-block table gives it ([`CellSpec::obstacle_block_size_m`]; the
+//! paper's cell lists only obstacles 2 to 5, so its two obstacles are the
+//! cell's 6 cm x 6 cm x 9 cm blocks), the size the marker map and perception
+//! know it by.
 //!
 //! Rejection sampling is bounded: each item gets [`DRAWS_PER_ITEM`] draws; if
 //! one runs out, the whole layout is drawn again, up to [`LAYOUT_ATTEMPTS`]
@@ -166,12 +173,23 @@ pub fn generate(cell: &CellSpec, seed: u64, mode: SceneMode) -> Result<Scene, Ge
     })
 }
 
+/// Obstacle `k` of the cell at `xy_m`, turned by `yaw_rad`: the block of the
+/// size the cell's obstacle-block table gives `k` (the cell's obstacle size
+/// when it does not list `k`), as the marker map and perception know it.
+pub(super) fn block(cell: &CellSpec, k: usize, xy_m: [f32; 2], yaw_rad: f32) -> Obstacle {
+    Obstacle {
+        xy_m,
+        yaw_rad,
+        size_m: cell.listed_obstacle_size_m(k),
+    }
+}
+
 /// The cell's fixed obstacles, yaw 0, and no cubes.
 fn fixed_obstacles(cell: &CellSpec) -> Scene {
     let mut scene = Scene::default();
-    for xy in cell.paper_obstacles_xy_m {
+    for (k, xy) in cell.paper_obstacles_xy_m.iter().enumerate() {
         // at most 2 obstacles, below MAX_OBSTACLES
-        let _ = scene.obstacles.push(Obstacle::at(xy, 0.0));
+        let _ = scene.obstacles.push(block(cell, k, *xy, 0.0));
     }
     scene
 }
@@ -236,9 +254,10 @@ fn obstacle_region(cell: &CellSpec) -> Rect {
 /// [`OBSTACLE_BORDER_M`] (and on the table), not overlapping each other.
 fn random_obstacles(cell: &CellSpec, rng: &mut SplitMix64) -> Result<Scene, Item> {
     let region = obstacle_region(cell);
-    let half = [cell.obstacle_size_m[0] / 2.0, cell.obstacle_size_m[1] / 2.0];
     let mut scene = Scene::default();
     for k in 0..cell.paper_obstacles_xy_m.len() {
+        let size = cell.obstacle_block_size_m(k);
+        let half = [size[0] / 2.0, size[1] / 2.0];
         let fits = |o: &Obstacle| {
             let fp = Scene::obstacle_footprint(cell, o);
             inside(&fp, &region)
@@ -250,7 +269,7 @@ fn random_obstacles(cell: &CellSpec, rng: &mut SplitMix64) -> Result<Scene, Item
         let obstacle = (0..DRAWS_PER_ITEM)
             .map(|_| {
                 let (xy_m, yaw_rad) = draw(rng, &region, half);
-                Obstacle::at(xy_m, yaw_rad)
+                block(cell, k, xy_m, yaw_rad)
             })
             .find(fits)
             .ok_or(Item::Obstacle(k as u8))?;

@@ -57,7 +57,7 @@ impl App {
         };
         let label = match source {
             SceneSource::Perception { group } => format!(
-                "perception: group {group} seen by the front camera ({} cubes, {} obstacles)",
+                "perception: group {group} seen by the front and rear cameras ({} cubes, {} obstacles)",
                 scene.cubes.len(),
                 scene.obstacles.len()
             ),
