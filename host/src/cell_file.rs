@@ -1,7 +1,11 @@
 //! Cell files: read, parse (TOML) and validate a [`CellSpec`], with errors
 //! that name the file and the field.
 //!
-//! The format is the serde form of [`CellSpec`] (unknown fields are refused);
+//! The format is the serde form of [`CellSpec`] (unknown fields are refused),
+//! with the obstacle-block table as `[[obstacle_block]]` entries (`index`,
+//! `size_m`; obstacles not listed have `obstacle_size_m`; an entry with an
+//! index past a scene's obstacles, listed twice, a size not finite and
+//! positive, or taller than `obstacle_size_m` is refused, naming the entry);
 //! `assets/cell/paper.toml` is the shipped example and equals the built-in
 //! [`twinarm_shared::PAPER_CELL`], which is what the host uses when no cell
 //! file is given.
@@ -229,13 +233,28 @@ mod tests {
             e.contains("obstacle_block[2] (obstacle 9): index: a scene holds obstacles 0 to 7"),
             "{e}"
         );
-        let e = parse_err(&edited("size_m = [0.042, 0.042, 0.072]", "size_m = [0.042, -0.042, 0.072]"));
-        assert!(e.contains("obstacle_block[2] (obstacle 4): size_m: must be greater than zero"), "{e}");
-        let e = parse_err(&edited("size_m = [0.042, 0.042, 0.072]", "size_m = [0.042, 0.042, 0.12]"));
-        assert!(e.contains("obstacle_block[2] (obstacle 4): size_m: taller than obstacle_size_m"), "{e}");
+        let e = parse_err(&edited(
+            "size_m = [0.042, 0.042, 0.072]",
+            "size_m = [0.042, -0.042, 0.072]",
+        ));
+        assert!(
+            e.contains("obstacle_block[2] (obstacle 4): size_m: must be greater than zero"),
+            "{e}"
+        );
+        let e = parse_err(&edited(
+            "size_m = [0.042, 0.042, 0.072]",
+            "size_m = [0.042, 0.042, 0.12]",
+        ));
+        assert!(
+            e.contains("obstacle_block[2] (obstacle 4): size_m: taller than obstacle_size_m"),
+            "{e}"
+        );
         let e = parse_err(&edited("size_m = [0.042, 0.042, 0.072]", "size_m = [0.042, 0.042]"));
         assert!(e.starts_with("cell file bad.toml, line"), "{e}");
-        let e = parse_err(&edited("size_m = [0.042, 0.042, 0.072]", "size_m = [0.042, 0.042, 0.07, 0.01]"));
+        let e = parse_err(&edited(
+            "size_m = [0.042, 0.042, 0.072]",
+            "size_m = [0.042, 0.042, 0.07, 0.01]",
+        ));
         assert!(e.contains("has 4 elements, the field holds 3"), "{e}");
         let e = parse_err(&edited("index = 4\n", "index = 4\ncolour = 1\n"));
         assert!(e.contains("unknown field `colour`"), "{e}");
@@ -243,7 +262,10 @@ mod tests {
             .map(|k| format!("[[obstacle_block]]\nindex = {k}\nsize_m = [0.05, 0.05, 0.08]\n"))
             .collect();
         let e = parse_err(&format!("{cut}{nine}"));
-        assert!(e.starts_with("cell file bad.toml") && e.contains("invalid length 9"), "{e}");
+        assert!(
+            e.starts_with("cell file bad.toml") && e.contains("invalid length 9"),
+            "{e}"
+        );
     }
 
     #[test]

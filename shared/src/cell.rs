@@ -468,11 +468,31 @@ mod tests {
     fn bad_block_entries_are_refused_naming_the_entry_and_the_problem() {
         let ok = block(2, [0.04, 0.04, 0.08]);
         let cases = [
-            (block(8, [0.04; 3]), BlockProblem::IndexOutOfRange, "index: a scene holds obstacles 0 to 7"),
-            (block(2, [0.04; 3]), BlockProblem::Duplicate(0), "index: obstacle_block[0] lists it already"),
-            (block(4, [0.04, f32::NAN, 0.05]), BlockProblem::NotFinite, "size_m: value is not a finite number"),
-            (block(4, [0.04, 0.0, 0.05]), BlockProblem::NotPositive, "size_m: must be greater than zero"),
-            (block(4, [0.04, 0.04, 0.1]), BlockProblem::TallerThanTheCells, "size_m: taller than obstacle_size_m"),
+            (
+                block(8, [0.04; 3]),
+                BlockProblem::IndexOutOfRange,
+                "index: a scene holds obstacles 0 to 7",
+            ),
+            (
+                block(2, [0.04; 3]),
+                BlockProblem::Duplicate(0),
+                "index: obstacle_block[0] lists it already",
+            ),
+            (
+                block(4, [0.04, f32::NAN, 0.05]),
+                BlockProblem::NotFinite,
+                "size_m: value is not a finite number",
+            ),
+            (
+                block(4, [0.04, 0.0, 0.05]),
+                BlockProblem::NotPositive,
+                "size_m: must be greater than zero",
+            ),
+            (
+                block(4, [0.04, 0.04, 0.1]),
+                BlockProblem::TallerThanTheCells,
+                "size_m: taller than obstacle_size_m",
+            ),
         ];
         for (bad, problem, text) in cases {
             let e = with_blocks(&[ok, bad]).validate().unwrap_err();

@@ -33,7 +33,8 @@ mod robot_model;
 mod scene;
 
 pub use cell::{
-    BlockProblem, CellError, CellSpec, GripperSpec, MAX_OBSTACLE_BLOCKS, ObstacleBlock, ObstacleBlocks, PAPER_CELL, Rect,
+    BlockProblem, CellError, CellSpec, GripperSpec, MAX_OBSTACLE_BLOCKS, ObstacleBlock, ObstacleBlocks, PAPER_CELL,
+    Rect,
 };
 pub use jaka_zu3::JAKA_ZU3;
 pub use joints::{JOINT_COUNT, JointVector};

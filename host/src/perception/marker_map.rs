@@ -356,13 +356,18 @@ mod tests {
     #[test]
     fn an_obstacle_marker_is_checked_against_its_own_blocks_size() {
         // obstacle 2 is 0.036 x 0.072 x 0.081 m in the shipped cell
-        let at_the_cells_height = MARKERS_TOML.replacen("offset_m = [0.0, 0.0, 0.081]", "offset_m = [0.0, 0.0, 0.09]", 1);
+        let at_the_cells_height =
+            MARKERS_TOML.replacen("offset_m = [0.0, 0.0, 0.081]", "offset_m = [0.0, 0.0, 0.09]", 1);
         let e = err(&at_the_cells_height);
         assert!(
             e.contains("marker[9] (id 42): offset_m puts the marker centre 0.09 m off the top face's plane at 0.081"),
             "{e}"
         );
-        let too_wide = MARKERS_TOML.replacen("side_m = 0.024\nface = \"top\"\noffset_m = [0.0, 0.0, 0.081]", "side_m = 0.04\nface = \"top\"\noffset_m = [0.0, 0.0, 0.081]", 1);
+        let too_wide = MARKERS_TOML.replacen(
+            "side_m = 0.024\nface = \"top\"\noffset_m = [0.0, 0.0, 0.081]",
+            "side_m = 0.04\nface = \"top\"\noffset_m = [0.0, 0.0, 0.081]",
+            1,
+        );
         let e = err(&too_wide);
         assert!(
             e.contains("(id 42): a 0.04 m marker at this offset does not fit on the top face of the 0.036")
@@ -374,8 +379,13 @@ mod tests {
             obstacle_blocks: twinarm_shared::ObstacleBlocks::EMPTY,
             ..PAPER_CELL
         };
-        let e = parse(MARKERS_TOML, Path::new("m.toml"), &plain).unwrap_err().to_string();
-        assert!(e.contains("(id 42): offset_m puts the marker centre 0.081 m off"), "{e}");
+        let e = parse(MARKERS_TOML, Path::new("m.toml"), &plain)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("(id 42): offset_m puts the marker centre 0.081 m off"),
+            "{e}"
+        );
     }
 
     #[test]

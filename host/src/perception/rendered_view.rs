@@ -86,15 +86,27 @@ mod tests {
             let truth = generate(&cell, seed, SceneMode::Cluttered).unwrap();
             let seen = view.see_with(&[&camera, &rear], &truth, seed);
             let mut visible = visible_markers(&truth, &cell, &camera, &view.map, &RenderOptions::default());
-            visible.extend(visible_markers(&truth, &cell, &rear, &view.map, &RenderOptions::default()));
+            visible.extend(visible_markers(
+                &truth,
+                &cell,
+                &rear,
+                &view.map,
+                &RenderOptions::default(),
+            ));
             for (j, o) in truth.obstacles.iter().enumerate() {
                 let marker = view
                     .map
                     .markers
                     .iter()
-                    .find(|m| m.object == crate::perception::marker_map::ObjectKind::Obstacle && usize::from(m.index) == j)
+                    .find(|m| {
+                        m.object == crate::perception::marker_map::ObjectKind::Obstacle && usize::from(m.index) == j
+                    })
                     .unwrap();
-                let Some(p) = seen.obstacles.iter().min_by(|a, b| distance_m(a, o).total_cmp(&distance_m(b, o))) else {
+                let Some(p) = seen
+                    .obstacles
+                    .iter()
+                    .min_by(|a, b| distance_m(a, o).total_cmp(&distance_m(b, o)))
+                else {
                     panic!("seed {seed}: no obstacle perceived");
                 };
                 if !visible.contains(&marker.id) {

@@ -553,7 +553,10 @@ mod tests {
     fn an_obstacle_of_its_own_size_is_perceived_with_that_size_and_height() {
         let (cam, map) = setup();
         // obstacle 4: the shipped table's 0.042 x 0.042 x 0.072 m block, marker 44
-        let d = [seen(&cam, &map, 44, 0.05, 0.42, 0.3), seen(&cam, &map, 40, -0.12, 0.45, 0.0)];
+        let d = [
+            seen(&cam, &map, 44, 0.05, 0.42, 0.3),
+            seen(&cam, &map, 40, -0.12, 0.45, 0.0),
+        ];
         let p = perceive(&d, &cam, &map, &PAPER_CELL, &AcceptParams::default());
         assert!(p.refused.is_empty(), "{:?}", p.refused);
         assert_eq!(p.scene.obstacles.len(), 2);
