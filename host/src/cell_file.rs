@@ -219,7 +219,7 @@ mod tests {
         assert_eq!(c.obstacle_block_size_m(2), [0.036, 0.072, 0.081]);
         assert_eq!(c.obstacle_block_size_m(1), c.obstacle_size_m);
         // without the table: every obstacle the cell's size
-        let cut = &SHIPPED[..SHIPPED.find("[[obstacle_block]]").unwrap()];
+        let cut = &SHIPPED[..SHIPPED.find("\n[[obstacle_block]]").unwrap()];
         let c = parse(cut, Path::new("bad.toml")).unwrap();
         assert!(c.obstacle_blocks.is_empty());
         assert_eq!(c.obstacle_block_size_m(3), c.obstacle_size_m);
@@ -261,7 +261,7 @@ mod tests {
         let nine: String = (0..9)
             .map(|k| format!("[[obstacle_block]]\nindex = {k}\nsize_m = [0.05, 0.05, 0.08]\n"))
             .collect();
-        let e = parse_err(&format!("{cut}{nine}"));
+        let e = parse_err(&format!("{cut}\n{nine}"));
         assert!(
             e.starts_with("cell file bad.toml") && e.contains("invalid length 9"),
             "{e}"
