@@ -103,7 +103,7 @@ fn bad_requests_are_refused_with_the_reason_and_change_nothing() {
     ));
     assert!(e.contains("groups must be 1 to 10"), "{e}");
     assert_eq!(app.scene_message(), before);
-    // scenes from a generated group and from the front camera's rendered image
+    // scenes from a generated group and from the front and rear cameras' rendered images
     let r = ask(
         &app,
         json!({"id": 10, "type": "get_scene", "source": "group", "group": 2}),
