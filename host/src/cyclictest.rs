@@ -5,8 +5,11 @@
 //! or between twinarm's own loops and compare (`twinarm bench loop`).
 //!
 //! [`Histogram::parse`] reads its `-q -h N` output: one line per microsecond
-//! bin (`BIN COUNT`), then `# Histogram Overflows: N` and `# Max Latencies: N`
-//! among its summary lines. One thread only (`-t` is never passed).
+//! bin (`BIN COUNT...`, a count per thread), then `# Histogram Overflows:`
+//! and `# Max Latencies:` (a number per thread) among its summary lines.
+//! One thread ([`start`], [`run`]: the loop compared with `twinarm-rt`'s), or
+//! one per CPU ([`start_per_cpu`]: the stalls any thread of a process spread
+//! over the CPUs can meet), whose histograms are summed.
 
 use std::io::Read;
 use std::path::PathBuf;
@@ -17,6 +20,8 @@ use std::process::{Child, Command, Stdio};
 pub const HISTOGRAM_US: u32 = 20_000;
 /// Most bins a histogram may have (a longer one is refused, not allocated).
 const MAX_BINS: usize = 1_000_000;
+/// Most threads (histogram columns) read.
+const MAX_THREADS: usize = 256;
 /// Most bytes of cyclictest output read.
 const MAX_OUTPUT_BYTES: u64 = 16 << 20;
 
@@ -63,32 +68,37 @@ fn output_error(line: usize, problem: impl Into<String>) -> CyclictestError {
 }
 
 impl Histogram {
-    /// Reads the output of `cyclictest -q -h N` (one thread).
+    /// Reads the output of `cyclictest -q -h N`, the threads' counts summed.
     pub fn parse(text: &str) -> Result<Self, CyclictestError> {
         let mut counts: Vec<u64> = Vec::new();
         let mut overflows = None;
         let mut max_us = None;
+        let mut threads: Option<usize> = None;
         for (i, line) in text.lines().enumerate() {
             let n = i + 1;
             let line = line.trim();
             if let Some(rest) = line.strip_prefix('#') {
-                let number = |field: &str| -> Result<Option<u64>, CyclictestError> {
-                    match rest.trim().strip_prefix(field) {
-                        Some(v) => v
-                            .split_whitespace()
-                            .next()
-                            .ok_or_else(|| output_error(n, format!("{field} without a number")))?
-                            .parse()
-                            .map(Some)
-                            .map_err(|_| output_error(n, format!("{field} not a number: {line:?}"))),
-                        None => Ok(None),
+                // one number per thread
+                let numbers = |field: &str| -> Result<Option<Vec<u64>>, CyclictestError> {
+                    let Some(v) = rest.trim().strip_prefix(field) else {
+                        return Ok(None);
+                    };
+                    let v: Vec<u64> = v
+                        .split_whitespace()
+                        .take(MAX_THREADS + 1)
+                        .map(str::parse)
+                        .collect::<Result<_, _>>()
+                        .map_err(|_| output_error(n, format!("{field} not a number: {line:?}")))?;
+                    if v.is_empty() || v.len() > MAX_THREADS {
+                        return Err(output_error(n, format!("{field} with {} numbers: {line:?}", v.len())));
                     }
+                    Ok(Some(v))
                 };
-                if let Some(v) = number("Histogram Overflows:")? {
-                    overflows = Some(v);
+                if let Some(v) = numbers("Histogram Overflows:")? {
+                    overflows = Some(v.iter().fold(0_u64, |a, &c| a.saturating_add(c)));
                 }
-                if let Some(v) = number("Max Latencies:")? {
-                    max_us = Some(v);
+                if let Some(v) = numbers("Max Latencies:")? {
+                    max_us = v.iter().copied().max();
                 }
                 continue;
             }
@@ -96,15 +106,31 @@ impl Histogram {
                 continue;
             }
             let mut parts = line.split_whitespace();
-            let (Some(bin), Some(count), None) = (parts.next(), parts.next(), parts.next()) else {
-                return Err(output_error(n, format!("not `BIN COUNT` (one thread): {line:?}")));
-            };
-            let bin: usize = bin
+            let bin: usize = parts
+                .next()
+                .unwrap_or_default()
                 .parse()
                 .map_err(|_| output_error(n, format!("bin not a number: {line:?}")))?;
-            let count: u64 = count
-                .parse()
-                .map_err(|_| output_error(n, format!("count not a number: {line:?}")))?;
+            let mut count = 0_u64;
+            let mut columns = 0_usize;
+            for c in parts {
+                columns += 1;
+                if columns > MAX_THREADS {
+                    return Err(output_error(n, format!("more than {MAX_THREADS} threads: {line:?}")));
+                }
+                let c: u64 = c
+                    .parse()
+                    .map_err(|_| output_error(n, format!("count not a number: {line:?}")))?;
+                count = count.saturating_add(c);
+            }
+            match (columns, threads) {
+                (0, _) => return Err(output_error(n, format!("not `BIN COUNT...`: {line:?}"))),
+                (c, None) => threads = Some(c),
+                (c, Some(t)) if c != t => {
+                    return Err(output_error(n, format!("{c} counts where the lines before had {t}")));
+                }
+                _ => {}
+            }
             if bin != counts.len() {
                 return Err(output_error(n, format!("bin {bin} where bin {} was due", counts.len())));
             }
@@ -243,6 +269,15 @@ pub fn start(priority: u8, interval_us: u32) -> Result<Running, CyclictestError>
     Ok(Running { child, shown })
 }
 
+/// As [`start`], with one thread on each CPU (`-S`): the histogram then
+/// holds every CPU's wake-ups, so a stall on any CPU is in it.
+pub fn start_per_cpu(priority: u8, interval_us: u32) -> Result<Running, CyclictestError> {
+    let mut a = args(priority, interval_us, 0);
+    a.push("-S".into());
+    let (child, shown) = spawn(&a)?;
+    Ok(Running { child, shown })
+}
+
 impl Running {
     /// Stops it (SIGINT: it prints its histogram and ends) and reads the histogram.
     pub fn stop(mut self) -> Result<Histogram, CyclictestError> {
@@ -336,8 +371,29 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("line 2") && e.contains("bin 2 where bin 1"), "{e}");
-        let e = Histogram::parse("000000 000001 000002\n").unwrap_err().to_string();
-        assert!(e.contains("line 1") && e.contains("one thread"), "{e}");
+        let e = Histogram::parse("000000 000001 000002\n000001 000001\n")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("line 2") && e.contains("1 counts where the lines before had 2"),
+            "{e}"
+        );
+        let e = Histogram::parse("000000\n").unwrap_err().to_string();
+        assert!(e.contains("line 1") && e.contains("BIN COUNT"), "{e}");
+    }
+
+    #[test]
+    fn one_thread_per_cpu_is_summed_and_the_latest_of_them_is_the_max() {
+        // `cyclictest -S` on two CPUs, as it prints it (a tab between the threads' counts)
+        let text = "# /dev/cpu_dma_latency set to 0us\n# Histogram\n\
+            000000 000000\t000000\n000001 000002\t000001\n000002 000000\t000004\n\
+            # Total: 000000003 000000005\n# Max Latencies: 00094 00369\n\
+            # Histogram Overflows: 00001 00000\n# Histogram Overflow at cycle number:\n\
+            # Thread 0: 00007 # 00000 others\n# Thread 1:\n";
+        let h = Histogram::parse(text).unwrap();
+        assert_eq!(h.count(), 2 + 1 + 4 + 1);
+        assert_eq!(h.max_us(), 369);
+        assert_eq!(h.at_least_us(2), 4 + 1);
     }
 
     proptest! {

@@ -7,8 +7,9 @@
 //! run, with no fault and the certified digests.
 //!
 //! cyclictest (rt-tests) runs beside it over the same time, at the core's
-//! priority, and counts its wake-ups later than one servo period: what the
-//! machine itself did to a real-time thread. A late cycle is a target more
+//! priority with a thread on each CPU, and counts its wake-ups later than
+//! one servo period: what the machine itself did to a real-time thread on
+//! any CPU. A late cycle is a target more
 //! than the controller's one-cycle reserve late; the test prints the late
 //! cycles beside the servo cycles those wake-ups span, with the one cycle
 //! that refills the reserve after each (`Histogram::stall_cycles`): more late
@@ -67,7 +68,8 @@ fn two_groups_beside_two_cpu_hogs_run_every_certified_task_with_no_fault() {
     let json = dir.join("run.json");
     let cores = std::thread::available_parallelism().map_or(2, |n| n.get()).max(2);
     // the machine's own stalls over the run, where cyclictest can run at real-time priority
-    let cyclic = match twinarm_host::cyclictest::start(80, 1_000) {
+    // (one thread per CPU: the run's threads are spread over them, and a stall on either can hold one up)
+    let cyclic = match twinarm_host::cyclictest::start_per_cpu(80, 1_000) {
         Ok(c) => Some(c),
         Err(e) => {
             println!("no cyclictest beside the run ({e}): late cycles are not compared");
@@ -115,7 +117,7 @@ fn two_groups_beside_two_cpu_hogs_run_every_certified_task_with_no_fault() {
             let stalls = h.at_least_us(8_000);
             let stall_cycles = h.stall_cycles(8_000);
             println!(
-                "cyclictest beside it over the same time (FIFO 80, 1 ms): {} wake-ups, {stalls} later than one servo period (8 ms), spanning {stall_cycles} servo cycles with a refill after each; p99 {} us, max {} us",
+                "cyclictest beside it over the same time (FIFO 80, 1 ms, a thread per CPU): {} wake-ups, {stalls} later than one servo period (8 ms), spanning {stall_cycles} servo cycles with a refill after each; p99 {} us, max {} us",
                 h.count(),
                 h.quantile_us(0.99),
                 h.max_us()
