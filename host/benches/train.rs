@@ -42,6 +42,7 @@ fn teacher(c: &mut Criterion) {
     let scenes = twinarm_host::env::config::ScenesConfig {
         count: 2,
         first_seed: 1000,
+        cluttered: 0,
     };
     let pool = Arc::new(TaskPool::generate(&JAKA_ZU3, &PAPER_CELL, &scenes).unwrap());
     let spec = EnvSpec {

@@ -27,11 +27,12 @@ fn scene() -> SceneSnapshot {
         target_m: [0.1, 0.45, 0.03],
         target_yaw_rad: 0.3,
         place_m: [0.0, -0.5, 0.03],
-        obstacles_m: [[-0.1, 0.45, 0.045], [0.1, 0.45, 0.045]],
-        obstacle_yaw_rad: [0.0; twinarm_shared::OBS_OBSTACLES],
         goal_m: [0.1, 0.45, 0.1],
         goal_joints_rad: [0.0; 6],
+        ..SceneSnapshot::EMPTY
     }
+    .with_obstacle([-0.1, 0.45, 0.045], 0.0, [0.06, 0.06, 0.09])
+    .with_obstacle([0.1, 0.45, 0.045], 0.0, [0.06, 0.06, 0.09])
 }
 
 /// Pseudo-random int8 weights (full-cost passes) with a last-layer bias that

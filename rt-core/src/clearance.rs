@@ -1,21 +1,20 @@
-//! The obstacle clearances the observation carries: for fixed points of the
+//! The clearances the observation carries: for fixed points of the
 //! gripper and the held cube, the signed distance to the nearest obstacle
-//! block, computed from the TCP frame and the scene snapshot alone.
+//! block or other cube, computed from the TCP frame and the scene snapshot
+//! alone.
 //!
-//! The geometry is the paper's cell ([`PAPER_CELL`]): the gripper's palm and
-//! finger boxes and the obstacle size the policies are trained for. The
-//! blocks stand upright at the snapshot's centres, turned by its yaws
-//! (every generated scene's obstacles have yaw 0, where the turn leaves the
-//! distance bit for bit as an axis-aligned box's). The points sit on
+//! The gripper is the paper's cell's ([`PAPER_CELL`]: palm and finger boxes,
+//! cube size). Each block is of its own size (the snapshot's), upright at
+//! its centre, turned by its yaw; the other cubes are of the cell's cube
+//! size, turned by theirs (at yaw 0 the turn leaves the distance bit for
+//! bit as an axis-aligned box's). The points sit on
 //! the gripper's centre planes (finger centre lines, palm and held-cube
 //! bottom corners), so a clearance is that of the point, not of the box
 //! around it: the measure a policy needs to tell "closing in" from "clear",
 //! not a collision check (the twin certifies every path).
 
 use nalgebra::Vector3;
-use twinarm_shared::{
-    CLEARANCE_CAP_M, CLEARANCE_FLOOR_M, CellSpec, OBS_CLEARANCES, OBS_OBSTACLES, PAPER_CELL, SceneSnapshot,
-};
+use twinarm_shared::{CLEARANCE_CAP_M, CLEARANCE_FLOOR_M, CellSpec, OBS_CLEARANCES, PAPER_CELL, SceneSnapshot};
 
 use crate::kinematics::Iso;
 
@@ -81,7 +80,7 @@ pub fn turned_box_signed_distance_m(p: &Vector3<f32>, centre: &[f32; 3], yaw_rad
 }
 
 /// As [`turned_box_signed_distance_m`] with the yaw's sine and cosine given.
-fn turned_box_distance_sc_m(p: &Vector3<f32>, centre: &[f32; 3], (s, c): (f32, f32), half: &[f32; 3]) -> f32 {
+pub(crate) fn turned_box_distance_sc_m(p: &Vector3<f32>, centre: &[f32; 3], (s, c): (f32, f32), half: &[f32; 3]) -> f32 {
     let (dx, dy) = (p.x - centre[0], p.y - centre[1]);
     // the offset in the box's frame: rotated by -yaw
     let local = Vector3::new(c * dx + s * dy, -s * dx + c * dy, p.z - centre[2]);
@@ -90,8 +89,11 @@ fn turned_box_distance_sc_m(p: &Vector3<f32>, centre: &[f32; 3], (s, c): (f32, f
 
 /// The observation's clearances at TCP frame `tcp` (`tool`: the TCP in the
 /// flange frame): each point's signed distance to the nearest snapshot
-/// obstacle, clamped to `[CLEARANCE_FLOOR_M, CLEARANCE_CAP_M]`. No
-/// allocation; non-finite inputs give non-finite (or clamped) entries.
+/// obstacle (its own size and yaw) or other cube (the cell's cube size),
+/// clamped to `[CLEARANCE_FLOOR_M, CLEARANCE_CAP_M]`. Bounded work
+/// (`OBS_CLEARANCES x (SNAPSHOT_OBSTACLES + SNAPSHOT_CUBES)` box
+/// distances), no allocation; non-finite inputs give non-finite (or
+/// clamped) entries.
 pub fn clearances_m(
     tcp: &Iso,
     tool: &Iso,
@@ -100,16 +102,21 @@ pub fn clearances_m(
     snapshot: &SceneSnapshot,
 ) -> [f32; OBS_CLEARANCES] {
     let cell = &PAPER_CELL;
-    let half = cell.obstacle_size_m.map(|v| v / 2.0);
+    let cube_half = cell.cube_size_m.map(|v| v / 2.0);
+    let halves = snapshot.obstacle_size_m.map(|s| s.map(|v| v / 2.0));
     let points = clearance_points_tcp(cell, tool, observed_opening_m(cell, gripper_closed, holding));
-    // each block's turn once, not once per point
+    // each box's turn once, not once per point
     let turns = snapshot.obstacle_yaw_rad.map(libm::sincosf);
+    let cube_turns = snapshot.cube_yaw_rad.map(libm::sincosf);
     let mut out = [CLEARANCE_CAP_M; OBS_CLEARANCES];
     for (dst, p) in out.iter_mut().zip(points.iter()) {
         let w = tcp.r * p + tcp.t;
         let mut near = CLEARANCE_CAP_M;
-        for (ob, sc) in snapshot.obstacles_m.iter().zip(turns.iter()).take(OBS_OBSTACLES) {
-            near = near.min(turned_box_distance_sc_m(&w, ob, *sc, &half));
+        for ((ob, sc), half) in snapshot.obstacles_m.iter().zip(turns.iter()).zip(halves.iter()) {
+            near = near.min(turned_box_distance_sc_m(&w, ob, *sc, half));
+        }
+        for (c, sc) in snapshot.cubes_m.iter().zip(cube_turns.iter()) {
+            near = near.min(turned_box_distance_sc_m(&w, c, *sc, &cube_half));
         }
         *dst = near.max(CLEARANCE_FLOOR_M);
     }
@@ -190,15 +197,7 @@ mod tests {
         let tip = tcp.r * pts[0] + tcp.t;
         // an obstacle whose +x face is 12 mm from the left fingertip, level with it
         let ob = [tip.x - 0.012 - 0.03, tip.y, tip.z];
-        let s = SceneSnapshot {
-            target_m: [0.0; 3],
-            target_yaw_rad: 0.0,
-            place_m: [0.0; 3],
-            obstacles_m: [SceneSnapshot::FAR_M, ob],
-            obstacle_yaw_rad: [0.0; twinarm_shared::OBS_OBSTACLES],
-            goal_m: [0.0; 3],
-            goal_joints_rad: [0.0; 6],
-        };
+        let s = SceneSnapshot::EMPTY.with_obstacle(ob, 0.0, [0.06, 0.06, 0.09]);
         let c = clearances_m(&tcp, chain.tool(), false, false, &s);
         assert!((c[0] - 0.012).abs() < 1e-5, "{c:?}");
         assert!(c.iter().all(|v| (CLEARANCE_FLOOR_M..=CLEARANCE_CAP_M).contains(v)));
@@ -209,15 +208,39 @@ mod tests {
             assert_eq!(c[k], want);
         }
         // nothing near: every entry is the cap
-        let far = SceneSnapshot {
-            obstacles_m: [SceneSnapshot::FAR_M; 2],
-            obstacle_yaw_rad: [0.0; twinarm_shared::OBS_OBSTACLES],
-            ..s
-        };
         assert!(
-            clearances_m(&tcp, chain.tool(), false, false, &far)
+            clearances_m(&tcp, chain.tool(), false, false, &SceneSnapshot::EMPTY)
                 .iter()
                 .all(|v| *v == CLEARANCE_CAP_M)
         );
+    }
+
+    #[test]
+    fn a_block_counts_at_its_own_turned_size_and_another_cube_counts_too() {
+        let chain = Chain::new(&JAKA_ZU3).unwrap();
+        let q = JointVector::from_rad([1.6, 1.5, -1.6, 1.7, 1.57, 0.2]);
+        let tcp = chain.tcp(&q);
+        let pts = clearance_points_tcp(&PAPER_CELL, chain.tool(), 0.045);
+        let world: [Vector3<f32>; OBS_CLEARANCES] = pts.map(|p| tcp.r * p + tcp.t);
+        let tip = world[0];
+        // a long, turned block some 34 mm beside the left fingertip, level with it
+        let (centre, yaw, size) = ([tip.x - 0.06, tip.y + 0.02, tip.z], 0.7, [0.12, 0.04, 0.1]);
+        let half = size.map(|v| v / 2.0);
+        let s = SceneSnapshot::EMPTY.with_obstacle(centre, yaw, size);
+        let c = clearances_m(&tcp, chain.tool(), false, false, &s);
+        for (k, w) in world.iter().enumerate() {
+            let want = turned_box_signed_distance_m(w, &centre, yaw, &half).clamp(CLEARANCE_FLOOR_M, CLEARANCE_CAP_M);
+            assert_eq!(c[k], want, "{k}");
+        }
+        // not the cell's block: at the cell's size the tip would read otherwise
+        let cell_half = PAPER_CELL.obstacle_size_m.map(|v| v / 2.0);
+        let at_cell = turned_box_signed_distance_m(&tip, &centre, yaw, &cell_half).clamp(CLEARANCE_FLOOR_M, CLEARANCE_CAP_M);
+        assert!((c[0] - at_cell).abs() > 1e-3, "{} {at_cell}", c[0]);
+        // another cube nearer than the block: the clearance is the cube's
+        let cube_half = PAPER_CELL.cube_size_m.map(|v| v / 2.0);
+        let cube = [tip.x + 0.008 + cube_half[0], tip.y, tip.z];
+        let with_cube = s.with_cube(cube, 0.0);
+        let c = clearances_m(&tcp, chain.tool(), false, false, &with_cube);
+        assert!((c[0] - 0.008).abs() < 1e-5, "{c:?}");
     }
 }

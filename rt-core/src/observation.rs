@@ -13,9 +13,12 @@
 
 use core::f32::consts::PI;
 
-use twinarm_shared::{JointVector, OBS_CLEARANCES, OBS_DIM, OBS_OBSTACLES, SceneSnapshot};
+use twinarm_shared::{
+    JointVector, OBS_CLEARANCES, OBS_CUBES, OBS_DIM, OBS_OBSTACLE_FIELDS, OBS_OBSTACLES, OBS_REL_CAP_M, PAPER_CELL,
+    SNAPSHOT_CUBES, SNAPSHOT_OBSTACLES, SceneSnapshot,
+};
 
-use crate::clearance::clearances_m;
+use crate::clearance::{clearances_m, turned_box_distance_sc_m};
 use crate::kinematics::{Chain, Iso};
 use crate::yaw::{cube_yaw_nearest_rad, tool_yaw_and_tilt_rad};
 
@@ -37,16 +40,55 @@ pub const OBS_COLLIDED: usize = 21;
 pub const OBS_GRIPPER_CLOSED: usize = 22;
 /// Cube held, 0 or 1.
 pub const OBS_HOLDING: usize = 23;
-/// Obstacle centres relative to the TCP in the tool frame (its x, y, z
-/// axes: the fingers close along one of x and y), metres, 3 values each.
+/// The nearest obstacle blocks, nearest first, [`OBS_OBSTACLE_FIELDS`]
+/// values each: the centre relative to the TCP in the tool frame (its x,
+/// y, z axes: the fingers close along one of x and y; metres, clamped to
+/// +-[`OBS_REL_CAP_M`]), the size x, y, z (metres), sin and cos of
+/// 2 (block yaw - gripper yaw); all zeros for no block.
 pub const OBS_OBSTACLES_REL: usize = 24;
+/// The nearest other cubes, nearest first: centre relative to the TCP in
+/// the tool frame (metres, clamped likewise), 3 values each; all zeros for
+/// no cube.
+pub const OBS_CUBES_REL: usize = OBS_OBSTACLES_REL + OBS_OBSTACLES * OBS_OBSTACLE_FIELDS;
 /// Segment goal relative to the TCP, metres, 3 values.
-pub const OBS_GOAL_REL: usize = 30;
+pub const OBS_GOAL_REL: usize = OBS_CUBES_REL + 3 * OBS_CUBES;
 /// Segment goal joints relative to the joints, `(q_goal - q) / pi`, 6 values.
-pub const OBS_GOAL_JOINTS: usize = 33;
+pub const OBS_GOAL_JOINTS: usize = OBS_GOAL_REL + 3;
 /// Clearances of the gripper's and the held cube's points to the nearest
-/// obstacle (metres, clamped; [`crate::clearances_m`]), 12 values.
-pub const OBS_CLEARANCE: usize = 39;
+/// obstacle or other cube (metres, clamped; [`crate::clearances_m`]), 12 values.
+pub const OBS_CLEARANCE: usize = OBS_GOAL_JOINTS + 6;
+
+/// The indices of the `N` smallest of `keys` (`N <= M`), smallest first,
+/// ties to the lower index; NaN keys come after every number. Bounded:
+/// `N x M` comparisons, no allocation.
+fn nearest<const N: usize, const M: usize>(keys: &[f32; M]) -> [usize; N] {
+    let mut out = [0usize; N];
+    let mut taken = [false; M];
+    for dst in out.iter_mut() {
+        let mut best: Option<usize> = None;
+        for (i, k) in keys.iter().enumerate() {
+            if taken[i] {
+                continue;
+            }
+            match best {
+                None => best = Some(i),
+                Some(b) if *k < keys[b] || (keys[b].is_nan() && !k.is_nan()) => best = Some(i),
+                _ => {}
+            }
+        }
+        if let Some(b) = best {
+            taken[b] = true;
+            *dst = b;
+        }
+    }
+    out
+}
+
+/// `d` (world frame) in the tool frame of `r` (`R^T d`: each tool axis, a
+/// column of `r`, dotted with `d`), each axis clamped to +-[`OBS_REL_CAP_M`].
+fn in_tool_frame(r: &nalgebra::Matrix3<f32>, d: [f32; 3]) -> [f32; 3] {
+    core::array::from_fn(|i| (r[(0, i)] * d[0] + r[(1, i)] * d[1] + r[(2, i)] * d[2]).clamp(-OBS_REL_CAP_M, OBS_REL_CAP_M))
+}
 
 fn flag(b: bool) -> f32 {
     if b { 1.0 } else { 0.0 }
@@ -104,13 +146,43 @@ pub fn build_observation_at(
     o[OBS_COLLIDED] = flag(collided);
     o[OBS_GRIPPER_CLOSED] = flag(gripper_closed);
     o[OBS_HOLDING] = flag(holding);
-    for (k, ob) in snapshot.obstacles_m.iter().enumerate().take(OBS_OBSTACLES) {
-        let at = OBS_OBSTACLES_REL + 3 * k;
-        let d = [ob[0] - p[0], ob[1] - p[1], ob[2] - p[2]];
-        // R^T d: each tool axis (a column of R) dotted with d
-        for (i, dst) in o[at..at + 3].iter_mut().enumerate() {
-            *dst = tcp.r[(0, i)] * d[0] + tcp.r[(1, i)] * d[1] + tcp.r[(2, i)] * d[2];
+    // the blocks by the TCP's distance to each (of its size, turned); no block: last
+    let block_keys: [f32; SNAPSHOT_OBSTACLES] = core::array::from_fn(|k| {
+        if snapshot.has_obstacle(k) {
+            let half = snapshot.obstacle_size_m[k].map(|v| v / 2.0);
+            let sc = libm::sincosf(snapshot.obstacle_yaw_rad[k]);
+            turned_box_distance_sc_m(&tcp.t, &snapshot.obstacles_m[k], sc, &half)
+        } else {
+            f32::INFINITY
         }
+    });
+    for (slot, k) in nearest::<OBS_OBSTACLES, SNAPSHOT_OBSTACLES>(&block_keys).into_iter().enumerate() {
+        if !snapshot.has_obstacle(k) {
+            continue; // zeros
+        }
+        let at = OBS_OBSTACLES_REL + OBS_OBSTACLE_FIELDS * slot;
+        let ob = &snapshot.obstacles_m[k];
+        o[at..at + 3].copy_from_slice(&in_tool_frame(&tcp.r, [ob[0] - p[0], ob[1] - p[1], ob[2] - p[2]]));
+        o[at + 3..at + 6].copy_from_slice(&snapshot.obstacle_size_m[k]);
+        let (s2, c2) = libm::sincosf(2.0 * (snapshot.obstacle_yaw_rad[k] - yaw));
+        o[at + 6..at + 8].copy_from_slice(&[s2, c2]);
+    }
+    let cube_half = PAPER_CELL.cube_size_m.map(|v| v / 2.0);
+    let cube_keys: [f32; SNAPSHOT_CUBES] = core::array::from_fn(|k| {
+        if snapshot.has_cube(k) {
+            let sc = libm::sincosf(snapshot.cube_yaw_rad[k]);
+            turned_box_distance_sc_m(&tcp.t, &snapshot.cubes_m[k], sc, &cube_half)
+        } else {
+            f32::INFINITY
+        }
+    });
+    for (slot, k) in nearest::<OBS_CUBES, SNAPSHOT_CUBES>(&cube_keys).into_iter().enumerate() {
+        if !snapshot.has_cube(k) {
+            continue; // zeros
+        }
+        let at = OBS_CUBES_REL + 3 * slot;
+        let c = &snapshot.cubes_m[k];
+        o[at..at + 3].copy_from_slice(&in_tool_frame(&tcp.r, [c[0] - p[0], c[1] - p[1], c[2] - p[2]]));
     }
     let g = &snapshot.goal_m;
     o[OBS_GOAL_REL..OBS_GOAL_REL + 3].copy_from_slice(&[g[0] - p[0], g[1] - p[1], g[2] - p[2]]);
@@ -138,11 +210,11 @@ mod tests {
             target_m: [0.1, 0.45, 0.03],
             target_yaw_rad: 0.3,
             place_m: [0.0, -0.5, 0.0315],
-            obstacles_m: [[-0.1, 0.45, 0.045], SceneSnapshot::FAR_M],
-            obstacle_yaw_rad: [0.0; twinarm_shared::OBS_OBSTACLES],
             goal_m: [0.1, 0.45, 0.035],
             goal_joints_rad: [1.5, 1.4, -1.5, 1.6, 1.57, 0.1],
+            ..SceneSnapshot::EMPTY
         }
+        .with_obstacle([-0.1, 0.45, 0.045], 0.0, [0.06, 0.06, 0.09])
     }
 
     /// The arm over the picking area, flange down, joint 6 turned by 0.2 rad.
@@ -192,11 +264,15 @@ mod tests {
         // obstacles in the tool frame: the offset dotted with each tool axis
         let axes = [f.tcp.x_axis(), z.cross(&f.tcp.x_axis()), z];
         let rel = Vector3::new(-0.1, 0.45, 0.045) - tcp;
-        let far = Vector3::from(SceneSnapshot::FAR_M) - tcp;
         for k in 0..3 {
             assert!((o[OBS_OBSTACLES_REL + k] - axes[k].dot(&rel)).abs() < 1e-4);
-            assert!((o[OBS_OBSTACLES_REL + 3 + k] - axes[k].dot(&far)).abs() < 1e-3);
         }
+        // its size, and its yaw against the gripper's at twice the angle
+        assert_eq!(o[OBS_OBSTACLES_REL + 3..OBS_OBSTACLES_REL + 6], [0.06, 0.06, 0.09]);
+        assert!((o[OBS_OBSTACLES_REL + 6] - (-2.0 * yaw).sin()).abs() < 4e-2);
+        assert!((o[OBS_OBSTACLES_REL + 7] - (-2.0 * yaw).cos()).abs() < 4e-2);
+        // the empty slots and cube slots read zeros
+        assert!(o[OBS_OBSTACLES_REL + OBS_OBSTACLE_FIELDS..OBS_GOAL_REL].iter().all(|v| *v == 0.0));
         // the same distance as in the world frame
         let n = Vector3::new(o[OBS_OBSTACLES_REL], o[OBS_OBSTACLES_REL + 1], o[OBS_OBSTACLES_REL + 2]).norm();
         assert!((n - rel.norm()).abs() < 1e-4);
@@ -220,6 +296,54 @@ mod tests {
         }
         assert_eq!(OBS_GOAL_JOINTS + 6, OBS_CLEARANCE);
         assert_eq!(OBS_CLEARANCE + OBS_CLEARANCES, OBS_DIM);
+    }
+
+    #[test]
+    fn the_nearest_blocks_and_cubes_come_first_at_their_sizes() {
+        let chain = Chain::new(&JAKA_ZU3).unwrap();
+        let tcp = chain.tcp(&q());
+        let at = |dx: f32, dy: f32| [tcp.t.x + dx, tcp.t.y + dy, tcp.t.z];
+        // five blocks, the big one nearest the TCP by its surface though its centre is the farthest
+        let s = SceneSnapshot::EMPTY
+            .with_obstacle(at(0.3, 0.0), 0.0, [0.06, 0.06, 0.09])
+            .with_obstacle(at(0.0, 0.12), 0.4, [0.05, 0.07, 0.09])
+            .with_obstacle(at(-0.35, 0.0), 0.0, [0.6, 0.06, 0.3])
+            .with_obstacle(at(0.0, -0.2), 0.0, [0.06, 0.06, 0.09])
+            .with_cube(at(0.25, 0.0), 0.0)
+            .with_cube(at(0.0, 0.05), 0.0)
+            .with_cube(at(-0.15, 0.0), 0.0);
+        let o = build_observation(&chain, &q(), false, false, false, &s);
+        // slot sizes: the long block, the turned one, then the -0.2 one
+        let size = |slot: usize| {
+            let b = OBS_OBSTACLES_REL + OBS_OBSTACLE_FIELDS * slot + 3;
+            [o[b], o[b + 1], o[b + 2]]
+        };
+        assert_eq!(size(0), [0.6, 0.06, 0.3]);
+        assert_eq!(size(1), [0.05, 0.07, 0.09]);
+        assert_eq!(size(2), [0.06, 0.06, 0.09]);
+        let d2 = |b: usize| o[b] * o[b] + o[b + 1] * o[b + 1] + o[b + 2] * o[b + 2];
+        // the third slot is the block 0.2 m off, not the one 0.3 m off
+        assert!((d2(OBS_OBSTACLES_REL + 2 * OBS_OBSTACLE_FIELDS).sqrt() - 0.2).abs() < 1e-3);
+        // cubes: 0.05 m, then 0.15 m
+        assert!((d2(OBS_CUBES_REL).sqrt() - 0.05).abs() < 1e-3);
+        assert!((d2(OBS_CUBES_REL + 3).sqrt() - 0.15).abs() < 1e-3);
+        // the listing order of the snapshot does not matter
+        let mut r = s;
+        r.obstacles_m.swap(0, 3);
+        r.obstacle_yaw_rad.swap(0, 3);
+        r.obstacle_size_m.swap(0, 3);
+        r.cubes_m.swap(0, 2);
+        let p = build_observation(&chain, &q(), false, false, false, &r);
+        assert_eq!(o.map(f32::to_bits), p.map(f32::to_bits));
+    }
+
+    #[test]
+    fn relative_entries_are_clamped() {
+        let chain = Chain::new(&JAKA_ZU3).unwrap();
+        let s = SceneSnapshot::EMPTY.with_obstacle([5.0, -5.0, 0.045], 0.0, [0.06, 0.06, 0.09]);
+        let o = build_observation(&chain, &q(), false, false, false, &s);
+        assert!(o[OBS_OBSTACLES_REL..OBS_OBSTACLES_REL + 3].iter().all(|v| v.abs() <= OBS_REL_CAP_M));
+        assert!(o[OBS_OBSTACLES_REL..OBS_OBSTACLES_REL + 3].iter().any(|v| v.abs() == OBS_REL_CAP_M));
     }
 
     #[test]

@@ -11,13 +11,8 @@ use twinarm_shared::{JAKA_ZU3, PAPER_CELL, SceneSnapshot};
 
 fn snapshot() -> SceneSnapshot {
     SceneSnapshot {
-        target_m: [0.0; 3],
-        target_yaw_rad: 0.0,
         place_m: [0.0, -0.5, 0.03],
-        obstacles_m: [SceneSnapshot::FAR_M; 2],
-        obstacle_yaw_rad: [0.0; twinarm_shared::OBS_OBSTACLES],
-        goal_m: [0.0; 3],
-        goal_joints_rad: [0.0; 6],
+        ..SceneSnapshot::EMPTY
     }
 }
 

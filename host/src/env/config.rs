@@ -112,6 +112,10 @@ pub struct ScenesConfig {
     pub count: u32,
     /// Seed of the first scene (held-out evaluation uses other seeds).
     pub first_seed: u64,
+    /// Cluttered scenes generated beside them (`SceneMode::Cluttered`,
+    /// seeds `first_seed ..`: other draws than the paper mode's); 0 when absent.
+    #[serde(default)]
+    pub cluttered: u32,
 }
 
 /// Everything in `rewards.toml`.
@@ -186,6 +190,7 @@ impl Default for EnvConfig {
             scenes: ScenesConfig {
                 count: 64,
                 first_seed: 1000,
+                cluttered: 32,
             },
         }
     }

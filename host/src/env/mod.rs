@@ -28,7 +28,7 @@
 //! # }
 //! ```
 //!
-//! - **Observation**: `[f32; OBS_DIM]` (39) per env, layout in
+//! - **Observation**: `[f32; OBS_DIM]` (75) per env, layout in
 //!   [`twinarm_shared::OBS_DIM`]'s doc; field offsets `twinarm_rt_core::OBS_*`.
 //!   [`VecEnv::obs`] is flat, env-major, `n * OBS_DIM`.
 //! - **Action**: 7 choice indices per env ([`ACTION_SLOTS`]): slots 0..6 the

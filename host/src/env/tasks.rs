@@ -82,10 +82,14 @@ pub struct TaskPool {
 }
 
 impl TaskPool {
-    /// `config.count` paper-mode scenes from seed `config.first_seed` on.
+    /// `config.count` paper-mode scenes from seed `config.first_seed` on,
+    /// then `config.cluttered` cluttered scenes from the same seed on.
     pub fn generate(model: &RobotModel, cell: &CellSpec, config: &ScenesConfig) -> Result<Self, EnvError> {
-        let scenes = (0..u64::from(config.count))
-            .map(|k| scene_gen::generate(cell, config.first_seed.wrapping_add(k), SceneMode::Paper))
+        let paper = (0..u64::from(config.count)).map(|k| (k, SceneMode::Paper));
+        let cluttered = (0..u64::from(config.cluttered)).map(|k| (k, SceneMode::Cluttered));
+        let scenes = paper
+            .chain(cluttered)
+            .map(|(k, mode)| scene_gen::generate(cell, config.first_seed.wrapping_add(k), mode))
             .collect::<Result<Vec<_>, _>>()
             .map_err(|e| EnvError::Scenes(e.to_string()))?;
         Self::from_scenes(model, cell, &scenes)

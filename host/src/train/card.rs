@@ -135,9 +135,14 @@ pub fn model_card(spec: &RunSpec, o: &CurriculumOutcome) -> Result<String, Train
          Observation (`twinarm_shared::OBS_DIM`): 0..6 joint angles / pi; 6..9 TCP position (m); \
          9..12 gripper sin yaw, cos yaw, tilt; 12..15 target cube centre (m); 15..18 target sin 4 yaw, \
          cos 4 yaw, gripper-to-cube yaw error; 18..21 place position (m); 21 collision flag; 22 gripper closed; \
-         23 cube held; 24..30 obstacle centres relative to the TCP in the tool frame (m); 30..33 segment goal relative to the TCP (m); 33..39 segment goal joints minus the joints / pi; \
-         39..51 clearances (m, clamped to -0.02..0.05) of the left finger tip and root, right finger tip and root, \
-         the palm's four bottom corners and the held cube's four bottom corners to the nearest obstacle block.\n\n\
+         23 cube held; 24..48 the three obstacle blocks nearest the TCP, nearest first, eight entries each: \
+         centre relative to the TCP in the tool frame (m, clamped to +-1), size x, y, z (m), sin and cos of \
+         2 (block yaw - gripper yaw), zeros for no block; 48..54 the two other cubes nearest the TCP, centre \
+         relative to the TCP in the tool frame (m, clamped likewise), zeros for none; 54..57 segment goal relative \
+         to the TCP (m); 57..63 segment goal joints minus the joints / pi; \
+         63..75 clearances (m, clamped to -0.02..0.05) of the left finger tip and root, right finger tip and root, \
+         the palm's four bottom corners and the held cube's four bottom corners to the nearest obstacle block \
+         (each of its own size and yaw) or other cube.\n\n\
          Action: logits 0..18 are six joints x (-1 degree, stay, +1 degree); 18..20 the gripper (open, close). \
          One categorical per joint and one for the gripper.\n"
     );

@@ -18,6 +18,7 @@ pub(crate) fn pool() -> Arc<TaskPool> {
         let scenes = ScenesConfig {
             count: 4,
             first_seed: 1000,
+            cluttered: 0,
         };
         Arc::new(TaskPool::generate(&JAKA_ZU3, &PAPER_CELL, &scenes).unwrap())
     }))

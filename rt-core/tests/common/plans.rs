@@ -35,11 +35,12 @@ pub fn snapshot() -> SceneSnapshot {
         target_m: [0.1, 0.45, 0.03],
         target_yaw_rad: 0.3,
         place_m: [0.0, -0.5, 0.0315],
-        obstacles_m: [[-0.1, 0.45, 0.045], [0.1, 0.45, 0.045]],
-        obstacle_yaw_rad: [0.0; twinarm_shared::OBS_OBSTACLES],
         goal_m: [0.1, 0.45, 0.1],
         goal_joints_rad: [0.0; 6],
+        ..SceneSnapshot::EMPTY
     }
+    .with_obstacle([-0.1, 0.45, 0.045], 0.0, [0.06, 0.06, 0.09])
+    .with_obstacle([0.1, 0.45, 0.045], 0.0, [0.06, 0.06, 0.09])
 }
 
 /// A plan of `segments` from `start`, with the digest `certify` gives.

@@ -336,11 +336,12 @@ mod tests {
             target_m: [0.1, 0.45, 0.03],
             target_yaw_rad: 0.3,
             place_m: [0.0, -0.5, 0.03],
-            obstacles_m: [[-0.1, 0.45, 0.045], SceneSnapshot::FAR_M],
-            obstacle_yaw_rad: [0.3, 0.0],
             goal_m: [0.0, 0.4, 0.1],
             goal_joints_rad: [0.1, 0.2, 0.3, 0.4, 0.5, 0.6],
+            ..SceneSnapshot::EMPTY
         }
+        .with_obstacle([-0.1, 0.45, 0.045], 0.3, [0.06, 0.06, 0.09])
+        .with_cube([0.05, 0.4, 0.03], 0.2)
     }
 
     fn plan(waypoints_per_segment: &[usize], digest: u64) -> Plan {

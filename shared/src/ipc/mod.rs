@@ -13,8 +13,7 @@
 //!
 //! # fn main() -> Result<(), twinarm_shared::ipc::ChunkError> {
 //! let plan = Plan { cube_id: 1, start: JointVector::ZERO, segments: heapless::Vec::new(), trajectory_digest: 7 };
-//! let scene = SceneSnapshot { target_m: [0.0; 3], target_yaw_rad: 0.0, place_m: [0.0; 3],
-//!     obstacles_m: [SceneSnapshot::FAR_M; 2], obstacle_yaw_rad: [0.0; 2], goal_m: [0.0; 3], goal_joints_rad: [0.0; 6] };
+//! let scene = SceneSnapshot { target_m: [0.1, 0.45, 0.03], ..SceneSnapshot::EMPTY };
 //! let mut buf = [0_u8; twinarm_shared::ipc::MAX_PLAN_BYTES];
 //! let chunks = plan_chunks(42, &plan, &scene, &mut buf)?;
 //! let mut asm = PlanAssembler::new();
