@@ -30,7 +30,7 @@
 //!   [`CUBE_OBSTACLE_GAP_M`] from every obstacle.
 //!
 //! The obstacles of the picking area come first in the scene, those of the
-//! place area last (the policies observe the first obstacles).
+//! place area last.
 
 use twinarm_shared::{CellSpec, Cube, Footprint, Obstacle, Rect, Scene};
 
