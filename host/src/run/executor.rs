@@ -291,7 +291,7 @@ impl Executor {
         let sent = self.requests.send(Request::Execute {
             id,
             plan: Box::new(task.plan.clone()),
-            snapshot: task.snapshot,
+            snapshot: Box::new(task.snapshot),
             sent: zero,
             expected_s: expected_duration_s(&task.certified, &self.speeds_rad_s),
         });

@@ -77,8 +77,8 @@ pub(crate) enum Request {
         id: u32,
         /// The plan.
         plan: Box<Plan>,
-        /// Its scene snapshot.
-        snapshot: SceneSnapshot,
+        /// Its scene snapshot (boxed as the plan: a message per plan, not per step).
+        snapshot: Box<SceneSnapshot>,
         /// When the executor sent it: the zero of the task's times.
         sent: Instant,
         /// About how long the plan runs, seconds (sizes its step buffers).
