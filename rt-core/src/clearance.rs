@@ -80,7 +80,12 @@ pub fn turned_box_signed_distance_m(p: &Vector3<f32>, centre: &[f32; 3], yaw_rad
 }
 
 /// As [`turned_box_signed_distance_m`] with the yaw's sine and cosine given.
-pub(crate) fn turned_box_distance_sc_m(p: &Vector3<f32>, centre: &[f32; 3], (s, c): (f32, f32), half: &[f32; 3]) -> f32 {
+pub(crate) fn turned_box_distance_sc_m(
+    p: &Vector3<f32>,
+    centre: &[f32; 3],
+    (s, c): (f32, f32),
+    half: &[f32; 3],
+) -> f32 {
     let (dx, dy) = (p.x - centre[0], p.y - centre[1]);
     // the offset in the box's frame: rotated by -yaw
     let local = Vector3::new(c * dx + s * dy, -s * dx + c * dy, p.z - centre[2]);
@@ -234,7 +239,8 @@ mod tests {
         }
         // not the cell's block: at the cell's size the tip would read otherwise
         let cell_half = PAPER_CELL.obstacle_size_m.map(|v| v / 2.0);
-        let at_cell = turned_box_signed_distance_m(&tip, &centre, yaw, &cell_half).clamp(CLEARANCE_FLOOR_M, CLEARANCE_CAP_M);
+        let at_cell =
+            turned_box_signed_distance_m(&tip, &centre, yaw, &cell_half).clamp(CLEARANCE_FLOOR_M, CLEARANCE_CAP_M);
         assert!((c[0] - at_cell).abs() > 1e-3, "{} {at_cell}", c[0]);
         // another cube nearer than the block: the clearance is the cube's
         let cube_half = PAPER_CELL.cube_size_m.map(|v| v / 2.0);

@@ -45,8 +45,8 @@ pub use error::IkError;
 pub use ik::{IkConfig, IkResult, IkSolver, IkState, MAX_TARGET_DISTANCE_M, PoseTarget};
 pub use kinematics::{Chain, Frames, Iso};
 pub use observation::{
-    OBS_CLEARANCE, OBS_COLLIDED, OBS_GOAL_JOINTS, OBS_GOAL_REL, OBS_GRIPPER_CLOSED, OBS_GRIPPER_ROT, OBS_HOLDING,
-    OBS_CUBES_REL, OBS_JOINTS, OBS_OBSTACLES_REL, OBS_PLACE, OBS_TARGET, OBS_TARGET_ROT, OBS_TCP, build_observation,
+    OBS_CLEARANCE, OBS_COLLIDED, OBS_CUBES_REL, OBS_GOAL_JOINTS, OBS_GOAL_REL, OBS_GRIPPER_CLOSED, OBS_GRIPPER_ROT,
+    OBS_HOLDING, OBS_JOINTS, OBS_OBSTACLES_REL, OBS_PLACE, OBS_TARGET, OBS_TARGET_ROT, OBS_TCP, build_observation,
     build_observation_at,
 };
 pub use yaw::{cube_yaw_nearest_rad, tool_yaw_and_tilt_rad, wrap_pi};

@@ -87,7 +87,9 @@ fn nearest<const N: usize, const M: usize>(keys: &[f32; M]) -> [usize; N] {
 /// `d` (world frame) in the tool frame of `r` (`R^T d`: each tool axis, a
 /// column of `r`, dotted with `d`), each axis clamped to +-[`OBS_REL_CAP_M`].
 fn in_tool_frame(r: &nalgebra::Matrix3<f32>, d: [f32; 3]) -> [f32; 3] {
-    core::array::from_fn(|i| (r[(0, i)] * d[0] + r[(1, i)] * d[1] + r[(2, i)] * d[2]).clamp(-OBS_REL_CAP_M, OBS_REL_CAP_M))
+    core::array::from_fn(|i| {
+        (r[(0, i)] * d[0] + r[(1, i)] * d[1] + r[(2, i)] * d[2]).clamp(-OBS_REL_CAP_M, OBS_REL_CAP_M)
+    })
 }
 
 fn flag(b: bool) -> f32 {
@@ -156,7 +158,10 @@ pub fn build_observation_at(
             f32::INFINITY
         }
     });
-    for (slot, k) in nearest::<OBS_OBSTACLES, SNAPSHOT_OBSTACLES>(&block_keys).into_iter().enumerate() {
+    for (slot, k) in nearest::<OBS_OBSTACLES, SNAPSHOT_OBSTACLES>(&block_keys)
+        .into_iter()
+        .enumerate()
+    {
         if !snapshot.has_obstacle(k) {
             continue; // zeros
         }
@@ -272,7 +277,11 @@ mod tests {
         assert!((o[OBS_OBSTACLES_REL + 6] - (-2.0 * yaw).sin()).abs() < 4e-2);
         assert!((o[OBS_OBSTACLES_REL + 7] - (-2.0 * yaw).cos()).abs() < 4e-2);
         // the empty slots and cube slots read zeros
-        assert!(o[OBS_OBSTACLES_REL + OBS_OBSTACLE_FIELDS..OBS_GOAL_REL].iter().all(|v| *v == 0.0));
+        assert!(
+            o[OBS_OBSTACLES_REL + OBS_OBSTACLE_FIELDS..OBS_GOAL_REL]
+                .iter()
+                .all(|v| *v == 0.0)
+        );
         // the same distance as in the world frame
         let n = Vector3::new(o[OBS_OBSTACLES_REL], o[OBS_OBSTACLES_REL + 1], o[OBS_OBSTACLES_REL + 2]).norm();
         assert!((n - rel.norm()).abs() < 1e-4);
@@ -342,8 +351,16 @@ mod tests {
         let chain = Chain::new(&JAKA_ZU3).unwrap();
         let s = SceneSnapshot::EMPTY.with_obstacle([5.0, -5.0, 0.045], 0.0, [0.06, 0.06, 0.09]);
         let o = build_observation(&chain, &q(), false, false, false, &s);
-        assert!(o[OBS_OBSTACLES_REL..OBS_OBSTACLES_REL + 3].iter().all(|v| v.abs() <= OBS_REL_CAP_M));
-        assert!(o[OBS_OBSTACLES_REL..OBS_OBSTACLES_REL + 3].iter().any(|v| v.abs() == OBS_REL_CAP_M));
+        assert!(
+            o[OBS_OBSTACLES_REL..OBS_OBSTACLES_REL + 3]
+                .iter()
+                .all(|v| v.abs() <= OBS_REL_CAP_M)
+        );
+        assert!(
+            o[OBS_OBSTACLES_REL..OBS_OBSTACLES_REL + 3]
+                .iter()
+                .any(|v| v.abs() == OBS_REL_CAP_M)
+        );
     }
 
     #[test]

@@ -27,9 +27,7 @@ use prost::Message;
 use tract_onnx::pb::{GraphProto, ModelProto, tensor_proto::DataType};
 use twinarm_rt_core::policy::{Int8Layer, Int8Policy};
 use twinarm_rt_core::{OBS_CLEARANCE, OBS_CUBES_REL, OBS_GOAL_JOINTS, OBS_GOAL_REL, OBS_OBSTACLES_REL};
-use twinarm_shared::{
-    ACT_DIM, CLEARANCE_CAP_M, CLEARANCE_FLOOR_M, OBS_DIM, OBS_OBSTACLE_FIELDS, OBS_REL_CAP_M,
-};
+use twinarm_shared::{ACT_DIM, CLEARANCE_CAP_M, CLEARANCE_FLOOR_M, OBS_DIM, OBS_OBSTACLE_FIELDS, OBS_REL_CAP_M};
 
 use super::export::{ExportError, ExportMeta, model_shell, write_file};
 use super::mlp::{MlpError, MlpWeights};
@@ -93,24 +91,25 @@ pub fn observation_ranges() -> [(f32, f32); OBS_DIM] {
     let rel = (-OBS_REL_CAP_M, OBS_REL_CAP_M);
     for (k, v) in r.iter_mut().enumerate() {
         *v = match k {
-            k if (OBS_OBSTACLES_REL..OBS_CUBES_REL).contains(&k) => match (k - OBS_OBSTACLES_REL) % OBS_OBSTACLE_FIELDS {
-                0..3 => rel,          // block centre relative to the TCP
-                3..6 => (0.0, 0.2),   // block size
-                _ => (-1.0, 1.0),     // sin, cos 2 relative yaw
+            k if (OBS_OBSTACLES_REL..OBS_CUBES_REL).contains(&k) => match (k - OBS_OBSTACLES_REL) % OBS_OBSTACLE_FIELDS
+            {
+                0..3 => rel,        // block centre relative to the TCP
+                3..6 => (0.0, 0.2), // block size
+                _ => (-1.0, 1.0),   // sin, cos 2 relative yaw
             },
             k if (OBS_CUBES_REL..OBS_GOAL_REL).contains(&k) => rel, // other cubes relative to the TCP
             k if (OBS_GOAL_REL..OBS_GOAL_JOINTS).contains(&k) => (-1.5, 1.5), // goal relative to the TCP
             k if (OBS_GOAL_JOINTS..OBS_CLEARANCE).contains(&k) => (-1.0, 1.0), // goal joints relative / pi
             k if k >= OBS_CLEARANCE => (CLEARANCE_FLOOR_M, CLEARANCE_CAP_M), // clearances
-            0..6 => (-1.0, 1.0),         // joints / pi
-            6..9 => workspace[k - 6],    // TCP
-            9..11 => (-1.0, 1.0),        // sin, cos yaw
-            11 => (-1.6, 1.6),           // tilt
-            12..15 => workspace[k - 12], // target
-            15..17 => (-1.0, 1.0),       // sin, cos 4 yaw
-            17 => (-0.8, 0.8),           // yaw error, +-pi/4
-            18..21 => workspace[k - 18], // place
-            21..24 => (0.0, 1.0),        // flags
+            0..6 => (-1.0, 1.0),                                    // joints / pi
+            6..9 => workspace[k - 6],                               // TCP
+            9..11 => (-1.0, 1.0),                                   // sin, cos yaw
+            11 => (-1.6, 1.6),                                      // tilt
+            12..15 => workspace[k - 12],                            // target
+            15..17 => (-1.0, 1.0),                                  // sin, cos 4 yaw
+            17 => (-0.8, 0.8),                                      // yaw error, +-pi/4
+            18..21 => workspace[k - 18],                            // place
+            21..24 => (0.0, 1.0),                                   // flags
             _ => (-1.5, 1.5),
         };
     }
