@@ -101,7 +101,7 @@ pub(crate) fn sim_cell(
         }
         return Err(InputError::new(
             "--displace-cube",
-            "the emulated cell's world needs --robot sim or emulated with --gripper sim or emulated",
+            "the emulated cell's world needs --robot sim with --gripper sim or emulated (`run` takes --robot emulated too)",
         )
         .into());
     };
