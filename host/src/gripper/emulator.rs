@@ -96,6 +96,14 @@ impl Shared {
     }
 }
 
+/// `model`, last advanced to `at`, advanced to now.
+fn advance_to_now<'a>(model: &'a mut SimGripperModel, at: &mut Instant) -> &'a mut SimGripperModel {
+    let now = Instant::now();
+    model.advance(now.duration_since(*at).as_secs_f32());
+    *at = now;
+    model
+}
+
 /// The serving thread's own state: the model and the time it was last advanced to.
 struct Server {
     model: SimGripperModel,
@@ -106,10 +114,7 @@ struct Server {
 
 impl Server {
     fn now(&mut self) -> &mut SimGripperModel {
-        let now = Instant::now();
-        self.model.advance(now.duration_since(self.at).as_secs_f32());
-        self.at = now;
-        &mut self.model
+        advance_to_now(&mut self.model, &mut self.at)
     }
 
     fn take_controls(&mut self) {
@@ -141,16 +146,9 @@ impl Server {
         if sent {
             link.asker.unpark();
         }
-        let mut answered = false;
         while let Some((close, width_m)) = link.answers.pop() {
-            if !answered {
-                // the fingers held still while the model waited: time moves on from here
-                let now = Instant::now();
-                self.model.advance(now.duration_since(self.at).as_secs_f32());
-                self.at = now;
-                answered = true;
-            }
-            self.model.answer_closing(close, width_m);
+            // the fingers held still while the model waited: time moves on from here
+            advance_to_now(&mut self.model, &mut self.at).answer_closing(close, width_m);
         }
     }
 }

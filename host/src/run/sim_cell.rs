@@ -66,6 +66,14 @@ enum ServedArm {
     InProcess(EmulatedArm),
 }
 
+/// Where a JAKA client connects to `c`.
+fn addrs_of(c: &SimController) -> RobotAddrs {
+    RobotAddrs {
+        command: c.command_addr(),
+        status: c.status_addr(),
+    }
+}
+
 /// A served gripper.
 #[derive(Debug)]
 enum Served {
@@ -161,19 +169,13 @@ impl SimCell {
 
     /// Where a JAKA client connects (none for the arm in process).
     pub fn robot_addrs(&self) -> Option<RobotAddrs> {
-        self.controller().map(|c| RobotAddrs {
-            command: c.command_addr(),
-            status: c.status_addr(),
-        })
+        self.controller().map(addrs_of)
     }
 
     /// The arm's link for an executor.
     pub fn arm_link(&self) -> ArmLink {
         match &self.arm {
-            ServedArm::Controller(c) => ArmLink::Jaka(RobotAddrs {
-                command: c.command_addr(),
-                status: c.status_addr(),
-            }),
+            ServedArm::Controller(c) => ArmLink::Jaka(addrs_of(c)),
             ServedArm::InProcess(a) => ArmLink::Emulated(a.clone()),
         }
     }
